@@ -1,0 +1,25 @@
+cmake_minimum_required(VERSION 3.18)
+project(smartbeam VERSION 0.1.0 LANGUAGES C CXX)
+
+# One build for three consumers: the firmware library and native executable, the C++ tests (ctest), and the
+# pybind11 module that scikit-build-core packs into the wheel.
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(SMARTBEAM_BUILD_TESTS "Build the C++ tests (ctest)" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+
+add_subdirectory(firmware)
+
+if(SKBUILD)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_firmware MODULE python/bindings/firmware_module.cpp)
+  target_link_libraries(_firmware PRIVATE smartbeam_firmware)
+  install(TARGETS _firmware DESTINATION smartbeam)
+endif()

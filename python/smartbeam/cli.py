@@ -1,0 +1,138 @@
+"""The ``smartbeam`` console command.
+
+    smartbeam modes [--case FILE] [--json] [--plot FILE.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+
+def _modes_report(case_path):
+    from .assembly import assemble
+    from .modal import modal_model, solve_modes
+    from .model import build
+    from .statics import fe_statics, modal_statics
+
+    bm = build(case_path)
+    fe_st = fe_statics(bm.fe)
+    md_st = modal_statics(bm.modal)
+    lowest = solve_modes(bm.fe, count=max(2 * bm.case.modes, 8))
+    return bm, {
+        "case": bm.case.name,
+        "source": bm.case.source,
+        "reduction": bm.case.reduction,
+        "elements": bm.case.elements,
+        "dofs": bm.fe.n_dof,
+        "frequencies_hz": bm.modal.frequencies_hz.tolist(),
+        "damping_ratios": bm.modal.zeta.tolist(),
+        "modal_tip": bm.modal.t_tip.tolist(),
+        "modal_actuator": (-bm.modal.b_act).tolist(),
+        "modal_sensor": bm.modal.c_sens.tolist(),
+        "lowest_modes": [{"frequency_hz": float(f), "kind": "flexural" if k else "extensional/other",
+                          "transverse_fraction": float(t)}
+                         for f, k, t in zip(lowest.frequencies_hz, lowest.flexural, lowest.transverse_fraction)],
+        "static": {
+            "fe": {"tip_compliance_m_per_n": fe_st.tip_compliance, "sensor_v_per_mm": fe_st.sensor_v_per_mm,
+                   "tip_m_per_v": fe_st.tip_per_volt},
+            "modal": {"tip_compliance_m_per_n": md_st.tip_compliance, "sensor_v_per_mm": md_st.sensor_v_per_mm,
+                      "tip_m_per_v": md_st.tip_per_volt},
+        },
+    }
+
+
+def _print_modes(rep):
+    print(f"{rep['case']}  ({rep['source']}; {rep['elements']} elements, {rep['dofs']} DoFs, "
+          f"{rep['reduction']}-beam constants)")
+    print()
+    print(" mode   f [Hz]    zeta    tip [m/sqrt(kg)]  actuator [N/V/sqrt(kg)]  sensor [V/(m sqrt(kg))]")
+    for i, f in enumerate(rep["frequencies_hz"]):
+        print(f" {i + 1:4d} {f:9.3f}  {rep['damping_ratios'][i]:6.4f}  {rep['modal_tip'][i]:+16.5e}  "
+              f"{rep['modal_actuator'][i]:+22.5e}  {rep['modal_sensor'][i]:+22.5e}")
+    print()
+    print(" lowest modes of the FE model:")
+    for m in rep["lowest_modes"]:
+        print(f"   {m['frequency_hz']:10.3f} Hz  {m['kind']:<18s} (transverse kinetic energy {m['transverse_fraction']:.3f})")
+    print()
+    st = rep["static"]
+    print("                                 full FE        modal model")
+    print(f" tip compliance [mm/N]      {st['fe']['tip_compliance_m_per_n'] * 1e3:12.5f}   {st['modal']['tip_compliance_m_per_n'] * 1e3:12.5f}")
+    print(f" sensor [V per mm of tip]   {st['fe']['sensor_v_per_mm']:12.5f}   {st['modal']['sensor_v_per_mm']:12.5f}")
+    print(f" tip per actuator volt [um/V]{st['fe']['tip_m_per_v'] * 1e6:11.5f}   {st['modal']['tip_m_per_v'] * 1e6:12.5f}")
+
+
+def _plot_modes(bm, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .element import W0
+
+    idx = bm.fe.dof_index[:, W0]
+    x = bm.fe.x_nodes * 1e3
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i in range(bm.modal.n_modes):
+        w = np.where(idx >= 0, bm.modal.shapes[np.maximum(idx, 0), i], 0.0)
+        ax.plot(x, w / np.max(np.abs(w)), label=f"mode {i + 1}: {bm.modal.frequencies_hz[i]:.2f} Hz")
+    for p in bm.case.patches:
+        ax.axvspan(p.start * 1e3, p.end * 1e3, alpha=0.15, color="C3" if p.role == "actuator" else "C2")
+    ax.set_xlabel("x from the clamp [mm]")
+    ax.set_ylabel("transverse displacement (normalised)")
+    ax.set_title("Flexural modes (shaded: piezoelectric patches)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    from .fileio import atomic_savefig
+
+    atomic_savefig(fig, path)
+    plt.close(fig)
+
+
+def cmd_modes(args) -> int:
+    bm, rep = _modes_report(args.case)
+    if args.plot:
+        _plot_modes(bm, args.plot)
+    if args.json:
+        print(json.dumps(rep, indent=2))
+    else:
+        _print_modes(rep)
+        if args.plot:
+            print(f"\n mode shapes written to {args.plot}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    p = argparse.ArgumentParser(prog="smartbeam", description="Active vibration control of smart piezoelectric beams.")
+    p.add_argument("--version", action="version", version=f"smartbeam {__version__}")
+    sub = p.add_subparsers(dest="command")
+    m = sub.add_parser("modes", help="natural frequencies, modal participations and static figures")
+    m.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
+    m.add_argument("--json", action="store_true", help="print one JSON object")
+    m.add_argument("--plot", metavar="FILE.png", help="write the mode shapes as a PNG")
+    m.set_defaults(func=cmd_modes)
+    return p
+
+
+def main(argv=None) -> int:
+    from .case import CaseError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args(["modes"])
+    try:
+        return args.func(args)
+    except CaseError as exc:
+        print(f"smartbeam: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
