@@ -1,5 +1,6 @@
 """The ``smartbeam`` console command.
 
+    smartbeam [study] [--case FILE] [--out DIR] [--duration S] [--seeds N] [--saturate] [--lqg-sensor-noise]
     smartbeam modes [--case FILE] [--json] [--plot FILE.png]
 """
 
@@ -106,12 +107,73 @@ def cmd_modes(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    import time
+
+    from .case import CaseError
+    from .model import build
+    from .report import write_report
+    from .study import Progress, reduction_sensitivity, run_study
+    from .studyconfig import study_config
+
+    t0 = time.perf_counter()
+    progress = Progress(sys.stderr)
+    bm = build(args.case)
+    cfg = study_config(bm.case)
+    if args.duration is not None:
+        cfg = cfg.with_duration(args.duration)
+    if args.seeds is not None:
+        if args.seeds < 2:
+            raise CaseError("--seeds", args.seeds, "must be an integer >= 2")
+        from dataclasses import replace
+
+        cfg = replace(cfg, seeds=args.seeds)
+    if args.saturate or args.lqg_sensor_noise:
+        from dataclasses import replace
+
+        cfg = replace(cfg, saturate=cfg.saturate or args.saturate,
+                      lqg_sensor_noise=cfg.lqg_sensor_noise or args.lqg_sensor_noise)
+    progress(f"model: {bm.case.elements} elements, {bm.fe.n_dof} DoFs, modes at "
+             + ", ".join(f"{f:.2f}" for f in bm.modal.frequencies_hz) + " Hz")
+    res = run_study(bm, cfg, progress)
+    extra = {"case_name": bm.case.name, "case_source": bm.case.source, "reduction": bm.case.reduction,
+             "damping": list(bm.modal.zeta)}
+    extra["reduction_sensitivity"] = reduction_sensitivity(bm.case, cfg)
+    progress("beam-reduction sensitivity (narrow vs wide constants)")
+    extra["total_s"] = time.perf_counter() - t0
+    out = write_report(res, args.out, extra, progress)
+    m = res.metrics
+    print("loop     settle5%[s]  tip std[mm]  voltage std[V]  reduction[dB]")
+    for name in m:
+        r = m[name].get("first_mode_reduction_db")
+        print(f"{name:7s}  {m[name]['settling_5pct_s']:10.3f}  {m[name]['tip_std_mm']:11.3f}  "
+              f"{m[name]['voltage_std_v']:14.1f}  {'' if r is None else f'{r:12.1f}'}")
+    print(f"report written to {out / 'report.md'} (results.json, figures beside it) in "
+          f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _add_study_args(p):
+    p.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
+    p.add_argument("--out", metavar="DIR", default="smartbeam-report", help="report folder (default ./smartbeam-report)")
+    p.add_argument("--duration", type=float, metavar="S", help="length of the white-noise records [s] (default 2)")
+    p.add_argument("--seeds", type=int, metavar="N", help="number of white-noise records (default 20)")
+    p.add_argument("--saturate", action="store_true", help="clip every loop at the voltage limit (300 V)")
+    p.add_argument("--lqg-sensor-noise", action="store_true",
+                   help="add the Kalman design's sensor noise to the LQG loops' measurement")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
     p = argparse.ArgumentParser(prog="smartbeam", description="Active vibration control of smart piezoelectric beams.")
     p.add_argument("--version", action="version", version=f"smartbeam {__version__}")
+    _add_study_args(p)
+    p.set_defaults(func=cmd_study)
     sub = p.add_subparsers(dest="command")
+    st = sub.add_parser("study", help="run the control study and write the report (the default command)")
+    _add_study_args(st)
+    st.set_defaults(func=cmd_study)
     m = sub.add_parser("modes", help="natural frequencies, modal participations and static figures")
     m.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
     m.add_argument("--json", action="store_true", help="print one JSON object")
@@ -125,8 +187,6 @@ def main(argv=None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command is None:
-        args = parser.parse_args(["modes"])
     try:
         return args.func(args)
     except CaseError as exc:

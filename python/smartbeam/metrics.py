@@ -47,8 +47,13 @@ def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, win
         _, pxx = sig.welch(F, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)
         _, pyy = sig.welch(x, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)
         Pxy, Pxx, Pyy = Pxy + pxy, Pxx + pxx, Pyy + pyy
-    H = Pxy / Pxx
-    coh = np.abs(Pxy) ** 2 / (Pxx * Pyy)
+    # A force held over dt_hold has no power at multiples of 1/dt_hold: H1 is undefined there (NaN).
+    ok = Pxx > 0
+    H = np.full(Pxy.shape, np.nan, dtype=complex)
+    coh = np.full(Pxx.shape, np.nan)
+    H[ok] = Pxy[ok] / Pxx[ok]
+    good = ok & (Pyy > 0)
+    coh[good] = np.abs(Pxy[good]) ** 2 / (Pxx[good] * Pyy[good])
     return f, H, coh
 
 

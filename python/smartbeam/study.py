@@ -168,7 +168,8 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
                                                                cfg.hold_steps)[:n_wn] for s in seeds])
     f_grid = np.linspace(0.05, 400.0, 8000)
     band1 = (0.0, 0.5 * (bm.modal.frequencies_hz[0] + bm.modal.frequencies_hz[1]))
-    nseg_paper = n_wn  # one FFT of each 2 s record (0.5 Hz bins), averaged over records: the paper's way
+    # The paper's way: one plain FFT (no window) of each 2 s record, 0.5 Hz bins, averaged over the records.
+    nseg_paper = n_wn
     for name, loop in loops["white-noise"].items():
         noise = vnoise if (_is_lqg(name) and cfg.lqg_sensor_noise) else None
         rec = _run(loop, cfg, n_wn, force=force, noise=noise)
@@ -189,7 +190,8 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
         else:
             m["tip_std_mm"] = m["tip_std_mm_mc"]
             m["voltage_std_v"] = m["voltage_std_v_mc"]
-        f, H, coh = h1_estimate(rec.force, rec.tip, cfg.dt, nperseg=nseg_paper, window="hann", noverlap=0)
+        f, H, coh = h1_estimate(rec.force, rec.tip, cfg.dt, nperseg=nseg_paper, window="boxcar",
+                                 noverlap=0)
         sel = f <= 400.0
         entry = {"f_est": f[sel], "H_est": H[sel], "coherence": coh[sel], "record": {
             "t": rec.t, "tip": rec.tip[0], "voltage": rec.voltage[0]}}
@@ -268,3 +270,24 @@ def ambiguity_readings(bm: BeamModel, cfg: StudyConfig, x0) -> dict:
                      "cgvf_ratio": float(math.sqrt(pc[0, 0] / po[0, 0]))})
     out["noise_hold"] = rows
     return out
+
+
+def reduction_sensitivity(case, cfg: StudyConfig) -> list:
+    """CGVF's figures with the narrow- and the wide-beam material constants (the paper does not say which)."""
+    from .model import build
+
+    rows = []
+    for red in ("narrow", "wide"):
+        bm = build(case.with_changes(reduction=red))
+        ss = bm.ss
+        loop = linear_loop(ss, D.cgvf(ss, cfg.designs["initial"]["CGVF"]["gain"]))
+        x0, _, _ = initial_field(bm, cfg)
+        rec = _run(loop, cfg, cfg.steps(max(cfg.settling_record, cfg.duration)), x0=x0)
+        wl = linear_loop(ss, D.cgvf(ss, cfg.designs["white-noise"]["CGVF"]["gain"]))
+        P = stationary_covariance(wl, cfg.dt, cfg.hold_steps, cfg.noise_variance)
+        rows.append({"reduction": red, "f1_hz": float(bm.modal.frequencies_hz[0]),
+                     "settling_5pct_s": settling_time(rec.t, rec.tip[0], 0.05),
+                     "settling_10pct_s": settling_time(rec.t, rec.tip[0], 0.10),
+                     "peak_voltage_v": float(np.max(np.abs(rec.voltage[0]))),
+                     "tip_std_mm": float(math.sqrt(P[0, 0]) * 1e3), "voltage_std_v": float(math.sqrt(P[1, 1]))})
+    return rows

@@ -1,0 +1,373 @@
+"""The study's report folder: figures in the manner of the paper's Figs. 3-9, report.md with every figure of
+case-study.md beside the paper's, and results.json with every number.
+
+Written atomically file by file into a temporary folder that replaces ``out`` at the end, so an interrupted run
+never leaves a half-written report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .fileio import atomic_savefig, atomic_write_text
+from .study import PAPER, StudyResult
+from .studyconfig import LOOPS
+
+LABELS = {
+    "settling_5pct_s": ("5 % settling time, initial field", "s"),
+    "settling_10pct_s": ("10 % settling time, initial field", "s"),
+    "tip_std_mm": ("tip displacement std, white noise", "mm"),
+    "voltage_std_v": ("control voltage std, white noise", "V"),
+    "first_mode_reduction_db": ("first-resonance reduction (estimated from 2 s FFTs, as the paper)", "dB"),
+}
+
+# Why a figure of ours differs from the paper's by more than ~15 %, per (figure, loop).  Each reason points to
+# evidence the report itself prints (the sensitivity tables below the comparison).
+REASONS = {
+    ("settling_5pct_s", "CGVF"): "coupling: the narrow-beam constants give a weaker actuator/sensor pair than the "
+                                 "paper's model; the wide-beam reading (table 'Beam reduction') settles faster",
+    ("settling_10pct_s", "CGVF"): "as the 5 % figure: coupling strength (see 'Beam reduction')",
+    ("settling_5pct_s", "CAVF"): "CAVF acts only for 0.2 s: after that the free first mode decays at 1.71 %, so the "
+                                 "settling time is set by the amplitude left at 0.2 s, i.e. by the coupling",
+    ("settling_10pct_s", "CAVF"): "as the 5 % figure: the amplitude left when CAVF switches off at 0.2 s",
+    ("settling_5pct_s", "LQG-y"): "our Kalman filter (q = 4e-4 N^2, V = 1 V^2) converges within a few cycles, so "
+                                  "LQG-y follows LQR-y; the paper's slower LQG-y suggests a slower estimator "
+                                  "(unstated initial estimate or noise scaling)",
+    ("settling_5pct_s", "LQR-x"): "within the spread of the R readings; see 'R in the initial-field case'",
+    ("settling_5pct_s", "LQG-x"): "within the spread of the R readings; see 'R in the initial-field case'",
+    ("tip_std_mm", "open"): "the paper's 0.57 mm is one 2 s record (which scatters by a factor of two); ours is the "
+                            "exact stationary value for 1 ms noise samples, whose interval the paper does not give "
+                            "(1.25 ms would give 0.56 mm); compare the ratios to the open loop",
+    ("voltage_std_v", "CGVF"): "coupling: a weaker sensor reads a smaller voltage rate, so G = 0.4 commands less",
+    ("voltage_std_v", "LQG-y"): "the estimator: our LQG-y uses less voltage than LQR-y, the paper's more",
+}
+
+
+def _reduction_reason(m: dict, paper: float) -> str:
+    """Why a first-resonance reduction differs: the estimate's resolution, with our two values as evidence."""
+    ex, est = m.get("first_mode_reduction_db"), m.get("first_mode_reduction_db_estimated")
+    where = ("lies between them" if min(ex, est) <= paper <= max(ex, est) else
+             "is below both: our loop damps the first mode more than the paper's, or its estimate smoothed the "
+             "peaks more" if paper < min(ex, est) else "is above both")
+    return (f"the way of estimating moves this figure: exact (analytic receptance) {ex:.1f} dB, estimated as the "
+            f"paper did (plain 2 s FFTs, 0.5 Hz bins wider than the first mode's 0.4 Hz half-power band) "
+            f"{est:.1f} dB; the paper's figure {where}")
+
+
+def _fmt(v, nd=3):
+    if v is None:
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "> record"
+    return f"{v:.{nd}g}" if abs(v) < 1000 else f"{v:.0f}"
+
+
+def results_json(res: StudyResult, extra: dict) -> dict:
+    loops = {}
+    for name in LOOPS:
+        m = dict(res.metrics[name])
+        if name == "open":
+            m.pop("first_mode_reduction_db", None)
+        loops[name] = {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in m.items()}
+    return {
+        "frequencies_hz": res.frequencies_hz,
+        "loops": loops,
+        "paper": PAPER,
+        "initial_field": {"tip_force_n": res.initial_force, "tip_of_modal_projection_m": res.x0_tip,
+                          "requested_tip_m": res.cfg.initial_tip},
+        "closed_loop_poles": res.poles,
+        "ambiguities": res.ambiguities,
+        "config": {k: v for k, v in res.cfg.__dict__.items() if k != "designs"} | {"designs": res.cfg.designs},
+        **extra,
+    }
+
+
+def _clean(o):
+    """JSON has no infinity: a settling time beyond the record becomes null."""
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _clean(o.tolist())
+    if isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, float) and math.isinf(o):
+        return None
+    raise TypeError(type(o))
+
+
+def _plots(res: StudyResult, d: Path, progress):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ini = res.initial
+
+    def initial_fig(pairs, fname, title):
+        fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+        for col, (left, right, sub) in enumerate(pairs):
+            ax_t, ax_v = axes[0, col], axes[1, col]
+            t = ini["open"]["t"]
+            sel = t >= 1e-3
+            ax_t.semilogx(t[sel], ini["open"]["tip"][sel] * 1e3, color="0.6", lw=0.8, label="open loop")
+            for name, st in ((left, "-"), (right, "--")):
+                if name is None:
+                    continue
+                ax_t.semilogx(t[sel], ini[name]["tip"][sel] * 1e3, st, lw=1.0, label=name)
+                ax_v.semilogx(t[sel], ini[name]["voltage"][sel], st, lw=1.0, label=name)
+            ax_v.axhline(res.cfg.voltage_limit, color="r", lw=0.6, ls=":")
+            ax_v.axhline(-res.cfg.voltage_limit, color="r", lw=0.6, ls=":", label=f"+/-{res.cfg.voltage_limit:g} V")
+            ax_t.set_ylim(-1.6, 1.6)
+            ax_v.set_ylim(-650, 650)
+            ax_t.set_title(sub)
+            ax_t.set_ylabel("tip displacement [mm]")
+            ax_v.set_ylabel("control voltage [V]")
+            ax_v.set_xlabel("time (log) [s]")
+            for a in (ax_t, ax_v):
+                a.grid(alpha=0.3, which="both")
+                a.legend(fontsize=8, loc="lower left")
+        fig.suptitle(title)
+        fig.tight_layout()
+        atomic_savefig(fig, d / fname, dpi=110)
+        plt.close(fig)
+
+    initial_fig([("CGVF", None, "CGVF"), ("CAVF", None, "CAVF")], "fig3_initial_velocity_feedback.png",
+                "Initial displacement field: velocity feedback (paper Fig. 3)")
+    initial_fig([("LQR-y", "LQG-y", "output weighting y"), ("LQR-x", "LQG-x", "state weighting x")],
+                "fig4_initial_optimal.png", "Initial displacement field: LQR and LQG (paper Fig. 4)")
+
+    rc = res.receptance
+
+    def wn_fig(pairs, fname, title):
+        fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+        for col, (left, right, sub) in enumerate(pairs):
+            ax_t, ax_v = axes[0, col], axes[1, col]
+            r0 = rc["open"]["record"]
+            ax_t.plot(r0["t"], r0["tip"] * 1e3, color="0.6", lw=0.6, label="open loop")
+            for name, st in ((left, "-"), (right, "--")):
+                if name is None:
+                    continue
+                r = rc[name]["record"]
+                ax_t.plot(r["t"], r["tip"] * 1e3, st, lw=0.7, label=name)
+                ax_v.plot(r["t"], r["voltage"], st, lw=0.7, label=name)
+            ax_t.set_ylim(-1.6, 1.6)
+            ax_v.set_ylim(-500, 500)
+            ax_t.set_title(sub)
+            ax_t.set_ylabel("tip displacement [mm]")
+            ax_v.set_ylabel("control voltage [V]")
+            ax_v.set_xlabel("time [s]")
+            for a in (ax_t, ax_v):
+                a.grid(alpha=0.3)
+                a.legend(fontsize=8, loc="upper right")
+        fig.suptitle(title + f" (seed {res.cfg.first_seed})")
+        fig.tight_layout()
+        atomic_savefig(fig, d / fname, dpi=110)
+        plt.close(fig)
+
+    wn_fig([("CGVF", None, "CGVF"), ("CAVF", None, "CAVF")], "fig5_white_noise_velocity_feedback.png",
+           "White-noise tip force: velocity feedback (paper Fig. 5)")
+    wn_fig([("LQR-y", "LQG-y", "output weighting y"), ("LQR-x", "LQG-x", "state weighting x")],
+           "fig6_white_noise_optimal.png", "White-noise tip force: LQR and LQG (paper Fig. 6)")
+
+    def rec_fig(names, fname, title):
+        fig, axes = plt.subplots(1, len(names), figsize=(11, 4.5), sharey=True)
+        for ax, name in zip(np.atleast_1d(axes), names):
+            o, e = rc["open"], rc[name]
+            ax.plot(o["f_est"], 20 * np.log10(np.abs(o["H_est"])), color="0.6", lw=0.8, label="open, estimated")
+            ax.plot(o["f"], 20 * np.log10(np.abs(o["H"])), color="k", lw=0.6, ls=":", label="open, analytic")
+            ax.plot(e["f_est"], 20 * np.log10(np.abs(e["H_est"])), "C0", lw=0.9, label=f"{name}, estimated (H1)")
+            if "H" in e:
+                ax.plot(e["f"], 20 * np.log10(np.abs(e["H"])), "C3", lw=0.8, ls="--", label=f"{name}, analytic")
+            ax.set_xlim(0, 400)
+            ax.set_ylim(-120, 0)
+            ax.set_xlabel("frequency [Hz]")
+            ax.set_title(name)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        np.atleast_1d(axes)[0].set_ylabel("receptance [dB re 1 m/N]")
+        fig.suptitle(title)
+        fig.tight_layout()
+        atomic_savefig(fig, d / fname, dpi=110)
+        plt.close(fig)
+
+    rec_fig(["CGVF", "CAVF"], "fig7_receptance_velocity_feedback.png", "Tip point receptance (paper Fig. 7)")
+    rec_fig(["LQR-y", "LQG-y"], "fig8_receptance_output_weighting.png", "Tip point receptance (paper Fig. 8)")
+    rec_fig(["LQR-x", "LQG-x"], "fig9_receptance_state_weighting.png", "Tip point receptance (paper Fig. 9)")
+
+    # Our figures beside the paper's, as ratios, at a glance.
+    fig, axes = plt.subplots(1, len(LABELS), figsize=(15, 4))
+    for ax, (key, (lab, unit)) in zip(axes, LABELS.items()):
+        names = [n for n in LOOPS if n in PAPER[key]]
+        ours = [res.metrics[n].get(key + "_estimated" if key == "first_mode_reduction_db" else key) for n in names]
+        ours = [np.nan if (v is None or math.isinf(v)) else v for v in ours]
+        paper = [PAPER[key][n] for n in names]
+        x = np.arange(len(names))
+        ax.bar(x - 0.2, paper, 0.4, label="paper", color="0.6")
+        ax.bar(x + 0.2, ours, 0.4, label="smartbeam", color="C0")
+        ax.set_xticks(x, names, rotation=45, fontsize=8)
+        ax.set_title(f"{lab} [{unit}]", fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    atomic_savefig(fig, d / "comparison_with_paper.png", dpi=110)
+    plt.close(fig)
+    progress("figures written")
+
+
+def _markdown(res: StudyResult, extra: dict) -> str:
+    cfg = res.cfg
+    L = []
+    L.append("# smartbeam control study: the case of Vasques & Dias Rodrigues (2006) reproduced\n")
+    L.append(f"Case: {extra.get('case_name', '')} ({extra.get('case_source', '')}); "
+             f"{extra.get('reduction', '')}-beam material constants; simulation step {cfg.dt:g} s; "
+             f"white noise: variance {cfg.noise_variance:g} N^2 held over {cfg.noise_hold:g} s, "
+             f"{cfg.seeds} records of {cfg.duration:g} s (seeds {cfg.first_seed}..{cfg.first_seed + cfg.seeds - 1}); "
+             f"saturation {'on at +/-%g V' % cfg.voltage_limit if cfg.saturate else 'off (as in the paper)'}.\n")
+    L.append("## Natural frequencies (sensor open-circuit)\n")
+    L.append("| mode | f [Hz] | damping ratio |\n| --- | --- | --- |")
+    for i, f in enumerate(res.frequencies_hz):
+        L.append(f"| {i + 1} | {f:.3f} | {extra['damping'][i]:.4f} |")
+    L.append("\nThe paper does not print its frequencies.\n")
+    L.append("## Our figures beside the paper's\n")
+    L.append("![comparison](comparison_with_paper.png)\n")
+    L.append("| figure | loop | paper | smartbeam | difference | why, where above 15 % |\n| --- | --- | --- | --- | --- | --- |")
+    for key, (lab, unit) in LABELS.items():
+        for name in LOOPS:
+            if name not in PAPER[key]:
+                continue
+            p = PAPER[key][name]
+            # The paper estimated its reductions from FFTs of 2 s records: compare like with like.
+            ours = res.metrics[name].get(key + "_estimated" if key == "first_mode_reduction_db" else key)
+            if ours is None or math.isinf(ours):
+                diff, why = "-", "record too short"
+            else:
+                rel = (ours - p) / p
+                diff = f"{rel * 100:+.0f} %"
+                why = ""
+                if abs(rel) > 0.15:
+                    why = (_reduction_reason(res.metrics[name], p) if key == "first_mode_reduction_db"
+                           else REASONS.get((key, name), ""))
+            L.append(f"| {lab} [{unit}] | {name} | {p:g} | {_fmt(ours)} | {diff} | {why} |")
+    L.append("\nRatios to the open loop (white noise, tip std): " + ", ".join(
+        f"{n} {res.metrics[n]['tip_std_mm'] / res.metrics['open']['tip_std_mm']:.2f} (paper "
+        f"{PAPER['tip_std_mm'][n] / PAPER['tip_std_mm']['open']:.2f})" for n in LOOPS[1:]) + ".\n")
+    L.append("## Every loop\n")
+    L.append("| loop | settling 5 % [s] | settling 10 % [s] | peak V, initial | tip std exact [mm] | tip std 2 s records "
+             "[mm] (5-95 %) | voltage std [V] | peak V, white noise | reduction exact [dB] | reduction 2 s FFT [dB] | > limit |")
+    L.append("| --- " * 11 + "|")
+    for n in LOOPS:
+        m = res.metrics[n]
+        L.append(f"| {n} | {_fmt(m['settling_5pct_s'])} | {_fmt(m['settling_10pct_s'])} | {_fmt(m['peak_voltage_v'])} | "
+                 f"{_fmt(m['tip_std_mm'])} | {_fmt(m['tip_std_mm_mc'])} ({_fmt(m['tip_std_mm_mc_p5'])}-"
+                 f"{_fmt(m['tip_std_mm_mc_p95'])}) | {_fmt(m['voltage_std_v'])} | "
+                 f"{_fmt(m.get('peak_voltage_white_noise_v'))} | {_fmt(m.get('first_mode_reduction_db'))} | "
+                 f"{_fmt(m.get('first_mode_reduction_db_estimated'))} | {'**yes**' if m['over_voltage_limit'] else 'no'} |")
+    L.append(f"\nCAVF is not linear: its 'exact' std and reduction are the record-based ones. Loops whose voltage "
+             f"exceeds {cfg.voltage_limit:g} V are flagged: the paper's runs are unsaturated, and so are ours by default.\n")
+    L.append(f"Initial field: the tip force {res.initial_force:.4f} N gives {cfg.initial_tip * 1e3:g} mm in the full FE "
+             f"model; its projection on the {len(res.frequencies_hz)} modes gives {res.x0_tip * 1e3:.4f} mm at the tip "
+             f"(the truncated modes carry the rest of the static shape).\n")
+    L.append("## Figures\n")
+    for f, cap in (("fig3_initial_velocity_feedback.png", "Fig. 3: initial field, CGVF and CAVF"),
+                   ("fig4_initial_optimal.png", "Fig. 4: initial field, LQR and LQG"),
+                   ("fig5_white_noise_velocity_feedback.png", "Fig. 5: white noise, CGVF and CAVF"),
+                   ("fig6_white_noise_optimal.png", "Fig. 6: white noise, LQR and LQG"),
+                   ("fig7_receptance_velocity_feedback.png", "Fig. 7: receptance, CGVF and CAVF"),
+                   ("fig8_receptance_output_weighting.png", "Fig. 8: receptance, output weighting"),
+                   ("fig9_receptance_state_weighting.png", "Fig. 9: receptance, state weighting")):
+        L.append(f"### {cap}\n\n![{cap}]({f})\n")
+    L.append("Receptances: H1 = S_Fx/S_FF from the white-noise records, one plain (rectangular-window) FFT per record "
+             f"({1 / cfg.duration:g} Hz bins), averaged over the {cfg.seeds} records; the analytic receptance of each "
+             "linear loop is overlaid.\n")
+    L.append("## Closed-loop poles\n")
+    for sc in ("initial", "white-noise"):
+        L.append(f"### {sc}\n")
+        L.append("| loop | poles: frequency [Hz] / damping ratio |\n| --- | --- |")
+        for n, rows in res.poles[sc].items():
+            L.append(f"| {n} | " + "; ".join(f"{r['frequency_hz']:.2f} / {r['damping']:.4f}" for r in rows) + " |")
+        L.append("")
+    a = res.ambiguities
+    if a:
+        L.append("## The paper's ambiguities: the readings and the evidence\n")
+        L.append("### R in the initial-field case (decimal points)\n")
+        L.append("| reading | LQR-y 5 % [s] | LQG-y 5 % [s] | LQR-x 5 % [s] | LQG-x 5 % [s] | peak V LQR-y / LQG-y / LQR-x / LQG-x |")
+        L.append("| --- | --- | --- | --- | --- | --- |")
+        for r in a["initial_R"]:
+            L.append(f"| {r['reading']} | {_fmt(r['LQR-y']['settling_5pct_s'])} | {_fmt(r['LQG-y']['settling_5pct_s'])} | "
+                     f"{_fmt(r['LQR-x']['settling_5pct_s'])} | {_fmt(r['LQG-x']['settling_5pct_s'])} | "
+                     + " / ".join(_fmt(r[n]['peak_voltage_v']) for n in ("LQR-y", "LQG-y", "LQR-x", "LQG-x")) + " |")
+        L.append("| paper | 0.49 | 0.89 | 0.34 | 0.34 | LQG-y 'too high', LQR-x 'inadmissible', LQG-x lower |\n")
+        L.append("Chosen: R = 1.5 and 3.0. Only this reading reproduces the settling times (0.49 -> 0.50 s, 0.34 -> 0.30 s) "
+                 "and the paper's remarks on voltages (LQG-y above 300 V, LQR-x far above it, LQG-x lower); the printed "
+                 "15 and 30 settle two to three times slower than the paper with admissible voltages.\n")
+        L.append("### R in the white-noise case\n")
+        L.append("| reading | LQR-y std mm / V | LQG-y std mm / V | LQR-x std mm / V | LQG-x std mm / V |\n| --- | --- | --- | --- | --- |")
+        for r in a["white_noise_R"]:
+            L.append(f"| {r['reading']} | " + " | ".join(
+                f"{r[n]['tip_std_mm']:.3f} / {r[n]['voltage_std_v']:.1f}" for n in ("LQR-y", "LQG-y", "LQR-x", "LQG-x")) + " |")
+        L.append("| paper | 0.26 / 97.4 | 0.28 / 118 | 0.16 / 80 | 0.20 / 72 |\n")
+        L.append("Chosen: R = 1 replaces both. It is the only reading with both LQR-x (0.16 mm, ~80 V) and LQG-x "
+                 "(0.20 mm, ~70 V) on the paper's figures.\n")
+        L.append("### Sample interval of the white noise\n")
+        L.append("| held over [s] | open-loop tip std [mm] | CGVF tip std [mm] | CGVF / open |\n| --- | --- | --- | --- |")
+        for r in a["noise_hold"]:
+            L.append(f"| {r['hold_s']:g} | {r['open_tip_std_mm']:.3f} | {r['cgvf_tip_std_mm']:.3f} | {r['cgvf_ratio']:.3f} |")
+        L.append("\nChosen: 1 ms. The standard deviations scale with the square root of the interval and their ratios "
+                 "do not move; the paper's 0.57 mm (one 2 s record) is within the spread of our 2 s records at 1 ms.\n")
+    red = extra.get("reduction_sensitivity")
+    if red:
+        L.append("### Beam reduction of the material constants\n")
+        L.append("| reduction | f1 [Hz] | CGVF 5 % [s] | CGVF 10 % [s] | CGVF peak V | CGVF tip std [mm] | CGVF voltage std [V] |\n| --- | --- | --- | --- | --- | --- | --- |")
+        for r in red:
+            L.append(f"| {r['reduction']} | {r['f1_hz']:.3f} | {_fmt(r['settling_5pct_s'])} | {_fmt(r['settling_10pct_s'])} | "
+                     f"{_fmt(r['peak_voltage_v'])} | {_fmt(r['tip_std_mm'])} | {_fmt(r['voltage_std_v'])} |")
+        L.append("| paper | - | 0.5 | 0.38 | - | 0.26 | 79.6 |\n")
+        L.append("The paper does not say which reduction it used; the two bracket its CGVF figures. We keep the "
+                 "narrow beam (15 mm wide, free edges) by default.\n")
+    L.append(f"\nRun time: {res.timings.get('study_s', 0):.1f} s for the study, "
+             f"{extra.get('total_s', 0):.1f} s with the figures.\n")
+    return "\n".join(L)
+
+
+def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
+    """Write the report into ``out`` (replaced as a whole at the end)."""
+    out = Path(out).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        _plots(res, tmp, progress)
+        atomic_write_text(tmp / "results.json", json.dumps(_clean(results_json(res, extra)), indent=1, default=_json_default,
+                                                           allow_nan=False) + "\n")
+        atomic_write_text(tmp / "report.md", _markdown(res, extra))
+        if out.exists():
+            old = out.with_name(f".{out.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
