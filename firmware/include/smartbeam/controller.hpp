@@ -1,0 +1,281 @@
+// The generic discrete controller of GENERATED_HEADERS.md and the "open" (0 V) controller.
+//
+// One step(y) -> u interface for every controller (LQG current estimator or predictor, CGVF, CAVF, open), so
+// that the loop, the executable and the bindings treat them alike. The step is the contract's algorithm, in
+// its order (checks, correction, law, window, non-finite check, saturation, update with the *applied* voltage).
+//
+// Control path (step, reset): no heap (fixed-size Eigen members only), no exceptions (everything noexcept;
+// a bad sample is a latched fault, never a throw), no I/O, bounded time (no data-dependent loops).
+#pragma once
+
+#include <cassert>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "smartbeam/types.hpp"
+
+#if defined(__FAST_MATH__)
+#error "smartbeam: the fault checks need IEEE NaN/inf semantics; do not build the firmware with -ffast-math"
+#endif
+
+namespace smartbeam {
+
+// A view of one generated controller header: its scalar parameters by value and pointers into its double
+// arrays. Made by the traits struct of SMARTBEAM_CONTROLLER_DATA (or by hand in tests); read only at
+// construction, never in the control path.
+struct ControllerSpec {
+  const char* symbol;             // the header's lower-case prefix, e.g. "sb_lqg_x_initial"
+  const char* generator_version;  // <P>_GENERATOR_VERSION
+  const char* input_hash;         // <P>_INPUT_HASH
+  int nz;                         // <P>_NZ
+  double rate_hz;                 // <P>_RATE_HZ
+  double ts_s;                    // <P>_TS_S
+  int law;                        // <P>_LAW: 0 linear, 1 sign
+  double amplitude_v;             // <P>_AMPLITUDE_V
+  StepIndex on_start_step;        // <P>_ON_START_STEP
+  StepIndex on_stop_step;         // <P>_ON_STOP_STEP (-1: forever)
+  double u_max_v;                 // <P>_U_MAX_V
+  double y_max_v;                 // <P>_Y_MAX_V
+  const double* F;                // [NZ*NZ] row-major, correction
+  const double* G;                // [NZ] correction input
+  const double* H;                // [NZ] law input (1 x NZ)
+  const double* J;                // [1] law feedthrough
+  const double* P;                // [NZ*NZ] row-major, state update
+  const double* Q;                // [NZ] state update from the applied (saturated) voltage
+  const double* S;                // [NZ] state update from the sensor sample
+};
+
+namespace detail {
+
+// The contract's sign law: sign(0) = 0. A NaN stays NaN (as numpy.sign does), so that a poisoned state under
+// the sign law still trips fault 3 instead of hiding behind a 0 V output.
+template <class Scalar>
+inline Scalar sign(Scalar v) noexcept {
+  if (v > Scalar(0)) return Scalar(1);
+  if (v < Scalar(0)) return Scalar(-1);
+  return v;  // +-0 -> the same zero; NaN -> NaN
+}
+
+}  // namespace detail
+
+// The generic controller, NZ states, arithmetic in Scalar. The double arrays of the header are rounded to
+// Scalar once, at construction.
+template <class Scalar, int NZ>
+class Controller {
+  static_assert(is_supported_scalar<Scalar>::value, "Scalar must be float or double");
+  static_assert(NZ >= 1, "the contract requires NZ >= 1");
+
+ public:
+  using scalar_type = Scalar;
+  static constexpr int nz = NZ;
+  using StateVector = Vector<Scalar, NZ>;
+  using StateMatrix = Matrix<Scalar, NZ, NZ>;
+  using OutputRow = RowVector<Scalar, NZ>;
+
+  // Copies and rounds the header's arrays (outside the control path). spec.nz must equal NZ; the traits path
+  // (make_controller<Traits, Scalar>()) checks that at compile time.
+  explicit Controller(const ControllerSpec& spec) noexcept
+      : symbol_(spec.symbol),
+        law_(spec.law == 1 ? Law::sign : Law::linear),
+        amplitude_(static_cast<Scalar>(spec.amplitude_v)),
+        u_max_(static_cast<Scalar>(spec.u_max_v)),
+        y_max_(static_cast<Scalar>(spec.y_max_v)),
+        on_start_(spec.on_start_step),
+        on_stop_(spec.on_stop_step),
+        rate_hz_(spec.rate_hz),
+        ts_s_(spec.ts_s) {
+    assert(spec.nz == NZ && "controller header dimension does not match the template");
+    assert((spec.law == 0 || spec.law == 1) && "unknown law");
+    for (int i = 0; i < NZ; ++i) {
+      for (int j = 0; j < NZ; ++j) {
+        F_(i, j) = static_cast<Scalar>(spec.F[i * NZ + j]);
+        P_(i, j) = static_cast<Scalar>(spec.P[i * NZ + j]);
+      }
+      G_(i) = static_cast<Scalar>(spec.G[i]);
+      H_(i) = static_cast<Scalar>(spec.H[i]);
+      Q_(i) = static_cast<Scalar>(spec.Q[i]);
+      S_(i) = static_cast<Scalar>(spec.S[i]);
+    }
+    J_ = static_cast<Scalar>(spec.J[0]);
+    reset();
+  }
+
+  // One sample: sensor voltage y [V] in, applied actuator voltage [V] out. The contract's algorithm, line by
+  // line; see GENERATED_HEADERS.md.
+  Scalar step(Scalar y) noexcept {
+    if (fault_ != Fault::none) return Scalar(0);  // latched safe state until reset()
+    if (!std::isfinite(y)) return trip(Fault::non_finite_input);
+    if (std::abs(y) > y_max_) return trip(Fault::input_out_of_range);
+
+    zc_.noalias() = F_ * z_;  // zc = F z + G y (LQG current estimator: x[k|k])
+    zc_ += G_ * y;
+    const Scalar v = H_.dot(zc_) + J_ * y;
+    Scalar u = Scalar(0);  // outside the on-window the law is silent (the states still update)
+    if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
+    if (!std::isfinite(u)) return trip(Fault::non_finite_state);
+    // clamp(u, -U_MAX, U_MAX); u is finite here, so plain compares suffice.
+    const Scalar u_sat = u > u_max_ ? u_max_ : (u < -u_max_ ? -u_max_ : u);
+
+    // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
+    z_.noalias() = P_ * zc_;
+    z_ += Q_ * u_sat;
+    z_ += S_ * y;
+    ++k_;
+    return u_sat;
+  }
+
+  // Zeroes the state and the step counter and clears the fault (the only way out of a fault).
+  void reset() noexcept {
+    z_.setZero();
+    zc_.setZero();
+    k_ = 0;
+    fault_ = Fault::none;
+  }
+
+  Fault fault() const noexcept { return fault_; }
+  int fault_code() const noexcept { return static_cast<int>(fault_); }
+  bool faulted() const noexcept { return fault_ != Fault::none; }
+  // Completed (non-faulted) steps since the last reset: the k of the on/off window.
+  StepIndex steps() const noexcept { return k_; }
+  // The state z after the last step (for the LQG: x[k+1|k]).
+  const StateVector& state() const noexcept { return z_; }
+  // The law acts at step k when START <= k < STOP (STOP = -1: forever).
+  bool in_window(StepIndex k) const noexcept { return k >= on_start_ && (on_stop_ == -1 || k < on_stop_); }
+
+  const char* symbol() const noexcept { return symbol_; }
+  Law law() const noexcept { return law_; }
+  Scalar amplitude_v() const noexcept { return amplitude_; }
+  Scalar u_max_v() const noexcept { return u_max_; }
+  Scalar y_max_v() const noexcept { return y_max_; }
+  StepIndex on_start_step() const noexcept { return on_start_; }
+  StepIndex on_stop_step() const noexcept { return on_stop_; }
+  double rate_hz() const noexcept { return rate_hz_; }
+  double ts_s() const noexcept { return ts_s_; }
+  const StateMatrix& F() const noexcept { return F_; }
+  const StateVector& G() const noexcept { return G_; }
+  const OutputRow& H() const noexcept { return H_; }
+  Scalar J() const noexcept { return J_; }
+  const StateMatrix& P() const noexcept { return P_; }
+  const StateVector& Q() const noexcept { return Q_; }
+  const StateVector& S() const noexcept { return S_; }
+
+ private:
+  Scalar trip(Fault f) noexcept {
+    fault_ = f;
+    return Scalar(0);
+  }
+
+  StateMatrix F_, P_;
+  StateVector G_, Q_, S_;
+  OutputRow H_;
+  Scalar J_ = Scalar(0);
+  StateVector z_, zc_;  // zc_ is scratch, a member so that step() needs no stack temporaries of size NZ
+  StepIndex k_ = 0;
+  Fault fault_ = Fault::none;
+  const char* symbol_;
+  Law law_;
+  Scalar amplitude_, u_max_, y_max_;
+  StepIndex on_start_, on_stop_;
+  double rate_hz_, ts_s_;
+};
+
+// The open loop: always 0 V, but it runs the same input checks as every other controller (non-finite sample:
+// fault 1; abs(y) > y_max: fault 2, latched until reset), so that the fault column means the same thing in an
+// open-loop run as in a closed-loop one. There is no header, hence no Y_MAX: by default y_max = +inf, i.e. only
+// non-finite samples fault; pass a sensor range to check it too.
+template <class Scalar>
+class OpenController {
+  static_assert(is_supported_scalar<Scalar>::value, "Scalar must be float or double");
+
+ public:
+  using scalar_type = Scalar;
+  static constexpr int nz = 0;
+
+  explicit OpenController(Scalar y_max_v = std::numeric_limits<Scalar>::infinity()) noexcept : y_max_(y_max_v) {}
+
+  Scalar step(Scalar y) noexcept {
+    if (fault_ != Fault::none) return Scalar(0);
+    if (!std::isfinite(y)) {
+      fault_ = Fault::non_finite_input;
+      return Scalar(0);
+    }
+    if (std::abs(y) > y_max_) {
+      fault_ = Fault::input_out_of_range;
+      return Scalar(0);
+    }
+    ++k_;
+    return Scalar(0);
+  }
+  void reset() noexcept {
+    k_ = 0;
+    fault_ = Fault::none;
+  }
+  Fault fault() const noexcept { return fault_; }
+  int fault_code() const noexcept { return static_cast<int>(fault_); }
+  bool faulted() const noexcept { return fault_ != Fault::none; }
+  StepIndex steps() const noexcept { return k_; }
+  const char* symbol() const noexcept { return "open"; }
+  Law law() const noexcept { return Law::linear; }
+  Scalar u_max_v() const noexcept { return Scalar(0); }
+  Scalar y_max_v() const noexcept { return y_max_; }
+
+ private:
+  Scalar y_max_;
+  StepIndex k_ = 0;
+  Fault fault_ = Fault::none;
+};
+
+// The controller type for a traits struct made by SMARTBEAM_CONTROLLER_DATA.
+template <class Traits, class Scalar>
+using ControllerFor = Controller<Scalar, Traits::NZ>;
+
+template <class Traits, class Scalar>
+ControllerFor<Traits, Scalar> make_controller() noexcept {
+  static_assert(Traits::NZ >= 1, "the contract requires NZ >= 1");
+  return ControllerFor<Traits, Scalar>(Traits::spec());
+}
+
+}  // namespace smartbeam
+
+// SMARTBEAM_CONTROLLER_DATA(Tag, P, p): a traits struct `Tag` for the generated header with upper-case prefix P
+// and lower-case prefix p (e.g. SMARTBEAM_CONTROLLER_DATA(LqgXInitial, SB_LQG_X_INITIAL, sb_lqg_x_initial)),
+// after that header has been included. The static_asserts tie the header to the code: the array sizes must be
+// the contract's for the header's NZ, and the law must be one the firmware implements. Works whether the
+// header spells its scalars as macros, enums or static consts.
+#define SMARTBEAM_CONTROLLER_DATA(Tag, P, p)                                                                    \
+  struct Tag {                                                                                                 \
+    static constexpr int NZ = static_cast<int>(P##_NZ);                                                        \
+    static constexpr int LAW = static_cast<int>(P##_LAW);                                                      \
+    static_assert(NZ >= 1, #P "_NZ must be >= 1");                                                             \
+    static_assert(LAW == 0 || LAW == 1, #P "_LAW must be 0 (linear) or 1 (sign)");                             \
+    static_assert(static_cast<long long>(P##_ON_STOP_STEP) >= -1, #P "_ON_STOP_STEP must be -1 or a step");    \
+    static_assert(sizeof(p##_F) == sizeof(double) * NZ * NZ, #p "_F must be double[NZ*NZ]");                   \
+    static_assert(sizeof(p##_G) == sizeof(double) * NZ, #p "_G must be double[NZ]");                           \
+    static_assert(sizeof(p##_H) == sizeof(double) * NZ, #p "_H must be double[NZ]");                           \
+    static_assert(sizeof(p##_J) == sizeof(double), #p "_J must be double[1]");                                 \
+    static_assert(sizeof(p##_P) == sizeof(double) * NZ * NZ, #p "_P must be double[NZ*NZ]");                   \
+    static_assert(sizeof(p##_Q) == sizeof(double) * NZ, #p "_Q must be double[NZ]");                           \
+    static_assert(sizeof(p##_S) == sizeof(double) * NZ, #p "_S must be double[NZ]");                           \
+    static ::smartbeam::ControllerSpec spec() noexcept {                                                       \
+      return ::smartbeam::ControllerSpec{#p,                                                                   \
+                                         P##_GENERATOR_VERSION,                                                \
+                                         P##_INPUT_HASH,                                                       \
+                                         NZ,                                                                   \
+                                         static_cast<double>(P##_RATE_HZ),                                     \
+                                         static_cast<double>(P##_TS_S),                                        \
+                                         LAW,                                                                  \
+                                         static_cast<double>(P##_AMPLITUDE_V),                                 \
+                                         static_cast<::smartbeam::StepIndex>(P##_ON_START_STEP),               \
+                                         static_cast<::smartbeam::StepIndex>(P##_ON_STOP_STEP),                \
+                                         static_cast<double>(P##_U_MAX_V),                                     \
+                                         static_cast<double>(P##_Y_MAX_V),                                     \
+                                         p##_F,                                                                \
+                                         p##_G,                                                                \
+                                         p##_H,                                                                \
+                                         p##_J,                                                                \
+                                         p##_P,                                                                \
+                                         p##_Q,                                                                \
+                                         p##_S};                                                               \
+    }                                                                                                          \
+  }

@@ -1,0 +1,251 @@
+// The discrete truth plant of smartbeam_plant.h (GENERATED_HEADERS.md, "Plant header"), two implementations:
+//
+//  * BlockPlant: the one the loop uses. The state is interleaved per mode, [eta_1, eta_1', eta_2, eta_2', ...],
+//    and Ad is block diagonal (one 2x2 block per mode), so a step costs 4 multiply-adds of state per mode
+//    instead of NX. The coefficients are stored as structure of arrays (a11[i], a12[i], ... over the modes),
+//    padded with zero modes to a multiple of 4 so that every operation is a whole SIMD packet for float (4)
+//    and double (2); the padding modes have zero coefficients and stay exactly zero.
+//  * DensePlant: the textbook x' = Ad x + Bd [u, F], y = C x with dense fixed-size matrices; the benchmark's
+//    baseline and the block plant's cross-check in the tests.
+//
+// Inputs: actuator voltage u [V] and tip force F [N]. Outputs: sensor voltage [V] and tip displacement [m].
+// D is zero for this model and is not applied (the contract's loop); feedthrough_is_zero() says whether the
+// header agrees. Control path (output, advance, step): no heap, no exceptions, no I/O.
+#pragma once
+
+#include <cassert>
+
+#include "smartbeam/types.hpp"
+
+namespace smartbeam {
+
+// A view of the plant header (scalars by value, pointers into its double arrays); read at construction only.
+struct PlantSpec {
+  const char* symbol;             // "sb_plant"
+  const char* generator_version;  // SB_PLANT_GENERATOR_VERSION
+  const char* input_hash;         // SB_PLANT_INPUT_HASH
+  int n_modes;                    // SB_PLANT_N_MODES
+  int nx;                         // SB_PLANT_NX = 2 * N_MODES
+  double rate_hz;                 // SB_PLANT_RATE_HZ
+  double ts_s;                    // SB_PLANT_TS_S
+  double noise_std_n;             // SB_PLANT_NOISE_STD_N
+  int noise_hold_steps;           // SB_PLANT_NOISE_HOLD_STEPS
+  double initial_tip_m;           // SB_PLANT_INITIAL_TIP_M
+  const double* Ad;               // [N_MODES*4] per mode its 2x2 block, row-major
+  const double* Bd;               // [N_MODES*4] per mode 2x2: rows (eta, eta'), columns (u [V], F [N])
+  const double* C;                // [2*NX] rows: sensor [V], tip [m]
+  const double* D;                // [2*2]
+  const double* x0_initial;       // [NX]
+  const double* freq_hz;          // [N_MODES]
+  const double* zeta;             // [N_MODES]
+};
+
+// The two outputs of the plant at one step.
+template <class Scalar>
+struct PlantOutput {
+  Scalar sensor_v;  // y[0]: sensor voltage
+  Scalar tip_m;     // y[1]: tip displacement
+};
+
+inline bool plant_feedthrough_is_zero(const PlantSpec& s) noexcept {
+  return s.D[0] == 0.0 && s.D[1] == 0.0 && s.D[2] == 0.0 && s.D[3] == 0.0;
+}
+
+template <class Scalar, int N_MODES>
+class BlockPlant {
+  static_assert(is_supported_scalar<Scalar>::value, "Scalar must be float or double");
+  static_assert(N_MODES >= 1, "the plant needs at least one mode");
+
+ public:
+  using scalar_type = Scalar;
+  static constexpr int n_modes = N_MODES;
+  static constexpr int nx = 2 * N_MODES;
+  static constexpr int padded_modes = (N_MODES + 3) / 4 * 4;
+  using Coefficients = ModalArray<Scalar, padded_modes>;
+  using StateVector = Vector<Scalar, nx>;
+
+  explicit BlockPlant(const PlantSpec& s) noexcept : symbol_(s.symbol), rate_hz_(s.rate_hz), ts_s_(s.ts_s) {
+    assert(s.n_modes == N_MODES && s.nx == nx && "plant header dimension does not match the template");
+    Coefficients* all[] = {&a11_, &a12_, &a21_, &a22_, &b1u_, &b1f_, &b2u_, &b2f_,
+                           &cs1_, &cs2_, &ct1_, &ct2_, &q1_,  &q2_};
+    for (Coefficients* c : all) c->setZero();  // the padding modes: zero coefficients, zero state, forever
+    for (int i = 0; i < N_MODES; ++i) {
+      a11_(i) = static_cast<Scalar>(s.Ad[4 * i + 0]);
+      a12_(i) = static_cast<Scalar>(s.Ad[4 * i + 1]);
+      a21_(i) = static_cast<Scalar>(s.Ad[4 * i + 2]);
+      a22_(i) = static_cast<Scalar>(s.Ad[4 * i + 3]);
+      b1u_(i) = static_cast<Scalar>(s.Bd[4 * i + 0]);
+      b1f_(i) = static_cast<Scalar>(s.Bd[4 * i + 1]);
+      b2u_(i) = static_cast<Scalar>(s.Bd[4 * i + 2]);
+      b2f_(i) = static_cast<Scalar>(s.Bd[4 * i + 3]);
+      cs1_(i) = static_cast<Scalar>(s.C[2 * i]);
+      cs2_(i) = static_cast<Scalar>(s.C[2 * i + 1]);
+      ct1_(i) = static_cast<Scalar>(s.C[nx + 2 * i]);
+      ct2_(i) = static_cast<Scalar>(s.C[nx + 2 * i + 1]);
+    }
+  }
+
+  // y = C x of the current state (D is not applied: zero for this model, and the contract's loop omits it).
+  PlantOutput<Scalar> output() const noexcept {
+    return {(cs1_ * q1_ + cs2_ * q2_).sum(), (ct1_ * q1_ + ct2_ * q2_).sum()};
+  }
+
+  // x <- Ad x + Bd [u, F], one 2x2 block per mode, all modes at once.
+  void advance(Scalar u, Scalar f) noexcept {
+    const Coefficients eta = a11_ * q1_ + a12_ * q2_ + b1u_ * u + b1f_ * f;
+    q2_ = a21_ * q1_ + a22_ * q2_ + b2u_ * u + b2f_ * f;
+    q1_ = eta;
+  }
+
+  // y_k = C x_k, then x_{k+1} = Ad x_k + Bd [u_k, F_k]; returns y_k (the dlsim convention: the output of the
+  // state the inputs act on).
+  PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
+    const PlantOutput<Scalar> y = output();
+    advance(u, f);
+    return y;
+  }
+
+  void reset() noexcept {
+    q1_.setZero();
+    q2_.setZero();
+  }
+  // x0: NX values in the contract's interleaved order.
+  template <class T>
+  void reset(const T* x0) noexcept {
+    reset();
+    for (int i = 0; i < N_MODES; ++i) {
+      q1_(i) = static_cast<Scalar>(x0[2 * i]);
+      q2_(i) = static_cast<Scalar>(x0[2 * i + 1]);
+    }
+  }
+  // The state in the contract's interleaved order.
+  StateVector state() const noexcept {
+    StateVector x;
+    for (int i = 0; i < N_MODES; ++i) {
+      x(2 * i) = q1_(i);
+      x(2 * i + 1) = q2_(i);
+    }
+    return x;
+  }
+
+  const char* symbol() const noexcept { return symbol_; }
+  double rate_hz() const noexcept { return rate_hz_; }
+  double ts_s() const noexcept { return ts_s_; }
+
+ private:
+  Coefficients a11_, a12_, a21_, a22_;  // Ad blocks
+  Coefficients b1u_, b1f_, b2u_, b2f_;  // Bd blocks
+  Coefficients cs1_, cs2_, ct1_, ct2_;  // C rows, split by eta / eta'
+  Coefficients q1_, q2_;                // state: eta_i, eta_i'
+  const char* symbol_;
+  double rate_hz_, ts_s_;
+};
+
+template <class Scalar, int N_MODES>
+class DensePlant {
+  static_assert(is_supported_scalar<Scalar>::value, "Scalar must be float or double");
+
+ public:
+  using scalar_type = Scalar;
+  static constexpr int n_modes = N_MODES;
+  static constexpr int nx = 2 * N_MODES;
+  using StateVector = Vector<Scalar, nx>;
+
+  explicit DensePlant(const PlantSpec& s) noexcept : symbol_(s.symbol), rate_hz_(s.rate_hz), ts_s_(s.ts_s) {
+    assert(s.n_modes == N_MODES && s.nx == nx && "plant header dimension does not match the template");
+    Ad_.setZero();
+    for (int i = 0; i < N_MODES; ++i) {
+      for (int r = 0; r < 2; ++r) {
+        for (int c = 0; c < 2; ++c) {
+          Ad_(2 * i + r, 2 * i + c) = static_cast<Scalar>(s.Ad[4 * i + 2 * r + c]);
+          Bd_(2 * i + r, c) = static_cast<Scalar>(s.Bd[4 * i + 2 * r + c]);
+        }
+      }
+    }
+    for (int r = 0; r < 2; ++r)
+      for (int j = 0; j < nx; ++j) C_(r, j) = static_cast<Scalar>(s.C[r * nx + j]);
+    x_.setZero();
+  }
+
+  PlantOutput<Scalar> output() const noexcept {
+    const Vector<Scalar, 2> y = C_ * x_;
+    return {y(0), y(1)};
+  }
+  void advance(Scalar u, Scalar f) noexcept {
+    Vector<Scalar, 2> w;
+    w << u, f;
+    StateVector next;
+    next.noalias() = Ad_ * x_;
+    next.noalias() += Bd_ * w;
+    x_ = next;
+  }
+  PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
+    const PlantOutput<Scalar> y = output();
+    advance(u, f);
+    return y;
+  }
+  void reset() noexcept { x_.setZero(); }
+  template <class T>
+  void reset(const T* x0) noexcept {
+    for (int j = 0; j < nx; ++j) x_(j) = static_cast<Scalar>(x0[j]);
+  }
+  StateVector state() const noexcept { return x_; }
+
+  const char* symbol() const noexcept { return symbol_; }
+  double rate_hz() const noexcept { return rate_hz_; }
+  double ts_s() const noexcept { return ts_s_; }
+
+ private:
+  Matrix<Scalar, nx, nx> Ad_;
+  Matrix<Scalar, nx, 2> Bd_;
+  Matrix<Scalar, 2, nx> C_;
+  StateVector x_;
+  const char* symbol_;
+  double rate_hz_, ts_s_;
+};
+
+}  // namespace smartbeam
+
+// SMARTBEAM_PLANT_DATA(Tag, P, p): a traits struct for the plant header with prefixes P / p (SB_PLANT, sb_plant
+// for the built-in case), after that header has been included; the static_asserts tie the header to the code.
+#define SMARTBEAM_PLANT_DATA(Tag, P, p)                                                                        \
+  struct Tag {                                                                                                 \
+    static constexpr int N_MODES = static_cast<int>(P##_N_MODES);                                              \
+    static constexpr int NX = static_cast<int>(P##_NX);                                                        \
+    static_assert(N_MODES >= 1, #P "_N_MODES must be >= 1");                                                   \
+    static_assert(NX == 2 * N_MODES, #P "_NX must be 2 * N_MODES (two states per mode)");                      \
+    static_assert(static_cast<long long>(P##_NOISE_HOLD_STEPS) >= 1, #P "_NOISE_HOLD_STEPS must be >= 1");     \
+    static_assert(sizeof(p##_Ad) == sizeof(double) * N_MODES * 4, #p "_Ad must be double[N_MODES*4]");         \
+    static_assert(sizeof(p##_Bd) == sizeof(double) * N_MODES * 4, #p "_Bd must be double[N_MODES*4]");         \
+    static_assert(sizeof(p##_C) == sizeof(double) * 2 * NX, #p "_C must be double[2*NX]");                     \
+    static_assert(sizeof(p##_D) == sizeof(double) * 4, #p "_D must be double[2*2]");                           \
+    static_assert(sizeof(p##_x0_initial) == sizeof(double) * NX, #p "_x0_initial must be double[NX]");         \
+    static_assert(sizeof(p##_freq_hz) == sizeof(double) * N_MODES, #p "_freq_hz must be double[N_MODES]");     \
+    static_assert(sizeof(p##_zeta) == sizeof(double) * N_MODES, #p "_zeta must be double[N_MODES]");           \
+    static ::smartbeam::PlantSpec spec() noexcept {                                                            \
+      return ::smartbeam::PlantSpec{#p,                                                                        \
+                                    P##_GENERATOR_VERSION,                                                     \
+                                    P##_INPUT_HASH,                                                            \
+                                    N_MODES,                                                                   \
+                                    NX,                                                                        \
+                                    static_cast<double>(P##_RATE_HZ),                                          \
+                                    static_cast<double>(P##_TS_S),                                             \
+                                    static_cast<double>(P##_NOISE_STD_N),                                      \
+                                    static_cast<int>(P##_NOISE_HOLD_STEPS),                                    \
+                                    static_cast<double>(P##_INITIAL_TIP_M),                                    \
+                                    p##_Ad,                                                                    \
+                                    p##_Bd,                                                                    \
+                                    p##_C,                                                                     \
+                                    p##_D,                                                                     \
+                                    p##_x0_initial,                                                            \
+                                    p##_freq_hz,                                                               \
+                                    p##_zeta};                                                                 \
+    }                                                                                                          \
+  }
+
+namespace smartbeam {
+template <class Traits, class Scalar>
+using BlockPlantFor = BlockPlant<Scalar, Traits::N_MODES>;
+template <class Traits, class Scalar>
+using DensePlantFor = DensePlant<Scalar, Traits::N_MODES>;
+}  // namespace smartbeam

@@ -1,0 +1,8 @@
+// Umbrella header of the hand-written firmware (no generated header needed; see builtin.hpp for those).
+#pragma once
+
+#include "smartbeam/controller.hpp"
+#include "smartbeam/loop.hpp"
+#include "smartbeam/noise.hpp"
+#include "smartbeam/plant.hpp"
+#include "smartbeam/types.hpp"

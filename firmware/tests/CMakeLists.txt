@@ -1,0 +1,56 @@
+# C++ tests (ctest). The fixtures in fixtures/ are written by make_fixtures.py (committed; rerun it after
+# changing it). Tests that need the built-in generated headers are added only when they exist.
+set(FIXTURES ${CMAKE_CURRENT_SOURCE_DIR}/fixtures)
+
+function(smartbeam_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;OPTIONS;LINK" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  smartbeam_program(${name})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${FIXTURES})
+  # Tests keep their asserts whatever the build type (Eigen's malloc check is an assert).
+  target_compile_options(${name} PRIVATE -UNDEBUG ${T_OPTIONS})
+  target_link_options(${name} PRIVATE ${T_LINK})
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES TIMEOUT 60)
+endfunction()
+
+smartbeam_test(test_controller SOURCES test_controller.cpp)
+smartbeam_test(test_plant SOURCES test_plant.cpp)
+smartbeam_test(test_noise SOURCES test_noise.cpp)
+smartbeam_test(test_nomalloc SOURCES test_nomalloc.cpp)
+add_test(NAME test_nomalloc_negative_control COMMAND test_nomalloc --negative-control)
+set_tests_properties(test_nomalloc_negative_control PROPERTIES
+  PASS_REGULAR_EXPRESSION "heap allocation is forbidden" TIMEOUT 60)
+
+# The random-input run under AddressSanitizer + UndefinedBehaviorSanitizer, any report fatal.
+set(SAN -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+smartbeam_test(test_fuzz_asan SOURCES test_fuzz.cpp OPTIONS ${SAN} -O1 -g LINK ${SAN})
+set_tests_properties(test_fuzz_asan PROPERTIES
+  ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+
+if(SMARTBEAM_HAVE_GENERATED)
+  smartbeam_test(test_builtin SOURCES test_builtin.cpp)
+
+  # Every generated header compiles on its own as C99 and as C++17, warnings as errors; it is included from a
+  # one-line translation unit (twice, to check the include guard), as a user would.
+  file(GLOB GENERATED_HEADERS CONFIGURE_DEPENDS "${SMARTBEAM_GENERATED_DIR}/*.h")
+  foreach(h ${GENERATED_HEADERS})
+    get_filename_component(stem ${h} NAME_WE)
+    add_test(NAME test_header_c99_${stem}
+      COMMAND ${CMAKE_COMMAND} -DCOMPILER=${CMAKE_C_COMPILER} -DLANG=c -DHEADER=${h}
+              -DWORK=${CMAKE_CURRENT_BINARY_DIR}/header_checks -P ${CMAKE_CURRENT_SOURCE_DIR}/compile_header.cmake)
+    add_test(NAME test_header_cxx17_${stem}
+      COMMAND ${CMAKE_COMMAND} -DCOMPILER=${CMAKE_CXX_COMPILER} -DLANG=c++ -DHEADER=${h}
+              -DWORK=${CMAKE_CURRENT_BINARY_DIR}/header_checks -P ${CMAKE_CURRENT_SOURCE_DIR}/compile_header.cmake)
+  endforeach()
+  # All of them in one translation unit: no name clashes between headers.
+  add_test(NAME test_header_all_together
+    COMMAND ${CMAKE_COMMAND} -DCOMPILER=${CMAKE_C_COMPILER} -DLANG=c "-DHEADER=${GENERATED_HEADERS}"
+            -DWORK=${CMAKE_CURRENT_BINARY_DIR}/header_checks -DNAME=all -P ${CMAKE_CURRENT_SOURCE_DIR}/compile_header.cmake)
+
+  # The executable: arguments, exit codes, JSON summary, CSV.
+  add_test(NAME test_smartbeam_loop_cli
+    COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:smartbeam-loop> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
+  set_tests_properties(test_smartbeam_loop_cli PROPERTIES TIMEOUT 60)
+endif()

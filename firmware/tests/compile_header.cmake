@@ -1,0 +1,26 @@
+# cmake -DCOMPILER=cc -DLANG=c|c++ -DHEADER="a.h;b.h" -DWORK=dir [-DNAME=n] -P compile_header.cmake
+# Compiles a translation unit that includes the header(s) twice (include guards), -fsyntax-only, with the
+# contract's flags: C99 or C++17, -Wall -Wextra -Werror -pedantic.
+if(NOT NAME)
+  get_filename_component(NAME "${HEADER}" NAME_WE)
+endif()
+file(MAKE_DIRECTORY "${WORK}")
+set(src "")
+foreach(h ${HEADER})
+  string(APPEND src "#include \"${h}\"\n#include \"${h}\"\n")
+endforeach()
+if(LANG STREQUAL "c")
+  set(file "${WORK}/${NAME}_c99.c")
+  set(std -std=c99)
+else()
+  set(file "${WORK}/${NAME}_cxx17.cpp")
+  set(std -std=c++17)
+endif()
+string(APPEND src "int main(void) { return 0; }\n")
+file(WRITE "${file}" "${src}")
+execute_process(COMMAND "${COMPILER}" ${std} -Wall -Wextra -Werror -pedantic -fsyntax-only "${file}"
+                RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "${HEADER} does not compile as ${std} with -Wall -Wextra -Werror -pedantic:\n${out}${err}")
+endif()
+message(STATUS "${NAME}: ${std} ok")

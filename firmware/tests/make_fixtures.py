@@ -1,0 +1,249 @@
+#!/usr/bin/env python3
+"""Writes the C++ tests' fixture headers (firmware/tests/fixtures/), in the format of GENERATED_HEADERS.md.
+
+Standard library only, so that it is independent of numpy/scipy and of the real generator (smartbeam.headers):
+the fixtures are small, hand-chosen systems, and the reference sequences in smartbeam_fixture_reference.h come
+from a second, independent implementation of the contract (the step algorithm, the plant, the loop and the
+white noise) written here in plain Python floats. The C++ tests compare the firmware against them.
+
+    python3 firmware/tests/make_fixtures.py        # rewrites the fixtures (deterministic: same bytes each run)
+    python3 firmware/tests/make_fixtures.py --rng  # prints the RNG reference values hard-coded in test_noise.cpp
+"""
+import math
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "fixtures")
+MASK = (1 << 64) - 1
+
+
+# ----------------------------------------------------------------------------------------------- the white noise
+def splitmix64(seed, i):
+    z = (seed + (i + 1) * 0x9E3779B97F4A7C15) & MASK
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    return z ^ (z >> 31)
+
+
+def uniform(seed, i):
+    return ((splitmix64(seed, i) >> 11) + 0.5) * 2.0 ** -53
+
+
+def normal(seed, j):
+    return math.sqrt(-2.0 * math.log(uniform(seed, 2 * j))) * math.cos(2.0 * math.pi * uniform(seed, 2 * j + 1))
+
+
+# ------------------------------------------------------------------------------------------------- the fixtures
+def matvec(m, v):
+    return [sum(m[i][j] * v[j] for j in range(len(v))) for i in range(len(m))]
+
+
+class Ctrl:
+    """The contract's step, transcribed line by line."""
+
+    def __init__(self, d):
+        self.d = d
+        self.reset()
+
+    def reset(self):
+        self.z = [0.0] * self.d["nz"]
+        self.k = 0
+        self.fault = 0
+
+    def step(self, y):
+        d = self.d
+        if self.fault:
+            return 0.0
+        if not math.isfinite(y):
+            self.fault = 1
+            return 0.0
+        if abs(y) > d["y_max"]:
+            self.fault = 2
+            return 0.0
+        zc = [a + g * y for a, g in zip(matvec(d["F"], self.z), d["G"])]
+        v = sum(h * z for h, z in zip(d["H"], zc)) + d["J"] * y
+        on = self.k >= d["start"] and (d["stop"] == -1 or self.k < d["stop"])
+        if on:
+            u = v if d["law"] == 0 else d["amp"] * (0.0 if v == 0 else math.copysign(1.0, v))
+        else:
+            u = 0.0
+        if not math.isfinite(u):
+            self.fault = 3
+            return 0.0
+        us = min(max(u, -d["u_max"]), d["u_max"])
+        self.z = [a + q * us + s * y for a, q, s in zip(matvec(d["P"], zc), d["Q"], d["S"])]
+        self.k += 1
+        return us
+
+
+def zoh_mode(f_hz, zeta, b_acc, ts):
+    """Exact ZOH of eta'' + 2 zeta w eta' + w^2 eta = b_acc . [u, F] (closed form for an underdamped mode)."""
+    w = 2.0 * math.pi * f_hz
+    s = zeta * w
+    wd = w * math.sqrt(1.0 - zeta * zeta)
+    e = math.exp(-s * ts)
+    c, sn = math.cos(wd * ts), math.sin(wd * ts)
+    ad = [[e * (c + s / wd * sn), e * sn / wd], [-e * w * w * sn / wd, e * (c - s / wd * sn)]]
+    # Bd = A^-1 (Ad - I) B with A = [[0, 1], [-w^2, -2 zeta w]], B = [[0, 0], b_acc]
+    a_inv = [[-2.0 * zeta * w / (w * w), -1.0 / (w * w)], [1.0, 0.0]]
+    m = [[ad[0][0] - 1.0, ad[0][1]], [ad[1][0], ad[1][1] - 1.0]]
+    am = [[sum(a_inv[i][k] * m[k][j] for k in range(2)) for j in range(2)] for i in range(2)]
+    bd = [[am[i][1] * b_acc[j] for j in range(2)] for i in range(2)]
+    return ad, bd
+
+
+RATE = 5000.0
+TS = 1.0 / RATE
+
+LINEAR = dict(  # a stable 3-state linear filter with every matrix populated, window from step 2 to forever
+    id="fixture_linear", nz=3, law=0, amp=0.0, start=2, stop=-1, u_max=2.0, y_max=5.0,
+    F=[[0.9, 0.05, 0.0], [-0.1, 0.8, 0.02], [0.01, 0.0, 0.7]], G=[0.3, -0.2, 0.1],
+    H=[-1.5, 0.75, 2.0], J=0.25,
+    P=[[0.95, 0.01, 0.0], [0.0, 0.9, 0.05], [-0.02, 0.0, 0.85]], Q=[0.05, -0.01, 0.02], S=[0.1, 0.0, -0.05],
+)
+SIGN = dict(  # a 1-state sign law (A above U_MAX, so it saturates) that acts for steps 3 <= k < 10 only
+    id="fixture_sign", nz=1, law=1, amp=1.5, start=3, stop=10, u_max=1.0, y_max=1.0,
+    F=[[1.0]], G=[0.0], H=[1.0], J=0.0, P=[[0.5]], Q=[0.0], S=[1.0],
+)
+LQG = dict(  # an LQG-shaped 2-state loop on the fixture plant; U_MAX low enough to saturate in the initial run
+    id="fixture_lqg", nz=2, law=0, amp=0.0, start=0, stop=-1, u_max=0.5, y_max=50.0,
+    F=[[1.0, 0.0], [0.0, 1.0]], G=[0.0, 0.0], H=[-40.0, -0.35], J=0.0,
+    P=[[0.98, 1.8e-4], [-11.0, 0.96]], Q=[0.0, 0.02], S=[0.01, 2.0],
+)
+PLANT = dict(
+    id="fixture_plant", freq=[40.0, 260.0, 910.0], zeta=[0.02, 0.01, 0.005],
+    b_acc=[[30.0, 8.0], [-55.0, 12.0], [90.0, -9.0]],  # per mode: modal acceleration per V and per N
+    c_sensor=[[0.8, 0.002], [-1.1, 0.001], [0.6, -0.0004]],  # per mode: sensor V per eta, per eta'
+    c_tip=[[0.012, 0.0], [-0.004, 0.0], [0.0015, 0.0]],
+    x0=[0.05, 0.0, -0.004, 0.0, 0.0006, 0.0], noise_std=0.5, hold=3,
+)
+
+
+def fmt(x):
+    return "%.17g" % x
+
+
+def arr(name, vals, shape):
+    body = ", ".join(fmt(v) for v in vals)
+    return "static const double %s[%d] = {%s}; /* %s */\n" % (name, len(vals), body, shape)
+
+
+BANNER = "/* Test fixture written by firmware/tests/make_fixtures.py: do not edit; regenerate instead. */\n"
+
+
+def controller_header(d):
+    P, p = "SB_" + d["id"].upper(), "sb_" + d["id"]
+    n = d["nz"]
+    flat = lambda m: [x for row in m for x in row]  # noqa: E731
+    s = BANNER + "#ifndef %s_H\n#define %s_H\n\n" % (P, P)
+    s += '#define %s_GENERATOR_VERSION "fixture"\n#define %s_INPUT_HASH "sha256:fixture"\n' % (P, P)
+    s += "#define %s_NZ %d\n#define %s_RATE_HZ %s\n#define %s_TS_S %s\n" % (P, n, P, fmt(RATE), P, fmt(TS))
+    s += "#define %s_LAW %d\n#define %s_AMPLITUDE_V %s\n" % (P, d["law"], P, fmt(d["amp"]))
+    s += "#define %s_ON_START_STEP %dL\n#define %s_ON_STOP_STEP (%dL)\n" % (P, d["start"], P, d["stop"])
+    s += "#define %s_U_MAX_V %s\n#define %s_Y_MAX_V %s\n\n" % (P, fmt(d["u_max"]), P, fmt(d["y_max"]))
+    s += arr(p + "_F", flat(d["F"]), "[NZ*NZ]") + arr(p + "_G", d["G"], "[NZ]") + arr(p + "_H", d["H"], "[NZ]")
+    s += arr(p + "_J", [d["J"]], "[1]") + arr(p + "_P", flat(d["P"]), "[NZ*NZ]")
+    s += arr(p + "_Q", d["Q"], "[NZ]") + arr(p + "_S", d["S"], "[NZ]")
+    return s + "\n#endif\n"
+
+
+def plant_blocks(pl):
+    return [zoh_mode(f, z, b, TS) for f, z, b in zip(pl["freq"], pl["zeta"], pl["b_acc"])]
+
+
+def plant_header(pl):
+    P, p = "SB_" + pl["id"].upper(), "sb_" + pl["id"]
+    m = len(pl["freq"])
+    blocks = plant_blocks(pl)
+    ad = [x for a, _ in blocks for row in a for x in row]
+    bd = [x for _, b in blocks for row in b for x in row]
+    c = [x for row in pl["c_sensor"] for x in row] + [x for row in pl["c_tip"] for x in row]
+    tip0 = sum(ct * x for ct, x in zip([x for row in pl["c_tip"] for x in row], pl["x0"]))
+    s = BANNER + "#ifndef %s_H\n#define %s_H\n\n" % (P, P)
+    s += '#define %s_GENERATOR_VERSION "fixture"\n#define %s_INPUT_HASH "sha256:fixture"\n' % (P, P)
+    s += "#define %s_N_MODES %d\n#define %s_NX %d\n" % (P, m, P, 2 * m)
+    s += "#define %s_RATE_HZ %s\n#define %s_TS_S %s\n" % (P, fmt(RATE), P, fmt(TS))
+    s += "#define %s_NOISE_STD_N %s\n#define %s_NOISE_HOLD_STEPS %d\n" % (P, fmt(pl["noise_std"]), P, pl["hold"])
+    s += "#define %s_INITIAL_TIP_M %s\n\n" % (P, fmt(tip0))
+    s += arr(p + "_Ad", ad, "[N_MODES*4]") + arr(p + "_Bd", bd, "[N_MODES*4]") + arr(p + "_C", c, "[2*NX]")
+    s += arr(p + "_D", [0.0] * 4, "[2*2]") + arr(p + "_x0_initial", pl["x0"], "[NX]")
+    s += arr(p + "_freq_hz", pl["freq"], "[N_MODES]") + arr(p + "_zeta", pl["zeta"], "[N_MODES]")
+    return s + "\n#endif\n"
+
+
+def closed_loop(pl, ctrl_d, n, x0, seed):
+    """The contract's loop: y_k = C x_k; u_k = step(y_k[0]); F_k; x_{k+1} = Ad x_k + Bd [u_k, F_k]."""
+    blocks = plant_blocks(pl)
+    cs = [x for row in pl["c_sensor"] for x in row]
+    ct = [x for row in pl["c_tip"] for x in row]
+    x = list(x0)
+    ctrl = Ctrl(ctrl_d)
+    rows = []
+    for k in range(n):
+        sensor = sum(a * b for a, b in zip(cs, x))
+        tip = sum(a * b for a, b in zip(ct, x))
+        u = ctrl.step(sensor)
+        f = 0.0 if seed is None else pl["noise_std"] * normal(seed, k // pl["hold"])
+        nx = []
+        for i, (ad, bd) in enumerate(blocks):
+            e, ed = x[2 * i], x[2 * i + 1]
+            nx += [ad[0][0] * e + ad[0][1] * ed + bd[0][0] * u + bd[0][1] * f,
+                   ad[1][0] * e + ad[1][1] * ed + bd[1][0] * u + bd[1][1] * f]
+        x = nx
+        rows.append((tip, sensor, u, ctrl.fault))
+    return rows
+
+
+def reference_header():
+    # Controller sequences over a fixed, in-range input pattern (the faults are tested in C++ directly).
+    ys = [0.5 * math.sin(0.37 * k) + 0.2 * math.cos(1.3 * k) for k in range(40)]
+    lin = Ctrl(LINEAR)
+    lin_u = [lin.step(y) for y in ys]
+    sgn = Ctrl(SIGN)
+    sgn_u = [sgn.step(y) for y in ys]
+    s = BANNER + "#ifndef SB_FIXTURE_REFERENCE_H\n#define SB_FIXTURE_REFERENCE_H\n\n"
+    s += "#define SB_FIXTURE_REFERENCE_N_CTRL %d\n" % len(ys)
+    s += arr("sb_fixture_reference_ctrl_y", ys, "[N_CTRL] sensor samples")
+    s += arr("sb_fixture_reference_linear_u", lin_u, "[N_CTRL] fixture_linear's applied voltage")
+    s += arr("sb_fixture_reference_sign_u", sgn_u, "[N_CTRL] fixture_sign's applied voltage")
+    n = 300
+    for name, x0, seed in (("initial", PLANT["x0"], None), ("noise", [0.0] * 6, 7)):
+        rows = closed_loop(PLANT, LQG, n, x0, seed)
+        s += "\n/* closed loop fixture_lqg + fixture_plant, %s, %d steps */\n" % (name, n)
+        for col, j in (("tip", 0), ("sensor", 1), ("u", 2)):
+            s += arr("sb_fixture_reference_%s_%s" % (name, col), [r[j] for r in rows], "[N_LOOP]")
+    s += "#define SB_FIXTURE_REFERENCE_N_LOOP %d\n#define SB_FIXTURE_REFERENCE_NOISE_SEED 7\n" % n
+    return s + "\n#endif\n"
+
+
+def write(name, text):
+    path = os.path.join(OUT, name)
+    tmp = path + ".tmp"
+    with open(tmp, "w", newline="\n") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def rng_report():
+    for seed in (0, 1, 1234567, 0xFFFFFFFFFFFFFFFF):
+        print("seed %d:" % seed)
+        for i in range(3):
+            print("  splitmix64(i=%d) = 0x%016XULL  uniform = %s" % (i, splitmix64(seed, i), fmt(uniform(seed, i))))
+        for j in (0, 1, 2, 1000):
+            print("  g_%d = %s" % (j, fmt(normal(seed, j))))
+
+
+def main():
+    if "--rng" in sys.argv:
+        rng_report()
+        return
+    os.makedirs(OUT, exist_ok=True)
+    for d in (LINEAR, SIGN, LQG):
+        write("smartbeam_%s.h" % d["id"], controller_header(d))
+    write("smartbeam_fixture_plant.h", plant_header(PLANT))
+    write("smartbeam_fixture_reference.h", reference_header())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,209 @@
+// Controller tests: the contract's step against an independent Python transcription (make_fixtures.py),
+// saturation with the applied voltage fed to the update, the on/off window and sign law, the fault latch and
+// reset, the open controller. Double and float.
+#include <cmath>
+#include <limits>
+
+#include "check.hpp"
+#include "fixtures.hpp"
+#include "smartbeam_fixture_reference.h"
+
+using namespace smartbeam;
+
+namespace {
+
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+const double kInf = std::numeric_limits<double>::infinity();
+
+template <class Scalar>
+void reference_sequences(double tol) {
+  auto lin = make_controller<fixture::Linear, Scalar>();
+  auto sgn = make_controller<fixture::Sign, Scalar>();
+  static_assert(decltype(lin)::nz == 3 && decltype(sgn)::nz == 1, "fixture dimensions");
+  for (int k = 0; k < SB_FIXTURE_REFERENCE_N_CTRL; ++k) {
+    const Scalar y = static_cast<Scalar>(sb_fixture_reference_ctrl_y[k]);
+    CHECK_NEAR(lin.step(y), sb_fixture_reference_linear_u[k], tol);
+    // The sign law's outputs are exactly 0 or +-U_MAX (A = 1.5 saturates to 1): equal in any precision.
+    CHECK(sgn.step(y) == static_cast<Scalar>(sb_fixture_reference_sign_u[k]));
+  }
+  CHECK(lin.steps() == SB_FIXTURE_REFERENCE_N_CTRL);
+  CHECK(lin.fault() == Fault::none && sgn.fault() == Fault::none);
+  // After a reset the same inputs give the same outputs.
+  lin.reset();
+  for (int k = 0; k < SB_FIXTURE_REFERENCE_N_CTRL; ++k)
+    CHECK_NEAR(lin.step(static_cast<Scalar>(sb_fixture_reference_ctrl_y[k])), sb_fixture_reference_linear_u[k], tol);
+}
+
+// The update uses the saturated voltage: redo one step by hand from the controller's own (rounded) matrices.
+template <class Scalar>
+void saturation_feeds_update() {
+  auto c = make_controller<fixture::Linear, Scalar>();
+  using V = typename decltype(c)::StateVector;
+  const Scalar y = Scalar(4.9);  // in range (Y_MAX = 5), large enough that |v| > U_MAX = 2 once the law is on
+  for (int k = 0; k < 6; ++k) {
+    const V z = c.state();
+    const V zc = c.F() * z + c.G() * y;
+    const Scalar v = c.H().dot(zc) + c.J() * y;
+    const Scalar u_law = c.in_window(c.steps()) ? v : Scalar(0);
+    const Scalar u = c.step(y);
+    const Scalar u_sat = std::min(std::max(u_law, -c.u_max_v()), c.u_max_v());
+    CHECK(std::abs(u) <= c.u_max_v());
+    CHECK_NEAR(u, u_sat, 1e-6 * c.u_max_v());
+    const V z_applied = c.P() * zc + c.Q() * u_sat + c.S() * y;
+    const V z_requested = c.P() * zc + c.Q() * u_law + c.S() * y;
+    CHECK((c.state() - z_applied).norm() <= Scalar(1e-5) * (Scalar(1) + z_applied.norm()));
+    if (std::abs(u_law) > c.u_max_v() + Scalar(1e-3)) {
+      CHECK((c.state() - z_requested).norm() > Scalar(1e-6));  // Q != 0: the difference is visible
+    }
+  }
+  // The first two steps are outside the window (START = 2): 0 V. Then the law saturates at +-U_MAX.
+  auto d = make_controller<fixture::Linear, Scalar>();
+  CHECK(d.step(y) == Scalar(0));
+  CHECK(d.step(y) == Scalar(0));
+  bool saw_clamp = false;
+  for (int k = 0; k < 20; ++k) saw_clamp |= std::abs(d.step(y)) == d.u_max_v();
+  CHECK(saw_clamp);
+}
+
+template <class Scalar>
+void sign_law_window() {
+  auto c = make_controller<fixture::Sign, Scalar>();  // A = 1.5 > U_MAX = 1, window 3 <= k < 10
+  // sign(0) = 0: a zero input keeps the state and the output at exactly 0, inside the window too.
+  for (int k = 0; k < 12; ++k) CHECK(c.step(Scalar(0)) == Scalar(0));
+  CHECK(c.steps() == 12);
+  c.reset();
+  CHECK(c.steps() == 0);
+  for (int k = 0; k < 14; ++k) {
+    const Scalar u = c.step(Scalar(0.25));  // v = zc = z + 0 > 0 from step 1 on (z = 0.5 z + y)
+    if (k >= 3 && k < 10) {
+      CHECK(u == Scalar(1));  // A sign(v) = 1.5, clamped to U_MAX
+    } else {
+      CHECK(u == Scalar(0));  // outside [START, STOP): 0 V, the state still updates
+    }
+  }
+  CHECK_NEAR(c.state()(0), 0.5, 1e-3);  // z -> y / (1 - 0.5), updated outside the window as well
+  c.reset();
+  for (int k = 0; k < 5; ++k) c.step(Scalar(-0.25));
+  CHECK(c.step(Scalar(-0.25)) == Scalar(-1));
+  // The helper itself.
+  CHECK(detail::sign(Scalar(0)) == Scalar(0));
+  CHECK(detail::sign(-Scalar(0)) == Scalar(0));
+  CHECK(detail::sign(Scalar(3)) == Scalar(1));
+  CHECK(detail::sign(Scalar(-1e-30)) == Scalar(-1));
+  CHECK(std::isnan(detail::sign(std::numeric_limits<Scalar>::quiet_NaN())));
+}
+
+template <class Scalar>
+void fault_latch_and_reset() {
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  const Scalar inf = std::numeric_limits<Scalar>::infinity();
+  auto c = make_controller<fixture::Linear, Scalar>();
+  for (int k = 0; k < 5; ++k) c.step(Scalar(0.3));
+  const auto z_before = c.state();
+  CHECK(c.step(nan) == Scalar(0));
+  CHECK(c.fault() == Fault::non_finite_input);
+  CHECK(c.fault_code() == 1);
+  CHECK(c.steps() == 5);  // a faulted step is not a step
+  // Latched: valid samples give 0 V and change nothing.
+  for (int k = 0; k < 3; ++k) CHECK(c.step(Scalar(0.3)) == Scalar(0));
+  CHECK(c.fault() == Fault::non_finite_input);
+  CHECK(c.state() == z_before);
+  CHECK(c.steps() == 5);
+  // A later, different fault does not overwrite the first.
+  c.step(Scalar(100));
+  CHECK(c.fault() == Fault::non_finite_input);
+  c.reset();
+  CHECK(c.fault() == Fault::none && c.steps() == 0 && c.state().isZero(0));
+
+  c.step(inf);
+  CHECK(c.fault_code() == 1);
+  c.reset();
+  c.step(-inf);
+  CHECK(c.fault_code() == 1);
+  c.reset();
+  // Range: abs(y) > Y_MAX (= 5) faults, abs(y) == Y_MAX does not.
+  c.step(Scalar(5));
+  c.step(Scalar(-5));
+  CHECK(c.fault() == Fault::none);
+  CHECK(c.step(Scalar(-5.001)) == Scalar(0));
+  CHECK(c.fault() == Fault::input_out_of_range);
+  CHECK(c.fault_code() == 2);
+  c.reset();
+  CHECK(c.fault() == Fault::none);
+  // After a reset the controller is as new.
+  auto fresh = make_controller<fixture::Linear, Scalar>();
+  for (int k = 0; k < 10; ++k) CHECK(c.step(Scalar(0.1) * Scalar(k)) == fresh.step(Scalar(0.1) * Scalar(k)));
+}
+
+// Fault 3: a law output that is not finite (here a huge feedthrough overflowing, or NaN in the law's input).
+void fault_non_finite_state() {
+  const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {1.0}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0};
+  const double J_huge[1] = {1e308};
+  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J_huge, P, Q, S};
+  Controller<double, 1> c(s);
+  CHECK(c.step(1.0) == 300.0);  // 1e308: finite, clamped
+  CHECK(c.step(5.0) == 0.0);    // 5e308 = inf
+  CHECK(c.fault() == Fault::non_finite_state);
+  CHECK(c.fault_code() == 3);
+  CHECK(c.steps() == 1);
+  c.reset();
+  CHECK(c.fault() == Fault::none);
+  // Outside the window the law is silent, so the contract raises no fault even for a non-finite v.
+  s.on_start_step = 100;
+  Controller<double, 1> late(s);
+  CHECK(late.step(5.0) == 0.0);
+  CHECK(late.fault() == Fault::none);
+  // A NaN in the state under the sign law: sign(NaN) is NaN, so fault 3 (not a silent 0 V).
+  const double H_nan[1] = {kNaN};
+  const double J0[1] = {0.0};
+  ControllerSpec t{"t", "v", "h", 1, 1000.0, 1e-3, 1, 250.0, 0, -1, 300.0, 10.0, F, G, H_nan, J0, P, Q, S};
+  Controller<float, 1> sg(t);
+  CHECK(sg.step(1.0f) == 0.0f);
+  CHECK(sg.fault() == Fault::non_finite_state);
+  (void)kInf;
+}
+
+template <class Scalar>
+void open_controller() {
+  OpenController<Scalar> o;
+  for (int k = 0; k < 5; ++k) CHECK(o.step(Scalar(1e6) * Scalar(k)) == Scalar(0));  // no range by default
+  CHECK(o.fault() == Fault::none && o.steps() == 5);
+  CHECK(o.step(std::numeric_limits<Scalar>::quiet_NaN()) == Scalar(0));
+  CHECK(o.fault() == Fault::non_finite_input);
+  CHECK(o.step(Scalar(0)) == Scalar(0) && o.fault() == Fault::non_finite_input && o.steps() == 5);
+  o.reset();
+  CHECK(o.fault() == Fault::none && o.steps() == 0);
+  OpenController<Scalar> r(Scalar(2));
+  r.step(Scalar(2));
+  CHECK(r.fault() == Fault::none);
+  r.step(Scalar(-2.5));
+  CHECK(r.fault() == Fault::input_out_of_range);
+}
+
+void spec_copy() {
+  const ControllerSpec s = fixture::Linear::spec();
+  CHECK(s.nz == 3 && s.law == 0 && s.on_start_step == 2 && s.on_stop_step == -1);
+  CHECK(s.u_max_v == 2.0 && s.y_max_v == 5.0 && s.rate_hz == 5000.0);
+  auto c = make_controller<fixture::Linear, float>();
+  CHECK(c.F()(1, 0) == -0.1f && c.F()(0, 1) == 0.05f);  // row-major header -> (row, col)
+  CHECK(c.P()(2, 0) == -0.02f && c.H()(2) == 2.0f && c.J() == 0.25f);
+  CHECK(fixture::Sign::spec().on_stop_step == 10 && fixture::Sign::LAW == 1);
+}
+
+}  // namespace
+
+int main() {
+  reference_sequences<double>(1e-14);
+  reference_sequences<float>(2e-5);  // |u| < 1, 3 states, contraction ~0.95: a few float ulps accumulate
+  saturation_feeds_update<double>();
+  saturation_feeds_update<float>();
+  sign_law_window<double>();
+  sign_law_window<float>();
+  fault_latch_and_reset<double>();
+  fault_latch_and_reset<float>();
+  fault_non_finite_state();
+  open_controller<double>();
+  open_controller<float>();
+  spec_copy();
+  return smartbeam_test::report("test_controller");
+}
