@@ -8,6 +8,7 @@ white noise) written here in plain Python floats. The C++ tests compare the firm
 
     python3 firmware/tests/make_fixtures.py        # rewrites the fixtures (deterministic: same bytes each run)
     python3 firmware/tests/make_fixtures.py --rng  # prints the RNG reference values hard-coded in test_noise.cpp
+    python3 firmware/tests/make_fixtures.py --standin DIR  # made-up headers with the built-in names (see standin)
 """
 import math
 import os
@@ -234,9 +235,46 @@ def rng_report():
             print("  g_%d = %s" % (j, fmt(normal(seed, j))))
 
 
+def standin(out):
+    """Headers with the built-in names and shapes (13-mode plant at 10 kHz, NZ = 8 LQG) but made-up numbers,
+    to build and exercise smartbeam-loop, the benchmark and the bindings before the real generator has run:
+    cmake -DSMARTBEAM_GENERATED_DIR=<out> ... Never commit them into firmware/generated/."""
+    global RATE, TS
+    RATE, TS = 10000.0, 1.0e-4
+    os.makedirs(out, exist_ok=True)
+    freq = [11.7, 73.0, 205.0, 402.0, 665.0, 993.0, 1387.0, 1847.0, 2372.0, 2960.0, 3200.0, 3618.0, 4340.0]
+    m = len(freq)
+    pl = dict(id="plant", freq=freq, zeta=[0.0171, 0.0072, 0.0042, 0.0041] + [0.005] * (m - 4),
+              b_acc=[[0.5 * (-1) ** i, 20.0 * (-1) ** i] for i in range(m)],
+              c_sensor=[[0.4 * (-1) ** i, 0.0] for i in range(m)], c_tip=[[0.003 / (i + 1), 0.0] for i in range(m)],
+              x0=[1.5e-3 / 0.003 if i == 0 else 0.0 for i in range(2 * m)], noise_std=0.02, hold=10)
+    text = plant_header(pl).replace("SB_PLANT_H", "SMARTBEAM_PLANT_H")
+    with open(os.path.join(out, "smartbeam_plant.h"), "w") as fh:
+        fh.write(text)
+    n = 8
+    eye = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    lqg = dict(nz=n, law=0, amp=0.0, start=0, stop=-1, u_max=300.0, y_max=50.0, F=eye, G=[0.0] * n,
+               H=[-5.0 / (i + 1) for i in range(n)], J=0.0,
+               P=[[0.99 if i == j else (0.001 if j == i + 1 else 0.0) for j in range(n)] for i in range(n)],
+               Q=[1e-4] * n, S=[0.01 * (i + 1) for i in range(n)])
+    cgvf = dict(nz=1, law=0, amp=0.0, start=0, stop=-1, u_max=300.0, y_max=50.0, F=[[1.0]], G=[0.0],
+                H=[-0.4], J=-0.4, P=[[0.9]], Q=[0.0], S=[0.1])
+    cavf = dict(nz=2, law=1, amp=250.0, start=0, stop=2000, u_max=300.0, y_max=50.0, F=
+                [[1.0, 0.0], [0.0, 1.0]], G=[0.0, 0.0], H=[0.0, -1.0], J=0.0, P=[[0.99, 1e-4], [-5.0, 0.99]],
+                Q=[0.0, 0.0], S=[0.0, 1.0])
+    for name, d in (("lqg_x", lqg), ("lqg_y", lqg), ("cgvf", cgvf), ("cavf", cavf)):
+        for scen in ("initial", "white_noise"):
+            dd = dict(d, id=name + "_" + scen)
+            with open(os.path.join(out, "smartbeam_%s.h" % dd["id"]), "w") as fh:
+                fh.write(controller_header(dd))
+
+
 def main():
     if "--rng" in sys.argv:
         rng_report()
+        return
+    if "--standin" in sys.argv:
+        standin(sys.argv[sys.argv.index("--standin") + 1])
         return
     os.makedirs(OUT, exist_ok=True)
     for d in (LINEAR, SIGN, LQG):

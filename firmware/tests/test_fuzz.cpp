@@ -22,26 +22,26 @@ using namespace smartbeam;
 
 namespace {
 
+// Mostly healthy samples (so the states evolve over long stretches), with rare hostile ones: about 1 in 170
+// steps faults, and a faulted controller is reset after ~20 steps on average.
 template <class Scalar>
-Scalar draw(std::mt19937_64& rng, Scalar y_max, bool* reset) {
-  std::uniform_int_distribution<int> kind(0, 99);
+Scalar draw(std::mt19937_64& rng, Scalar y_max, bool faulted, bool* reset) {
+  std::uniform_int_distribution<int> kind(0, 999);
   std::normal_distribution<double> normal(0.0, 1.0);
   const double ym = std::isfinite(static_cast<double>(y_max)) ? static_cast<double>(y_max) : 10.0;
-  *reset = false;
-  switch (kind(rng)) {
-    case 0: return std::numeric_limits<Scalar>::quiet_NaN();
-    case 1: return -std::numeric_limits<Scalar>::quiet_NaN();
-    case 2: return std::numeric_limits<Scalar>::infinity();
-    case 3: return -std::numeric_limits<Scalar>::infinity();
-    case 4: return y_max;
-    case 5: return -y_max;
-    case 6: return std::numeric_limits<Scalar>::denorm_min();
-    case 7: return std::numeric_limits<Scalar>::max();
-    case 8: return static_cast<Scalar>(ym * (1.0 + 1e-6 + std::abs(normal(rng))));
-    case 9: *reset = true; return Scalar(0);
-    case 10: return static_cast<Scalar>(ym * 0.999 * (normal(rng) > 0 ? 1 : -1));
-    default: return static_cast<Scalar>(0.2 * ym * normal(rng));
-  }
+  const int c = kind(rng);
+  *reset = (faulted && c % 20 == 0) || c == 999;
+  if (*reset) return Scalar(0);
+  if (c < 1) return std::numeric_limits<Scalar>::quiet_NaN();
+  if (c < 2) return -std::numeric_limits<Scalar>::quiet_NaN();
+  if (c < 3) return std::numeric_limits<Scalar>::infinity();
+  if (c < 4) return -std::numeric_limits<Scalar>::infinity();
+  if (c < 5) return std::numeric_limits<Scalar>::max();
+  if (c < 6) return static_cast<Scalar>(-ym * (1.0 + 1e-6 + std::abs(normal(rng))));
+  if (c < 16) return (c % 2 ? Scalar(1) : Scalar(-1)) * y_max;  // exactly at the range: no fault
+  if (c < 26) return std::numeric_limits<Scalar>::denorm_min();
+  if (c < 36) return static_cast<Scalar>(ym * 0.999 * (normal(rng) > 0 ? 1 : -1));
+  return static_cast<Scalar>(0.2 * ym * normal(rng));
 }
 
 template <class Ctrl>
@@ -52,7 +52,7 @@ long fuzz(Ctrl& c, std::uint64_t seed, long n) {
   c.reset();
   for (long i = 0; i < n; ++i) {
     bool reset = false;
-    const Scalar y = draw<Scalar>(rng, c.y_max_v(), &reset);
+    const Scalar y = draw<Scalar>(rng, c.y_max_v(), c.faulted(), &reset);
     if (reset) {
       c.reset();
       bad += c.fault() != Fault::none || c.steps() != 0;
@@ -78,7 +78,10 @@ long fuzz(Ctrl& c, std::uint64_t seed, long n) {
     ++faults[static_cast<int>(after)];
   }
   CHECK(bad == 0);
-  CHECK(faults[1] > 0 && faults[2] > 0);  // the draws did reach the fault paths
+  // The draws did reach the fault paths (no range fault without a finite range: the open loop's default).
+  const bool range = std::isfinite(static_cast<double>(c.y_max_v()));
+  if (!CHECK(faults[1] > 0 && (faults[2] > 0 || !range) && faults[0] > n / 2))
+    std::fprintf(stderr, "  %s: fault histogram %ld %ld %ld %ld\n", c.symbol(), faults[0], faults[1], faults[2], faults[3]);
   return bad;
 }
 

@@ -40,6 +40,7 @@ SMARTBEAM_CONTROLLER_DATA(CavfWhiteNoise, SB_CAVF_WHITE_NOISE, sb_cavf_white_noi
 // The open loop has no header; this tag stands for it in visit_controller().
 struct OpenData {
   static constexpr int NZ = 0;
+  static constexpr int LAW = 0;  // 0 V is a linear law
 };
 
 // A controller type and its factory for a tag (a generated traits struct or OpenData).

@@ -1,0 +1,155 @@
+// Timing of the firmware's hot paths (built by CMake, not run by ctest): ns per controller step, and ns per
+// closed-loop step (LQG-x + truth plant) with the block-diagonal plant and with the dense one, float and double.
+// Prints one JSON object. Method: for each case, a warm-up, then `reps` timed repetitions of `n` steps, the
+// median per-step time reported (the minimum too); inputs depend on the previous output so nothing can be hoisted,
+// and every result goes to a volatile sink so nothing can be dropped.
+//
+//   smartbeam-bench-loop [--steps N] [--reps R]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "smartbeam/builtin.hpp"
+
+namespace sb = smartbeam;
+namespace bi = smartbeam::builtin;
+
+namespace {
+
+volatile double g_sink = 0;
+
+template <class T>
+inline void do_not_optimize(const T& v) {
+#if defined(__GNUC__)
+  asm volatile("" : : "g"(&v) : "memory");
+#else
+  g_sink = g_sink + static_cast<double>(v);
+#endif
+}
+
+struct Timing {
+  double median_ns, min_ns;
+};
+
+template <class Fn>
+Timing time_it(Fn&& body, long n, int reps) {
+  body(n / 4 + 1);  // warm-up (caches, branch predictors, frequency)
+  std::vector<double> per;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    body(n);
+    const auto t1 = std::chrono::steady_clock::now();
+    per.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / static_cast<double>(n));
+  }
+  std::sort(per.begin(), per.end());
+  return {per[per.size() / 2], per.front()};
+}
+
+// A controller alone on a synthetic sensor signal (a slow sine plus a feedback of its own output, so the input
+// of step k depends on step k-1).
+template <class Tag, class Scalar>
+Timing bench_controller(long n, int reps) {
+  auto c = bi::ControllerOf<Tag, Scalar>::make();
+  return time_it(
+      [&](long m) {
+        c.reset();
+        Scalar y = Scalar(0.1), s = Scalar(0);
+        for (long k = 0; k < m; ++k) {
+          const Scalar u = c.step(y);
+          s += u;
+          y = Scalar(0.1) * std::sin(Scalar(1e-3) * static_cast<Scalar>(k & 4095)) + Scalar(1e-6) * u;
+        }
+        do_not_optimize(s);
+        g_sink = g_sink + static_cast<double>(s);
+      },
+      n, reps);
+}
+
+// The plant alone (block or dense): one output + one advance per step.
+template <class Plant>
+Timing bench_plant(long n, int reps) {
+  using Scalar = typename Plant::scalar_type;
+  Plant p(bi::PlantData::spec());
+  return time_it(
+      [&](long m) {
+        p.reset(sb_plant_x0_initial);
+        Scalar acc = Scalar(0);
+        for (long k = 0; k < m; ++k) {
+          const auto y = p.output();
+          p.advance(Scalar(-0.5) * y.sensor_v, Scalar(0));
+          acc += y.tip_m;
+        }
+        do_not_optimize(acc);
+        g_sink = g_sink + static_cast<double>(acc);
+      },
+      n, reps);
+}
+
+// The closed loop of the contract (y = C x; u = controller(y0); x = Ad x + Bd [u, F]) with the white-noise
+// force, through the same ClosedLoop runner the executable uses, samples to a sink that keeps a sum only.
+template <class Tag, class Plant>
+Timing bench_loop(long n, int reps) {
+  using Scalar = typename Plant::scalar_type;
+  Plant p(bi::PlantData::spec());
+  auto c = bi::ControllerOf<Tag, Scalar>::make();
+  const sb::PlantSpec ps = bi::PlantData::spec();
+  return time_it(
+      [&](long m) {
+        p.reset();
+        c.reset();
+        sb::WhiteNoiseForce<Scalar> f(1, ps.noise_std_n, ps.noise_hold_steps);
+        auto loop = sb::make_loop(p, c, f, ps.ts_s);
+        Scalar acc = Scalar(0);
+        loop.run(m, [&](const sb::LoopSample<Scalar>& s) { acc += s.tip_m + s.u_v; });
+        do_not_optimize(acc);
+        g_sink = g_sink + static_cast<double>(acc);
+      },
+      n, reps);
+}
+
+void field(std::string* s, const char* key, Timing t, bool last = false) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "\"%s\":{\"median\":%.3f,\"min\":%.3f}%s", key, t.median_ns, t.min_ns,
+                last ? "" : ",");
+  *s += buf;
+}
+
+template <class Scalar>
+std::string bench_scalar(long n, int reps) {
+  using Block = sb::BlockPlantFor<bi::PlantData, Scalar>;
+  using Dense = sb::DensePlantFor<bi::PlantData, Scalar>;
+  std::string s = "{";
+  field(&s, "controller_lqg_x", bench_controller<bi::LqgXWhiteNoise, Scalar>(n, reps));
+  field(&s, "controller_lqg_y", bench_controller<bi::LqgYWhiteNoise, Scalar>(n, reps));
+  field(&s, "controller_cgvf", bench_controller<bi::CgvfWhiteNoise, Scalar>(n, reps));
+  field(&s, "controller_cavf", bench_controller<bi::CavfWhiteNoise, Scalar>(n, reps));
+  field(&s, "plant_block", bench_plant<Block>(n, reps));
+  field(&s, "plant_dense", bench_plant<Dense>(n, reps));
+  field(&s, "loop_lqg_x_block", bench_loop<bi::LqgXWhiteNoise, Block>(n, reps));
+  field(&s, "loop_lqg_x_dense", bench_loop<bi::LqgXWhiteNoise, Dense>(n, reps), true);
+  return s + "}";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  long n = 200000;
+  int reps = 7;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (std::strcmp(argv[i], "--steps") == 0) n = std::max(1000L, std::atol(argv[i + 1]));
+    if (std::strcmp(argv[i], "--reps") == 0) reps = std::max(1, std::atoi(argv[i + 1]));
+  }
+  std::string s = "{\"unit\":\"ns per step\",\"steps\":" + std::to_string(n) + ",\"reps\":" + std::to_string(reps);
+  s += ",\"n_modes\":" + std::to_string(bi::PlantData::N_MODES);
+  s += ",\"nz_lqg_x\":" + std::to_string(bi::LqgXWhiteNoise::NZ);
+  s += ",\"float64\":" + bench_scalar<double>(n, reps);
+  s += ",\"float32\":" + bench_scalar<float>(n, reps);
+  s += "}\n";
+  std::fputs(s.c_str(), stdout);
+  return g_sink == 12345.678 ? 1 : 0;  // uses the sink; never true in practice
+}

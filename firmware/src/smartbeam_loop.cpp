@@ -1,0 +1,285 @@
+// smartbeam-loop: the native fixed-rate closed loop of the built-in case (software in the loop).
+//
+//   smartbeam-loop --controller LQG-x|LQG-y|CGVF|CAVF|open --scenario initial|white-noise
+//                  [--seed N] [--duration S] [--out FILE.csv] [--scalar double|float]
+//
+// Picks the generated header for (controller, scenario), runs the contract's loop (GENERATED_HEADERS.md) on the
+// block-diagonal truth plant, and prints a one-line JSON summary. initial: from sb_plant_x0_initial, no force;
+// white-noise: from rest, tip force NOISE_STD_N * g_{floor(k / HOLD)} for the seed. With --out, writes the
+// record as CSV (t_s,tip_m,sensor_v,control_v,fault; %.17g), to a temporary file renamed into place at the end,
+// so a failed run never leaves a half file.
+//
+// Summary: tip_std_mm and voltage_std_v are population standard deviations (ddof = 0) over the whole record for
+// the initial field and over the record after its first tenth (k >= floor(n / 10)) for white noise;
+// peak_voltage_v is max |u| over the whole record; settling_5pct_s (initial field only) is the last time at which
+// |tip| > 5 % of |tip(0)|, 0 if never. Exit codes: 0 ok, 1 run/I/O failure, 2 bad arguments.
+//
+// The loop runs in blocks into fixed buffers; the CSV and the statistics are done between blocks, never inside
+// the control path.
+#include <cerrno>
+#include <cinttypes>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include <unistd.h>
+
+#include "smartbeam/builtin.hpp"
+
+namespace sb = smartbeam;
+namespace bi = smartbeam::builtin;
+
+namespace {
+
+constexpr int kBad = 2;
+constexpr double kMaxDurationS = 86400.0;
+
+const char kUsage[] =
+    "usage: smartbeam-loop --controller NAME --scenario initial|white-noise [--seed N] [--duration S]\n"
+    "                      [--out FILE.csv] [--scalar double|float]\n"
+    "  --controller  LQG-x, LQG-y, CGVF, CAVF or open\n"
+    "  --scenario    initial (released from the initial field, no force) or white-noise (tip force from rest)\n"
+    "  --seed        white-noise seed, an unsigned 64-bit integer (default 1)\n"
+    "  --duration    record length in s, > 0 and <= 86400 (default 2)\n"
+    "  --out         write the record as CSV (t_s,tip_m,sensor_v,control_v,fault)\n"
+    "  --scalar      arithmetic of the controller and plant (default double)\n"
+    "Prints a one-line JSON summary on stdout.\n";
+
+struct Options {
+  bi::Name name = bi::Name::open;
+  bi::Scenario scenario = bi::Scenario::initial;
+  std::uint64_t seed = 1;
+  double duration_s = 2.0;
+  std::string out;
+  bool use_float = false;
+};
+
+int bad(const char* fmt, const char* a, const char* b = "") {
+  std::fprintf(stderr, "smartbeam-loop: error: ");
+  std::fprintf(stderr, fmt, a, b);
+  std::fprintf(stderr, "\n%s", kUsage);
+  return kBad;
+}
+
+bool parse_u64(const char* s, std::uint64_t* out) {
+  if (*s < '0' || *s > '9') return false;  // no sign, no blanks, not empty
+  errno = 0;
+  char* end = nullptr;
+  const unsigned long long v = std::strtoull(s, &end, 10);
+  if (errno == ERANGE || *end != '\0') return false;
+  *out = static_cast<std::uint64_t>(v);
+  return true;
+}
+
+bool parse_double(const char* s, double* out) {
+  if (*s == '\0') return false;
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(s, &end);
+  if (errno == ERANGE || *end != '\0') return false;
+  *out = v;
+  return true;
+}
+
+// Returns -1 on success, else the exit code (0 for --help).
+int parse(int argc, char** argv, Options* o) {
+  bool have_name = false, have_scenario = false;
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    if (arg == "-h" || arg == "--help") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (arg.compare(0, 2, "--") != 0) return bad("unexpected argument '%s'%s", argv[i]);
+    std::string key = arg, value;
+    bool inline_value = false;
+    const std::size_t eq = arg.find('=');
+    if (eq != std::string::npos) {
+      key = arg.substr(0, eq);
+      value = arg.substr(eq + 1);
+      inline_value = true;
+    }
+    if (key != "--controller" && key != "--scenario" && key != "--seed" && key != "--duration" && key != "--out" &&
+        key != "--scalar")
+      return bad("unknown option '%s'%s", key.c_str());
+    if (!inline_value) {
+      if (i + 1 >= argc) return bad("option %s needs a value%s", key.c_str());
+      value = argv[++i];
+    }
+    const char* v = value.c_str();
+    if (key == "--controller") {
+      if (!bi::parse_name(v, &o->name))
+        return bad("--controller '%s' is not one of LQG-x, LQG-y, CGVF, CAVF, open%s", v);
+      have_name = true;
+    } else if (key == "--scenario") {
+      if (!bi::parse_scenario(v, &o->scenario)) return bad("--scenario '%s' is not initial or white-noise%s", v);
+      have_scenario = true;
+    } else if (key == "--seed") {
+      if (!parse_u64(v, &o->seed)) return bad("--seed '%s' is not an integer in [0, 2^64 - 1]%s", v);
+    } else if (key == "--duration") {
+      double d = 0;
+      if (!parse_double(v, &d) || !std::isfinite(d) || !(d > 0.0) || d > kMaxDurationS)
+        return bad("--duration '%s' is not a number of seconds in (0, 86400]%s", v);
+      o->duration_s = d;
+    } else if (key == "--out") {
+      if (value.empty()) return bad("--out needs a file name%s%s", "");
+      o->out = value;
+    } else if (key == "--scalar") {
+      if (value == "double" || value == "float64") {
+        o->use_float = false;
+      } else if (value == "float" || value == "float32") {
+        o->use_float = true;
+      } else {
+        return bad("--scalar '%s' is not double or float%s", v);
+      }
+    }
+  }
+  if (!have_name) return bad("--controller is required%s%s", "");
+  if (!have_scenario) return bad("--scenario is required%s%s", "");
+  return -1;
+}
+
+// Running mean and variance (Welford), for the standard deviations over a record of any length.
+struct Stat {
+  double n = 0, mean = 0, m2 = 0;
+  void add(double x) {
+    n += 1;
+    const double d = x - mean;
+    mean += d / n;
+    m2 += d * (x - mean);
+  }
+  double std_pop() const { return n > 0 ? std::sqrt(m2 / n) : 0.0; }
+};
+
+void json_number(std::string* s, const char* key, double v) {
+  char buf[64];
+  if (std::isfinite(v)) {
+    std::snprintf(buf, sizeof buf, ",\"%s\":%.17g", key, v);
+  } else {
+    std::snprintf(buf, sizeof buf, ",\"%s\":null", key);
+  }
+  *s += buf;
+}
+
+template <class Tag, class Scalar>
+int run(const Options& o) {
+  using Ctrl = bi::ControllerOf<Tag, Scalar>;
+  const sb::PlantSpec ps = bi::PlantData::spec();
+  const double rate = ps.rate_hz;
+  if (std::abs(Ctrl::rate_hz() - rate) > 1e-9 * rate) {
+    std::fprintf(stderr, "smartbeam-loop: error: the %s controller runs at %.17g Hz but the plant at %.17g Hz\n",
+                 bi::name_label(o.name), Ctrl::rate_hz(), rate);
+    return 1;
+  }
+  const double n_real = std::round(o.duration_s * rate);
+  if (n_real < 1) {
+    std::fprintf(stderr, "smartbeam-loop: error: --duration %.17g s is shorter than one sample (%.17g s)\n",
+                 o.duration_s, ps.ts_s);
+    return kBad;
+  }
+  const sb::StepIndex n = static_cast<sb::StepIndex>(n_real);
+  const bool white = o.scenario == bi::Scenario::white_noise;
+  const sb::StepIndex k_stats = white ? n / 10 : 0;  // white noise: skip the first tenth (start from rest)
+
+  std::FILE* csv = nullptr;
+  std::string tmp;
+  if (!o.out.empty()) {
+    tmp = o.out + ".tmp." + std::to_string(static_cast<long>(getpid()));
+    csv = std::fopen(tmp.c_str(), "w");
+    if (!csv) {
+      std::fprintf(stderr, "smartbeam-loop: error: cannot write %s: %s\n", tmp.c_str(), std::strerror(errno));
+      return 1;
+    }
+    std::setvbuf(csv, nullptr, _IOFBF, 1 << 16);
+    std::fputs("t_s,tip_m,sensor_v,control_v,fault\n", csv);
+  }
+
+  auto ctrl = Ctrl::make();
+  bi::ScenarioConfig<Scalar> cfg;
+  cfg.scenario = o.scenario;
+  cfg.seed = o.seed;
+
+  constexpr int kBlock = 4096;
+  static double t[kBlock];
+  static Scalar tip[kBlock], sensor[kBlock], u[kBlock];
+  static std::uint8_t fault[kBlock];
+  sb::LoopBuffers<Scalar> b;
+  b.t_s = t;
+  b.tip_m = tip;
+  b.sensor_v = sensor;
+  b.u_v = u;
+  b.fault = fault;
+
+  Stat tip_stat, u_stat;
+  double peak_u = 0, tip0 = 0, settling = 0;
+  int last_fault = 0;
+  sb::StepIndex k0 = 0;
+  bool io_ok = true;
+  bi::with_scenario_loop(ctrl, cfg, [&](auto& loop) {
+    while (k0 < n) {
+      const int m = static_cast<int>(n - k0 < kBlock ? n - k0 : kBlock);
+      loop.run_into(m, b);  // the control path: fixed buffers, nothing else
+      for (int i = 0; i < m; ++i) {
+        const sb::StepIndex k = k0 + i;
+        const double tp = static_cast<double>(tip[i]), uv = static_cast<double>(u[i]);
+        if (k == 0) tip0 = tp;
+        if (std::abs(tp) > 0.05 * std::abs(tip0)) settling = t[i];
+        if (k >= k_stats) {
+          tip_stat.add(tp);
+          u_stat.add(uv);
+        }
+        if (std::abs(uv) > peak_u) peak_u = std::abs(uv);
+        last_fault = fault[i];
+        if (csv && std::fprintf(csv, "%.17g,%.17g,%.17g,%.17g,%d\n", t[i], tp, static_cast<double>(sensor[i]), uv,
+                                static_cast<int>(fault[i])) < 0)
+          io_ok = false;
+      }
+      k0 += m;
+    }
+  });
+  if (tip0 == 0.0) settling = 0.0;  // no initial amplitude: the threshold is 0 and "exceeds" is meaningless
+
+  if (csv) {
+    io_ok = (std::fflush(csv) == 0) && io_ok && !std::ferror(csv);
+    io_ok = (std::fclose(csv) == 0) && io_ok;
+    if (io_ok && std::rename(tmp.c_str(), o.out.c_str()) != 0) io_ok = false;
+    if (!io_ok) {
+      std::fprintf(stderr, "smartbeam-loop: error: writing %s failed: %s\n", o.out.c_str(), std::strerror(errno));
+      std::remove(tmp.c_str());
+      return 1;
+    }
+  }
+
+  std::string s = "{\"controller\":\"";
+  s += bi::name_label(o.name);
+  s += "\",\"scenario\":\"";
+  s += bi::scenario_label(o.scenario);
+  s += "\",\"seed\":" + std::to_string(static_cast<unsigned long long>(o.seed));
+  json_number(&s, "duration_s", o.duration_s);
+  json_number(&s, "rate_hz", rate);
+  s += ",\"n_steps\":" + std::to_string(static_cast<long long>(n));
+  s += std::string(",\"scalar\":\"") + (o.use_float ? "float" : "double") + "\"";
+  json_number(&s, "tip_std_mm", 1e3 * tip_stat.std_pop());
+  json_number(&s, "voltage_std_v", u_stat.std_pop());
+  json_number(&s, "peak_voltage_v", peak_u);
+  if (!white) json_number(&s, "settling_5pct_s", settling);
+  s += ",\"fault\":" + std::to_string(last_fault);
+  s += "}\n";
+  std::fputs(s.c_str(), stdout);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  const int rc = parse(argc, argv, &o);
+  if (rc >= 0) return rc;
+  return bi::visit_controller(o.name, o.scenario, [&](auto tag) {
+    using Tag = decltype(tag);
+    return o.use_float ? run<Tag, float>(o) : run<Tag, double>(o);
+  });
+}
