@@ -118,7 +118,12 @@ def kalman(ss: StateSpace, plant_noise: float, sensor_noise: float):
     if not plant_noise > 0 or not sensor_noise > 0:
         raise ValueError("noise intensities must be > 0")
     Cm = ss.C[0:1]
-    L, M, _ = control.lqe(ss.A, ss.B_u, Cm, np.array([[plant_noise]]), np.array([[sensor_noise]]))
+    # Pass W = B_w q B_w^T itself (G = I): python-control forms G QN G^T, whose rounding is not exactly
+    # symmetric for large q, and then refuses it.
+    W = plant_noise * (ss.B_u @ ss.B_u.T)
+    W = 0.5 * (W + W.T)
+    n = ss.n_states
+    L, M, _ = control.lqe(ss.A, np.eye(n), Cm, W, np.array([[sensor_noise]]))
     return np.asarray(L), np.asarray(M)
 
 
