@@ -1,0 +1,919 @@
+"""Fixed-rate discretisation of the plant and the controllers, and the stability / spillover checks.
+
+Everything here feeds the generated C headers (smartbeam.headers, contract: firmware/GENERATED_HEADERS.md) and
+the Python reference of the firmware loop (smartbeam.discrete_loop).
+
+Plants (exact zero-order hold, both inputs held over the sample)
+    Every plant is a modal model discretised mode by mode: the 2x2 block of mode i, x_i = [eta_i, eta_i'],
+    ZOH-sampled with both inputs [phi_a (V), F (N)] (``expm`` of the augmented 4x4 matrix).  The plant is
+    block diagonal, so this is the exact ZOH of the whole model.  The *design* plant has the case's r flexural
+    modes (the controllers' model); the *truth* plant every FE mode up to a cut-off (extensional modes
+    included), with the design modes substituted bit for bit, so that the truth plant's flexural modes 1..r are
+    exactly the design plant's, and ``case.residual_damping`` for the others.  State order: interleaved,
+    [eta_1, eta_1', eta_2, eta_2', ...].
+
+LQR/LQG (the discrete equivalents of the continuous designs, as MATLAB's lqrd / kalmd)
+    * lqrd: the continuous cost  int x'Qx + 2x'Nu + u'Ru dt  with u held over the sample, mapped over one
+      sample by Van Loan's method (Qd, Nd, Rd; Nd != 0 even for N = 0), then the discrete Riccati equation with
+      the cross term; K = (Rd + G'XG)^-1 (G'X Phi + Nd').
+    * kalmd: the continuous plant-noise intensity W = q B_w B_w' mapped over one sample (Van Loan:
+      Wd = int_0^T e^{As} W e^{A's} ds), the sensor-noise intensity to the variance Vd = V / T of a sample,
+      then the filter's discrete Riccati equation (predictor covariance Pp).  Innovation gain
+      M = Pp C'(C Pp C' + Vd)^-1 (current estimator x[k|k]), predictor gain Lp = Phi M.
+    * Firmware form (contract): current estimator by default (one sample less delay: u_k uses y_k),
+      F = I - M C, G = M, H = -K, J = 0, P = Phi, Q = Gamma, S = 0; predictor form (option) F = I, G = 0,
+      H = -K, P = Phi - Lp C, Q = Gamma, S = Lp.  On the design plant both have the same closed-loop poles
+      (separation: eig(Phi - Gamma K) and eig(Phi (I - M C))).
+
+CGVF
+    u = -s G D(z) phi_s with D the Tustin-discretised band-limited differentiator s / (tau s + 1), corner
+    f_c = 1 / (2 pi tau) (default rate / 5: 2 kHz at 10 kHz).  One state, the low-passed sensor voltage:
+    w_{k+1} = p w_k + (1 - p) y_k, D y = k0 (y_k - w_k), p = (a - 1)/(a + 1), a = 2 tau / T, k0 = (1 - p)/T.
+    Its phase loss against the ideal derivative at a frequency f is atan(tau (2/T) tan(pi f T)) (Tustin's
+    frequency warping); the zero-order hold of the loop adds pi f T on top (reported beside it).
+
+CAVF
+    u = A sign(v) in the window.  The case's ``filter = "ideal"`` (the paper's perfect modal filter
+    v = -s c_1 eta_1') becomes the first-mode velocity *estimated by the Kalman filter* of the LQG designs
+    (same form, current or predictor), told the applied voltage: H = -s c_1 e_{eta_1'}.  ``filter = "bandpass"``
+    becomes the Tustin-discretised band-pass on the band-limited derivative,
+    2 z w1 s^2 / ((s^2 + 2 z w1 s + w1^2)(tau s + 1)), prewarped at w1.  The sign law is not linear: what is
+    checked is the linear part, the controller's own recursion z -> P F z driven by (y, u_sat), which must be
+    stable; with a stable (damped) plant the loop's signals then stay bounded for the bounded sign-law voltage,
+    but whether the law pumps energy into the residual modes is not decided by a linear check.
+
+Checks
+    A linear controller in the contract's form and a plant close the loop (no saturation)::
+
+        [x; z]+ = [[Ad + Bu (H G + J) C,  Bu H F], [(P G + S + Q (H G + J)) C,  P F + Q H F]] [x; z]
+
+    stable iff every eigenvalue has modulus < 1.  An unstable loop is described by its poles outside the unit
+    circle, each with the nearest open-loop pole (a plant mode, or the controller's own pole) in the z-plane.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.linalg as sla
+
+from .case import Case
+from .designs import CAVFDesign, LinearController, actuation_sign
+from .modal import ModalModel, Modes, modal_model, solve_modes
+from .studyconfig import StudyConfig
+
+DEFAULT_RATE_HZ = 10_000.0
+DEFAULT_TRUTH_CUTOFF_HZ = 5_000.0
+CGVF_CORNER_FRACTION = 0.2          # default differentiator corner: rate / 5
+
+# Controller ids of the generated headers: (id prefix, study name).
+CONTROLLER_NAMES = (("lqg_x", "LQG-x"), ("lqg_y", "LQG-y"), ("cgvf", "CGVF"), ("cavf", "CAVF"))
+SCENARIO_IDS = (("initial", "initial"), ("white_noise", "white-noise"))
+CONTROLLER_IDS = tuple(f"{n}_{s}" for n, _ in CONTROLLER_NAMES for s, _ in SCENARIO_IDS)
+ID_PARTS = {f"{n}_{s}": (name, sc) for n, name in CONTROLLER_NAMES for s, sc in SCENARIO_IDS}  # id -> (name, scenario)
+
+LAW_LINEAR = 0
+LAW_SIGN = 1
+
+
+class OptionError(ValueError):
+    """A discretisation / code-generation option with a value that is not allowed (names the option)."""
+
+    def __init__(self, option: str, value, allowed: str):
+        self.option = option
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"option '{option}' = {value!r}: {allowed}")
+
+
+class StabilityError(ValueError):
+    """Code generation refused: a discrete loop is unstable with the design plant, or with the truth plant
+    (spillover).  ``checks`` holds the failed :class:`StabilityCheck` objects."""
+
+    def __init__(self, message: str, checks):
+        self.checks = tuple(checks)
+        super().__init__(message)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Options and plain data
+# --------------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Options:
+    """The design options of the discretisation (all part of the generated headers' input hash)."""
+
+    rate_hz: float = DEFAULT_RATE_HZ
+    truth_cutoff_hz: float = DEFAULT_TRUTH_CUTOFF_HZ
+    predictor: bool = False
+    cgvf_corner_hz: float | None = None      # None: CGVF_CORNER_FRACTION * rate
+
+    @property
+    def ts_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def corner_hz(self) -> float:
+        return self.cgvf_corner_hz if self.cgvf_corner_hz is not None else CGVF_CORNER_FRACTION * self.rate_hz
+
+    def validate(self) -> "Options":
+        r = self.rate_hz
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or not r > 0:
+            raise OptionError("--rate", r, "must be a finite number of Hz > 0")
+        c = self.truth_cutoff_hz
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) or not c > 0:
+            raise OptionError("--truth-cutoff", c, "must be a finite number of Hz > 0")
+        if c > r / 2.0:
+            raise OptionError("--truth-cutoff", c, f"must not exceed the Nyquist frequency rate/2 = {r / 2.0:g} Hz")
+        f = self.cgvf_corner_hz
+        if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f)
+                              or not 0 < f < r / 2.0):
+            raise OptionError("--cgvf-corner", f, f"must be a number of Hz in (0, rate/2 = {r / 2.0:g})")
+        return self
+
+    def as_dict(self) -> dict:
+        """Canonical form for the input hash (the corner resolved)."""
+        return {"rate_hz": float(self.rate_hz), "truth_cutoff_hz": float(self.truth_cutoff_hz),
+                "kalman_form": "predictor" if self.predictor else "current",
+                "cgvf_corner_hz": float(self.corner_hz)}
+
+
+@dataclass(frozen=True)
+class DiscretePlant:
+    """A ZOH-discretised modal plant in the contract's interleaved state order.
+
+    ``blocks_A``/``blocks_B``: (n_modes, 2, 2) per mode (B's columns: phi_a [V], F [N]); ``C``: (2, nx), rows
+    sensor [V], tip [m]; ``D``: (2, 2) zeros.  ``design_index[i]``: the design mode (0-based) that truth mode i
+    is, or -1."""
+
+    name: str
+    rate_hz: float
+    blocks_A: np.ndarray
+    blocks_B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    freq_hz: np.ndarray
+    zeta: np.ndarray
+    kinds: tuple
+    design_index: np.ndarray
+    omega: np.ndarray
+
+    @property
+    def ts_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def n_modes(self) -> int:
+        return self.freq_hz.size
+
+    @property
+    def nx(self) -> int:
+        return 2 * self.n_modes
+
+    @property
+    def Ad(self) -> np.ndarray:
+        return sla.block_diag(*self.blocks_A) if self.n_modes else np.zeros((0, 0))
+
+    @property
+    def Bd(self) -> np.ndarray:
+        return self.blocks_B.reshape(self.nx, 2)
+
+    def open_loop_poles(self) -> np.ndarray:
+        """The discrete poles exp(s_i T) of each mode, upper half plane (one per mode)."""
+        s = -self.zeta * self.omega + 1j * self.omega * np.sqrt(np.maximum(1.0 - self.zeta ** 2, 0.0))
+        return np.exp(s * self.ts_s)
+
+    def mode_label(self, i: int) -> str:
+        kind = "flexural" if self.kinds[i] == "flexural" else "extensional/other"
+        lab = f"{self.name} mode {i + 1} ({self.freq_hz[i]:.2f} Hz, {kind}"
+        if self.design_index[i] >= 0 and self.name != "design":
+            lab += f", design mode {self.design_index[i] + 1}"
+        return lab + ")"
+
+
+@dataclass(frozen=True)
+class DiscreteController:
+    """One controller in the contract's generic form (GENERATED_HEADERS.md), plus what it is.
+
+    Arrays: F (nz, nz), G (nz,), H (nz,), J (1,), P (nz, nz), Q (nz,), S (nz,)."""
+
+    id: str
+    name: str
+    scenario: str
+    rate_hz: float
+    law: int
+    amplitude_v: float
+    on_start_step: int
+    on_stop_step: int
+    u_max_v: float
+    y_max_v: float
+    F: np.ndarray
+    G: np.ndarray
+    H: np.ndarray
+    J: np.ndarray
+    P: np.ndarray
+    Q: np.ndarray
+    S: np.ndarray
+    description: tuple = ()
+    info: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def nz(self) -> int:
+        return self.F.shape[0]
+
+    @property
+    def ts_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    def own_poles(self) -> np.ndarray:
+        """Poles of the controller's own recursion z -> P F z (its linear part, y and u_sat as inputs)."""
+        return np.linalg.eigvals(self.P @ self.F)
+
+
+@dataclass(frozen=True)
+class PoleReport:
+    """A closed-loop pole outside (or on) the unit circle and the open-loop pole nearest to it."""
+
+    pole: complex
+    radius: float
+    freq_hz: float          # |angle| / (2 pi T)
+    nearest: str            # e.g. "truth mode 12 (3297.06 Hz, extensional/other)"
+    nearest_freq_hz: float
+
+    sigma: float = 0.0      # ln(radius) / T [1/s]: the growth rate
+
+    def describe(self) -> str:
+        return (f"closed-loop pole z = {self.pole.real:.6f}{self.pole.imag:+.6f}j, radius {self.radius:.6f} "
+                f"(angle = {self.freq_hz:.1f} Hz, growth rate ln|z|/T = {self.sigma:+.4g} 1/s), "
+                f"nearest open-loop pole: {self.nearest}")
+
+
+@dataclass(frozen=True)
+class StabilityCheck:
+    controller: str
+    plant: str               # "design" / "truth"
+    what: str                # what was checked
+    stable: bool
+    max_radius: float
+    unstable: tuple = ()     # PoleReport, worst first
+
+    def verdict(self) -> str:
+        if self.stable:
+            return f"{self.controller} with the {self.plant} plant: stable ({self.what}; max pole radius {self.max_radius:.6f})"
+        worst = self.unstable[0]
+        more = f" (+{len(self.unstable) - 1} more poles outside)" if len(self.unstable) > 1 else ""
+        return (f"{self.controller} with the {self.plant} plant: UNSTABLE ({self.what}): {worst.describe()}{more}")
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Plants
+# --------------------------------------------------------------------------------------------------------------
+
+def solve_modes_fixed(fe, count: int | None = None, f_max: float | None = None) -> Modes:
+    """smartbeam.modal.solve_modes with a fixed Lanczos starting vector, so that the modes (and every number
+    generated from them) are the same bytes in every run.  ``eigsh`` without ``v0`` starts from a random
+    vector: its eigenvectors differ from run to run in the last bits, enough to change generated headers."""
+    import scipy.sparse.linalg as spla
+
+    from .modal import _normalise
+
+    n = fe.n_dof
+    if n <= 10:
+        return solve_modes(fe, count=count, f_max=f_max)      # dense path: deterministic already
+    lu = spla.splu(fe.K.tocsc())
+    opinv = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+    v0 = np.random.default_rng(20060501).standard_normal(n)
+    k = min(max(count or 0, 8), n - 2)
+    while True:
+        lam, vec = spla.eigsh(fe.K, k=k, M=fe.M, sigma=0.0, OPinv=opinv, which="LM", v0=v0)
+        order = np.argsort(lam)
+        lam, vec = lam[order], vec[:, order]
+        enough = ((count is None or lam.size >= count) and
+                  (f_max is None or np.sqrt(max(lam[-1], 0.0)) / (2 * np.pi) > f_max))
+        if enough or k >= n - 2:
+            break
+        k = min(2 * k, n - 2)
+    omega = np.sqrt(np.maximum(lam, 0.0))
+    keep = np.ones(omega.size, dtype=bool) if f_max is None else omega / (2 * np.pi) <= f_max
+    if count is not None:
+        keep[:count] = True
+        if f_max is None:
+            keep[count:] = False
+    return _normalise(fe, omega[keep], vec[:, keep])
+
+
+def design_model(case):
+    """smartbeam.model.build with :func:`solve_modes_fixed`: the BeamModel of the case, the same bytes every run."""
+    from .assembly import assemble
+    from .case import load_case
+    from .model import BeamModel
+    from .statespace import state_space
+
+    if not isinstance(case, Case):
+        case = load_case(case)
+    fe = assemble(case)
+    r = case.modes
+    count = r
+    while True:
+        modes = solve_modes_fixed(fe, count=count + 4)
+        idx = np.flatnonzero(modes.flexural)
+        if idx.size >= r:
+            idx = idx[:r]
+            break
+        if count + 4 >= fe.n_dof - 2:
+            raise ValueError(f"the model has only {idx.size} flexural modes; {r} were asked for")
+        count *= 2
+    modes = Modes(omega=modes.omega[idx], shapes=modes.shapes[:, idx], flexural=modes.flexural[idx],
+                  transverse_fraction=modes.transverse_fraction[idx])
+    mm = modal_model(case, fe, modes)
+    return BeamModel(case=case, fe=fe, modes=modes, modal=mm, ss=state_space(mm))
+
+
+def zoh_block(omega: float, zeta: float, b_act: float, f_tip: float, ts: float):
+    """Exact ZOH (Ad 2x2, Bd 2x2) of eta'' + 2 zeta omega eta' + omega^2 eta = -b phi_a + f F."""
+    M = np.zeros((4, 4))
+    M[0, 1] = 1.0
+    M[1, 0] = -omega ** 2
+    M[1, 1] = -2.0 * zeta * omega
+    M[1, 2] = -b_act
+    M[1, 3] = f_tip
+    E = sla.expm(M * ts)
+    return E[:2, :2], E[:2, 2:]
+
+
+def discrete_plant(mm: ModalModel, rate_hz: float, name: str, design_index=None) -> DiscretePlant:
+    """The exact ZOH of the modal model ``mm`` at ``rate_hz`` in the interleaved order."""
+    ts = 1.0 / rate_hz
+    r = mm.n_modes
+    Ab = np.empty((r, 2, 2))
+    Bb = np.empty((r, 2, 2))
+    for i in range(r):
+        Ab[i], Bb[i] = zoh_block(float(mm.omega[i]), float(mm.zeta[i]), float(mm.b_act[i]), float(mm.f_tip[i]), ts)
+    C = np.zeros((2, 2 * r))
+    C[0, 0::2] = mm.c_sens
+    C[1, 0::2] = mm.t_tip
+    di = np.arange(r) if design_index is None else np.asarray(design_index, dtype=int)
+    return DiscretePlant(name=name, rate_hz=float(rate_hz), blocks_A=Ab, blocks_B=Bb, C=C, D=np.zeros((2, 2)),
+                         freq_hz=mm.frequencies_hz.copy(), zeta=mm.zeta.copy(), kinds=tuple(mm.kinds),
+                         design_index=di, omega=mm.omega.copy())
+
+
+def stacked_order(r: int) -> np.ndarray:
+    """Indices into the interleaved state that give the stacked order [eta_1..eta_r, eta_1'..eta_r']."""
+    return np.concatenate([2 * np.arange(r), 2 * np.arange(r) + 1])
+
+
+def design_matrices(plant: DiscretePlant):
+    """(Phi, Gamma_u, Gamma_F, C) of the design plant in the stacked order of smartbeam.statespace."""
+    p = stacked_order(plant.n_modes)
+    Ad, Bd = plant.Ad, plant.Bd
+    return Ad[np.ix_(p, p)], Bd[p, 0:1], Bd[p, 1:2], plant.C[:, p]
+
+
+def truth_model(case: Case, fe, design_modes: Modes, design_mm: ModalModel, cutoff_hz: float):
+    """(ModalModel of every FE mode with f <= cutoff, design_index per mode).  The design modes are matched by
+    frequency and shape and substituted bit for bit; every other mode gets ``case.residual_damping``."""
+    top = float(design_modes.frequencies_hz.max())
+    if cutoff_hz < top:
+        raise OptionError("--truth-cutoff", cutoff_hz,
+                          f"must be >= the highest design mode ({top:.2f} Hz): the truth plant contains the design modes")
+    modes = solve_modes_fixed(fe, count=design_modes.omega.size, f_max=cutoff_hz)
+    omega = modes.omega.copy()
+    shapes = modes.shapes.copy()
+    flex = modes.flexural.copy()
+    frac = modes.transverse_fraction.copy()
+    index = -np.ones(omega.size, dtype=int)
+    for i, w in enumerate(design_modes.omega):
+        j = int(np.argmin(np.abs(omega - w)))
+        overlap = abs(float(shapes[:, j] @ (fe.M @ design_modes.shapes[:, i])))
+        if abs(omega[j] - w) > 1e-6 * w or overlap < 0.999 or index[j] >= 0:
+            raise RuntimeError(f"design mode {i + 1} ({w / 2 / np.pi:.3f} Hz) not found among the truth modes")
+        index[j] = i
+        omega[j] = w
+        shapes[:, j] = design_modes.shapes[:, i]
+        flex[j] = design_modes.flexural[i]
+        frac[j] = design_modes.transverse_fraction[i]
+    truth_modes = Modes(omega=omega, shapes=shapes, flexural=flex, transverse_fraction=frac)
+    damping = [float(design_mm.zeta[index[j]]) if index[j] >= 0 else float(case.residual_damping)
+               for j in range(omega.size)]
+    mm = modal_model(case, fe, truth_modes, damping)
+    # The participations of the design modes exactly as the design model has them (a matrix product over more
+    # columns may round differently in the last bit).
+    sel = index >= 0
+    arrs = {}
+    for name in ("b_act", "f_tip", "c_sens", "t_tip"):
+        a = getattr(mm, name).copy()
+        a[sel] = getattr(design_mm, name)[index[sel]]
+        arrs[name] = a
+    mm = replace(mm, omega=omega, **arrs)
+    return mm, index
+
+
+# --------------------------------------------------------------------------------------------------------------
+# lqrd / kalmd
+# --------------------------------------------------------------------------------------------------------------
+
+def _scaled(W):
+    s = float(np.max(np.abs(W)))
+    return (s if s > 0 else 1.0)
+
+
+def map_cost(A, B, Q, R, ts, N=None):
+    """Van Loan: (Qd, Rd, Nd) of the continuous cost int x'Qx + 2x'Nu + u'Ru dt over one sample with u held."""
+    n, m = B.shape
+    N = np.zeros((n, m)) if N is None else np.asarray(N, dtype=float)
+    Fm = np.zeros((n + m, n + m))
+    Fm[:n, :n] = A
+    Fm[:n, n:] = B
+    W = np.block([[Q, N], [N.T, R]])
+    s = _scaled(W)     # the integral is linear in W: scale it to O(1) so expm's scaling-squaring is not driven by it
+    k = n + m
+    H = np.zeros((2 * k, 2 * k))
+    H[:k, :k] = -Fm.T
+    H[:k, k:] = W / s
+    H[k:, k:] = Fm
+    E = sla.expm(H * ts)
+    Wd = E[k:, k:].T @ E[:k, k:] * s
+    Wd = 0.5 * (Wd + Wd.T)
+    return Wd[:n, :n], Wd[n:, n:], Wd[:n, n:]
+
+
+def map_noise(A, W, ts):
+    """Van Loan: Wd = int_0^T e^{As} W e^{A's} ds, the covariance of the sampled plant noise of intensity W."""
+    n = A.shape[0]
+    s = _scaled(W)
+    H = np.zeros((2 * n, 2 * n))
+    H[:n, :n] = -A
+    H[:n, n:] = W / s
+    H[n:, n:] = A.T
+    E = sla.expm(H * ts)
+    Wd = E[n:, n:].T @ E[:n, n:] * s
+    return 0.5 * (Wd + Wd.T)
+
+
+def _sda(A, G, H, tol=1e-15, maxit=100):
+    """Structure-preserving doubling for X = A'XA - A'X G^{1/2}(I + ...)^-1 ... + H, i.e. the DARE with
+    G = B R^-1 B', H = Q (no cross term): H_k -> X quadratically (A_k -> 0 at the rate of the closed loop's
+    spectral radius squared at every step)."""
+    n = A.shape[0]
+    eye = np.eye(n)
+    for _ in range(maxit):
+        W = eye + G @ H
+        WA = np.linalg.solve(W, A)
+        WG = np.linalg.solve(W, G)
+        H1 = H + A.T @ H @ WA
+        G = G + A @ WG @ A.T
+        A = A @ WA
+        G = 0.5 * (G + G.T)
+        H1 = 0.5 * (H1 + H1.T)
+        done = np.linalg.norm(H1 - H) <= tol * np.linalg.norm(H1)
+        H = H1
+        if done:
+            return H
+    raise RuntimeError("the discrete Riccati equation did not converge (is the pair stabilisable and detectable?)")
+
+
+def dare(A, B, Q, R, N=None, scale=None):
+    """The stabilising solution X of X = A'XA - (A'XB + N)(R + B'XB)^-1(B'XA + N') + Q.
+
+    Solved by the structure-preserving doubling algorithm (deterministic, robust for the lightly damped modes
+    at high rates, where the QZ reordering of scipy's ``solve_discrete_are`` can fail), after removing the cross
+    term (A - B R^-1 N', Q - N R^-1 N'), in the state coordinates x = diag(scale) x~ and with the cost
+    normalised to O(1)."""
+    n = A.shape[0]
+    Ri = np.linalg.inv(R)
+    if N is not None:
+        A = A - B @ Ri @ N.T
+        Q = Q - N @ Ri @ N.T
+    d = np.ones(n) if scale is None else np.asarray(scale, dtype=float)
+    At = A * d[None, :] / d[:, None]
+    Bt = B / d[:, None]
+    Qt = Q * d[:, None] * d[None, :]
+    c = _scaled(Qt)
+    Gt = Bt @ np.linalg.solve(R / c, Bt.T)
+    Xt = _sda(At, 0.5 * (Gt + Gt.T), 0.5 * (Qt + Qt.T) / c)
+    X = Xt * c / d[:, None] / d[None, :]
+    return 0.5 * (X + X.T)
+
+
+def _energy_scale(omega) -> np.ndarray | None:
+    """x = diag(scale) x~ with x~ = [omega_i eta_i, eta_i'] in the stacked order: energy coordinates, in which
+    the sampled modal dynamics are close to rotations (well-scaled Riccati equations)."""
+    if omega is None:
+        return None
+    w = np.asarray(omega, dtype=float)
+    return np.concatenate([1.0 / w, np.ones(w.size)])
+
+
+def dlqr(Phi, Gam, Qd, Rd, Nd, omega=None):
+    """Discrete LQR with cross term: (K, X); ``omega`` (the modes' rad/s, stacked-order model) scales the states."""
+    X = dare(Phi, Gam, Qd, Rd, Nd, scale=_energy_scale(omega))
+    K = np.linalg.solve(Rd + Gam.T @ X @ Gam, Gam.T @ X @ Phi + Nd.T)
+    return K, X
+
+
+def lqr_residual(Phi, Gam, Qd, Rd, Nd, X) -> float:
+    """Relative residual of the control DARE (Frobenius norm over that of X)."""
+    T = Gam.T @ X @ Phi + Nd.T
+    res = Phi.T @ X @ Phi - X - T.T @ np.linalg.solve(Rd + Gam.T @ X @ Gam, T) + Qd
+    return float(np.linalg.norm(res) / np.linalg.norm(X))
+
+
+def dkalman(Phi, Cm, Wd, Vd, omega=None):
+    """Discrete Kalman filter: (M innovation gain, Lp = Phi M predictor gain, Pp predictor covariance), from the
+    dual DARE (in the dual problem the energy scaling is inverted)."""
+    sc = _energy_scale(omega)
+    Pp = dare(Phi.T, Cm.T, Wd, Vd, scale=None if sc is None else 1.0 / sc)
+    M = Pp @ Cm.T @ np.linalg.inv(Cm @ Pp @ Cm.T + Vd)
+    return M, Phi @ M, Pp
+
+
+def kalman_residual(Phi, Cm, Wd, Vd, Pp) -> float:
+    S = Cm @ Pp @ Cm.T + Vd
+    res = Phi @ Pp @ Phi.T - Pp - Phi @ Pp @ Cm.T @ np.linalg.solve(S, Cm @ Pp @ Phi.T) + Wd
+    return float(np.linalg.norm(res) / np.linalg.norm(Pp))
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Controllers
+# --------------------------------------------------------------------------------------------------------------
+
+def _window(t_on: float, t_off: float, ts: float):
+    """Step window [START, STOP) of a time window [t_on, t_off) (the rounding of smartbeam.simulate)."""
+    start = int(math.ceil(t_on / ts - 1e-9))
+    stop = -1 if not math.isfinite(t_off) else int(math.ceil(t_off / ts - 1e-9))
+    return start, stop
+
+
+def _kalman_parts(ss, plant: DiscretePlant, cfg: StudyConfig):
+    ts = plant.ts_s
+    Phi, Gam, _, Cd = design_matrices(plant)
+    Cm = Cd[0:1]
+    W = cfg.plant_noise * (ss.B_u @ ss.B_u.T)
+    Wd = map_noise(ss.A, W, ts)
+    Vd = np.array([[cfg.sensor_noise / ts]])
+    M, Lp, Pp = dkalman(Phi, Cm, Wd, Vd, plant.omega)
+    return Phi, Gam, Cm, M, Lp, {"Wd": Wd, "Vd": Vd, "Pp": Pp, "M": M, "Lp": Lp,
+                                 "kalman_residual": kalman_residual(Phi, Cm, Wd, Vd, Pp)}
+
+
+def _estimator_form(Phi, Gam, Cm, M, Lp, H_row, predictor: bool):
+    n = Phi.shape[0]
+    if predictor:
+        return dict(F=np.eye(n), G=np.zeros(n), H=H_row, J=np.zeros(1), P=Phi - Lp @ Cm, Q=Gam[:, 0],
+                    S=Lp[:, 0])
+    return dict(F=np.eye(n) - M @ Cm, G=M[:, 0], H=H_row, J=np.zeros(1), P=Phi.copy(), Q=Gam[:, 0],
+                S=np.zeros(n))
+
+
+def discrete_lqg(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyConfig, opts: Options,
+                 cid: str, scenario: str, y_max: float) -> DiscreteController:
+    """The discrete equivalent (lqrd + kalmd) of the continuous LQG ``ctrl`` (module docstring)."""
+    ts = plant.ts_s
+    Q = np.asarray(ctrl.weights["Q"], dtype=float)
+    R = np.array([[float(ctrl.weights["R"])]])
+    Qd, Rd, Nd = map_cost(ss.A, ss.B_phi, Q, R, ts)
+    Phi, Gam, Cm, M, Lp, kinfo = _kalman_parts(ss, plant, cfg)
+    K, X = dlqr(Phi, Gam, Qd, Rd, Nd, plant.omega)
+    form = _estimator_form(Phi, Gam, Cm, M, Lp, -K[0], opts.predictor)
+    info = {"K": K, "X": X, "Qd": Qd, "Rd": Rd, "Nd": Nd, "K_continuous": np.asarray(ctrl.K),
+            "lqr_residual": lqr_residual(Phi, Gam, Qd, Rd, Nd, X), **kinfo,
+            "form": "predictor" if opts.predictor else "current"}
+    kind = ("predictor x[k+1|k] (u_k = -K x[k|k-1])" if opts.predictor else
+            "current estimator x[k|k] (u_k = -K x[k|k])")
+    desc = (f"{ctrl.name}, scenario {scenario}: discrete LQG at {plant.rate_hz:g} Hz, the discrete equivalent of "
+            f"the continuous design (lqrd: cost mapped over one sample by Van Loan incl. the cross term Nd; "
+            f"kalmd: plant noise {cfg.plant_noise:g} N^2 s through B_u mapped over one sample, sensor noise "
+            f"{cfg.sensor_noise:g} V^2 s -> {cfg.sensor_noise / ts:g} V^2 per sample; discrete Riccati equations).",
+            f"Kalman filter form: {kind}; state: the design model's [eta_1..eta_{plant.n_modes}, "
+            f"eta_1'..eta_{plant.n_modes}'] (mass-normalised modal coordinates), fed the applied voltage.",
+            f"Continuous weights: R = {float(ctrl.weights['R']):g}; the design's Q as in the case's [study] table.")
+    return DiscreteController(id=cid, name=ctrl.name, scenario=scenario, rate_hz=plant.rate_hz, law=LAW_LINEAR,
+                              amplitude_v=0.0, on_start_step=0, on_stop_step=-1, u_max_v=cfg.voltage_limit,
+                              y_max_v=y_max, description=desc, info=info, **form)
+
+
+def differentiator(corner_hz: float, ts: float):
+    """Tustin s/(tau s + 1): (p, k0) of w+ = p w + (1 - p) y, D y = k0 (y - w) (module docstring)."""
+    tau = 1.0 / (2.0 * math.pi * corner_hz)
+    a = 2.0 * tau / ts
+    p = (a - 1.0) / (a + 1.0)
+    return p, (1.0 - p) / ts
+
+
+def differentiator_phase_loss_deg(corner_hz: float, ts: float, f_hz) -> np.ndarray:
+    """Phase loss of the Tustin band-limited differentiator against the ideal derivative at ``f_hz``."""
+    tau = 1.0 / (2.0 * math.pi * corner_hz)
+    ww = (2.0 / ts) * np.tan(np.pi * np.asarray(f_hz, dtype=float) * ts)
+    return np.degrees(np.arctan(tau * ww))
+
+
+def differentiator_gain_ratio(corner_hz: float, ts: float, f_hz) -> np.ndarray:
+    """|D(e^{jwT})| / w: the differentiator's gain against the ideal derivative's."""
+    tau = 1.0 / (2.0 * math.pi * corner_hz)
+    f = np.asarray(f_hz, dtype=float)
+    ww = (2.0 / ts) * np.tan(np.pi * f * ts)
+    return ww / np.sqrt(1.0 + (tau * ww) ** 2) / (2 * np.pi * f)
+
+
+def discrete_cgvf(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyConfig, opts: Options,
+                  cid: str, scenario: str, y_max: float) -> DiscreteController:
+    ts = plant.ts_s
+    gain = float(ctrl.weights["G"])
+    s = actuation_sign(ss)
+    fc = opts.corner_hz
+    p, k0 = differentiator(fc, ts)
+    f_modes = plant.freq_hz
+    loss = differentiator_phase_loss_deg(fc, ts, f_modes)
+    hold = np.degrees(np.pi * f_modes * ts)
+    ratio = differentiator_gain_ratio(fc, ts, f_modes)
+    info = {"corner_hz": fc, "pole": p, "k0": k0, "gain": gain, "sign": s,
+            "phase_loss_deg": loss, "hold_phase_deg": hold, "gain_ratio": ratio, "mode_freq_hz": f_modes}
+    desc = (f"CGVF, scenario {scenario}: u = -s G D(z) phi_s, G = {gain:g} V/(V/s), s = {s:+g} (the sign of the "
+            f"first mode's actuator-to-sensor gain), D = Tustin-discretised band-limited differentiator "
+            f"s/(tau s + 1), corner {fc:g} Hz.",
+            "One state: the low-passed sensor voltage w [V], w+ = p w + (1 - p) y, D y = k0 (y - w).",
+            "Differentiator phase loss vs. the ideal derivative at the design modes: " +
+            ", ".join(f"{f:.2f} Hz: {l:.2f} deg" for f, l in zip(f_modes, loss)) +
+            "; the zero-order hold adds " + ", ".join(f"{h:.2f}" for h in hold) + " deg.")
+    return DiscreteController(
+        id=cid, name="CGVF", scenario=scenario, rate_hz=plant.rate_hz, law=LAW_LINEAR, amplitude_v=0.0,
+        on_start_step=0, on_stop_step=-1, u_max_v=cfg.voltage_limit, y_max_v=y_max,
+        F=np.eye(1), G=np.zeros(1), H=np.array([s * gain * k0]), J=np.array([-s * gain * k0]),
+        P=np.array([[p]]), Q=np.zeros(1), S=np.array([1.0 - p]), description=desc, info=info)
+
+
+def _tustin(num, den, ts, prewarp):
+    import control
+
+    sysd = control.sample_system(control.tf2ss(control.tf(num, den)), ts, method="tustin",
+                                 prewarp_frequency=prewarp)
+    return (np.asarray(sysd.A, dtype=float), np.asarray(sysd.B, dtype=float), np.asarray(sysd.C, dtype=float),
+            np.asarray(sysd.D, dtype=float))
+
+
+def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opts: Options,
+                  cid: str, scenario: str, y_max: float) -> DiscreteController:
+    ts = plant.ts_s
+    start, stop = _window(d.t_on, d.t_off, ts)
+    r = plant.n_modes
+    if d.filter == "ideal":
+        Phi, Gam, Cm, M, Lp, kinfo = _kalman_parts(ss, plant, cfg)
+        H = np.zeros(2 * r)
+        H[r] = -d.sign * d.C_v[0, r]          # v = -s c_1 eta_1'
+        form = _estimator_form(Phi, Gam, Cm, M, Lp, H, opts.predictor)
+        src = ("the first-mode velocity estimated by the Kalman filter of the LQG designs (" +
+               ("predictor" if opts.predictor else "current estimator") + " form, told the applied voltage): "
+               "v = -s c_1 eta_1'")
+        info = {"velocity_source": "estimator", **kinfo, "form": "predictor" if opts.predictor else "current"}
+    else:
+        w1 = float(ss.omega[0])
+        z = d.bandpass[2][0, 1] / (2 * w1) if d.bandpass is not None else 0.2
+        tau = 1.0 / (2.0 * math.pi * opts.corner_hz)
+        num = [2 * z * w1, 0.0, 0.0]
+        den = np.polymul([1.0, 2 * z * w1, w1 ** 2], [tau, 1.0])
+        a, b, c, dd = _tustin(num, den, ts, w1)
+        n = a.shape[0]
+        form = dict(F=np.eye(n), G=np.zeros(n), H=-d.sign * c[0], J=-d.sign * dd[0], P=a, Q=np.zeros(n), S=b[:, 0])
+        src = (f"a Tustin band-pass on the band-limited derivative, 2 z w1 s^2/((s^2 + 2 z w1 s + w1^2)(tau s + 1)), "
+               f"z = {z:g}, w1 = mode 1, corner {opts.corner_hz:g} Hz, prewarped at w1: v = -s (filtered phi_s')")
+        info = {"velocity_source": "bandpass", "corner_hz": opts.corner_hz, "bandpass_damping": z}
+    window = f"steps {start} <= k < " + ("forever" if stop == -1 else f"{stop}")
+    desc = (f"CAVF, scenario {scenario}: u = A sign(v), A = {d.amplitude:g} V, on for {window} "
+            f"(t in [{d.t_on:g}, {d.t_off:g}) s), outside u = 0 V.",
+            f"v: {src}; s = {d.sign:+g}.")
+    return DiscreteController(id=cid, name="CAVF", scenario=scenario, rate_hz=plant.rate_hz, law=LAW_SIGN,
+                              amplitude_v=float(d.amplitude), on_start_step=start, on_stop_step=stop,
+                              u_max_v=cfg.voltage_limit, y_max_v=y_max, description=desc, info=info, **form)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Closed loops and checks
+# --------------------------------------------------------------------------------------------------------------
+
+def closed_loop(plant: DiscretePlant, ctrl: DiscreteController):
+    """(A, B_F, C_out) of the linear loop (no saturation, law linear) with state [x; z] and outputs rows
+    tip [m], voltage [V], sensor [V] (module docstring)."""
+    Ad, Bd = plant.Ad, plant.Bd
+    Bu, BF = Bd[:, 0:1], Bd[:, 1:2]
+    Cy = plant.C[0:1]
+    F, G, H, J = ctrl.F, ctrl.G[:, None], ctrl.H[None, :], ctrl.J.reshape(1, 1)
+    P, Q, S = ctrl.P, ctrl.Q[:, None], ctrl.S[:, None]
+    D = H @ G + J
+    A = np.block([[Ad + Bu @ D @ Cy, Bu @ H @ F], [(P @ G + S + Q @ D) @ Cy, P @ F + Q @ H @ F]])
+    nz = ctrl.nz
+    B_F = np.vstack([BF, np.zeros((nz, 1))])
+    C_out = np.vstack([np.hstack([plant.C[1:2], np.zeros((1, nz))]), np.hstack([D @ Cy, H @ F]),
+                       np.hstack([Cy, np.zeros((1, nz))])])
+    return A, B_F, C_out
+
+
+def _nearest(lam: complex, plant: DiscretePlant, ctrl: DiscreteController | None):
+    cands = []
+    for i, p in enumerate(plant.open_loop_poles()):
+        cands.append((p, plant.mode_label(i), float(plant.freq_hz[i])))
+    if ctrl is not None:
+        for p in ctrl.own_poles():
+            f = abs(np.angle(p)) / (2 * np.pi * plant.ts_s)
+            cands.append((p, f"{ctrl.id}'s own pole (z = {p.real:.4f}{p.imag:+.4f}j, {f:.1f} Hz)", f))
+    q = complex(lam.real, abs(lam.imag))
+    best = min(cands, key=lambda c: abs(q - complex(c[0].real, abs(c[0].imag))))
+    return best[1], best[2]
+
+
+def _report(lams, plant, ctrl) -> tuple:
+    ts = plant.ts_s
+    out = []
+    for lam in sorted(lams, key=lambda l: -abs(l)):
+        if lam.imag < -1e-12 * abs(lam):
+            continue
+        lab, f = _nearest(lam, plant, ctrl)
+        out.append(PoleReport(pole=complex(lam), radius=float(abs(lam)),
+                              freq_hz=float(abs(np.angle(lam)) / (2 * np.pi * ts)), nearest=lab, nearest_freq_hz=f,
+                              sigma=float(np.log(abs(lam)) / ts)))
+    return tuple(out)
+
+
+def check(plant: DiscretePlant, ctrl: DiscreteController) -> StabilityCheck:
+    """Stability of ``ctrl`` with ``plant``: the closed loop for a linear law, the linear part for the sign law."""
+    if ctrl.law == LAW_LINEAR:
+        lam = np.linalg.eigvals(closed_loop(plant, ctrl)[0])
+        what = "closed loop, unsaturated"
+    else:
+        # The sign law: u_sat is a bounded input; the linear parts are the damped plant and the controller's
+        # own recursion z -> P F z, checked here.
+        lam = np.concatenate([ctrl.own_poles(), np.concatenate([np.linalg.eigvals(b) for b in plant.blocks_A])])
+        what = "sign law: linear parts only (controller's own recursion P F and the open-loop plant)"
+    rad = np.abs(lam)
+    bad = lam[rad >= 1.0]
+    return StabilityCheck(controller=ctrl.id, plant=plant.name, what=what, stable=bool(bad.size == 0),
+                          max_radius=float(rad.max()), unstable=_report(bad, plant, ctrl) if bad.size else ())
+
+
+def stationary_std(plant: DiscretePlant, ctrl: DiscreteController, hold: int, force_variance: float):
+    """Stationary std of (tip [m], voltage [V], sensor [V]) of the linear discrete loop driven by a tip force
+    held over ``hold`` steps (variance per held sample), averaged over the steps of a hold interval."""
+    A, B, C = closed_loop(plant, ctrl)
+    n = A.shape[0]
+    Pm, Gm = np.eye(n), np.zeros((n, 1))
+    for _ in range(hold):
+        Pm, Gm = A @ Pm, A @ Gm + B
+    X = sla.solve_discrete_lyapunov(Pm, force_variance * (Gm @ Gm.T))
+    Y = np.zeros((3, 3))
+    Pj, Gj = np.eye(n), np.zeros((n, 1))
+    for _ in range(hold):
+        Xj = Pj @ X @ Pj.T + force_variance * (Gj @ Gj.T)
+        Y += C @ Xj @ C.T
+        Pj, Gj = A @ Pj, A @ Gj + B
+    return np.sqrt(np.diag(Y / hold))
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The whole set
+# --------------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class DiscreteSet:
+    options: Options
+    design: DiscretePlant
+    truth: DiscretePlant
+    controllers: dict            # id -> DiscreteController (CONTROLLER_IDS order)
+    checks: dict                 # id -> (design check, truth check)
+    x0_truth: np.ndarray         # initial field on the truth modes, interleaved
+    x0_design: np.ndarray        # initial field on the design modes, interleaved
+    initial_tip_m: float         # C_tip x0_truth
+    noise_std_n: float
+    noise_hold_steps: int
+    sensor_range: dict           # how Y_MAX was chosen
+    continuous_truth: dict = field(default_factory=dict)   # id -> max Re s of the continuous design with the
+                                                           # continuous truth plant [1/s] (linear designs only)
+
+
+def _round_up_125(x: float) -> float:
+    e = math.floor(math.log10(x))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * 10.0 ** e >= x * (1.0 - 1e-12):
+            return float(m * 10.0 ** e)
+    return float(10.0 ** (e + 1))
+
+
+def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig) -> dict:
+    """Y_MAX [V]: ten times the largest sensor voltage of the open-loop scenarios and of a full actuator
+    reversal, rounded up to 1-2-5, all on the truth plant:
+
+    * the initial field's sensor voltage at release (t = 0);
+    * four standard deviations of the stationary open-loop sensor voltage under the white-noise force;
+    * the peak of the sensor's response to the actuator reversing from -U_MAX to +U_MAX (a 2 U_MAX step from
+      the static state at -U_MAX) over one period of mode 1: the largest step any controller can command.
+
+    The margin of ten leaves room for the closed loops' own transients (a sign law pumping the residual modes)
+    while a diverging loop or a broken sensor line still trips the range check."""
+    y0 = abs(float(truth.C[0] @ x0_truth))
+    hold = int(round(cfg.noise_hold * truth.rate_hz))
+    Ad, BF = truth.Ad, truth.Bd[:, 1:2]
+    Pm, Gm = np.eye(truth.nx), np.zeros((truth.nx, 1))
+    for _ in range(hold):
+        Pm, Gm = Ad @ Pm, Ad @ Gm + BF
+    X = sla.solve_discrete_lyapunov(Pm, cfg.noise_variance * (Gm @ Gm.T))
+    s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
+    n = int(math.ceil(truth.rate_hz / truth.freq_hz[0]))
+    A, B = truth.blocks_A, truth.blocks_B[:, :, 0] * (2.0 * cfg.voltage_limit)
+    q = np.zeros((truth.n_modes, 2))
+    peak = 0.0
+    for _ in range(n):
+        peak = max(peak, abs(float(truth.C[0, 0::2] @ q[:, 0] + truth.C[0, 1::2] @ q[:, 1])))
+        q = np.einsum("mij,mj->mi", A, q) + B
+    worst = max(y0, 4.0 * s_open, peak)
+    return {"initial_field_v": y0, "white_noise_open_4std_v": 4.0 * s_open, "reversal_peak_v": peak,
+            "largest_v": worst, "y_max_v": _round_up_125(10.0 * worst)}
+
+
+def continuous_truth_growth(ss_truth, ctrl) -> float | None:
+    """The largest real part [1/s] of the poles of the *continuous* design ``ctrl`` closed around the continuous
+    truth plant ``ss_truth`` (a StateSpace): > 0 means the spillover is the design's, not the discretisation's.
+    None for CAVF (not linear)."""
+    from .closedloop import linear_loop
+
+    if not isinstance(ctrl, LinearController):
+        return None
+    rows = ctrl.C_z.shape[0]
+    if ctrl.n_states == 0 and rows == 2:          # CGVF: [phi_s, phi_s']
+        Cz = ss_truth.C
+    elif rows == 1:                               # LQG: phi_s
+        Cz = ss_truth.C[0:1]
+    else:
+        return None
+    loop = linear_loop(ss_truth, replace(ctrl, C_z=Cz))
+    return float(np.max(loop.eigenvalues().real))
+
+
+def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> DiscreteSet:
+    """Every discrete design of ``ids`` (controller ids), both plants, and their checks."""
+    from .statics import static_tip_force_shape
+    from .study import design_scenario
+
+    opts = opts.validate()
+    hold = cfg.noise_hold * opts.rate_hz
+    if abs(hold - round(hold)) > 1e-6 or round(hold) < 1:
+        raise OptionError("--rate", opts.rate_hz,
+                          f"must make the noise hold study.noise_hold = {cfg.noise_hold:g} s a whole number of steps")
+    unknown = [i for i in ids if i not in CONTROLLER_IDS]
+    if unknown:
+        raise OptionError("--controllers", ",".join(unknown), f"unknown; allowed: {', '.join(CONTROLLER_IDS)}")
+    design = discrete_plant(bm.modal, opts.rate_hz, "design")
+    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
+    truth = discrete_plant(tmm, opts.rate_hz, "truth", design_index=index)
+    q, _ = static_tip_force_shape(bm.fe, cfg.initial_tip)
+    Mq = bm.fe.M @ q
+    x0t = np.zeros(truth.nx)
+    x0t[0::2] = tmm.shapes.T @ Mq
+    x0t[2 * np.flatnonzero(index >= 0)] = bm.modal.shapes.T @ Mq    # design modes: exactly the study's projection
+    x0d = np.zeros(design.nx)
+    x0d[0::2] = bm.modal.shapes.T @ Mq
+    rng = sensor_range(truth, x0t, cfg)
+    y_max = rng["y_max_v"]
+
+    from .statespace import state_space
+
+    ss_truth = state_space(tmm)
+    ctrls, checks, cont = {}, {}, {}
+    designs = {}
+    for cid in CONTROLLER_IDS:
+        if cid not in ids:
+            continue
+        name, scenario = ID_PARTS[cid]
+        if scenario not in designs:
+            designs[scenario] = design_scenario(bm.ss, cfg.designs[scenario], cfg)
+        c = designs[scenario][name]
+        if name.startswith("LQG"):
+            dc = discrete_lqg(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+        elif name == "CGVF":
+            dc = discrete_cgvf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+        else:
+            dc = discrete_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+        ctrls[cid] = dc
+        checks[cid] = (check(design, dc), check(truth, dc))
+        g = continuous_truth_growth(ss_truth, c)
+        if g is not None:
+            cont[cid] = g
+    return DiscreteSet(options=opts, design=design, truth=truth, controllers=ctrls, checks=checks, x0_truth=x0t,
+                       x0_design=x0d, initial_tip_m=float(truth.C[1] @ x0t),
+                       noise_std_n=math.sqrt(cfg.noise_variance), noise_hold_steps=int(round(hold)),
+                       sensor_range=rng, continuous_truth=cont)
+
+
+def enforce(dset: DiscreteSet, allow_spillover: bool = False) -> None:
+    """Raise :class:`StabilityError` for a loop unstable with the design plant (always) or with the truth plant
+    (unless ``allow_spillover``)."""
+    bad_design = [d for d, _ in dset.checks.values() if not d.stable]
+    if bad_design:
+        raise StabilityError(f"refused: unstable with the design plant (the {dset.design.n_modes}-mode model):\n" +
+                             "\n".join("  - " + c.verdict() for c in bad_design), bad_design)
+    bad_truth = [t for _, t in dset.checks.values() if not t.stable]
+    if bad_truth and not allow_spillover:
+        raise StabilityError(
+            "refused: spillover, unstable with the truth plant (every FE mode below "
+            f"{dset.options.truth_cutoff_hz:g} Hz); pass --allow-spillover to generate anyway:\n" +
+            "\n".join("  - " + c.verdict() for c in bad_truth), bad_truth)

@@ -1,0 +1,62 @@
+#!/usr/bin/env python3
+"""Generate the firmware's C headers: the build's entry point (CMake can call it) and a check for CI.
+
+    python3 tools/gen_headers.py [smartbeam codegen options]      write the headers (default --out firmware/generated)
+    python3 tools/gen_headers.py --check [options]                regenerate in memory and compare with the
+                                                                  headers in --out; exit 1 if they differ
+
+The options are those of ``smartbeam codegen`` (--case, --rate, --controllers, --truth-cutoff, --out,
+--allow-spillover, --predictor, --cgvf-corner).  The committed headers of the built-in case are
+
+    python3 tools/gen_headers.py --allow-spillover
+
+(CGVF and LQG-y are unstable with the truth plant: the spillover the software-in-the-loop runs are meant to
+show).  The package is imported from this source tree (python/), so a build regenerates with the code it
+builds, installed or not.  Exit codes: 0 done, 1 --check found differences, 2 bad input, 3 a loop refused.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "python"))
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    check = "--check" in argv
+    argv = [a for a in argv if a != "--check"]
+    if not any(a == "--out" or a.startswith("--out=") for a in argv):
+        argv += ["--out", str(ROOT / "firmware" / "generated")]
+    from smartbeam import codegen
+
+    if not check:
+        return codegen.main(argv)
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="gen_headers.py --check")
+    sub = parser.add_subparsers(dest="command")
+    codegen.add_parser(sub)
+    args = parser.parse_args(["codegen", *argv])
+    try:
+        opts = codegen.Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=args.predictor,
+                               cgvf_corner_hz=args.cgvf_corner)
+        gen = codegen.generate(args.case, opts, codegen.parse_controllers(args.controllers), args.allow_spillover)
+    except codegen.StabilityError as exc:
+        print(f"gen_headers.py: {exc}", file=sys.stderr)
+        return 3
+    except ValueError as exc:
+        print(f"gen_headers.py: error: {exc}", file=sys.stderr)
+        return 2
+    problems = codegen.compare(gen, args.out)
+    for p in problems:
+        print(f"gen_headers.py: {p}", file=sys.stderr)
+    print(f"gen_headers.py --check: {len(gen.files)} headers in {args.out}: "
+          + ("agree with a regeneration" if not problems else f"{len(problems)} differences"))
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
