@@ -1,0 +1,219 @@
+#!/usr/bin/env python3
+"""Benchmark of the control study: the whole study end to end, and the cost per simulated second of each loop
+with smartbeam's simulators against python-control's on the same loops.
+
+    python3 tools/bench_study.py [--repeats 5] [--study-repeats 3] [--json build/bench/bench_study.json]
+
+Run it against the installed package (``bash tools/setup.sh``) or with PYTHONPATH=python.  BLAS and OpenMP are
+pinned to one thread with threadpoolctl for everything in this process, and through OPENBLAS_NUM_THREADS /
+OMP_NUM_THREADS / MKL_NUM_THREADS for the ``smartbeam study`` subprocess; every figure is the median of the
+repeats (wall-clock time.perf_counter).
+
+What is timed
+* ``run_study``: smartbeam.study.run_study on the built-in case (both scenarios, every loop, ambiguity readings),
+  the model built once beforehand.
+* ``smartbeam study`` (figures and report included): in-process (smartbeam.cli.main, imports warm) and as a
+  fresh subprocess (what a user waits for, Python start-up and imports included).  Target: under 15 s.
+* Per loop of the white-noise scenario (the study's designs, dt = 1e-4 s, force held over 1 ms), seconds of
+  computation per simulated second of one record:
+    - ours: simulate_linear (exact ZOH, lifted over hold blocks) for the linear loops, also per record-second in
+      a batch of 20 records as the study runs them; simulate_switched for CAVF (sampled-data sign law);
+    - python-control forced_response on the continuous loop (its default for continuous systems interpolates
+      the input linearly between samples, a first-order hold: not the same numbers; the deviation from ours is
+      reported), and on the ZOH-discretised loop (control.sample_system; the same numbers as ours);
+    - python-control input_output_response for CAVF as a nonlinear system: continuous time (solve_ivp, RK45;
+      run over a short span and scaled to one second, said in the table) and discrete time (the sampled-data
+      loop of simulate_switched, the same numbers; also over a short span and scaled).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _median_time(fn, repeats: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=5, help="repeats of each per-loop timing (median reported)")
+    ap.add_argument("--study-repeats", type=int, default=3, help="repeats of the end-to-end timings")
+    ap.add_argument("--record", type=float, default=2.0, help="simulated record [s] for the per-loop costs")
+    ap.add_argument("--nl-span", type=float, default=0.05,
+                    help="span [s] of the continuous-time input_output_response run of CAVF (scaled to 1 s)")
+    ap.add_argument("--nl-discrete-span", type=float, default=0.2,
+                    help="span [s] of the discrete-time input_output_response run of CAVF (scaled to 1 s)")
+    ap.add_argument("--skip-cli", action="store_true", help="do not time the full 'smartbeam study'")
+    ap.add_argument("--json", default="build/bench/bench_study.json", help="where to write the figures")
+    args = ap.parse_args(argv)
+
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import control
+    import numpy as np
+
+    from smartbeam.closedloop import LinearLoop
+    from smartbeam.model import build
+    from smartbeam.noise import held_force
+    from smartbeam.simulate import simulate_linear, simulate_switched, zoh
+    from smartbeam.study import design_scenario, loops_of, run_study
+    from smartbeam.studyconfig import study_config
+
+    result = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
+                          "cpus": os.cpu_count(), "numpy": np.__version__, "control": control.__version__},
+              "blas_threads": 1, "repeats": args.repeats, "study_repeats": args.study_repeats}
+
+    with threadpool_limits(limits=1):
+        result["threadpools"] = [{k: p.get(k) for k in ("internal_api", "num_threads", "version")}
+                                 for p in threadpool_info()]
+
+        # ---- whole study ----------------------------------------------------------------------------------
+        t_build, bm = _median_time(lambda: build(), args.study_repeats)
+        cfg = study_config(bm.case)
+        t_study, _ = _median_time(lambda: run_study(bm, cfg), args.study_repeats)
+        result["study"] = {"build_model_s": t_build, "run_study_s": t_study}
+        print(f"build model (built-in case)        {t_build:7.2f} s")
+        print(f"run_study (built-in case)          {t_study:7.2f} s")
+
+        if not args.skip_cli:
+            from smartbeam import cli
+
+            def cli_in_process():
+                with tempfile.TemporaryDirectory() as d, contextlib.redirect_stdout(io.StringIO()), \
+                        contextlib.redirect_stderr(io.StringIO()):
+                    rc = cli.main(["study", "--out", str(Path(d) / "report")])
+                if rc != 0:
+                    raise RuntimeError(f"smartbeam study returned {rc}")
+
+            t_cli, _ = _median_time(cli_in_process, args.study_repeats)
+            env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+
+            def cli_subprocess():
+                with tempfile.TemporaryDirectory() as d:
+                    subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(Path(d) / "r")],
+                                   check=True, capture_output=True, env=env)
+
+            t_sub, _ = _median_time(cli_subprocess, args.study_repeats)
+            result["study"].update({"smartbeam_study_in_process_s": t_cli, "smartbeam_study_subprocess_s": t_sub,
+                                    "target_s": 15.0, "target_met": bool(t_sub < 15.0)})
+            print(f"smartbeam study, in process        {t_cli:7.2f} s   (figures and report included)")
+            print(f"smartbeam study, fresh subprocess  {t_sub:7.2f} s   (target < 15 s: "
+                  f"{'met' if t_sub < 15.0 else 'NOT met'})")
+
+        # ---- per loop --------------------------------------------------------------------------------------
+        ss = bm.ss
+        loops = loops_of(ss, design_scenario(ss, cfg.designs["white-noise"], cfg), cfg)
+        dt, hold = cfg.dt, cfg.hold_steps
+        N = cfg.steps(args.record)
+        T = np.arange(N) * dt
+        sim_s = N * dt
+        std = float(np.sqrt(cfg.noise_variance))
+        F1 = held_force(cfg.first_seed, N, hold, std)[None, :]
+        F20 = np.stack([held_force(cfg.first_seed + s, N, hold, std) for s in range(cfg.seeds)])
+        rows = []
+        for name, loop in loops.items():
+            row = {"loop": name}
+            if isinstance(loop, LinearLoop):
+                t1, rec = _median_time(lambda: simulate_linear(loop, dt, N, force=F1, hold=hold), args.repeats)
+                t20, _ = _median_time(lambda: simulate_linear(loop, dt, N, force=F20, hold=hold), args.repeats)
+                sysc = control.ss(loop.A, loop.B_F, loop.C_out, np.zeros((3, 1)))
+                tfc, frc = _median_time(lambda: control.forced_response(sysc, timepts=T, inputs=F1[0]), args.repeats)
+                sysd = control.sample_system(sysc, dt, method="zoh")
+                tfd, frd = _median_time(lambda: control.forced_response(sysd, timepts=T, inputs=F1[0]), args.repeats)
+                scale = np.abs(rec.tip[0]).max()
+                row.update({
+                    "ours": "simulate_linear", "ours_s_per_s": t1 / sim_s, "ours_batch20_s_per_record_s": t20 / (20 * sim_s),
+                    "control": "forced_response", "control_continuous_s_per_s": tfc / sim_s,
+                    "control_discrete_s_per_s": tfd / sim_s,
+                    "dev_continuous_foh": float(np.abs(frc.outputs[0] - rec.tip[0]).max() / scale),
+                    "dev_discrete_zoh": float(np.abs(frd.outputs[0] - rec.tip[0]).max() / scale),
+                })
+            else:
+                t1, rec = _median_time(lambda: simulate_switched(loop, dt, N, force=F1), args.repeats)
+                t20, _ = _median_time(lambda: simulate_switched(loop, dt, N, force=F20), max(1, args.repeats // 2))
+                Bu, BF, Cl, amp = loop.B_u[:, 0], loop.B_F[:, 0], loop.C_law[0], loop.amplitude
+                n_x = loop.A.shape[0]
+
+                def law(t, x):
+                    return amp * np.sign(Cl @ x) if loop.t_on <= t < loop.t_off else 0.0
+
+                def upd(t, x, u, params):
+                    return loop.A @ x + Bu * law(t, x) + BF * u[0]
+
+                def out(t, x, u, params):
+                    return np.array([loop.C_out[0] @ x, law(t, x), loop.C_out[1] @ x])
+
+                nlc = control.nlsys(upd, out, states=n_x, inputs=1, outputs=3, name="cavf_ct")
+                nc = cfg.steps(args.nl_span)
+                tnc, rnc = _median_time(lambda: control.input_output_response(nlc, T[:nc], F1[0, :nc]),
+                                        max(1, args.repeats // 2))
+                Phi, Gam = zoh(loop.A, np.hstack([loop.B_u, loop.B_F]), dt)
+
+                def updd(t, x, u, params):
+                    return Phi @ x + Gam[:, 0] * law(t, x) + Gam[:, 1] * u[0]
+
+                nld = control.nlsys(updd, out, states=n_x, inputs=1, outputs=3, dt=dt, name="cavf_dt")
+                nd = cfg.steps(args.nl_discrete_span)
+                tnd, rnd = _median_time(lambda: control.input_output_response(nld, T[:nd], F1[0, :nd]),
+                                        max(1, args.repeats // 2))
+                scale = np.abs(rec.tip[0, :nc]).max()
+                row.update({
+                    "ours": "simulate_switched", "ours_s_per_s": t1 / sim_s,
+                    "ours_batch20_s_per_record_s": t20 / (20 * sim_s),
+                    "control": "input_output_response", "control_continuous_s_per_s": tnc / (nc * dt),
+                    "control_continuous_span_s": nc * dt,
+                    "control_discrete_s_per_s": tnd / (nd * dt), "control_discrete_span_s": nd * dt,
+                    "dev_continuous_foh": float(np.abs(rnc.outputs[0] - rec.tip[0, :nc]).max() / scale),
+                    "dev_discrete_zoh": float(np.abs(rnd.outputs[0] - rec.tip[0, :nd]).max()
+                                              / np.abs(rec.tip[0, :nd]).max()),
+                })
+            rows.append(row)
+        result["per_loop"] = rows
+        result["per_loop_setup"] = {"scenario": "white-noise", "dt_s": dt, "hold_steps": hold,
+                                    "record_s": sim_s, "batch_records": cfg.seeds}
+
+    print()
+    print(f"cost per simulated second [ms/s], white-noise loops, dt = {dt:g} s, one {sim_s:g} s record, "
+          f"BLAS pinned to 1 thread, median of {args.repeats}")
+    print(f"{'loop':7s} {'ours':>9s} {'ours/rec':>9s}  {'python-control':<22s} {'cont.':>9s} {'discrete':>9s}   "
+          f"{'speed-up':>8s}  {'dev cont.':>9s} {'dev disc.':>9s}")
+    print(f"{'':7s} {'1 rec':>9s} {'in 20':>9s}  {'':<22s} {'':>9s} {'(ZOH)':>9s}   {'vs disc.':>8s}")
+    for r in rows:
+        note = ""
+        if r["control"] == "input_output_response":
+            note = (f"   (continuous over {r['control_continuous_span_s']:g} s, discrete over "
+                    f"{r['control_discrete_span_s']:g} s, scaled to 1 s)")
+        print(f"{r['loop']:7s} {1e3 * r['ours_s_per_s']:9.2f} {1e3 * r['ours_batch20_s_per_record_s']:9.2f}  "
+              f"{r['control']:<22s} {1e3 * r['control_continuous_s_per_s']:9.1f} "
+              f"{1e3 * r['control_discrete_s_per_s']:9.1f}   "
+              f"{r['control_discrete_s_per_s'] / r['ours_s_per_s']:7.1f}x  "
+              f"{r['dev_continuous_foh']:9.1e} {r['dev_discrete_zoh']:9.1e}{note}")
+    print("dev: largest |tip - ours| / largest |tip| over the run; 'cont.' forced_response interpolates the input "
+          "linearly (FOH), input_output_response integrates the sign law in continuous time (RK45)")
+
+    out = Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1) + "\n")
+    print(f"\nfigures written to {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
