@@ -1,5 +1,7 @@
 // Timing of the firmware's hot paths (built by CMake, not run by ctest): ns per controller step, and ns per
-// closed-loop step (LQG-x + truth plant) with the block-diagonal plant and with the dense one, float and double.
+// closed-loop step (LQG-x + truth plant) with the block-diagonal plant and with the dense one, float and double,
+// beside a reference: the plain dense Eigen 8-state closed loop (the first 4 modes as a dense 8 x 8 plant, the
+// literal-form LQG, everything with Eigen's operator*), which is what the firmware's structured loop must beat.
 // Prints one JSON object. Method: for each case, a warm-up, then `reps` timed repetitions of `n` steps, the
 // median per-step time reported (the minimum too); inputs depend on the previous output so nothing can be hoisted,
 // and every result goes to a volatile sink so nothing can be dropped.
@@ -50,11 +52,11 @@ Timing time_it(Fn&& body, long n, int reps) {
   return {per[per.size() / 2], per.front()};
 }
 
-// A controller alone on a synthetic sensor signal (a slow sine plus a feedback of its own output, so the input
-// of step k depends on step k-1).
-template <class Tag, class Scalar>
+// A controller alone on a synthetic sensor signal (a triangle wave plus a feedback of its own output, so the
+// input of step k depends on step k-1).
+template <class Tag, class Scalar, sb::Form FORM = sb::Form::folded>
 Timing bench_controller(long n, int reps) {
-  auto c = bi::ControllerOf<Tag, Scalar>::make();
+  auto c = sb::make_controller<Tag, Scalar, FORM>();
   return time_it(
       [&](long m) {
         c.reset();
@@ -62,7 +64,8 @@ Timing bench_controller(long n, int reps) {
         for (long k = 0; k < m; ++k) {
           const Scalar u = c.step(y);
           s += u;
-          y = Scalar(0.1) * std::sin(Scalar(1e-3) * static_cast<Scalar>(k & 4095)) + Scalar(1e-6) * u;
+          // a triangle wave, cheap next to the step itself (a std::sin would cost as much as a CGVF step)
+          y = Scalar(1e-4) * static_cast<Scalar>((k & 2047) - 1024) + Scalar(1e-6) * u;
         }
         do_not_optimize(s);
         g_sink = g_sink + static_cast<double>(s);
@@ -70,6 +73,7 @@ Timing bench_controller(long n, int reps) {
       n, reps);
 }
 
+// (Mode names: "block" is the firmware's loop; "dense" the same loop with the dense NX x NX plant.)
 // The plant alone (block or dense): one output + one advance per step.
 template <class Plant>
 Timing bench_plant(long n, int reps) {
@@ -92,11 +96,11 @@ Timing bench_plant(long n, int reps) {
 
 // The closed loop of the contract (y = C x; u = controller(y0); x = Ad x + Bd [u, F]) with the white-noise
 // force, through the same ClosedLoop runner the executable uses, samples to a sink that keeps a sum only.
-template <class Tag, class Plant>
+template <class Tag, class Plant, sb::Form FORM = sb::Form::folded>
 Timing bench_loop(long n, int reps) {
   using Scalar = typename Plant::scalar_type;
   Plant p(bi::PlantData::spec());
-  auto c = bi::ControllerOf<Tag, Scalar>::make();
+  auto c = sb::make_controller<Tag, Scalar, FORM>();
   const sb::PlantSpec ps = bi::PlantData::spec();
   return time_it(
       [&](long m) {
@@ -106,6 +110,74 @@ Timing bench_loop(long n, int reps) {
         auto loop = sb::make_loop(p, c, f, ps.ts_s);
         Scalar acc = Scalar(0);
         loop.run(m, [&](const sb::LoopSample<Scalar>& s) { acc += s.tip_m + s.u_v; });
+        do_not_optimize(acc);
+        g_sink = g_sink + static_cast<double>(acc);
+      },
+      n, reps);
+}
+
+// The reference: a textbook dense Eigen loop on an 8-state plant (the truth plant's first 4 modes), written
+// the obvious way: x = Ad x + Bd [u; F], y = C x, and the contract's controller step with operator*.
+template <class Scalar>
+struct PlainDense8 {
+  static constexpr int NX = 8, NZ = bi::LqgXWhiteNoise::NZ;
+  Eigen::Matrix<Scalar, NX, NX> Ad;
+  Eigen::Matrix<Scalar, NX, 2> Bd;
+  Eigen::Matrix<Scalar, 2, NX> C;
+  Eigen::Matrix<Scalar, NX, 1> x;
+  Eigen::Matrix<Scalar, NZ, NZ> F, P;
+  Eigen::Matrix<Scalar, NZ, 1> G, Q, S, z;
+  Eigen::Matrix<Scalar, 1, NZ> H;
+  Scalar J, u_max, y_max;
+  PlainDense8() {
+    const sb::PlantSpec p = bi::PlantData::spec();
+    static_assert(bi::PlantData::N_MODES >= 4, "the reference needs 4 modes");
+    Ad.setZero();
+    for (int i = 0; i < 4; ++i)
+      for (int r = 0; r < 2; ++r)
+        for (int c = 0; c < 2; ++c) {
+          Ad(2 * i + r, 2 * i + c) = static_cast<Scalar>(p.Ad[4 * i + 2 * r + c]);
+          Bd(2 * i + r, c) = static_cast<Scalar>(p.Bd[4 * i + 2 * r + c]);
+        }
+    for (int r = 0; r < 2; ++r)
+      for (int j = 0; j < NX; ++j) C(r, j) = static_cast<Scalar>(p.C[r * p.nx + j]);
+    const auto c = bi::ControllerOf<bi::LqgXWhiteNoise, Scalar>::make();
+    F = c.F();
+    P = c.P();
+    G = c.G();
+    Q = c.Q();
+    S = c.S();
+    H = c.H();
+    J = c.J();
+    u_max = c.u_max_v();
+    y_max = c.y_max_v();
+    x.setZero();
+    z.setZero();
+  }
+  Scalar step(Scalar f) {
+    const Eigen::Matrix<Scalar, 2, 1> y = C * x;
+    Scalar u = 0;
+    if (std::isfinite(y(0)) && std::abs(y(0)) <= y_max) {
+      const Eigen::Matrix<Scalar, NZ, 1> zc = F * z + G * y(0);
+      u = std::min(std::max(H.dot(zc) + J * y(0), -u_max), u_max);
+      z = P * zc + Q * u + S * y(0);
+    }
+    x = Ad * x + Bd * Eigen::Matrix<Scalar, 2, 1>(u, f);
+    return y(1) + u;
+  }
+};
+
+template <class Scalar>
+Timing bench_plain_dense8(long n, int reps) {
+  PlainDense8<Scalar> d;
+  const sb::PlantSpec ps = bi::PlantData::spec();
+  return time_it(
+      [&](long m) {
+        d.x.setZero();
+        d.z.setZero();
+        sb::WhiteNoiseForce<Scalar> f(1, ps.noise_std_n, ps.noise_hold_steps);
+        Scalar acc = Scalar(0);
+        for (long k = 0; k < m; ++k) acc += d.step(f(k));
         do_not_optimize(acc);
         g_sink = g_sink + static_cast<double>(acc);
       },
@@ -125,13 +197,16 @@ std::string bench_scalar(long n, int reps) {
   using Dense = sb::DensePlantFor<bi::PlantData, Scalar>;
   std::string s = "{";
   field(&s, "controller_lqg_x", bench_controller<bi::LqgXWhiteNoise, Scalar>(n, reps));
+  field(&s, "controller_lqg_x_literal", bench_controller<bi::LqgXWhiteNoise, Scalar, sb::Form::literal>(n, reps));
   field(&s, "controller_lqg_y", bench_controller<bi::LqgYWhiteNoise, Scalar>(n, reps));
   field(&s, "controller_cgvf", bench_controller<bi::CgvfWhiteNoise, Scalar>(n, reps));
   field(&s, "controller_cavf", bench_controller<bi::CavfWhiteNoise, Scalar>(n, reps));
   field(&s, "plant_block", bench_plant<Block>(n, reps));
   field(&s, "plant_dense", bench_plant<Dense>(n, reps));
   field(&s, "loop_lqg_x_block", bench_loop<bi::LqgXWhiteNoise, Block>(n, reps));
-  field(&s, "loop_lqg_x_dense", bench_loop<bi::LqgXWhiteNoise, Dense>(n, reps), true);
+  field(&s, "loop_lqg_x_block_literal", bench_loop<bi::LqgXWhiteNoise, Block, sb::Form::literal>(n, reps));
+  field(&s, "loop_lqg_x_dense", bench_loop<bi::LqgXWhiteNoise, Dense>(n, reps));
+  field(&s, "loop_plain_dense8_reference", bench_plain_dense8<Scalar>(n, reps), true);
   return s + "}";
 }
 
@@ -147,6 +222,7 @@ int main(int argc, char** argv) {
   std::string s = "{\"unit\":\"ns per step\",\"steps\":" + std::to_string(n) + ",\"reps\":" + std::to_string(reps);
   s += ",\"n_modes\":" + std::to_string(bi::PlantData::N_MODES);
   s += ",\"nz_lqg_x\":" + std::to_string(bi::LqgXWhiteNoise::NZ);
+  s += ",\"note\":\"median and min over reps of the mean ns per step; loop_* = LQG-x + plant + white noise\"";
   s += ",\"float64\":" + bench_scalar<double>(n, reps);
   s += ",\"float32\":" + bench_scalar<float>(n, reps);
   s += "}\n";

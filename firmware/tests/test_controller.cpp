@@ -1,6 +1,7 @@
 // Controller tests: the contract's step against an independent Python transcription (make_fixtures.py),
 // saturation with the applied voltage fed to the update, the on/off window and sign law, the fault latch and
 // reset, the open controller. Double and float.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -15,10 +16,10 @@ namespace {
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 const double kInf = std::numeric_limits<double>::infinity();
 
-template <class Scalar>
+template <class Scalar, Form FORM>
 void reference_sequences(double tol) {
-  auto lin = make_controller<fixture::Linear, Scalar>();
-  auto sgn = make_controller<fixture::Sign, Scalar>();
+  auto lin = make_controller<fixture::Linear, Scalar, FORM>();
+  auto sgn = make_controller<fixture::Sign, Scalar, FORM>();
   static_assert(decltype(lin)::nz == 3 && decltype(sgn)::nz == 1, "fixture dimensions");
   for (int k = 0; k < SB_FIXTURE_REFERENCE_N_CTRL; ++k) {
     const Scalar y = static_cast<Scalar>(sb_fixture_reference_ctrl_y[k]);
@@ -180,6 +181,33 @@ void open_controller() {
   CHECK(r.fault() == Fault::input_out_of_range);
 }
 
+// The folded and the literal forms are the same map: over a long random run (faults included) they agree to
+// rounding, fault for fault.
+void forms_agree() {
+  auto a = make_controller<fixture::Lqg, double, Form::folded>();
+  auto b = make_controller<fixture::Lqg, double, Form::literal>();
+  auto c = make_controller<fixture::Linear, double, Form::folded>();
+  auto d = make_controller<fixture::Linear, double, Form::literal>();
+  double worst = 0;
+  int fault_mismatch = 0;
+  for (int k = 0; k < 20000; ++k) {
+    double y = 3.0 * std::sin(0.013 * k) + std::cos(0.7 * k);
+    if (k % 5000 == 4999) y = kNaN;
+    if (k % 5000 == 0) {
+      a.reset();
+      b.reset();
+      c.reset();
+      d.reset();
+    }
+    worst = std::max(worst, std::abs(a.step(y) - b.step(y)));
+    worst = std::max(worst, std::abs(c.step(y) - d.step(y)));
+    fault_mismatch += a.fault() != b.fault() || c.fault() != d.fault();
+  }
+  CHECK(worst < 1e-12);
+  CHECK(fault_mismatch == 0);
+  CHECK((a.state() - b.state()).norm() < 1e-12);
+}
+
 void spec_copy() {
   const ControllerSpec s = fixture::Linear::spec();
   CHECK(s.nz == 3 && s.law == 0 && s.on_start_step == 2 && s.on_stop_step == -1);
@@ -193,8 +221,11 @@ void spec_copy() {
 }  // namespace
 
 int main() {
-  reference_sequences<double>(1e-14);
-  reference_sequences<float>(2e-5);  // |u| < 1, 3 states, contraction ~0.95: a few float ulps accumulate
+  reference_sequences<double, Form::folded>(1e-14);
+  reference_sequences<double, Form::literal>(1e-14);
+  reference_sequences<float, Form::folded>(2e-5);  // |u| < 1, 3 states, contraction ~0.95: float ulps accumulate
+  reference_sequences<float, Form::literal>(2e-5);
+  forms_agree();
   saturation_feeds_update<double>();
   saturation_feeds_update<float>();
   sign_law_window<double>();

@@ -18,7 +18,7 @@ void block_vs_dense(double rel_tol) {
   const PlantSpec s = fixture::Plant::spec();
   BlockPlantFor<fixture::Plant, Scalar> block(s);
   DensePlantFor<fixture::Plant, Scalar> dense(s);
-  static_assert(decltype(block)::nx == 6 && decltype(block)::padded_modes == 4, "fixture plant sizes");
+  static_assert(decltype(block)::nx == 6 && decltype(block)::padded_modes >= 3, "fixture plant sizes");
   block.reset(sb_fixture_plant_x0_initial);
   dense.reset(sb_fixture_plant_x0_initial);
   CHECK(block.state() == dense.state());

@@ -4,6 +4,9 @@
 // that the loop, the executable and the bindings treat them alike. The step is the contract's algorithm, in
 // its order (checks, correction, law, window, non-finite check, saturation, update with the *applied* voltage).
 //
+// The NZ x NZ products go through small_matvec() (types.hpp), not Eigen's operator*, which would send an 8 x 8
+// product to its run-time sized, out-of-line GEMV kernel.
+//
 // Control path (step, reset): no heap (fixed-size Eigen members only), no exceptions (everything noexcept;
 // a bad sample is a latched fault, never a throw), no I/O, bounded time (no data-dependent loops).
 #pragma once
@@ -59,9 +62,19 @@ inline Scalar sign(Scalar v) noexcept {
 
 }  // namespace detail
 
+// How step() evaluates the contract's linear algebra. Both run the same algorithm (the same checks, window,
+// law, saturation, the applied voltage fed to the update, the same state z = x[k+1|k]); they differ only in
+// rounding:
+//  * literal: zc = F z + G y; v = H zc + J y; z = P zc + Q u_sat + S y, as written (two NZ x NZ products);
+//  * folded (default): the products are associated once, at construction and in double,
+//        v = (H F) z + (H G + J) y;   z = (P F) z + (P G + S) y + Q u_sat,
+//    which is the same map with one NZ x NZ product per step instead of two: half the work of an LQG step.
+//    zc is never needed on its own (u depends on it only through v).
+enum class Form { folded, literal };
+
 // The generic controller, NZ states, arithmetic in Scalar. The double arrays of the header are rounded to
-// Scalar once, at construction.
-template <class Scalar, int NZ>
+// Scalar once, at construction (the folded products are formed in double first, then rounded).
+template <class Scalar, int NZ, Form FORM = Form::folded>
 class Controller {
   static_assert(is_supported_scalar<Scalar>::value, "Scalar must be float or double");
   static_assert(NZ >= 1, "the contract requires NZ >= 1");
@@ -72,6 +85,7 @@ class Controller {
   using StateVector = Vector<Scalar, NZ>;
   using StateMatrix = Matrix<Scalar, NZ, NZ>;
   using OutputRow = RowVector<Scalar, NZ>;
+  static constexpr Form form = FORM;
 
   // Copies and rounds the header's arrays (outside the control path). spec.nz must equal NZ; the traits path
   // (make_controller<Traits, Scalar>()) checks that at compile time.
@@ -98,19 +112,42 @@ class Controller {
       S_(i) = static_cast<Scalar>(spec.S[i]);
     }
     J_ = static_cast<Scalar>(spec.J[0]);
+    // The folded form's coefficients, accumulated in double from the header's numbers.
+    for (int i = 0; i < NZ; ++i) {
+      double n = spec.S[i], r = 0.0;
+      for (int l = 0; l < NZ; ++l) {
+        n += spec.P[i * NZ + l] * spec.G[l];
+        r += spec.H[l] * spec.F[l * NZ + i];
+      }
+      for (int j = 0; j < NZ; ++j) {
+        double m = 0.0;
+        for (int l = 0; l < NZ; ++l) m += spec.P[i * NZ + l] * spec.F[l * NZ + j];
+        PF_(i, j) = static_cast<Scalar>(m);
+      }
+      PGS_(i) = static_cast<Scalar>(n);
+      HF_(i) = static_cast<Scalar>(r);
+    }
+    double c = spec.J[0];
+    for (int l = 0; l < NZ; ++l) c += spec.H[l] * spec.G[l];
+    HGJ_ = static_cast<Scalar>(c);
     reset();
   }
 
   // One sample: sensor voltage y [V] in, applied actuator voltage [V] out. The contract's algorithm, line by
   // line; see GENERATED_HEADERS.md.
-  Scalar step(Scalar y) noexcept {
+  SMARTBEAM_HOT Scalar step(Scalar y) noexcept {
     if (fault_ != Fault::none) return Scalar(0);  // latched safe state until reset()
     if (!std::isfinite(y)) return trip(Fault::non_finite_input);
     if (std::abs(y) > y_max_) return trip(Fault::input_out_of_range);
 
-    zc_.noalias() = F_ * z_;  // zc = F z + G y (LQG current estimator: x[k|k])
-    zc_ += G_ * y;
-    const Scalar v = H_.dot(zc_) + J_ * y;
+    Scalar v;
+    if (FORM == Form::literal) {
+      small_matvec(F_, z_, zc_);  // zc = F z + G y (LQG current estimator: x[k|k])
+      zc_ += G_ * y;
+      v = H_.dot(zc_) + J_ * y;
+    } else {
+      v = HF_.dot(z_) + HGJ_ * y;  // = H (F z + G y) + J y
+    }
     Scalar u = Scalar(0);  // outside the on-window the law is silent (the states still update)
     if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
     if (!std::isfinite(u)) return trip(Fault::non_finite_state);
@@ -118,9 +155,15 @@ class Controller {
     const Scalar u_sat = u > u_max_ ? u_max_ : (u < -u_max_ ? -u_max_ : u);
 
     // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
-    z_.noalias() = P_ * zc_;
-    z_ += Q_ * u_sat;
-    z_ += S_ * y;
+    if (FORM == Form::literal) {
+      small_matvec(P_, zc_, z_);
+      z_ += Q_ * u_sat;
+      z_ += S_ * y;
+    } else {
+      small_matvec(PF_, z_, zc_);  // zc_ is only scratch here
+      zc_ += PGS_ * y + Q_ * u_sat;
+      z_ = zc_;
+    }
     ++k_;
     return u_sat;
   }
@@ -170,6 +213,10 @@ class Controller {
   StateVector G_, Q_, S_;
   OutputRow H_;
   Scalar J_ = Scalar(0);
+  StateMatrix PF_;       // folded: P F
+  StateVector PGS_;      // folded: P G + S
+  OutputRow HF_;         // folded: H F
+  Scalar HGJ_ = Scalar(0);  // folded: H G + J
   StateVector z_, zc_;  // zc_ is scratch, a member so that step() needs no stack temporaries of size NZ
   StepIndex k_ = 0;
   Fault fault_ = Fault::none;
@@ -194,7 +241,7 @@ class OpenController {
 
   explicit OpenController(Scalar y_max_v = std::numeric_limits<Scalar>::infinity()) noexcept : y_max_(y_max_v) {}
 
-  Scalar step(Scalar y) noexcept {
+  SMARTBEAM_HOT Scalar step(Scalar y) noexcept {
     if (fault_ != Fault::none) return Scalar(0);
     if (!std::isfinite(y)) {
       fault_ = Fault::non_finite_input;
@@ -227,13 +274,13 @@ class OpenController {
 };
 
 // The controller type for a traits struct made by SMARTBEAM_CONTROLLER_DATA.
-template <class Traits, class Scalar>
-using ControllerFor = Controller<Scalar, Traits::NZ>;
+template <class Traits, class Scalar, Form FORM = Form::folded>
+using ControllerFor = Controller<Scalar, Traits::NZ, FORM>;
 
-template <class Traits, class Scalar>
-ControllerFor<Traits, Scalar> make_controller() noexcept {
+template <class Traits, class Scalar, Form FORM = Form::folded>
+ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
   static_assert(Traits::NZ >= 1, "the contract requires NZ >= 1");
-  return ControllerFor<Traits, Scalar>(Traits::spec());
+  return ControllerFor<Traits, Scalar, FORM>(Traits::spec());
 }
 
 }  // namespace smartbeam

@@ -68,7 +68,7 @@ class ClosedLoop {
       : plant_(plant), ctrl_(ctrl), dist_(disturbance), ts_s_(ts_s) {}
 
   // One step in the contract's order; returns the recorded sample.
-  LoopSample<Scalar> step() noexcept {
+  SMARTBEAM_HOT LoopSample<Scalar> step() noexcept {
     const PlantOutput<Scalar> y = plant_.output();  // y_k = C x_k
     const Scalar u = ctrl_.step(y.sensor_v);        // u_k from the sensor sample
     const Scalar f = dist_(k_);                     // F_k
@@ -82,12 +82,12 @@ class ClosedLoop {
   // n steps, each sample to sink(const LoopSample<Scalar>&). The sink runs inside the loop: keep it free of
   // I/O and allocation on a target (the tests and the executable use plain stores).
   template <class Sink>
-  void run(StepIndex n, Sink&& sink) noexcept {
+  SMARTBEAM_HOT void run(StepIndex n, Sink&& sink) noexcept {
     for (StepIndex i = 0; i < n; ++i) sink(step());
   }
 
   // n steps into buffers[0 .. n-1].
-  void run_into(StepIndex n, const LoopBuffers<Scalar>& b) noexcept {
+  SMARTBEAM_HOT void run_into(StepIndex n, const LoopBuffers<Scalar>& b) noexcept {
     for (StepIndex i = 0; i < n; ++i) {
       const LoopSample<Scalar> s = step();
       if (b.t_s) b.t_s[i] = s.t_s;

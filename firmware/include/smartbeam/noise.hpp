@@ -52,13 +52,13 @@ class WhiteNoiseForce {
       : seed_(seed), std_n_(std_n), hold_(hold_steps > 0 ? hold_steps : 1) {}
 
   Scalar operator()(StepIndex k) noexcept {
-    // Negative steps do not occur in a loop; map them to sample 0 rather than to a huge unsigned index.
-    const std::uint64_t j = k > 0 ? static_cast<std::uint64_t>(k / hold_) : 0U;
-    if (!cached_ || j != j_) {
-      j_ = j;
-      f_ = static_cast<Scalar>(std_n_ * noise::standard_normal(seed_, j));
-      cached_ = true;
-    }
+    // Inside the held interval of the cached sample: no division (a 64-bit divide costs more than the rest of
+    // a plant step). Negative steps do not occur in a loop; they map to sample 0.
+    if (k >= k_begin_ && k < k_end_) return f_;
+    const StepIndex j = k > 0 ? k / hold_ : 0;
+    k_begin_ = j * hold_;
+    k_end_ = k_begin_ + hold_;
+    f_ = static_cast<Scalar>(std_n_ * noise::standard_normal(seed_, static_cast<std::uint64_t>(j)));
     return f_;
   }
 
@@ -70,9 +70,8 @@ class WhiteNoiseForce {
   std::uint64_t seed_;
   double std_n_;
   StepIndex hold_;
-  std::uint64_t j_ = 0;
+  StepIndex k_begin_ = 0, k_end_ = 0;  // the held interval [k_begin, k_end) of f_; empty at first
   Scalar f_ = Scalar(0);
-  bool cached_ = false;
 };
 
 }  // namespace smartbeam

@@ -3,8 +3,8 @@
 //  * BlockPlant: the one the loop uses. The state is interleaved per mode, [eta_1, eta_1', eta_2, eta_2', ...],
 //    and Ad is block diagonal (one 2x2 block per mode), so a step costs 4 multiply-adds of state per mode
 //    instead of NX. The coefficients are stored as structure of arrays (a11[i], a12[i], ... over the modes),
-//    padded with zero modes to a multiple of 4 so that every operation is a whole SIMD packet for float (4)
-//    and double (2); the padding modes have zero coefficients and stay exactly zero.
+//    padded with zero modes to a whole number of SIMD packets (2 doubles or 4 floats with SSE2), so that every
+//    operation is a whole packet; the padding modes have zero coefficients and stay exactly zero.
 //  * DensePlant: the textbook x' = Ad x + Bd [u, F], y = C x with dense fixed-size matrices; the benchmark's
 //    baseline and the block plant's cross-check in the tests.
 //
@@ -60,7 +60,8 @@ class BlockPlant {
   using scalar_type = Scalar;
   static constexpr int n_modes = N_MODES;
   static constexpr int nx = 2 * N_MODES;
-  static constexpr int padded_modes = (N_MODES + 3) / 4 * 4;
+  static constexpr int packet = Eigen::internal::packet_traits<Scalar>::size;
+  static constexpr int padded_modes = (N_MODES + packet - 1) / packet * packet;
   using Coefficients = ModalArray<Scalar, padded_modes>;
   using StateVector = Vector<Scalar, nx>;
 
@@ -83,23 +84,47 @@ class BlockPlant {
       ct1_(i) = static_cast<Scalar>(s.C[nx + 2 * i]);
       ct2_(i) = static_cast<Scalar>(s.C[nx + 2 * i + 1]);
     }
+    // C Bd_u, the output's direct response to u over one step, summed in double from the header's numbers.
+    double cbs = 0.0, cbt = 0.0;
+    for (int i = 0; i < N_MODES; ++i) {
+      cbs += s.C[2 * i] * s.Bd[4 * i + 0] + s.C[2 * i + 1] * s.Bd[4 * i + 2];
+      cbt += s.C[nx + 2 * i] * s.Bd[4 * i + 0] + s.C[nx + 2 * i + 1] * s.Bd[4 * i + 2];
+    }
+    velocity_output_ = !(cs2_.isZero(0) && ct2_.isZero(0));
+    cbu_s_ = static_cast<Scalar>(cbs);
+    cbu_t_ = static_cast<Scalar>(cbt);
+    y_ = {Scalar(0), Scalar(0)};
   }
 
   // y = C x of the current state (D is not applied: zero for this model, and the contract's loop omits it).
-  PlantOutput<Scalar> output() const noexcept {
-    return {(cs1_ * q1_ + cs2_ * q2_).sum(), (ct1_ * q1_ + ct2_ * q2_).sum()};
-  }
+  // Kept up to date by advance() and reset(), so this is two loads.
+  PlantOutput<Scalar> output() const noexcept { return y_; }
 
-  // x <- Ad x + Bd [u, F], one 2x2 block per mode, all modes at once.
-  void advance(Scalar u, Scalar f) noexcept {
-    const Coefficients eta = a11_ * q1_ + a12_ * q2_ + b1u_ * u + b1f_ * f;
-    q2_ = a21_ * q1_ + a22_ * q2_ + b2u_ * u + b2f_ * f;
-    q1_ = eta;
+  // x <- Ad x + Bd [u, F], one 2x2 block per mode, all modes at once; then y = C x for the new state.
+  // Ordered for the loop's critical path, which runs x_k -> y_k -> u_k -> x_{k+1} -> y_{k+1}: everything that
+  // does not depend on u (the Ad part, the force, and C applied to them) is formed first, so that u enters
+  // through one multiply-add per state and the output through the precomputed C Bd_u, instead of waiting for a
+  // whole state update and a horizontal sum. Same map as the textbook form; only the rounding differs.
+  SMARTBEAM_HOT void advance(Scalar u, Scalar f) noexcept {
+    const Coefficients p1 = a11_ * q1_ + a12_ * q2_ + b1f_ * f;  // eta part without u
+    const Coefficients p2 = a21_ * q1_ + a22_ * q2_ + b2f_ * f;  // eta' part without u
+    Scalar ys, yt;
+    if (velocity_output_) {
+      ys = (cs1_ * p1 + cs2_ * p2).sum();
+      yt = (ct1_ * p1 + ct2_ * p2).sum();
+    } else {  // both outputs are displacement outputs (the beam's case): skip the zero eta' columns of C
+      ys = (cs1_ * p1).sum();
+      yt = (ct1_ * p1).sum();
+    }
+    q1_ = p1 + b1u_ * u;
+    q2_ = p2 + b2u_ * u;
+    y_.sensor_v = ys + cbu_s_ * u;
+    y_.tip_m = yt + cbu_t_ * u;
   }
 
   // y_k = C x_k, then x_{k+1} = Ad x_k + Bd [u_k, F_k]; returns y_k (the dlsim convention: the output of the
   // state the inputs act on).
-  PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
+  SMARTBEAM_HOT PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
     const PlantOutput<Scalar> y = output();
     advance(u, f);
     return y;
@@ -108,6 +133,7 @@ class BlockPlant {
   void reset() noexcept {
     q1_.setZero();
     q2_.setZero();
+    y_ = {Scalar(0), Scalar(0)};
   }
   // x0: NX values in the contract's interleaved order.
   template <class T>
@@ -117,6 +143,7 @@ class BlockPlant {
       q1_(i) = static_cast<Scalar>(x0[2 * i]);
       q2_(i) = static_cast<Scalar>(x0[2 * i + 1]);
     }
+    y_ = {(cs1_ * q1_ + cs2_ * q2_).sum(), (ct1_ * q1_ + ct2_ * q2_).sum()};
   }
   // The state in the contract's interleaved order.
   StateVector state() const noexcept {
@@ -131,12 +158,16 @@ class BlockPlant {
   const char* symbol() const noexcept { return symbol_; }
   double rate_hz() const noexcept { return rate_hz_; }
   double ts_s() const noexcept { return ts_s_; }
+  bool velocity_output() const noexcept { return velocity_output_; }
 
  private:
   Coefficients a11_, a12_, a21_, a22_;  // Ad blocks
   Coefficients b1u_, b1f_, b2u_, b2f_;  // Bd blocks
   Coefficients cs1_, cs2_, ct1_, ct2_;  // C rows, split by eta / eta'
   Coefficients q1_, q2_;                // state: eta_i, eta_i'
+  Scalar cbu_s_ = Scalar(0), cbu_t_ = Scalar(0);  // C Bd_u: sensor, tip
+  bool velocity_output_ = true;         // C has a non-zero eta' column (else those products are skipped)
+  PlantOutput<Scalar> y_;               // C x of the current state
   const char* symbol_;
   double rate_hz_, ts_s_;
 };
@@ -168,18 +199,17 @@ class DensePlant {
   }
 
   PlantOutput<Scalar> output() const noexcept {
-    const Vector<Scalar, 2> y = C_ * x_;
+    const Vector<Scalar, 2> y = C_.lazyProduct(x_);
     return {y(0), y(1)};
   }
-  void advance(Scalar u, Scalar f) noexcept {
+  SMARTBEAM_HOT void advance(Scalar u, Scalar f) noexcept {
     Vector<Scalar, 2> w;
     w << u, f;
     StateVector next;
-    next.noalias() = Ad_ * x_;
-    next.noalias() += Bd_ * w;
-    x_ = next;
+    small_matvec(Ad_, x_, next);  // the plain dense product, as a dense baseline would do it
+    x_.noalias() = next + Bd_.col(0) * w(0) + Bd_.col(1) * w(1);
   }
-  PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
+  SMARTBEAM_HOT PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
     const PlantOutput<Scalar> y = output();
     advance(u, f);
     return y;

@@ -8,6 +8,15 @@
 
 #include <Eigen/Core>
 
+// The per-sample functions (controller step, plant advance, loop step) are small and called once per sample:
+// everything they call is inlined into them. Eigen's fixed-size kernels are otherwise left out of line at -O2
+// (GCC's inlining limits), which costs about a quarter of a plant step in calls and spills.
+#if defined(__GNUC__) || defined(__clang__)
+#define SMARTBEAM_HOT __attribute__((flatten))
+#else
+#define SMARTBEAM_HOT
+#endif
+
 namespace smartbeam {
 
 // Scalar is float (microcontroller FPU) or double (validation against the Python reference).
@@ -33,6 +42,29 @@ using Matrix = Eigen::Matrix<Scalar, R, C>;  // column-major: a mat-vec product 
 // Per-mode coefficient arrays of the block-diagonal plant (structure of arrays, so they vectorise).
 template <class Scalar, int N>
 using ModalArray = Eigen::Array<Scalar, N, 1>;
+
+// y = A x for the small fixed-size matrices of the control path, column by column: one broadcast of x_j per
+// column and whole-packet multiply-adds down the column, in two interleaved accumulators so that the chain of
+// dependent additions is half as long. Eigen's own product sends an 8 x 8 matrix-vector product to its run-time
+// sized GEMV kernel, and its lazyProduct re-broadcasts x_j for every row packet; this is faster than either at
+// these sizes. y must not alias x.
+template <class Scalar, int R, int C>
+SMARTBEAM_HOT inline void small_matvec(const Eigen::Matrix<Scalar, R, C>& A, const Eigen::Matrix<Scalar, C, 1>& x,
+                                       Eigen::Matrix<Scalar, R, 1>& y) noexcept {
+  if (C == 1) {
+    y.noalias() = A.col(0) * x(0);
+    return;
+  }
+  Eigen::Matrix<Scalar, R, 1> odd;
+  y.noalias() = A.col(0) * x(0);
+  odd.noalias() = A.col(1) * x(1);
+  for (int j = 2; j + 1 < C; j += 2) {
+    y.noalias() += A.col(j) * x(j);
+    odd.noalias() += A.col(j + 1) * x(j + 1);
+  }
+  if (C % 2 == 1) y.noalias() += A.col(C - 1) * x(C - 1);
+  y += odd;
+}
 
 // The step counter of a controller and of the loop. 64 bits on every target: a 32-bit `long` would wrap after
 // 2.5 days at 10 kHz.
