@@ -144,30 +144,48 @@ def assemble(case: Case) -> FEModel:
     keep = (rows >= 0) & (cols >= 0)
     K = sp.coo_matrix((Ke[keep], (rows[keep], cols[keep])), shape=(n, n)).tocsc()
     M = sp.coo_matrix((Me[keep], (rows[keep], cols[keep])), shape=(n, n)).tocsc()
+    # The element matrices' structural zeros (no u0-w0 coupling, ...) would be stored as explicit entries: drop
+    # them, so that K_short has the same pattern as K (and the factorisation the same fill-reducing ordering).
+    K.eliminate_zeros()
+    M.eliminate_zeros()
     K_short = K.copy()
 
     electrodes = []
     for i, p in enumerate(case.patches):
         els = np.flatnonzero((top_of if p.face == "top" else bot_of) == i)
-        g_e = np.zeros((els.size, n))
+        # Each element's coupling vector lives on its own 10 DoFs: keep it local (els x 10), never as an
+        # els x n array (that, and the dense stiffening built from it, made the assembly quadratic in the mesh).
+        g_loc = np.zeros((els.size, 2 * NDOF_NODE))
         C_e = np.zeros(els.size)
         for j, e in enumerate(els):
             em = kinds[key[e]]
-            g_loc, C_loc = (em.g_top, em.C_top) if p.face == "top" else (em.g_bot, em.C_bot)
-            ok = full[e] >= 0
-            g_e[j, full[e][ok]] = g_loc[ok]
-            C_e[j] = C_loc
-        G, C = g_e.sum(axis=0), C_e.sum()
-        # The stiffening is dense only on the patch's own DoFs: build it there, never as an n x n array.
-        sup = np.flatnonzero(np.any(g_e != 0.0, axis=0))
+            g_loc[j], C_e[j] = (em.g_top, em.C_top) if p.face == "top" else (em.g_bot, em.C_bot)
+        idx = full[els]
+        ok = idx >= 0
+        g_loc = np.where(ok, g_loc, 0.0)
+        idx = np.where(ok, idx, 0)
+        G = np.zeros(n)
+        np.add.at(G, idx, g_loc)
+        C = C_e.sum()
         if p.role == "actuator":
             c = np.zeros(n)
         elif p.electrode == "equipotential":
             c = G / C
+            # Rank one, on the support of G only: the elements' contributions cancel at the patch's interior nodes
+            # (G is a pin force plus end moments), so the block is small.
+            sup = np.flatnonzero(G)
             K = K + _on_support(np.outer(G[sup], G[sup]) / C, sup, n)
         else:
-            c = (g_e / C_e[:, None]).mean(axis=0)  # equal elements: the length-weighted mean is the plain mean
-            K = K + _on_support((g_e[:, sup] / C_e[:, None]).T @ g_e[:, sup], sup, n)
+            c = np.zeros(n)
+            np.add.at(c, idx, g_loc / C_e[:, None])
+            c /= els.size  # equal elements: the length-weighted mean of the element potentials is the plain mean
+            # sum_e g_e g_e^T / C_e, element by element (block-diagonal in the elements' DoFs).
+            blocks = g_loc[:, :, None] * g_loc[:, None, :] / C_e[:, None, None]
+            rr = np.repeat(idx[:, :, None], idx.shape[1], axis=2)
+            cc = np.repeat(idx[:, None, :], idx.shape[1], axis=1)
+            K = K + sp.coo_matrix((blocks.ravel(), (rr.ravel(), cc.ravel())), shape=(n, n)).tocsc()
         electrodes.append(Electrode(name=p.name, role=p.role, electrode=p.electrode if p.role == "sensor" else "driven",
                                     g=G, c=c, capacitance=float(C), elements=els))
-    return FEModel(x_nodes=x, dof_index=dof_index, M=M, K=K.tocsc(), K_short=K_short, electrodes=tuple(electrodes))
+    K = K.tocsc()
+    K.eliminate_zeros()
+    return FEModel(x_nodes=x, dof_index=dof_index, M=M, K=K, K_short=K_short, electrodes=tuple(electrodes))
