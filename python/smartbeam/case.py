@@ -150,6 +150,12 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
     data = copy.deepcopy(data)
     known = {"name", "reduction", "beam", "patches", "mesh", "modal", "materials"}
     extra = {k: v for k, v in data.items() if k not in known}
+    for k, v in extra.items():
+        # Other stages' tables ([study], [[runs]]) are theirs to validate; a bare top-level value is no stage's
+        # and most likely a misspelt key of this schema (``reductoin = "wide"`` would silently stay narrow).
+        if not (isinstance(v, dict) or (isinstance(v, list) and v and all(isinstance(t, dict) for t in v))):
+            raise CaseError(k, v, f"unknown top-level field; known: {', '.join(sorted(known))} "
+                            "(other top-level entries must be tables, kept for the stage that owns them)")
 
     library = builtin_materials()
     user_materials = _table(data, "materials", required=False)
@@ -237,12 +243,14 @@ def _check_geometry(case: Case) -> None:
     for i, p in enumerate(case.patches):
         where = f"patches[{i}]"
         if p.start < -tol or p.end > case.length + tol:
-            raise CaseError(f"{where}.start", p.start, f"patch '{p.name}' spans [{p.start:g}, {p.end:g}] m, "
+            bad, value = ("start", p.start) if p.start < -tol else ("length", p.length)
+            raise CaseError(f"{where}.{bad}", value, f"patch '{p.name}' spans [{p.start:g}, {p.end:g}] m, "
                             f"outside the beam [0, {case.length:g}] m")
-        for edge_name, edge in (("start", p.start), ("start + length", p.end)):
+        for field_name, value, edge_name, edge in (("start", p.start, "start", p.start),
+                                                   ("length", p.length, "start + length", p.end)):
             k = round(edge / h)
             if abs(k * h - edge) > tol:
-                raise CaseError(f"{where}.{'start' if edge_name == 'start' else 'length'}", edge,
+                raise CaseError(f"{where}.{field_name}", value,
                                 f"patch '{p.name}' {edge_name} = {edge:g} m is not on a node of the "
                                 f"{case.elements}-element mesh (spacing {h:g} m; nearest nodes "
                                 f"{math.floor(edge / h) * h:g} and {math.ceil(edge / h) * h:g} m)")
@@ -250,7 +258,8 @@ def _check_geometry(case: Case) -> None:
         for j in range(i):
             q = case.patches[j]
             if p.face == q.face and min(p.end, q.end) - max(p.start, q.start) > tol:
-                raise CaseError(f"patches[{i}]", p.name, f"overlaps patch '{q.name}' on the {p.face} face "
+                raise CaseError(f"patches[{i}].start", p.start, f"patch '{p.name}' overlaps patch "
+                                f"'{q.name}' (patches[{j}]) on the {p.face} face "
                                 f"([{p.start:g}, {p.end:g}] and [{q.start:g}, {q.end:g}] m)")
 
 
@@ -342,7 +351,8 @@ def _material(mdata, where: str, name: str):
     try:
         check_positive_definite(mat)
     except ValueError as exc:
-        raise CaseError(where, name, str(exc)) from None
+        # A named material is reported by its name, an inline one by its table (its name is the field's).
+        raise CaseError(where, name if name != where else mdata, str(exc)) from None
     return mat
 
 

@@ -138,6 +138,10 @@ def modal_model(case: Case, fe: FEModel, modes: Modes | None = None, damping=Non
     zeta = np.asarray(damping, dtype=float)
     if zeta.size != r:
         raise ValueError(f"{zeta.size} damping ratios for {r} modes")
+    # The modal model has one actuator input and one sensor output: a case without them (a bare beam, two
+    # sensors) is a case error, reported on its patches, not an internal failure.
+    case.patch("actuator")
+    case.patch("sensor")
     act = fe.electrode("actuator")
     sens = fe.electrode("sensor")
     e_tip = fe.force_vector()
