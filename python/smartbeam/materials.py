@@ -57,6 +57,18 @@ class Piezo:
     epsT: np.ndarray
     rho: float
 
+    # The generated __eq__ would compare the arrays with ==, whose truth value is ambiguous: comparing two cases
+    # (frozen dataclasses holding a Piezo) raised ValueError.  Compare and hash by value instead.
+    def __eq__(self, other):
+        if not isinstance(other, Piezo):
+            return NotImplemented
+        return (self.name == other.name and self.rho == other.rho and np.array_equal(self.cE, other.cE)
+                and np.array_equal(self.d, other.d) and np.array_equal(self.epsT, other.epsT))
+
+    def __hash__(self):
+        return hash((self.name, self.rho, np.asarray(self.cE, dtype=float).tobytes(),
+                     np.asarray(self.d, dtype=float).tobytes(), np.asarray(self.epsT, dtype=float).tobytes()))
+
     @classmethod
     def from_constants(cls, name, *, c11, c12, c13, c33, c44, c66, d31, d33, d15, epsT11_rel, epsT33_rel, rho,
                        c22=None, c23=None, c55=None, d32=None, d24=None, epsT22_rel=None):
@@ -134,8 +146,14 @@ def check_positive_definite(material) -> None:
     s = 1.0 / np.sqrt(np.diag(full))
     eig_full = np.linalg.eigvalsh(full * np.outer(s, s))
     if eig_full.min() <= 0:
+        # Name the offending constants: the usual coupling factors k^2 = d^2 / (s epsT).
+        k2 = {"k31": material.d[2, 0] ** 2 / (sE[0, 0] * material.epsT[2, 2]),
+              "k33": material.d[2, 2] ** 2 / (sE[2, 2] * material.epsT[2, 2]),
+              "k15": material.d[0, 4] ** 2 / (sE[4, 4] * material.epsT[0, 0])}
+        ks = ", ".join(f"{n} = {np.sqrt(v):.3g}" for n, v in k2.items())
         raise ValueError(f"material {material.name!r}: electromechanical matrix [[sE, d^T], [d, epsT]] is not "
-                         f"positive definite (a coupling factor >= 1)")
+                         f"positive definite (a coupling factor >= 1, or a combination of them; {ks}; "
+                         f"d31 = {material.d[2, 0]:.4g}, d33 = {material.d[2, 2]:.4g}, d15 = {material.d[0, 4]:.4g} m/V)")
 
 
 def reduce_to_beam(material, reduction: str = "narrow") -> LayerConstants:
