@@ -142,7 +142,7 @@ def test_cli_reports_a_bad_study_field(tmp_path):
     assert text != builtin_case_path().read_text()
     bad.write_text(text)
     p = subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--case", str(bad), "--out",
-                        str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+                        str(tmp_path / "out")], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert p.returncode == 2
     assert "study.initial.CGVF.gain" in p.stderr
     assert not (tmp_path / "out").exists()
@@ -154,7 +154,7 @@ def test_cli_reports_a_bad_study_field(tmp_path):
 @pytest.fixture(scope="module")
 def saturated(raw):
     d = copy.deepcopy(raw)
-    d["study"].update(saturate=True, settling_record=1.0, duration=0.5, seeds=3)
+    d["study"].update(saturate=True, settling_record=0.4, duration=0.3, seeds=3)
     bm = build(case_from_dict(d))
     cfg = study_config(bm.case)
     assert cfg.saturate
@@ -248,7 +248,7 @@ def test_run_study_metrics(bm):
 def test_study_command_writes_results_json(tmp_path):
     out = tmp_path / "report"
     p = subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(out), "--duration", "0.3",
-                        "--seeds", "2"], capture_output=True, text=True, timeout=300)
+                        "--seeds", "2"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     data = json.loads((out / "results.json").read_text())
     assert "frequencies_hz" in data and "loops" in data
