@@ -760,7 +760,7 @@ def stationary_std(plant: DiscretePlant, ctrl: DiscreteController, hold: int, fo
     Pm, Gm = np.eye(n), np.zeros((n, 1))
     for _ in range(hold):
         Pm, Gm = A @ Pm, A @ Gm + B
-    X = sla.solve_discrete_lyapunov(Pm, force_variance * (Gm @ Gm.T))
+    X = sla.solve_discrete_lyapunov(Pm, force_variance * (Gm @ Gm.T), method="bilinear")
     Y = np.zeros((3, 3))
     Pj, Gj = np.eye(n), np.zeros((n, 1))
     for _ in range(hold):
@@ -816,7 +816,7 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig) -
     Pm, Gm = np.eye(truth.nx), np.zeros((truth.nx, 1))
     for _ in range(hold):
         Pm, Gm = Ad @ Pm, Ad @ Gm + BF
-    X = sla.solve_discrete_lyapunov(Pm, cfg.noise_variance * (Gm @ Gm.T))
+    X = sla.solve_discrete_lyapunov(Pm, cfg.noise_variance * (Gm @ Gm.T), method="bilinear")
     s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
     n = int(math.ceil(truth.rate_hz / truth.freq_hz[0]))
     A, B = truth.blocks_A, truth.blocks_B[:, :, 0] * (2.0 * cfg.voltage_limit)

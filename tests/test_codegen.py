@@ -1,0 +1,271 @@
+"""Code generation (smartbeam.codegen, smartbeam.headers): the committed headers, the contract's names and
+kinds, determinism, atomic writes, refusals and bad arguments.
+
+Tolerances, each with its reason:
+* committed headers against a regeneration: the input hash, strings and integers exactly; every double within
+  1e-9 of the largest magnitude of its array: LAPACK/BLAS builds may differ in the last bits of the Riccati
+  solutions and eigenvectors, far below 1e-9; entries that are rounding noise (LQG-x's gains on the modes it
+  does not weight, 1e-14 of the largest) have no reproducible digits, hence norm-wise, not element-wise.
+* the initial field's tip from the header's C and x0 against SB_PLANT_INITIAL_TIP_M: 1e-12 relative, one dot
+  product of 28 terms.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smartbeam import __version__, codegen, headers
+from smartbeam.discretise import CONTROLLER_IDS, Options, StabilityError
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMITTED = ROOT / "firmware" / "generated"
+ALL_FILES = [f"smartbeam_{c}.h" for c in CONTROLLER_IDS] + ["smartbeam_plant.h", "smartbeam_generated.h"]
+
+
+@pytest.fixture(scope="module")
+def gen():
+    return codegen.generate(None, Options(), allow_spillover=True)
+
+
+# ------------------------------------------------------------------------------------------ committed headers
+
+def test_committed_headers_agree_with_a_regeneration(gen):
+    assert sorted(gen.files) == sorted(ALL_FILES)
+    assert sorted(p.name for p in COMMITTED.glob("*.h")) == sorted(ALL_FILES)
+    for f in ALL_FILES:
+        committed = headers.parse_header((COMMITTED / f).read_text())["macros"]
+        hashes = [v for k, v in committed.items() if k.endswith("_INPUT_HASH")]
+        assert hashes == [gen.meta.input_hash], f       # the input hash: exactly
+    assert codegen.compare(gen, COMMITTED, rtol=1e-9) == []
+
+
+def test_determinism_same_inputs_same_bytes(gen):
+    again = codegen.generate(None, Options(), allow_spillover=True)
+    assert list(again.files) == list(gen.files)
+    for f in gen.files:
+        assert again.files[f].encode() == gen.files[f].encode(), f
+
+
+def test_input_hash_covers_the_inputs(tmp_path):
+    data, _ = codegen.case_bytes(None)
+    h0 = codegen.input_hash(data, Options())
+    assert re.fullmatch(r"sha256:[0-9a-f]{64}", h0)
+    for opts in (Options(rate_hz=20000.0), Options(truth_cutoff_hz=4000.0), Options(predictor=True),
+                 Options(cgvf_corner_hz=1500.0)):
+        assert codegen.input_hash(data, opts) != h0
+    # The corner is hashed resolved: rate/5 given explicitly is the same design.
+    assert codegen.input_hash(data, Options(cgvf_corner_hz=2000.0)) == h0
+    copy = tmp_path / "paper.toml"
+    copy.write_bytes(data)
+    assert codegen.input_hash(codegen.case_bytes(copy)[0], Options()) == h0
+    copy.write_bytes(data + b"\n# a comment changes the bytes\n")
+    assert codegen.input_hash(codegen.case_bytes(copy)[0], Options()) != h0
+
+
+# --------------------------------------------------------------------------------------------- the contract
+
+CONTROLLER_MACROS = {"GENERATOR_VERSION": str, "INPUT_HASH": str, "NZ": int, "RATE_HZ": float, "TS_S": float,
+                     "LAW": int, "AMPLITUDE_V": float, "ON_START_STEP": int, "ON_STOP_STEP": int, "U_MAX_V": float,
+                     "Y_MAX_V": float}
+PLANT_MACROS = {"GENERATOR_VERSION": str, "INPUT_HASH": str, "N_MODES": int, "NX": int, "RATE_HZ": float,
+                "TS_S": float, "NOISE_STD_N": float, "NOISE_HOLD_STEPS": int, "INITIAL_TIP_M": float}
+
+
+def test_controller_headers_follow_the_contract(gen):
+    for cid in CONTROLLER_IDS:
+        text = gen.files[f"smartbeam_{cid}.h"]
+        P, p = "SB_" + cid.upper(), "sb_" + cid
+        h = headers.parse_header(text)
+        mac, arr = h["macros"], h["arrays"]
+        for name, kind in CONTROLLER_MACROS.items():
+            assert isinstance(mac[f"{P}_{name}"], kind), (cid, name)
+        nz = mac[f"{P}_NZ"]
+        assert nz >= 1 and mac[f"{P}_GENERATOR_VERSION"] == __version__
+        assert mac[f"{P}_RATE_HZ"] == 10000.0 and mac[f"{P}_TS_S"] == 1e-4
+        assert mac[f"{P}_U_MAX_V"] == 300.0 and mac[f"{P}_Y_MAX_V"] == 200.0
+        sizes = {"F": nz * nz, "G": nz, "H": nz, "J": 1, "P": nz * nz, "Q": nz, "S": nz}
+        assert {k: v.size for k, v in arr.items()} == {f"{p}_{k}": v for k, v in sizes.items()}
+        assert headers.array_sizes(text) == {f"{p}_{k}": v for k, v in sizes.items()}
+        law = mac[f"{P}_LAW"]
+        if cid.startswith("cavf"):
+            assert law == 1 and mac[f"{P}_AMPLITUDE_V"] == 250.0
+            assert mac[f"{P}_ON_STOP_STEP"] == (2000 if cid.endswith("initial") else -1)
+        else:
+            assert law == 0 and mac[f"{P}_AMPLITUDE_V"] == 0.0 and mac[f"{P}_ON_STOP_STEP"] == -1
+        assert f"#ifndef SMARTBEAM_{cid.upper()}_H" in text and text.endswith(f"#endif /* SMARTBEAM_{cid.upper()}_H */\n")
+
+
+def test_plant_header_follows_the_contract(gen):
+    h = headers.parse_header(gen.files["smartbeam_plant.h"])
+    mac, arr = h["macros"], h["arrays"]
+    for name, kind in PLANT_MACROS.items():
+        assert isinstance(mac[f"SB_PLANT_{name}"], kind), name
+    n, nx = mac["SB_PLANT_N_MODES"], mac["SB_PLANT_NX"]
+    assert nx == 2 * n and n == 14
+    sizes = {"Ad": 4 * n, "Bd": 4 * n, "C": 2 * nx, "D": 4, "x0_initial": nx, "freq_hz": n, "zeta": n}
+    assert {k: v.size for k, v in arr.items()} == {f"sb_plant_{k}": v for k, v in sizes.items()}
+    assert not arr["sb_plant_D"].any()
+    assert mac["SB_PLANT_NOISE_STD_N"] == pytest.approx(0.02, rel=1e-15) and mac["SB_PLANT_NOISE_HOLD_STEPS"] == 10
+    C = arr["sb_plant_C"].reshape(2, nx)
+    x0 = arr["sb_plant_x0_initial"]
+    assert C[1] @ x0 == pytest.approx(mac["SB_PLANT_INITIAL_TIP_M"], rel=1e-12)
+    assert mac["SB_PLANT_INITIAL_TIP_M"] == pytest.approx(1.5e-3, rel=1e-3)
+    assert not x0[1::2].any()                          # released at rest
+    f = arr["sb_plant_freq_hz"]
+    assert np.all(np.diff(f) > 0) and f[-1] <= 5000.0
+    # Block form: Ad's blocks are ZOH transitions of damped modes (|eig| < 1).
+    for blk in arr["sb_plant_Ad"].reshape(n, 2, 2):
+        assert np.abs(np.linalg.eigvals(blk)).max() < 1.0
+
+
+def test_banner_and_umbrella(gen):
+    for f, text in gen.files.items():
+        head = text.split("*/", 1)[0]
+        assert "GENERATED FILE, DO NOT EDIT" in head and f"Generator: smartbeam {__version__}" in head
+        assert "Generated by: smartbeam codegen --rate 10000 --truth-cutoff 5000 --allow-spillover" in head
+        assert f"Input hash: {gen.meta.input_hash}" in head
+        assert not re.search(r"\d{4}-\d{2}-\d{2}|\d{2}:\d{2}:\d{2}", text)      # no timestamp
+        assert text.isascii() and "\r" not in text
+    umb = gen.files["smartbeam_generated.h"]
+    assert [ln.split('"')[1] for ln in umb.splitlines() if ln.startswith("#include")] == \
+        ["smartbeam_plant.h"] + [f"smartbeam_{c}.h" for c in CONTROLLER_IDS]
+
+
+def test_numbers_read_back_exactly():
+    rng = np.random.default_rng(0)
+    vals = list(rng.standard_normal(200) * 10.0 ** rng.integers(-300, 300, 200)) + [
+        0.0, -0.0, 1.0, -3.0, 1e300, 5e-324, 1 / 3, 2.0 ** 60, 123456789012345678.0]
+    for v in vals:
+        s = headers.c_double(v)
+        assert float(s) == v and math.copysign(1.0, float(s)) == math.copysign(1.0, v)
+        assert re.fullmatch(r"-?(\d+\.\d*|\d+(\.\d*)?e[-+]\d+|\d\.?\d*)", s), s     # a double literal, not an int
+        assert any(ch in s for ch in ".e")
+    for bad in (math.inf, -math.inf, math.nan):
+        with pytest.raises(ValueError):
+            headers.c_double(bad)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_headers_compile_as_c99(gen, tmp_path):
+    codegen.write(gen, tmp_path)
+    src = tmp_path / "t.c"
+    src.write_text('#include "smartbeam_generated.h"\n#include "smartbeam_generated.h"\n'
+                   "int main(void) { return (int)(sb_plant_C[0] == 0.0) + (int)SB_CGVF_INITIAL_NZ; }\n")
+    r = subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fsyntax-only",
+                        "-I", str(tmp_path), str(src)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+# ------------------------------------------------------------------------------------------------- writing
+
+def test_write_is_atomic_and_all_or_nothing(gen, tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    assert set(codegen.write(gen, out).values()) == {"written"}
+    old = {f: (out / f).read_bytes() for f in ALL_FILES}
+    new = codegen.generate(None, Options(predictor=True), allow_spillover=True)
+    assert any(new.files[f] != gen.files[f] for f in ALL_FILES)
+    import smartbeam.fileio as fileio
+
+    real = fileio.atomic_write_text
+    calls = []
+
+    def failing(path, text):
+        calls.append(path)
+        if len(calls) == 3:
+            raise OSError(28, "No space left on device (simulated)")
+        real(path, text)
+
+    monkeypatch.setattr(fileio, "atomic_write_text", failing)
+    with pytest.raises(OSError, match="simulated"):
+        codegen.write(new, out)
+    assert len(calls) == 3
+    assert {f: (out / f).read_bytes() for f in ALL_FILES} == old          # the two replaced ones restored
+    assert sorted(p.name for p in out.iterdir()) == sorted(ALL_FILES)     # no temporary files left
+
+
+def test_failed_generation_writes_nothing(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    # A writer bug that loses digits: the read-back validation catches it before anything is written.
+    monkeypatch.setattr(headers, "c_double", lambda x: "%.6e" % x)
+    with pytest.raises(ValueError, match="does not read back"):
+        codegen.main(["--out", str(out), "--allow-spillover", "--controllers", "lqg_x_initial"])
+    assert not out.exists()
+
+
+def test_unchanged_headers_are_not_rewritten(gen, tmp_path):
+    codegen.write(gen, tmp_path)
+    stamp = {f: os.stat(tmp_path / f).st_mtime_ns for f in ALL_FILES}
+    assert set(codegen.write(gen, tmp_path).values()) == {"unchanged"}
+    assert {f: os.stat(tmp_path / f).st_mtime_ns for f in ALL_FILES} == stamp
+
+
+# ---------------------------------------------------------------------------------------- refusals and errors
+
+def test_refuses_spillover_naming_the_mode(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = codegen.main(["--controllers", "cgvf_initial", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 3 and not out.exists()
+    assert "spillover" in err and "--allow-spillover" in err
+    assert "truth mode 14 (4557.27 Hz" in err and re.search(r"radius 30\.1\d+", err)
+    with pytest.raises(StabilityError, match=r"(?s)lqg_y_initial.*radius 1\.00.*truth mode 1 \(11\.64 Hz"):
+        codegen.generate(None, Options(), ids=("lqg_y_initial",))
+    rc = codegen.main(["--controllers", "cgvf_initial", "--out", str(out), "--allow-spillover"])
+    assert rc == 0 and sorted(p.name for p in out.iterdir()) == sorted(
+        ["smartbeam_cgvf_initial.h", "smartbeam_plant.h", "smartbeam_generated.h"])
+    assert "NOT stable with the truth plant" in (out / "smartbeam_cgvf_initial.h").read_text()
+
+
+def test_refuses_a_loop_unstable_with_the_design_plant_even_with_allow_spillover(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = codegen.main(["--rate", "2000", "--truth-cutoff", "1000", "--controllers", "cgvf", "--allow-spillover",
+                       "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 3 and not out.exists()
+    assert "unstable with the design plant" in err and "design mode 4 (372.72 Hz" in err and "radius 1.3" in err
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["--rate", "0"], "option '--rate' = 0.0: must be a finite number of Hz > 0"),
+    (["--rate", "-10000"], "option '--rate'"),
+    (["--truth-cutoff", "6000"], "must not exceed the Nyquist frequency rate/2 = 5000 Hz"),
+    (["--rate", "8000"], "option '--truth-cutoff' = 5000.0"),                  # default cut-off above Nyquist
+    (["--controllers", "pid"], "option '--controllers' = 'pid': unknown; allowed: all, cavf, cgvf"),
+    (["--controllers", "LQR-x"], "full-state LQR"),
+    (["--controllers", ""], "option '--controllers'"),
+    (["--cgvf-corner", "-5"], "option '--cgvf-corner'"),
+    (["--case", "/nonexistent/beam.toml"], "cannot be read"),
+    (["--truth-cutoff", "300"], "highest design mode (372.72 Hz)"),
+    (["--rate", "2500", "--truth-cutoff", "1000"], "whole number of steps"),
+])
+def test_bad_arguments(argv, text, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert codegen.main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert text in err and err.startswith("smartbeam codegen: error:")
+    assert not out.exists()
+
+
+def test_controller_names():
+    assert codegen.parse_controllers(None) == CONTROLLER_IDS
+    assert codegen.parse_controllers("LQG-x") == ("lqg_x_initial", "lqg_x_white_noise")
+    assert codegen.parse_controllers("cavf_white_noise, cgvf") == ("cgvf_initial", "cgvf_white_noise",
+                                                                   "cavf_white_noise")
+    assert codegen.parse_controllers("all") == CONTROLLER_IDS
+
+
+def test_cmake_entry_checks_the_committed_headers():
+    """tools/gen_headers.py (the build's entry) regenerates in memory from the source tree and compares."""
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_headers.py"), "--check", "--allow-spillover"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "agree with a regeneration" in r.stdout
