@@ -281,7 +281,8 @@ def _markdown(res: StudyResult, extra: dict) -> str:
                  f"{_fmt(m['tip_std_mm_mc_p95'])}) | {_fmt(m['voltage_std_v'])} | "
                  f"{_fmt(m.get('peak_voltage_white_noise_v'))} | {_fmt(m.get('first_mode_reduction_db'))} | "
                  f"{_fmt(m.get('first_mode_reduction_db_estimated'))} | {'**yes**' if m['over_voltage_limit'] else 'no'} |")
-    L.append(f"\nCAVF is not linear: its 'exact' std and reduction are the record-based ones. Loops whose voltage "
+    L.append(f"\nCAVF is not linear: its std is estimated from {10} records of 8 s with their first 2 s discarded "
+             f"(stationary, like the Lyapunov values of the linear loops), its reduction from the records. Loops whose voltage "
              f"exceeds {cfg.voltage_limit:g} V are flagged: the paper's runs are unsaturated, and so are ours by default.\n")
     L.append(f"Initial field: the tip force {res.initial_force:.4f} N gives {cfg.initial_tip * 1e3:g} mm in the full FE "
              f"model; its projection on the {len(res.frequencies_hz)} modes gives {res.x0_tip * 1e3:.4f} mm at the tip "

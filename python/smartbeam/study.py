@@ -33,6 +33,13 @@ PAPER = {
 }
 
 
+# A switching loop's stationary statistics: records this long, their start discarded (well over 5 closed-loop
+# time constants of CAVF's first mode), this many of them.
+STATIONARY_RECORD_S = 8.0
+STATIONARY_SKIP_S = 2.0
+STATIONARY_RECORDS = 10
+
+
 class Progress:
     """Progress lines on stderr-like ``stream`` (None: silent)."""
 
@@ -188,8 +195,16 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
             m["tip_std_mm"] = float(math.sqrt(P[0, 0]) * 1e3)
             m["voltage_std_v"] = float(math.sqrt(P[1, 1]))
         else:
-            m["tip_std_mm"] = m["tip_std_mm_mc"]
-            m["voltage_std_v"] = m["voltage_std_v_mc"]
+            # No Lyapunov equation for a switching loop: its stationary std from long records with their start
+            # discarded (2 s records from rest read low, like the linear loops' Monte-Carlo means).
+            n_long, n_skip = cfg.steps(STATIONARY_RECORD_S), cfg.steps(STATIONARY_SKIP_S)
+            long_seeds = [s + 7_000_003 for s in seeds[:STATIONARY_RECORDS]]
+            f_long = np.stack([held_force(s, n_long, cfg.hold_steps, std_F) for s in long_seeds])
+            lr = _run(loop, cfg, n_long, force=f_long)
+            m["tip_std_mm"] = float(lr.tip[:, n_skip:].std() * 1e3)
+            m["voltage_std_v"] = float(lr.voltage[:, n_skip:].std())
+            m["stationary_estimate"] = {"records": len(long_seeds), "record_s": STATIONARY_RECORD_S,
+                                        "discarded_s": STATIONARY_SKIP_S}
         f, H, coh = h1_estimate(rec.force, rec.tip, cfg.dt, nperseg=nseg_paper, window="boxcar",
                                  noverlap=0)
         sel = f <= 400.0
