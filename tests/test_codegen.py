@@ -269,3 +269,24 @@ def test_cmake_entry_checks_the_committed_headers():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "agree with a regeneration" in r.stdout
+
+
+@pytest.mark.skipif(shutil.which("smartbeam-loop") is None, reason="the native executable is not installed")
+@pytest.mark.parametrize("name, cid, scenario", [("LQG-x", "lqg_x_initial", "initial"),
+                                                 ("LQG-y", "lqg_y_white_noise", "white-noise"),
+                                                 ("CAVF", "cavf_white_noise", "white-noise")])
+def test_reference_loop_matches_the_native_executable(gen, tmp_path, name, cid, scenario):
+    """smartbeam.discrete_loop against the C++ loop of the installed smartbeam-loop (built from the committed
+    headers, which test_committed_headers_agree_with_a_regeneration ties to this code), sample by sample over
+    0.3 s: 1e-12 of the peak (double arithmetic in another order; observed 1e-15 to 6e-13, the largest for
+    LQG-y, whose truth loop is unstable until it saturates)."""
+    from smartbeam.discrete_loop import run_scenario
+
+    csv = tmp_path / "loop.csv"
+    subprocess.run(["smartbeam-loop", "--controller", name, "--scenario", scenario, "--seed", "3",
+                    "--duration", "0.3", "--out", str(csv)], check=True, capture_output=True, timeout=60)
+    d = np.loadtxt(csv, delimiter=",", skiprows=1)
+    r = run_scenario(gen.dset, cid, scenario, d.shape[0], seed=3)
+    assert np.array_equal(d[:, 4], r.fault)
+    for col, ref in ((1, r.tip), (2, r.sensor), (3, r.u)):
+        assert np.abs(d[:, col] - ref).max() <= 1e-12 * np.abs(ref).max()

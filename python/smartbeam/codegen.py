@@ -33,7 +33,7 @@ import numpy as np
 from . import __version__
 from .case import CaseError, builtin_case_path
 from .discretise import (CONTROLLER_IDS, CONTROLLER_NAMES, DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ,
-                         ID_PARTS, SCENARIO_IDS, OptionError, Options, StabilityError, design_model, discretise,
+                         ID_PARTS, OptionError, Options, StabilityError, design_model, discretise,
                          enforce)
 from .headers import HeaderMeta, array_sizes, controller_header, parse_header, plant_header, umbrella_header
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .discretise import LAW_LINEAR, DiscreteController, DiscretePlant, StabilityCheck
+from .discretise import LAW_LINEAR, DiscreteController, DiscretePlant
 
 CONTRACT = "firmware/GENERATED_HEADERS.md"
 UNUSED = "SB_GENERATED_UNUSED"
