@@ -11,6 +11,7 @@
 // a bad sample is a latched fault, never a throw), no I/O, bounded time (no data-dependent loops).
 #pragma once
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <cstdint>
@@ -151,8 +152,9 @@ class Controller {
     Scalar u = Scalar(0);  // outside the on-window the law is silent (the states still update)
     if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
     if (!std::isfinite(u)) return trip(Fault::non_finite_state);
-    // clamp(u, -U_MAX, U_MAX); u is finite here, so plain compares suffice.
-    const Scalar u_sat = u > u_max_ ? u_max_ : (u < -u_max_ ? -u_max_ : u);
+    // clamp(u, -U_MAX, U_MAX); u is finite here. min/max compile to minsd/maxsd: no branch to mispredict
+    // when the loop goes in and out of saturation.
+    const Scalar u_sat = std::min(std::max(u, -u_max_), u_max_);
 
     // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
     if (FORM == Form::literal) {

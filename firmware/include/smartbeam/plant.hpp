@@ -84,15 +84,7 @@ class BlockPlant {
       ct1_(i) = static_cast<Scalar>(s.C[nx + 2 * i]);
       ct2_(i) = static_cast<Scalar>(s.C[nx + 2 * i + 1]);
     }
-    // C Bd_u, the output's direct response to u over one step, summed in double from the header's numbers.
-    double cbs = 0.0, cbt = 0.0;
-    for (int i = 0; i < N_MODES; ++i) {
-      cbs += s.C[2 * i] * s.Bd[4 * i + 0] + s.C[2 * i + 1] * s.Bd[4 * i + 2];
-      cbt += s.C[nx + 2 * i] * s.Bd[4 * i + 0] + s.C[nx + 2 * i + 1] * s.Bd[4 * i + 2];
-    }
     velocity_output_ = !(cs2_.isZero(0) && ct2_.isZero(0));
-    cbu_s_ = static_cast<Scalar>(cbs);
-    cbu_t_ = static_cast<Scalar>(cbt);
     y_ = {Scalar(0), Scalar(0)};
   }
 
@@ -100,26 +92,15 @@ class BlockPlant {
   // Kept up to date by advance() and reset(), so this is two loads.
   PlantOutput<Scalar> output() const noexcept { return y_; }
 
-  // x <- Ad x + Bd [u, F], one 2x2 block per mode, all modes at once; then y = C x for the new state.
-  // Ordered for the loop's critical path, which runs x_k -> y_k -> u_k -> x_{k+1} -> y_{k+1}: everything that
-  // does not depend on u (the Ad part, the force, and C applied to them) is formed first, so that u enters
-  // through one multiply-add per state and the output through the precomputed C Bd_u, instead of waiting for a
-  // whole state update and a horizontal sum. Same map as the textbook form; only the rounding differs.
+  // x <- Ad x + Bd [u, F], one 2x2 block per mode, all modes at once, then y = C x of the new state. Per mode
+  // the operands are combined in the textbook order, a11 eta + a12 eta' + b1u u + b1f F (left to right, no
+  // FMA), which is also the order of the Python reference (smartbeam.discrete_loop.ReferencePlant), so that
+  // the states agree to the bit for the same inputs; only the two output sums differ in association.
   SMARTBEAM_HOT void advance(Scalar u, Scalar f) noexcept {
-    const Coefficients p1 = a11_ * q1_ + a12_ * q2_ + b1f_ * f;  // eta part without u
-    const Coefficients p2 = a21_ * q1_ + a22_ * q2_ + b2f_ * f;  // eta' part without u
-    Scalar ys, yt;
-    if (velocity_output_) {
-      ys = (cs1_ * p1 + cs2_ * p2).sum();
-      yt = (ct1_ * p1 + ct2_ * p2).sum();
-    } else {  // both outputs are displacement outputs (the beam's case): skip the zero eta' columns of C
-      ys = (cs1_ * p1).sum();
-      yt = (ct1_ * p1).sum();
-    }
-    q1_ = p1 + b1u_ * u;
-    q2_ = p2 + b2u_ * u;
-    y_.sensor_v = ys + cbu_s_ * u;
-    y_.tip_m = yt + cbu_t_ * u;
+    const Coefficients eta = a11_ * q1_ + a12_ * q2_ + b1u_ * u + b1f_ * f;
+    q2_ = a21_ * q1_ + a22_ * q2_ + b2u_ * u + b2f_ * f;
+    q1_ = eta;
+    update_output();
   }
 
   // y_k = C x_k, then x_{k+1} = Ad x_k + Bd [u_k, F_k]; returns y_k (the dlsim convention: the output of the
@@ -138,12 +119,13 @@ class BlockPlant {
   // x0: NX values in the contract's interleaved order.
   template <class T>
   void reset(const T* x0) noexcept {
-    reset();
+    q1_.setZero();
+    q2_.setZero();
     for (int i = 0; i < N_MODES; ++i) {
       q1_(i) = static_cast<Scalar>(x0[2 * i]);
       q2_(i) = static_cast<Scalar>(x0[2 * i + 1]);
     }
-    y_ = {(cs1_ * q1_ + cs2_ * q2_).sum(), (ct1_ * q1_ + ct2_ * q2_).sum()};
+    update_output();
   }
   // The state in the contract's interleaved order.
   StateVector state() const noexcept {
@@ -161,11 +143,20 @@ class BlockPlant {
   bool velocity_output() const noexcept { return velocity_output_; }
 
  private:
+  SMARTBEAM_HOT void update_output() noexcept {
+    if (velocity_output_) {
+      y_.sensor_v = (cs1_ * q1_ + cs2_ * q2_).sum();
+      y_.tip_m = (ct1_ * q1_ + ct2_ * q2_).sum();
+    } else {  // both outputs are displacement outputs (the beam's case): skip the zero eta' columns of C
+      y_.sensor_v = (cs1_ * q1_).sum();
+      y_.tip_m = (ct1_ * q1_).sum();
+    }
+  }
+
   Coefficients a11_, a12_, a21_, a22_;  // Ad blocks
   Coefficients b1u_, b1f_, b2u_, b2f_;  // Bd blocks
   Coefficients cs1_, cs2_, ct1_, ct2_;  // C rows, split by eta / eta'
   Coefficients q1_, q2_;                // state: eta_i, eta_i'
-  Scalar cbu_s_ = Scalar(0), cbu_t_ = Scalar(0);  // C Bd_u: sensor, tip
   bool velocity_output_ = true;         // C has a non-zero eta' column (else those products are skipped)
   PlantOutput<Scalar> y_;               // C x of the current state
   const char* symbol_;
