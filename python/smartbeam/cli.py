@@ -171,6 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study_args(p)
     p.set_defaults(func=cmd_study)
     sub = p.add_subparsers(dest="command")
+    from . import codegen
+
+    codegen.add_parser(sub)
     st = sub.add_parser("study", help="run the control study and write the report (the default command)")
     _add_study_args(st)
     st.set_defaults(func=cmd_study)

@@ -230,8 +230,6 @@ def write(gen: Generation, out_dir) -> dict:
     fails, the files this call already replaced get their old bytes back (new ones are removed)."""
     from .fileio import atomic_write_bytes, atomic_write_text
 
-    umask = os.umask(0)
-    os.umask(umask)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     old = {}
@@ -247,7 +245,6 @@ def write(gen: Generation, out_dir) -> dict:
             old[fname] = prev
             atomic_write_text(path, text)
             done.append(fname)
-            os.chmod(path, 0o666 & ~umask)      # mkstemp's 0600 -> the usual mode of a new file
             status[fname] = "written"
     except BaseException:
         for fname in done:

@@ -271,64 +271,12 @@ class StabilityCheck:
 # Plants
 # --------------------------------------------------------------------------------------------------------------
 
-def solve_modes_fixed(fe, count: int | None = None, f_max: float | None = None) -> Modes:
-    """smartbeam.modal.solve_modes with a fixed Lanczos starting vector, so that the modes (and every number
-    generated from them) are the same bytes in every run.  ``eigsh`` without ``v0`` starts from a random
-    vector: its eigenvectors differ from run to run in the last bits, enough to change generated headers."""
-    import scipy.sparse.linalg as spla
-
-    from .modal import _normalise
-
-    n = fe.n_dof
-    if n <= 10:
-        return solve_modes(fe, count=count, f_max=f_max)      # dense path: deterministic already
-    lu = spla.splu(fe.K.tocsc())
-    opinv = spla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
-    v0 = np.random.default_rng(20060501).standard_normal(n)
-    k = min(max(count or 0, 8), n - 2)
-    while True:
-        lam, vec = spla.eigsh(fe.K, k=k, M=fe.M, sigma=0.0, OPinv=opinv, which="LM", v0=v0)
-        order = np.argsort(lam)
-        lam, vec = lam[order], vec[:, order]
-        enough = ((count is None or lam.size >= count) and
-                  (f_max is None or np.sqrt(max(lam[-1], 0.0)) / (2 * np.pi) > f_max))
-        if enough or k >= n - 2:
-            break
-        k = min(2 * k, n - 2)
-    omega = np.sqrt(np.maximum(lam, 0.0))
-    keep = np.ones(omega.size, dtype=bool) if f_max is None else omega / (2 * np.pi) <= f_max
-    if count is not None:
-        keep[:count] = True
-        if f_max is None:
-            keep[count:] = False
-    return _normalise(fe, omega[keep], vec[:, keep])
-
-
 def design_model(case):
-    """smartbeam.model.build with :func:`solve_modes_fixed`: the BeamModel of the case, the same bytes every run."""
-    from .assembly import assemble
-    from .case import load_case
-    from .model import BeamModel
-    from .statespace import state_space
+    """The BeamModel of ``case`` (smartbeam.model.build; deterministic: modal.solve_modes starts from a fixed
+    vector)."""
+    from .model import build
 
-    if not isinstance(case, Case):
-        case = load_case(case)
-    fe = assemble(case)
-    r = case.modes
-    count = r
-    while True:
-        modes = solve_modes_fixed(fe, count=count + 4)
-        idx = np.flatnonzero(modes.flexural)
-        if idx.size >= r:
-            idx = idx[:r]
-            break
-        if count + 4 >= fe.n_dof - 2:
-            raise ValueError(f"the model has only {idx.size} flexural modes; {r} were asked for")
-        count *= 2
-    modes = Modes(omega=modes.omega[idx], shapes=modes.shapes[:, idx], flexural=modes.flexural[idx],
-                  transverse_fraction=modes.transverse_fraction[idx])
-    mm = modal_model(case, fe, modes)
-    return BeamModel(case=case, fe=fe, modes=modes, modal=mm, ss=state_space(mm))
+    return build(case)
 
 
 def zoh_block(omega: float, zeta: float, b_act: float, f_tip: float, ts: float):
@@ -379,7 +327,7 @@ def truth_model(case: Case, fe, design_modes: Modes, design_mm: ModalModel, cuto
     if cutoff_hz < top:
         raise OptionError("--truth-cutoff", cutoff_hz,
                           f"must be >= the highest design mode ({top:.2f} Hz): the truth plant contains the design modes")
-    modes = solve_modes_fixed(fe, count=design_modes.omega.size, f_max=cutoff_hz)
+    modes = solve_modes(fe, count=design_modes.omega.size, f_max=cutoff_hz)
     omega = modes.omega.copy()
     shapes = modes.shapes.copy()
     flex = modes.flexural.copy()

@@ -79,7 +79,10 @@ def solve_modes(fe: FEModel, count: int | None = None, f_max: float | None = Non
             import scipy.linalg as sla
             lam, vec = sla.eigh(fe.K.toarray(), fe.M.toarray())
         else:
-            lam, vec = spla.eigsh(fe.K, k=k, M=fe.M, sigma=0.0, OPinv=opinv, which="LM")
+            # A fixed Lanczos start: eigsh's default random v0 changes the eigenvectors in the last bits from
+            # run to run, and with them every generated header.
+            v0 = np.random.default_rng(20060501).standard_normal(n)
+            lam, vec = spla.eigsh(fe.K, k=k, M=fe.M, sigma=0.0, OPinv=opinv, which="LM", v0=v0)
         order = np.argsort(lam)
         lam, vec = lam[order], vec[:, order]
         enough_count = count is None or lam.size >= count
