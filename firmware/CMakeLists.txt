@@ -40,8 +40,10 @@ endfunction()
 if(SMARTBEAM_HAVE_GENERATED)
   add_executable(smartbeam-loop src/smartbeam_loop.cpp)
   smartbeam_program(smartbeam-loop)
-  add_executable(smartbeam-bench-loop src/bench_loop.cpp)
-  smartbeam_program(smartbeam-bench-loop)
+  if(NOT SKBUILD)  # the wheel needs the executable only
+    add_executable(smartbeam-bench-loop src/bench_loop.cpp)
+    smartbeam_program(smartbeam-bench-loop)
+  endif()
   if(SKBUILD)
     # pip puts it on PATH beside the `smartbeam` console script.
     install(TARGETS smartbeam-loop DESTINATION ${SKBUILD_SCRIPTS_DIR})
