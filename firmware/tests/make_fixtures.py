@@ -259,9 +259,9 @@ def standin(out):
                Q=[1e-4] * n, S=[0.01 * (i + 1) for i in range(n)])
     cgvf = dict(nz=1, law=0, amp=0.0, start=0, stop=-1, u_max=300.0, y_max=50.0, F=[[1.0]], G=[0.0],
                 H=[-0.4], J=-0.4, P=[[0.9]], Q=[0.0], S=[0.1])
-    cavf = dict(nz=2, law=1, amp=250.0, start=0, stop=2000, u_max=300.0, y_max=50.0, F=
-                [[1.0, 0.0], [0.0, 1.0]], G=[0.0, 0.0], H=[0.0, -1.0], J=0.0, P=[[0.99, 1e-4], [-5.0, 0.99]],
-                Q=[0.0, 0.0], S=[0.0, 1.0])
+    cavf = dict(nz=2, law=1, amp=250.0, start=0, stop=2000, u_max=300.0, y_max=50.0,
+                F=[[1.0, 0.0], [0.0, 1.0]], G=[0.0, 0.0], H=[0.0, -1.0], J=0.0,
+                P=[[0.99, 1e-4], [-5.0, 0.99]], Q=[0.0, 0.0], S=[0.0, 1.0])
     for name, d in (("lqg_x", lqg), ("lqg_y", lqg), ("cgvf", cgvf), ("cavf", cavf)):
         for scen in ("initial", "white_noise"):
             dd = dict(d, id=name + "_" + scen)
