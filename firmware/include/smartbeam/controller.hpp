@@ -65,7 +65,7 @@ inline Scalar sign(Scalar v) noexcept {
 
 // How step() evaluates the contract's linear algebra. Both run the same algorithm (the same checks, window,
 // law, saturation, the applied voltage fed to the update, the same state z = x[k+1|k]); they differ only in
-// rounding:
+// rounding (and so, for a state diverging to overflow, in the step at which it turns non-finite):
 //  * literal: zc = F z + G y; v = H zc + J y; z = P zc + Q u_sat + S y, as written (two NZ x NZ products);
 //  * folded (default): the products are associated once, at construction and in double,
 //        v = (H F) z + (H G + J) y;   z = (P F) z + (P G + S) y + Q u_sat,
