@@ -14,6 +14,10 @@ option(SMARTBEAM_BUILD_TESTS "Build the C++ tests (ctest)" ON)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
+if(SMARTBEAM_BUILD_TESTS)
+  enable_testing()
+endif()
+
 add_subdirectory(firmware)
 
 if(SKBUILD)

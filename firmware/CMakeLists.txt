@@ -51,15 +51,6 @@ if(SMARTBEAM_HAVE_GENERATED)
 endif()
 
 if(SMARTBEAM_BUILD_TESTS)
-  enable_testing()
+  # enable_testing() is called by the top-level CMakeLists.txt, which ctest --test-dir <build> reads.
   add_subdirectory(tests)
-  # ctest --test-dir <build> reads <build>/CTestTestfile.cmake, which CMake writes only when the *top-level*
-  # CMakeLists.txt calls enable_testing(). Until it does, point the root file at this directory; when it does,
-  # CMake's own file (same content) replaces this one at generate time.
-  if(NOT CMAKE_CURRENT_SOURCE_DIR STREQUAL CMAKE_SOURCE_DIR)
-    file(RELATIVE_PATH _fw_rel "${CMAKE_BINARY_DIR}" "${CMAKE_CURRENT_BINARY_DIR}")
-    if(NOT EXISTS "${CMAKE_BINARY_DIR}/CTestTestfile.cmake")
-      file(WRITE "${CMAKE_BINARY_DIR}/CTestTestfile.cmake" "# written by firmware/CMakeLists.txt\nsubdirs(\"${_fw_rel}\")\n")
-    endif()
-  endif()
 endif()

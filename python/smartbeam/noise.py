@@ -7,6 +7,8 @@ consecutive uniforms.  numpy's own generators are not used because the firmware 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -28,9 +30,14 @@ def uniforms(seed: int, start: int, count: int) -> np.ndarray:
 
 
 def normals(seed: int, count: int) -> np.ndarray:
-    """g_0 .. g_{count-1}: standard normal samples of ``seed``."""
+    """g_0 .. g_{count-1}: standard normal samples of ``seed``.
+
+    log and cos are the C library's (Python's ``math``), as the firmware's: numpy's vectorised log differs from
+    it by one ulp in a few draws in a thousand, and the two loops should draw the same bits."""
     u = uniforms(seed, 0, 2 * count)
-    return np.sqrt(-2.0 * np.log(u[0::2])) * np.cos(2.0 * np.pi * u[1::2])
+    log, cos, twopi = math.log, math.cos, 2.0 * math.pi
+    a, b = u[0::2].tolist(), u[1::2].tolist()
+    return np.array([math.sqrt(-2.0 * log(x)) * cos(twopi * y) for x, y in zip(a, b)])
 
 
 def held_force(seed: int, n_steps: int, hold_steps: int, std: float) -> np.ndarray:
