@@ -121,72 +121,52 @@ def _plots(res: StudyResult, d: Path, progress):
     import matplotlib.pyplot as plt
 
     ini = res.initial
+    rc = res.receptance
+    initial_records = {n: ini[n] for n in ini}
+    noise_records = {n: rc[n]["record"] for n in rc}
 
-    def initial_fig(pairs, fname, title):
+    def time_fig(records, pairs, fname, title, log_time):
+        """Tip displacement (top) and voltage (bottom), two panels of loops against the open loop."""
         fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
         for col, (left, right, sub) in enumerate(pairs):
             ax_t, ax_v = axes[0, col], axes[1, col]
-            t = ini["open"]["t"]
-            sel = t >= 1e-3
-            ax_t.semilogx(t[sel], ini["open"]["tip"][sel] * 1e3, color="0.6", lw=0.8, label="open loop")
+            t = records["open"]["t"]
+            sel = t >= 1e-3 if log_time else slice(None)  # the paper's log axes start at 1 ms
+            plot_t = ax_t.semilogx if log_time else ax_t.plot
+            plot_v = ax_v.semilogx if log_time else ax_v.plot
+            plot_t(t[sel], records["open"]["tip"][sel] * 1e3, color="0.6", lw=0.8, label="open loop")
             for name, st in ((left, "-"), (right, "--")):
-                if name is None:
-                    continue
-                ax_t.semilogx(t[sel], ini[name]["tip"][sel] * 1e3, st, lw=1.0, label=name)
-                ax_v.semilogx(t[sel], ini[name]["voltage"][sel], st, lw=1.0, label=name)
-            ax_v.axhline(res.cfg.voltage_limit, color="r", lw=0.6, ls=":")
-            ax_v.axhline(-res.cfg.voltage_limit, color="r", lw=0.6, ls=":", label=f"+/-{res.cfg.voltage_limit:g} V")
+                if name is not None:
+                    plot_t(t[sel], records[name]["tip"][sel] * 1e3, st, lw=0.9, label=name)
+                    plot_v(t[sel], records[name]["voltage"][sel], st, lw=0.9, label=name)
+            for sgn in (1, -1):
+                ax_v.axhline(sgn * res.cfg.voltage_limit, color="r", lw=0.6, ls=":",
+                             label=f"+/-{res.cfg.voltage_limit:g} V" if sgn < 0 else None)
             ax_t.set_ylim(-1.6, 1.6)
             ax_v.set_ylim(-650, 650)
             ax_t.set_title(sub)
             ax_t.set_ylabel("tip displacement [mm]")
             ax_v.set_ylabel("control voltage [V]")
-            ax_v.set_xlabel("time (log) [s]")
+            ax_v.set_xlabel("time (log) [s]" if log_time else "time [s]")
             for a in (ax_t, ax_v):
                 a.grid(alpha=0.3, which="both")
-                a.legend(fontsize=8, loc="lower left")
+                a.legend(fontsize=8, loc="lower left" if log_time else "upper right")
         fig.suptitle(title)
         fig.tight_layout()
         atomic_savefig(fig, d / fname, dpi=110)
         plt.close(fig)
 
-    initial_fig([("CGVF", None, "CGVF"), ("CAVF", None, "CAVF")], "fig3_initial_velocity_feedback.png",
-                "Initial displacement field: velocity feedback (paper Fig. 3)")
-    initial_fig([("LQR-y", "LQG-y", "output weighting y"), ("LQR-x", "LQG-x", "state weighting x")],
-                "fig4_initial_optimal.png", "Initial displacement field: LQR and LQG (paper Fig. 4)")
-
-    rc = res.receptance
-
-    def wn_fig(pairs, fname, title):
-        fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-        for col, (left, right, sub) in enumerate(pairs):
-            ax_t, ax_v = axes[0, col], axes[1, col]
-            r0 = rc["open"]["record"]
-            ax_t.plot(r0["t"], r0["tip"] * 1e3, color="0.6", lw=0.6, label="open loop")
-            for name, st in ((left, "-"), (right, "--")):
-                if name is None:
-                    continue
-                r = rc[name]["record"]
-                ax_t.plot(r["t"], r["tip"] * 1e3, st, lw=0.7, label=name)
-                ax_v.plot(r["t"], r["voltage"], st, lw=0.7, label=name)
-            ax_t.set_ylim(-1.6, 1.6)
-            ax_v.set_ylim(-500, 500)
-            ax_t.set_title(sub)
-            ax_t.set_ylabel("tip displacement [mm]")
-            ax_v.set_ylabel("control voltage [V]")
-            ax_v.set_xlabel("time [s]")
-            for a in (ax_t, ax_v):
-                a.grid(alpha=0.3)
-                a.legend(fontsize=8, loc="upper right")
-        fig.suptitle(title + f" (seed {res.cfg.first_seed})")
-        fig.tight_layout()
-        atomic_savefig(fig, d / fname, dpi=110)
-        plt.close(fig)
-
-    wn_fig([("CGVF", None, "CGVF"), ("CAVF", None, "CAVF")], "fig5_white_noise_velocity_feedback.png",
-           "White-noise tip force: velocity feedback (paper Fig. 5)")
-    wn_fig([("LQR-y", "LQG-y", "output weighting y"), ("LQR-x", "LQG-x", "state weighting x")],
-           "fig6_white_noise_optimal.png", "White-noise tip force: LQR and LQG (paper Fig. 6)")
+    vel = [("CGVF", None, "CGVF"), ("CAVF", None, "CAVF")]
+    opt = [("LQR-y", "LQG-y", "output weighting y"), ("LQR-x", "LQG-x", "state weighting x")]
+    time_fig(initial_records, vel, "fig3_initial_velocity_feedback.png",
+             "Initial displacement field: velocity feedback (paper Fig. 3)", True)
+    time_fig(initial_records, opt, "fig4_initial_optimal.png", "Initial displacement field: LQR and LQG (paper Fig. 4)",
+             True)
+    seed = f" (seed {res.cfg.first_seed})"
+    time_fig(noise_records, vel, "fig5_white_noise_velocity_feedback.png",
+             "White-noise tip force: velocity feedback (paper Fig. 5)" + seed, False)
+    time_fig(noise_records, opt, "fig6_white_noise_optimal.png", "White-noise tip force: LQR and LQG (paper Fig. 6)" + seed,
+             False)
 
     def rec_fig(names, fname, title):
         fig, axes = plt.subplots(1, len(names), figsize=(11, 4.5), sharey=True)
