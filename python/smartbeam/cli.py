@@ -14,8 +14,7 @@ import numpy as np
 
 
 def _modes_report(case_path):
-    from .assembly import assemble
-    from .modal import modal_model, solve_modes
+    from .modal import solve_modes
     from .model import build
     from .statics import fe_statics, modal_statics
 
@@ -95,6 +94,8 @@ def _plot_modes(bm, path):
 
 
 def cmd_modes(args) -> int:
+    if args.plot and not args.plot.lower().endswith(".png"):
+        raise ValueError(f"--plot {args.plot}: the mode shapes are written as PNG; give a FILE.png")
     bm, rep = _modes_report(args.case)
     if args.plot:
         _plot_modes(bm, args.plot)
@@ -116,7 +117,10 @@ def cmd_study(args) -> int:
     from .study import Progress, reduction_sensitivity, run_study
     from .studyconfig import study_config
 
+    from .report import check_output_folder
+
     t0 = time.perf_counter()
+    check_output_folder(args.out)  # refuse a bad --out before minutes of work, not after
     progress = Progress(sys.stderr)
     bm = build(args.case)
     cfg = study_config(bm.case)
@@ -140,7 +144,7 @@ def cmd_study(args) -> int:
              "damping": list(bm.modal.zeta)}
     extra["reduction_sensitivity"] = reduction_sensitivity(bm.case, cfg)
     progress("beam-reduction sensitivity (narrow vs wide constants)")
-    extra["total_s"] = time.perf_counter() - t0
+    extra["t0"] = t0  # the report states the run time with its figures
     out = write_report(res, args.out, extra, progress)
     m = res.metrics
     print("loop     settle5%[s]  tip std[mm]  voltage std[V]  reduction[dB]")
@@ -193,6 +197,15 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except CaseError as exc:
+        print(f"smartbeam: error: {exc}", file=sys.stderr)
+        return 2
+    except (ValueError, OSError) as exc:
+        # Bad arguments, paths that cannot be written, designs that cannot be computed: one line, not a
+        # traceback (set SMARTBEAM_DEBUG=1 to see it).
+        import os
+
+        if os.environ.get("SMARTBEAM_DEBUG"):
+            raise
         print(f"smartbeam: error: {exc}", file=sys.stderr)
         return 2
 

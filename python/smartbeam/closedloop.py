@@ -74,8 +74,6 @@ def linear_loop(ss: StateSpace, ctrl: LinearController) -> LinearLoop:
     # Sensor noise only corrupts a measured phi_s (the LQG's z = phi_s).
     measures_phi = ctrl.C_z.shape[0] == 1 and np.allclose(ctrl.C_z, ss.C[0:1])
     e = np.ones((1, 1)) if measures_phi else np.zeros((ctrl.C_z.shape[0], 1))
-    if not measures_phi:
-        e = np.zeros((ctrl.C_z.shape[0], 1))
     B_v = np.vstack([ss.B_phi @ ctrl.D_c @ e, ctrl.B_c @ e]) if nc else ss.B_phi @ ctrl.D_c @ e
     zc = np.zeros((1, nc))
     C_out = np.vstack([np.hstack([ss.C_tip, zc]), np.hstack([ctrl.D_c @ ctrl.C_z, ctrl.C_c]),

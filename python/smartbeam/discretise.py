@@ -62,6 +62,7 @@ import scipy.linalg as sla
 from .case import Case
 from .designs import CAVFDesign, LinearController, actuation_sign
 from .modal import ModalModel, Modes, modal_model, solve_modes
+from .lti import held_noise_output_covariance, held_noise_state_covariance, zoh
 from .studyconfig import StudyConfig
 
 DEFAULT_RATE_HZ = 10_000.0
@@ -281,14 +282,9 @@ def design_model(case):
 
 def zoh_block(omega: float, zeta: float, b_act: float, f_tip: float, ts: float):
     """Exact ZOH (Ad 2x2, Bd 2x2) of eta'' + 2 zeta omega eta' + omega^2 eta = -b phi_a + f F."""
-    M = np.zeros((4, 4))
-    M[0, 1] = 1.0
-    M[1, 0] = -omega ** 2
-    M[1, 1] = -2.0 * zeta * omega
-    M[1, 2] = -b_act
-    M[1, 3] = f_tip
-    E = sla.expm(M * ts)
-    return E[:2, :2], E[:2, 2:]
+    A = np.array([[0.0, 1.0], [-omega ** 2, -2.0 * zeta * omega]])
+    B = np.array([[0.0, 0.0], [-b_act, f_tip]])
+    return zoh(A, B, ts)
 
 
 def discrete_plant(mm: ModalModel, rate_hz: float, name: str, design_index=None) -> DiscretePlant:
@@ -704,18 +700,10 @@ def stationary_std(plant: DiscretePlant, ctrl: DiscreteController, hold: int, fo
     """Stationary std of (tip [m], voltage [V], sensor [V]) of the linear discrete loop driven by a tip force
     held over ``hold`` steps (variance per held sample), averaged over the steps of a hold interval."""
     A, B, C = closed_loop(plant, ctrl)
-    n = A.shape[0]
-    Pm, Gm = np.eye(n), np.zeros((n, 1))
-    for _ in range(hold):
-        Pm, Gm = A @ Pm, A @ Gm + B
-    X = sla.solve_discrete_lyapunov(Pm, force_variance * (Gm @ Gm.T), method="bilinear")
-    Y = np.zeros((3, 3))
-    Pj, Gj = np.eye(n), np.zeros((n, 1))
-    for _ in range(hold):
-        Xj = Pj @ X @ Pj.T + force_variance * (Gj @ Gj.T)
-        Y += C @ Xj @ C.T
-        Pj, Gj = A @ Pj, A @ Gj + B
-    return np.sqrt(np.diag(Y / hold))
+    W = np.array([[force_variance]])
+    X, subs = held_noise_state_covariance(A, B, hold, W)
+    Y = held_noise_output_covariance(X, subs, C, np.zeros((C.shape[0], 1)), W)
+    return np.sqrt(np.diag(Y))
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -760,11 +748,7 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig) -
     while a diverging loop or a broken sensor line still trips the range check."""
     y0 = abs(float(truth.C[0] @ x0_truth))
     hold = int(round(cfg.noise_hold * truth.rate_hz))
-    Ad, BF = truth.Ad, truth.Bd[:, 1:2]
-    Pm, Gm = np.eye(truth.nx), np.zeros((truth.nx, 1))
-    for _ in range(hold):
-        Pm, Gm = Ad @ Pm, Ad @ Gm + BF
-    X = sla.solve_discrete_lyapunov(Pm, cfg.noise_variance * (Gm @ Gm.T), method="bilinear")
+    X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
     s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
     n = int(math.ceil(truth.rate_hz / truth.freq_hz[0]))
     A, B = truth.blocks_A, truth.blocks_B[:, :, 0] * (2.0 * cfg.voltage_limit)

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse.linalg as spla
 
 from .assembly import FEModel
-from .case import Case
+from .case import Case, CaseError
 
 FLEXURAL_FRACTION = 0.5
 
@@ -125,7 +125,8 @@ def flexural_modes(fe: FEModel, r: int) -> Modes:
             return Modes(omega=modes.omega[idx], shapes=modes.shapes[:, idx], flexural=modes.flexural[idx],
                          transverse_fraction=modes.transverse_fraction[idx])
         if count + 4 >= fe.n_dof - 2:
-            raise ValueError(f"the model has only {idx.size} flexural modes; {r} were asked for")
+            raise CaseError("modal.modes", r, f"the {fe.n_dof}-DoF model has only {idx.size} flexural modes: "
+                            "ask for fewer modes or refine mesh.elements")
         count *= 2
 
 

@@ -12,6 +12,7 @@ import math
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -259,7 +260,8 @@ def _markdown(res: StudyResult, extra: dict) -> str:
         L.append(f"| {n} | {_fmt(m['settling_5pct_s'])} | {_fmt(m['settling_10pct_s'])} | {_fmt(m['peak_voltage_v'])} | "
                  f"{_fmt(m['tip_std_mm'])} | {_fmt(m['tip_std_mm_mc'])} ({_fmt(m['tip_std_mm_mc_p5'])}-"
                  f"{_fmt(m['tip_std_mm_mc_p95'])}) | {_fmt(m['voltage_std_v'])} | "
-                 f"{_fmt(m.get('peak_voltage_white_noise_v'))} | {_fmt(m.get('first_mode_reduction_db'))} | "
+                 f"{_fmt(m.get('peak_voltage_white_noise_v'))} | "
+                 f"{_fmt(m.get('first_mode_reduction_db') if m.get('first_mode_reduction_method') == 'exact' else None)} | "
                  f"{_fmt(m.get('first_mode_reduction_db_estimated'))} | {'**yes**' if m['over_voltage_limit'] else 'no'} |")
     L.append(f"\nCAVF is not linear: its std is estimated from {10} records of 8 s with their first 2 s discarded "
              f"(stationary, like the Lyapunov values of the linear loops), its reduction from the records. Loops whose voltage "
@@ -329,16 +331,45 @@ def _markdown(res: StudyResult, extra: dict) -> str:
     return "\n".join(L)
 
 
-def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
-    """Write the report into ``out`` (replaced as a whole at the end)."""
+MARKER = "results.json"
+
+
+def check_output_folder(out) -> Path:
+    """The report folder ``out``, resolved, if it may be written: absent, empty, or a previous report (it holds
+    results.json and report.md).  Anything else is refused before any work is done: the report replaces the
+    folder as a whole and must never delete a user's files."""
     out = Path(out).resolve()
+    if out.exists():
+        if not out.is_dir():
+            raise ValueError(f"--out {out}: is a file, not a folder")
+        entries = {p.name for p in out.iterdir()}
+        if entries and not {MARKER, "report.md"} <= entries:
+            raise ValueError(f"--out {out}: the folder exists and is not a smartbeam report (no results.json and "
+                             f"report.md); choose a new or empty folder")
+    try:  # the report is assembled beside its destination: probe that this works at all
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.rmtree(tempfile.mkdtemp(prefix=f".{out.name}.probe.", dir=out.parent))
+    except OSError as exc:
+        raise ValueError(f"--out {out}: cannot write there ({exc.strerror})") from None
+    return out
+
+
+def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
+    """Write the report into ``out`` (check_output_folder's rules), replaced as a whole at the end."""
+    out = check_output_folder(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 -> the mode of an ordinary new folder
         _plots(res, tmp, progress)
-        atomic_write_text(tmp / "results.json", json.dumps(_clean(results_json(res, extra)), indent=1, default=_json_default,
-                                                           allow_nan=False) + "\n")
+        extra = dict(extra)
+        if "t0" in extra:
+            extra["total_s"] = time.perf_counter() - extra.pop("t0")
         atomic_write_text(tmp / "report.md", _markdown(res, extra))
+        atomic_write_text(tmp / MARKER, json.dumps(_clean(results_json(res, extra)), indent=1,
+                                                  default=_json_default, allow_nan=False) + "\n")
         if out.exists():
             old = out.with_name(f".{out.name}.old")
             if old.exists():

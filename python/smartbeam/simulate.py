@@ -19,17 +19,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .closedloop import LinearLoop, SwitchedLoop
-
-
-def zoh(A: np.ndarray, B: np.ndarray, dt: float):
-    """Exact zero-order-hold discretisation (Phi, Gamma) of x' = A x + B u over dt (via python-control)."""
-    import control
-
-    n, m = A.shape[0], B.shape[1]
-    if n == 0:
-        return np.zeros((0, 0)), np.zeros((0, m))
-    d = control.sample_system(control.ss(A, B, np.zeros((1, n)), np.zeros((1, m))), dt, method="zoh")
-    return np.asarray(d.A), np.asarray(d.B)
+from .lti import held_noise_output_covariance, held_noise_state_covariance, zoh
 
 
 @dataclass(frozen=True)
@@ -125,22 +115,10 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
 def stationary_covariance(loop: LinearLoop, dt: float, hold: int, force_variance: float,
                           sensor_variance: float = 0.0) -> np.ndarray:
     """Exact stationary covariance of (tip, voltage, sensor) of a linear loop driven by held white noise
-    (variance per held sample), averaged over the ``hold`` sub-steps of an interval: the discrete Lyapunov
-    equation P = Phi_m P Phi_m^T + Gamma_m W Gamma_m^T at the hold instants, propagated within the interval."""
-    n = loop.A.shape[0]
+    (variance per held sample), averaged over the ``hold`` sub-steps of an interval."""
     Phi, Gam = zoh(loop.A, np.hstack([loop.B_F, loop.B_v]), dt)
     W = np.diag([force_variance, sensor_variance])
-    Pm, Gm = np.eye(n), np.zeros((n, 2))
-    for _ in range(hold):
-        Pm, Gm = Phi @ Pm, Phi @ Gm + Gam
-    P = sla.solve_discrete_lyapunov(Pm, Gm @ W @ Gm.T)
-    Y = np.zeros((3, 3))
-    Pj, Gj = np.eye(n), np.zeros((n, 2))
+    X, subs = held_noise_state_covariance(Phi, Gam, hold, W)
+    # The voltage's direct term in the sensor noise v is held with it.
     D = np.hstack([np.zeros((3, 1)), loop.D_v])
-    for _ in range(hold):
-        X = Pj @ P @ Pj.T + Gj @ W @ Gj.T
-        # The voltage's direct term in v is held with it: add D W D^T and the cross terms with the state.
-        CG = loop.C_out @ Gj
-        Y += loop.C_out @ X @ loop.C_out.T + D @ W @ D.T + CG @ W @ D.T + D @ W @ CG.T
-        Pj, Gj = Phi @ Pj, Phi @ Gj + Gam
-    return Y / hold
+    return held_noise_output_covariance(X, subs, loop.C_out, D, W)

@@ -224,8 +224,11 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
         est = peak_db(e["f_est"], e["H_est"], band1)[0]
         m = res.metrics[name]
         m["first_mode_reduction_db_estimated"] = float(open_est - est)
-        m["first_mode_reduction_db"] = (float(open_exact - peak_db(f_grid, e["H"], band1)[0]) if "H" in e
+        # A switching loop has no analytic receptance: its figure is the estimate, and says so.
+        exact = "H" in e
+        m["first_mode_reduction_db"] = (float(open_exact - peak_db(f_grid, e["H"], band1)[0]) if exact
                                         else m["first_mode_reduction_db_estimated"])
+        m["first_mode_reduction_method"] = "exact" if exact else "estimated"
     res.metrics["open"]["voltage_std_v"] = 0.0
     res.metrics["open"]["peak_voltage_v"] = 0.0
     for name in LOOPS:

@@ -6,7 +6,14 @@
     [study.initial]              one table per design: CGVF = {gain}, CAVF = {amplitude, on, off, filter},
     [study.white-noise]          LQR-y = {qy = [q_phi, q_dphi], R}, LQR-x = {scale, modes = [1-based], R}
 
-The LQG designs reuse their LQR's parameters with the Kalman estimator.  Every field is checked like the rest
+The LQG designs reuse their LQR's parameters with the Kalman estimator.
+
+Noise units.  ``noise_variance`` [N^2] is the variance of each held sample of the simulated tip force (held over
+``noise_hold`` [s]); the Kalman design's ``plant_noise`` and ``sensor_noise`` are the paper's E[w w^T] and
+E[v v^T], used as the intensities W [N^2 s] and V [V^2 s] of the continuous Kalman-Bucy problem.  Only W/V sets
+the gain; the simulated sensor noise (``lqg_sensor_noise``) is held samples of variance ``sensor_noise``, so the
+simulated noises have intensities noise_hold * (noise_variance, sensor_noise), in the design's ratio when
+noise_variance = plant_noise (the paper's case).  Every field is checked like the rest
 of the case (smartbeam.case.CaseError names the field, the value and what is allowed).
 """
 

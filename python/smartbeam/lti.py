@@ -1,0 +1,43 @@
+"""Small linear-time-invariant helpers shared by the simulation and the discretisation: exact zero-order hold,
+and the stationary covariance of a discrete system driven by held white noise."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float):
+    """Exact zero-order-hold discretisation (Phi, Gamma) of x' = A x + B u over dt (via python-control)."""
+    import control
+
+    n, m = A.shape[0], B.shape[1]
+    if n == 0:
+        return np.zeros((0, 0)), np.zeros((0, m))
+    d = control.sample_system(control.ss(A, B, np.zeros((1, n)), np.zeros((1, m))), dt, method="zoh")
+    return np.asarray(d.A), np.asarray(d.B)
+
+
+def held_noise_state_covariance(Phi: np.ndarray, Gam: np.ndarray, hold: int, W: np.ndarray):
+    """Stationary state covariance of x[k+1] = Phi x[k] + Gam w, with w white, held over ``hold`` steps and of
+    covariance W per held sample: the discrete Lyapunov equation X = Phi^m X Phi^m^T + Gamma_m W Gamma_m^T at the
+    hold instants (m = hold).  Returns (X, subs) with subs[j] = (Phi^j, Gamma_j), the state after j sub-steps
+    being Phi^j x + Gamma_j w, for j = 0 .. hold-1."""
+    n = Phi.shape[0]
+    subs = []
+    P, G = np.eye(n), np.zeros_like(Gam)
+    for _ in range(hold):
+        subs.append((P, G))
+        P, G = Phi @ P, Phi @ G + Gam
+    X = sla.solve_discrete_lyapunov(P, G @ W @ G.T, method="bilinear")
+    return X, subs
+
+
+def held_noise_output_covariance(X: np.ndarray, subs, C: np.ndarray, D: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Covariance of y = C x + D w averaged over the sub-steps of a hold interval (X, subs from
+    :func:`held_noise_state_covariance`): at sub-step j, y = C Phi^j x + (C Gamma_j + D) w."""
+    Y = np.zeros((C.shape[0], C.shape[0]))
+    for Pj, Gj in subs:
+        CG = C @ Gj + D
+        Y += C @ Pj @ X @ Pj.T @ C.T + CG @ W @ CG.T
+    return Y / len(subs)
