@@ -1,0 +1,779 @@
+"""The bound C++ firmware (smartbeam._firmware) against the numpy reference of the same discrete matrices
+(smartbeam.discrete_loop), sample by sample; the controller step API, faults and saturation; the plant alone;
+the portable noise; folded vs literal forms; bad arguments.
+
+The reference reads the committed headers (firmware/generated/, the numbers the module was compiled from; the
+first test ties the installed module to them by the input hash and by matrices()), so both sides use the same
+doubles.  (tests/test_codegen.py compares the reference with the `smartbeam-loop` executable; not repeated.)
+
+Tolerances, each with its reason (u = unit roundoff: 2^-53 double, 2^-24 float).  Every comparison is
+max |firmware - reference| over the record against the record's max |value|; for the voltage, against the
+magnitude of the law input's terms (|H F| |z| + |H G + J| |y|, or the literal form's): a dot product's
+rounding is relative to its terms, and CGVF's v is a difference of two ~1e5 V terms while u is clamped at 300 V.
+
+* Conditioning factor kappa = sum_{k<n} rho^k (= (1 - rho^n)/(1 - rho) <= min(n, 1/(1 - rho))), rho the
+  spectral radius of the linear dynamics that carry a rounding error along the record: the closed loop while
+  the law is linear and unclamped; the plant's modes and the controller's own recursion P F while u is clamped
+  or a sign (u then does not depend on a small error); the larger of the two when a stable loop saturates now
+  and then.  Each step rounds every state component by about u (its coefficients were rounded by u too); a
+  mode of radius rho carries that error k steps on as rho^k, so the state's accumulated relative error is at
+  most about u kappa; the output adds its own rounding (coefficient, product, sum, input: OUTPUT_ROUNDINGS =
+  4 u).  Bound: u (kappa + 4).  rho ~ 0.9995-0.9999 gives kappa ~ 740-3150 over 4000 steps.
+* double: 1e-12 fixed.  The bound u (kappa + 4) is <= 3.5e-13 for every loop compared over its whole record
+  (asserted in each test), so 1e-12 holds with margin; observed <= 5e-15 for the stable loops.  The rounding
+  differs from numpy's because the firmware's default "folded" form re-associates the algebra
+  (v = (H F) z + (H G + J) y, z = (P F) z + (P G + S) y + Q u_sat, P F formed once in double) and its sums run
+  in another order; the errors do not grow because the loop carrying them is stable.
+* float: the bound itself, u_float (kappa + 4), per loop: 4.5e-5 to 1.9e-4 over 4000 steps; observed
+  1e-6 to 1.4e-5 (a random walk of roundings, not their worst case every step).  Float rounds the matrices,
+  the initial state, the noise and every operation: all of that is ~u per step and inside the model.
+* The loops unstable with the truth plant.  CGVF (a pole at radius 30 near truth mode 14) clamps from its
+  first steps and stays clamped, switching sign every step with |v| >> U_MAX (a few isolated unclamped steps,
+  never two in a row: asserted), so its errors travel through the plant and its own (stable) recursion only,
+  as for a sign law: whole record, the plant's kappa.  LQG-y (radius 1.0020 / 1.0031 near truth mode 1)
+  grows at rho^k until it saturates (step 25 / 877): over that span kappa = sum_{k<k_sat} rho^k = 26 / 4674,
+  bound 3e-15 / 5.2e-13 in double, 1.8e-6 / 2.8e-4 in float, and that span is what the float test compares.
+  After it the loop is on a saturated oscillation (clamped about 30-70 % of the steps), where the error is a
+  phase error along the cycle, cut at every clamped step, that grows slowly instead of as rho^k: in double the
+  whole record is still held to 1e-12 (observed 1.3e-13; also over 20000 steps in a test of its own), in float
+  no bound is claimed beyond the same faults and the same clamped steps (observed errors 1.7e-5 of the
+  tip, 7e-5 of the voltage scale).  Instead, every controller is also closed around the *design* plant
+  (stable for all of them, asserted) from Python: the bound controller's step() against the reference
+  controller, in the same Python plant, over the whole record, with the bound of that loop.
+* Sign law (CAVF): u is +-A or 0 and must agree exactly (any disagreement would be 2A).  It does: the
+  reference's smallest |v| in the window is 5e-5 of its max, while the float estimator's observed error is
+  ~1e-6 of its state (double: ~1e-15), so no sign flips.
+* Controller alone (no plant): kappa of its own recursion P F.  Plant alone: the states bit-equal (the block
+  plant's operand order is the reference's, the dense plant only adds exact zeros); its outputs within the
+  bound of an n-term dot product, 2 n u sum |c_i x_i|.
+* Noise: bit-equal (the same integer arithmetic and the same libm log/cos/sqrt).
+
+Set SMARTBEAM_FIRMWARE_ERRORS=<file> to write the observed worst differences as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smartbeam import headers, noise
+from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, OpenReference,
+                                     ReferenceController, ReferencePlant, run_loop, scenario_force)
+from smartbeam.discretise import ID_PARTS, LAW_SIGN, DiscreteController, DiscretePlant, closed_loop
+
+fw = pytest.importorskip("smartbeam._firmware")
+pytestmark = pytest.mark.skipif(not getattr(fw, "has_generated", False),
+                                reason="the firmware module was built without the generated headers")
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERATED = ROOT / "firmware" / "generated"
+N_STEPS = 4000
+SEED = 7
+UNIT = {"float64": 2.0 ** -53, "float32": 2.0 ** -24}
+NP_TYPE = {"float64": np.float64, "float32": np.float32}
+DOUBLE_RTOL = 1e-12
+OUTPUT_ROUNDINGS = 4     # an output's own rounding: its coefficient, product, sum and the input, ~u each
+DTYPES = ("float64", "float32")
+FORMS = ("folded", "literal")
+NAMES = ("LQG-x", "LQG-y", "CGVF", "CAVF", "open")
+SCENARIOS = ("initial", "white-noise")
+LOOPS = [(n, s) for n in NAMES for s in SCENARIOS]
+CONTROLLERS = [(n, s) for n in NAMES if n != "open" for s in SCENARIOS]
+
+_OBSERVED: dict = {}
+
+
+def header_id(name: str, scenario: str) -> str:
+    return name.lower().replace("-", "_") + "_" + scenario.replace("-", "_")
+
+
+# -------------------------------------------------------------------------------------------- the data
+
+@dataclass(frozen=True)
+class Committed:
+    controllers: dict        # header id -> DiscreteController (from the header's numbers)
+    plant: DiscretePlant     # the truth plant of smartbeam_plant.h
+    x0: np.ndarray
+    noise_std_n: float
+    noise_hold_steps: int
+    input_hash: str
+    generator_version: str
+    macros: dict             # header id -> its macros
+
+
+def _parse(fname: str) -> dict:
+    return headers.parse_header((GENERATED / fname).read_text())
+
+
+@pytest.fixture(scope="module")
+def hdr() -> Committed:
+    ctrls, macros = {}, {}
+    for cid, (name, scenario) in ID_PARTS.items():
+        h = _parse(f"smartbeam_{cid}.h")
+        m, a = h["macros"], h["arrays"]
+        P, p = "SB_" + cid.upper(), "sb_" + cid
+        nz = m[f"{P}_NZ"]
+        ctrls[cid] = DiscreteController(
+            id=cid, name=name, scenario=scenario, rate_hz=m[f"{P}_RATE_HZ"], law=m[f"{P}_LAW"],
+            amplitude_v=m[f"{P}_AMPLITUDE_V"], on_start_step=m[f"{P}_ON_START_STEP"],
+            on_stop_step=m[f"{P}_ON_STOP_STEP"], u_max_v=m[f"{P}_U_MAX_V"], y_max_v=m[f"{P}_Y_MAX_V"],
+            F=a[f"{p}_F"].reshape(nz, nz), G=a[f"{p}_G"], H=a[f"{p}_H"], J=a[f"{p}_J"],
+            P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"])
+        macros[cid] = m
+    h = _parse("smartbeam_plant.h")
+    m, a = h["macros"], h["arrays"]
+    n = m["SB_PLANT_N_MODES"]
+    f = a["sb_plant_freq_hz"]
+    plant = DiscretePlant(name="truth", rate_hz=m["SB_PLANT_RATE_HZ"], blocks_A=a["sb_plant_Ad"].reshape(n, 2, 2),
+                          blocks_B=a["sb_plant_Bd"].reshape(n, 2, 2), C=a["sb_plant_C"].reshape(2, 2 * n),
+                          D=a["sb_plant_D"].reshape(2, 2), freq_hz=f, zeta=a["sb_plant_zeta"], kinds=("?",) * n,
+                          design_index=-np.ones(n, dtype=int), omega=2 * np.pi * f)
+    macros["plant"] = m
+    if fw.input_hash != m["SB_PLANT_INPUT_HASH"]:
+        pytest.fail(f"the installed smartbeam._firmware was built from other headers ({fw.input_hash}) than "
+                    f"firmware/generated/ ({m['SB_PLANT_INPUT_HASH']}): reinstall (bash tools/setup.sh)")
+    return Committed(controllers=ctrls, plant=plant, x0=a["sb_plant_x0_initial"], noise_std_n=m["SB_PLANT_NOISE_STD_N"],
+                     noise_hold_steps=m["SB_PLANT_NOISE_HOLD_STEPS"], input_hash=m["SB_PLANT_INPUT_HASH"],
+                     generator_version=m["SB_PLANT_GENERATOR_VERSION"], macros=macros)
+
+
+@pytest.fixture(scope="module")
+def design():
+    """The design plant (the controllers' 4-mode model) and its initial field: the environment of the
+    design-plant loops (the same Python plant for the firmware's controller and the reference's)."""
+    from smartbeam import codegen
+    from smartbeam.discretise import Options
+
+    ds = codegen.generate(None, Options(), ids=("cgvf_initial",), allow_spillover=True).dset
+    return ds.design, ds.x0_design
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _write_observed():
+    yield
+    path = os.environ.get("SMARTBEAM_FIRMWARE_ERRORS")
+    if path and _OBSERVED:
+        Path(path).write_text(json.dumps(_OBSERVED, indent=1, sort_keys=True) + "\n")
+
+
+def _note(key: str, **vals) -> None:
+    _OBSERVED[key] = {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in vals.items()}
+
+
+# ------------------------------------------------------------------------------------ reference and bounds
+
+class _Recording(ReferenceController):
+    """The reference controller, also recording for every non-faulted step the law input v and the magnitude
+    of its terms in either association, max(|H| (|F| |z| + |G| |y|) + |J| |y|, |H F| |z| + |H G + J| |y|):
+    the scale of v's rounding (a dot product's error is a few u of the sum of its terms' magnitudes)."""
+
+    def __init__(self, ctrl):
+        super().__init__(ctrl)
+        self.v = []
+        self.w = []
+        self.HF = np.abs(self.H @ self.F)
+        self.HGJ = abs(float(self.H @ self.G) + self.J)
+
+    def step(self, y):
+        if self.fault == 0 and math.isfinite(y) and abs(y) <= self.y_max:
+            self.v.append(float(self.H @ (self.F @ self.z + self.G * y)) + self.J * y)
+            az, ay = np.abs(self.z), abs(y)
+            literal = float(np.abs(self.H) @ (np.abs(self.F) @ az + np.abs(self.G) * ay)) + abs(self.J) * ay
+            self.w.append(max(literal, float(self.HF @ az) + self.HGJ * ay))
+        return super().step(y)
+
+    def u_scale(self, u=()) -> float:
+        return max(max(self.w, default=0.0), float(np.abs(u).max(initial=0.0)))
+
+
+@dataclass(frozen=True)
+class Ref:
+    t: np.ndarray
+    tip: np.ndarray
+    sensor: np.ndarray
+    u: np.ndarray
+    fault: np.ndarray
+    v: np.ndarray            # the law input
+    w: np.ndarray            # the magnitude of its terms (the scale of the voltage's rounding)
+
+
+_REF_CACHE: dict = {}
+
+
+def reference(hdr, name, scenario, n=N_STEPS, plant=None, x0=None) -> Ref:
+    """The reference closed loop of the contract (truth plant by default), with the law inputs."""
+    key = (name, scenario, n, None if plant is None else plant.name)
+    if key in _REF_CACHE:
+        return _REF_CACHE[key]
+    pl = hdr.plant if plant is None else plant
+    x_init = hdr.x0 if x0 is None else x0
+    c = OpenReference() if name == "open" else _Recording(hdr.controllers[header_id(name, scenario)])
+    if scenario == "initial":
+        r = run_loop(pl, c, n, x0=x_init)
+    else:
+        r = run_loop(pl, c, n, force=scenario_force(hdr.noise_std_n, hdr.noise_hold_steps, SEED, n))
+    v = np.zeros(n) if name == "open" else np.array(c.v)
+    w = np.zeros(n) if name == "open" else np.array(c.w)
+    out = Ref(t=r.t, tip=r.tip, sensor=r.sensor, u=r.u, fault=r.fault, v=v, w=w)
+    _REF_CACHE[key] = out
+    return out
+
+
+def geometric(rho: float, n: int) -> float:
+    """sum_{k<n} rho^k."""
+    if rho == 1.0:
+        return float(n)
+    return float(math.expm1(n * math.log(rho)) / (rho - 1.0))        # (rho^n - 1)/(rho - 1), accurately
+
+
+def plant_radius(pl: DiscretePlant) -> float:
+    return float(max(np.abs(np.linalg.eigvals(b)).max() for b in pl.blocks_A))
+
+
+@dataclass(frozen=True)
+class Gain:
+    """kappa = sum_{k<span} rho^k: the error gain over the compared span [0, span) (module docstring)."""
+
+    rho: float
+    span: int
+    kappa: float
+    what: str
+
+
+def error_gain(pl: DiscretePlant, ctrl: DiscreteController | None, ref: Ref) -> Gain:
+    n = ref.u.size
+    rho_pl = plant_radius(pl)
+    if ctrl is None:
+        return Gain(rho_pl, n, geometric(rho_pl, n), "open loop: the plant's modes")
+    rho_open = max(rho_pl, float(np.abs(ctrl.own_poles()).max()))
+    if ctrl.law == LAW_SIGN:
+        return Gain(rho_open, n, geometric(rho_open, n), "sign law: the plant and the controller's own recursion")
+    rho_cl = float(np.abs(np.linalg.eigvals(closed_loop(pl, ctrl)[0])).max())
+    sat = np.abs(ref.u) >= ctrl.u_max_v
+    if rho_cl < 1.0:
+        rho = max(rho_cl, rho_open) if sat.any() else rho_cl
+        return Gain(rho, n, geometric(rho, n), "stable closed loop" + (", saturating at times" if sat.any() else ""))
+    k_sat = int(np.argmax(sat)) if sat.any() else n
+    unclamped_after = ~sat[k_sat:]
+    if sat.any() and not np.any(unclamped_after[1:] & unclamped_after[:-1]):
+        # Clamped from step k_sat on, but for isolated steps: the plant and the controller's own recursion.
+        return Gain(rho_open, n, geometric(rho_open, n), f"unstable loop clamped from step {k_sat} on (bang-bang)")
+    return Gain(rho_cl, k_sat, geometric(rho_cl, k_sat),
+                f"unstable closed loop (radius {rho_cl:.5f}): only the {k_sat} steps before saturation engages")
+
+
+def rel_err(a, ref, scale=None) -> float:
+    a = np.asarray(a, dtype=float)
+    ref = np.asarray(ref, dtype=float)
+    s = float(np.abs(ref).max()) if scale is None else float(scale)
+    d = float(np.abs(a - ref).max()) if ref.size else 0.0
+    if s == 0.0:
+        return 0.0 if d == 0.0 else math.inf
+    return d / s
+
+
+def loop_errors(got, ref: Ref, span: int) -> dict:
+    """Relative errors of (tip, sensor, u) over [0, span); u against the scale of the law input's terms."""
+    tip, sensor, u = (np.asarray(x, dtype=float)[:span] for x in got)
+    vs = max(float(ref.w[:span].max(initial=0.0)), float(np.abs(ref.u[:span]).max(initial=0.0)))
+    return {"tip": rel_err(tip, ref.tip[:span]), "sensor": rel_err(sensor, ref.sensor[:span]),
+            "u": rel_err(u, ref.u[:span], vs)}
+
+
+def bound(dtype: str, gain: Gain) -> float:
+    """u (kappa + OUTPUT_ROUNDINGS): the error carried by the state plus the output's own rounding."""
+    return UNIT[dtype] * (gain.kappa + OUTPUT_ROUNDINGS)
+
+
+def tolerance(dtype: str, gain: Gain) -> float:
+    if dtype == "float64":
+        assert bound("float64", gain) <= DOUBLE_RTOL, gain   # the fixed tolerance covers the bound
+        return DOUBLE_RTOL
+    return bound("float32", gain)
+
+
+# ------------------------------------------------------------------------------ the module and the headers
+
+def test_module_is_built_from_the_committed_headers(hdr):
+    assert fw.abi_version == 1 and fw.has_generated
+    assert fw.input_hash == hdr.input_hash and fw.generator_version == hdr.generator_version
+    assert list(fw.controller_names) == list(NAMES) and list(fw.scenarios) == list(SCENARIOS)
+    assert (fw.FAULT_NONE, fw.FAULT_NON_FINITE_INPUT, fw.FAULT_INPUT_OUT_OF_RANGE,
+            fw.FAULT_NON_FINITE_STATE) == (0, 1, 2, 3)
+    for name, scenario in CONTROLLERS:
+        cid = header_id(name, scenario)
+        dc, m, P = hdr.controllers[cid], hdr.macros[cid], "SB_" + cid.upper()
+        for dtype in DTYPES:
+            T = NP_TYPE[dtype]
+            for form in FORMS:
+                c = fw.controller(name, scenario, dtype, form)
+                assert type(c).__name__ == ("Controller_f64" if dtype == "float64" else "Controller_f32")
+                info = c.info
+                assert info["name"] == name and info["scenario"] == scenario and info["form"] == form
+                assert info["symbol"] == "sb_" + cid and info["input_hash"] == hdr.input_hash
+                assert info["dtype"] == dtype and info["nz"] == dc.nz and c.nz == dc.nz
+                assert (info["law"], info["on_start_step"], info["on_stop_step"]) == \
+                    (dc.law, dc.on_start_step, dc.on_stop_step)
+                assert info["u_max_v"] == T(dc.u_max_v) and info["y_max_v"] == T(dc.y_max_v)
+                assert info["amplitude_v"] == T(dc.amplitude_v)
+                assert info["rate_hz"] == m[f"{P}_RATE_HZ"] and info["ts_s"] == m[f"{P}_TS_S"]
+                mats = c.matrices()
+                for k in "FGHPQS":
+                    want = getattr(dc, k).astype(T)
+                    assert mats[k].dtype == T and np.array_equal(mats[k].reshape(want.shape), want), (cid, dtype, k)
+                assert mats["J"] == T(dc.J[0])
+            # the per-header factories are the same controllers
+            suffix = "f64" if dtype == "float64" else "f32"
+            f = getattr(fw, f"{name.replace('-', '_')}_{scenario.replace('-', '_')}_{suffix}")
+            assert f(form="literal").info == fw.controller(name, scenario, dtype, "literal").info
+    o = fw.controller("open", "initial")
+    assert o.info["nz"] == 0 and o.info["y_max_v"] == math.inf and o.matrices() == {} and o.state.size == 0
+
+
+# ---------------------------------------------------------------------------------- the closed loop
+
+@pytest.mark.parametrize("form", FORMS)
+@pytest.mark.parametrize("name, scenario", LOOPS)
+def test_closed_loop_double_matches_the_reference(hdr, name, scenario, form):
+    """fw.closed_loop (the executable's loop, truth plant) in double against the reference, sample by sample
+    over the whole record: 1e-12 of the record's max |value| (module docstring)."""
+    ref = reference(hdr, name, scenario)
+    kw = {} if scenario == "initial" else {"seed": SEED}
+    t, tip, sensor, u, fault = fw.closed_loop(name, scenario, n_steps=N_STEPS, dtype="float64", form=form, **kw)
+    assert t.dtype == np.float64 and tip.dtype == np.float64 and fault.dtype == np.uint8
+    assert np.array_equal(t, ref.t) and np.array_equal(fault, ref.fault)
+    assert not fault.any()
+    ctrl = None if name == "open" else hdr.controllers[header_id(name, scenario)]
+    gain = error_gain(hdr.plant, ctrl, ref)
+    if gain.span == N_STEPS:
+        tolerance("float64", gain)                 # asserts u kappa <= 1e-12
+    else:                                          # LQG-y: the bound holds before saturation engages
+        assert bound("float64", gain) <= DOUBLE_RTOL, gain
+    err = loop_errors((tip, sensor, u), ref, N_STEPS)
+    _note(f"truth/{name}/{scenario}/float64/{form}", **err, tol=DOUBLE_RTOL, bound=bound("float64", gain),
+          span=N_STEPS, what=gain.what)
+    for k, e in err.items():
+        assert e <= DOUBLE_RTOL, (k, e, gain)
+    if name == "CAVF":
+        assert np.array_equal(u, ref.u)            # the sign law: exactly +-A or 0
+
+
+@pytest.mark.parametrize("form", FORMS)
+@pytest.mark.parametrize("name, scenario", LOOPS)
+def test_closed_loop_float_matches_the_reference(hdr, name, scenario, form):
+    """fw.closed_loop in float against the (double) reference: u_float * kappa of the loop, over the span
+    where the bound holds (all of the record but for LQG-y: the steps before saturation engages)."""
+    ref = reference(hdr, name, scenario)
+    kw = {} if scenario == "initial" else {"seed": SEED}
+    t, tip, sensor, u, fault = fw.closed_loop(name, scenario, n_steps=N_STEPS, dtype="float32", form=form, **kw)
+    assert t.dtype == np.float64 and tip.dtype == np.float32 and u.dtype == np.float32
+    assert np.array_equal(t, ref.t) and np.array_equal(fault, ref.fault)
+    ctrl = None if name == "open" else hdr.controllers[header_id(name, scenario)]
+    gain = error_gain(hdr.plant, ctrl, ref)
+    tol = tolerance("float32", gain)
+    if name == "CGVF":
+        assert "bang-bang" in gain.what, gain      # the premise of its bound
+    if name == "LQG-y":
+        assert gain.span < N_STEPS and 10 <= gain.span, gain
+    err = loop_errors((tip, sensor, u), ref, gain.span)
+    full = loop_errors((tip, sensor, u), ref, N_STEPS)
+    _note(f"truth/{name}/{scenario}/float32/{form}", **err, tol=tol, kappa=gain.kappa, span=gain.span,
+          full_tip=full["tip"], full_u=full["u"], what=gain.what)
+    for k, e in err.items():
+        assert e <= tol, (k, e, tol, gain)
+    if name == "LQG-y":                            # after the span: the same saturated cycle, step for step
+        assert np.mean((np.abs(u) >= ctrl.u_max_v) == (np.abs(ref.u) >= ctrl.u_max_v)) >= 0.995
+    if name == "CAVF" or name == "CGVF":           # clamped / sign steps: u exactly +-A (or +-U_MAX)
+        clamped = np.abs(ref.u) >= (ctrl.amplitude_v if name == "CAVF" else ctrl.u_max_v)
+        assert np.array_equal(u[clamped], ref.u[clamped])
+        if name == "CAVF":
+            assert np.array_equal(u, ref.u)
+
+
+def test_lqg_y_saturated_cycle_keeps_double_errors_small(hdr):
+    """LQG-y with the truth plant over 2 s (20000 steps, the executable's default duration): unstable while
+    unclamped, it saturates and settles into a saturated oscillation; the double error stays within 1e-12
+    through it (observed ~3e-13: a phase error along the cycle, not rho^k growth)."""
+    n = 20000
+    for scenario in SCENARIOS:
+        ref = reference(hdr, "LQG-y", scenario, n=n)
+        sat = np.abs(ref.u) >= 300.0
+        assert 0.1 < sat.mean() < 0.9                      # in and out of saturation throughout
+        kw = {} if scenario == "initial" else {"seed": SEED}
+        t, tip, sensor, u, fault = fw.closed_loop("LQG-y", scenario, **kw)   # default: 2 s, seed (given)
+        assert t.size == n and np.array_equal(fault, ref.fault) and not fault.any()
+        err = loop_errors((tip, sensor, u), ref, n)
+        tail = Ref(*(a[-n // 4:] for a in (ref.t, ref.tip, ref.sensor, ref.u, ref.fault, ref.v, ref.w)))
+        late = loop_errors((tip[-n // 4:], sensor[-n // 4:], u[-n // 4:]), tail, n // 4)
+        _note(f"truth/LQG-y/{scenario}/float64/folded/20000", **err, late_u=late["u"])
+        for k, e in err.items():
+            assert e <= DOUBLE_RTOL, (scenario, k, e)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("name, scenario", CONTROLLERS)
+def test_controller_in_a_loop_with_the_design_plant(hdr, design, name, scenario, dtype):
+    """Every controller closed around the design plant (stable for all, incl. LQG-y and CGVF), the plant in
+    Python: the bound controller's step() against the reference controller, full record."""
+    dplant, dx0 = design
+    ctrl = hdr.controllers[header_id(name, scenario)]
+    ref = reference(hdr, name, scenario, plant=dplant, x0=dx0)
+    c = fw.controller(name, scenario, dtype)
+    if scenario == "initial":
+        got = run_loop(dplant, c, N_STEPS, x0=dx0)
+    else:
+        got = run_loop(dplant, c, N_STEPS, force=scenario_force(hdr.noise_std_n, hdr.noise_hold_steps, SEED, N_STEPS))
+    assert np.array_equal(got.fault, ref.fault) and not got.fault.any()
+    gain = error_gain(dplant, ctrl, ref)
+    assert gain.span == N_STEPS and gain.rho < 1.0, gain
+    tol = tolerance(dtype, gain)
+    err = loop_errors((got.tip, got.sensor, got.u), ref, N_STEPS)
+    _note(f"design/{name}/{scenario}/{dtype}", **err, tol=tol, kappa=gain.kappa, what=gain.what)
+    for k, e in err.items():
+        assert e <= tol, (k, e, tol, gain)
+
+
+# --------------------------------------------------------------------------------- the controller alone
+
+def _test_signal(n: int, dtype: str) -> np.ndarray:
+    """A sensor signal within Y_MAX (modes 1 and 4 and a slow ramp), representable in dtype, so that the
+    firmware and the reference see the same samples."""
+    k = np.arange(n)
+    y = 3.0 * np.sin(2 * np.pi * 11.64e-4 * k) + 0.4 * np.sin(2 * np.pi * 372.7e-4 * k + 0.3) + 1e-4 * k
+    return y.astype(NP_TYPE[dtype]).astype(np.float64)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("name, scenario", CONTROLLERS + [("open", "initial")])
+def test_step_run_and_the_reference_controller(hdr, name, scenario, dtype):
+    """step() one sample at a time, run() over an array (from the current state, no reset) and
+    run_with_faults() are the same arithmetic: bit-equal. Against the reference controller on the same
+    samples (the controller alone, its own recursion P F stable): u and the state z within the tolerance of
+    kappa = sum rho_own^k."""
+    n = 2000
+    y = _test_signal(n, dtype)
+    a, b, c = (fw.controller(name, scenario, dtype) for _ in range(3))
+    u_step = np.array([a.step(v) for v in y])
+    u_run = b.run(y)
+    assert u_run.dtype == NP_TYPE[dtype] and np.array_equal(u_step, u_run)
+    u1, f1 = c.run_with_faults(y[: n // 2])
+    u2, f2 = c.run_with_faults(y[n // 2:])
+    assert np.array_equal(np.concatenate([u1, u2]), u_run) and f1.dtype == np.uint8 and not (f1.any() or f2.any())
+    assert a.steps == b.steps == c.steps == n
+    assert np.array_equal(a.state, b.state) and np.array_equal(b.state, c.state)
+    if name == "open":
+        assert not u_run.any() and a.fault == 0
+        return
+    ctrl = hdr.controllers[header_id(name, scenario)]
+    r = _Recording(ctrl)
+    u_ref = np.array([r.step(v) for v in y])
+    rho = float(np.abs(ctrl.own_poles()).max())
+    assert rho < 1.0
+    gain = Gain(rho, n, geometric(rho, n), "the controller's own recursion")
+    tol = tolerance(dtype, gain)
+    e_u = rel_err(u_run, u_ref, r.u_scale(u_ref))
+    e_z = rel_err(b.state, r.z, np.abs(r.z).max())
+    _note(f"controller/{name}/{scenario}/{dtype}", u=e_u, z=e_z, tol=tol)
+    assert e_u <= tol and e_z <= tol, (e_u, e_z, tol)
+    assert b.steps == r.k
+    if ctrl.law == LAW_SIGN:
+        assert np.array_equal(u_run, u_ref)
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("name", NAMES)
+def test_fault_latch_and_reset(hdr, name, dtype):
+    """A non-finite sample gives 0 V and fault 1, |y| > Y_MAX fault 2; latched (0 V, no state update, no
+    step counted) until reset(), which zeroes the state and the counter. As the reference controller."""
+    T = NP_TYPE[dtype]
+    c = fw.controller(name, "white-noise", dtype)
+    fresh = fw.controller(name, "white-noise", dtype)
+    y_max = float(c.y_max_v)
+    ys = [0.25, -0.5, 1.0]
+    for y in ys:
+        c.step(y)
+    assert c.fault == fw.FAULT_NONE and c.fault_name == "none" and c.steps == 3
+    z = np.array(c.state, copy=True)
+    assert c.step(math.nan) == 0.0
+    assert c.fault == fw.FAULT_NON_FINITE_INPUT == FAULT_NON_FINITE_INPUT and c.fault_name == "non-finite input"
+    for y in (0.1, 2.0 * y_max if math.isfinite(y_max) else 1e30, math.inf):
+        assert c.step(y) == 0.0 and c.fault == 1                     # latched: the first fault stays
+    assert c.steps == 3 and np.array_equal(c.state, z)               # no update, no step counted
+    u, f = c.run_with_faults(np.array([0.1, 0.2]))
+    assert not u.any() and list(f) == [1, 1]
+    c.reset()
+    assert c.fault == 0 and c.steps == 0 and not np.any(c.state)
+    assert c.step(0.3) == fresh.step(0.3) and c.steps == 1          # as good as new
+    for bad in (math.inf, -math.inf):
+        c.reset()
+        assert c.step(bad) == 0.0 and c.fault == fw.FAULT_NON_FINITE_INPUT
+    if name == "open":
+        assert y_max == math.inf                                      # no header, no range: only non-finite trips
+        c.reset()
+        assert c.step(float(np.finfo(T).max)) == 0.0 and c.fault == 0
+        o = (fw.Open_f64 if dtype == "float64" else fw.Open_f32)(y_max_v=1.0)
+        assert o.step(1.0) == 0.0 and o.fault == 0 and o.step(-1.5) == 0.0 and o.fault == fw.FAULT_INPUT_OUT_OF_RANGE
+        return
+    assert y_max == T(hdr.controllers[header_id(name, "white-noise")].y_max_v)
+    above = float(np.nextafter(T(y_max), T(np.inf)))
+    for y in (above, -above):
+        c.reset()
+        c.step(y_max)                                                 # |y| == Y_MAX is in range
+        assert c.fault == 0
+        assert c.step(y) == 0.0 and c.fault == fw.FAULT_INPUT_OUT_OF_RANGE == FAULT_INPUT_OUT_OF_RANGE
+        assert c.fault_name == "input out of range" and c.steps == 1
+    # The reference agrees on the fault sequence of a record with a NaN in the middle.
+    y = _test_signal(50, dtype)
+    y[20] = math.nan
+    c.reset()
+    u, f = c.run_with_faults(y)
+    r = ReferenceController(hdr.controllers[header_id(name, "white-noise")])
+    fr = []
+    for v in y:
+        r.step(v)
+        fr.append(r.fault)
+    assert list(f) == fr and not u[20:].any() and c.steps == r.k == 20
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("name", ("LQG-x", "LQG-y", "CGVF"))
+def test_saturation_clamps_and_feeds_back_the_applied_voltage(hdr, name, dtype):
+    """A 50 V sensor oscillation at mode 1 (within Y_MAX) drives the law to |v| > 2 U_MAX: that step returns
+    exactly +-U_MAX, and the state update uses the applied (clamped) voltage, as the reference does, not the
+    requested one; the controller goes on as the reference, in and out of saturation."""
+    T = NP_TYPE[dtype]
+    ctrl = hdr.controllers[header_id(name, "initial")]
+    c = fw.controller(name, "initial", dtype)
+    r = _Recording(ctrl)
+    n = 600
+    k = np.arange(n)
+    y = (50.0 * np.sin(2 * np.pi * hdr.plant.freq_hz[0] * hdr.plant.ts_s * k)).astype(T).astype(float)
+    assert np.abs(y).max() < ctrl.y_max_v
+    rho = float(np.abs(ctrl.own_poles()).max())
+    tol = tolerance(dtype, Gain(rho, n, geometric(rho, n), "own recursion"))
+    u, u_ref = np.empty(n), np.empty(n)
+    hit = None
+    for i in range(n):
+        z_before = r.z.copy()
+        u_ref[i] = r.step(y[i])
+        u[i] = c.step(y[i])
+        if hit is None and abs(r.v[-1]) > 2 * ctrl.u_max_v:
+            hit = i
+            v = r.v[-1]
+            assert u[i] == u_ref[i] == math.copysign(ctrl.u_max_v, v)
+            scale = np.abs(r.z).max()
+            assert rel_err(c.state, r.z, scale) <= tol
+            if np.any(ctrl.Q):                     # the estimator is told the applied voltage
+                zc = ctrl.F @ z_before + ctrl.G * y[i]
+                z_requested = ctrl.P @ zc + ctrl.Q * v + ctrl.S * y[i]
+                assert rel_err(z_requested, r.z, scale) > 1e3 * tol
+    assert hit is not None and hit < n // 2
+    sat = np.abs(u_ref) >= ctrl.u_max_v
+    assert 0 < sat.sum() < n and np.array_equal(u[sat], u_ref[sat])
+    assert np.abs(u).max() == ctrl.u_max_v
+    assert rel_err(u, u_ref, r.u_scale(u_ref)) <= tol
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_sign_law_window_and_sign_of_zero(hdr, dtype):
+    """CAVF (initial: on for 0 <= k < 2000): u is exactly +-A in the window and 0 after it while the state
+    keeps updating; sign(0) = 0 (a zero state and sample give 0 V); in_window() as the contract says."""
+    ctrl = hdr.controllers["cavf_initial"]
+    c = fw.controller("CAVF", "initial", dtype)
+    stop = ctrl.on_stop_step
+    assert (ctrl.on_start_step, stop) == (0, 2000) and c.on_stop_step == stop
+    for k in (0, 1, stop - 1, stop, stop + 1, 10 ** 12):
+        assert c.in_window(k) == ReferenceController(ctrl).in_window(k) == (0 <= k < stop)
+    assert c.step(0.0) == 0.0 and c.fault == 0 and c.steps == 1          # sign(0) = 0
+    c.reset()
+    y = _test_signal(stop + 200, dtype)
+    u = c.run(y)
+    r = ReferenceController(ctrl)
+    assert np.array_equal(u, [r.step(v) for v in y])
+    assert set(np.unique(u[:stop]).tolist()) <= {-ctrl.amplitude_v, ctrl.amplitude_v}
+    assert not u[stop:].any()
+    z1 = np.array(c.state, copy=True)
+    c.step(1.0)
+    assert not np.array_equal(c.state, z1)                               # outside the window: still estimating
+
+
+# -------------------------------------------------------------------------------------------- the plant
+
+@pytest.mark.parametrize("cls", ("Plant_f64", "DensePlant_f64", "Plant_f32"))
+def test_plant_alone_matches_the_reference_plant(hdr, cls):
+    """The bound plants driven by the same inputs as smartbeam.discrete_loop.ReferencePlant, from the initial
+    field. Double: the states bit-equal (the block plant's operand order is the reference's; the dense plant's
+    extra terms are exact zeros added); the outputs within the bound of a dot product of n terms,
+    2 n u sum_i |c_i x_i|. Float: u_float * kappa of the plant's modes."""
+    dtype = "float32" if cls.endswith("f32") else "float64"
+    T = NP_TYPE[dtype]
+    n = N_STEPS
+    rng = np.random.default_rng(11)
+    u_in = (100.0 * rng.standard_normal(n)).astype(T).astype(float)
+    f_in = (0.02 * rng.standard_normal(n)).astype(T).astype(float)
+    p = getattr(fw, cls)()
+    assert (p.n_modes, p.nx) == (hdr.plant.n_modes, hdr.plant.nx) and p.dtype == dtype
+    assert p.rate_hz == hdr.plant.rate_hz and p.ts_s == hdr.macros["plant"]["SB_PLANT_TS_S"]
+    assert p.noise_std_n == hdr.noise_std_n and p.noise_hold_steps == hdr.noise_hold_steps
+    assert p.initial_tip_m == hdr.macros["plant"]["SB_PLANT_INITIAL_TIP_M"] and np.array_equal(p.x0_initial, hdr.x0)
+    p.reset_initial()
+    assert np.array_equal(p.state, hdr.x0.astype(T))
+    rp = ReferencePlant(hdr.plant)
+    rp.reset(hdr.x0)
+    sens, tip = p.run(u_in[: n // 2], f_in[: n // 2])
+    s_ref, t_ref, x_ref = [], [], []
+    for k in range(n):
+        ys, yt = rp.output()
+        s_ref.append(ys)
+        t_ref.append(yt)
+        x_ref.append(rp.state())
+        rp.advance(u_in[k], f_in[k])
+    ys_fw = [p.step(u_in[k], f_in[k]) for k in range(n // 2, n)]         # step() returns y_k, then advances
+    sens = np.concatenate([sens, [s for s, _ in ys_fw]])
+    tip = np.concatenate([tip, [t for _, t in ys_fw]])
+    X = np.array(x_ref)
+    C = hdr.plant.C
+    if dtype == "float64":
+        assert np.array_equal(p.state, rp.state())
+        for row, got, want in ((0, sens, s_ref), (1, tip, t_ref)):
+            dot_bound = 2 * hdr.plant.nx * UNIT["float64"] * (np.abs(X * C[row]).sum(axis=1))
+            assert np.all(np.abs(got - np.array(want)) <= dot_bound), row
+        _note(f"plant/{cls}", sensor=rel_err(sens, s_ref), tip=rel_err(tip, t_ref))
+    else:
+        rho = plant_radius(hdr.plant)
+        tol = bound("float32", Gain(rho, n, geometric(rho, n), "the plant's modes"))
+        e = {"sensor": rel_err(sens, s_ref), "tip": rel_err(tip, t_ref),
+             "state": rel_err(p.state, rp.state()),
+             "output": max(rel_err(p.output()[0], rp.output()[0], np.abs(s_ref).max()),
+                           rel_err(p.output()[1], rp.output()[1], np.abs(t_ref).max()))}
+        _note(f"plant/{cls}", **e, tol=tol)
+        assert max(e.values()) <= tol, (e, tol)
+    # advance() / output() / reset()
+    p.reset()
+    assert not np.any(p.state) and p.output() == (0.0, 0.0)
+    p.advance(1.0, 0.0)
+    assert np.array_equal(p.state, hdr.plant.blocks_B[:, :, 0].reshape(-1).astype(T))
+    p.reset(hdr.x0)
+    assert np.array_equal(p.state, hdr.x0.astype(T))
+    assert type(fw.plant(dtype, dense=cls.startswith("Dense"))).__name__ == cls
+
+
+# -------------------------------------------------------------------------------------------- the noise
+
+def _splitmix64(seed: int, i: int) -> int:
+    """The contract's splitmix64, in Python integers."""
+    m = (1 << 64) - 1
+    z = (seed + (i + 1) * 0x9E3779B97F4A7C15) & m
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
+    return z ^ (z >> 31)
+
+
+def test_noise_functions_are_bit_equal_to_smartbeam_noise(hdr):
+    for seed in (0, 1, SEED, 2 ** 63, 2 ** 64 - 1):
+        for i in (0, 1, 2, 1000, 2 ** 40, 2 ** 64 - 2):
+            assert fw.splitmix64(seed, i) == _splitmix64(seed, i)
+        assert np.array_equal(fw.uniforms(seed, 0, 2000), noise.uniforms(seed, 0, 2000))
+        assert np.array_equal(fw.uniforms(seed, 12345, 7), noise.uniforms(seed, 12345, 7))
+        assert np.array_equal(fw.normals(seed, 3000), noise.normals(seed, 3000))
+        for n, hold in ((1003, 10), (17, 1), (0, 3)):
+            assert np.array_equal(fw.held_force(seed, n, hold, 0.02), noise.held_force(seed, n, hold, 0.02))
+    u = fw.uniforms(SEED, 0, 100000)
+    assert u.min() > 0.0 and u.max() < 1.0
+    # The white-noise scenario is that force: the seed path and a forces array agree to the bit.
+    for dtype in DTYPES:
+        f = noise.held_force(SEED, 1500, hdr.noise_hold_steps, hdr.noise_std_n)
+        a = fw.closed_loop("LQG-x", "white-noise", seed=SEED, n_steps=1500, dtype=dtype)
+        b = fw.closed_loop("LQG-x", "white-noise", forces=f, dtype=dtype)
+        assert all(np.array_equal(x, y) for x, y in zip(a, b))
+        d = fw.closed_loop("LQG-x", "white-noise", n_steps=1500, dtype=dtype)       # default seed 1
+        e = fw.closed_loop("LQG-x", "white-noise", seed=1, n_steps=1500, dtype=dtype)
+        assert all(np.array_equal(x, y) for x, y in zip(d, e)) and not np.array_equal(a[1], d[1])
+
+
+# ------------------------------------------------------------------------------------ folded vs literal
+
+@pytest.mark.parametrize("dtype", DTYPES)
+@pytest.mark.parametrize("name, scenario", CONTROLLERS)
+def test_folded_and_literal_forms_agree(hdr, name, scenario, dtype):
+    """The same map in two associations: the same matrices held; the same u, fault and state on the same
+    samples and in the closed loop, within the rounding tolerance (double 1e-12; float u_float * kappa)."""
+    fo, li = (fw.controller(name, scenario, dtype, f) for f in FORMS)
+    mf, ml = fo.matrices(), li.matrices()
+    assert all(np.array_equal(mf[k], ml[k]) for k in "FGHJPQS")
+    ctrl = hdr.controllers[header_id(name, scenario)]
+    y = _test_signal(2000, dtype)
+    r = _Recording(ctrl)
+    for v in y:
+        r.step(v)
+    rho = float(np.abs(ctrl.own_poles()).max())
+    tol = tolerance(dtype, Gain(rho, y.size, geometric(rho, y.size), "own recursion"))
+    uf, ff = fo.run_with_faults(y)
+    ul, fl = li.run_with_faults(y)
+    assert np.array_equal(ff, fl)
+    e_u = rel_err(uf, ul, r.u_scale(ul))
+    e_z = rel_err(fo.state, li.state, np.abs(li.state).max())
+    assert e_u <= tol and e_z <= tol, (e_u, e_z, tol)
+    if dtype == "float64":
+        kw = {} if scenario == "initial" else {"seed": SEED}
+        a = fw.closed_loop(name, scenario, n_steps=N_STEPS, form="folded", **kw)
+        b = fw.closed_loop(name, scenario, n_steps=N_STEPS, form="literal", **kw)
+        assert np.array_equal(a[4], b[4])
+        vs = max(reference(hdr, name, scenario).w.max(), ctrl.u_max_v)
+        for x, y_, s in ((a[1], b[1], None), (a[2], b[2], None), (a[3], b[3], vs)):
+            assert rel_err(x, y_, s) <= DOUBLE_RTOL
+
+
+# ------------------------------------------------------------------------------------------ bad arguments
+
+def test_bad_arguments_raise_clear_errors():
+    with pytest.raises(ValueError, match=r"controller 'PID': allowed LQG-x, LQG-y, CGVF, CAVF, open"):
+        fw.controller("PID", "initial")
+    with pytest.raises(ValueError, match=r"scenario 'sine': allowed initial, white-noise"):
+        fw.controller("LQG-x", "sine")
+    with pytest.raises(ValueError, match=r"dtype 'int32': allowed float64, float32"):
+        fw.controller("LQG-x", "initial", "int32")
+    with pytest.raises(ValueError, match=r"form 'fast': allowed folded, literal"):
+        fw.controller("LQG-x", "initial", form="fast")
+    with pytest.raises(TypeError, match=r"dtype: str"):            # a numpy type is not a dtype name
+        fw.controller("LQG-x", "initial", np.float32)
+    with pytest.raises(ValueError, match=r"controller 'LQR-x'"):
+        fw.closed_loop("LQR-x", "initial")
+    with pytest.raises(ValueError, match=r"scenario 'impulse'"):
+        fw.closed_loop("CGVF", "impulse")
+    with pytest.raises(ValueError, match=r"dtype 'float16'"):
+        fw.closed_loop("CGVF", "initial", dtype="float16")
+    with pytest.raises(ValueError, match=r"dtype 'half'"):
+        fw.plant("half")
+    with pytest.raises(ValueError, match=r"give forces or seed, not both"):
+        fw.closed_loop("LQG-x", "white-noise", forces=np.zeros(10), seed=3)
+    with pytest.raises(ValueError, match=r"n_steps must be >= 0"):
+        fw.closed_loop("LQG-x", "initial", n_steps=-1)
+    with pytest.raises(ValueError, match=r"forces must be a 1-D array"):
+        fw.closed_loop("LQG-x", "initial", forces=np.zeros((3, 2)))
+    c = fw.controller("LQG-x", "initial")
+    with pytest.raises(ValueError, match=r"y must be a 1-D array"):
+        c.run(np.zeros((4, 2)))
+    with pytest.raises(AttributeError):
+        c.no_such_parameter
+    p = fw.Plant_f64()
+    with pytest.raises(ValueError, match=r"x0 must be a 1-D array of NX = 28 values"):
+        p.reset(np.zeros(3))
+    with pytest.raises(ValueError, match=r"u and F must have the same length"):
+        p.run(np.zeros(3), np.zeros(4))
+    with pytest.raises(ValueError, match=r"hold_steps must be >= 1"):
+        fw.held_force(1, 10, 0, 1.0)
+    with pytest.raises(ValueError, match=r"count must be >= 0"):
+        fw.normals(1, -1)
+    with pytest.raises(TypeError):
+        fw.splitmix64(-1, 0)                                       # seeds are uint64
+    # The names are forgiving in case and '-' / '_', as the executable's.
+    assert fw.controller("lqg_x", "WHITE_NOISE").info["symbol"] == "sb_lqg_x_white_noise"
+    assert fw.closed_loop("open", "white_noise", n_steps=5, seed=2, dtype="f32")[1].dtype == np.float32
+    assert fw.closed_loop("cavf", "initial", n_steps=0)[0].size == 0
