@@ -162,3 +162,20 @@ def cavf(ss: StateSpace, amplitude: float, t_on: float, t_off: float, filter: st
         raise ValueError(f"CAVF filter {filter!r}: allowed 'ideal', 'bandpass'")
     return CAVFDesign("CAVF", amplitude=float(amplitude), t_on=float(t_on), t_off=float(t_off), sign=s,
                       filter=filter, C_v=C_v, bandpass=bp)
+
+
+def design_scenario(ss: StateSpace, params: dict, cfg) -> dict:
+    """The six controllers of one scenario, by name, from its parameters (``StudyConfig.designs[scenario]``);
+    ``cfg`` gives the Kalman design's noise intensities (``plant_noise``, ``sensor_noise``)."""
+    p = params
+    lqr_y = lqr(ss, output_weighting(ss, p["LQR-y"]["qy"]), p["LQR-y"]["R"], "LQR-y")
+    lqr_x = lqr(ss, state_weighting(ss, p["LQR-x"]["scale"], p["LQR-x"]["modes"]), p["LQR-x"]["R"], "LQR-x")
+    c = p["CAVF"]
+    return {
+        "CGVF": cgvf(ss, p["CGVF"]["gain"]),
+        "CAVF": cavf(ss, c["amplitude"], c["on"], c["off"], c["filter"], c["bandpass_damping"]),
+        "LQR-y": lqr_y,
+        "LQG-y": lqg(ss, lqr_y, cfg.plant_noise, cfg.sensor_noise, "LQG-y"),
+        "LQR-x": lqr_x,
+        "LQG-x": lqg(ss, lqr_x, cfg.plant_noise, cfg.sensor_noise, "LQG-x"),
+    }

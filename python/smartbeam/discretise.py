@@ -59,8 +59,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.linalg as sla
 
-from .case import Case
-from .designs import CAVFDesign, LinearController, actuation_sign
+from .case import Case, CaseError
+from .designs import CAVFDesign, LinearController, actuation_sign, design_scenario
 from .modal import ModalModel, Modes, modal_model, solve_modes
 from .lti import held_noise_output_covariance, held_noise_state_covariance, zoh
 from .studyconfig import StudyConfig
@@ -784,9 +784,12 @@ def continuous_truth_growth(ss_truth, ctrl) -> float | None:
 def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> DiscreteSet:
     """Every discrete design of ``ids`` (controller ids), both plants, and their checks."""
     from .statics import static_tip_force_shape
-    from .study import design_scenario
 
     opts = opts.validate()
+    if not bm.case.residual_damping > 0:
+        raise CaseError("modal.residual_damping", bm.case.residual_damping,
+                        "must be > 0 for the truth plant: undamped residual modes have no stationary response and "
+                        "every loop would be marginal on them")
     hold = cfg.noise_hold * opts.rate_hz
     if abs(hold - round(hold)) > 1e-6 or round(hold) < 1:
         raise OptionError("--rate", opts.rate_hz,

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import designs as D
+from .designs import design_scenario
 from .closedloop import LinearLoop, cavf_loop, linear_loop, open_loop, saturated_loop
 from .metrics import analytic_receptance, h1_estimate, peak_db, settling_time
 from .model import BeamModel
@@ -50,22 +51,6 @@ class Progress:
     def __call__(self, msg: str):
         if self.stream is not None:
             print(f"[{time.perf_counter() - self.t0:6.2f} s] {msg}", file=self.stream, flush=True)
-
-
-def design_scenario(ss, params: dict, cfg: StudyConfig) -> dict:
-    """The six controllers of one scenario from its parameters (studyconfig), by name."""
-    p = params
-    lqr_y = D.lqr(ss, D.output_weighting(ss, p["LQR-y"]["qy"]), p["LQR-y"]["R"], "LQR-y")
-    lqr_x = D.lqr(ss, D.state_weighting(ss, p["LQR-x"]["scale"], p["LQR-x"]["modes"]), p["LQR-x"]["R"], "LQR-x")
-    c = p["CAVF"]
-    return {
-        "CGVF": D.cgvf(ss, p["CGVF"]["gain"]),
-        "CAVF": D.cavf(ss, c["amplitude"], c["on"], c["off"], c["filter"], c["bandpass_damping"]),
-        "LQR-y": lqr_y,
-        "LQG-y": D.lqg(ss, lqr_y, cfg.plant_noise, cfg.sensor_noise, "LQG-y"),
-        "LQR-x": lqr_x,
-        "LQG-x": D.lqg(ss, lqr_x, cfg.plant_noise, cfg.sensor_noise, "LQG-x"),
-    }
 
 
 def loops_of(ss, ctrls: dict, cfg: StudyConfig) -> dict:
