@@ -39,7 +39,23 @@ def _sign(v: float) -> float:
     return v          # +-0 stays that zero; NaN stays NaN (then fault 3)
 
 
-class ReferenceController:
+class _InputCheck:
+    """The contract's input checks, shared by every controller: a latched fault, then a non-finite or
+    out-of-range sample latches one (``self.fault``, ``self.y_max``)."""
+
+    def _rejects(self, y: float) -> bool:
+        if self.fault != FAULT_NONE:
+            return True
+        if not math.isfinite(y):
+            self.fault = FAULT_NON_FINITE_INPUT
+            return True
+        if abs(y) > self.y_max:
+            self.fault = FAULT_INPUT_OUT_OF_RANGE
+            return True
+        return False
+
+
+class ReferenceController(_InputCheck):
     """The generic discrete controller of the contract, in double precision."""
 
     def __init__(self, ctrl: DiscreteController):
@@ -71,14 +87,8 @@ class ReferenceController:
 
     def step(self, y: float) -> float:
         """One sample: sensor voltage y [V] in, applied voltage [V] out."""
-        if self.fault != FAULT_NONE:
-            return 0.0
         y = float(y)
-        if not math.isfinite(y):
-            self.fault = FAULT_NON_FINITE_INPUT
-            return 0.0
-        if abs(y) > self.y_max:
-            self.fault = FAULT_INPUT_OUT_OF_RANGE
+        if self._rejects(y):
             return 0.0
         zc = self.F @ self.z + self.G * y
         v = float(self.H @ zc) + self.J * y
@@ -95,7 +105,7 @@ class ReferenceController:
         return u_sat
 
 
-class OpenReference:
+class OpenReference(_InputCheck):
     """The firmware's open loop: 0 V, with the same input checks (default range: non-finite samples only)."""
 
     def __init__(self, y_max_v: float = math.inf):
@@ -107,15 +117,8 @@ class OpenReference:
         self.fault = FAULT_NONE
 
     def step(self, y: float) -> float:
-        if self.fault != FAULT_NONE:
-            return 0.0
-        if not math.isfinite(y):
-            self.fault = FAULT_NON_FINITE_INPUT
-            return 0.0
-        if abs(y) > self.y_max:
-            self.fault = FAULT_INPUT_OUT_OF_RANGE
-            return 0.0
-        self.k += 1
+        if not self._rejects(float(y)):
+            self.k += 1
         return 0.0
 
 
