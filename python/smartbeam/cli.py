@@ -141,7 +141,7 @@ def cmd_study(args) -> int:
              + ", ".join(f"{f:.2f}" for f in bm.modal.frequencies_hz) + " Hz")
     res = run_study(bm, cfg, progress)
     extra = {"case_name": bm.case.name, "case_source": bm.case.source, "reduction": bm.case.reduction,
-             "damping": list(bm.modal.zeta)}
+             "damping": list(bm.modal.zeta), "builtin": args.case is None}
     extra["reduction_sensitivity"] = reduction_sensitivity(bm.case, cfg)
     progress("beam-reduction sensitivity (narrow vs wide constants)")
     extra["t0"] = t0  # the report states the run time with its figures

@@ -51,6 +51,17 @@ REASONS = {
 }
 
 
+def _closest(rows, pairs, what) -> str:
+    """Which reading of an ambiguity is nearest the paper: mean relative difference of its (ours, paper) pairs."""
+    scores = []
+    for r in rows:
+        d = [abs(o - p) / p for o, p in pairs(r) if o is not None and math.isfinite(o)]
+        scores.append(float(np.mean(d)) if d else math.inf)
+    best = int(np.argmin(scores))
+    others = ", ".join(f"{r['reading']}: {sc * 100:.0f} %" for r, sc in zip(rows, scores))
+    return (f"Nearest the paper's {what}: **{rows[best]['reading']}** (mean difference from the paper; {others}).")
+
+
 def _reduction_reason(m: dict, paper: float) -> str:
     """Why a first-resonance reduction differs: the estimate's resolution, with our two values as evidence."""
     ex, est = m.get("first_mode_reduction_db"), m.get("first_mode_reduction_db_estimated")
@@ -229,6 +240,8 @@ def _markdown(res: StudyResult, extra: dict) -> str:
         L.append(f"| {i + 1} | {f:.3f} | {extra['damping'][i]:.4f} |")
     L.append("\nThe paper does not print its frequencies.\n")
     L.append("## Our figures beside the paper's\n")
+    if not extra.get("builtin", True):
+        L.append("*This is not the paper's beam: the paper's figures are shown for orientation only.*\n")
     L.append("![comparison](comparison_with_paper.png)\n")
     L.append("| figure | loop | paper | smartbeam | difference | why, where above 15 % |\n| --- | --- | --- | --- | --- | --- |")
     for key, (lab, unit) in LABELS.items():
@@ -299,23 +312,34 @@ def _markdown(res: StudyResult, extra: dict) -> str:
                      f"{_fmt(r['LQR-x']['settling_5pct_s'])} | {_fmt(r['LQG-x']['settling_5pct_s'])} | "
                      + " / ".join(_fmt(r[n]['peak_voltage_v']) for n in ("LQR-y", "LQG-y", "LQR-x", "LQG-x")) + " |")
         L.append("| paper | 0.49 | 0.89 | 0.34 | 0.34 | LQG-y 'too high', LQR-x 'inadmissible', LQG-x lower |\n")
-        L.append("Chosen: R = 1.5 and 3.0. Only this reading reproduces the settling times (0.49 -> 0.50 s, 0.34 -> 0.30 s) "
-                 "and the paper's remarks on voltages (LQG-y above 300 V, LQR-x far above it, LQG-x lower); the printed "
-                 "15 and 30 settle two to three times slower than the paper with admissible voltages.\n")
+        L.append(_closest(a["initial_R"], lambda r: [(r[n]["settling_5pct_s"], PAPER["settling_5pct_s"][n])
+                                                     for n in ("LQR-y", "LQG-y", "LQR-x", "LQG-x")], "5 % settling times")
+                 + f" This case uses R = {cfg.designs['initial']['LQR-y']['R']:g} (output) and "
+                 f"{cfg.designs['initial']['LQR-x']['R']:g} (state weighting). The paper's voltage remarks, with this "
+                 f"case's peaks: LQG-y 'too high' ({_fmt(res.metrics['LQG-y']['peak_voltage_v'])} V), LQR-x "
+                 f"'inadmissible' ({_fmt(res.metrics['LQR-x']['peak_voltage_v'])} V), LQG-x lower "
+                 f"({_fmt(res.metrics['LQG-x']['peak_voltage_v'])} V).\n")
         L.append("### R in the white-noise case\n")
         L.append("| reading | LQR-y std mm / V | LQG-y std mm / V | LQR-x std mm / V | LQG-x std mm / V |\n| --- | --- | --- | --- | --- |")
         for r in a["white_noise_R"]:
             L.append(f"| {r['reading']} | " + " | ".join(
                 f"{r[n]['tip_std_mm']:.3f} / {r[n]['voltage_std_v']:.1f}" for n in ("LQR-y", "LQG-y", "LQR-x", "LQG-x")) + " |")
         L.append("| paper | 0.26 / 97.4 | 0.28 / 118 | 0.16 / 80 | 0.20 / 72 |\n")
-        L.append("Chosen: R = 1 replaces both. It is the only reading with both LQR-x (0.16 mm, ~80 V) and LQG-x "
-                 "(0.20 mm, ~70 V) on the paper's figures.\n")
+        L.append(_closest(a["white_noise_R"], lambda r: [(r[n][k], PAPER[k2][n]) for n in ("LQR-y", "LQG-y", "LQR-x", "LQG-x")
+                                                         for k, k2 in (("tip_std_mm", "tip_std_mm"),
+                                                                       ("voltage_std_v", "voltage_std_v"))],
+                          "standard deviations")
+                 + f" This case uses R = {cfg.designs['white-noise']['LQR-y']['R']:g} (output) and "
+                 f"{cfg.designs['white-noise']['LQR-x']['R']:g} (state weighting).\n")
         L.append("### Sample interval of the white noise\n")
         L.append("| held over [s] | open-loop tip std [mm] | CGVF tip std [mm] | CGVF / open |\n| --- | --- | --- | --- |")
         for r in a["noise_hold"]:
             L.append(f"| {r['hold_s']:g} | {r['open_tip_std_mm']:.3f} | {r['cgvf_tip_std_mm']:.3f} | {r['cgvf_ratio']:.3f} |")
-        L.append("\nChosen: 1 ms. The standard deviations scale with the square root of the interval and their ratios "
-                 "do not move; the paper's 0.57 mm (one 2 s record) is within the spread of our 2 s records at 1 ms.\n")
+        L.append(f"\nThis case holds the noise over {cfg.noise_hold:g} s. The standard deviations scale with the square "
+                 f"root of the interval and their ratios do not move, so the interval only sets the scale; the paper's "
+                 f"0.57 mm is one 2 s record, and our 2 s records spread over "
+                 f"{_fmt(res.metrics['open']['tip_std_mm_mc_p5'])}-{_fmt(res.metrics['open']['tip_std_mm_mc_p95'])} mm "
+                 f"(5-95 %).\n")
     red = extra.get("reduction_sensitivity")
     if red:
         L.append("### Beam reduction of the material constants\n")
