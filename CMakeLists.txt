@@ -20,6 +20,24 @@ endif()
 
 add_subdirectory(firmware)
 
+if(NOT SKBUILD)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    # The committed headers of the built-in case come from the generator, never from an editor:
+    #   cmake --build <build> --target smartbeam_headers
+    add_custom_target(smartbeam_headers
+      COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --allow-spillover
+      WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+      COMMENT "smartbeam codegen -> firmware/generated/"
+      VERBATIM)
+    if(SMARTBEAM_BUILD_TESTS)
+      add_test(NAME generated_headers_up_to_date
+               COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --check --allow-spillover
+               WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
+    endif()
+  endif()
+endif()
+
 if(SKBUILD)
   set(PYBIND11_FINDPYTHON ON)
   find_package(pybind11 CONFIG REQUIRED)

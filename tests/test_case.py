@@ -85,6 +85,7 @@ BAD = [
     ("mesh too coarse for the patches", _set(("mesh", "elements"), 40), "patches[0].start", 0.005),
     ("elements not an integer", _set(("mesh", "elements"), 160.0), "mesh.elements", 160.0),
     ("elements zero", _set(("mesh", "elements"), 0), "mesh.elements", 0),
+    ("elements beyond 1e6", _set(("mesh", "elements"), 100_000_000), "mesh.elements", 100_000_000),
     ("modes zero", _set(("modal", "modes"), 0), "modal.modes", 0),
     ("shear correction above one", _set(("beam", "shear_correction"), 1.2), "beam.shear_correction", 1.2),
     ("role", _set(("patches", 0, "role"), "driver"), "patches[0].role", "driver"),

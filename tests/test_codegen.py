@@ -234,11 +234,21 @@ def test_refuses_a_loop_unstable_with_the_design_plant_even_with_allow_spillover
     assert "unstable with the design plant" in err and "design mode 4 (372.72 Hz" in err and "radius 1.3" in err
 
 
+def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    assert codegen.main(["--out", str(f)]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+    assert f.read_text() == "keep me"
+
+
 @pytest.mark.parametrize("argv, text", [
     (["--rate", "0"], "option '--rate' = 0.0: must be a finite number of Hz > 0"),
     (["--rate", "-10000"], "option '--rate'"),
     (["--truth-cutoff", "6000"], "must not exceed the Nyquist frequency rate/2 = 5000 Hz"),
-    (["--rate", "8000"], "option '--truth-cutoff' = 5000.0"),                  # default cut-off above Nyquist
+    # Only --rate given: the default cut-off lies above its Nyquist frequency, and the message names --rate.
+    (["--rate", "8000"], "option '--rate' = 8000.0: is below twice the default truth-plant cut-off 5000 Hz"),
+    (["--rate", "1e9"], "option '--rate' = 1000000000.0: must be <= 1e+06 Hz"),
     (["--controllers", "pid"], "option '--controllers' = 'pid': unknown; allowed: all, cavf, cgvf"),
     (["--controllers", "LQR-x"], "full-state LQR"),
     (["--controllers", ""], "option '--controllers'"),

@@ -116,6 +116,28 @@ def test_bad_study_field_is_rejected_naming_the_field(raw, edit, field):
     assert f"'{field}'" in str(exc.value)
 
 
+def test_records_too_large_for_memory_are_refused_before_any_work(raw):
+    # 20 records of 1e6 s at 1e-4 s are 2e11 samples: refused by the size check, not by a MemoryError later.
+    with pytest.raises(CaseError) as exc:
+        _config(raw, _set(("duration",), 1e6))
+    assert exc.value.field == "study.duration" and "samples" in str(exc.value)
+
+
+def test_cli_refuses_an_out_folder_that_is_not_a_report(tmp_path):
+    """The report replaces its folder as a whole: a folder holding anything else is refused, untouched."""
+    user = tmp_path / "thesis"
+    user.mkdir()
+    (user / "chapter1.tex").write_text("irreplaceable")
+    p = subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(user)], capture_output=True,
+                       text=True, timeout=120, cwd=tmp_path)
+    assert p.returncode == 2 and "not a smartbeam report" in p.stderr and "Traceback" not in p.stderr
+    assert sorted(q.name for q in user.iterdir()) == ["chapter1.tex"]
+    assert (user / "chapter1.tex").read_text() == "irreplaceable"
+    p = subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--seeds", "1", "--out", str(tmp_path / "r")],
+                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert p.returncode == 2 and "--seeds 1" in p.stderr and "Traceback" not in p.stderr
+
+
 def test_missing_study_table_is_rejected(raw):
     d = copy.deepcopy(raw)
     del d["study"]

@@ -7,8 +7,14 @@ cd "$(dirname "$0")/.."
 need_apt=()
 [ -f /usr/include/eigen3/Eigen/Core ] || need_apt+=(libeigen3-dev)
 command -v g++ >/dev/null 2>&1 || need_apt+=(g++)
-command -v python3 >/dev/null 2>&1 || need_apt+=(python3 python3-dev)
-python3 -m pip --version >/dev/null 2>&1 || need_apt+=(python3-pip)
+if command -v python3 >/dev/null 2>&1; then
+  # The pybind11 module needs the interpreter's headers, which Debian ships apart from python3.
+  python3 -c 'import os, sysconfig, sys; sys.exit(0 if os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")) else 1)' \
+    || need_apt+=(python3-dev)
+  python3 -m pip --version >/dev/null 2>&1 || need_apt+=(python3-pip)
+else
+  need_apt+=(python3 python3-dev python3-pip)
+fi
 if [ ${#need_apt[@]} -gt 0 ]; then
   echo "smartbeam setup: apt-get install ${need_apt[*]}"
   apt-get update -qq

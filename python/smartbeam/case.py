@@ -55,6 +55,9 @@ POLINGS = ("up", "down")
 _EDGE_RTOL = 1e-9
 
 
+MAX_ELEMENTS = 1_000_000
+
+
 class CaseError(ValueError):
     """A case field with a value that is not allowed."""
 
@@ -206,6 +209,9 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
 
     mesh = _table(data, "mesh")
     elements = _integer(mesh, "mesh.elements", minimum=1)
+    if elements > MAX_ELEMENTS:
+        raise CaseError("mesh.elements", elements, f"must be <= {MAX_ELEMENTS} (the sparse model of 1e6 elements "
+                        "already takes about 3e6 DoFs and seconds; a finer mesh changes no frequency that matters)")
     modal = _table(data, "modal")
     modes = _integer(modal, "modal.modes", minimum=1)
     damping = modal.get("damping")

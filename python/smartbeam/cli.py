@@ -111,7 +111,6 @@ def cmd_modes(args) -> int:
 def cmd_study(args) -> int:
     import time
 
-    from .case import CaseError
     from .model import build
     from .report import write_report
     from .study import Progress, reduction_sensitivity, run_study
@@ -128,10 +127,11 @@ def cmd_study(args) -> int:
         cfg = cfg.with_duration(args.duration)
     if args.seeds is not None:
         if args.seeds < 2:
-            raise CaseError("--seeds", args.seeds, "must be an integer >= 2")
+            raise ValueError(f"--seeds {args.seeds}: must be an integer >= 2 (a spread needs two records)")
         from dataclasses import replace
 
         cfg = replace(cfg, seeds=args.seeds)
+        cfg.check_size("--seeds")
     if args.saturate or args.lqg_sensor_noise:
         from dataclasses import replace
 

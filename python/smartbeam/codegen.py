@@ -32,7 +32,7 @@ import numpy as np
 
 from . import __version__
 from .case import CaseError, builtin_case_path
-from .discretise import (CONTROLLER_IDS, CONTROLLER_NAMES, DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ,
+from .discretise import (CONTROLLER_IDS, CONTROLLER_NAMES, LAW_SIGN, DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ,
                          ID_PARTS, OptionError, Options, StabilityError, design_model, discretise,
                          enforce)
 from .headers import HeaderMeta, array_sizes, controller_header, parse_header, plant_header, umbrella_header
@@ -329,8 +329,11 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
     print(f"smartbeam codegen: {o.rate_hz:g} Hz, truth plant {ds.truth.n_modes} modes up to {o.truth_cutoff_hz:g} Hz, "
           f"Kalman {o.as_dict()['kalman_form']} form, CGVF corner {o.corner_hz:g} Hz")
     for cid, (d, t) in ds.checks.items():
-        print(f"  {cid:18s} design: {'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
-              f"truth: {'stable' if t.stable else 'SPILLOVER'} (radius {t.max_radius:.6f})")
+        # A sign law is not decided by eigenvalues: only its linear parts (estimator, plant) are checked.
+        what = "linear parts " if ds.controllers[cid].law == LAW_SIGN else ""
+        print(f"  {cid:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
+              f"truth: {what}{'stable' if t.stable else 'SPILLOVER'} (radius {t.max_radius:.6f})"
+              + ("; the sign law itself is not decided by a linear check" if what else ""))
         if not t.stable:
             print(f"    {t.unstable[0].describe()}")
     for fname, text in gen.files.items():
@@ -341,6 +344,9 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
 def run(args) -> int:
     """Run the command; 0 on success, 2 for bad input, 3 when a loop is refused."""
     try:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise OptionError("--out", args.out, "is a file, not a folder")
         opts = Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=bool(args.predictor),
                        cgvf_corner_hz=args.cgvf_corner)
         gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.allow_spillover))
@@ -350,6 +356,9 @@ def run(args) -> int:
         return 3
     except (OptionError, CaseError) as exc:
         print(f"smartbeam codegen: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"smartbeam codegen: error: cannot write {args.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     _print_summary(gen, status, args.out)
     return 0

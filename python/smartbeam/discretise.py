@@ -102,6 +102,8 @@ class StabilityError(ValueError):
 # Options and plain data
 # --------------------------------------------------------------------------------------------------------------
 
+MAX_RATE_HZ = 1e6
+
 @dataclass(frozen=True)
 class Options:
     """The design options of the discretisation (all part of the generated headers' input hash)."""
@@ -123,10 +125,16 @@ class Options:
         r = self.rate_hz
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or not r > 0:
             raise OptionError("--rate", r, "must be a finite number of Hz > 0")
+        if r > MAX_RATE_HZ:
+            raise OptionError("--rate", r, f"must be <= {MAX_RATE_HZ:g} Hz (a piezo amplifier loop; above that the "
+                              "discrete poles crowd z = 1 and the checks lose their meaning)")
         c = self.truth_cutoff_hz
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) or not c > 0:
             raise OptionError("--truth-cutoff", c, "must be a finite number of Hz > 0")
         if c > r / 2.0:
+            if c == DEFAULT_TRUTH_CUTOFF_HZ:  # the user gave only --rate: name it
+                raise OptionError("--rate", r, f"is below twice the default truth-plant cut-off {c:g} Hz: raise "
+                                  f"--rate to >= {2 * c:g} Hz or lower --truth-cutoff to <= rate/2 = {r / 2.0:g} Hz")
             raise OptionError("--truth-cutoff", c, f"must not exceed the Nyquist frequency rate/2 = {r / 2.0:g} Hz")
         f = self.cgvf_corner_hz
         if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f)

@@ -29,6 +29,9 @@ DESIGNS = ("CGVF", "CAVF", "LQR-y", "LQR-x")
 LOOPS = ("open", "CGVF", "CAVF", "LQR-y", "LQG-y", "LQR-x", "LQG-x")
 
 
+MAX_SAMPLES = 2e7  # white-noise samples over all records (~10 arrays of 8 bytes each: ~2 GB at most)
+
+
 @dataclass(frozen=True)
 class StudyConfig:
     duration: float = 2.0
@@ -57,8 +60,19 @@ class StudyConfig:
 
     def with_duration(self, duration: float) -> "StudyConfig":
         if not duration > 0:
-            raise CaseError("study.duration", duration, "must be > 0")
-        return replace(self, duration=float(duration))
+            raise ValueError(f"--duration {duration!r}: must be > 0 s")
+        new = replace(self, duration=float(duration))
+        new.check_size("--duration")
+        return new
+
+    def check_size(self, where: str) -> None:
+        """Refuse records that would not fit in memory, before any work: every white-noise record is held as
+        (seeds x steps) arrays of a few signals, and the lifted simulation keeps a state per hold interval."""
+        samples = self.seeds * max(self.duration, self.settling_record) / self.dt
+        if samples > MAX_SAMPLES:
+            raise ValueError(f"{where}: {self.seeds} records of {self.duration:g} s at dt = {self.dt:g} s are "
+                             f"{samples:.3g} samples; at most {MAX_SAMPLES:.0e} (about 2 GB) fit: shorten the records "
+                             "or use fewer seeds")
 
 
 def _num(d, key, where, default, positive=True, allow_inf=False):
@@ -164,4 +178,9 @@ def study_config(case: Case) -> StudyConfig:
             if name not in tab:
                 raise CaseError(f"study.{sc}.{name}", None, "is missing")
             designs[sc][name] = _design(name, tab[name], f"study.{sc}.{name}", case.modes)
-    return replace(cfg, designs=designs)
+    cfg = replace(cfg, designs=designs)
+    try:
+        cfg.check_size("study.duration")
+    except ValueError as exc:
+        raise CaseError("study.duration", cfg.duration, str(exc).split(": ", 1)[1]) from None
+    return cfg
