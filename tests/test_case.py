@@ -209,6 +209,22 @@ def test_cli_modes_json(tmp_path):
     assert rep["elements"] == 160
 
 
+def test_cli_modes_electrode_override(tmp_path):
+    """--electrode swaps the sensor's electrode model: the equipotential electrode is a single rank-one
+    condensation, softer than one per element, so no frequency rises (and they differ: the option acts)."""
+    runs = {}
+    for el in ("element-average", "equipotential"):
+        res = _run("modes", "--json", "--electrode", el, cwd=tmp_path)
+        assert res.returncode == 0, res.stderr
+        rep = json.loads(res.stdout)
+        assert rep["sensor_electrode"] == [el]
+        runs[el] = rep["frequencies_hz"]
+    # 1e-12 relative: the two solves share everything but the condensation; equal frequencies may differ by
+    # eigensolver rounding only.
+    assert all(e <= a * (1 + 1e-12) for e, a in zip(runs["equipotential"], runs["element-average"]))
+    assert runs["equipotential"] != runs["element-average"]
+
+
 def test_cli_bad_case_exits_2_with_one_line(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(builtin_case_path().read_text().replace("thickness = 0.002", "thickness = -0.002"))

@@ -1,7 +1,7 @@
 """The ``smartbeam`` console command.
 
     smartbeam [study] [--case FILE] [--out DIR] [--duration S] [--seeds N] [--saturate] [--lqg-sensor-noise]
-    smartbeam modes [--case FILE] [--json] [--plot FILE.png]
+    smartbeam modes [--case FILE] [--json] [--plot FILE.png] [--electrode element-average|equipotential]
 """
 
 from __future__ import annotations
@@ -13,12 +13,20 @@ import sys
 import numpy as np
 
 
-def _modes_report(case_path):
+def _modes_report(case_path, electrode=None):
     from .modal import solve_modes
     from .model import build
     from .statics import fe_statics, modal_statics
 
-    bm = build(case_path)
+    from dataclasses import replace
+
+    from .case import load_case
+
+    case = load_case(case_path)
+    if electrode is not None:  # every sensor patch with this electrode model instead of the case's
+        case = case.with_changes(patches=tuple(replace(p, electrode=electrode) if p.role == "sensor" else p
+                                               for p in case.patches))
+    bm = build(case)
     fe_st = fe_statics(bm.fe)
     md_st = modal_statics(bm.modal)
     lowest = solve_modes(bm.fe, count=max(2 * bm.case.modes, 8))
@@ -26,6 +34,7 @@ def _modes_report(case_path):
         "case": bm.case.name,
         "source": bm.case.source,
         "reduction": bm.case.reduction,
+        "sensor_electrode": [p.electrode for p in bm.case.patches if p.role == "sensor"],
         "elements": bm.case.elements,
         "dofs": bm.fe.n_dof,
         "frequencies_hz": bm.modal.frequencies_hz.tolist(),
@@ -47,7 +56,7 @@ def _modes_report(case_path):
 
 def _print_modes(rep):
     print(f"{rep['case']}  ({rep['source']}; {rep['elements']} elements, {rep['dofs']} DoFs, "
-          f"{rep['reduction']}-beam constants)")
+          f"{rep['reduction']}-beam constants, sensor electrode {', '.join(rep['sensor_electrode'])})")
     print()
     print(" mode   f [Hz]    zeta    tip [m/sqrt(kg)]  actuator [N/V/sqrt(kg)]  sensor [V/(m sqrt(kg))]")
     for i, f in enumerate(rep["frequencies_hz"]):
@@ -96,7 +105,7 @@ def _plot_modes(bm, path):
 def cmd_modes(args) -> int:
     if args.plot and not args.plot.lower().endswith(".png"):
         raise ValueError(f"--plot {args.plot}: the mode shapes are written as PNG; give a FILE.png")
-    bm, rep = _modes_report(args.case)
+    bm, rep = _modes_report(args.case, args.electrode)
     if args.plot:
         _plot_modes(bm, args.plot)
     if args.json:
@@ -185,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
     m.add_argument("--json", action="store_true", help="print one JSON object")
     m.add_argument("--plot", metavar="FILE.png", help="write the mode shapes as a PNG")
+    m.add_argument("--electrode", choices=("element-average", "equipotential"),
+                   help="sensor electrode model for this run (default: the case's)")
     m.set_defaults(func=cmd_modes)
     return p
 
