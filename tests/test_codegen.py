@@ -92,7 +92,7 @@ def test_controller_headers_follow_the_contract(gen):
         assert nz >= 1 and mac[f"{P}_GENERATOR_VERSION"] == __version__
         assert mac[f"{P}_RATE_HZ"] == 10000.0 and mac[f"{P}_TS_S"] == 1e-4
         assert mac[f"{P}_U_MAX_V"] == 300.0 and mac[f"{P}_Y_MAX_V"] == 200.0
-        sizes = {"F": nz * nz, "G": nz, "H": nz, "J": 1, "P": nz * nz, "Q": nz, "S": nz}
+        sizes = {"F": nz * nz, "G": nz, "H": nz, "J": 1, "P": nz * nz, "Q": nz, "S": nz, "Z0": nz}
         assert {k: v.size for k, v in arr.items()} == {f"{p}_{k}": v for k, v in sizes.items()}
         assert headers.array_sizes(text) == {f"{p}_{k}": v for k, v in sizes.items()}
         law = mac[f"{P}_LAW"]

@@ -25,7 +25,7 @@ from smartbeam.closedloop import linear_loop
 from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, FAULT_NON_FINITE_STATE,
                                      ReferenceController, run_loop, run_scenario, scenario_force)
 from smartbeam.simulate import simulate_linear, zoh
-from smartbeam.study import design_scenario
+from smartbeam.study import design_scenario, initial_field
 from smartbeam.studyconfig import study_config
 
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
@@ -316,6 +316,7 @@ def test_reference_loop_equals_the_closed_loop_matrix_unsaturated(dset):
         r = run_loop(plant, c, 3000, x0=x0)
         A, _, C = Dz.closed_loop(plant, c)
         x = np.concatenate([x0, np.zeros(c.nz)])
+        x[-c.nz:] = c.z0 * (C[2] @ x)  # the contract's first step: z = Z0 y
         tip, u = np.empty(3000), np.empty(3000)
         for k in range(3000):
             tip[k], u[k] = C[0] @ x, C[1] @ x
@@ -391,3 +392,26 @@ def test_bad_options_needing_the_model(model):
         Dz.discretise(bm, cfg, Dz.Options(rate_hz=2500.0, truth_cutoff_hz=1000.0))
     with pytest.raises(Dz.OptionError, match="unknown"):
         Dz.discretise(bm, cfg, Dz.Options(), ids=("lqr_x_initial",))
+
+
+def test_cgvf_starts_at_rest_on_its_first_sample(model, dset):
+    """Z0: the differentiator starts at rest on the first sample, so switching CGVF on under the initial field's
+    static deflection commands no derivative kick (a zero state would see the 5 V on the sensor as a step and
+    clamp at 300 V), and the discrete loop's voltage follows the continuous study's."""
+    c = dset.controllers["cgvf_initial"]
+    ref = ReferenceController(c)
+    assert all(ref.step(3.7) == 0.0 for _ in range(50))  # a constant input: no derivative, ever
+    r = run_scenario(dset, "cgvf_initial", "initial", 20000, plant="design")
+    assert r.u[0] == 0.0 and abs(r.u[1]) < 0.1 * np.abs(r.u).max()
+    # The continuous study's CGVF over the same 2 s: the peak voltages agree within the discretisation's
+    # effect at 10 kHz (half a sample of hold and the 2 kHz differentiator corner: a few percent of phase at the
+    # first modes, whose motion sets the peak), bounded here by 5 %.
+    bm, cfg = model
+    ctrl = design_scenario(bm.ss, cfg.designs["initial"], cfg)["CGVF"]
+    x0, _, _ = initial_field(bm, cfg)
+    cont = simulate_linear(linear_loop(bm.ss, ctrl), 1e-4, 20000, x0=x0)
+    peak_c, peak_d = np.abs(cont.voltage[0]).max(), np.abs(r.u).max()
+    assert peak_c < 250.0                                 # unsaturated: the comparison means something
+    assert abs(peak_d - peak_c) <= 0.05 * peak_c, (peak_d, peak_c)
+    # Estimators still start from zero (the paper's x^(0) = 0).
+    assert not dset.controllers["lqg_x_initial"].z0.any()

@@ -124,7 +124,7 @@ def hdr() -> Committed:
             amplitude_v=m[f"{P}_AMPLITUDE_V"], on_start_step=m[f"{P}_ON_START_STEP"],
             on_stop_step=m[f"{P}_ON_STOP_STEP"], u_max_v=m[f"{P}_U_MAX_V"], y_max_v=m[f"{P}_Y_MAX_V"],
             F=a[f"{p}_F"].reshape(nz, nz), G=a[f"{p}_G"], H=a[f"{p}_H"], J=a[f"{p}_J"],
-            P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"])
+            P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"], Z0=a[f"{p}_Z0"])
         macros[cid] = m
     h = _parse("smartbeam_plant.h")
     m, a = h["macros"], h["arrays"]

@@ -62,6 +62,8 @@ class Ctrl:
         if abs(y) > d["y_max"]:
             self.fault = 2
             return 0.0
+        if self.k == 0:  # the first accepted sample starts the state: z = Z0 y
+            self.z = [z0 * y for z0 in d.get("Z0", [0.0] * d["nz"])]
         zc = [a + g * y for a, g in zip(matvec(d["F"], self.z), d["G"])]
         v = sum(h * z for h, z in zip(d["H"], zc)) + d["J"] * y
         on = self.k >= d["start"] and (d["stop"] == -1 or self.k < d["stop"])
@@ -102,6 +104,7 @@ LINEAR = dict(  # a stable 3-state linear filter with every matrix populated, wi
     F=[[0.9, 0.05, 0.0], [-0.1, 0.8, 0.02], [0.01, 0.0, 0.7]], G=[0.3, -0.2, 0.1],
     H=[-1.5, 0.75, 2.0], J=0.25,
     P=[[0.95, 0.01, 0.0], [0.0, 0.9, 0.05], [-0.02, 0.0, 0.85]], Q=[0.05, -0.01, 0.02], S=[0.1, 0.0, -0.05],
+    Z0=[0.5, -0.25, 1.0],  # a non-zero start state, so that the first-step rule is exercised
 )
 SIGN = dict(  # a 1-state sign law (A above U_MAX, so it saturates) that acts for steps 3 <= k < 10 only
     id="fixture_sign", nz=1, law=1, amp=1.5, start=3, stop=10, u_max=1.0, y_max=1.0,
@@ -146,6 +149,7 @@ def controller_header(d):
     s += arr(p + "_F", flat(d["F"]), "[NZ*NZ]") + arr(p + "_G", d["G"], "[NZ]") + arr(p + "_H", d["H"], "[NZ]")
     s += arr(p + "_J", [d["J"]], "[1]") + arr(p + "_P", flat(d["P"]), "[NZ*NZ]")
     s += arr(p + "_Q", d["Q"], "[NZ]") + arr(p + "_S", d["S"], "[NZ]")
+    s += arr(p + "_Z0", d.get("Z0", [0.0] * n), "[NZ]")
     return s + "\n#endif\n"
 
 

@@ -42,7 +42,7 @@ void saturation_feeds_update() {
   using V = typename decltype(c)::StateVector;
   const Scalar y = Scalar(4.9);  // in range (Y_MAX = 5), large enough that |v| > U_MAX = 2 once the law is on
   for (int k = 0; k < 6; ++k) {
-    const V z = c.state();
+    const V z = c.steps() == 0 ? V(c.Z0() * y) : c.state();  // the contract's first step: z = Z0 y
     const V zc = c.F() * z + c.G() * y;
     const Scalar v = c.H().dot(zc) + c.J() * y;
     const Scalar u_law = c.in_window(c.steps()) ? v : Scalar(0);
@@ -138,9 +138,9 @@ void fault_latch_and_reset() {
 
 // Fault 3: a law output that is not finite (here a huge feedthrough overflowing, or NaN in the law's input).
 void fault_non_finite_state() {
-  const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {1.0}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0};
+  const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {1.0}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0}, Z0[1] = {0.0};
   const double J_huge[1] = {1e308};
-  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J_huge, P, Q, S};
+  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J_huge, P, Q, S, Z0};
   Controller<double, 1> c(s);
   CHECK(c.step(1.0) == 300.0);  // 1e308: finite, clamped
   CHECK(c.step(5.0) == 0.0);    // 5e308 = inf
@@ -157,7 +157,7 @@ void fault_non_finite_state() {
   // A NaN in the state under the sign law: sign(NaN) is NaN, so fault 3 (not a silent 0 V).
   const double H_nan[1] = {kNaN};
   const double J0[1] = {0.0};
-  ControllerSpec t{"t", "v", "h", 1, 1000.0, 1e-3, 1, 250.0, 0, -1, 300.0, 10.0, F, G, H_nan, J0, P, Q, S};
+  ControllerSpec t{"t", "v", "h", 1, 1000.0, 1e-3, 1, 250.0, 0, -1, 300.0, 10.0, F, G, H_nan, J0, P, Q, S, Z0};
   Controller<float, 1> sg(t);
   CHECK(sg.step(1.0f) == 0.0f);
   CHECK(sg.fault() == Fault::non_finite_state);

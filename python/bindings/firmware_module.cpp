@@ -141,6 +141,7 @@ struct Handle final : ControllerHandle<typename Ctrl::scalar_type> {
       d["P"] = to_numpy(c.P());
       d["Q"] = to_numpy(c.Q());
       d["S"] = to_numpy(c.S());
+      d["Z0"] = to_numpy(c.Z0());
     }
     return d;
   }
@@ -190,7 +191,7 @@ void bind_handle(py::module_& m, const char* name) {
       .def_property_readonly("steps", &H::steps, "completed steps since the last reset (the on/off window's k)")
       .def("in_window", &H::in_window, py::arg("k"), "whether the law acts at step k (START <= k < STOP)")
       .def_property_readonly("state", &H::state, "z (for the LQG: x[k+1|k])")
-      .def("matrices", &H::matrices, "F, G, H, J, P, Q, S as held (rounded to the dtype); empty for the open loop")
+      .def("matrices", &H::matrices, "F, G, H, J, P, Q, S, Z0 as held (rounded to the dtype); empty for the open loop")
       .def_property_readonly("info", &H::info, "the header's parameters and identity")
       .def("__getattr__", [](const H& c, const std::string& key) -> py::object {
         py::dict d = c.info();

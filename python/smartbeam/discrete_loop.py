@@ -67,6 +67,7 @@ class ReferenceController(_InputCheck):
         self.P = np.array(ctrl.P, dtype=float)
         self.Q = np.array(ctrl.Q, dtype=float)
         self.S = np.array(ctrl.S, dtype=float)
+        self.Z0 = np.array(ctrl.z0, dtype=float)
         self.law = int(ctrl.law)
         if self.law not in (LAW_LINEAR, LAW_SIGN):
             raise ValueError(f"{ctrl.id}: unknown law {ctrl.law!r}")
@@ -90,8 +91,11 @@ class ReferenceController(_InputCheck):
         y = float(y)
         if self._rejects(y):
             return 0.0
-        zc = self.F @ self.z + self.G * y
-        v = float(self.H @ zc) + self.J * y
+        if self.k == 0:  # the first accepted sample after a reset starts the state (Z0 = 0: from zero)
+            self.z = self.Z0 * y
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is fault 3 below, as in the firmware
+            zc = self.F @ self.z + self.G * y
+            v = float(self.H @ zc) + self.J * y
         if self.in_window(self.k):
             u = v if self.law == LAW_LINEAR else self.amplitude * _sign(v)
         else:
@@ -100,7 +104,8 @@ class ReferenceController(_InputCheck):
             self.fault = FAULT_NON_FINITE_STATE
             return 0.0
         u_sat = min(max(u, -self.u_max), self.u_max)
-        self.z = self.P @ zc + self.Q * u_sat + self.S * y
+        with np.errstate(over="ignore", invalid="ignore"):
+            self.z = self.P @ zc + self.Q * u_sat + self.S * y
         self.k += 1
         return u_sat
 

@@ -227,10 +227,15 @@ class DiscreteController:
     S: np.ndarray
     description: tuple = ()
     info: dict = field(default_factory=dict, compare=False)
+    Z0: np.ndarray | None = None   # start state per volt of the first sample (None: zeros), see start_state()
 
     @property
     def nz(self) -> int:
         return self.F.shape[0]
+
+    @property
+    def z0(self) -> np.ndarray:
+        return np.zeros(self.nz) if self.Z0 is None else np.asarray(self.Z0, dtype=float)
 
     @property
     def ts_s(self) -> float:
@@ -594,7 +599,17 @@ def discrete_cgvf(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyCo
         id=cid, name="CGVF", scenario=scenario, rate_hz=plant.rate_hz, law=LAW_LINEAR, amplitude_v=0.0,
         on_start_step=0, on_stop_step=-1, u_max_v=cfg.voltage_limit, y_max_v=y_max,
         F=np.eye(1), G=np.zeros(1), H=np.array([s * gain * k0]), J=np.array([-s * gain * k0]),
-        P=np.array([[p]]), Q=np.zeros(1), S=np.array([1.0 - p]), description=desc, info=info)
+        P=np.array([[p]]), Q=np.zeros(1), S=np.array([1.0 - p]), description=desc, info=info,
+        Z0=start_state(np.eye(1), np.zeros(1), np.array([[p]]), np.array([1.0 - p])))
+
+
+def start_state(F, G, P, S) -> np.ndarray:
+    """Z0 of a filter of the sensor (Q = 0): its rest state per volt of a constant input,
+    z = P (F z + G y) + S y, i.e. Z0 = (I - P F)^-1 (P G + S).  Started there from the first sample, a filter
+    switched on under a static deflection outputs no derivative (the paper's beam is released from rest)
+    instead of a step.  Estimators (Q != 0) start from x^(0) = 0 as in the paper's Eq. (25): Z0 = 0."""
+    n = F.shape[0]
+    return np.linalg.solve(np.eye(n) - P @ F, P @ G + S)
 
 
 def _tustin(num, den, ts, prewarp):
@@ -628,7 +643,8 @@ def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opt
         den = np.polymul([1.0, 2 * z * w1, w1 ** 2], [tau, 1.0])
         a, b, c, dd = _tustin(num, den, ts, w1)
         n = a.shape[0]
-        form = dict(F=np.eye(n), G=np.zeros(n), H=-d.sign * c[0], J=-d.sign * dd[0], P=a, Q=np.zeros(n), S=b[:, 0])
+        form = dict(F=np.eye(n), G=np.zeros(n), H=-d.sign * c[0], J=-d.sign * dd[0], P=a, Q=np.zeros(n), S=b[:, 0],
+                    Z0=start_state(np.eye(n), np.zeros(n), a, b[:, 0]))
         src = (f"a Tustin band-pass on the band-limited derivative, 2 z w1 s^2/((s^2 + 2 z w1 s + w1^2)(tau s + 1)), "
                f"z = {z:g}, w1 = mode 1, corner {opts.corner_hz:g} Hz, prewarped at w1: v = -s (filtered phi_s')")
         info = {"velocity_source": "bandpass", "corner_hz": opts.corner_hz, "bandpass_damping": z}

@@ -126,10 +126,12 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     P = "SB_" + ctrl.id.upper()
     p = "sb_" + ctrl.id
     nz = ctrl.nz
+    arr = {nm: getattr(ctrl, nm) for nm in ("F", "G", "H", "J", "P", "Q", "S")}
+    arr["Z0"] = ctrl.z0
     for nm, shape in (("F", (nz, nz)), ("G", (nz,)), ("H", (nz,)), ("J", (1,)), ("P", (nz, nz)), ("Q", (nz,)),
-                      ("S", (nz,))):
-        if np.shape(getattr(ctrl, nm)) != shape:
-            raise ValueError(f"{ctrl.id}: {nm} has shape {np.shape(getattr(ctrl, nm))}, expected {shape}")
+                      ("S", (nz,)), ("Z0", (nz,))):
+        if np.shape(arr[nm]) != shape:
+            raise ValueError(f"{ctrl.id}: {nm} has shape {np.shape(arr[nm])}, expected {shape}")
     if nz < 1:
         raise ValueError(f"{ctrl.id}: NZ must be >= 1")
     body = list(ctrl.description) + [""]
@@ -142,8 +144,8 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
         body.append("")
     body += ["Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output, "
              f"clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault.",
-             "One step (contract): zc = F z + G y; v = H zc + J y; u = window ? (LAW == 0 ? v : A sign(v)) : 0; "
-             "u_sat = clamp(u); z = P zc + Q u_sat + S y."]
+             "One step (contract): (first step after a reset: z = Z0 y); zc = F z + G y; v = H zc + J y; "
+             "u = window ? (LAW == 0 ? v : A sign(v)) : 0; u_sat = clamp(u); z = P zc + Q u_sat + S y."]
     law = "linear, u = v" if ctrl.law == LAW_LINEAR else "sign law, u = A sign(v), sign(0) = 0"
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n", _UNUSED_DEF, "\n",
            _define(f"{P}_GENERATOR_VERSION", c_string(meta.version)),
@@ -165,9 +167,10 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
               ("J", "1", "law feedthrough J, shape (1,) [V/V]"),
               ("P", n2, f"state update P, shape ({nz}, {nz}), row-major [1]"),
               ("Q", f"{P}_NZ", f"state update from the applied voltage Q, shape ({nz},) [state units per V]"),
-              ("S", f"{P}_NZ", f"state update from the sensor sample S, shape ({nz},) [state units per V]"))
+              ("S", f"{P}_NZ", f"state update from the sensor sample S, shape ({nz},) [state units per V]"),
+              ("Z0", f"{P}_NZ", f"start state per volt of the first sample Z0, shape ({nz},) [state units per V]"))
     for nm, size, com in arrays:
-        txt.append(_array(f"{p}_{nm}", size, getattr(ctrl, nm), com))
+        txt.append(_array(f"{p}_{nm}", size, arr[nm], com))
         txt.append("\n")
     txt.append(f"#endif /* {_guard(fname)} */\n")
     return "".join(txt)

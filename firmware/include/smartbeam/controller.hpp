@@ -48,6 +48,7 @@ struct ControllerSpec {
   const double* P;                // [NZ*NZ] row-major, state update
   const double* Q;                // [NZ] state update from the applied (saturated) voltage
   const double* S;                // [NZ] state update from the sensor sample
+  const double* Z0;               // [NZ] start state per volt of the first accepted sample after a reset
 };
 
 namespace detail {
@@ -111,6 +112,7 @@ class Controller {
       H_(i) = static_cast<Scalar>(spec.H[i]);
       Q_(i) = static_cast<Scalar>(spec.Q[i]);
       S_(i) = static_cast<Scalar>(spec.S[i]);
+      Z0_(i) = static_cast<Scalar>(spec.Z0[i]);
     }
     J_ = static_cast<Scalar>(spec.J[0]);
     // The folded form's coefficients, accumulated in double from the header's numbers.
@@ -140,6 +142,9 @@ class Controller {
     if (fault_ != Fault::none) return Scalar(0);  // latched safe state until reset()
     if (!std::isfinite(y)) return trip(Fault::non_finite_input);
     if (std::abs(y) > y_max_) return trip(Fault::input_out_of_range);
+    // The first accepted sample after a reset starts the state: a sensor filter at rest on it (no derivative
+    // kick when switched on under a static deflection), an estimator at zero (Z0 = 0).
+    if (k_ == 0) z_ = Z0_ * y;
 
     Scalar v;
     if (FORM == Form::literal) {
@@ -204,6 +209,7 @@ class Controller {
   const StateMatrix& P() const noexcept { return P_; }
   const StateVector& Q() const noexcept { return Q_; }
   const StateVector& S() const noexcept { return S_; }
+  const StateVector& Z0() const noexcept { return Z0_; }
 
  private:
   Scalar trip(Fault f) noexcept {
@@ -212,7 +218,7 @@ class Controller {
   }
 
   StateMatrix F_, P_;
-  StateVector G_, Q_, S_;
+  StateVector G_, Q_, S_, Z0_;
   OutputRow H_;
   Scalar J_ = Scalar(0);
   StateMatrix PF_;       // folded: P F
@@ -306,6 +312,7 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
     static_assert(sizeof(p##_P) == sizeof(double) * NZ * NZ, #p "_P must be double[NZ*NZ]");                   \
     static_assert(sizeof(p##_Q) == sizeof(double) * NZ, #p "_Q must be double[NZ]");                           \
     static_assert(sizeof(p##_S) == sizeof(double) * NZ, #p "_S must be double[NZ]");                           \
+    static_assert(sizeof(p##_Z0) == sizeof(double) * NZ, #p "_Z0 must be double[NZ]");                         \
     static ::smartbeam::ControllerSpec spec() noexcept {                                                       \
       return ::smartbeam::ControllerSpec{#p,                                                                   \
                                          P##_GENERATOR_VERSION,                                                \
@@ -325,6 +332,7 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
                                          p##_J,                                                                \
                                          p##_P,                                                                \
                                          p##_Q,                                                                \
-                                         p##_S};                                                               \
+                                         p##_S,                                                                \
+                                         p##_Z0};                                                              \
     }                                                                                                          \
   }
