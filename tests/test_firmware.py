@@ -741,8 +741,14 @@ def test_bad_arguments_raise_clear_errors():
         fw.controller("LQG-x", "initial", "int32")
     with pytest.raises(ValueError, match=r"form 'fast': allowed folded, literal"):
         fw.controller("LQG-x", "initial", form="fast")
-    with pytest.raises(TypeError, match=r"dtype: str"):            # a numpy type is not a dtype name
-        fw.controller("LQG-x", "initial", np.float32)
+    # numpy's own spellings of a dtype are accepted; other numpy types are refused with the allowed ones.
+    assert type(fw.controller("LQG-x", "initial", np.float32)).__name__ == "Controller_f32"
+    assert type(fw.controller("LQG-x", "initial", np.dtype("float64"))).__name__ == "Controller_f64"
+    assert fw.plant(np.float32).dtype == "float32"
+    with pytest.raises(ValueError, match=r"dtype 'int32': allowed float64, float32"):
+        fw.controller("LQG-x", "initial", np.int32)
+    with pytest.raises(ValueError, match=r"allowed float64, float32"):
+        fw.controller("LQG-x", "initial", object())
     with pytest.raises(ValueError, match=r"controller 'LQR-x'"):
         fw.closed_loop("LQR-x", "initial")
     with pytest.raises(ValueError, match=r"scenario 'impulse'"):

@@ -304,6 +304,17 @@ bool parse_f64(const std::string& dtype) {
   if (dtype == "float32" || dtype == "float" || dtype == "f32") return false;
   throw py::value_error("dtype '" + dtype + "': allowed float64, float32");
 }
+// A dtype as numpy spells it too: a name, np.float32, np.dtype("float64").
+bool parse_f64(const py::object& dtype) {
+  if (py::isinstance<py::str>(dtype)) return parse_f64(dtype.cast<std::string>());
+  std::string name;
+  try {
+    name = py::dtype::from_args(dtype).attr("name").cast<std::string>();
+  } catch (const py::error_already_set&) {
+    throw py::value_error("dtype " + py::repr(dtype).cast<std::string>() + ": allowed float64, float32");
+  }
+  return parse_f64(name);
+}
 sb::Form parse_form(const std::string& form) {
   if (form == "folded") return sb::Form::folded;
   if (form == "literal") return sb::Form::literal;
@@ -484,7 +495,7 @@ PYBIND11_MODULE(_firmware, m) {
 
   m.def(
       "controller",
-      [](const std::string& name, const std::string& scenario, const std::string& dtype,
+      [](const std::string& name, const std::string& scenario, const py::object& dtype,
          const std::string& form) -> py::object {
         const bi::Name n = parse_name(name);
         const bi::Scenario s = parse_scenario(scenario);
@@ -506,7 +517,7 @@ PYBIND11_MODULE(_firmware, m) {
   bind_plant<sb::DensePlantFor<bi::PlantData, float>>(m, "DensePlant_f32", dense_doc, ps);
   m.def(
       "plant",
-      [m](const std::string& dtype, bool dense) {
+      [m](const py::object& dtype, bool dense) {
         const bool f64 = parse_f64(dtype);
         const char* cls = dense ? (f64 ? "DensePlant_f64" : "DensePlant_f32") : (f64 ? "Plant_f64" : "Plant_f32");
         return m.attr(cls)();
@@ -516,7 +527,7 @@ PYBIND11_MODULE(_firmware, m) {
   m.def(
       "closed_loop",
       [](const std::string& controller, const std::string& scenario, py::object forces, py::object seed,
-         py::object n_steps, const std::string& dtype, const std::string& form) -> py::object {
+         py::object n_steps, const py::object& dtype, const std::string& form) -> py::object {
         const bi::Name n = parse_name(controller);
         const bi::Scenario s = parse_scenario(scenario);
         const bool f64 = parse_f64(dtype);
