@@ -23,9 +23,10 @@ import scipy.linalg as sla
 from smartbeam import discretise as Dz
 from smartbeam.closedloop import linear_loop
 from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, FAULT_NON_FINITE_STATE,
-                                     ReferenceController, run_loop, run_scenario, scenario_force)
+                                     ReferenceController, run_loop, run_scenario)
 from smartbeam.simulate import simulate_linear, zoh
 from smartbeam.study import design_scenario, initial_field
+from smartbeam.model import build
 from smartbeam.studyconfig import study_config
 
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
@@ -34,7 +35,7 @@ LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_whit
 
 @pytest.fixture(scope="module")
 def model():
-    bm = Dz.design_model(None)
+    bm = build(None)
     return bm, study_config(bm.case)
 
 
@@ -347,9 +348,9 @@ def test_reference_controller_faults_window_and_saturation(dset):
 
 
 def test_white_noise_force_is_the_contracts(dset):
-    from smartbeam.noise import uniforms
+    from smartbeam.noise import held_force, uniforms
 
-    f = scenario_force(dset.noise_std_n, dset.noise_hold_steps, 7, 35)
+    f = held_force(7, 35, dset.noise_hold_steps, dset.noise_std_n)
     u = uniforms(7, 0, 8)
     g = np.sqrt(-2 * np.log(u[0::2])) * np.cos(2 * np.pi * u[1::2])
     assert np.array_equal(f, 0.02 * np.repeat(g, 10)[:35]) and dset.noise_hold_steps == 10

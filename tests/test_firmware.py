@@ -63,8 +63,9 @@ import numpy as np
 import pytest
 
 from smartbeam import headers, noise
+from smartbeam.noise import held_force
 from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, OpenReference,
-                                     ReferenceController, ReferencePlant, run_loop, scenario_force)
+                                     ReferenceController, ReferencePlant, run_loop)
 from smartbeam.discretise import ID_PARTS, LAW_SIGN, DiscreteController, DiscretePlant, closed_loop
 
 fw = pytest.importorskip("smartbeam._firmware")
@@ -107,33 +108,17 @@ class Committed:
     macros: dict             # header id -> its macros
 
 
-def _parse(fname: str) -> dict:
-    return headers.parse_header((GENERATED / fname).read_text())
-
-
 @pytest.fixture(scope="module")
 def hdr() -> Committed:
     ctrls, macros = {}, {}
     for cid, (name, scenario) in ID_PARTS.items():
-        h = _parse(f"smartbeam_{cid}.h")
-        m, a = h["macros"], h["arrays"]
-        P, p = "SB_" + cid.upper(), "sb_" + cid
-        nz = m[f"{P}_NZ"]
-        ctrls[cid] = DiscreteController(
-            id=cid, name=name, scenario=scenario, rate_hz=m[f"{P}_RATE_HZ"], law=m[f"{P}_LAW"],
-            amplitude_v=m[f"{P}_AMPLITUDE_V"], on_start_step=m[f"{P}_ON_START_STEP"],
-            on_stop_step=m[f"{P}_ON_STOP_STEP"], u_max_v=m[f"{P}_U_MAX_V"], y_max_v=m[f"{P}_Y_MAX_V"],
-            F=a[f"{p}_F"].reshape(nz, nz), G=a[f"{p}_G"], H=a[f"{p}_H"], J=a[f"{p}_J"],
-            P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"], Z0=a[f"{p}_Z0"])
-        macros[cid] = m
-    h = _parse("smartbeam_plant.h")
+        text = (GENERATED / f"smartbeam_{cid}.h").read_text()
+        ctrls[cid] = headers.controller_from_header(text, cid, name, scenario)
+        macros[cid] = headers.parse_header(text)["macros"]
+    text = (GENERATED / "smartbeam_plant.h").read_text()
+    plant = headers.plant_from_header(text)
+    h = headers.parse_header(text)
     m, a = h["macros"], h["arrays"]
-    n = m["SB_PLANT_N_MODES"]
-    f = a["sb_plant_freq_hz"]
-    plant = DiscretePlant(name="truth", rate_hz=m["SB_PLANT_RATE_HZ"], blocks_A=a["sb_plant_Ad"].reshape(n, 2, 2),
-                          blocks_B=a["sb_plant_Bd"].reshape(n, 2, 2), C=a["sb_plant_C"].reshape(2, 2 * n),
-                          D=a["sb_plant_D"].reshape(2, 2), freq_hz=f, zeta=a["sb_plant_zeta"], kinds=("?",) * n,
-                          design_index=-np.ones(n, dtype=int), omega=2 * np.pi * f)
     macros["plant"] = m
     if fw.input_hash != m["SB_PLANT_INPUT_HASH"]:
         pytest.fail(f"the installed smartbeam._firmware was built from other headers ({fw.input_hash}) than "
@@ -217,7 +202,7 @@ def reference(hdr, name, scenario, n=N_STEPS, plant=None, x0=None) -> Ref:
     if scenario == "initial":
         r = run_loop(pl, c, n, x0=x_init)
     else:
-        r = run_loop(pl, c, n, force=scenario_force(hdr.noise_std_n, hdr.noise_hold_steps, SEED, n))
+        r = run_loop(pl, c, n, force=held_force(SEED, n, hdr.noise_hold_steps, hdr.noise_std_n))
     v = np.zeros(n) if name == "open" else np.array(c.v)
     w = np.zeros(n) if name == "open" else np.array(c.w)
     out = Ref(t=r.t, tip=r.tip, sensor=r.sensor, u=r.u, fault=r.fault, v=v, w=w)
@@ -428,7 +413,7 @@ def test_controller_in_a_loop_with_the_design_plant(hdr, design, name, scenario,
     if scenario == "initial":
         got = run_loop(dplant, c, N_STEPS, x0=dx0)
     else:
-        got = run_loop(dplant, c, N_STEPS, force=scenario_force(hdr.noise_std_n, hdr.noise_hold_steps, SEED, N_STEPS))
+        got = run_loop(dplant, c, N_STEPS, force=held_force(SEED, N_STEPS, hdr.noise_hold_steps, hdr.noise_std_n))
     assert np.array_equal(got.fault, ref.fault) and not got.fault.any()
     gain = error_gain(dplant, ctrl, ref)
     assert gain.span == N_STEPS and gain.rho < 1.0, gain

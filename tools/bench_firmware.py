@@ -46,11 +46,11 @@ import json
 import os
 import platform
 import shutil
-import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
+
+from benchutil import median_time, write_json  # tools/benchutil.py beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "firmware" / "generated"
@@ -58,12 +58,8 @@ ISSUE = {"plain_dense8_ns": 37.0, "numpy_per_step_ns": 6000.0, "forced_response_
 
 
 def _median_ns(fn, repeats: int, n: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times) / n * 1e9
+    """Median nanoseconds per step of ``fn``, which runs ``n`` steps."""
+    return median_time(fn, repeats)[0] / n * 1e9
 
 
 def _cpu_model() -> str:
@@ -98,30 +94,14 @@ def run_bench(exe: Path, steps: int, reps: int) -> dict:
 def load_loop():
     """The truth plant and the LQG-x white-noise controller from the committed headers (the numbers the bench
     and the module were compiled from)."""
-    import numpy as np
-
     from smartbeam import headers
-    from smartbeam.discretise import DiscreteController, DiscretePlant
 
-    h = headers.parse_header((GENERATED / "smartbeam_plant.h").read_text())
-    m, a = h["macros"], h["arrays"]
-    n = m["SB_PLANT_N_MODES"]
-    f = a["sb_plant_freq_hz"]
-    plant = DiscretePlant(name="truth", rate_hz=m["SB_PLANT_RATE_HZ"], blocks_A=a["sb_plant_Ad"].reshape(n, 2, 2),
-                          blocks_B=a["sb_plant_Bd"].reshape(n, 2, 2), C=a["sb_plant_C"].reshape(2, 2 * n),
-                          D=a["sb_plant_D"].reshape(2, 2), freq_hz=f, zeta=a["sb_plant_zeta"], kinds=("?",) * n,
-                          design_index=-np.ones(n, dtype=int), omega=2 * np.pi * f)
+    text = (GENERATED / "smartbeam_plant.h").read_text()
+    plant = headers.plant_from_header(text)
+    m = headers.parse_header(text)["macros"]
     cid = "lqg_x_white_noise"
-    hc = headers.parse_header((GENERATED / f"smartbeam_{cid}.h").read_text())
-    mc, ac = hc["macros"], hc["arrays"]
-    P, p = "SB_" + cid.upper(), "sb_" + cid
-    nz = mc[f"{P}_NZ"]
-    ctrl = DiscreteController(
-        id=cid, name="LQG-x", scenario="white-noise", rate_hz=mc[f"{P}_RATE_HZ"], law=mc[f"{P}_LAW"],
-        amplitude_v=mc[f"{P}_AMPLITUDE_V"], on_start_step=mc[f"{P}_ON_START_STEP"],
-        on_stop_step=mc[f"{P}_ON_STOP_STEP"], u_max_v=mc[f"{P}_U_MAX_V"], y_max_v=mc[f"{P}_Y_MAX_V"],
-        F=ac[f"{p}_F"].reshape(nz, nz), G=ac[f"{p}_G"], H=ac[f"{p}_H"], J=ac[f"{p}_J"],
-        P=ac[f"{p}_P"].reshape(nz, nz), Q=ac[f"{p}_Q"], S=ac[f"{p}_S"])
+    ctrl = headers.controller_from_header((GENERATED / f"smartbeam_{cid}.h").read_text(), cid, "LQG-x",
+                                          "white-noise")
     return plant, ctrl, m["SB_PLANT_NOISE_STD_N"], m["SB_PLANT_NOISE_HOLD_STEPS"], m["SB_PLANT_INPUT_HASH"]
 
 
@@ -184,7 +164,8 @@ def main(argv=None) -> int:
     from threadpoolctl import threadpool_info, threadpool_limits
 
     from smartbeam import _firmware as fw
-    from smartbeam.discrete_loop import run_loop, scenario_force
+    from smartbeam.discrete_loop import run_loop
+    from smartbeam.noise import held_force
     from smartbeam.discretise import closed_loop
 
     build_dir = Path(args.build_dir)
@@ -202,7 +183,7 @@ def main(argv=None) -> int:
     A, B, Cout = closed_loop(plant, ctrl)          # state [x; z]; outputs tip, u, sensor
     ts = plant.ts_s
     nb, npy, R = args.bind_steps, args.py_steps, args.repeats
-    f_py = scenario_force(std_n, hold, 1, npy)
+    f_py = held_force(1, npy, hold, std_n)
 
     py = {}
     agree = {}
@@ -318,7 +299,7 @@ def main(argv=None) -> int:
               f"{py['numpy_plain_float64'] / 1000:.1f} plain, {py['numpy_reference_float64'] / 1000:.1f} reference), "
               f"forced_response ~{ISSUE['forced_response_ns'] / 1000:.0f} us (here "
               f"{py['control_forced_response_float64'] / 1000:.1f}).",
-              f"Same numbers: tip vs the firmware's double loop, max relative difference "
+              "Same numbers: tip vs the firmware's double loop, max relative difference "
               + ", ".join(f"{k} {v:.1e}" for k, v in agree["tip_rel_diff_vs_firmware_double"].items())
               + f" ({agree['saturated_steps']} saturated steps, {agree['faults']} faults).",
               f"C++: {args.steps} steps x {args.reps} reps; Python: median of {R} repeats, per-step loops over "
@@ -345,9 +326,7 @@ def main(argv=None) -> int:
         "agreement": agree,
         "table": table,
     }
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1) + "\n")
+    out = write_json(args.json, result)
     print(f"\nwritten {out}")
     return 0
 

@@ -23,18 +23,16 @@ eps * lambda_max / lambda_1 ~ N^2.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
-import statistics
 import sys
-import time
 
 import numpy as np
 import scipy
 import scipy.linalg as sla
 from threadpoolctl import threadpool_info, threadpool_limits
 
+from benchutil import median_time, write_json  # tools/benchutil.py beside this script
 from smartbeam.assembly import assemble
 from smartbeam.case import load_case
 from smartbeam.modal import flexural_modes
@@ -43,27 +41,18 @@ MESHES = (160, 320, 640, 1280, 2560, 5120, 10000)
 TARGET_160 = 0.05  # s, case build + modal solve at the paper's mesh
 
 
-def _median_time(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
-
-
 def bench_mesh(base, n, repeats, dense_max):
     row = {"elements": n}
-    t_case, case = _median_time(lambda: base.with_changes(elements=n), repeats)
-    t_asm, fe = _median_time(lambda: assemble(case), repeats)
-    t_modes, modes = _median_time(lambda: flexural_modes(fe, 4), repeats)
+    t_case, case = median_time(lambda: base.with_changes(elements=n), repeats)
+    t_asm, fe = median_time(lambda: assemble(case), repeats)
+    t_modes, modes = median_time(lambda: flexural_modes(fe, 4), repeats)
     row.update(dofs=int(fe.n_dof), nnz_K=int(fe.K.nnz), case_s=t_case, assemble_s=t_asm, modes_s=t_modes,
                total_s=t_case + t_asm + t_modes, frequencies_hz=modes.frequencies_hz.tolist())
     if n <= dense_max:
         K, M = fe.K.toarray(), fe.M.toarray()
         k = 8
         d_rep = max(1, min(repeats, 3 if n <= 640 else 1))
-        t_dense, (lam, _) = _median_time(lambda: sla.eigh(K, M, subset_by_index=[0, k - 1]), d_rep)
+        t_dense, (lam, _) = median_time(lambda: sla.eigh(K, M, subset_by_index=[0, k - 1]), d_rep)
         f_dense = np.sqrt(lam) / (2 * np.pi)
         # Compare the flexural frequencies with the matching dense ones (the lowest 8 contain the first 4 flexural).
         f_sparse = modes.frequencies_hz
@@ -134,8 +123,7 @@ def main(argv=None):
         print(f"160 elements, case build + modal solve: {r160['total_s'] * 1e3:.1f} ms "
               f"({'within' if ok else 'ABOVE'} the {TARGET_160 * 1e3:.0f} ms target)")
         results["target_160_met"] = ok
-    with open(args.out, "w") as fh:
-        json.dump(results, fh, indent=2)
+    write_json(args.out, results)
     print(f"results written to {args.out}")
     return 0
 

@@ -31,24 +31,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import json
 import os
 import platform
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-
-def _median_time(fn, repeats: int) -> tuple[float, object]:
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+from benchutil import median_time, write_json  # tools/benchutil.py beside this script
 
 
 def main(argv=None) -> int:
@@ -85,9 +75,9 @@ def main(argv=None) -> int:
                                  for p in threadpool_info()]
 
         # ---- whole study ----------------------------------------------------------------------------------
-        t_build, bm = _median_time(lambda: build(), args.study_repeats)
+        t_build, bm = median_time(lambda: build(), args.study_repeats)
         cfg = study_config(bm.case)
-        t_study, _ = _median_time(lambda: run_study(bm, cfg), args.study_repeats)
+        t_study, _ = median_time(lambda: run_study(bm, cfg), args.study_repeats)
         result["study"] = {"build_model_s": t_build, "run_study_s": t_study}
         print(f"build model (built-in case)        {t_build:7.2f} s")
         print(f"run_study (built-in case)          {t_study:7.2f} s")
@@ -102,7 +92,7 @@ def main(argv=None) -> int:
                 if rc != 0:
                     raise RuntimeError(f"smartbeam study returned {rc}")
 
-            t_cli, _ = _median_time(cli_in_process, args.study_repeats)
+            t_cli, _ = median_time(cli_in_process, args.study_repeats)
             env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
 
             def cli_subprocess():
@@ -110,7 +100,7 @@ def main(argv=None) -> int:
                     subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(Path(d) / "r")],
                                    check=True, capture_output=True, env=env)
 
-            t_sub, _ = _median_time(cli_subprocess, args.study_repeats)
+            t_sub, _ = median_time(cli_subprocess, args.study_repeats)
             result["study"].update({"smartbeam_study_in_process_s": t_cli, "smartbeam_study_subprocess_s": t_sub,
                                     "target_s": 15.0, "target_met": bool(t_sub < 15.0)})
             print(f"smartbeam study, in process        {t_cli:7.2f} s   (figures and report included)")
@@ -131,12 +121,12 @@ def main(argv=None) -> int:
         for name, loop in loops.items():
             row = {"loop": name}
             if isinstance(loop, LinearLoop):
-                t1, rec = _median_time(lambda: simulate_linear(loop, dt, N, force=F1, hold=hold), args.repeats)
-                t20, _ = _median_time(lambda: simulate_linear(loop, dt, N, force=F20, hold=hold), args.repeats)
+                t1, rec = median_time(lambda: simulate_linear(loop, dt, N, force=F1, hold=hold), args.repeats)
+                t20, _ = median_time(lambda: simulate_linear(loop, dt, N, force=F20, hold=hold), args.repeats)
                 sysc = control.ss(loop.A, loop.B_F, loop.C_out, np.zeros((3, 1)))
-                tfc, frc = _median_time(lambda: control.forced_response(sysc, timepts=T, inputs=F1[0]), args.repeats)
+                tfc, frc = median_time(lambda: control.forced_response(sysc, timepts=T, inputs=F1[0]), args.repeats)
                 sysd = control.sample_system(sysc, dt, method="zoh")
-                tfd, frd = _median_time(lambda: control.forced_response(sysd, timepts=T, inputs=F1[0]), args.repeats)
+                tfd, frd = median_time(lambda: control.forced_response(sysd, timepts=T, inputs=F1[0]), args.repeats)
                 scale = np.abs(rec.tip[0]).max()
                 row.update({
                     "ours": "simulate_linear", "ours_s_per_s": t1 / sim_s, "ours_batch20_s_per_record_s": t20 / (20 * sim_s),
@@ -146,8 +136,8 @@ def main(argv=None) -> int:
                     "dev_discrete_zoh": float(np.abs(frd.outputs[0] - rec.tip[0]).max() / scale),
                 })
             else:
-                t1, rec = _median_time(lambda: simulate_switched(loop, dt, N, force=F1), args.repeats)
-                t20, _ = _median_time(lambda: simulate_switched(loop, dt, N, force=F20), max(1, args.repeats // 2))
+                t1, rec = median_time(lambda: simulate_switched(loop, dt, N, force=F1), args.repeats)
+                t20, _ = median_time(lambda: simulate_switched(loop, dt, N, force=F20), max(1, args.repeats // 2))
                 Bu, BF, Cl, amp = loop.B_u[:, 0], loop.B_F[:, 0], loop.C_law[0], loop.amplitude
                 n_x = loop.A.shape[0]
 
@@ -162,7 +152,7 @@ def main(argv=None) -> int:
 
                 nlc = control.nlsys(upd, out, states=n_x, inputs=1, outputs=3, name="cavf_ct")
                 nc = cfg.steps(args.nl_span)
-                tnc, rnc = _median_time(lambda: control.input_output_response(nlc, T[:nc], F1[0, :nc]),
+                tnc, rnc = median_time(lambda: control.input_output_response(nlc, T[:nc], F1[0, :nc]),
                                         max(1, args.repeats // 2))
                 Phi, Gam = zoh(loop.A, np.hstack([loop.B_u, loop.B_F]), dt)
 
@@ -171,7 +161,7 @@ def main(argv=None) -> int:
 
                 nld = control.nlsys(updd, out, states=n_x, inputs=1, outputs=3, dt=dt, name="cavf_dt")
                 nd = cfg.steps(args.nl_discrete_span)
-                tnd, rnd = _median_time(lambda: control.input_output_response(nld, T[:nd], F1[0, :nd]),
+                tnd, rnd = median_time(lambda: control.input_output_response(nld, T[:nd], F1[0, :nd]),
                                         max(1, args.repeats // 2))
                 scale = np.abs(rec.tip[0, :nc]).max()
                 row.update({
@@ -208,9 +198,7 @@ def main(argv=None) -> int:
     print("dev: largest |tip - ours| / largest |tip| over the run; 'cont.' forced_response interpolates the input "
           "linearly (FOH), input_output_response integrates the sign law in continuous time (RK45)")
 
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1) + "\n")
+    out = write_json(args.json, result)
     print(f"\nfigures written to {out}")
     return 0
 

@@ -14,13 +14,11 @@ Then the truth-plant verdict of each loop as the residual damping (an assumed nu
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
+from benchutil import write_json  # tools/benchutil.py beside this script
 from smartbeam import _firmware  # the installed package (bash tools/setup.sh)
 from smartbeam.discrete_loop import run_scenario
 from smartbeam.discretise import Options, discretise
@@ -88,9 +86,7 @@ def main(argv=None) -> int:
     for srow in sens:
         print(f"{srow['residual_damping']:8.3f} " + " ".join(
             f"{('ok ' if srow[c]['stable'] else 'BAD ') + format(srow[c]['radius'], '.6f'):>18s}" for c in ids))
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"rows": rows, "residual_damping": sens}, indent=1) + "\n")
+    out = write_json(args.json, {"rows": rows, "residual_damping": sens})
     print(f"\nwritten {out}")
     return 0
 

@@ -119,6 +119,7 @@ def cmd_modes(args) -> int:
 
 def cmd_study(args) -> int:
     import time
+    from dataclasses import replace
 
     from .model import build
     from .report import write_report
@@ -137,13 +138,9 @@ def cmd_study(args) -> int:
     if args.seeds is not None:
         if args.seeds < 2:
             raise ValueError(f"--seeds {args.seeds}: must be an integer >= 2 (a spread needs two records)")
-        from dataclasses import replace
-
         cfg = replace(cfg, seeds=args.seeds)
         cfg.check_size("--seeds")
     if args.saturate or args.lqg_sensor_noise:
-        from dataclasses import replace
-
         cfg = replace(cfg, saturate=cfg.saturate or args.saturate,
                       lqg_sensor_noise=cfg.lqg_sensor_noise or args.lqg_sensor_noise)
     progress(f"model: {bm.case.elements} elements, {bm.fe.n_dof} DoFs, modes at "
@@ -151,7 +148,7 @@ def cmd_study(args) -> int:
     res = run_study(bm, cfg, progress)
     extra = {"case_name": bm.case.name, "case_source": bm.case.source, "reduction": bm.case.reduction,
              "damping": list(bm.modal.zeta), "builtin": args.case is None}
-    extra["reduction_sensitivity"] = reduction_sensitivity(bm.case, cfg)
+    extra["reduction_sensitivity"] = reduction_sensitivity(bm, cfg)
     progress("beam-reduction sensitivity (narrow vs wide constants)")
     extra["t0"] = t0  # the report states the run time with its figures
     out = write_report(res, args.out, extra, progress)

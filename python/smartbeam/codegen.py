@@ -33,8 +33,9 @@ import numpy as np
 from . import __version__
 from .case import CaseError, builtin_case_path
 from .discretise import (CONTROLLER_IDS, CONTROLLER_NAMES, LAW_SIGN, DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ,
-                         ID_PARTS, OptionError, Options, StabilityError, design_model, discretise,
+                         ID_PARTS, OptionError, Options, StabilityError, discretise,
                          enforce)
+from .model import build
 from .headers import HeaderMeta, array_sizes, controller_header, parse_header, plant_header, umbrella_header
 
 PLANT_FILE = "smartbeam_plant.h"
@@ -142,7 +143,7 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allo
     data, shown = case_bytes(case_path)
     with threadpool_limits(limits=1):
         if bm is None:
-            bm = design_model(_case_from_bytes(data, shown if case_path is not None else None))
+            bm = build(_case_from_bytes(data, shown if case_path is not None else None))
         cfg = study_config(bm.case)
         dset = discretise(bm, cfg, opts, ids)
     enforce(dset, allow_spillover=allow_spillover)

@@ -198,11 +198,6 @@ def run_loop(plant: DiscretePlant, ctrl, n_steps: int, x0=None, force=None) -> L
     return LoopRecord(t=np.arange(n_steps) * plant.ts_s, tip=tip, sensor=sens, u=u_rec, fault=fault)
 
 
-def scenario_force(noise_std_n: float, hold_steps: int, seed: int, n_steps: int) -> np.ndarray:
-    """The white-noise scenario's tip force of the contract: NOISE_STD_N * g_{floor(k / HOLD)}."""
-    return held_force(seed, n_steps, hold_steps, noise_std_n)
-
-
 def run_scenario(dset, cid: str | None, scenario: str, n_steps: int, seed: int = 1, plant: str = "truth") -> LoopRecord:
     """A scenario of the native executable on a DiscreteSet: "initial" (from the initial field, no force) or
     "white-noise" (from rest, the held noise of ``seed``); ``cid`` None is the open loop."""
@@ -212,5 +207,5 @@ def run_scenario(dset, cid: str | None, scenario: str, n_steps: int, seed: int =
     if scenario == "initial":
         return run_loop(pl, ctrl, n_steps, x0=x0)
     if scenario in ("white-noise", "white_noise"):
-        return run_loop(pl, ctrl, n_steps, force=scenario_force(dset.noise_std_n, dset.noise_hold_steps, seed, n_steps))
+        return run_loop(pl, ctrl, n_steps, force=held_force(seed, n_steps, dset.noise_hold_steps, dset.noise_std_n))
     raise ValueError(f"scenario {scenario!r}: allowed 'initial', 'white-noise'")

@@ -285,14 +285,6 @@ class StabilityCheck:
 # Plants
 # --------------------------------------------------------------------------------------------------------------
 
-def design_model(case):
-    """The BeamModel of ``case`` (smartbeam.model.build; deterministic: modal.solve_modes starts from a fixed
-    vector)."""
-    from .model import build
-
-    return build(case)
-
-
 def zoh_block(omega: float, zeta: float, b_act: float, f_tip: float, ts: float):
     """Exact ZOH (Ad 2x2, Bd 2x2) of eta'' + 2 zeta omega eta' + omega^2 eta = -b phi_a + f F."""
     A = np.array([[0.0, 1.0], [-omega ** 2, -2.0 * zeta * omega]])

@@ -143,7 +143,7 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
         body += [f"  {ln}" for ln in plant_notes]
         body.append("")
     body += ["Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output, "
-             f"clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault.",
+             "clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault.",
              "One step (contract): (first step after a reset: z = Z0 y); zc = F z + G y; v = H zc + J y; "
              "u = window ? (LAW == 0 ? v : A sign(v)) : 0; u_sat = clamp(u); z = P zc + Q u_sat + S y."]
     law = "linear, u = v" if ctrl.law == LAW_LINEAR else "sign law, u = A sign(v), sign(0) = 0"
@@ -264,6 +264,32 @@ def parse_header(text: str) -> dict:
         vals = [v for v in m.group(3).replace("\n", " ").split(",") if v.strip()]
         arrays[m.group(1)] = np.array([float(v) for v in vals])
     return {"macros": macros, "arrays": arrays}
+
+
+def controller_from_header(text: str, cid: str, name: str, scenario: str) -> DiscreteController:
+    """The DiscreteController a generated controller header carries (its numbers, read back exactly)."""
+    h = parse_header(text)
+    m, a = h["macros"], h["arrays"]
+    P, p = "SB_" + cid.upper(), "sb_" + cid
+    nz = m[f"{P}_NZ"]
+    return DiscreteController(
+        id=cid, name=name, scenario=scenario, rate_hz=m[f"{P}_RATE_HZ"], law=m[f"{P}_LAW"],
+        amplitude_v=m[f"{P}_AMPLITUDE_V"], on_start_step=m[f"{P}_ON_START_STEP"],
+        on_stop_step=m[f"{P}_ON_STOP_STEP"], u_max_v=m[f"{P}_U_MAX_V"], y_max_v=m[f"{P}_Y_MAX_V"],
+        F=a[f"{p}_F"].reshape(nz, nz), G=a[f"{p}_G"], H=a[f"{p}_H"], J=a[f"{p}_J"],
+        P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"], Z0=a[f"{p}_Z0"])
+
+
+def plant_from_header(text: str) -> DiscretePlant:
+    """The truth plant smartbeam_plant.h carries (mode kinds and design indices are not in the header)."""
+    h = parse_header(text)
+    m, a = h["macros"], h["arrays"]
+    n = m["SB_PLANT_N_MODES"]
+    f = a["sb_plant_freq_hz"]
+    return DiscretePlant(name="truth", rate_hz=m["SB_PLANT_RATE_HZ"], blocks_A=a["sb_plant_Ad"].reshape(n, 2, 2),
+                         blocks_B=a["sb_plant_Bd"].reshape(n, 2, 2), C=a["sb_plant_C"].reshape(2, 2 * n),
+                         D=a["sb_plant_D"].reshape(2, 2), freq_hz=f, zeta=a["sb_plant_zeta"], kinds=("?",) * n,
+                         design_index=-np.ones(n, dtype=int), omega=2 * np.pi * f)
 
 
 def size_of(expr: str, macros: dict) -> int:

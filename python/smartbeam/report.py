@@ -87,7 +87,7 @@ def results_json(res: StudyResult, extra: dict) -> dict:
         m = dict(res.metrics[name])
         if name == "open":
             m.pop("first_mode_reduction_db", None)
-        loops[name] = {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in m.items()}
+        loops[name] = m  # infinities (a record too short to settle) become null in _clean
     return {
         "frequencies_hz": res.frequencies_hz,
         "loops": loops,
@@ -114,16 +114,6 @@ def _clean(o):
     if isinstance(o, float) and not math.isfinite(o):
         return None
     return o
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, float) and math.isinf(o):
-        return None
-    raise TypeError(type(o))
 
 
 def _plots(res: StudyResult, d: Path, progress):
@@ -392,8 +382,7 @@ def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
         if "t0" in extra:
             extra["total_s"] = time.perf_counter() - extra.pop("t0")
         atomic_write_text(tmp / "report.md", _markdown(res, extra))
-        atomic_write_text(tmp / MARKER, json.dumps(_clean(results_json(res, extra)), indent=1,
-                                                  default=_json_default, allow_nan=False) + "\n")
+        atomic_write_text(tmp / MARKER, json.dumps(_clean(results_json(res, extra)), indent=1, allow_nan=False) + "\n")
         if out.exists():
             old = out.with_name(f".{out.name}.old")
             if old.exists():

@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from .closedloop import LinearLoop, SwitchedLoop
 from .lti import held_noise_output_covariance, held_noise_state_covariance, zoh

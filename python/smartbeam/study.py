@@ -16,7 +16,7 @@ from .designs import design_scenario
 from .closedloop import LinearLoop, cavf_loop, linear_loop, open_loop, saturated_loop
 from .metrics import analytic_receptance, h1_estimate, peak_db, settling_time
 from .model import BeamModel
-from .noise import held_force, normals
+from .noise import held_force
 from .simulate import simulate_linear, simulate_switched, stationary_covariance
 from .statics import static_tip_force_shape
 from .studyconfig import LOOPS, StudyConfig
@@ -156,8 +156,8 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
     seeds = list(range(cfg.first_seed, cfg.first_seed + cfg.seeds))
     std_F = math.sqrt(cfg.noise_variance)
     force = np.stack([held_force(s, n_wn, cfg.hold_steps, std_F) for s in seeds])
-    vnoise = np.stack([math.sqrt(cfg.sensor_noise) * np.repeat(normals(s + 10_000_019, -(-n_wn // cfg.hold_steps)),
-                                                               cfg.hold_steps)[:n_wn] for s in seeds])
+    # The sensor noise's own seeds, far from the force's, so the two sequences are independent.
+    vnoise = np.stack([held_force(s + 10_000_019, n_wn, cfg.hold_steps, math.sqrt(cfg.sensor_noise)) for s in seeds])
     f_grid = np.linspace(0.05, 400.0, 8000)
     band1 = (0.0, 0.5 * (bm.modal.frequencies_hz[0] + bm.modal.frequencies_hz[1]))
     # The paper's way: one plain FFT (no window) of each 2 s record, 0.5 Hz bins, averaged over the records.
@@ -275,13 +275,14 @@ def ambiguity_readings(bm: BeamModel, cfg: StudyConfig, x0) -> dict:
     return out
 
 
-def reduction_sensitivity(case, cfg: StudyConfig) -> list:
-    """CGVF's figures with the narrow- and the wide-beam material constants (the paper does not say which)."""
+def reduction_sensitivity(bm_case: BeamModel, cfg: StudyConfig) -> list:
+    """CGVF's figures with the narrow- and the wide-beam material constants (the paper does not say which);
+    ``bm_case`` is the case's own model, reused for its own reduction."""
     from .model import build
 
     rows = []
     for red in ("narrow", "wide"):
-        bm = build(case.with_changes(reduction=red))
+        bm = bm_case if red == bm_case.case.reduction else build(bm_case.case.with_changes(reduction=red))
         ss = bm.ss
         loop = linear_loop(ss, D.cgvf(ss, cfg.designs["initial"]["CGVF"]["gain"]))
         x0, _, _ = initial_field(bm, cfg)
