@@ -15,7 +15,10 @@
  * State x interleaved per mode [eta_1, eta_1', eta_2, eta_2', ...] (mass-normalised modal coordinates [m
  * sqrt(kg)] and their rates); inputs [phi_a [V], F [N] at the free tip]; outputs [sensor voltage [V], tip
  * displacement [m]].
- * Loop (contract): y_k = C x_k; u_k = controller.step(y_k[0]); x_{k+1} = Ad x_k + Bd [u_k, F_k].
+ * Loop (contract): y_k = C x_k + D w_{k-1} with w_{k-1} = [u_{k-1}, F_{k-1}] the input held over the previous
+ * interval (the sensor is sampled before u_k is computed); u_k = controller.step(y_k[0]); x_{k+1} = Ad x_k + Bd
+ * [u_k, F_k]. Initial field: w_{-1} = [0, INITIAL_FORCE_N] (the holding force, released at t = 0); from rest:
+ * w_{-1} = 0.
  *
  * Initial field: the static shape under the tip force that gives 0.0015 m at the tip (full FE model), projected
  * on these modes (eta = Phi' M q); its tip on these modes: 0.00149996731 m (SB_PLANT_INITIAL_TIP_M).
@@ -61,6 +64,7 @@
 #define SB_PLANT_NOISE_STD_N 0.02  /* std of the white-noise tip force [N] */
 #define SB_PLANT_NOISE_HOLD_STEPS 10  /* each noise sample held this many steps */
 #define SB_PLANT_INITIAL_TIP_M 0.0014999673078621382  /* tip displacement of the initial field [m] */
+#define SB_PLANT_INITIAL_FORCE_N 0.059668804030611061  /* tip force that held the initial field, released at t = 0 [N] */
 
 /* per mode its 2x2 block of Ad, row-major, shape (14, 2, 2) [1, s, 1/s, 1] */
 static const double sb_plant_Ad[SB_PLANT_N_MODES * 4] SB_GENERATED_UNUSED = {
@@ -131,7 +135,7 @@ static const double sb_plant_C[2 * SB_PLANT_NX] SB_GENERATED_UNUSED = {
     11.345551947199429, 0.0
 };
 
-/* D, shape (2, 2): zero for this model (not applied in the loop) */
+/* feedthrough D, shape (2, 2), rows sensor [V], tip [m], columns phi_a [V], F [N]: acts on the input held over the previous interval, y_k = C x_k + D w_{k-1} */
 static const double sb_plant_D[2 * 2] SB_GENERATED_UNUSED = {
     0.0, 0.0, 0.0,
     0.0

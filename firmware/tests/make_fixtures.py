@@ -121,7 +121,12 @@ PLANT = dict(
     c_sensor=[[0.8, 0.002], [-1.1, 0.001], [0.6, -0.0004]],  # per mode: sensor V per eta, per eta'
     c_tip=[[0.012, 0.0], [-0.004, 0.0], [0.0015, 0.0]],
     x0=[0.05, 0.0, -0.004, 0.0, 0.0006, 0.0], noise_std=0.5, hold=3,
+    D=[[0.004, 0.03], [2e-5, 1.5e-4]],  # feedthrough: rows sensor, tip; columns u [V], F [N] (on w_{k-1})
+    initial_force=0.6,  # the tip force that held the initial field [N], seen by the first sample through D
 )
+# The rig's effects of the "effects" reference run: 3 samples of delay, a 10-bit ADC on +-0.1 V, an 8-bit DAC on
+# +-U_MAX of fixture_lqg.
+EFFECTS = dict(delay=3, adc=(10, 0.1), dac=(8, 0.5))
 
 
 def fmt(x):
@@ -170,25 +175,49 @@ def plant_header(pl):
     s += "#define %s_N_MODES %d\n#define %s_NX %d\n" % (P, m, P, 2 * m)
     s += "#define %s_RATE_HZ %s\n#define %s_TS_S %s\n" % (P, fmt(RATE), P, fmt(TS))
     s += "#define %s_NOISE_STD_N %s\n#define %s_NOISE_HOLD_STEPS %d\n" % (P, fmt(pl["noise_std"]), P, pl["hold"])
-    s += "#define %s_INITIAL_TIP_M %s\n\n" % (P, fmt(tip0))
+    s += "#define %s_INITIAL_TIP_M %s\n" % (P, fmt(tip0))
+    s += "#define %s_INITIAL_FORCE_N %s\n\n" % (P, fmt(pl.get("initial_force", 0.0)))
     s += arr(p + "_Ad", ad, "[N_MODES*4]") + arr(p + "_Bd", bd, "[N_MODES*4]") + arr(p + "_C", c, "[2*NX]")
-    s += arr(p + "_D", [0.0] * 4, "[2*2]") + arr(p + "_x0_initial", pl["x0"], "[NX]")
+    d = [x for row in pl.get("D", [[0.0, 0.0], [0.0, 0.0]]) for x in row]
+    s += arr(p + "_D", d, "[2*2]") + arr(p + "_x0_initial", pl["x0"], "[NX]")
     s += arr(p + "_freq_hz", pl["freq"], "[N_MODES]") + arr(p + "_zeta", pl["zeta"], "[N_MODES]")
     return s + "\n#endif\n"
 
 
-def closed_loop(pl, ctrl_d, n, x0, seed):
-    """The contract's loop: y_k = C x_k; u_k = step(y_k[0]); F_k; x_{k+1} = Ad x_k + Bd [u_k, F_k]."""
+def convert(x, bits, rng):
+    """Mid-tread, saturating, round half away from zero: c = clamp(round(x / q)), q = rng / 2^(bits-1)."""
+    if x != x:
+        return x
+    q = rng / 2.0 ** (bits - 1)
+    v = x / q
+    t = math.trunc(v)
+    if abs(v - t) >= 0.5:
+        t += 1 if v > 0 else -1
+    c = min(max(t, -2 ** (bits - 1)), 2 ** (bits - 1) - 1)
+    return c * q
+
+
+def closed_loop(pl, ctrl_d, n, x0, seed, held_f=0.0, fx=None):
+    """The contract's loop: y_k = C x_k + D w_{k-1}; c_k = step(adc(y_k[0])); u_k = dac(c_{k-N}); F_k;
+    x_{k+1} = Ad x_k + Bd [u_k, F_k]; w_{-1} = [0, held_f]."""
     blocks = plant_blocks(pl)
     cs = [x for row in pl["c_sensor"] for x in row]
     ct = [x for row in pl["c_tip"] for x in row]
+    d = pl.get("D", [[0.0, 0.0], [0.0, 0.0]])
+    fx = fx or {}
+    line = [0.0] * fx.get("delay", 0)
     x = list(x0)
+    w = (0.0, held_f)
     ctrl = Ctrl(ctrl_d)
     rows = []
     for k in range(n):
-        sensor = sum(a * b for a, b in zip(cs, x))
-        tip = sum(a * b for a, b in zip(ct, x))
-        u = ctrl.step(sensor)
+        sensor = sum(a * b for a, b in zip(cs, x)) + (d[0][0] * w[0] + d[0][1] * w[1])
+        tip = sum(a * b for a, b in zip(ct, x)) + (d[1][0] * w[0] + d[1][1] * w[1])
+        c = ctrl.step(convert(sensor, *fx["adc"]) if "adc" in fx else sensor)
+        if line:
+            line.append(c)
+            c = line.pop(0)
+        u = convert(c, *fx["dac"]) if "dac" in fx else c
         f = 0.0 if seed is None else pl["noise_std"] * normal(seed, k // pl["hold"])
         nx = []
         for i, (ad, bd) in enumerate(blocks):
@@ -196,6 +225,7 @@ def closed_loop(pl, ctrl_d, n, x0, seed):
             nx += [ad[0][0] * e + ad[0][1] * ed + bd[0][0] * u + bd[0][1] * f,
                    ad[1][0] * e + ad[1][1] * ed + bd[1][0] * u + bd[1][1] * f]
         x = nx
+        w = (u, f)
         rows.append((tip, sensor, u, ctrl.fault))
     return rows
 
@@ -213,12 +243,27 @@ def reference_header():
     s += arr("sb_fixture_reference_linear_u", lin_u, "[N_CTRL] fixture_linear's applied voltage")
     s += arr("sb_fixture_reference_sign_u", sgn_u, "[N_CTRL] fixture_sign's applied voltage")
     n = 300
-    for name, x0, seed in (("initial", PLANT["x0"], None), ("noise", [0.0] * 6, 7)):
-        rows = closed_loop(PLANT, LQG, n, x0, seed)
-        s += "\n/* closed loop fixture_lqg + fixture_plant, %s, %d steps */\n" % (name, n)
+    runs = (("initial", PLANT["x0"], None, PLANT["initial_force"], None), ("noise", [0.0] * 6, 7, 0.0, None),
+            ("effects", PLANT["x0"], 7, PLANT["initial_force"], EFFECTS))
+    for name, x0, seed, held_f, fx in runs:
+        rows = closed_loop(PLANT, LQG, n, x0, seed, held_f, fx)
+        what = "" if fx is None else ", delay %d, ADC %d bits +-%g V, DAC %d bits +-%g V" % (
+            fx["delay"], fx["adc"][0], fx["adc"][1], fx["dac"][0], fx["dac"][1])
+        s += "\n/* closed loop fixture_lqg + fixture_plant, %s, %d steps%s */\n" % (name, n, what)
         for col, j in (("tip", 0), ("sensor", 1), ("u", 2)):
             s += arr("sb_fixture_reference_%s_%s" % (name, col), [r[j] for r in rows], "[N_LOOP]")
     s += "#define SB_FIXTURE_REFERENCE_N_LOOP %d\n#define SB_FIXTURE_REFERENCE_NOISE_SEED 7\n" % n
+    s += "#define SB_FIXTURE_REFERENCE_EFFECTS_DELAY %d\n" % EFFECTS["delay"]
+    s += "#define SB_FIXTURE_REFERENCE_EFFECTS_ADC_BITS %d\n#define SB_FIXTURE_REFERENCE_EFFECTS_ADC_RANGE %s\n" % (
+        EFFECTS["adc"][0], fmt(EFFECTS["adc"][1]))
+    s += "#define SB_FIXTURE_REFERENCE_EFFECTS_DAC_BITS %d\n#define SB_FIXTURE_REFERENCE_EFFECTS_DAC_RANGE %s\n" % (
+        EFFECTS["dac"][0], fmt(EFFECTS["dac"][1]))
+    # The converter alone, on values that hit its ties, its rails and beyond (ADC of the effects run).
+    xs = [k * 0.5 * EFFECTS["adc"][1] / 2 ** (EFFECTS["adc"][0] - 1) for k in range(-2060, 2061, 7)]
+    xs += [0.1, -0.1, 0.0999, -0.0999, 1e6, -1e6, 0.0, 1e-30]
+    s += "#define SB_FIXTURE_REFERENCE_N_CONV %d\n" % len(xs)
+    s += arr("sb_fixture_reference_conv_x", xs, "[N_CONV] converter inputs")
+    s += arr("sb_fixture_reference_conv_y", [convert(x, *EFFECTS["adc"]) for x in xs], "[N_CONV] ADC outputs")
     return s + "\n#endif\n"
 
 

@@ -1,5 +1,5 @@
 // Checks of the built-in generated headers (built only when firmware/generated/ has them): the headers agree
-// with each other and with the contract (rates, D = 0, the initial field's tip), every controller builds in
+// with each other and with the contract (rates, the initial field's tip and its held force through D), every controller builds in
 // float and double, the nominal scenarios run without a fault, and the block plant matches the dense one on the
 // real truth plant inside each closed loop.
 #include <cmath>
@@ -18,7 +18,7 @@ void plant_header() {
   const PlantSpec p = PlantData::spec();
   CHECK(p.nx == 2 * p.n_modes);
   CHECK(p.rate_hz > 0 && std::abs(p.ts_s * p.rate_hz - 1.0) < 1e-12);
-  CHECK(plant_feedthrough_is_zero(p));  // the loop does not apply D: the contract says it is zero
+  CHECK(std::isfinite(p.initial_force_n) && p.initial_force_n * p.initial_tip_m > 0);  // it pushed the tip there
   CHECK(p.noise_std_n >= 0 && p.noise_hold_steps >= 1);
   double tip0 = 0;
   for (int j = 0; j < p.nx; ++j) tip0 += p.C[p.nx + j] * p.x0_initial[j];
@@ -26,6 +26,10 @@ void plant_header() {
   BlockPlantFor<PlantData, double> block(p);
   block.reset(sb_plant_x0_initial);
   CHECK_NEAR(block.output().tip_m, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
+  // The first sample of the initial field sees the holding force through D (the static correction).
+  block.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
+  const double tip_held = p.initial_tip_m + p.D[3] * p.initial_force_n;
+  CHECK_NEAR(block.output().tip_m, tip_held, 1e-12 * std::abs(tip_held));
   for (int i = 0; i < p.n_modes; ++i) CHECK(p.freq_hz[i] > 0 && p.zeta[i] >= 0);
   std::printf("plant: %d modes at %g Hz, initial tip %g m, noise std %g N held %d steps\n", p.n_modes, p.rate_hz,
               p.initial_tip_m, p.noise_std_n, p.noise_hold_steps);
@@ -56,8 +60,8 @@ void scenario_runs(Name n, Scenario sc) {
   DensePlantFor<PlantData, double> dense(p);
   const bool initial = sc == Scenario::initial;
   if (initial) {
-    block.reset(sb_plant_x0_initial);
-    dense.reset(sb_plant_x0_initial);
+    block.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
+    dense.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
   }
   WhiteNoiseForce<double> f1(1, initial ? 0.0 : p.noise_std_n, p.noise_hold_steps);
   WhiteNoiseForce<double> f2 = f1;

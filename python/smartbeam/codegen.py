@@ -181,11 +181,21 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allo
              f"{dset.noise_hold_steps} steps.",
              f"Actuator limit U_MAX = study.voltage_limit = {cfg.voltage_limit:g} V; {y_note}")
     files[PLANT_FILE] = plant_header(dset.truth, meta, dset.x0_truth, dset.initial_tip_m, dset.noise_std_n,
-                                     dset.noise_hold_steps, notes=notes)
+                                     dset.noise_hold_steps, notes=notes, initial_force_n=_initial_force(dset, bm, cfg))
     files[UMBRELLA_FILE] = umbrella_header([PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids], meta)
     gen = Generation(files=files, dset=dset, meta=meta)
     validate(gen)
     return gen
+
+
+def _initial_force(dset, bm, cfg) -> float:
+    """The tip force that held the initial field [N]. Interim until DiscreteSet.initial_force_n lands (the same
+    number: the FE static solve's force for study.initial_tip)."""
+    f = getattr(dset, "initial_force_n", None)
+    if f is None:
+        from .statics import static_tip_force_shape
+        f = static_tip_force_shape(bm.fe, cfg.initial_tip)[1]
+    return float(f)
 
 
 def validate(gen: Generation) -> None:

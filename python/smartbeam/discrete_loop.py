@@ -9,10 +9,23 @@ parsing C), so that tests can compare the C++ firmware with it sample by sample:
   update ``z = P zc + Q u_sat + S y`` with the *applied* voltage.  A faulted step returns 0 V and neither
   updates the state nor advances the step counter; ``reset()`` zeroes z and k and clears the fault.
 * :class:`ReferencePlant` is the block-diagonal truth plant of ``smartbeam_plant.h`` in the contract's
-  interleaved state order, computed as the firmware's block plant does it (per mode, the same operand order).
-* :func:`run_loop` is the closed loop of the contract: ``y_k = C x_k; u_k = step(y_k[0]); F_k;
-  x_{k+1} = Ad x_k + Bd [u_k, F_k]``, recording t_k, tip y_k[1], sensor y_k[0], u_k and the fault code after
-  the step.  The white-noise force is smartbeam.noise.held_force (the contract's portable generator).
+  interleaved state order, computed as the firmware's block plant does it (per mode, the same operand order),
+  with the feedthrough D on the input held over the previous interval: ``y_k = C x_k + D w_{k-1}``.
+* :class:`Converter` is the rig's ADC / DAC (b bits, range +-R, mid-tread, saturating, round half away from
+  zero), bit-equal to firmware/include/smartbeam/rig.hpp in double.
+* :func:`run_loop` is the closed loop of the contract::
+
+      y_k = C x_k + D w_{k-1},          w_{k-1} = [u_applied_{k-1}, F_{k-1}]
+      c_k = step(adc(y_k[0]))
+      u_applied_k = dac(c_{k-N})        (N = delay_samples; 0 V for k < N)
+      x_{k+1} = Ad x_k + Bd [u_applied_k, F_k]
+
+  recording t_k, tip y_k[1], sensor y_k[0] (before the ADC), u_applied_k and the fault code after the step.
+  The white-noise force is smartbeam.noise.held_force (the contract's portable generator); w_{-1} is
+  [0, held_force_n]: the initial field's holding force (released at t = 0, still seen by the sample at t_0),
+  0 from rest.
+* :func:`augmented_plant` is the same plant as one linear system with the delay line and the held input as
+  extra states, for the margins of the linear loop.
 """
 
 from __future__ import annotations
@@ -24,6 +37,9 @@ import numpy as np
 
 from .discretise import LAW_LINEAR, LAW_SIGN, DiscreteController, DiscretePlant
 from .noise import held_force
+
+MAX_DELAY_SAMPLES = 16        # the firmware's delay line capacity (rig.hpp kMaxDelaySamples)
+CONVERTER_BITS = (2, 24)      # rig.hpp kMinConverterBits, kMaxConverterBits
 
 FAULT_NONE = 0
 FAULT_NON_FINITE_INPUT = 1
@@ -128,7 +144,8 @@ class OpenReference(_InputCheck):
 
 
 class ReferencePlant:
-    """The block-diagonal plant of the plant header (interleaved state [eta_1, eta_1', ...])."""
+    """The block-diagonal plant of the plant header (interleaved state [eta_1, eta_1', ...]) and the input
+    held over the previous interval, w = [u, F], that the output sees through D."""
 
     def __init__(self, plant: DiscretePlant):
         A, B = plant.blocks_A, plant.blocks_B
@@ -136,30 +153,91 @@ class ReferencePlant:
         self.b1u, self.b1f, self.b2u, self.b2f = B[:, 0, 0], B[:, 0, 1], B[:, 1, 0], B[:, 1, 1]
         self.cs1, self.cs2 = plant.C[0, 0::2], plant.C[0, 1::2]
         self.ct1, self.ct2 = plant.C[1, 0::2], plant.C[1, 1::2]
+        D = np.asarray(plant.D, dtype=float)
+        if D.shape != (2, 2):
+            raise ValueError(f"plant {plant.name}: D has shape {D.shape}, expected (2, 2)")
+        self.dsu, self.dsf, self.dtu, self.dtf = (float(v) for v in D.ravel())
         self.n_modes = plant.n_modes
         self.reset()
 
-    def reset(self, x0=None) -> None:
+    def reset(self, x0=None, held_u: float = 0.0, held_f: float = 0.0) -> None:
+        """x = x0 (default 0) and the held input w_{-1} = [held_u [V], held_f [N]]."""
         self.q1 = np.zeros(self.n_modes)
         self.q2 = np.zeros(self.n_modes)
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float)
             self.q1[:] = x0[0::2]
             self.q2[:] = x0[1::2]
+        self.held_u, self.held_f = float(held_u), float(held_f)
 
     def output(self):
-        """(sensor [V], tip [m]) = C x."""
-        return float(np.sum(self.cs1 * self.q1 + self.cs2 * self.q2)), float(np.sum(self.ct1 * self.q1 + self.ct2 * self.q2))
+        """(sensor [V], tip [m]) = C x + D w_held: C x first, then the feedthrough (the firmware's order)."""
+        s = float(np.sum(self.cs1 * self.q1 + self.cs2 * self.q2))
+        t = float(np.sum(self.ct1 * self.q1 + self.ct2 * self.q2))
+        return (s + (self.dsu * self.held_u + self.dsf * self.held_f),
+                t + (self.dtu * self.held_u + self.dtf * self.held_f))
 
     def advance(self, u: float, f: float) -> None:
         eta = self.a11 * self.q1 + self.a12 * self.q2 + self.b1u * u + self.b1f * f
         self.q2 = self.a21 * self.q1 + self.a22 * self.q2 + self.b2u * u + self.b2f * f
         self.q1 = eta
+        self.held_u, self.held_f = float(u), float(f)
 
     def state(self) -> np.ndarray:
         x = np.empty(2 * self.n_modes)
         x[0::2], x[1::2] = self.q1, self.q2
         return x
+
+
+def _round_half_away(a: float) -> float:
+    """C's round(): to the nearest integer, halves away from zero (exact: a - floor(a) is exact in binary
+    floating point for |a| < 2^52, and any larger double is already an integer)."""
+    m = abs(a)
+    r = math.floor(m)
+    if m - r >= 0.5:
+        r += 1.0
+    return math.copysign(float(r), a)
+
+
+@dataclass(frozen=True)
+class Converter:
+    """An ADC or DAC: ``bits`` in [2, 24], range +-``range_v`` [V], mid-tread, saturating.
+
+    Step q = range / 2^(bits-1); codes c in [-2^(bits-1), 2^(bits-1) - 1] (two's complement: +range itself is
+    one step above the top code); ``conv(x) = clamp(round(x / q)) q`` with round half away from zero.  NaN
+    passes through unchanged (the controller's fault path stays observable); +-inf saturates.  In double this
+    is bit-equal to the firmware's Converter (the same two IEEE operations and an exact rounding)."""
+
+    bits: int
+    range_v: float
+
+    def __post_init__(self):
+        lo, hi = CONVERTER_BITS
+        if isinstance(self.bits, bool) or not isinstance(self.bits, (int, np.integer)) or not lo <= self.bits <= hi:
+            raise ValueError(f"converter bits {self.bits!r}: must be an integer from {lo} to {hi}")
+        if not (math.isfinite(self.range_v) and self.range_v > 0.0):
+            raise ValueError(f"converter range {self.range_v!r} V: must be a finite number > 0")
+
+    @property
+    def lsb(self) -> float:
+        return float(self.range_v) / 2.0 ** (int(self.bits) - 1)
+
+    def __call__(self, x: float) -> float:
+        x = float(x)
+        if math.isnan(x):
+            return x
+        half = 2.0 ** (int(self.bits) - 1)
+        q = self.lsb
+        c = min(max(_round_half_away(x / q), -half), half - 1.0)
+        return c * q
+
+
+def check_delay(delay_samples) -> int:
+    """The delay in samples, an integer in [0, MAX_DELAY_SAMPLES] (the firmware's capacity), or ValueError."""
+    if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) or \
+            not 0 <= delay_samples <= MAX_DELAY_SAMPLES:
+        raise ValueError(f"delay_samples {delay_samples!r}: must be an integer from 0 to {MAX_DELAY_SAMPLES}")
+    return int(delay_samples)
 
 
 @dataclass(frozen=True)
@@ -171,41 +249,110 @@ class LoopRecord:
     fault: np.ndarray
 
 
-def run_loop(plant: DiscretePlant, ctrl, n_steps: int, x0=None, force=None) -> LoopRecord:
+def run_loop(plant: DiscretePlant, ctrl, n_steps: int, x0=None, force=None, held_force_n: float = 0.0,
+             delay_samples: int = 0, adc: Converter | None = None, dac: Converter | None = None) -> LoopRecord:
     """The contract's closed loop over ``n_steps`` from ``x0`` (interleaved; default rest) with the tip force
     ``force`` (array, F_k = force[k] for k < len, 0 after; default none).  ``ctrl``: a DiscreteController, a
-    ReferenceController (used as it is, not reset) or None (the open loop)."""
+    ReferenceController (used as it is, not reset) or None (the open loop); any object with ``step(y) -> u``
+    and ``fault`` also works (e.g. a prescribed input sequence).
+
+    ``held_force_n`` [N]: the tip force of the held input w_{-1} = [0, held_force_n] that the first sample
+    sees through D (the initial field's holding force; 0 from rest).  ``delay_samples``: N samples of
+    computation delay, u_applied_k = c_{k-N}, 0 V for k < N.  ``adc`` / ``dac``: Converters, None for ideal."""
     if ctrl is None:
         c = OpenReference()
     elif isinstance(ctrl, DiscreteController):
         c = ReferenceController(ctrl)
     else:
         c = ctrl
+    n_delay = check_delay(delay_samples)
     pl = ReferencePlant(plant)
-    pl.reset(x0)
+    pl.reset(x0, 0.0, held_force_n)
     f = np.zeros(0) if force is None else np.asarray(force, dtype=float)
     nf = f.size
+    line = [0.0] * n_delay          # c_{k-N} .. c_{k-1}, oldest first
     tip = np.empty(n_steps)
     sens = np.empty(n_steps)
     u_rec = np.empty(n_steps)
     fault = np.empty(n_steps, dtype=np.uint8)
     for k in range(n_steps):
         y_s, y_t = pl.output()
-        u = c.step(y_s)
+        cmd = c.step(y_s if adc is None else adc(y_s))
+        if n_delay:
+            line.append(cmd)
+            cmd = line.pop(0)
+        u = cmd if dac is None else dac(cmd)
         fk = f[k] if k < nf else 0.0
         pl.advance(u, fk)
         tip[k], sens[k], u_rec[k], fault[k] = y_t, y_s, u, c.fault
     return LoopRecord(t=np.arange(n_steps) * plant.ts_s, tip=tip, sensor=sens, u=u_rec, fault=fault)
 
 
-def run_scenario(dset, cid: str | None, scenario: str, n_steps: int, seed: int = 1, plant: str = "truth") -> LoopRecord:
-    """A scenario of the native executable on a DiscreteSet: "initial" (from the initial field, no force) or
-    "white-noise" (from rest, the held noise of ``seed``); ``cid`` None is the open loop."""
+def converters(ctrl: DiscreteController | None, adc_bits=None, adc_range_v=None, dac_bits=None, dac_range_v=None):
+    """(adc, dac) Converters as the firmware's loop makes them: bits None or 0 is no converter; a range None
+    (or 0) is the controller's Y_MAX (ADC) or U_MAX (DAC); the open loop (``ctrl`` None) has neither."""
+    def make(bits, rng, default, what):
+        if not bits:
+            return None
+        if rng is None or rng == 0:
+            if ctrl is None:
+                raise ValueError(f"{what}_range_v: the open loop has no default; give a range")
+            rng = default
+        return Converter(bits, float(rng))
+
+    return (make(adc_bits, adc_range_v, None if ctrl is None else ctrl.y_max_v, "adc"),
+            make(dac_bits, dac_range_v, None if ctrl is None else ctrl.u_max_v, "dac"))
+
+
+def run_scenario(dset, cid: str | None, scenario: str, n_steps: int, seed: int = 1, plant: str = "truth",
+                 delay_samples: int = 0, adc_bits=None, adc_range_v=None, dac_bits=None,
+                 dac_range_v=None) -> LoopRecord:
+    """A scenario of the native executable on a DiscreteSet: "initial" (from the initial field, no force,
+    w_{-1} = [0, dset.initial_force_n]) or "white-noise" (from rest, the held noise of ``seed``); ``cid`` None
+    is the open loop.  The rig's effects as :func:`run_loop` and :func:`converters`."""
     pl = dset.truth if plant == "truth" else dset.design
     x0 = dset.x0_truth if plant == "truth" else dset.x0_design
     ctrl = None if cid is None else dset.controllers[cid]
+    adc, dac = converters(ctrl, adc_bits, adc_range_v, dac_bits, dac_range_v)
+    fx = dict(delay_samples=delay_samples, adc=adc, dac=dac)
     if scenario == "initial":
-        return run_loop(pl, ctrl, n_steps, x0=x0)
+        # Interim until DiscreteSet.initial_force_n lands with the filled D (while D = 0 it has no effect).
+        return run_loop(pl, ctrl, n_steps, x0=x0, held_force_n=getattr(dset, "initial_force_n", 0.0), **fx)
     if scenario in ("white-noise", "white_noise"):
-        return run_loop(pl, ctrl, n_steps, force=held_force(seed, n_steps, dset.noise_hold_steps, dset.noise_std_n))
+        return run_loop(pl, ctrl, n_steps, force=held_force(seed, n_steps, dset.noise_hold_steps, dset.noise_std_n),
+                        **fx)
     raise ValueError(f"scenario {scenario!r}: allowed 'initial', 'white-noise'")
+
+
+def augmented_plant(plant: DiscretePlant, delay_samples: int = 0):
+    """The plant with its sampling order as one strictly proper linear system, (A, B, C), from [c_k, F_k]
+    (the controller's output, before the delay, and the tip force) to [sensor, tip] at step k:
+    X_{k+1} = A X_k + B [c_k, F_k], y_k = C X_k (no direct term: y_k depends on inputs before step k only).
+
+    State X_k = [x_k; u_applied_{k-1}; F_{k-1}; c_{k-1}; ...; c_{k-N}]: the plant's state, the held input the
+    feedthrough D acts on, and the N samples of the delay line (N = ``delay_samples``; none for N = 0, then
+    u_applied_k = c_k).  The loop of :func:`run_loop` without converters is this system closed by the
+    controller: c_k = K(y_k[0])."""
+    n = check_delay(delay_samples)
+    Ad, Bd, C, D = plant.Ad, plant.Bd, plant.C, np.asarray(plant.D, dtype=float)
+    nx = plant.nx
+    m = nx + 2 + n
+    A = np.zeros((m, m))
+    B = np.zeros((m, 2))
+    Cout = np.zeros((2, m))
+    A[:nx, :nx] = Ad
+    Cout[:, :nx] = C
+    Cout[:, nx:nx + 2] = D
+    B[:nx, 1] = Bd[:, 1]          # x_{k+1} gets Bd_F F_k
+    B[nx + 1, 1] = 1.0            # F_k is the next held force
+    if n == 0:
+        B[:nx, 0] = Bd[:, 0]      # u_applied_k = c_k
+        B[nx, 0] = 1.0
+    else:
+        last = nx + 2 + n - 1     # c_{k-N}, the applied voltage
+        A[:nx, last] = Bd[:, 0]
+        A[nx, last] = 1.0
+        B[nx + 2, 0] = 1.0        # c_k enters the line
+        for j in range(1, n):     # c_{k-j} moves to c_{k-j-1}'s slot
+            A[nx + 2 + j, nx + 2 + j - 1] = 1.0
+    return A, B, Cout

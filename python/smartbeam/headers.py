@@ -177,20 +177,26 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
 
 
 def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: float, noise_std_n: float,
-                 noise_hold_steps: int, notes=()) -> str:
-    """The text of ``smartbeam_plant.h`` (the discrete truth plant)."""
+                 noise_hold_steps: int, notes=(), *, initial_force_n: float) -> str:
+    """The text of ``smartbeam_plant.h`` (the discrete truth plant).  ``initial_force_n`` [N]: the tip force
+    that held the beam in the initial field, released at t = 0 (the held input the first sample sees)."""
     fname = "smartbeam_plant.h"
     P, p = "SB_PLANT", "sb_plant"
     n = plant.n_modes
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (plant.nx,):
         raise ValueError(f"x0 has shape {x0.shape}, expected ({plant.nx},)")
+    if np.shape(plant.D) != (2, 2):
+        raise ValueError(f"D has shape {np.shape(plant.D)}, expected (2, 2)")
     body = [f"The discrete truth plant: every FE mode below the cut-off ({n} modes), exact zero-order hold at "
             f"{plant.rate_hz:g} Hz; the design modes are the controllers' model modes bit for bit.",
             "State x interleaved per mode [eta_1, eta_1', eta_2, eta_2', ...] (mass-normalised modal coordinates "
             "[m sqrt(kg)] and their rates); inputs [phi_a [V], F [N] at the free tip]; outputs [sensor voltage "
             "[V], tip displacement [m]].",
-            "Loop (contract): y_k = C x_k; u_k = controller.step(y_k[0]); x_{k+1} = Ad x_k + Bd [u_k, F_k].", ""]
+            "Loop (contract): y_k = C x_k + D w_{k-1} with w_{k-1} = [u_{k-1}, F_{k-1}] the input held over the "
+            "previous interval (the sensor is sampled before u_k is computed); u_k = controller.step(y_k[0]); "
+            "x_{k+1} = Ad x_k + Bd [u_k, F_k]. Initial field: w_{-1} = [0, INITIAL_FORCE_N] (the holding force, "
+            "released at t = 0); from rest: w_{-1} = 0.", ""]
     body += list(notes)
     body += ["", "Modes:"]
     for i in range(n):
@@ -207,12 +213,15 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
            _define(f"{P}_NOISE_STD_N", c_double(noise_std_n), "std of the white-noise tip force [N]"),
            _define(f"{P}_NOISE_HOLD_STEPS", str(int(noise_hold_steps)), "each noise sample held this many steps"),
            _define(f"{P}_INITIAL_TIP_M", c_double(initial_tip_m), "tip displacement of the initial field [m]"),
+           _define(f"{P}_INITIAL_FORCE_N", c_double(initial_force_n),
+                   "tip force that held the initial field, released at t = 0 [N]"),
            "\n"]
     arrays = (("Ad", f"{P}_N_MODES * 4", plant.blocks_A, f"per mode its 2x2 block of Ad, row-major, shape ({n}, 2, 2) [1, s, 1/s, 1]"),
               ("Bd", f"{P}_N_MODES * 4", plant.blocks_B,
                f"per mode 2x2 of Bd, rows (eta_i, eta_i'), columns (phi_a [V], F [N]), shape ({n}, 2, 2)"),
               ("C", f"2 * {P}_NX", plant.C, f"C, shape (2, {plant.nx}), row-major: sensor [V], tip [m]"),
-              ("D", "2 * 2", plant.D, "D, shape (2, 2): zero for this model (not applied in the loop)"),
+              ("D", "2 * 2", plant.D, "feedthrough D, shape (2, 2), rows sensor [V], tip [m], columns phi_a [V], F [N]: "
+               "acts on the input held over the previous interval, y_k = C x_k + D w_{k-1}"),
               ("x0_initial", f"{P}_NX", x0, f"state of the initial-field scenario, shape ({plant.nx},), interleaved"),
               ("freq_hz", f"{P}_N_MODES", plant.freq_hz, f"natural frequencies [Hz], shape ({n},) (information)"),
               ("zeta", f"{P}_N_MODES", plant.zeta, f"modal damping ratios [1], shape ({n},) (information)"))
@@ -281,7 +290,8 @@ def controller_from_header(text: str, cid: str, name: str, scenario: str) -> Dis
 
 
 def plant_from_header(text: str) -> DiscretePlant:
-    """The truth plant smartbeam_plant.h carries (mode kinds and design indices are not in the header)."""
+    """The truth plant smartbeam_plant.h carries, with its feedthrough D (mode kinds and design indices are not
+    in the header; the scenarios' data: :func:`plant_scenarios_from_header`)."""
     h = parse_header(text)
     m, a = h["macros"], h["arrays"]
     n = m["SB_PLANT_N_MODES"]
@@ -290,6 +300,26 @@ def plant_from_header(text: str) -> DiscretePlant:
                          blocks_B=a["sb_plant_Bd"].reshape(n, 2, 2), C=a["sb_plant_C"].reshape(2, 2 * n),
                          D=a["sb_plant_D"].reshape(2, 2), freq_hz=f, zeta=a["sb_plant_zeta"], kinds=("?",) * n,
                          design_index=-np.ones(n, dtype=int), omega=2 * np.pi * f)
+
+
+@dataclass(frozen=True)
+class PlantScenarios:
+    """The scenario data of smartbeam_plant.h: the initial field (state, tip, the held tip force the first
+    sample sees through D) and the white noise."""
+
+    x0_initial: np.ndarray
+    initial_tip_m: float
+    initial_force_n: float
+    noise_std_n: float
+    noise_hold_steps: int
+
+
+def plant_scenarios_from_header(text: str) -> PlantScenarios:
+    h = parse_header(text)
+    m, a = h["macros"], h["arrays"]
+    return PlantScenarios(x0_initial=a["sb_plant_x0_initial"], initial_tip_m=m["SB_PLANT_INITIAL_TIP_M"],
+                          initial_force_n=m["SB_PLANT_INITIAL_FORCE_N"], noise_std_n=m["SB_PLANT_NOISE_STD_N"],
+                          noise_hold_steps=m["SB_PLANT_NOISE_HOLD_STEPS"])
 
 
 def size_of(expr: str, macros: dict) -> int:

@@ -142,38 +142,49 @@ using PlantF32 = BlockPlantFor<PlantData, float>;
 
 // A scenario of the executable and the bindings. initial: from sb_plant_x0_initial, no force. white-noise: from
 // rest, F_k = NOISE_STD_N * g_{floor(k / HOLD)} for the seed. forces (if not null) replaces the disturbance of
-// either scenario: F_k = forces[k] for k < n_forces, 0 after.
+// either scenario: F_k = forces[k] for k < n_forces, 0 after. effects: the rig's (rig.hpp; ranges of 0 default
+// to the controller's Y_MAX / U_MAX), validated by the caller with scenario_effects().
 template <class Scalar>
 struct ScenarioConfig {
   Scenario scenario = Scenario::initial;
   std::uint64_t seed = 1;
   const Scalar* forces = nullptr;
   StepIndex n_forces = 0;
+  LoopEffects effects;
 };
+
+// The effects with the controller's defaults filled in; check .error() before running.
+template <class Ctrl>
+LoopEffects scenario_effects(const Ctrl& ctrl, const LoopEffects& e) noexcept {
+  return e.with_defaults(static_cast<double>(ctrl.u_max_v()), static_cast<double>(ctrl.y_max_v()));
+}
 
 // Sets up the plant (initial state) and the disturbance of the scenario, resets the controller, and calls
 // body(loop) with a ClosedLoop over them; the body runs the loop as it likes (run_into, run, in blocks).
+// initial: the released beam, x0 and the held input w_{-1} = [0, INITIAL_FORCE_N] (the first sample still sees
+// the holding force through D); white noise: from rest, w_{-1} = 0.
 template <class Scalar, class Ctrl, class Body>
 void with_scenario_loop(Ctrl& ctrl, const ScenarioConfig<Scalar>& cfg, Body&& body) noexcept {
   const PlantSpec ps = PlantData::spec();
   BlockPlantFor<PlantData, Scalar> plant(ps);
   if (cfg.scenario == Scenario::initial) {
-    plant.reset(sb_plant_x0_initial);
+    plant.reset(sb_plant_x0_initial, Scalar(0), static_cast<Scalar>(ps.initial_force_n));
   } else {
     plant.reset();
   }
+  const LoopEffects fx = scenario_effects(ctrl, cfg.effects);
   ctrl.reset();
   if (cfg.forces != nullptr) {
     ArrayForce<Scalar> d(cfg.forces, cfg.n_forces);
-    auto loop = make_loop(plant, ctrl, d, ps.ts_s);
+    auto loop = make_loop(plant, ctrl, d, ps.ts_s, fx);
     body(loop);
   } else if (cfg.scenario == Scenario::white_noise) {
     WhiteNoiseForce<Scalar> d(cfg.seed, ps.noise_std_n, ps.noise_hold_steps);
-    auto loop = make_loop(plant, ctrl, d, ps.ts_s);
+    auto loop = make_loop(plant, ctrl, d, ps.ts_s, fx);
     body(loop);
   } else {
     NoForce<Scalar> d;
-    auto loop = make_loop(plant, ctrl, d, ps.ts_s);
+    auto loop = make_loop(plant, ctrl, d, ps.ts_s, fx);
     body(loop);
   }
 }

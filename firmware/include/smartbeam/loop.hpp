@@ -1,7 +1,11 @@
 // The closed loop of GENERATED_HEADERS.md ("The closed loop"), for the native executable, the bindings and the
-// tests. At step k (t = k Ts):
-//     y_k = C x_k;  u_k = controller.step(y_k[0]);  F_k = disturbance(k);  x_{k+1} = Ad x_k + Bd [u_k, F_k]
-// and recorded per step: t_k, tip y_k[1], sensor y_k[0], applied u_k, the controller's fault code after the step.
+// tests. At step k (t = k Ts), with the rig's effects of rig.hpp (all off by default):
+//     y_k = C x_k + D w_{k-1}                  (the plant's output; w_{k-1} = [u_applied_{k-1}, F_{k-1}])
+//     c_k = controller.step(adc(y_k[0]))
+//     u_applied_k = dac(c_{k-N})               (N samples of computation delay; 0 V for k < N)
+//     x_{k+1} = Ad x_k + Bd [u_applied_k, F_k],  F_k = disturbance(k)
+// and recorded per step: t_k, tip y_k[1], sensor y_k[0] (before the ADC), u_applied_k, the controller's fault
+// code after the step.
 //
 // The runner writes into caller-provided buffers (run_into) or hands each sample to a callback (run); it never
 // allocates, throws or does I/O itself, so the control path stays clean whatever the caller does with the
@@ -12,6 +16,7 @@
 #include <type_traits>
 
 #include "smartbeam/plant.hpp"
+#include "smartbeam/rig.hpp"
 #include "smartbeam/types.hpp"
 
 namespace smartbeam {
@@ -41,7 +46,7 @@ struct LoopSample {
   double t_s;       // k * Ts, in double whatever Scalar is (a float time axis loses the sample period)
   Scalar tip_m;     // y_k[1]
   Scalar sensor_v;  // y_k[0]
-  Scalar u_v;       // applied (saturated) voltage
+  Scalar u_v;       // applied voltage u_applied_k (saturated by the controller, delayed, through the DAC)
   std::uint8_t fault;
 };
 
@@ -64,15 +69,25 @@ class ClosedLoop {
   static_assert(std::is_same<Scalar, typename Ctrl::scalar_type>::value,
                 "the plant and the controller must use the same Scalar");
 
-  ClosedLoop(Plant& plant, Ctrl& ctrl, Disturbance& disturbance, double ts_s) noexcept
-      : plant_(plant), ctrl_(ctrl), dist_(disturbance), ts_s_(ts_s) {}
+  // effects: validated by the caller (LoopEffects::error() == nullptr, after with_defaults()); an invalid value
+  // is clamped or turned off by DelayLine and Converter, never undefined.
+  ClosedLoop(Plant& plant, Ctrl& ctrl, Disturbance& disturbance, double ts_s,
+             const LoopEffects& effects = LoopEffects()) noexcept
+      : plant_(plant),
+        ctrl_(ctrl),
+        dist_(disturbance),
+        ts_s_(ts_s),
+        adc_(effects.adc_bits, effects.adc_range_v),
+        dac_(effects.dac_bits, effects.dac_range_v),
+        delay_(effects.delay_samples) {}
 
   // One step in the contract's order; returns the recorded sample.
   SMARTBEAM_HOT LoopSample<Scalar> step() noexcept {
-    const PlantOutput<Scalar> y = plant_.output();  // y_k = C x_k
-    const Scalar u = ctrl_.step(y.sensor_v);        // u_k from the sensor sample
+    const PlantOutput<Scalar> y = plant_.output();  // y_k = C x_k + D w_{k-1}
+    const Scalar c = ctrl_.step(adc_(y.sensor_v));  // c_k from the converted sensor sample
+    const Scalar u = dac_(delay_.push(c));          // u_applied_k = dac(c_{k-N})
     const Scalar f = dist_(k_);                     // F_k
-    plant_.advance(u, f);                           // x_{k+1} = Ad x_k + Bd [u_k, F_k]
+    plant_.advance(u, f);                           // x_{k+1} = Ad x_k + Bd [u_applied_k, F_k]; w_k held
     const LoopSample<Scalar> s{k_, static_cast<double>(k_) * ts_s_, y.tip_m, y.sensor_v, u,
                                static_cast<std::uint8_t>(ctrl_.fault_code())};
     ++k_;
@@ -106,12 +121,15 @@ class ClosedLoop {
   Ctrl& ctrl_;
   Disturbance& dist_;
   double ts_s_;
+  Converter<Scalar> adc_, dac_;
+  DelayLine<Scalar> delay_;
   StepIndex k_ = 0;
 };
 
 template <class Plant, class Ctrl, class Disturbance>
-ClosedLoop<Plant, Ctrl, Disturbance> make_loop(Plant& plant, Ctrl& ctrl, Disturbance& dist, double ts_s) noexcept {
-  return ClosedLoop<Plant, Ctrl, Disturbance>(plant, ctrl, dist, ts_s);
+ClosedLoop<Plant, Ctrl, Disturbance> make_loop(Plant& plant, Ctrl& ctrl, Disturbance& dist, double ts_s,
+                                               const LoopEffects& effects = LoopEffects()) noexcept {
+  return ClosedLoop<Plant, Ctrl, Disturbance>(plant, ctrl, dist, ts_s, effects);
 }
 
 }  // namespace smartbeam

@@ -5,12 +5,16 @@
 //    instead of NX. The coefficients are stored as structure of arrays (a11[i], a12[i], ... over the modes),
 //    padded with zero modes to a whole number of SIMD packets (2 doubles or 4 floats with SSE2), so that every
 //    operation is a whole packet; the padding modes have zero coefficients and stay exactly zero.
-//  * DensePlant: the textbook x' = Ad x + Bd [u, F], y = C x with dense fixed-size matrices; the benchmark's
-//    baseline and the block plant's cross-check in the tests.
+//  * DensePlant: the textbook x' = Ad x + Bd w, y = C x + D w_prev with dense fixed-size matrices; the
+//    benchmark's baseline and the block plant's cross-check in the tests.
 //
-// Inputs: actuator voltage u [V] and tip force F [N]. Outputs: sensor voltage [V] and tip displacement [m].
-// D is zero for this model and is not applied (the contract's loop); feedthrough_is_zero() says whether the
-// header agrees. Control path (output, advance, step): no heap, no exceptions, no I/O.
+// Inputs w = [actuator voltage u [V], tip force F [N]]. Outputs: sensor voltage [V] and tip displacement [m].
+// The feedthrough D (the static correction of the truncated modes) acts on the inputs HELD OVER THE PREVIOUS
+// INTERVAL: the sensor is sampled at t_k before the controller computes u_k, so the sample sees w_{k-1}:
+//     y_k = C x_k + D w_{k-1},   x_{k+1} = Ad x_k + Bd w_k.
+// The plant therefore keeps w_{k-1} (the held input) as part of its state: advance(u, F) stores it, reset()
+// sets it (zero from rest; [0, INITIAL_FORCE_N] for the initial field, whose holding force the first sample
+// still sees). Control path (output, advance, step): no heap, no exceptions, no I/O.
 #pragma once
 
 #include <cassert>
@@ -31,10 +35,11 @@ struct PlantSpec {
   double noise_std_n;             // SB_PLANT_NOISE_STD_N
   int noise_hold_steps;           // SB_PLANT_NOISE_HOLD_STEPS
   double initial_tip_m;           // SB_PLANT_INITIAL_TIP_M
+  double initial_force_n;         // SB_PLANT_INITIAL_FORCE_N: the tip force held before the release at t = 0
   const double* Ad;               // [N_MODES*4] per mode its 2x2 block, row-major
   const double* Bd;               // [N_MODES*4] per mode 2x2: rows (eta, eta'), columns (u [V], F [N])
   const double* C;                // [2*NX] rows: sensor [V], tip [m]
-  const double* D;                // [2*2]
+  const double* D;                // [2*2] rows: sensor, tip; columns: u [V], F [N] (acts on w_{k-1})
   const double* x0_initial;       // [NX]
   const double* freq_hz;          // [N_MODES]
   const double* zeta;             // [N_MODES]
@@ -46,10 +51,6 @@ struct PlantOutput {
   Scalar sensor_v;  // y[0]: sensor voltage
   Scalar tip_m;     // y[1]: tip displacement
 };
-
-inline bool plant_feedthrough_is_zero(const PlantSpec& s) noexcept {
-  return s.D[0] == 0.0 && s.D[1] == 0.0 && s.D[2] == 0.0 && s.D[3] == 0.0;
-}
 
 template <class Scalar, int N_MODES>
 class BlockPlant {
@@ -84,47 +85,59 @@ class BlockPlant {
       ct1_(i) = static_cast<Scalar>(s.C[nx + 2 * i]);
       ct2_(i) = static_cast<Scalar>(s.C[nx + 2 * i + 1]);
     }
+    dsu_ = static_cast<Scalar>(s.D[0]);
+    dsf_ = static_cast<Scalar>(s.D[1]);
+    dtu_ = static_cast<Scalar>(s.D[2]);
+    dtf_ = static_cast<Scalar>(s.D[3]);
     velocity_output_ = !(cs2_.isZero(0) && ct2_.isZero(0));
     y_ = {Scalar(0), Scalar(0)};
   }
 
-  // y = C x of the current state (D is not applied: zero for this model, and the contract's loop omits it).
-  // Kept up to date by advance() and reset(), so this is two loads.
+  // y_k = C x_k + D w_{k-1} of the current state and the held input. Kept up to date by advance() and reset(),
+  // so this is two loads.
   PlantOutput<Scalar> output() const noexcept { return y_; }
 
   // x <- Ad x + Bd [u, F], one 2x2 block per mode, all modes at once, then y = C x of the new state. Per mode
   // the operands are combined in the textbook order, a11 eta + a12 eta' + b1u u + b1f F (left to right, no
   // FMA), which is also the order of the Python reference (smartbeam.discrete_loop.ReferencePlant), so that
   // the states agree to the bit for the same inputs; only the two output sums differ in association.
+  // w = [u, F] is then the held input of the next output.
   SMARTBEAM_HOT void advance(Scalar u, Scalar f) noexcept {
     const Coefficients eta = a11_ * q1_ + a12_ * q2_ + b1u_ * u + b1f_ * f;
     q2_ = a21_ * q1_ + a22_ * q2_ + b2u_ * u + b2f_ * f;
     q1_ = eta;
+    held_u_ = u;
+    held_f_ = f;
     update_output();
   }
 
-  // y_k = C x_k, then x_{k+1} = Ad x_k + Bd [u_k, F_k]; returns y_k (the dlsim convention: the output of the
-  // state the inputs act on).
+  // y_k = C x_k + D w_{k-1}, then x_{k+1} = Ad x_k + Bd [u_k, F_k]; returns y_k (the output of the state the
+  // inputs act on).
   SMARTBEAM_HOT PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
     const PlantOutput<Scalar> y = output();
     advance(u, f);
     return y;
   }
 
+  // At rest: x = 0 and no held input.
   void reset() noexcept {
     q1_.setZero();
     q2_.setZero();
+    held_u_ = held_f_ = Scalar(0);
     y_ = {Scalar(0), Scalar(0)};
   }
-  // x0: NX values in the contract's interleaved order.
+  // x0: NX values in the contract's interleaved order; (held_u, held_f): the input w_{-1} held before t_0 that
+  // the first sample sees through D (the initial field: 0 V and the spec's initial_force_n).
   template <class T>
-  void reset(const T* x0) noexcept {
+  void reset(const T* x0, Scalar held_u = Scalar(0), Scalar held_f = Scalar(0)) noexcept {
     q1_.setZero();
     q2_.setZero();
     for (int i = 0; i < N_MODES; ++i) {
       q1_(i) = static_cast<Scalar>(x0[2 * i]);
       q2_(i) = static_cast<Scalar>(x0[2 * i + 1]);
     }
+    held_u_ = held_u;
+    held_f_ = held_f;
     update_output();
   }
   // The state in the contract's interleaved order.
@@ -137,12 +150,17 @@ class BlockPlant {
     return x;
   }
 
+  // The held input w_{k-1} = [u, F] that the current output sees through D.
+  Scalar held_u() const noexcept { return held_u_; }
+  Scalar held_f() const noexcept { return held_f_; }
+
   const char* symbol() const noexcept { return symbol_; }
   double rate_hz() const noexcept { return rate_hz_; }
   double ts_s() const noexcept { return ts_s_; }
   bool velocity_output() const noexcept { return velocity_output_; }
 
  private:
+  // C x, then + (D_u u + D_F F) of the held input: the order of the Python reference's output.
   SMARTBEAM_HOT void update_output() noexcept {
     if (velocity_output_) {
       y_.sensor_v = (cs1_ * q1_ + cs2_ * q2_).sum();
@@ -151,12 +169,16 @@ class BlockPlant {
       y_.sensor_v = (cs1_ * q1_).sum();
       y_.tip_m = (ct1_ * q1_).sum();
     }
+    y_.sensor_v += dsu_ * held_u_ + dsf_ * held_f_;
+    y_.tip_m += dtu_ * held_u_ + dtf_ * held_f_;
   }
 
   Coefficients a11_, a12_, a21_, a22_;  // Ad blocks
   Coefficients b1u_, b1f_, b2u_, b2f_;  // Bd blocks
   Coefficients cs1_, cs2_, ct1_, ct2_;  // C rows, split by eta / eta'
   Coefficients q1_, q2_;                // state: eta_i, eta_i'
+  Scalar dsu_, dsf_, dtu_, dtf_;        // D: sensor / tip per u and per F
+  Scalar held_u_ = Scalar(0), held_f_ = Scalar(0);  // w_{k-1}
   bool velocity_output_ = true;         // C has a non-zero eta' column (else those products are skipped)
   PlantOutput<Scalar> y_;               // C x of the current state
   const char* symbol_;
@@ -186,11 +208,14 @@ class DensePlant {
     }
     for (int r = 0; r < 2; ++r)
       for (int j = 0; j < nx; ++j) C_(r, j) = static_cast<Scalar>(s.C[r * nx + j]);
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 2; ++c) D_(r, c) = static_cast<Scalar>(s.D[2 * r + c]);
     x_.setZero();
+    w_.setZero();
   }
 
   PlantOutput<Scalar> output() const noexcept {
-    const Vector<Scalar, 2> y = C_.lazyProduct(x_);
+    const Vector<Scalar, 2> y = C_.lazyProduct(x_) + D_.lazyProduct(w_);
     return {y(0), y(1)};
   }
   SMARTBEAM_HOT void advance(Scalar u, Scalar f) noexcept {
@@ -199,17 +224,24 @@ class DensePlant {
     StateVector next;
     small_matvec(Ad_, x_, next);  // the plain dense product, as a dense baseline would do it
     x_.noalias() = next + Bd_.col(0) * w(0) + Bd_.col(1) * w(1);
+    w_ = w;
   }
   SMARTBEAM_HOT PlantOutput<Scalar> step(Scalar u, Scalar f) noexcept {
     const PlantOutput<Scalar> y = output();
     advance(u, f);
     return y;
   }
-  void reset() noexcept { x_.setZero(); }
-  template <class T>
-  void reset(const T* x0) noexcept {
-    for (int j = 0; j < nx; ++j) x_(j) = static_cast<Scalar>(x0[j]);
+  void reset() noexcept {
+    x_.setZero();
+    w_.setZero();
   }
+  template <class T>
+  void reset(const T* x0, Scalar held_u = Scalar(0), Scalar held_f = Scalar(0)) noexcept {
+    for (int j = 0; j < nx; ++j) x_(j) = static_cast<Scalar>(x0[j]);
+    w_ << held_u, held_f;
+  }
+  Scalar held_u() const noexcept { return w_(0); }
+  Scalar held_f() const noexcept { return w_(1); }
   StateVector state() const noexcept { return x_; }
 
   const char* symbol() const noexcept { return symbol_; }
@@ -220,7 +252,9 @@ class DensePlant {
   Matrix<Scalar, nx, nx> Ad_;
   Matrix<Scalar, nx, 2> Bd_;
   Matrix<Scalar, 2, nx> C_;
+  Matrix<Scalar, 2, 2> D_;
   StateVector x_;
+  Vector<Scalar, 2> w_;  // the held input w_{k-1}
   const char* symbol_;
   double rate_hz_, ts_s_;
 };
@@ -254,6 +288,7 @@ class DensePlant {
                                     static_cast<double>(P##_NOISE_STD_N),                                      \
                                     static_cast<int>(P##_NOISE_HOLD_STEPS),                                    \
                                     static_cast<double>(P##_INITIAL_TIP_M),                                    \
+                                    static_cast<double>(P##_INITIAL_FORCE_N),                                  \
                                     p##_Ad,                                                                    \
                                     p##_Bd,                                                                    \
                                     p##_C,                                                                     \

@@ -5,4 +5,5 @@
 #include "smartbeam/loop.hpp"
 #include "smartbeam/noise.hpp"
 #include "smartbeam/plant.hpp"
+#include "smartbeam/rig.hpp"
 #include "smartbeam/types.hpp"
