@@ -2,10 +2,13 @@
 //
 //   smartbeam-loop --controller LQG-x|LQG-y|CGVF|CAVF|open --scenario initial|white-noise
 //                  [--seed N] [--duration S] [--out FILE.csv] [--scalar double|float]
+//                  [--delay-samples N] [--adc-bits B [--adc-range V]] [--dac-bits B [--dac-range V]]
 //
 // Picks the generated header for (controller, scenario), runs the contract's loop (GENERATED_HEADERS.md) on the
-// block-diagonal truth plant, and prints a one-line JSON summary. initial: from sb_plant_x0_initial, no force;
-// white-noise: from rest, tip force NOISE_STD_N * g_{floor(k / HOLD)} for the seed. With --out, writes the
+// block-diagonal truth plant, and prints a one-line JSON summary. initial: from sb_plant_x0_initial, no force
+// (the first sample sees the released holding force INITIAL_FORCE_N through D); white-noise: from rest, tip force
+// NOISE_STD_N * g_{floor(k / HOLD)} for the seed. The rig's effects (rig.hpp, all off by default): a computation
+// delay of N samples, an ADC on the sensor and a DAC on the actuator (bits; range default Y_MAX / U_MAX). With --out, writes the
 // record as CSV (t_s,tip_m,sensor_v,control_v,fault; %.17g), to a temporary file renamed into place at the end,
 // so a failed run never leaves a half file.
 //
@@ -39,13 +42,19 @@ constexpr double kMaxDurationS = 86400.0;
 
 const char kUsage[] =
     "usage: smartbeam-loop --controller NAME --scenario initial|white-noise [--seed N] [--duration S]\n"
-    "                      [--out FILE.csv] [--scalar double|float]\n"
+    "                      [--out FILE.csv] [--scalar double|float] [--delay-samples N]\n"
+    "                      [--adc-bits B [--adc-range V]] [--dac-bits B [--dac-range V]]\n"
     "  --controller  LQG-x, LQG-y, CGVF, CAVF or open\n"
     "  --scenario    initial (released from the initial field, no force) or white-noise (tip force from rest)\n"
     "  --seed        white-noise seed, an unsigned 64-bit integer (default 1)\n"
     "  --duration    record length in s, > 0 and <= 86400 (default 2)\n"
     "  --out         write the record as CSV (t_s,tip_m,sensor_v,control_v,fault)\n"
     "  --scalar      arithmetic of the controller and plant (default double)\n"
+    "  --delay-samples  computation delay: the voltage from sample k is applied at k + N, 0 to 16 (default 0)\n"
+    "  --adc-bits    sensor ADC, 2 to 24 bits, mid-tread, saturating (default: none)\n"
+    "  --adc-range   ADC range +-V (default: the controller's Y_MAX)\n"
+    "  --dac-bits    actuator DAC, 2 to 24 bits, mid-tread, saturating (default: none)\n"
+    "  --dac-range   DAC range +-V (default: the controller's U_MAX)\n"
     "Prints a one-line JSON summary on stdout.\n";
 
 struct Options {
@@ -55,6 +64,7 @@ struct Options {
   double duration_s = 2.0;
   std::string out;
   bool use_float = false;
+  sb::LoopEffects effects;
 };
 
 int bad(const char* fmt, const char* a, const char* b = "") {
@@ -103,7 +113,8 @@ int parse(int argc, char** argv, Options* o) {
       inline_value = true;
     }
     if (key != "--controller" && key != "--scenario" && key != "--seed" && key != "--duration" && key != "--out" &&
-        key != "--scalar")
+        key != "--scalar" && key != "--delay-samples" && key != "--adc-bits" && key != "--adc-range" &&
+        key != "--dac-bits" && key != "--dac-range")
       return bad("unknown option '%s'%s", key.c_str());
     if (!inline_value) {
       if (i + 1 >= argc) return bad("option %s needs a value%s", key.c_str());
@@ -127,6 +138,22 @@ int parse(int argc, char** argv, Options* o) {
     } else if (key == "--out") {
       if (value.empty()) return bad("--out needs a file name%s%s", "");
       o->out = value;
+    } else if (key == "--delay-samples" || key == "--adc-bits" || key == "--dac-bits") {
+      std::uint64_t n = 0;
+      const bool delay = key == "--delay-samples";
+      const std::uint64_t lo = delay ? 0 : sb::kMinConverterBits;
+      const std::uint64_t hi = delay ? sb::kMaxDelaySamples : sb::kMaxConverterBits;
+      if (!parse_u64(v, &n) || n < lo || n > hi)
+        return bad(delay ? "%s '%s' is not an integer from 0 to 16 (the delay line's capacity)"
+                         : "%s '%s' is not an integer from 2 to 24",
+                   key.c_str(), v);
+      (delay ? o->effects.delay_samples : key == "--adc-bits" ? o->effects.adc_bits : o->effects.dac_bits) =
+          static_cast<int>(n);
+    } else if (key == "--adc-range" || key == "--dac-range") {
+      double r = 0;
+      if (!parse_double(v, &r) || !std::isfinite(r) || !(r > 0.0))
+        return bad("%s '%s' is not a number of volts > 0", key.c_str(), v);
+      (key == "--adc-range" ? o->effects.adc_range_v : o->effects.dac_range_v) = r;
     } else if (key == "--scalar") {
       if (value == "double" || value == "float64") {
         o->use_float = false;
@@ -139,6 +166,8 @@ int parse(int argc, char** argv, Options* o) {
   }
   if (!have_name) return bad("--controller is required%s%s", "");
   if (!have_scenario) return bad("--scenario is required%s%s", "");
+  if (o->effects.adc_range_v != 0.0 && o->effects.adc_bits == 0) return bad("--adc-range needs --adc-bits%s%s", "");
+  if (o->effects.dac_range_v != 0.0 && o->effects.dac_bits == 0) return bad("--dac-range needs --dac-bits%s%s", "");
   return -1;
 }
 
@@ -184,6 +213,17 @@ int run(const Options& o) {
   const bool white = o.scenario == bi::Scenario::white_noise;
   const sb::StepIndex k_stats = white ? n / 10 : 0;  // white noise: skip the first tenth (start from rest)
 
+  auto ctrl = Ctrl::make();
+  bi::ScenarioConfig<Scalar> cfg;
+  cfg.scenario = o.scenario;
+  cfg.seed = o.seed;
+  cfg.effects = o.effects;
+  const sb::LoopEffects fx = bi::scenario_effects(ctrl, o.effects);
+  if (const char* e = fx.error()) {  // only the open loop's missing converter range gets here
+    std::fprintf(stderr, "smartbeam-loop: error: %s\n", e);
+    return kBad;
+  }
+
   std::FILE* csv = nullptr;
   std::string tmp;
   if (!o.out.empty()) {
@@ -196,11 +236,6 @@ int run(const Options& o) {
     std::setvbuf(csv, nullptr, _IOFBF, 1 << 16);
     std::fputs("t_s,tip_m,sensor_v,control_v,fault\n", csv);
   }
-
-  auto ctrl = Ctrl::make();
-  bi::ScenarioConfig<Scalar> cfg;
-  cfg.scenario = o.scenario;
-  cfg.seed = o.seed;
 
   constexpr int kBlock = 4096;
   static double t[kBlock];
@@ -262,6 +297,11 @@ int run(const Options& o) {
   json_number(&s, "rate_hz", rate);
   s += ",\"n_steps\":" + std::to_string(static_cast<long long>(n));
   s += std::string(",\"scalar\":\"") + (o.use_float ? "float" : "double") + "\"";
+  s += ",\"delay_samples\":" + std::to_string(fx.delay_samples);
+  s += ",\"adc_bits\":" + std::to_string(fx.adc_bits);
+  json_number(&s, "adc_range_v", fx.adc_range_v);
+  s += ",\"dac_bits\":" + std::to_string(fx.dac_bits);
+  json_number(&s, "dac_range_v", fx.dac_range_v);
   json_number(&s, "tip_std_mm", 1e3 * tip_stat.std_pop());
   json_number(&s, "voltage_std_v", u_stat.std_pop());
   json_number(&s, "peak_voltage_v", peak_u);

@@ -210,22 +210,22 @@ void rig_parts() {
   LoopEffects e;
   CHECK(e.error() == nullptr);
   e.delay_samples = kMaxDelaySamples + 1;
-  CHECK(e.error() != nullptr && std::strstr(e.error(), "--delay-samples") != nullptr);
+  CHECK(e.error() != nullptr && std::strstr(e.error(), "the delay") != nullptr);
   e.delay_samples = kMaxDelaySamples;
   CHECK(e.error() == nullptr);
   e.adc_bits = 1;
-  CHECK(e.error() != nullptr && std::strstr(e.error(), "--adc-bits") != nullptr);
+  CHECK(e.error() != nullptr && std::strstr(e.error(), "ADC bits") != nullptr);
   e.adc_bits = 12;
-  CHECK(e.error() != nullptr && std::strstr(e.error(), "--adc-range") != nullptr);  // no range, no default
+  CHECK(e.error() != nullptr && std::strstr(e.error(), "ADC range") != nullptr);  // no range, no default
   e = e.with_defaults(300.0, 20.0);
   CHECK(e.error() == nullptr && e.adc_range_v == 20.0 && e.dac_range_v == 0.0);    // the DAC is off: untouched
   e.dac_bits = 30;
-  CHECK(e.error() != nullptr && std::strstr(e.error(), "--dac-bits") != nullptr);
+  CHECK(e.error() != nullptr && std::strstr(e.error(), "DAC bits") != nullptr);
   e.dac_bits = 16;
   e = e.with_defaults(300.0, 20.0);
   CHECK(e.error() == nullptr && e.dac_range_v == 300.0);
   e.dac_range_v = std::numeric_limits<double>::infinity();
-  CHECK(e.error() != nullptr && std::strstr(e.error(), "--dac-range") != nullptr);
+  CHECK(e.error() != nullptr && std::strstr(e.error(), "DAC range") != nullptr);
 }
 
 // run (callback), run_into (buffers) and run_into in blocks give the same samples.

@@ -13,11 +13,14 @@
 //   <Label>_<scenario>_f64(form="folded") / _f32: the same, one factory per header (LQG_x_initial_f64(), ...)
 //   Open_f64(y_max_v=inf) / Open_f32: the open loop (0 V, the input checks; optional sensor range)
 //   Plant_f64 / Plant_f32 (block diagonal), DensePlant_f64 / DensePlant_f32 (dense, for comparison)
-//       reset(x0=None), reset_initial(), step(u, F) -> (sensor, tip) of the state *before* the step,
-//       advance(u, F), output() -> (sensor, tip), state, run(u, F) -> (sensor, tip), and the header's data
+//       reset(x0=None, held_u=0, held_f=0), reset_initial(), step(u, F) -> (sensor, tip) of the state and held
+//       input *before* the step, advance(u, F), output() -> (sensor, tip), state, held, run(u, F) ->
+//       (sensor, tip), and the header's data (D, initial_force_n, ...)
 //   plant(dtype="float64", dense=False)
-//   closed_loop(controller, scenario, forces=None, seed=None, n_steps=None, dtype="float64", form="folded")
-//       -> (t, tip, sensor, u, fault), the loop of the native executable
+//   convert(x, bits, range_v, dtype="float64"): the rig's ADC / DAC (rig.hpp Converter) over an array
+//   closed_loop(controller, scenario, forces=None, seed=None, n_steps=None, dtype="float64", form="folded",
+//               delay_samples=0, adc_bits=0, adc_range_v=0, dac_bits=0, dac_range_v=0)
+//       -> (t, tip, sensor, u, fault), the loop of the native executable (the rig's effects as its options)
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -212,18 +215,27 @@ void bind_plant(py::module_& m, const char* name, const char* doc, const sb::Pla
   cls.def(py::init([spec]() { return Plant(spec); }))
       .def(
           "reset",
-          [](Plant& p, py::object x0) {
+          [](Plant& p, py::object x0, Scalar held_u, Scalar held_f) {
             if (x0.is_none()) {
               p.reset();
+              if (held_u != Scalar(0) || held_f != Scalar(0)) {
+                const std::vector<double> zero(static_cast<size_t>(Plant::nx), 0.0);
+                p.reset(zero.data(), held_u, held_f);
+              }
               return;
             }
             const InArray<double> a = x0.cast<InArray<double>>();
             if (a.ndim() != 1 || a.shape(0) != Plant::nx)
               throw py::value_error("x0 must be a 1-D array of NX = " + std::to_string(Plant::nx) + " values");
-            p.reset(a.data());
+            p.reset(a.data(), held_u, held_f);
           },
-          py::arg("x0") = py::none(), "Rest, or the interleaved state x0 [eta_1, eta_1', ...].")
-      .def("reset_initial", [spec](Plant& p) { p.reset(spec.x0_initial); }, "The initial-field state.")
+          py::arg("x0") = py::none(), py::arg("held_u") = Scalar(0), py::arg("held_f") = Scalar(0),
+          "Rest, or the interleaved state x0 [eta_1, eta_1', ...]; held_u [V], held_f [N]: the input w_{-1} "
+          "held before the first sample, which the first output sees through D.")
+      .def(
+          "reset_initial",
+          [spec](Plant& p) { p.reset(spec.x0_initial, Scalar(0), static_cast<Scalar>(spec.initial_force_n)); },
+          "The initial-field state, holding force [0, INITIAL_FORCE_N] held (the first sample sees it).")
       .def(
           "step",
           [](Plant& p, Scalar u, Scalar f) {
@@ -231,15 +243,16 @@ void bind_plant(py::module_& m, const char* name, const char* doc, const sb::Pla
             return py::make_tuple(y.sensor_v, y.tip_m);
           },
           py::arg("u"), py::arg("F"),
-          "y_k = C x_k, then x_{k+1} = Ad x_k + Bd [u, F]; returns y_k = (sensor [V], tip [m]).")
-      .def("advance", &Plant::advance, py::arg("u"), py::arg("F"), "x <- Ad x + Bd [u, F].")
+          "y_k = C x_k + D w_{k-1}, then x_{k+1} = Ad x_k + Bd [u, F] and w_k = [u, F]; returns y_k = "
+          "(sensor [V], tip [m]).")
+      .def("advance", &Plant::advance, py::arg("u"), py::arg("F"), "x <- Ad x + Bd [u, F]; [u, F] is held.")
       .def(
           "output",
           [](const Plant& p) {
             const auto y = p.output();
             return py::make_tuple(y.sensor_v, y.tip_m);
           },
-          "(sensor [V], tip [m]) = C x of the current state.")
+          "(sensor [V], tip [m]) = C x + D w of the current state and held input.")
       .def(
           "run",
           [](Plant& p, const InArray<Scalar>& u, const InArray<Scalar>& f) {
@@ -269,6 +282,15 @@ void bind_plant(py::module_& m, const char* name, const char* doc, const sb::Pla
       .def_property_readonly("noise_std_n", [spec](const Plant&) { return spec.noise_std_n; })
       .def_property_readonly("noise_hold_steps", [spec](const Plant&) { return spec.noise_hold_steps; })
       .def_property_readonly("initial_tip_m", [spec](const Plant&) { return spec.initial_tip_m; })
+      .def_property_readonly("initial_force_n", [spec](const Plant&) { return spec.initial_force_n; })
+      .def_property_readonly("held", [](const Plant& p) { return py::make_tuple(p.held_u(), p.held_f()); },
+                             "the held input w = (u [V], F [N]) the output sees through D")
+      .def_property_readonly("D",
+                             [spec](const Plant&) {
+                               py::array_t<double> a({2, 2});
+                               for (int j = 0; j < 4; ++j) a.mutable_data()[j] = spec.D[j];
+                               return a;
+                             })
       .def_property_readonly("x0_initial",
                              [spec](const Plant&) {
                                py::array_t<double> a(Plant::nx);
@@ -359,10 +381,13 @@ std::unique_ptr<ControllerHandle<Scalar>> make_handle(bi::Name n, bi::Scenario s
 }
 
 template <class Tag, class Scalar, sb::Form FORM>
-py::object closed_loop_run(bi::Scenario sc, py::object forces, py::object seed, py::object n_steps_obj) {
+py::object closed_loop_run(bi::Scenario sc, py::object forces, py::object seed, py::object n_steps_obj,
+                           const sb::LoopEffects& fx) {
   auto ctrl = CtrlType<Tag, Scalar, FORM>::make();
   bi::ScenarioConfig<Scalar> cfg;
   cfg.scenario = sc;
+  cfg.effects = fx;
+  if (const char* e = bi::scenario_effects(ctrl, fx).error()) throw py::value_error(e);
   InArray<Scalar> f;
   if (!forces.is_none()) {
     if (!seed.is_none()) throw py::value_error("give forces or seed, not both");
@@ -469,6 +494,30 @@ PYBIND11_MODULE(_firmware, m) {
 
 #if defined(SMARTBEAM_BINDINGS_HAVE_GENERATED)
   m.attr("has_generated") = true;
+  m.def(
+      "convert",
+      [](const InArray<double>& x, int bits, double range_v, const py::object& dtype) -> py::object {
+        const double* px = data_1d(x, "x");
+        sb::LoopEffects e;
+        e.adc_bits = bits;
+        e.adc_range_v = range_v;
+        if (const char* err = e.error()) throw py::value_error(err);
+        const py::ssize_t n = x.shape(0);
+        if (parse_f64(dtype)) {
+          const sb::Converter<double> c(bits, range_v);
+          py::array_t<double> y(n);
+          for (py::ssize_t i = 0; i < n; ++i) y.mutable_data()[i] = c(px[i]);
+          return std::move(y);
+        }
+        const sb::Converter<float> c(bits, range_v);
+        py::array_t<float> y(n);
+        for (py::ssize_t i = 0; i < n; ++i) y.mutable_data()[i] = c(static_cast<float>(px[i]));
+        return std::move(y);
+      },
+      py::arg("x"), py::arg("bits"), py::arg("range_v"), py::arg("dtype") = "float64",
+      "The rig's ADC / DAC (rig.hpp): mid-tread, saturating, round half away from zero, in dtype (x is cast to "
+      "it first).");
+
   const sb::PlantSpec ps = bi::PlantData::spec();
   m.attr("input_hash") = std::string(ps.input_hash);
   m.attr("generator_version") = std::string(ps.generator_version);
@@ -527,27 +576,40 @@ PYBIND11_MODULE(_firmware, m) {
   m.def(
       "closed_loop",
       [](const std::string& controller, const std::string& scenario, py::object forces, py::object seed,
-         py::object n_steps, const py::object& dtype, const std::string& form) -> py::object {
+         py::object n_steps, const py::object& dtype, const std::string& form, int delay_samples, int adc_bits,
+         double adc_range_v, int dac_bits, double dac_range_v) -> py::object {
         const bi::Name n = parse_name(controller);
         const bi::Scenario s = parse_scenario(scenario);
         const bool f64 = parse_f64(dtype);
         const sb::Form fm = parse_form(form);
+        sb::LoopEffects fx;
+        fx.delay_samples = delay_samples;
+        fx.adc_bits = adc_bits;
+        fx.adc_range_v = adc_range_v;
+        fx.dac_bits = dac_bits;
+        fx.dac_range_v = dac_range_v;
         return bi::visit_controller(n, s, [&](auto tag) -> py::object {
           using Tag = decltype(tag);
           if (!f64) {
-            if (fm == sb::Form::literal) return closed_loop_run<Tag, float, sb::Form::literal>(s, forces, seed, n_steps);
-            return closed_loop_run<Tag, float, sb::Form::folded>(s, forces, seed, n_steps);
+            if (fm == sb::Form::literal)
+              return closed_loop_run<Tag, float, sb::Form::literal>(s, forces, seed, n_steps, fx);
+            return closed_loop_run<Tag, float, sb::Form::folded>(s, forces, seed, n_steps, fx);
           }
-          if (fm == sb::Form::literal) return closed_loop_run<Tag, double, sb::Form::literal>(s, forces, seed, n_steps);
-          return closed_loop_run<Tag, double, sb::Form::folded>(s, forces, seed, n_steps);
+          if (fm == sb::Form::literal)
+            return closed_loop_run<Tag, double, sb::Form::literal>(s, forces, seed, n_steps, fx);
+          return closed_loop_run<Tag, double, sb::Form::folded>(s, forces, seed, n_steps, fx);
         });
       },
       py::arg("controller"), py::arg("scenario"), py::arg("forces") = py::none(), py::arg("seed") = py::none(),
       py::arg("n_steps") = py::none(), py::arg("dtype") = "float64", py::arg("form") = "folded",
+      py::arg("delay_samples") = 0, py::arg("adc_bits") = 0, py::arg("adc_range_v") = 0.0, py::arg("dac_bits") = 0,
+      py::arg("dac_range_v") = 0.0,
       "The closed loop of the native executable: (t, tip, sensor, u, fault) arrays over n_steps. initial: from "
       "the initial field, no force; white-noise: from rest, the held white noise of seed (default 1). forces "
       "(1-D array) replaces the disturbance (F_k = forces[k], 0 after its end; not with seed). n_steps defaults to "
-      "len(forces), else 2 s. tip/sensor/u in dtype; t float64; fault uint8 (the code after each step).");
+      "len(forces), else 2 s. tip/sensor/u in dtype; t float64; fault uint8 (the code after each step). The "
+      "rig (all off by default): delay_samples (0 to 16), adc_bits / dac_bits (2 to 24; 0: none), adc_range_v / "
+      "dac_range_v (0: the controller's Y_MAX / U_MAX). u is the applied voltage, sensor the sample before the ADC.");
 #else
   m.attr("has_generated") = false;
 #endif

@@ -41,18 +41,18 @@ struct LoopEffects {
     return e;
   }
 
-  // nullptr if valid, else what is wrong (one line, naming the option as the executable spells it).
+  // nullptr if valid, else what is wrong (one line).
   const char* error() const noexcept {
     if (delay_samples < 0 || delay_samples > kMaxDelaySamples)
-      return "--delay-samples must be an integer from 0 to 16 (the delay line's capacity)";
+      return "the delay must be an integer number of samples from 0 to 16 (the delay line's capacity)";
     if (adc_bits != 0 && (adc_bits < kMinConverterBits || adc_bits > kMaxConverterBits))
-      return "--adc-bits must be an integer from 2 to 24 (0: no ADC)";
+      return "the ADC bits must be an integer from 2 to 24 (0: no ADC)";
     if (dac_bits != 0 && (dac_bits < kMinConverterBits || dac_bits > kMaxConverterBits))
-      return "--dac-bits must be an integer from 2 to 24 (0: no DAC)";
+      return "the DAC bits must be an integer from 2 to 24 (0: no DAC)";
     if (adc_bits != 0 && !(std::isfinite(adc_range_v) && adc_range_v > 0.0))
-      return "--adc-range must be a finite number of volts > 0 (the open loop has no Y_MAX to default to)";
+      return "the ADC range must be a finite number of volts > 0 (the open loop has no Y_MAX to default to: give one)";
     if (dac_bits != 0 && !(std::isfinite(dac_range_v) && dac_range_v > 0.0))
-      return "--dac-range must be a finite number of volts > 0 (the open loop has no U_MAX to default to)";
+      return "the DAC range must be a finite number of volts > 0 (the open loop has no U_MAX to default to: give one)";
     return nullptr;
   }
 };
