@@ -26,13 +26,13 @@ if(NOT SKBUILD)
     # The committed headers of the built-in case come from the generator, never from an editor:
     #   cmake --build <build> --target smartbeam_headers
     add_custom_target(smartbeam_headers
-      COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --allow-spillover
+      COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py
       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
       COMMENT "smartbeam codegen -> firmware/generated/"
       VERBATIM)
     if(SMARTBEAM_BUILD_TESTS)
       add_test(NAME generated_headers_up_to_date
-               COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --check --allow-spillover
+               COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --check
                WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
     endif()
   endif()

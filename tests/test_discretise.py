@@ -21,6 +21,7 @@ import pytest
 import scipy.linalg as sla
 
 from smartbeam import discretise as Dz
+from smartbeam import margins as Mg
 from smartbeam.closedloop import linear_loop
 from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, FAULT_NON_FINITE_STATE,
                                      ReferenceController, run_loop, run_scenario)
@@ -41,8 +42,10 @@ def model():
 
 @pytest.fixture(scope="module")
 def dset(model):
+    """The paper's designs discretised (this file tests the discretisation; the shipped robust designs and the
+    margins are tested in test_margins.py and test_robust.py)."""
     bm, cfg = model
-    return Dz.discretise(bm, cfg, Dz.Options())
+    return Dz.discretise(bm, cfg, Dz.Options(designs="paper"))
 
 
 # ---------------------------------------------------------------------------------------------- plants and maps
@@ -154,17 +157,18 @@ def test_every_discrete_loop_is_stable_with_the_design_plant(dset):
         assert d.max_radius < 1.0
 
 
-def test_spillover_verdicts_at_10_khz(dset):
-    """The truth plant's verdicts of the built-in case (reported; the headers are generated with
-    --allow-spillover): LQG-x stable; LQG-y unstable through a slow real pole by mode 1 (the residual modes'
-    static coupling of the stacked patch pair); CGVF unstable at the Nyquist frequency by the highest truth mode
-    (the differentiator's gain on the residual modes' direct coupling); CAVF's linear parts stable."""
+def test_paper_designs_are_unstable_on_the_corrected_truth_plant(dset):
+    """The paper's designs discretised at 10 kHz, on the truth plant with the static correction (robustness.md
+    section 2-3): both LQG designs lose stability through a slow real pole by mode 1 (their positive
+    low-frequency gain against the full static coupling); CGVF on the differentiated sensor diverges at the
+    Nyquist frequency by the highest truth mode; CAVF's linear parts are stable.  The continuous designs on the
+    continuous corrected truth plant are unstable too: it is the designs, not the sampling."""
     ch = {cid: t for cid, (_, t) in dset.checks.items()}
-    assert ch["lqg_x_initial"].stable and ch["lqg_x_white_noise"].stable
-    for cid in ("lqg_y_initial", "lqg_y_white_noise"):
+    for cid in ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise"):
         w = ch[cid].unstable[0]
-        assert not ch[cid].stable and 1.0 < w.radius < 1.01 and "truth mode 1 (11.64 Hz" in w.nearest
-        assert dset.continuous_truth[cid] > 0      # the continuous design has the same spillover
+        assert not ch[cid].stable and 1.0 < w.radius < 1.05 and abs(w.pole.imag) < 1e-9, ch[cid].verdict()
+        assert "truth mode 1 (11.64 Hz" in w.nearest
+        assert dset.continuous_truth[cid] > 0
     for cid in ("cgvf_initial", "cgvf_white_noise"):
         w = ch[cid].unstable[0]
         assert not ch[cid].stable and w.radius > 10 and "truth mode 14 (4557.27 Hz" in w.nearest
@@ -172,16 +176,19 @@ def test_spillover_verdicts_at_10_khz(dset):
     for cid in ("cavf_initial", "cavf_white_noise"):
         assert ch[cid].stable and "linear parts" in ch[cid].what
     assert "radius" in ch["cgvf_initial"].verdict() and "UNSTABLE" in ch["cgvf_initial"].verdict()
+    for cid, g in dset.gates.items():
+        assert g.passed == cid.startswith("cavf")
 
 
 def test_an_unstable_design_is_named(model):
     """At 2 kHz (Nyquist 1 kHz) CGVF's differentiator and the hold lose too much phase at mode 4."""
     bm, cfg = model
-    ds = Dz.discretise(bm, cfg, Dz.Options(rate_hz=2000.0, truth_cutoff_hz=1000.0), ids=("cgvf_initial",))
+    ds = Dz.discretise(bm, cfg, Dz.Options(rate_hz=2000.0, truth_cutoff_hz=1000.0, designs="paper"),
+                       ids=("cgvf_initial",))
     d = ds.checks["cgvf_initial"][0]
     assert not d.stable and "design mode 4 (372.72 Hz" in d.unstable[0].nearest
-    with pytest.raises(Dz.StabilityError, match=r"(?s)design plant.*radius 1\.3.*design mode 4 \(372\.72 Hz"):
-        Dz.enforce(ds, allow_spillover=True)
+    with pytest.raises(Mg.StabilityError, match=r"(?s)design plant.*radius 1\.3.*design mode 4 \(372\.72 Hz"):
+        Dz.enforce(ds, override_gate=True)
 
 
 # --------------------------------------------------------------------------------------- convergence with rate
@@ -204,13 +211,13 @@ def _errors(model, rate, cid, predictor=False):
     """(initial-field tip error, white-noise tip-std error) of the discrete loop against the continuous design,
     on the design plant, unsaturated, relative to the continuous response's peak / std."""
     bm, cfg = model
-    opts = Dz.Options(rate_hz=rate, truth_cutoff_hz=min(5000.0, rate / 2), predictor=predictor)
+    opts = Dz.Options(rate_hz=rate, truth_cutoff_hz=min(5000.0, rate / 2), predictor=predictor, designs="paper")
     ds = Dz.discretise(bm, cfg, opts, ids=(cid,))
     dc = ds.controllers[cid]
     cont = design_scenario(bm.ss, cfg.designs[dc.scenario], cfg)[dc.name]
     loop = linear_loop(bm.ss, cont)
     n, ts, hold = int(0.5 * rate), 1.0 / rate, int(round(cfg.noise_hold * rate))
-    A, B, C = Dz.closed_loop(ds.design, dc)
+    A, B, C = Mg.closed_loop(ds.design, dc)
     z0 = np.zeros(dc.nz)
     if dc.name == "CGVF":
         # The differentiator's state at rest for the released field (w = y): the continuous CGVF starts with
@@ -252,8 +259,8 @@ def test_discrete_loops_converge_to_the_continuous_ones(model, cid, rates, bound
 
 def test_current_and_predictor_forms_both_stable_and_close(model):
     bm, cfg = model
-    cur = Dz.discretise(bm, cfg, Dz.Options(), ids=("lqg_x_initial", "lqg_y_initial"))
-    pre = Dz.discretise(bm, cfg, Dz.Options(predictor=True), ids=("lqg_x_initial", "lqg_y_initial"))
+    cur = Dz.discretise(bm, cfg, Dz.Options(designs="paper"), ids=("lqg_x_initial", "lqg_y_initial"))
+    pre = Dz.discretise(bm, cfg, Dz.Options(predictor=True, designs="paper"), ids=("lqg_x_initial", "lqg_y_initial"))
     for cid in ("lqg_x_initial", "lqg_y_initial"):
         c, p = cur.controllers[cid], pre.controllers[cid]
         assert cur.checks[cid][0].stable and pre.checks[cid][0].stable
@@ -315,7 +322,7 @@ def test_reference_loop_equals_the_closed_loop_matrix_unsaturated(dset):
                            ("lqg_x_white_noise", dset.truth, dset.x0_truth)):
         c = replace(dset.controllers[cid], u_max_v=math.inf, y_max_v=math.inf)
         r = run_loop(plant, c, 3000, x0=x0)
-        A, _, C = Dz.closed_loop(plant, c)
+        A, _, C = Mg.closed_loop(plant, c)
         x = np.concatenate([x0, np.zeros(c.nz)])
         x[-c.nz:] = c.z0 * (C[2] @ x)  # the contract's first step: z = Z0 y
         tip, u = np.empty(3000), np.empty(3000)
@@ -335,7 +342,8 @@ def test_reference_controller_faults_window_and_saturation(dset):
     assert c.step(0.1) == 0.0 and c.fault == FAULT_NON_FINITE_INPUT           # latched
     c.reset()
     assert c.fault == 0 and c.k == 0 and not c.z.any()
-    assert c.step(250.0) == 0.0 and c.fault == FAULT_INPUT_OUT_OF_RANGE        # Y_MAX = 200 V
+    assert c.y_max == 500.0                      # 10 x the largest open-loop / reversal voltage, 1-2-5
+    assert c.step(1.01 * c.y_max) == 0.0 and c.fault == FAULT_INPUT_OUT_OF_RANGE
     big = replace(dset.controllers["cgvf_initial"], J=np.array([1e308]), H=np.array([1e308]))
     b = ReferenceController(big)
     assert b.step(10.0) == 0.0 and b.fault == FAULT_NON_FINITE_STATE

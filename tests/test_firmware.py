@@ -66,7 +66,8 @@ from smartbeam import headers, noise
 from smartbeam.noise import held_force
 from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, OpenReference,
                                      ReferenceController, ReferencePlant, run_loop)
-from smartbeam.discretise import ID_PARTS, LAW_SIGN, DiscreteController, DiscretePlant, closed_loop
+from smartbeam.discretise import ID_PARTS, LAW_SIGN, DiscreteController, DiscretePlant
+from smartbeam.margins import closed_loop
 
 fw = pytest.importorskip("smartbeam._firmware")
 pytestmark = pytest.mark.skipif(not getattr(fw, "has_generated", False),
@@ -135,7 +136,7 @@ def design():
     from smartbeam import codegen
     from smartbeam.discretise import Options
 
-    ds = codegen.generate(None, Options(), ids=("cgvf_initial",), allow_spillover=True).dset
+    ds = codegen.generate(None, Options(), ids=("cgvf_initial",)).dset
     return ds.design, ds.x0_design
 
 

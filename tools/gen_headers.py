@@ -6,12 +6,12 @@
                                                                   headers in --out; exit 1 if they differ
 
 The options are those of ``smartbeam codegen`` (--case, --rate, --controllers, --truth-cutoff, --out,
---allow-spillover, --predictor, --cgvf-corner).  The committed headers of the built-in case are
+--designs, --kalman-detune, --delay-samples, --override-gate, --predictor, --cgvf-corner).  The committed
+headers of the built-in case are
 
-    python3 tools/gen_headers.py --allow-spillover
+    python3 tools/gen_headers.py
 
-(CGVF and LQG-y are unstable with the truth plant: the spillover the software-in-the-loop runs are meant to
-show).  The package is imported from this source tree (python/), so a build regenerates with the code it
+(the shipped robust designs; every linear one passes the margin gate on the truth plant).  The package is imported from this source tree (python/), so a build regenerates with the code it
 builds, installed or not.  Exit codes: 0 done, 1 --check found differences, 2 bad input, 3 a loop refused.
 """
 
@@ -41,9 +41,8 @@ def main(argv=None) -> int:
     codegen.add_parser(sub)
     args = parser.parse_args(["codegen", *argv])
     try:
-        opts = codegen.Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=args.predictor,
-                               cgvf_corner_hz=args.cgvf_corner)
-        gen = codegen.generate(args.case, opts, codegen.parse_controllers(args.controllers), args.allow_spillover)
+        opts = codegen.options_from_args(args)
+        gen = codegen.generate(args.case, opts, codegen.parse_controllers(args.controllers), args.override_gate)
     except codegen.StabilityError as exc:
         print(f"gen_headers.py: {exc}", file=sys.stderr)
         return 3

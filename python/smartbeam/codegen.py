@@ -1,13 +1,15 @@
 """``smartbeam codegen``: discretise the controllers at a fixed rate and write the C headers of the firmware.
 
     smartbeam codegen [--case FILE] [--rate HZ] [--controllers NAMES] [--truth-cutoff HZ] [--out DIR]
-                      [--allow-spillover] [--predictor] [--cgvf-corner HZ]
+                      [--designs robust|paper] [--kalman-detune X] [--delay-samples N] [--override-gate]
+                      [--predictor] [--cgvf-corner HZ]
 
 Writes ``smartbeam_<id>.h`` per controller and scenario, ``smartbeam_plant.h`` (the discrete truth plant) and
 ``smartbeam_generated.h`` (includes them all) into DIR, following firmware/GENERATED_HEADERS.md.
 
 Order of work: load and validate every input, design and discretise, check every loop (refusing a loop that
-is unstable with the design plant, and one unstable with the truth plant unless --allow-spillover), generate
+is unstable with the design plant always, and a linear loop below the margin gate of smartbeam.margins on the
+truth plant unless --override-gate: disk margin, delay margin, stability over the residual damping), generate
 every header's text, read the text back and compare it with the numbers it came from, and only then write.
 Each file is written atomically (smartbeam.fileio); if one write fails, the files already replaced in this run
 are put back, so a failed generation leaves the old set of headers as it was.  Unchanged files are not
@@ -33,8 +35,8 @@ import numpy as np
 from . import __version__
 from .case import CaseError, builtin_case_path
 from .discretise import (CONTROLLER_IDS, CONTROLLER_NAMES, LAW_SIGN, DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ,
-                         ID_PARTS, OptionError, Options, StabilityError, discretise,
-                         enforce)
+                         ID_PARTS, OptionError, Options, discretise, enforce)
+from .margins import StabilityError
 from .model import build
 from .headers import HeaderMeta, array_sizes, controller_header, parse_header, plant_header, umbrella_header
 
@@ -104,7 +106,7 @@ def input_hash(data: bytes, opts: Options) -> str:
     return "sha256:" + h.hexdigest()
 
 
-def canonical_command(case_name, opts: Options, ids, allow_spillover: bool) -> str:
+def canonical_command(case_name, opts: Options, ids, override_gate: bool) -> str:
     """The command line that reproduces the generation (no output folder: it does not change the bytes)."""
     parts = ["smartbeam codegen"]
     if case_name is not None:
@@ -117,8 +119,14 @@ def canonical_command(case_name, opts: Options, ids, allow_spillover: bool) -> s
         parts.append("--controllers " + ",".join(ids))
     if opts.predictor:
         parts.append("--predictor")
-    if allow_spillover:
-        parts.append("--allow-spillover")
+    if opts.designs != "robust":
+        parts.append(f"--designs {opts.designs}")
+    if opts.kalman_detune is not None:
+        parts.append(f"--kalman-detune {opts.kalman_detune:g}")
+    if opts.delay_samples:
+        parts.append(f"--delay-samples {opts.delay_samples}")
+    if override_gate:
+        parts.append("--override-gate")
     return " ".join(parts)
 
 
@@ -131,7 +139,7 @@ class Generation:
     meta: HeaderMeta
 
 
-def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allow_spillover: bool = False,
+def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, override_gate: bool = False,
              bm=None) -> Generation:
     """Design, discretise, check and write the text of every header (nothing is written to disk)."""
     from threadpoolctl import threadpool_limits
@@ -146,16 +154,18 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allo
             bm = build(_case_from_bytes(data, shown if case_path is not None else None))
         cfg = study_config(bm.case)
         dset = discretise(bm, cfg, opts, ids)
-    enforce(dset, allow_spillover=allow_spillover)
+    enforce(dset, override_gate=override_gate)
     h = input_hash(data, opts)
     od = opts.as_dict()
     meta = HeaderMeta(
         version=__version__, input_hash=h,
-        command=canonical_command(None if case_path is None else shown, opts, ids, allow_spillover),
+        command=canonical_command(None if case_path is None else shown, opts, ids, override_gate),
         inputs=(f"case file: {shown} (its bytes), options: rate {od['rate_hz']:g} Hz, truth cut-off "
-                f"{od['truth_cutoff_hz']:g} Hz, Kalman form {od['kalman_form']}, CGVF differentiator corner "
-                f"{od['cgvf_corner_hz']:g} Hz",),
-        allow_spillover=allow_spillover)
+                f"{od['truth_cutoff_hz']:g} Hz, designs {od['designs']}, Kalman form {od['kalman_form']}, CGVF "
+                f"differentiator corner {od['cgvf_corner_hz']:g} Hz"
+                + (f", Kalman detune {od['kalman_detune']:g}" if "kalman_detune" in od else "")
+                + (f", margins with a {od['delay_samples']}-sample delay" if "delay_samples" in od else ""),),
+        override_gate=override_gate)
     rng = dset.sensor_range
     y_note = (f"Y_MAX_V = {rng['y_max_v']:g} V: 10 x the largest sensor voltage of the open-loop scenarios and of "
               f"a full actuator reversal on the truth plant ({rng['largest_v']:.3f} V; initial field "
@@ -169,7 +179,7 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allo
             f"For comparison, the continuous design with the continuous truth plant: "
             f"{'stable' if g < 0 else 'UNSTABLE'}, largest real part of its poles {g:+.4g} 1/s.",)
         files[f"smartbeam_{cid}.h"] = controller_header(
-            ctrl, meta, checks=dset.checks[cid],
+            ctrl, meta, checks=dset.checks[cid], gate=dset.gates.get(cid),
             plant_notes=cont + (f"design plant: the {dset.design.n_modes} design modes; truth plant: {dset.truth.n_modes} "
                          f"FE modes below {opts.truth_cutoff_hz:g} Hz, residual damping "
                          f"{bm.case.residual_damping:g}.", y_note))
@@ -315,8 +325,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=f"truth plant: every FE mode up to this frequency [Hz] (default {DEFAULT_TRUTH_CUTOFF_HZ:g}, "
                         "at most rate/2)")
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
-    p.add_argument("--allow-spillover", action="store_true",
-                   help="write loops that are unstable with the truth plant (never ones unstable with the design plant)")
+    p.add_argument("--designs", choices=("robust", "paper"), default="robust",
+                   help="robust (default): the shipped designs on the statically corrected model, estimators tuned "
+                        "to pass the margin gate; paper: the paper's designs discretised (they fail the gate)")
+    p.add_argument("--kalman-detune", metavar="X", type=float, default=None,
+                   help="robust designs: the Kalman sensor-noise factor (default: the smallest of the ladder that "
+                        "passes the gate)")
+    p.add_argument("--delay-samples", metavar="N", type=int, default=0,
+                   help="judge the margins with N samples of computation delay in the loop (default 0)")
+    p.add_argument("--override-gate", action="store_true",
+                   help="write loops that fail the margin gate on the truth plant (disk margin, delay margin, "
+                        "residual-damping sweep); the headers then say so. Never loops unstable with the design plant")
+    p.add_argument("--allow-spillover", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--predictor", action="store_true",
                    help="Kalman filter in predictor form x[k+1|k] (default: current estimator x[k|k])")
     p.add_argument("--cgvf-corner", metavar="HZ", type=float, default=None,
@@ -333,14 +353,29 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
     for cid, (d, t) in ds.checks.items():
         # A sign law is not decided by eigenvalues: only its linear parts (estimator, plant) are checked.
         what = "linear parts " if ds.controllers[cid].law == LAW_SIGN else ""
+        g = ds.gates.get(cid)
+        det = ds.controllers[cid].info.get("detune")
         print(f"  {cid:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
-              f"truth: {what}{'stable' if t.stable else 'SPILLOVER'} (radius {t.max_radius:.6f})"
+              f"truth: {what}{'stable' if t.stable else 'UNSTABLE'} (radius {t.max_radius:.6f})"
+              + (f"; Kalman detune {det:g}" if det is not None else "")
               + ("; the sign law itself is not decided by a linear check" if what else ""))
-        if not t.stable:
-            print(f"    {t.unstable[0].describe()}")
+        if g is not None and g.margins is not None:
+            print(f"    gate {'passed' if g.passed else 'FAILED'}: {g.summary().split(': ', 1)[1]}")
+        for f in (g.failures if g is not None else ()):
+            print(f"    FAILS: {f}")
     for fname, text in gen.files.items():
         print(f"  {status.get(fname, '?'):9s} {Path(out_dir) / fname} ({len(text.encode('utf-8'))} bytes)")
     print(f"  input hash {gen.meta.input_hash}")
+
+
+def options_from_args(args) -> Options:
+    """The discretisation options of the parsed command line (validated)."""
+    if getattr(args, "allow_spillover", False):
+        raise OptionError("--allow-spillover", True, "was replaced by the margin gate: every default design passes "
+                          "it; to write a loop that fails it, pass --override-gate")
+    return Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=bool(args.predictor),
+                   cgvf_corner_hz=args.cgvf_corner, designs=args.designs, kalman_detune=args.kalman_detune,
+                   delay_samples=args.delay_samples).validate()
 
 
 def run(args) -> int:
@@ -349,9 +384,8 @@ def run(args) -> int:
         out = Path(args.out)
         if out.exists() and not out.is_dir():
             raise OptionError("--out", args.out, "is a file, not a folder")
-        opts = Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=bool(args.predictor),
-                       cgvf_corner_hz=args.cgvf_corner)
-        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.allow_spillover))
+        opts = options_from_args(args)
+        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate))
         status = write(gen, args.out)
     except StabilityError as exc:
         print(f"smartbeam codegen: {exc}", file=sys.stderr)

@@ -12,6 +12,25 @@ Plants (exact zero-order hold, both inputs held over the sample)
     exactly the design plant's, and ``case.residual_damping`` for the others.  State order: interleaved,
     [eta_1, eta_1', eta_2, eta_2', ...].
 
+Static correction and where it acts (the sampling order)
+    Both plants carry D (2x2, rows sensor [V], tip [m], columns phi_a [V], F [N]), the static correction of
+    the modes they truncate: D = G_FE(0) - sum over the retained modes of their static contribution
+    (:func:`smartbeam.statics.static_correction`).  The truncated modes are stiff: they follow their input
+    quasi-statically, so their response at an instant is D times the input acting at that instant.  In the
+    sampled loop the sensor is read at t_k *before* the controller has computed u_k (u_k depends on y_k), so
+    the voltage acting on the beam at the sampling instant is the one held over the previous interval,
+    u_{k-1}; likewise the force.  Hence::
+
+        y_k = C x_k + D w_{k-1},    w_{k-1} = [u_applied_{k-1}, F_{k-1}]    (w_{-1}: the state before t = 0)
+
+    Putting D on u_k instead would be an algebraic loop through every controller with direct feedthrough
+    (the current estimator's M) and, as a model of the sample, wrong by one interval; it moves discrete zeros
+    of the loop outside the unit circle.  With D on w_{k-1} the discrete plant stays strictly proper, and its
+    static gains C (I - Ad)^-1 Bd + D equal the FE static solve's for any cut-off (:func:`static_gains`).
+    The initial field is the beam held by a tip force F_0 (``DiscreteSet.initial_force_n``) released at
+    t = 0: x_0 is its modal static shape on the retained modes and w_{-1} = [0, F_0], so the first sample is
+    the FE static sensor voltage; white noise starts from rest, w_{-1} = 0.
+
 LQR/LQG (the discrete equivalents of the continuous designs, as MATLAB's lqrd / kalmd)
     * lqrd: the continuous cost  int x'Qx + 2x'Nu + u'Ru dt  with u held over the sample, mapped over one
       sample by Van Loan's method (Qd, Nd, Rd; Nd != 0 even for N = 0), then the discrete Riccati equation with
@@ -42,13 +61,17 @@ CAVF
     stable; with a stable (damped) plant the loop's signals then stay bounded for the bounded sign-law voltage,
     but whether the law pumps energy into the residual modes is not decided by a linear check.
 
-Checks
-    A linear controller in the contract's form and a plant close the loop (no saturation)::
+Robust designs (the shipped defaults, ``Options.designs = "robust"``)
+    LQG-x, LQG-y, CGVF and CAVF on the statically corrected design plant, with a Kalman filter that carries
+    the correction: its state is [x^, u_{k-1}] and its innovation y_k - C x^ - D[0, 0] u_{k-1}
+    (:func:`corrected_estimator_form`).  LQG-y's output weighting weights the corrected sensor voltage.  CGVF
+    feeds back the estimated sensor velocity c' eta^' instead of the differentiated sensor (whose 3297 Hz
+    anti-collocated extensional mode makes it unstable on the real beam at any useful gain).  Each estimator's
+    sensor-noise intensity is raised by the smallest factor of :data:`DETUNE_LADDER` that passes the margin
+    gate of :mod:`smartbeam.margins` on the truth plant.  The paper's designs (``"paper"``) are the discrete
+    equivalents above, kept for the reports and for users who want them (``--designs paper``).
 
-        [x; z]+ = [[Ad + Bu (H G + J) C,  Bu H F], [(P G + S + Q (H G + J)) C,  P F + Q H F]] [x; z]
-
-    stable iff every eigenvalue has modulus < 1.  An unstable loop is described by its poles outside the unit
-    circle, each with the nearest open-loop pole (a plant mode, or the controller's own pole) in the z-plane.
+Checks: :mod:`smartbeam.margins` (stability, margins and the gate).
 """
 
 from __future__ import annotations
@@ -89,20 +112,13 @@ class OptionError(ValueError):
         super().__init__(f"option '{option}' = {value!r}: {allowed}")
 
 
-class StabilityError(ValueError):
-    """Code generation refused: a discrete loop is unstable with the design plant, or with the truth plant
-    (spillover).  ``checks`` holds the failed :class:`StabilityCheck` objects."""
-
-    def __init__(self, message: str, checks):
-        self.checks = tuple(checks)
-        super().__init__(message)
-
-
 # --------------------------------------------------------------------------------------------------------------
 # Options and plain data
 # --------------------------------------------------------------------------------------------------------------
 
 MAX_RATE_HZ = 1e6
+MAX_DELAY_SAMPLES = 16
+DESIGN_KINDS = ("robust", "paper")
 
 @dataclass(frozen=True)
 class Options:
@@ -112,6 +128,9 @@ class Options:
     truth_cutoff_hz: float = DEFAULT_TRUTH_CUTOFF_HZ
     predictor: bool = False
     cgvf_corner_hz: float | None = None      # None: CGVF_CORNER_FRACTION * rate
+    designs: str = "robust"                  # "robust" (shipped default) or "paper" (the paper's designs)
+    kalman_detune: float | None = None       # robust designs: sensor-noise factor; None: the gate's ladder
+    delay_samples: int = 0                   # computation delay the margins are judged with
 
     @property
     def ts_s(self) -> float:
@@ -140,13 +159,27 @@ class Options:
         if f is not None and (isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f)
                               or not 0 < f < r / 2.0):
             raise OptionError("--cgvf-corner", f, f"must be a number of Hz in (0, rate/2 = {r / 2.0:g})")
+        if self.designs not in DESIGN_KINDS:
+            raise OptionError("--designs", self.designs, "allowed: " + ", ".join(DESIGN_KINDS))
+        k = self.kalman_detune
+        if k is not None and (isinstance(k, bool) or not isinstance(k, (int, float)) or not math.isfinite(k)
+                              or not 1e-3 <= k <= 1e6):
+            raise OptionError("--kalman-detune", k, "must be a number in [1e-3, 1e6] (1: the case's sensor noise)")
+        d = self.delay_samples
+        if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d <= MAX_DELAY_SAMPLES:
+            raise OptionError("--delay-samples", d, f"must be a whole number of samples in [0, {MAX_DELAY_SAMPLES}]")
         return self
 
     def as_dict(self) -> dict:
         """Canonical form for the input hash (the corner resolved)."""
-        return {"rate_hz": float(self.rate_hz), "truth_cutoff_hz": float(self.truth_cutoff_hz),
-                "kalman_form": "predictor" if self.predictor else "current",
-                "cgvf_corner_hz": float(self.corner_hz)}
+        d = {"rate_hz": float(self.rate_hz), "truth_cutoff_hz": float(self.truth_cutoff_hz),
+             "kalman_form": "predictor" if self.predictor else "current",
+             "cgvf_corner_hz": float(self.corner_hz), "designs": self.designs}
+        if self.kalman_detune is not None:
+            d["kalman_detune"] = float(self.kalman_detune)
+        if self.delay_samples:
+            d["delay_samples"] = int(self.delay_samples)
+        return d
 
 
 @dataclass(frozen=True)
@@ -246,41 +279,6 @@ class DiscreteController:
         return np.linalg.eigvals(self.P @ self.F)
 
 
-@dataclass(frozen=True)
-class PoleReport:
-    """A closed-loop pole outside (or on) the unit circle and the open-loop pole nearest to it."""
-
-    pole: complex
-    radius: float
-    freq_hz: float          # |angle| / (2 pi T)
-    nearest: str            # e.g. "truth mode 12 (3297.06 Hz, extensional/other)"
-    nearest_freq_hz: float
-
-    sigma: float = 0.0      # ln(radius) / T [1/s]: the growth rate
-
-    def describe(self) -> str:
-        return (f"closed-loop pole z = {self.pole.real:.6f}{self.pole.imag:+.6f}j, radius {self.radius:.6f} "
-                f"(angle = {self.freq_hz:.1f} Hz, growth rate ln|z|/T = {self.sigma:+.4g} 1/s), "
-                f"nearest open-loop pole: {self.nearest}")
-
-
-@dataclass(frozen=True)
-class StabilityCheck:
-    controller: str
-    plant: str               # "design" / "truth"
-    what: str                # what was checked
-    stable: bool
-    max_radius: float
-    unstable: tuple = ()     # PoleReport, worst first
-
-    def verdict(self) -> str:
-        if self.stable:
-            return f"{self.controller} with the {self.plant} plant: stable ({self.what}; max pole radius {self.max_radius:.6f})"
-        worst = self.unstable[0]
-        more = f" (+{len(self.unstable) - 1} more poles outside)" if len(self.unstable) > 1 else ""
-        return (f"{self.controller} with the {self.plant} plant: UNSTABLE ({self.what}): {worst.describe()}{more}")
-
-
 # --------------------------------------------------------------------------------------------------------------
 # Plants
 # --------------------------------------------------------------------------------------------------------------
@@ -292,8 +290,10 @@ def zoh_block(omega: float, zeta: float, b_act: float, f_tip: float, ts: float):
     return zoh(A, B, ts)
 
 
-def discrete_plant(mm: ModalModel, rate_hz: float, name: str, design_index=None) -> DiscretePlant:
-    """The exact ZOH of the modal model ``mm`` at ``rate_hz`` in the interleaved order."""
+def discrete_plant(mm: ModalModel, rate_hz: float, name: str, design_index=None, D=None) -> DiscretePlant:
+    """The exact ZOH of the modal model ``mm`` at ``rate_hz`` in the interleaved order; ``D`` (2, 2) the static
+    correction of the modes ``mm`` truncates (:func:`smartbeam.statics.static_correction`; None: zeros), acting
+    on the inputs held over the previous interval (module docstring)."""
     ts = 1.0 / rate_hz
     r = mm.n_modes
     Ab = np.empty((r, 2, 2))
@@ -304,9 +304,44 @@ def discrete_plant(mm: ModalModel, rate_hz: float, name: str, design_index=None)
     C[0, 0::2] = mm.c_sens
     C[1, 0::2] = mm.t_tip
     di = np.arange(r) if design_index is None else np.asarray(design_index, dtype=int)
-    return DiscretePlant(name=name, rate_hz=float(rate_hz), blocks_A=Ab, blocks_B=Bb, C=C, D=np.zeros((2, 2)),
+    Dm = np.zeros((2, 2)) if D is None else np.array(D, dtype=float).reshape(2, 2)
+    return DiscretePlant(name=name, rate_hz=float(rate_hz), blocks_A=Ab, blocks_B=Bb, C=C, D=Dm,
                          freq_hz=mm.frequencies_hz.copy(), zeta=mm.zeta.copy(), kinds=tuple(mm.kinds),
                          design_index=di, omega=mm.omega.copy())
+
+
+def static_gains(plant: DiscretePlant) -> np.ndarray:
+    """The static gains (2, 2) of a discrete plant, rows sensor [V], tip [m], columns phi_a [V], F [N]:
+    C (I - Ad)^-1 Bd + D, mode by mode (a constant input held for ever, so w_{k-1} = w)."""
+    G = plant.D.copy()
+    for i in range(plant.n_modes):
+        x = np.linalg.solve(np.eye(2) - plant.blocks_A[i], plant.blocks_B[i])
+        G += plant.C[:, 2 * i:2 * i + 2] @ x
+    return G
+
+
+def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True) -> DiscretePlant:
+    """The discrete truth plant of the BeamModel ``bm`` at ``opts``' rate and cut-off: every FE mode up to the
+    cut-off (:func:`truth_model`), statically corrected for the modes above it (``with_correction``).
+    ``damping`` replaces the damping ratios of its modes (one per truth mode; None: the design modes' ratios
+    and ``case.residual_damping`` for the others)."""
+    from .statics import static_correction
+
+    opts = opts.validate()
+    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
+    if damping is not None:
+        z = np.asarray(damping, dtype=float)
+        if z.shape != tmm.zeta.shape:
+            raise ValueError(f"damping has shape {z.shape}, the truth plant has {tmm.zeta.size} modes")
+        tmm = replace(tmm, zeta=z.copy())
+    D = static_correction(bm.fe, tmm) if with_correction else None
+    return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=D)
+
+
+def with_residual_damping(plant: DiscretePlant, mm: ModalModel, zeta: float) -> DiscretePlant:
+    """``plant`` (the ZOH of ``mm``) with every mode that is not a design mode at damping ratio ``zeta``."""
+    z = np.where(plant.design_index >= 0, plant.zeta, float(zeta))
+    return discrete_plant(replace(mm, zeta=z), plant.rate_hz, plant.name, design_index=plant.design_index, D=plant.D)
 
 
 def stacked_order(r: int) -> np.ndarray:
@@ -650,71 +685,145 @@ def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opt
 
 
 # --------------------------------------------------------------------------------------------------------------
-# Closed loops and checks
+# Robust designs (the shipped defaults): the statically corrected model, an estimator that carries the correction
 # --------------------------------------------------------------------------------------------------------------
 
-def closed_loop(plant: DiscretePlant, ctrl: DiscreteController):
-    """(A, B_F, C_out) of the linear loop (no saturation, law linear) with state [x; z] and outputs rows
-    tip [m], voltage [V], sensor [V] (module docstring)."""
-    Ad, Bd = plant.Ad, plant.Bd
-    Bu, BF = Bd[:, 0:1], Bd[:, 1:2]
-    Cy = plant.C[0:1]
-    F, G, H, J = ctrl.F, ctrl.G[:, None], ctrl.H[None, :], ctrl.J.reshape(1, 1)
-    P, Q, S = ctrl.P, ctrl.Q[:, None], ctrl.S[:, None]
-    D = H @ G + J
-    A = np.block([[Ad + Bu @ D @ Cy, Bu @ H @ F], [(P @ G + S + Q @ D) @ Cy, P @ F + Q @ H @ F]])
-    nz = ctrl.nz
-    B_F = np.vstack([BF, np.zeros((nz, 1))])
-    C_out = np.vstack([np.hstack([plant.C[1:2], np.zeros((1, nz))]), np.hstack([D @ Cy, H @ F]),
-                       np.hstack([Cy, np.zeros((1, nz))])])
-    return A, B_F, C_out
+# Sensor-noise factors the Kalman design tries, smallest first: the first that passes the gate ships (the
+# paper's noise figures are factor 1).  Raising the sensor-noise intensity slows the filter, which lowers the
+# controller's gain above the design band, where the truth plant differs from the design model.
+DETUNE_LADDER = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 70.0, 100.0, 200.0, 500.0, 1000.0)
 
 
-def _nearest(lam: complex, plant: DiscretePlant, ctrl: DiscreteController | None):
-    cands = []
-    for i, p in enumerate(plant.open_loop_poles()):
-        cands.append((p, plant.mode_label(i), float(plant.freq_hz[i])))
-    if ctrl is not None:
-        for p in ctrl.own_poles():
-            f = abs(np.angle(p)) / (2 * np.pi * plant.ts_s)
-            cands.append((p, f"{ctrl.id}'s own pole (z = {p.real:.4f}{p.imag:+.4f}j, {f:.1f} Hz)", f))
-    q = complex(lam.real, abs(lam.imag))
-    best = min(cands, key=lambda c: abs(q - complex(c[0].real, abs(c[0].imag))))
-    return best[1], best[2]
-
-
-def _report(lams, plant, ctrl) -> tuple:
+def corrected_kalman(ss, plant: DiscretePlant, cfg: StudyConfig, detune: float = 1.0):
+    """kalmd on the statically corrected design plant: (Phi, Gamma, Cm, du, M, Lp, info).  The measurement is
+    y_k = Cm x_k + du u_{k-1} + (the force's share, noise to the filter); the controller knows u_{k-1} (its
+    own applied voltage), so the innovation is y_k - Cm x^ - du u_{k-1}.  ``detune`` multiplies the sensor-noise
+    intensity (the robust tuning, :data:`DETUNE_LADDER`).  The force's feedthrough D[0, 1] F_{k-1} correlates
+    the measurement with the plant noise of the previous interval; the filter ignores that correlation (it
+    is 1e-3 of the sensor's response to the force on the paper's beam), a small loss of optimality, not of
+    robustness."""
     ts = plant.ts_s
-    out = []
-    for lam in sorted(lams, key=lambda l: -abs(l)):
-        if lam.imag < -1e-12 * abs(lam):
-            continue
-        lab, f = _nearest(lam, plant, ctrl)
-        out.append(PoleReport(pole=complex(lam), radius=float(abs(lam)),
-                              freq_hz=float(abs(np.angle(lam)) / (2 * np.pi * ts)), nearest=lab, nearest_freq_hz=f,
-                              sigma=float(np.log(abs(lam)) / ts)))
-    return tuple(out)
+    Phi, Gam, _, Cd = design_matrices(plant)
+    Cm = Cd[0:1]
+    W = cfg.plant_noise * (ss.B_u @ ss.B_u.T)
+    Wd = map_noise(ss.A, W, ts)
+    Vd = np.array([[detune * cfg.sensor_noise / ts]])
+    M, Lp, Pp = dkalman(Phi, Cm, Wd, Vd, plant.omega)
+    info = {"Wd": Wd, "Vd": Vd, "Pp": Pp, "M": M, "Lp": Lp, "detune": float(detune),
+            "kalman_residual": kalman_residual(Phi, Cm, Wd, Vd, Pp)}
+    return Phi, Gam, Cm, float(plant.D[0, 0]), M, Lp, info
 
 
-def check(plant: DiscretePlant, ctrl: DiscreteController) -> StabilityCheck:
-    """Stability of ``ctrl`` with ``plant``: the closed loop for a linear law, the linear part for the sign law."""
-    if ctrl.law == LAW_LINEAR:
-        lam = np.linalg.eigvals(closed_loop(plant, ctrl)[0])
-        what = "closed loop, unsaturated"
+def corrected_estimator_form(Phi, Gam, Cm, du: float, M, Lp, K_row, predictor: bool) -> dict:
+    """The contract's arrays of u = K_row x^ with the estimator of :func:`corrected_kalman`; the state is
+    z = [x^ (2r); u_{k-1}] (the last entry the applied voltage of the previous step, Q's last entry 1).
+
+    Current estimator: zc = [x^ + M (y - Cm x^ - du u_prev); u_prev], u = K_row x^c,
+    z+ = [Phi x^c + Gamma u_sat; u_sat].  Predictor: u = K_row x^,
+    z+ = [Phi x^ + Gamma u_sat + Lp (y - Cm x^ - du u_prev); u_sat]."""
+    n = Phi.shape[0]
+    m = n + 1
+    H = np.zeros(m)
+    H[:n] = K_row
+    P = np.zeros((m, m))
+    Q = np.zeros(m)
+    Q[:n], Q[n] = Gam[:, 0], 1.0
+    S = np.zeros(m)
+    F = np.eye(m)
+    G = np.zeros(m)
+    if predictor:
+        P[:n, :n] = Phi - Lp @ Cm
+        P[:n, n] = -Lp[:, 0] * du
+        S[:n] = Lp[:, 0]
     else:
-        # The sign law: u_sat is a bounded input; the linear parts are the damped plant and the controller's
-        # own recursion z -> P F z, checked here.
-        lam = np.concatenate([ctrl.own_poles(), np.concatenate([np.linalg.eigvals(b) for b in plant.blocks_A])])
-        what = "sign law: linear parts only (controller's own recursion P F and the open-loop plant)"
-    rad = np.abs(lam)
-    bad = lam[rad >= 1.0]
-    return StabilityCheck(controller=ctrl.id, plant=plant.name, what=what, stable=bool(bad.size == 0),
-                          max_radius=float(rad.max()), unstable=_report(bad, plant, ctrl) if bad.size else ())
+        F[:n, :n] = np.eye(n) - M @ Cm
+        F[:n, n] = -M[:, 0] * du
+        G[:n] = M[:, 0]
+        P[:n, :n] = Phi
+    return dict(F=F, G=G, H=H, J=np.zeros(1), P=P, Q=Q, S=S)
 
+
+def corrected_lqr_gain(ss, ctrl: LinearController, plant: DiscretePlant, params: dict):
+    """lqrd of the regulator of ``ctrl`` on the corrected model: LQR-y weights the corrected sensor voltage
+    phi_s = c' eta + du phi_a (cost q1 phi_s^2 = x'C'q1 C x + 2 x'C'q1 du u + q1 du^2 u^2) and the modal
+    sensor velocity c' eta' (the quasi-static share of phi_s' needs u', which no state feedback weights);
+    LQR-x's state weighting is unchanged.  Returns (K, info)."""
+    ts = plant.ts_s
+    R = float(ctrl.weights["R"])
+    du = float(plant.D[0, 0])
+    Q = np.asarray(ctrl.weights["Q"], dtype=float)
+    N = np.zeros((ss.n_states, 1))
+    Rm = np.array([[R]])
+    if ctrl.name.startswith("LQG-y"):
+        q1 = float(params["LQR-y"]["qy"][0])
+        cs = ss.C[0:1]
+        N = cs.T * (q1 * du)
+        Rm = np.array([[R + q1 * du * du]])
+    Qd, Rd, Nd = map_cost(ss.A, ss.B_phi, Q, Rm, ts, N)
+    Phi, Gam, _, _ = design_matrices(plant)
+    K, X = dlqr(Phi, Gam, Qd, Rd, Nd, plant.omega)
+    return K, {"K": K, "X": X, "Qd": Qd, "Rd": Rd, "Nd": Nd, "lqr_residual": lqr_residual(Phi, Gam, Qd, Rd, Nd, X)}
+
+
+def robust_controller(ss, name: str, K_row, plant: DiscretePlant, cfg: StudyConfig, opts: Options, cid: str,
+                      scenario: str, y_max: float, detune: float, extra_desc=(), info=None) -> DiscreteController:
+    """A linear controller u = K_row x^ on the corrected estimator at sensor-noise factor ``detune``."""
+    Phi, Gam, Cm, du, M, Lp, kinfo = corrected_kalman(ss, plant, cfg, detune)
+    form = corrected_estimator_form(Phi, Gam, Cm, du, M, Lp, np.asarray(K_row, dtype=float), opts.predictor)
+    kind = "predictor x[k+1|k]" if opts.predictor else "current estimator x[k|k]"
+    desc = (f"{name}, scenario {scenario}: the shipped robust design at {plant.rate_hz:g} Hz on the statically "
+            f"corrected {plant.n_modes}-mode model (feedthrough {du:.6g} V/V of the truncated modes on the "
+            f"previous sample's voltage).",
+            f"Kalman filter ({kind}) carrying the correction, sensor-noise intensity {detune:g} x the case's "
+            f"{cfg.sensor_noise:g} V^2 s (the smallest factor of the ladder that passes the margin gate).",
+            "State: [eta_1..eta_r, eta_1'..eta_r' (mass-normalised modal coordinates), u_{k-1} [V]].") + tuple(extra_desc)
+    inf = {**kinfo, **(info or {}), "form": "predictor" if opts.predictor else "current", "design": "robust",
+           "K_row": np.asarray(K_row, dtype=float)}
+    return DiscreteController(id=cid, name=name, scenario=scenario, rate_hz=plant.rate_hz, law=LAW_LINEAR,
+                              amplitude_v=0.0, on_start_step=0, on_stop_step=-1, u_max_v=cfg.voltage_limit,
+                              y_max_v=y_max, description=desc, info=inf, **form)
+
+
+def estimator_cgvf_row(ss, gain: float) -> np.ndarray:
+    """K_row of CGVF on the estimated sensor velocity: u = -s G c' eta^' (paper Eq. 15 with phi_s' estimated)."""
+    r = ss.omega.size
+    row = np.zeros(2 * r)
+    row[r:] = -actuation_sign(ss) * gain * ss.C[1, r:]
+    return row
+
+
+def robust_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opts: Options, cid: str,
+                scenario: str, y_max: float, detune: float) -> DiscreteController:
+    """CAVF on the first-mode velocity of the corrected estimator (the sign law, its window as the paper's)."""
+    ts = plant.ts_s
+    start, stop = _window(d.t_on, d.t_off, ts)
+    r = plant.n_modes
+    Phi, Gam, Cm, du, M, Lp, kinfo = corrected_kalman(ss, plant, cfg, detune)
+    row = np.zeros(2 * r)
+    row[r] = -d.sign * d.C_v[0, r]
+    form = corrected_estimator_form(Phi, Gam, Cm, du, M, Lp, row, opts.predictor)
+    window = f"steps {start} <= k < " + ("forever" if stop == -1 else f"{stop}")
+    desc = (f"CAVF, scenario {scenario}: u = A sign(v), A = {d.amplitude:g} V, on for {window} "
+            f"(t in [{d.t_on:g}, {d.t_off:g}) s), outside u = 0 V.",
+            f"v = -s c_1 eta_1' from the statically corrected Kalman filter ("
+            + ("predictor" if opts.predictor else "current estimator") + f" form, sensor-noise factor {detune:g}); "
+            f"s = {d.sign:+g}.")
+    info = {"velocity_source": "estimator", **kinfo, "form": "predictor" if opts.predictor else "current",
+            "design": "robust"}
+    return DiscreteController(id=cid, name="CAVF", scenario=scenario, rate_hz=plant.rate_hz, law=LAW_SIGN,
+                              amplitude_v=float(d.amplitude), on_start_step=start, on_stop_step=stop,
+                              u_max_v=cfg.voltage_limit, y_max_v=y_max, description=desc, info=info, **form)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Stationary figures
+# --------------------------------------------------------------------------------------------------------------
 
 def stationary_std(plant: DiscretePlant, ctrl: DiscreteController, hold: int, force_variance: float):
     """Stationary std of (tip [m], voltage [V], sensor [V]) of the linear discrete loop driven by a tip force
     held over ``hold`` steps (variance per held sample), averaged over the steps of a hold interval."""
+    from .margins import closed_loop
+
     A, B, C = closed_loop(plant, ctrl)
     W = np.array([[force_variance]])
     X, subs = held_noise_state_covariance(A, B, hold, W)
@@ -741,6 +850,14 @@ class DiscreteSet:
     sensor_range: dict           # how Y_MAX was chosen
     continuous_truth: dict = field(default_factory=dict)   # id -> max Re s of the continuous design with the
                                                            # continuous truth plant [1/s] (linear designs only)
+    initial_force_n: float = 0.0  # the tip force that holds the initial field, released at t = 0 [N]
+    truth_modal: ModalModel | None = None                  # the truth plant's modal model (re-damping, reports)
+    gates: dict = field(default_factory=dict)              # id -> margins.GateResult on the truth plant
+    paper: dict = field(default_factory=dict)              # id -> the paper's design discretised (robust sets)
+
+    def truth_at(self, zeta: float) -> DiscretePlant:
+        """The truth plant with residual damping ``zeta`` (the design modes keep theirs)."""
+        return with_residual_damping(self.truth, self.truth_modal, zeta)
 
 
 def _round_up_125(x: float) -> float:
@@ -751,7 +868,7 @@ def _round_up_125(x: float) -> float:
     return float(10.0 ** (e + 1))
 
 
-def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig) -> dict:
+def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, initial_force_n: float = 0.0) -> dict:
     """Y_MAX [V]: ten times the largest sensor voltage of the open-loop scenarios and of a full actuator
     reversal, rounded up to 1-2-5, all on the truth plant:
 
@@ -762,7 +879,7 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig) -
 
     The margin of ten leaves room for the closed loops' own transients (a sign law pumping the residual modes)
     while a diverging loop or a broken sensor line still trips the range check."""
-    y0 = abs(float(truth.C[0] @ x0_truth))
+    y0 = abs(float(truth.C[0] @ x0_truth + truth.D[0, 1] * initial_force_n))
     hold = int(round(cfg.noise_hold * truth.rate_hz))
     X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
     s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
@@ -770,36 +887,79 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig) -
     A, B = truth.blocks_A, truth.blocks_B[:, :, 0] * (2.0 * cfg.voltage_limit)
     q = np.zeros((truth.n_modes, 2))
     peak = 0.0
-    for _ in range(n):
-        peak = max(peak, abs(float(truth.C[0, 0::2] @ q[:, 0] + truth.C[0, 1::2] @ q[:, 1])))
+    du = truth.D[0, 0] * 2.0 * cfg.voltage_limit      # the feedthrough sees the step from the next sample on
+    for k in range(n):
+        peak = max(peak, abs(float(truth.C[0, 0::2] @ q[:, 0] + truth.C[0, 1::2] @ q[:, 1]) + (du if k else 0.0)))
         q = np.einsum("mij,mj->mi", A, q) + B
     worst = max(y0, 4.0 * s_open, peak)
     return {"initial_field_v": y0, "white_noise_open_4std_v": 4.0 * s_open, "reversal_peak_v": peak,
             "largest_v": worst, "y_max_v": _round_up_125(10.0 * worst)}
 
 
-def continuous_truth_growth(ss_truth, ctrl) -> float | None:
+def continuous_truth_growth(ss_truth, ctrl, d_su: float = 0.0) -> float | None:
     """The largest real part [1/s] of the poles of the *continuous* design ``ctrl`` closed around the continuous
-    truth plant ``ss_truth`` (a StateSpace): > 0 means the spillover is the design's, not the discretisation's.
-    None for CAVF (not linear)."""
-    from .closedloop import linear_loop
+    truth plant ``ss_truth`` (a StateSpace) whose sensor voltage carries the static correction
+    phi_s = c x + d_su phi_a: > 0 means the instability is the design's, not the discretisation's.  None for
+    CAVF (not linear).
 
+    LQG (z = phi_s): [x; x_c]' = [[A, B C_c], [B_c c, A_c + B_c d C_c]] [x; x_c].  CGVF (u = -s G phi_s',
+    phi_s' = c A x + d u' since c B = 0): s G d u' = -u - s G c A x, one more state; with d = 0,
+    x' = (A - s G B c A) x."""
     if not isinstance(ctrl, LinearController):
         return None
+    A, b, c = ss_truth.A, ss_truth.B_phi, ss_truth.C[0:1]
     rows = ctrl.C_z.shape[0]
-    if ctrl.n_states == 0 and rows == 2:          # CGVF: [phi_s, phi_s']
-        Cz = ss_truth.C
+    if ctrl.n_states == 0 and rows == 2:          # CGVF: u = D_c[0, 1] phi_s'
+        g = float(ctrl.D_c[0, 1])                 # -s G
+        if d_su == 0.0:
+            Acl = A + g * b @ c @ A
+        else:
+            Acl = np.block([[A, b], [-(c @ A) / d_su, np.array([[1.0 / (g * d_su)]])]])
     elif rows == 1:                               # LQG: phi_s
-        Cz = ss_truth.C[0:1]
+        Ac, Bc, Cc = ctrl.A_c, ctrl.B_c, ctrl.C_c
+        Acl = np.block([[A, b @ Cc], [Bc @ c, Ac + Bc @ Cc * d_su]])
     else:
         return None
-    loop = linear_loop(ss_truth, replace(ctrl, C_z=Cz))
-    return float(np.max(loop.eigenvalues().real))
+    return float(np.max(np.linalg.eigvals(Acl).real))
+
+
+def _paper_controller(bm, c, name, design, cfg, opts, cid, scenario, y_max):
+    if name.startswith("LQG"):
+        return discrete_lqg(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+    if name == "CGVF":
+        return discrete_cgvf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+    return discrete_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+
+
+def _robust_controller(bm, c, name, design, cfg, opts, cid, scenario, y_max, params, detune):
+    if name.startswith("LQG"):
+        K, linfo = corrected_lqr_gain(bm.ss, c, design, params)
+        return robust_controller(bm.ss, name, -K[0], design, cfg, opts, cid, scenario, y_max, detune,
+                                 info={**linfo, "K_continuous": np.asarray(c.K)})
+    if name == "CGVF":
+        gain = float(c.weights["G"])
+        return robust_controller(
+            bm.ss, "CGVF", estimator_cgvf_row(bm.ss, gain), design, cfg, opts, cid, scenario, y_max, detune,
+            extra_desc=(f"CGVF on the estimated sensor velocity: u = -s G c' eta^', G = {gain:g} V/(V/s), "
+                        f"s = {actuation_sign(bm.ss):+g} (the paper's differentiated sensor is unstable on the real "
+                        "beam: its 3297 Hz extensional mode is anti-collocated).",),
+            info={"gain": gain, "velocity_source": "estimator"})
+    if c.filter != "ideal":
+        # a band-pass on the sensor: no estimator to correct; the paper's discretisation
+        return discrete_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+    return robust_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max, detune)
 
 
 def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> DiscreteSet:
-    """Every discrete design of ``ids`` (controller ids), both plants, and their checks."""
-    from .statics import static_tip_force_shape
+    """Every discrete design of ``ids`` (controller ids), both plants, their checks and their gate results.
+
+    ``opts.designs == "robust"`` (default): the shipped designs on the statically corrected model, each
+    estimator at the smallest sensor-noise factor of :data:`DETUNE_LADDER` whose loop passes the margin gate on
+    the truth plant (or at ``opts.kalman_detune``); the paper's designs, discretised, are kept beside them in
+    ``paper`` for the reports.  ``"paper"``: the paper's designs only (lqrd/kalmd of the continuous ones, CGVF on
+    the differentiated sensor)."""
+    from . import margins as Mg
+    from .statics import static_correction, static_tip_force_shape
 
     opts = opts.validate()
     if not bm.case.residual_damping > 0:
@@ -813,23 +973,35 @@ def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> Discr
     unknown = [i for i in ids if i not in CONTROLLER_IDS]
     if unknown:
         raise OptionError("--controllers", ",".join(unknown), f"unknown; allowed: {', '.join(CONTROLLER_IDS)}")
-    design = discrete_plant(bm.modal, opts.rate_hz, "design")
+    # The design plant is the model the designs are made on: the statically corrected one for the robust designs,
+    # the paper's own (uncorrected) 4-mode model for the paper's designs.
+    design = discrete_plant(bm.modal, opts.rate_hz, "design",
+                            D=static_correction(bm.fe, bm.modal) if opts.designs == "robust" else None)
     tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
-    truth = discrete_plant(tmm, opts.rate_hz, "truth", design_index=index)
-    q, _ = static_tip_force_shape(bm.fe, cfg.initial_tip)
+    truth = discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=static_correction(bm.fe, tmm))
+    q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)
     Mq = bm.fe.M @ q
     x0t = np.zeros(truth.nx)
     x0t[0::2] = tmm.shapes.T @ Mq
     x0t[2 * np.flatnonzero(index >= 0)] = bm.modal.shapes.T @ Mq    # design modes: exactly the study's projection
     x0d = np.zeros(design.nx)
     x0d[0::2] = bm.modal.shapes.T @ Mq
-    rng = sensor_range(truth, x0t, cfg)
+    rng = sensor_range(truth, x0t, cfg, f0)
     y_max = rng["y_max_v"]
 
     from .statespace import state_space
 
     ss_truth = state_space(tmm)
-    ctrls, checks, cont = {}, {}, {}
+    plants = {}
+
+    def truth_at(z):
+        if z not in plants:
+            plants[z] = with_residual_damping(truth, tmm, z)
+        return plants[z]
+
+    paper_design = discrete_plant(bm.modal, opts.rate_hz, "design")
+    zeta_case = float(bm.case.residual_damping)
+    ctrls, checks, cont, gates, paper = {}, {}, {}, {}, {}
     designs = {}
     for cid in CONTROLLER_IDS:
         if cid not in ids:
@@ -838,33 +1010,49 @@ def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> Discr
         if scenario not in designs:
             designs[scenario] = design_scenario(bm.ss, cfg.designs[scenario], cfg)
         c = designs[scenario][name]
-        if name.startswith("LQG"):
-            dc = discrete_lqg(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
-        elif name == "CGVF":
-            dc = discrete_cgvf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+        pc = _paper_controller(bm, c, name, design if opts.designs == "paper" else paper_design, cfg, opts, cid,
+                               scenario, y_max)
+        if opts.designs == "paper":
+            dc = pc
+            g = Mg.gate(truth_at, dc, zeta_case, delay_samples=opts.delay_samples)
         else:
-            dc = discrete_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+            paper[cid] = pc
+            ladder = DETUNE_LADDER if opts.kalman_detune is None else (float(opts.kalman_detune),)
+            for detune in ladder:
+                dc = _robust_controller(bm, c, name, design, cfg, opts, cid, scenario, y_max,
+                                        cfg.designs[scenario], detune)
+                g = Mg.gate(truth_at, dc, zeta_case, delay_samples=opts.delay_samples)
+                if g.passed:
+                    break
         ctrls[cid] = dc
-        checks[cid] = (check(design, dc), check(truth, dc))
-        g = continuous_truth_growth(ss_truth, c)
-        if g is not None:
-            cont[cid] = g
+        gates[cid] = g
+        checks[cid] = (Mg.check(design, dc), Mg.check(truth, dc, opts.delay_samples))
+        gc = continuous_truth_growth(ss_truth, c, float(truth.D[0, 0]))
+        if gc is not None:
+            cont[cid] = gc
     return DiscreteSet(options=opts, design=design, truth=truth, controllers=ctrls, checks=checks, x0_truth=x0t,
-                       x0_design=x0d, initial_tip_m=float(truth.C[1] @ x0t),
+                       x0_design=x0d, initial_tip_m=float(truth.C[1] @ x0t + truth.D[1, 1] * f0),
                        noise_std_n=math.sqrt(cfg.noise_variance), noise_hold_steps=int(round(hold)),
-                       sensor_range=rng, continuous_truth=cont)
+                       sensor_range=rng, continuous_truth=cont, initial_force_n=float(f0), truth_modal=tmm,
+                       gates=gates, paper=paper)
 
 
-def enforce(dset: DiscreteSet, allow_spillover: bool = False) -> None:
-    """Raise :class:`StabilityError` for a loop unstable with the design plant (always) or with the truth plant
-    (unless ``allow_spillover``)."""
+def enforce(dset: DiscreteSet, override_gate: bool = False) -> None:
+    """Raise :class:`~smartbeam.margins.StabilityError` for a loop unstable with the design plant (always) or
+    below the margin gate on the truth plant (unless ``override_gate``), naming the margin that fails, by how
+    much and where."""
+    from .margins import StabilityError
+
     bad_design = [d for d, _ in dset.checks.values() if not d.stable]
     if bad_design:
         raise StabilityError(f"refused: unstable with the design plant (the {dset.design.n_modes}-mode model):\n" +
                              "\n".join("  - " + c.verdict() for c in bad_design), bad_design)
-    bad_truth = [t for _, t in dset.checks.values() if not t.stable]
-    if bad_truth and not allow_spillover:
+    bad = [g for g in dset.gates.values() if not g.passed]
+    if bad and not override_gate:
         raise StabilityError(
-            "refused: spillover, unstable with the truth plant (every FE mode below "
-            f"{dset.options.truth_cutoff_hz:g} Hz); pass --allow-spillover to generate anyway:\n" +
-            "\n".join("  - " + c.verdict() for c in bad_truth), bad_truth)
+            "refused: below the margin gate on the truth plant (every FE mode below "
+            f"{dset.options.truth_cutoff_hz:g} Hz, statically corrected; gate: disk margin alpha >= "
+            f"{bad[0].spec.min_disk_alpha:g}, delay margin >= {bad[0].spec.min_delay_samples:g} samples, stable for "
+            f"residual damping {min(bad[0].spec.damping):g} to {max(bad[0].spec.damping):g}); pass --override-gate "
+            "to generate anyway (the headers then say so):\n" +
+            "\n".join(f"  - {g.controller}: " + "; ".join(g.failures) for g in bad), bad)

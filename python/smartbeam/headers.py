@@ -32,7 +32,7 @@ class HeaderMeta:
     input_hash: str
     command: str
     inputs: tuple = ()          # lines describing the inputs (case, options)
-    allow_spillover: bool = False
+    override_gate: bool = False  # written with --override-gate (a loop below the margin gate)
 
 
 def c_double(x) -> str:
@@ -120,7 +120,18 @@ def _check_lines(checks) -> list:
     return out
 
 
-def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), plant_notes=()) -> str:
+def _gate_lines(gate) -> list:
+    """The margin gate's verdict (smartbeam.margins.GateResult) for the banner."""
+    sp = gate.spec
+    out = [f"Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= {sp.min_disk_alpha:g}, "
+           f"delay margin >= {sp.min_delay_samples:g} samples, stable for residual damping {min(sp.damping):g} to "
+           f"{max(sp.damping):g}): {'PASSED' if gate.passed else 'FAILED'}.",
+           "  " + gate.summary()]
+    out += [f"  FAILS: {f}" for f in gate.failures]
+    return out
+
+
+def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), plant_notes=(), gate=None) -> str:
     """The text of ``smartbeam_<id>.h``."""
     fname = f"smartbeam_{ctrl.id}.h"
     P = "SB_" + ctrl.id.upper()
@@ -138,8 +149,11 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     if checks:
         body.append(f"Stability checks at {ctrl.rate_hz:g} Hz:")
         body += _check_lines(checks)
-        if any(not c.stable for c in checks):
-            body.append("  Generated with --allow-spillover: this loop is NOT stable with the truth plant.")
+        if gate is not None:
+            body += ["  " + ln for ln in _gate_lines(gate)]
+            if not gate.passed:
+                body.append("  Generated with --override-gate: this loop does NOT meet the margin gate on the truth "
+                            "plant. Do not run it on a real beam.")
         body += [f"  {ln}" for ln in plant_notes]
         body.append("")
     body += ["Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output, "

@@ -51,3 +51,31 @@ def static_tip_force_shape(fe: FEModel, tip_displacement: float) -> tuple[np.nda
     q = spla.splu(fe.K.tocsc()).solve(e)
     F = tip_displacement / (e @ q)
     return q * F, float(F)
+
+
+def fe_static_gains(fe: FEModel) -> np.ndarray:
+    """The full FE model's static gains, shape (2, 2): rows sensor voltage [V], tip displacement [m]; columns
+    actuator voltage phi_a [V], tip force F [N] (sensor open-circuit, conventions of :mod:`smartbeam.assembly`)."""
+    lu = spla.splu(fe.K.tocsc())
+    e = fe.force_vector()
+    q_v = lu.solve(-fe.electrode("actuator").g)
+    q_f = lu.solve(e)
+    c = fe.electrode("sensor").c
+    return np.array([[c @ q_v, c @ q_f], [e @ q_v, e @ q_f]], dtype=float)
+
+
+def modal_static_gains(mm: ModalModel) -> np.ndarray:
+    """The static gains of the truncated modal model ``mm`` (same layout as :func:`fe_static_gains`): the sum
+    over its modes of each mode's static contribution, [c_i, t_i]^T [-b_i, f_i] / omega_i^2."""
+    out = np.vstack([mm.c_sens, mm.t_tip]) / mm.omega ** 2
+    inp = np.vstack([-mm.b_act, mm.f_tip])
+    return out @ inp.T
+
+
+def static_correction(fe: FEModel, mm: ModalModel) -> np.ndarray:
+    """The static correction of the modes that ``mm`` truncates (the feedthrough term of a truncated modal model;
+    Moheimani & Fleming 2006, Clark, Saunders & Gibbs 1998): D = G_FE(0) - sum over the retained modes of their
+    static contribution, for every input/output pair, shape (2, 2) as :func:`fe_static_gains`.  The modes above
+    the cut-off respond quasi-statically in the band of interest, so their whole contribution is this constant;
+    with it the modal model's static gains are the FE static solve's, whatever the cut-off."""
+    return fe_static_gains(fe) - modal_static_gains(mm)

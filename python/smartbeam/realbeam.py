@@ -1,0 +1,247 @@
+"""The controllers on the real beam: the paper's designs and the shipped (robust) ones judged on the truth plant.
+
+The study (smartbeam.study) reproduces the paper: its designs on its 4-mode model, in continuous time.  This
+module asks what those designs, and the ones smartbeam ships, do on the beam as built: the discrete loop at the
+firmware's rate, closed around the truth plant (every FE mode up to the cut-off, statically corrected for the
+rest; smartbeam.discretise).  Everything is plain data for smartbeam.report_realbeam to tabulate and draw:
+
+* per controller and scenario, the paper's design and the shipped one: verdict and margins on the truth plant
+  (smartbeam.margins), their performance on the (corrected) design plant and on the truth plant -- tip std
+  under the white-noise force (exact, from the held-noise Lyapunov equation), 5 % settling time and peak voltage
+  of the initial field (unsaturated, as the study) -- and the shipped design's figures against the study's;
+* the static actuator-to-sensor coupling by truth cut-off (5, 10, 20 kHz), without and with the correction,
+  against the FE static solve, and the shipped designs' margins at each cut-off;
+* CGVF on the differentiated sensor: its largest stable gain on the truth plant, continuous (ideal derivative)
+  and discrete (the paper's design discretised), against G of the case;
+* the effect of a computation delay (1 and 2 samples) on each shipped design's margins, and of ADC/DAC
+  quantisation on the tip std (the quantisers are unit gains with a white rounding noise of LSB^2/12: they
+  do not move the margins of a linear design, they add a noise floor);
+* loop gains at the actuator for the plot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from . import margins as Mg
+from .discretise import (CONTROLLER_IDS, ID_PARTS, LAW_LINEAR, DiscreteSet, Options, continuous_truth_growth,
+                         discrete_plant, static_gains, truth_model)
+from .lti import held_noise_output_covariance, held_noise_state_covariance
+from .metrics import settling_time
+
+CUTOFFS_HZ = (5_000.0, 10_000.0, 20_000.0)
+DELAYS = (1, 2)
+QUANT_BITS = 12
+SETTLING_RECORD_S = 5.0
+
+
+def _truth_at_cutoff(bm, opts: Options, cutoff_hz: float, corrected: bool):
+    from .statics import static_correction
+
+    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, cutoff_hz)
+    D = static_correction(bm.fe, tmm) if corrected else None
+    return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=D), tmm
+
+
+def initial_response(plant, ctrl, x0: np.ndarray, f0: float, n_steps: int):
+    """(tip [m], voltage [V]) of the unsaturated linear loop released from the initial field: plant state x0,
+    held input w_{-1} = [0, f0] (smartbeam.discretise's sampling order), controller state Z0 y_0."""
+    A, _, C = Mg.closed_loop(plant, ctrl)
+    n_p = A.shape[0] - ctrl.nz
+    xs = np.zeros(A.shape[0])
+    xs[:plant.nx] = x0
+    if np.any(plant.D != 0.0):
+        xs[plant.nx + 1] = f0
+    y0 = float(plant.C[0] @ x0 + plant.D[0, 1] * f0)
+    xs[n_p:] = ctrl.z0 * y0
+    out = np.empty((n_steps, 2))
+    Ct = C[:2]
+    for k in range(n_steps):
+        out[k] = Ct @ xs
+        xs = A @ xs
+    return out[:, 0], out[:, 1]
+
+
+def tip_std(plant, ctrl, hold: int, variance: float) -> tuple:
+    """Stationary std of (tip [m], voltage [V]) under the held white-noise tip force (exact)."""
+    A, B, C = Mg.closed_loop(plant, ctrl)
+    W = np.array([[variance]])
+    X, subs = held_noise_state_covariance(A, B, hold, W)
+    Y = held_noise_output_covariance(X, subs, C, np.zeros((C.shape[0], 1)), W)
+    s = np.sqrt(np.diag(Y))
+    return float(s[0]), float(s[1])
+
+
+def quantisation_tip_std(plant, ctrl, hold: int, variance: float, adc_lsb: float, dac_lsb: float) -> float:
+    """Tip std [m] with the white rounding noises of an ADC (LSB ``adc_lsb`` [V], on the sensor sample) and a
+    DAC (``dac_lsb`` [V], on the applied voltage) added to the force's response: each a white sequence of
+    variance LSB^2/12, independent of the signal (the usual model for a quantiser whose input moves by many
+    LSBs between samples)."""
+    A, B, C = Mg.closed_loop(plant, ctrl)
+    Ap, Bp, Cp = Mg.plant_matrices(plant)
+    Ak, Bk, Ck, Dk = Mg.controller_matrices(ctrl)
+    n_p = Ap.shape[0]
+    # ADC noise enters where the controller reads y: through Bk (state) and Dk (voltage -> plant input)
+    b_adc = np.concatenate([Bp[:, 0] * Dk[0, 0], Bk[:, 0]])[:, None]
+    b_dac = np.concatenate([Bp[:, 0], np.zeros(Ak.shape[0])])[:, None]
+    base = tip_std(plant, ctrl, hold, variance)[0] ** 2
+    ct = C[0:1]
+    from scipy.linalg import solve_discrete_lyapunov
+
+    extra = 0.0
+    for b, lsb in ((b_adc, adc_lsb), (b_dac, dac_lsb)):
+        X = solve_discrete_lyapunov(A, b @ b.T * (lsb * lsb / 12.0))
+        extra += (ct @ X @ ct.T).item()
+    del n_p
+    return math.sqrt(base + extra)
+
+
+def _perf(plant, ctrl, x0, f0, dset: DiscreteSet, cfg, n_settle: int) -> dict:
+    if not Mg.is_stable(plant, ctrl):
+        return {"stable": False}
+    t = np.arange(n_settle) * plant.ts_s
+    tip, u = initial_response(plant, ctrl, x0, f0, n_settle)
+    s_tip, s_u = tip_std(plant, ctrl, dset.noise_hold_steps, cfg.noise_variance)
+    return {"stable": True, "settling_5pct_s": settling_time(t, tip, 0.05), "peak_voltage_v": float(np.max(np.abs(u))),
+            "tip_std_mm": s_tip * 1e3, "voltage_std_v": s_u}
+
+
+def largest_stable_gain(stable_at, g_lo: float = 1e-8, g_hi: float = 10.0, points: int = 64) -> float:
+    """The largest G of [g_lo, g_hi] below which ``stable_at(G)`` holds all the way from g_lo (a log scan, then
+    bisection to 1e-4 relative); g_hi if it never fails, 0 if it fails at g_lo."""
+    gs = np.geomspace(g_lo, g_hi, points)
+    if not stable_at(gs[0]):
+        return 0.0
+    prev = gs[0]
+    for g in gs[1:]:
+        if not stable_at(g):
+            lo, hi = prev, g
+            while hi / lo - 1.0 > 1e-4:
+                mid = math.sqrt(lo * hi)
+                lo, hi = (mid, hi) if stable_at(mid) else (lo, mid)
+            return float(lo)
+        prev = g
+    return float(g_hi)
+
+
+def continuous_cgvf_stable(ss_truth, d_su: float, gain: float) -> bool:
+    """Whether the paper's ideal CGVF, u = -s G phi_s', is stable on the continuous truth plant whose sensor
+    carries the static correction d_su (smartbeam.discretise.continuous_truth_growth)."""
+    from .designs import cgvf
+
+    return continuous_truth_growth(ss_truth, cgvf(ss_truth, gain), d_su) < 0.0
+
+
+def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, progress=None) -> dict:
+    """Everything of the module docstring for the robust set ``dset`` (smartbeam.discretise, designs "robust"),
+    as JSON-ready plain data.  ``study_metrics``: the continuous study's metrics by loop name (StudyResult
+    .metrics) for the shipped designs' comparison; None leaves that column out."""
+    from .statespace import state_space
+    from .statics import fe_static_gains, modal_static_gains
+
+    opts = dset.options
+    n_settle = int(round(SETTLING_RECORD_S * opts.rate_hz))
+    f0 = dset.initial_force_n
+    rows = []
+    for cid in CONTROLLER_IDS:
+        if cid not in dset.controllers:
+            continue
+        name, scenario = ID_PARTS[cid]
+        for kind, ctrl in (("paper", dset.paper.get(cid)), ("shipped", dset.controllers[cid])):
+            if ctrl is None:
+                continue
+            row = {"id": cid, "controller": name, "scenario": scenario, "design": kind,
+                   "detune": ctrl.info.get("detune"), "nz": ctrl.nz}
+            if ctrl.law == LAW_LINEAR:
+                m = Mg.loop_margins(dset.truth, ctrl)
+                row["truth"] = m.as_dict()
+                row["design_plant"] = _perf(dset.design, ctrl, dset.x0_design, f0, dset, cfg, n_settle)
+                row["truth_perf"] = _perf(dset.truth, ctrl, dset.x0_truth, f0, dset, cfg, n_settle)
+                if kind == "shipped":
+                    row["delay"] = {str(N): Mg.loop_margins(dset.truth, ctrl, N).as_dict() for N in DELAYS}
+                    adc = 2.0 * ctrl.y_max_v / 2 ** QUANT_BITS
+                    dac = 2.0 * ctrl.u_max_v / 2 ** QUANT_BITS
+                    if row["truth_perf"]["stable"]:
+                        row["quantisation"] = {
+                            "bits": QUANT_BITS, "adc_lsb_v": adc, "dac_lsb_v": dac,
+                            "tip_std_mm": quantisation_tip_std(dset.truth, ctrl, dset.noise_hold_steps,
+                                                               cfg.noise_variance, adc, dac) * 1e3}
+            else:
+                chk = Mg.check(dset.truth, ctrl)
+                row["truth"] = {"stable": chk.stable, "linear_parts_only": True, "max_radius": chk.max_radius}
+            if kind == "shipped" and study_metrics is not None and name in study_metrics:
+                sm = study_metrics[name]
+                key = "settling_5pct_s" if scenario == "initial" else "tip_std_mm"
+                row["study"] = {k: sm.get(k) for k in ("settling_5pct_s", "peak_voltage_v", "tip_std_mm")}
+                dp = row.get("design_plant", {})
+                if dp.get("stable"):
+                    figs = ("settling_5pct_s", "peak_voltage_v") if scenario == "initial" else ("tip_std_mm",)
+                    row["vs_study"] = {k: (dp[k] / sm[k] - 1.0) if sm.get(k) else None for k in figs}
+                del key
+            rows.append(row)
+        if progress:
+            progress(f"real beam: {cid}")
+
+    # static coupling and the verdicts by cut-off
+    G_fe = fe_static_gains(bm.fe)
+    cut = []
+    for fc in CUTOFFS_HZ:
+        pl, tmm = _truth_at_cutoff(bm, opts, fc, corrected=True)
+        g_unc = float(modal_static_gains(tmm)[0, 0])
+        entry = {"cutoff_hz": fc, "n_modes": int(tmm.n_modes), "static_uncorrected_v_per_v": g_unc,
+                 "static_corrected_v_per_v": float(static_gains(pl)[0, 0]), "fe_static_v_per_v": float(G_fe[0, 0]),
+                 "controllers": {}}
+        for cid, ctrl in dset.controllers.items():
+            if ctrl.law == LAW_LINEAR:
+                m = Mg.loop_margins(pl, ctrl)
+                entry["controllers"][cid] = {"stable": m.stable, "disk_alpha": m.disk_alpha,
+                                             "delay_margin_samples": m.delay_margin_samples}
+        cut.append(entry)
+    if progress:
+        progress("real beam: static coupling and margins by cut-off")
+
+    # CGVF on the differentiated sensor
+    cg = {}
+    paper_cgvf = dset.paper.get("cgvf_white_noise") or dset.paper.get("cgvf_initial")
+    if paper_cgvf is not None:
+        g0 = float(paper_cgvf.info["gain"])
+        ss_t = state_space(dset.truth_modal)
+        d_su = float(dset.truth.D[0, 0])
+        cg = {"gain": g0,
+              "continuous_max_gain": largest_stable_gain(lambda g: continuous_cgvf_stable(ss_t, d_su, g)),
+              "continuous_max_gain_uncorrected": largest_stable_gain(
+                  lambda g: continuous_cgvf_stable(ss_t, 0.0, g)),
+              "discrete_max_gain": largest_stable_gain(
+                  lambda g: Mg.is_stable(dset.truth, replace(paper_cgvf, H=paper_cgvf.H * (g / g0),
+                                                             J=paper_cgvf.J * (g / g0)))),
+              "rate_hz": opts.rate_hz, "corner_hz": float(paper_cgvf.info["corner_hz"])}
+        # the anti-collocated mode: the truth modes whose actuator-to-sensor residue has the other sign
+        mm = dset.truth_modal
+        res = mm.c_sens * -mm.b_act
+        ref = np.sign(res[0])
+        cg["anti_collocated_hz"] = [float(f) for f, r in zip(mm.frequencies_hz, res) if np.sign(r) == -ref]
+    if progress:
+        progress("real beam: CGVF's largest stable gain")
+
+    # loop gains for the plot (white-noise designs)
+    f = np.geomspace(1.0, 0.5 * opts.rate_hz * 0.999, 1500)
+    th = 2 * np.pi * f * dset.truth.ts_s
+    curves = {}
+    for cid in ("lqg_x_white_noise", "lqg_y_white_noise", "cgvf_white_noise"):
+        if cid not in dset.controllers or cid not in dset.paper:
+            continue
+        c = {}
+        for kind, ctrl in (("paper", dset.paper[cid]), ("shipped", dset.controllers[cid])):
+            L = Mg.loop_response(dset.truth, ctrl, th)
+            c[kind] = {"abs_L": np.abs(L).tolist(), "disk": (2.0 / np.abs((1 - L) / (1 + L))).tolist()}
+        curves[cid] = c
+    return {"rate_hz": opts.rate_hz, "truth_cutoff_hz": opts.truth_cutoff_hz,
+            "residual_damping": float(bm.case.residual_damping), "truth_modes_hz": dset.truth.freq_hz.tolist(),
+            "truth_kinds": list(dset.truth.kinds), "gate": {"min_disk_alpha": Mg.GATE_MIN_DISK_ALPHA,
+                                                             "min_delay_samples": Mg.GATE_MIN_DELAY_SAMPLES,
+                                                             "damping": list(Mg.GATE_DAMPING)},
+            "rows": rows, "cutoffs": cut, "cgvf": cg, "loop_gain": {"f_hz": f.tolist(), "curves": curves},
+            "static_fe": G_fe.tolist(), "design_D": dset.design.D.tolist(), "truth_D": dset.truth.D.tolist()}
