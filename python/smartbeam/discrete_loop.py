@@ -316,8 +316,7 @@ def run_scenario(dset, cid: str | None, scenario: str, n_steps: int, seed: int =
     adc, dac = converters(ctrl, adc_bits, adc_range_v, dac_bits, dac_range_v)
     fx = dict(delay_samples=delay_samples, adc=adc, dac=dac)
     if scenario == "initial":
-        # Interim until DiscreteSet.initial_force_n lands with the filled D (while D = 0 it has no effect).
-        return run_loop(pl, ctrl, n_steps, x0=x0, held_force_n=getattr(dset, "initial_force_n", 0.0), **fx)
+        return run_loop(pl, ctrl, n_steps, x0=x0, held_force_n=dset.initial_force_n, **fx)
     if scenario in ("white-noise", "white_noise"):
         return run_loop(pl, ctrl, n_steps, force=held_force(seed, n_steps, dset.noise_hold_steps, dset.noise_std_n),
                         **fx)
