@@ -20,16 +20,21 @@ void plant_header() {
   CHECK(p.rate_hz > 0 && std::abs(p.ts_s * p.rate_hz - 1.0) < 1e-12);
   CHECK(std::isfinite(p.initial_force_n) && p.initial_force_n * p.initial_tip_m > 0);  // it pushed the tip there
   CHECK(p.noise_std_n >= 0 && p.noise_hold_steps >= 1);
-  double tip0 = 0;
-  for (int j = 0; j < p.nx; ++j) tip0 += p.C[p.nx + j] * p.x0_initial[j];
-  CHECK_NEAR(tip0, p.initial_tip_m, 1e-9 * std::abs(p.initial_tip_m));
+  // The initial field's tip is that of its first sample: C x0 on the retained modes plus the truncated modes'
+  // static part D_{tip,F} F0 of the holding force, which the first sample still sees.
+  double cx0 = 0;
+  for (int j = 0; j < p.nx; ++j) cx0 += p.C[p.nx + j] * p.x0_initial[j];
+  CHECK_NEAR(cx0 + p.D[3] * p.initial_force_n, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
+  CHECK(p.D[3] != 0.0 && p.D[0] != 0.0);  // the static correction is there
   BlockPlantFor<PlantData, double> block(p);
-  block.reset(sb_plant_x0_initial);
-  CHECK_NEAR(block.output().tip_m, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
-  // The first sample of the initial field sees the holding force through D (the static correction).
+  block.reset(sb_plant_x0_initial);  // no held force: the retained modes only
+  CHECK_NEAR(block.output().tip_m, cx0, 1e-12 * std::abs(cx0));
   block.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
-  const double tip_held = p.initial_tip_m + p.D[3] * p.initial_force_n;
-  CHECK_NEAR(block.output().tip_m, tip_held, 1e-12 * std::abs(tip_held));
+  CHECK_NEAR(block.output().tip_m, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
+  DensePlantFor<PlantData, double> dense(p);
+  dense.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
+  CHECK_NEAR(dense.output().tip_m, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
+  CHECK_NEAR(dense.output().sensor_v, block.output().sensor_v, 1e-12 * std::abs(block.output().sensor_v));
   for (int i = 0; i < p.n_modes; ++i) CHECK(p.freq_hz[i] > 0 && p.zeta[i] >= 0);
   std::printf("plant: %d modes at %g Hz, initial tip %g m, noise std %g N held %d steps\n", p.n_modes, p.rate_hz,
               p.initial_tip_m, p.noise_std_n, p.noise_hold_steps);
