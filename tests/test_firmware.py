@@ -27,19 +27,21 @@ rounding is relative to its terms, and CGVF's v is a difference of two ~1e5 V te
 * float: the bound itself, u_float (kappa + 4), per loop: 4.5e-5 to 1.9e-4 over 4000 steps; observed
   1e-6 to 1.4e-5 (a random walk of roundings, not their worst case every step).  Float rounds the matrices,
   the initial state, the noise and every operation: all of that is ~u per step and inside the model.
-* The loops unstable with the truth plant.  CGVF (a pole at radius 30 near truth mode 14) clamps from its
-  first steps and stays clamped, switching sign every step with |v| >> U_MAX (a few isolated unclamped steps,
-  never two in a row: asserted), so its errors travel through the plant and its own (stable) recursion only,
-  as for a sign law: whole record, the plant's kappa.  LQG-y (radius 1.0020 / 1.0031 near truth mode 1)
-  grows at rho^k until it saturates (step 25 / 877): over that span kappa = sum_{k<k_sat} rho^k = 26 / 4674,
-  bound 3e-15 / 5.2e-13 in double, 1.8e-6 / 2.8e-4 in float, and that span is what the float test compares.
-  After it the loop is on a saturated oscillation (clamped about 30-70 % of the steps), where the error is a
-  phase error along the cycle, cut at every clamped step, that grows slowly instead of as rho^k: in double the
-  whole record is still held to 1e-12 (observed 1.3e-13; also over 20000 steps in a test of its own), in float
-  no bound is claimed beyond the same faults and the same clamped steps (observed errors 1.7e-5 of the
-  tip, 7e-5 of the voltage scale).  Instead, every controller is also closed around the *design* plant
-  (stable for all of them, asserted) from Python: the bound controller's step() against the reference
-  controller, in the same Python plant, over the whole record, with the bound of that loop.
+* Every shipped loop is stable with the truth plant (the margin gate of smartbeam.margins; asserted here by
+  the radius of each loop, with the rig's delay too), so kappa is that of the closed loop over the whole
+  record; where a stable loop saturates now and then, the larger of it and the open-loop radius.  Every
+  controller is also closed around the *design* plant from Python: the bound controller's step() against the
+  reference controller, in the same Python plant, over the whole record, with the bound of that loop.
+* The feedthrough D acts on the input held over the previous interval (y_k = C x_k + D w_{k-1}); both sides
+  add (D_u u + D_F F) to C x in the same order, so it adds one rounding of the output (inside
+  OUTPUT_ROUNDINGS).  The initial field holds w_{-1} = [0, SB_PLANT_INITIAL_FORCE_N] on both sides.
+* The rig's effects (delay, ADC, DAC).  The delay is a permutation of exact values: same bound, with kappa of
+  the delayed loop (smartbeam.discrete_loop.augmented_plant closed by the controller).  A converter is a
+  staircase: where both sides' inputs fall on the same step it outputs the same double, which removes the
+  error instead of carrying it; a difference of a few u can only matter within that much of a step's edge,
+  which the double records (errors ~1e-15 of the scale, steps of 1e-4 to 1e-5 of the range) do not meet:
+  asserted by the DAC's outputs being bit-equal.  In float the errors (~1e-5) do meet edges, a code flips now
+  and then and the records part by a step: the float comparisons are made with the delay and D only.
 * Sign law (CAVF): u is +-A or 0 and must agree exactly (any disagreement would be 2A).  It does: the
   reference's smallest |v| in the window is 5e-5 of its max, while the float estimator's observed error is
   ~1e-6 of its state (double: ~1e-15), so no sign flips.
@@ -64,8 +66,8 @@ import pytest
 
 from smartbeam import headers, noise
 from smartbeam.noise import held_force
-from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, OpenReference,
-                                     ReferenceController, ReferencePlant, run_loop)
+from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, Converter, OpenReference,
+                                     ReferenceController, ReferencePlant, augmented_plant, converters, run_loop)
 from smartbeam.discretise import ID_PARTS, LAW_SIGN, DiscreteController, DiscretePlant
 from smartbeam.margins import closed_loop
 
@@ -102,6 +104,7 @@ class Committed:
     controllers: dict        # header id -> DiscreteController (from the header's numbers)
     plant: DiscretePlant     # the truth plant of smartbeam_plant.h
     x0: np.ndarray
+    initial_force_n: float   # w_{-1} = [0, F0] of the initial field (the held force seen through D)
     noise_std_n: float
     noise_hold_steps: int
     input_hash: str
@@ -124,7 +127,9 @@ def hdr() -> Committed:
     if fw.input_hash != m["SB_PLANT_INPUT_HASH"]:
         pytest.fail(f"the installed smartbeam._firmware was built from other headers ({fw.input_hash}) than "
                     f"firmware/generated/ ({m['SB_PLANT_INPUT_HASH']}): reinstall (bash tools/setup.sh)")
-    return Committed(controllers=ctrls, plant=plant, x0=a["sb_plant_x0_initial"], noise_std_n=m["SB_PLANT_NOISE_STD_N"],
+    return Committed(controllers=ctrls, plant=plant, x0=a["sb_plant_x0_initial"],
+                     initial_force_n=headers.plant_scenarios_from_header(text).initial_force_n,
+                     noise_std_n=m["SB_PLANT_NOISE_STD_N"],
                      noise_hold_steps=m["SB_PLANT_NOISE_HOLD_STEPS"], input_hash=m["SB_PLANT_INPUT_HASH"],
                      generator_version=m["SB_PLANT_GENERATOR_VERSION"], macros=macros)
 
@@ -192,18 +197,23 @@ class Ref:
 _REF_CACHE: dict = {}
 
 
-def reference(hdr, name, scenario, n=N_STEPS, plant=None, x0=None) -> Ref:
-    """The reference closed loop of the contract (truth plant by default), with the law inputs."""
-    key = (name, scenario, n, None if plant is None else plant.name)
+def reference(hdr, name, scenario, n=N_STEPS, plant=None, x0=None, rig=()) -> Ref:
+    """The reference closed loop of the contract (truth plant by default), with the law inputs; ``rig``: the
+    rig's options as fw.closed_loop takes them (pairs: delay_samples, adc_bits, adc_range_v, ...)."""
+    key = (name, scenario, n, None if plant is None else plant.name, tuple(rig))
     if key in _REF_CACHE:
         return _REF_CACHE[key]
     pl = hdr.plant if plant is None else plant
     x_init = hdr.x0 if x0 is None else x0
-    c = OpenReference() if name == "open" else _Recording(hdr.controllers[header_id(name, scenario)])
+    ctrl = None if name == "open" else hdr.controllers[header_id(name, scenario)]
+    c = OpenReference() if name == "open" else _Recording(ctrl)
+    fx = dict(rig)
+    adc, dac = converters(ctrl, fx.get("adc_bits"), fx.get("adc_range_v"), fx.get("dac_bits"), fx.get("dac_range_v"))
+    kw = dict(delay_samples=fx.get("delay_samples", 0), adc=adc, dac=dac)
     if scenario == "initial":
-        r = run_loop(pl, c, n, x0=x_init)
+        r = run_loop(pl, c, n, x0=x_init, held_force_n=hdr.initial_force_n, **kw)
     else:
-        r = run_loop(pl, c, n, force=held_force(SEED, n, hdr.noise_hold_steps, hdr.noise_std_n))
+        r = run_loop(pl, c, n, force=held_force(SEED, n, hdr.noise_hold_steps, hdr.noise_std_n), **kw)
     v = np.zeros(n) if name == "open" else np.array(c.v)
     w = np.zeros(n) if name == "open" else np.array(c.w)
     out = Ref(t=r.t, tip=r.tip, sensor=r.sensor, u=r.u, fault=r.fault, v=v, w=w)
@@ -232,7 +242,9 @@ class Gain:
     what: str
 
 
-def error_gain(pl: DiscretePlant, ctrl: DiscreteController | None, ref: Ref) -> Gain:
+def error_gain(pl: DiscretePlant, ctrl: DiscreteController | None, ref: Ref, delay_samples: int = 0) -> Gain:
+    """kappa over the whole record: the open loop's or the sign law's linear parts, or the (stable) closed loop
+    with its delay; where a stable linear loop saturates at times, the larger of it and the open-loop radius."""
     n = ref.u.size
     rho_pl = plant_radius(pl)
     if ctrl is None:
@@ -240,18 +252,11 @@ def error_gain(pl: DiscretePlant, ctrl: DiscreteController | None, ref: Ref) -> 
     rho_open = max(rho_pl, float(np.abs(ctrl.own_poles()).max()))
     if ctrl.law == LAW_SIGN:
         return Gain(rho_open, n, geometric(rho_open, n), "sign law: the plant and the controller's own recursion")
-    rho_cl = float(np.abs(np.linalg.eigvals(closed_loop(pl, ctrl)[0])).max())
+    rho_cl = float(np.abs(np.linalg.eigvals(closed_loop(pl, ctrl, delay_samples)[0])).max())
+    assert rho_cl < 1.0, f"{ctrl.id} with {pl.name}, delay {delay_samples}: unstable (radius {rho_cl}), no bound"
     sat = np.abs(ref.u) >= ctrl.u_max_v
-    if rho_cl < 1.0:
-        rho = max(rho_cl, rho_open) if sat.any() else rho_cl
-        return Gain(rho, n, geometric(rho, n), "stable closed loop" + (", saturating at times" if sat.any() else ""))
-    k_sat = int(np.argmax(sat)) if sat.any() else n
-    unclamped_after = ~sat[k_sat:]
-    if sat.any() and not np.any(unclamped_after[1:] & unclamped_after[:-1]):
-        # Clamped from step k_sat on, but for isolated steps: the plant and the controller's own recursion.
-        return Gain(rho_open, n, geometric(rho_open, n), f"unstable loop clamped from step {k_sat} on (bang-bang)")
-    return Gain(rho_cl, k_sat, geometric(rho_cl, k_sat),
-                f"unstable closed loop (radius {rho_cl:.5f}): only the {k_sat} steps before saturation engages")
+    rho = max(rho_cl, rho_open) if sat.any() else rho_cl
+    return Gain(rho, n, geometric(rho, n), "stable closed loop" + (", saturating at times" if sat.any() else ""))
 
 
 def rel_err(a, ref, scale=None) -> float:
@@ -324,100 +329,146 @@ def test_module_is_built_from_the_committed_headers(hdr):
 
 # ---------------------------------------------------------------------------------- the closed loop
 
-@pytest.mark.parametrize("form", FORMS)
-@pytest.mark.parametrize("name, scenario", LOOPS)
-def test_closed_loop_double_matches_the_reference(hdr, name, scenario, form):
-    """fw.closed_loop (the executable's loop, truth plant) in double against the reference, sample by sample
-    over the whole record: 1e-12 of the record's max |value| (module docstring)."""
-    ref = reference(hdr, name, scenario)
+# The rig's effects of the comparisons: a delay, and a 12-bit ADC on +-Y_MAX with a 16-bit DAC on +-U_MAX
+# (the defaults' ranges; the open loop has neither default, so its ADC range is given).
+RIGS = {"delay 2": (("delay_samples", 2),),
+        "delay 1, ADC 12 bits, DAC 16 bits": (("delay_samples", 1), ("adc_bits", 12), ("dac_bits", 16)),
+        "ADC 10 bits +-2 V": (("adc_bits", 10), ("adc_range_v", 2.0))}
+
+
+def _fw_loop(name, scenario, dtype, form="folded", n=N_STEPS, rig=()):
     kw = {} if scenario == "initial" else {"seed": SEED}
-    t, tip, sensor, u, fault = fw.closed_loop(name, scenario, n_steps=N_STEPS, dtype="float64", form=form, **kw)
+    return fw.closed_loop(name, scenario, n_steps=n, dtype=dtype, form=form, **kw, **dict(rig))
+
+
+def _compare_double(hdr, name, scenario, form, rig=(), key="", n=N_STEPS):
+    ref = reference(hdr, name, scenario, n=n, rig=rig)
+    t, tip, sensor, u, fault = _fw_loop(name, scenario, "float64", form, n, rig)
     assert t.dtype == np.float64 and tip.dtype == np.float64 and fault.dtype == np.uint8
     assert np.array_equal(t, ref.t) and np.array_equal(fault, ref.fault)
     assert not fault.any()
     ctrl = None if name == "open" else hdr.controllers[header_id(name, scenario)]
-    gain = error_gain(hdr.plant, ctrl, ref)
-    if gain.span == N_STEPS:
-        tolerance("float64", gain)                 # asserts u kappa <= 1e-12
-    else:                                          # LQG-y: the bound holds before saturation engages
-        assert bound("float64", gain) <= DOUBLE_RTOL, gain
-    err = loop_errors((tip, sensor, u), ref, N_STEPS)
-    _note(f"truth/{name}/{scenario}/float64/{form}", **err, tol=DOUBLE_RTOL, bound=bound("float64", gain),
-          span=N_STEPS, what=gain.what)
+    gain = error_gain(hdr.plant, ctrl, ref, dict(rig).get("delay_samples", 0))
+    tolerance("float64", gain)                     # asserts u (kappa + 4) <= 1e-12
+    err = loop_errors((tip, sensor, u), ref, n)
+    _note(f"truth/{name}/{scenario}/float64/{form}{key}", **err, tol=DOUBLE_RTOL, bound=bound("float64", gain),
+          what=gain.what)
     for k, e in err.items():
         assert e <= DOUBLE_RTOL, (k, e, gain)
     if name == "CAVF":
         assert np.array_equal(u, ref.u)            # the sign law: exactly +-A or 0
+    return ref, (t, tip, sensor, u, fault)
+
+
+@pytest.mark.parametrize("form", FORMS)
+@pytest.mark.parametrize("name, scenario", LOOPS)
+def test_closed_loop_double_matches_the_reference(hdr, name, scenario, form):
+    """fw.closed_loop (the executable's loop, truth plant, feedthrough on the held input) in double against the
+    reference, sample by sample over the whole record: 1e-12 of the record's max |value| (module docstring)."""
+    ref, _ = _compare_double(hdr, name, scenario, form)
+    if scenario == "initial":
+        # The first sample sees the released holding force through D: the FE static solve's tip.
+        assert ref.tip[0] == pytest.approx(hdr.macros["plant"]["SB_PLANT_INITIAL_TIP_M"], rel=1e-12)
+        pl = hdr.plant
+        assert ref.tip[0] == pytest.approx(pl.C[1] @ hdr.x0 + pl.D[1, 1] * hdr.initial_force_n, rel=1e-12)
+        assert abs(pl.D[1, 1] * hdr.initial_force_n) > 1e-6 * abs(ref.tip[0])   # and D matters there
+
+
+@pytest.mark.parametrize("rig", list(RIGS))
+@pytest.mark.parametrize("name, scenario", LOOPS)
+def test_closed_loop_with_the_rig_matches_the_reference(hdr, name, scenario, rig):
+    """fw.closed_loop with a computation delay and ADC/DAC quantisation against the reference loop with the
+    same effects, double, sample by sample: 1e-12 (the delay: the delayed loop's kappa; the converters: the same
+    output where both inputs fall on one step, asserted below by the bit-equal DAC outputs)."""
+    opts = RIGS[rig]
+    if name == "open" and "adc_range_v" not in dict(opts):                 # no Y_MAX / U_MAX to default to
+        opts = opts + (("adc_range_v", 500.0), ("dac_range_v", 300.0))
+    fx = dict(opts)
+    ref, (t, tip, sensor, u, fault) = _compare_double(hdr, name, scenario, "folded", opts, "/" + rig)
+    n_delay = fx.get("delay_samples", 0)
+    assert not u[:n_delay].any()                                    # the delay line holds 0 V first
+    if fx.get("dac_bits"):
+        assert np.array_equal(u, ref.u)                             # the DAC's outputs are bit-equal
+        ctrl = hdr.controllers.get(header_id(name, scenario))
+        if ctrl is not None:
+            q = ctrl.u_max_v / 2.0 ** (fx["dac_bits"] - 1)
+            assert np.array_equal(np.round(u / q) * q, u)           # on the DAC's grid
+    plain = reference(hdr, name, scenario)
+    if name != "open":
+        assert not np.array_equal(ref.u, plain.u)                   # the rig changes the loop
 
 
 @pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("name, scenario", LOOPS)
 def test_closed_loop_float_matches_the_reference(hdr, name, scenario, form):
-    """fw.closed_loop in float against the (double) reference: u_float * kappa of the loop, over the span
-    where the bound holds (all of the record but for LQG-y: the steps before saturation engages)."""
+    """fw.closed_loop in float against the (double) reference: u_float (kappa + 4) of the loop over the whole
+    record (every shipped loop is stable with the truth plant)."""
     ref = reference(hdr, name, scenario)
-    kw = {} if scenario == "initial" else {"seed": SEED}
-    t, tip, sensor, u, fault = fw.closed_loop(name, scenario, n_steps=N_STEPS, dtype="float32", form=form, **kw)
+    t, tip, sensor, u, fault = _fw_loop(name, scenario, "float32", form)
     assert t.dtype == np.float64 and tip.dtype == np.float32 and u.dtype == np.float32
     assert np.array_equal(t, ref.t) and np.array_equal(fault, ref.fault)
     ctrl = None if name == "open" else hdr.controllers[header_id(name, scenario)]
     gain = error_gain(hdr.plant, ctrl, ref)
     tol = tolerance("float32", gain)
-    if name == "CGVF":
-        assert "bang-bang" in gain.what, gain      # the premise of its bound
-    if name == "LQG-y":
-        assert gain.span < N_STEPS and 10 <= gain.span, gain
-    err = loop_errors((tip, sensor, u), ref, gain.span)
-    full = loop_errors((tip, sensor, u), ref, N_STEPS)
-    _note(f"truth/{name}/{scenario}/float32/{form}", **err, tol=tol, kappa=gain.kappa, span=gain.span,
-          full_tip=full["tip"], full_u=full["u"], what=gain.what)
+    err = loop_errors((tip, sensor, u), ref, N_STEPS)
+    _note(f"truth/{name}/{scenario}/float32/{form}", **err, tol=tol, kappa=gain.kappa, what=gain.what)
     for k, e in err.items():
         assert e <= tol, (k, e, tol, gain)
-    if name == "LQG-y":                            # after the span: the same saturated cycle, step for step
-        assert np.mean((np.abs(u) >= ctrl.u_max_v) == (np.abs(ref.u) >= ctrl.u_max_v)) >= 0.995
-    if name == "CAVF" or name == "CGVF":           # clamped / sign steps: u exactly +-A (or +-U_MAX)
-        clamped = np.abs(ref.u) >= (ctrl.amplitude_v if name == "CAVF" else ctrl.u_max_v)
-        assert np.array_equal(u[clamped], ref.u[clamped])
-        if name == "CAVF":
-            assert np.array_equal(u, ref.u)
+    if name == "CAVF":                             # the sign law: u exactly +-A or 0
+        assert np.array_equal(u, ref.u)
 
 
-def test_lqg_y_saturated_cycle_keeps_double_errors_small(hdr):
-    """LQG-y with the truth plant over 2 s (20000 steps, the executable's default duration): unstable while
-    unclamped, it saturates and settles into a saturated oscillation; the double error stays within 1e-12
-    through it (observed ~3e-13: a phase error along the cycle, not rho^k growth)."""
+@pytest.mark.parametrize("name, scenario", [("LQG-x", "white-noise"), ("LQG-y", "initial"), ("CGVF", "initial"),
+                                            ("CAVF", "white-noise"), ("open", "initial")])
+def test_closed_loop_float_with_a_delay_matches_the_reference(hdr, name, scenario):
+    """The float loop with a 3-sample computation delay: the bound of the delayed loop (no converters in float:
+    module docstring)."""
+    rig = (("delay_samples", 3),)
+    ref = reference(hdr, name, scenario, rig=rig)
+    t, tip, sensor, u, fault = _fw_loop(name, scenario, "float32", rig=rig)
+    assert np.array_equal(fault, ref.fault) and not u[:3].any()
+    ctrl = None if name == "open" else hdr.controllers[header_id(name, scenario)]
+    gain = error_gain(hdr.plant, ctrl, ref, 3)
+    tol = tolerance("float32", gain)
+    err = loop_errors((tip, sensor, u), ref, N_STEPS)
+    _note(f"truth/{name}/{scenario}/float32/delay 3", **err, tol=tol, kappa=gain.kappa, what=gain.what)
+    for k, e in err.items():
+        assert e <= tol, (k, e, tol, gain)
+
+
+def test_the_executables_default_duration_keeps_double_errors_small(hdr):
+    """LQG-x and LQG-y over 2 s (20000 steps, the executable's default duration): stable loops, kappa saturates
+    at 1/(1 - rho) ~ 1600-1800, so 1e-12 holds over the whole record."""
     n = 20000
-    for scenario in SCENARIOS:
-        ref = reference(hdr, "LQG-y", scenario, n=n)
-        sat = np.abs(ref.u) >= 300.0
-        assert 0.1 < sat.mean() < 0.9                      # in and out of saturation throughout
+    for name, scenario in (("LQG-x", "white-noise"), ("LQG-y", "initial")):
+        ref = reference(hdr, name, scenario, n=n)
         kw = {} if scenario == "initial" else {"seed": SEED}
-        t, tip, sensor, u, fault = fw.closed_loop("LQG-y", scenario, **kw)   # default: 2 s, seed (given)
+        t, tip, sensor, u, fault = fw.closed_loop(name, scenario, **kw)   # default: 2 s
         assert t.size == n and np.array_equal(fault, ref.fault) and not fault.any()
+        gain = error_gain(hdr.plant, hdr.controllers[header_id(name, scenario)], ref)
+        tolerance("float64", gain)
         err = loop_errors((tip, sensor, u), ref, n)
-        tail = Ref(*(a[-n // 4:] for a in (ref.t, ref.tip, ref.sensor, ref.u, ref.fault, ref.v, ref.w)))
-        late = loop_errors((tip[-n // 4:], sensor[-n // 4:], u[-n // 4:]), tail, n // 4)
-        _note(f"truth/LQG-y/{scenario}/float64/folded/20000", **err, late_u=late["u"])
+        _note(f"truth/{name}/{scenario}/float64/folded/20000", **err)
         for k, e in err.items():
-            assert e <= DOUBLE_RTOL, (scenario, k, e)
+            assert e <= DOUBLE_RTOL, (name, scenario, k, e)
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
 @pytest.mark.parametrize("name, scenario", CONTROLLERS)
 def test_controller_in_a_loop_with_the_design_plant(hdr, design, name, scenario, dtype):
-    """Every controller closed around the design plant (stable for all, incl. LQG-y and CGVF), the plant in
-    Python: the bound controller's step() against the reference controller, full record."""
+    """Every controller closed around the design plant (stable for all), the plant in Python: the bound
+    controller's step() against the reference controller, full record."""
     dplant, dx0 = design
     ctrl = hdr.controllers[header_id(name, scenario)]
     ref = reference(hdr, name, scenario, plant=dplant, x0=dx0)
     c = fw.controller(name, scenario, dtype)
     if scenario == "initial":
-        got = run_loop(dplant, c, N_STEPS, x0=dx0)
+        got = run_loop(dplant, c, N_STEPS, x0=dx0, held_force_n=hdr.initial_force_n)
     else:
         got = run_loop(dplant, c, N_STEPS, force=held_force(SEED, N_STEPS, hdr.noise_hold_steps, hdr.noise_std_n))
     assert np.array_equal(got.fault, ref.fault) and not got.fault.any()
     gain = error_gain(dplant, ctrl, ref)
-    assert gain.span == N_STEPS and gain.rho < 1.0, gain
+    assert gain.rho < 1.0, gain
     tol = tolerance(dtype, gain)
     err = loop_errors((got.tip, got.sensor, got.u), ref, N_STEPS)
     _note(f"design/{name}/{scenario}/{dtype}", **err, tol=tol, kappa=gain.kappa, what=gain.what)
@@ -608,10 +659,11 @@ def test_plant_alone_matches_the_reference_plant(hdr, cls):
     assert p.rate_hz == hdr.plant.rate_hz and p.ts_s == hdr.macros["plant"]["SB_PLANT_TS_S"]
     assert p.noise_std_n == hdr.noise_std_n and p.noise_hold_steps == hdr.noise_hold_steps
     assert p.initial_tip_m == hdr.macros["plant"]["SB_PLANT_INITIAL_TIP_M"] and np.array_equal(p.x0_initial, hdr.x0)
+    assert p.initial_force_n == hdr.initial_force_n and np.array_equal(p.D, hdr.plant.D) and hdr.plant.D.all()
     p.reset_initial()
-    assert np.array_equal(p.state, hdr.x0.astype(T))
+    assert np.array_equal(p.state, hdr.x0.astype(T)) and p.held == (0.0, T(hdr.initial_force_n))
     rp = ReferencePlant(hdr.plant)
-    rp.reset(hdr.x0)
+    rp.reset(hdr.x0, 0.0, hdr.initial_force_n)
     sens, tip = p.run(u_in[: n // 2], f_in[: n // 2])
     s_ref, t_ref, x_ref = [], [], []
     for k in range(n):
@@ -624,11 +676,14 @@ def test_plant_alone_matches_the_reference_plant(hdr, cls):
     sens = np.concatenate([sens, [s for s, _ in ys_fw]])
     tip = np.concatenate([tip, [t for _, t in ys_fw]])
     X = np.array(x_ref)
-    C = hdr.plant.C
+    W = np.column_stack([np.r_[0.0, u_in[:-1]], np.r_[hdr.initial_force_n, f_in[:-1]]])   # the held inputs
+    C, D = hdr.plant.C, hdr.plant.D
     if dtype == "float64":
-        assert np.array_equal(p.state, rp.state())
+        assert np.array_equal(p.state, rp.state()) and p.held == (u_in[-1], f_in[-1])
         for row, got, want in ((0, sens, s_ref), (1, tip, t_ref)):
-            dot_bound = 2 * hdr.plant.nx * UNIT["float64"] * (np.abs(X * C[row]).sum(axis=1))
+            # a dot product of n terms and the feedthrough's two terms added to it
+            dot_bound = 2 * (hdr.plant.nx + 2) * UNIT["float64"] * (np.abs(X * C[row]).sum(axis=1) +
+                                                                    np.abs(W * D[row]).sum(axis=1))
             assert np.all(np.abs(got - np.array(want)) <= dot_bound), row
         _note(f"plant/{cls}", sensor=rel_err(sens, s_ref), tip=rel_err(tip, t_ref))
     else:
@@ -640,14 +695,173 @@ def test_plant_alone_matches_the_reference_plant(hdr, cls):
                            rel_err(p.output()[1], rp.output()[1], np.abs(t_ref).max()))}
         _note(f"plant/{cls}", **e, tol=tol)
         assert max(e.values()) <= tol, (e, tol)
-    # advance() / output() / reset()
+    # advance() / output() / reset(): the output sees the held input through D, from the next sample on
     p.reset()
-    assert not np.any(p.state) and p.output() == (0.0, 0.0)
+    assert not np.any(p.state) and p.output() == (0.0, 0.0) and p.held == (0.0, 0.0)
     p.advance(1.0, 0.0)
-    assert np.array_equal(p.state, hdr.plant.blocks_B[:, :, 0].reshape(-1).astype(T))
+    assert np.array_equal(p.state, hdr.plant.blocks_B[:, :, 0].reshape(-1).astype(T)) and p.held == (1.0, 0.0)
+    cx = C @ p.state.astype(float)
+    assert p.output() == pytest.approx((cx[0] + D[0, 0], cx[1] + D[1, 0]), rel=1e-6 if dtype == "float32" else 1e-13)
     p.reset(hdr.x0)
-    assert np.array_equal(p.state, hdr.x0.astype(T))
+    assert np.array_equal(p.state, hdr.x0.astype(T)) and p.held == (0.0, 0.0)
+    p.reset(hdr.x0, held_u=2.0, held_f=-0.25)
+    assert p.held == (2.0, -0.25)
+    p.reset(None, 0.0, 0.5)
+    assert not np.any(p.state) and p.output() == pytest.approx((D[0, 1] * 0.5, D[1, 1] * 0.5), rel=1e-6)
     assert type(fw.plant(dtype, dense=cls.startswith("Dense"))).__name__ == cls
+
+
+# ------------------------------------------------------------------------------ the rig and the augmented plant
+
+def _converter_inputs(bits: int, range_v: float) -> np.ndarray:
+    q = range_v / 2.0 ** (bits - 1)
+    half = 2.0 ** (bits - 1)
+    rng = np.random.default_rng(bits)
+    ties = (np.arange(-min(half, 300), min(half, 300)) + 0.5) * q            # exact ties: half away from zero
+    edges = np.array([-half - 0.5, -half, half - 1.5, half - 1, half - 0.5, half]) * q
+    return np.concatenate([ties, edges, rng.standard_normal(2000) * range_v, rng.uniform(-1.5, 1.5, 2000) * range_v,
+                           [0.0, -0.0, 1e-300, -1e-300, range_v, -range_v, 1e300, -1e300, np.inf, -np.inf, np.nan]])
+
+
+def _float32_converter(x: np.ndarray, bits: int, range_v: float) -> np.ndarray:
+    """The converter in float arithmetic, written with numpy's float32 (each operation rounded to float)."""
+    f = np.float32
+    x = x.astype(f)
+    q = f(range_v / 2.0 ** (bits - 1))
+    with np.errstate(invalid="ignore"):           # inf - inf: the clip below takes inf to the rail anyway
+        v = x / q
+        t = np.trunc(v)
+        t = np.where(np.abs(v - t) >= f(0.5), t + np.sign(v), t)
+    t = np.where(np.isinf(v), v, t)
+    c = np.clip(t, f(-2.0 ** (bits - 1)), f(2.0 ** (bits - 1) - 1))
+    return np.where(np.isnan(x), x, c * q).astype(f)
+
+
+@pytest.mark.parametrize("bits, range_v", [(2, 1.0), (8, 300.0), (12, 500.0), (16, 0.1), (24, 7.3)])
+def test_converter_is_bit_equal_to_the_reference(bits, range_v):
+    """The firmware's ADC/DAC (rig.hpp) and smartbeam.discrete_loop.Converter: bit-equal in double, on ties,
+    rails, beyond the range, +-inf and NaN; in float, bit-equal to the same steps in numpy's float32."""
+    x = _converter_inputs(bits, range_v)
+    ref = np.array([Converter(bits, range_v)(v) for v in x])
+    got = fw.convert(x, bits, range_v)
+    assert got.dtype == np.float64 and np.array_equal(got, ref, equal_nan=True)
+    x32 = x[~(np.abs(x) > 1e38) | np.isinf(x)]                 # a finite double beyond float's range: no float
+    got32 = fw.convert(x32, bits, range_v, "float32")
+    assert got32.dtype == np.float32 and np.array_equal(got32, _float32_converter(x32, bits, range_v), equal_nan=True)
+    c = Converter(bits, range_v)
+    q, top = c.lsb, (2.0 ** (bits - 1) - 1) * c.lsb
+    assert c(0.5 * q) == q and c(-0.5 * q) == -q and c(np.nextafter(0.5 * q, 0)) == 0.0   # half away from zero
+    assert bits < 3 or c(2.5 * q) == 3 * q                                                # not to even
+    assert c(range_v) == top and c(np.inf) == top and c(-np.inf) == -range_v              # two's complement rails
+    assert math.isnan(c(math.nan))
+    finite = np.isfinite(ref)
+    assert np.array_equal(np.round(ref[finite] / q) * q, ref[finite])                      # on the grid
+
+
+class _Prescribed:
+    """A 'controller' that outputs a given sequence (for the plant's input-output map)."""
+
+    def __init__(self, u):
+        self.u, self.k, self.fault = u, 0, 0
+
+    def step(self, y):
+        self.k += 1
+        return float(self.u[self.k - 1])
+
+
+def _simulate(A, B, C, X0, inputs):
+    X, out = X0.copy(), []
+    for w in inputs:
+        out.append(C @ X)
+        X = A @ X + B @ w
+    return np.array(out)
+
+
+@pytest.mark.parametrize("delay", (0, 1, 4))
+def test_augmented_plant_matches_the_reference_loop(hdr, delay):
+    """augmented_plant(plant, N) (and smartbeam.margins.plant_matrices, the lead's own build of the same system)
+    from [c, F] to [sensor, tip], against run_loop with the same controller outputs, the delay and the held
+    initial force, sample by sample: 1e-12 of the record's peak (two sums of the same products in another
+    order, along the plant's stable modes: kappa u < 1e-12 as in the loop tests)."""
+    from smartbeam.margins import plant_matrices
+
+    n = 3000
+    rng = np.random.default_rng(5 + delay)
+    c = 50.0 * rng.standard_normal(n)
+    f = 0.02 * rng.standard_normal(n)
+    r = run_loop(hdr.plant, _Prescribed(c), n, x0=hdr.x0, force=f, held_force_n=hdr.initial_force_n,
+                 delay_samples=delay)
+    assert np.array_equal(r.u, np.r_[np.zeros(delay), c[:n - delay]])          # u_applied_k = c_{k-N}
+    X0 = np.r_[hdr.x0, 0.0, hdr.initial_force_n, np.zeros(delay)]
+    for build in (augmented_plant, plant_matrices):
+        A, B, C = build(hdr.plant, delay)
+        assert A.shape == (hdr.plant.nx + 2 + delay,) * 2 and B.shape == (A.shape[0], 2) and C.shape == (2, A.shape[0])
+        y = _simulate(A, B, C, X0, np.column_stack([c, f]))
+        assert rel_err(y[:, 0], r.sensor) <= 1e-12 and rel_err(y[:, 1], r.tip) <= 1e-12, build.__name__
+    # The closed loop of the firmware's linear controller on this plant: the same spectrum either way.
+    ctrl = hdr.controllers["lqg_x_white_noise"]
+    from smartbeam.margins import closed_loop as cl_lead, controller_matrices
+    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
+    A, B, C = augmented_plant(hdr.plant, delay)
+    bu, cy = B[:, :1], C[:1]
+    A_cl = np.block([[A + bu @ Dk @ cy, bu @ Ck], [Bk @ cy, Ak]])
+    assert np.allclose(np.sort_complex(np.linalg.eigvals(A_cl)), np.sort_complex(np.linalg.eigvals(cl_lead(hdr.plant, ctrl, delay)[0])),
+                       atol=1e-10)
+
+
+@pytest.mark.parametrize("name, delay", [("LQG-x", 0), ("LQG-y", 2), ("CGVF", 3)])
+def test_the_delayed_linear_loop_is_the_reference_loop(hdr, name, delay):
+    """The linear closed loop (augmented_plant closed by the controller's linear form) driven by the white-noise
+    force against run_loop with the reference controller and the delay, sample by sample: 1e-10 of the peak
+    (the loop is stable and never saturates here, asserted; the two evaluate the same recursion in another
+    association: u kappa ~ 1e-13, with margin)."""
+    from smartbeam.margins import controller_matrices
+
+    ctrl = hdr.controllers[header_id(name, "white-noise")]
+    n = 4000
+    f = held_force(SEED, n, hdr.noise_hold_steps, hdr.noise_std_n)
+    r = run_loop(hdr.plant, ctrl, n, force=f, delay_samples=delay)
+    assert np.abs(r.u).max() < ctrl.u_max_v and not r.fault.any()
+    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
+    A, B, C = augmented_plant(hdr.plant, delay)
+    bu, bf, cy = B[:, :1], B[:, 1:], C[:1]
+    A_cl = np.block([[A + bu @ Dk @ cy, bu @ Ck], [Bk @ cy, Ak]])
+    assert np.abs(np.linalg.eigvals(A_cl)).max() < 1.0
+    B_cl = np.vstack([bf, np.zeros((Ak.shape[0], 1))])
+    C_cl = np.vstack([np.hstack([C, np.zeros((2, Ak.shape[0]))]), np.hstack([Dk @ cy, Ck])])
+    y = _simulate(A_cl, B_cl, C_cl, np.zeros(A_cl.shape[0]), f[:, None])
+    # the controller's output c_k; the record's u is the applied c_{k-N}
+    assert rel_err(y[:, 0], r.sensor) <= 1e-10 and rel_err(y[:, 1], r.tip) <= 1e-10
+    assert rel_err(y[:n - delay, 2], r.u[delay:]) <= 1e-10
+
+
+def test_bad_rig_arguments_raise_clear_errors(hdr):
+    with pytest.raises(ValueError, match=r"the delay must be an integer number of samples from 0 to 16"):
+        fw.closed_loop("LQG-x", "initial", n_steps=5, delay_samples=17)
+    with pytest.raises(ValueError, match=r"the delay must be"):
+        fw.closed_loop("LQG-x", "initial", n_steps=5, delay_samples=-1)
+    with pytest.raises(ValueError, match=r"the ADC bits must be an integer from 2 to 24"):
+        fw.closed_loop("LQG-x", "initial", n_steps=5, adc_bits=1)
+    with pytest.raises(ValueError, match=r"the DAC bits must be an integer from 2 to 24"):
+        fw.closed_loop("LQG-x", "initial", n_steps=5, dac_bits=25)
+    with pytest.raises(ValueError, match=r"the ADC range must be a finite number of volts > 0"):
+        fw.closed_loop("LQG-x", "initial", n_steps=5, adc_bits=12, adc_range_v=-1.0)
+    with pytest.raises(ValueError, match=r"the DAC range .*the open loop has no U_MAX"):
+        fw.closed_loop("open", "initial", n_steps=5, dac_bits=12)
+    with pytest.raises(ValueError, match=r"the ADC bits must be"):
+        fw.convert(np.zeros(3), 30, 1.0)
+    with pytest.raises(ValueError, match=r"x must be a 1-D array"):
+        fw.convert(np.zeros((3, 2)), 12, 1.0)
+    # The reference refuses the same.
+    with pytest.raises(ValueError, match=r"delay_samples 17: must be an integer from 0 to 16"):
+        run_loop(hdr.plant, None, 1, delay_samples=17)
+    with pytest.raises(ValueError, match=r"converter bits 1: must be an integer from 2 to 24"):
+        Converter(1, 1.0)
+    with pytest.raises(ValueError, match=r"converter range inf V"):
+        Converter(12, math.inf)
+    with pytest.raises(ValueError, match=r"adc_range_v: the open loop has no default"):
+        converters(None, adc_bits=12)
+    assert converters(None) == (None, None)
 
 
 # -------------------------------------------------------------------------------------------- the noise

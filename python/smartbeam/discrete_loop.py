@@ -193,10 +193,12 @@ def _round_half_away(a: float) -> float:
     """C's round(): to the nearest integer, halves away from zero (exact: a - floor(a) is exact in binary
     floating point for |a| < 2^52, and any larger double is already an integer)."""
     m = abs(a)
-    r = math.floor(m)
+    if not m < 2.0 ** 52:          # already an integer (or inf)
+        return a
+    r = float(math.floor(m))
     if m - r >= 0.5:
         r += 1.0
-    return math.copysign(float(r), a)
+    return math.copysign(r, a)
 
 
 @dataclass(frozen=True)
