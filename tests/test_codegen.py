@@ -78,7 +78,8 @@ CONTROLLER_MACROS = {"GENERATOR_VERSION": str, "INPUT_HASH": str, "NZ": int, "RA
                      "LAW": int, "AMPLITUDE_V": float, "ON_START_STEP": int, "ON_STOP_STEP": int, "U_MAX_V": float,
                      "Y_MAX_V": float}
 PLANT_MACROS = {"GENERATOR_VERSION": str, "INPUT_HASH": str, "N_MODES": int, "NX": int, "RATE_HZ": float,
-                "TS_S": float, "NOISE_STD_N": float, "NOISE_HOLD_STEPS": int, "INITIAL_TIP_M": float}
+                "TS_S": float, "NOISE_STD_N": float, "NOISE_HOLD_STEPS": int, "INITIAL_TIP_M": float,
+                "INITIAL_FORCE_N": float}
 
 
 def test_controller_headers_follow_the_contract(gen):
@@ -125,6 +126,14 @@ def test_plant_header_follows_the_contract(gen):
     D = arr["sb_plant_D"].reshape(2, 2)
     assert C[1] @ x0 + D[1, 1] * gen.dset.initial_force_n == pytest.approx(mac["SB_PLANT_INITIAL_TIP_M"], rel=1e-12)
     assert mac["SB_PLANT_INITIAL_TIP_M"] == pytest.approx(1.5e-3, rel=1e-12)
+    assert mac["SB_PLANT_INITIAL_FORCE_N"] == gen.dset.initial_force_n > 0.0     # exactly: %.17g round-trips
+    # headers reads back what the loop needs: the plant with its D, and the scenarios' data
+    back = headers.plant_from_header(gen.files["smartbeam_plant.h"])
+    assert np.array_equal(back.D, gen.dset.truth.D) and np.array_equal(back.C, gen.dset.truth.C)
+    sc = headers.plant_scenarios_from_header(gen.files["smartbeam_plant.h"])
+    assert sc.initial_force_n == gen.dset.initial_force_n and np.array_equal(sc.x0_initial, gen.dset.x0_truth)
+    assert (sc.initial_tip_m, sc.noise_std_n, sc.noise_hold_steps) == \
+        (gen.dset.initial_tip_m, gen.dset.noise_std_n, gen.dset.noise_hold_steps)
     assert not x0[1::2].any()                          # released at rest
     f = arr["sb_plant_freq_hz"]
     assert np.all(np.diff(f) > 0) and f[-1] <= 5000.0
@@ -300,21 +309,36 @@ def test_cmake_entry_checks_the_committed_headers():
 
 
 @pytest.mark.skipif(shutil.which("smartbeam-loop") is None, reason="the native executable is not installed")
-@pytest.mark.parametrize("name, cid, scenario", [("LQG-x", "lqg_x_initial", "initial"),
-                                                 ("LQG-y", "lqg_y_white_noise", "white-noise"),
-                                                 ("CAVF", "cavf_white_noise", "white-noise")])
-def test_reference_loop_matches_the_native_executable(gen, tmp_path, name, cid, scenario):
+@pytest.mark.parametrize("name, cid, scenario, rig", [
+    ("LQG-x", "lqg_x_initial", "initial", {}),
+    ("LQG-y", "lqg_y_white_noise", "white-noise", {}),
+    ("CAVF", "cavf_white_noise", "white-noise", {}),
+    ("LQG-x", "lqg_x_white_noise", "white-noise", {"delay_samples": 2, "adc_bits": 12, "dac_bits": 16}),
+    ("CGVF", "cgvf_initial", "initial", {"delay_samples": 3, "adc_bits": 10, "adc_range_v": 50.0}),
+    (None, None, "initial", {"delay_samples": 1, "dac_bits": 8, "dac_range_v": 10.0})])
+def test_reference_loop_matches_the_native_executable(gen, tmp_path, name, cid, scenario, rig):
     """smartbeam.discrete_loop against the C++ loop of the installed smartbeam-loop (built from the committed
     headers, which test_committed_headers_agree_with_a_regeneration ties to this code), sample by sample over
-    0.3 s: 1e-12 of the peak (double arithmetic in another order; observed 1e-15 to 6e-13, the largest for
-    LQG-y, whose truth loop is unstable until it saturates)."""
+    0.3 s, also with the rig's delay, ADC and DAC: 1e-12 of the peak (double arithmetic in another order along
+    stable loops; a converter gives both sides the same step, asserted for the DAC by bit-equal voltages)."""
+    import json
+
     from smartbeam.discrete_loop import run_scenario
 
     csv = tmp_path / "loop.csv"
-    subprocess.run(["smartbeam-loop", "--controller", name, "--scenario", scenario, "--seed", "3",
-                    "--duration", "0.3", "--out", str(csv)], check=True, capture_output=True, timeout=60)
+    args = [f"--{k.replace('_v', '').replace('_', '-')}={v}" for k, v in rig.items()]
+    out = subprocess.run(["smartbeam-loop", "--controller", name or "open", "--scenario", scenario, "--seed", "3",
+                          "--duration", "0.3", "--out", str(csv), *args], check=True, capture_output=True, text=True,
+                         timeout=60).stdout
+    summary = json.loads(out)
+    assert summary["delay_samples"] == rig.get("delay_samples", 0)
+    assert (summary["adc_bits"], summary["dac_bits"]) == (rig.get("adc_bits", 0), rig.get("dac_bits", 0))
     d = np.loadtxt(csv, delimiter=",", skiprows=1)
-    r = run_scenario(gen.dset, cid, scenario, d.shape[0], seed=3)
-    assert np.array_equal(d[:, 4], r.fault)
+    r = run_scenario(gen.dset, cid, scenario, d.shape[0], seed=3, **rig)
+    assert np.array_equal(d[:, 4], r.fault) and not r.fault.any()
     for col, ref in ((1, r.tip), (2, r.sensor), (3, r.u)):
         assert np.abs(d[:, col] - ref).max() <= 1e-12 * np.abs(ref).max()
+    if rig.get("dac_bits"):
+        assert np.array_equal(d[:, 3], r.u)
+    if scenario == "initial":                       # the first sample: the FE static solve's tip
+        assert d[0, 1] == pytest.approx(1.5e-3, rel=1e-12)
