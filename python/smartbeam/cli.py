@@ -150,6 +150,9 @@ def cmd_study(args) -> int:
              "damping": list(bm.modal.zeta), "builtin": args.case is None}
     extra["reduction_sensitivity"] = reduction_sensitivity(bm, cfg)
     progress("beam-reduction sensitivity (narrow vs wide constants)")
+    from .realbeam import real_beam
+
+    extra["real_beam"] = real_beam(bm, cfg, res.metrics, progress)
     extra["t0"] = t0  # the report states the run time with its figures
     out = write_report(res, args.out, extra, progress)
     m = res.metrics

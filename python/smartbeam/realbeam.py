@@ -99,6 +99,70 @@ def quantisation_tip_std(plant, ctrl, hold: int, variance: float, adc_lsb: float
     return math.sqrt(base + extra)
 
 
+SIGN_LAW_SETTLING_S = 2.5     # initial-field record of the sign law (CAVF settles within 1 s)
+SIGN_LAW_RECORDS = 2          # white-noise records of the sign law (no Lyapunov equation for it) ...
+SIGN_LAW_RECORD_S = 8.0       # ... this long, the first SIGN_LAW_SKIP_S discarded (as the study's CAVF figures)
+SIGN_LAW_SKIP_S = 2.0
+
+
+def sign_law_records(plant, ctrl, n_steps: int, x0=None, f0: float = 0.0, force=None):
+    """(tip [m], applied voltage [V]) records, shape (R, n_steps), of the contract's step (any law, saturated, no
+    faults: the records stay in range) closed around ``plant`` in the sampling order of smartbeam.discretise,
+    vectorised over R records: R = 1 from the initial field (``x0``, held force ``f0``), or one per row of
+    ``force`` (R, n_steps) from rest."""
+    Ap, Bp, Cp = Mg.plant_matrices(plant)
+    R = 1 if force is None else force.shape[0]
+    x = np.zeros((R, Ap.shape[0]))
+    if x0 is not None:
+        x[:, :plant.nx] = x0
+        if Ap.shape[0] > plant.nx:
+            x[:, plant.nx + 1] = f0
+    F, G, H, J, P, Q, S = (np.asarray(getattr(ctrl, n), dtype=float) for n in "FGHJPQS")
+    J = float(J[0])
+    z = np.zeros((R, ctrl.nz))
+    tip = np.empty((R, n_steps))
+    u_rec = np.empty((R, n_steps))
+    start, stop = ctrl.on_start_step, ctrl.on_stop_step
+    for k in range(n_steps):
+        y = x @ Cp[0]
+        tip[:, k] = x @ Cp[1]
+        if k == 0:
+            z = np.outer(y, ctrl.z0)
+        zc = z @ F.T + np.outer(y, G)
+        v = zc @ H + J * y
+        on = k >= start and (stop == -1 or k < stop)
+        u = (v if ctrl.law == LAW_LINEAR else ctrl.amplitude_v * np.sign(v)) if on else np.zeros(R)
+        u = np.clip(u, -ctrl.u_max_v, ctrl.u_max_v)
+        z = zc @ P.T + np.outer(u, Q) + np.outer(y, S)
+        fk = force[:, k] if force is not None else 0.0
+        x = x @ Ap.T + np.outer(u, Bp[:, 0]) + np.outer(fk, Bp[:, 1]) if force is not None else \
+            x @ Ap.T + np.outer(u, Bp[:, 0])
+        u_rec[:, k] = u
+    return tip, u_rec
+
+
+def _sign_law_perf(plant, ctrl, x0, f0, dset: DiscreteSet, scenario: str, noise: bool = True) -> dict:
+    """The sign law's figures of its own scenario (no Lyapunov equation for it): the initial field's 5 % settling
+    and peak voltage over SIGN_LAW_SETTLING_S, or the stationary tip std from the white-noise records."""
+    from .noise import held_force
+
+    if scenario == "initial":
+        n = int(round(SIGN_LAW_SETTLING_S * plant.rate_hz))
+        tip, u = sign_law_records(plant, ctrl, n, x0=x0, f0=f0)
+        return {"stable": True, "settling_5pct_s": settling_time(np.arange(n) * plant.ts_s, tip[0], 0.05),
+                "peak_voltage_v": float(np.max(np.abs(u)))}
+    if not noise:
+        return {"stable": True}
+    n_long, n_skip = (int(round(v * plant.rate_hz)) for v in (SIGN_LAW_RECORD_S, SIGN_LAW_SKIP_S))
+    force = np.stack([held_force(7_000_003 + s, n_long, dset.noise_hold_steps, dset.noise_std_n)
+                      for s in range(SIGN_LAW_RECORDS)])
+    tip_n, u_n = sign_law_records(plant, ctrl, n_long, force=force)
+    return {"stable": True, "tip_std_mm": float(tip_n[:, n_skip:].std() * 1e3),
+            "voltage_std_v": float(u_n[:, n_skip:].std()),
+            "estimated": f"{SIGN_LAW_RECORDS} records of {SIGN_LAW_RECORD_S:g} s, first {SIGN_LAW_SKIP_S:g} s "
+                         "discarded"}
+
+
 def _perf(plant, ctrl, x0, f0, dset: DiscreteSet, cfg, n_settle: int) -> dict:
     if not Mg.is_stable(plant, ctrl):
         return {"stable": False}
@@ -172,15 +236,17 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
             else:
                 chk = Mg.check(dset.truth, ctrl)
                 row["truth"] = {"stable": chk.stable, "linear_parts_only": True, "max_radius": chk.max_radius}
+                if kind == "shipped":
+                    row["design_plant"] = _sign_law_perf(dset.design, ctrl, dset.x0_design, f0, dset, scenario)
+                    row["truth_perf"] = _sign_law_perf(dset.truth, ctrl, dset.x0_truth, f0, dset, scenario,
+                                                       noise=False)
             if kind == "shipped" and study_metrics is not None and name in study_metrics:
                 sm = study_metrics[name]
-                key = "settling_5pct_s" if scenario == "initial" else "tip_std_mm"
                 row["study"] = {k: sm.get(k) for k in ("settling_5pct_s", "peak_voltage_v", "tip_std_mm")}
                 dp = row.get("design_plant", {})
                 if dp.get("stable"):
                     figs = ("settling_5pct_s", "peak_voltage_v") if scenario == "initial" else ("tip_std_mm",)
-                    row["vs_study"] = {k: (dp[k] / sm[k] - 1.0) if sm.get(k) else None for k in figs}
-                del key
+                    row["vs_study"] = {k: (dp[k] / sm[k] - 1.0) if sm.get(k) and k in dp else None for k in figs}
             rows.append(row)
         if progress:
             progress(f"real beam: {cid}")
@@ -227,7 +293,7 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
         progress("real beam: CGVF's largest stable gain")
 
     # loop gains for the plot (white-noise designs)
-    f = np.geomspace(1.0, 0.5 * opts.rate_hz * 0.999, 1500)
+    f = np.geomspace(1.0, 0.5 * opts.rate_hz * 0.999, 600)
     th = 2 * np.pi * f * dset.truth.ts_s
     curves = {}
     for cid in ("lqg_x_white_noise", "lqg_y_white_noise", "cgvf_white_noise"):
@@ -238,10 +304,24 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
             L = Mg.loop_response(dset.truth, ctrl, th)
             c[kind] = {"abs_L": np.abs(L).tolist(), "disk": (2.0 / np.abs((1 - L) / (1 + L))).tolist()}
         curves[cid] = c
-    return {"rate_hz": opts.rate_hz, "truth_cutoff_hz": opts.truth_cutoff_hz,
+    return {"rate_hz": opts.rate_hz, "truth_cutoff_hz": opts.truth_cutoff_hz, "design_modes": dset.design.n_modes,
             "residual_damping": float(bm.case.residual_damping), "truth_modes_hz": dset.truth.freq_hz.tolist(),
             "truth_kinds": list(dset.truth.kinds), "gate": {"min_disk_alpha": Mg.GATE_MIN_DISK_ALPHA,
                                                              "min_delay_samples": Mg.GATE_MIN_DELAY_SAMPLES,
                                                              "damping": list(Mg.GATE_DAMPING)},
             "rows": rows, "cutoffs": cut, "cgvf": cg, "loop_gain": {"f_hz": f.tolist(), "curves": curves},
             "static_fe": G_fe.tolist(), "design_D": dset.design.D.tolist(), "truth_D": dset.truth.D.tolist()}
+
+
+def real_beam(bm, cfg, study_metrics: dict | None = None, progress=None) -> dict:
+    """:func:`evaluate` of the case's default (robust) designs at the default rate and cut-off: the study
+    report's section on the real beam.  BLAS is limited to one thread (small dense problems)."""
+    from threadpoolctl import threadpool_limits
+
+    from .discretise import discretise
+
+    with threadpool_limits(limits=1):
+        dset = discretise(bm, cfg, Options())
+        if progress:
+            progress("real beam: shipped designs discretised and gated")
+        return evaluate(bm, cfg, dset, study_metrics, progress)

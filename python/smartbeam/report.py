@@ -340,6 +340,10 @@ def _markdown(res: StudyResult, extra: dict) -> str:
         L.append("| paper | - | 0.5 | 0.38 | - | 0.26 | 79.6 |\n")
         L.append("The paper does not say which reduction it used; the two bracket its CGVF figures. We keep the "
                  "narrow beam (15 mm wide, free edges) by default.\n")
+    if extra.get("real_beam"):
+        from .report_realbeam import markdown as real_beam_markdown
+
+        L.append(real_beam_markdown(extra["real_beam"]))
     L.append(f"\nRun time: {res.timings.get('study_s', 0):.1f} s for the study, "
              f"{extra.get('total_s', 0):.1f} s with the figures.\n")
     return "\n".join(L)
@@ -378,6 +382,10 @@ def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 -> the mode of an ordinary new folder
         _plots(res, tmp, progress)
+        if extra.get("real_beam"):
+            from .report_realbeam import FIGURE, plot as real_beam_plot
+
+            real_beam_plot(extra["real_beam"], tmp / FIGURE)
         extra = dict(extra)
         if "t0" in extra:
             extra["total_s"] = time.perf_counter() - extra.pop("t0")
