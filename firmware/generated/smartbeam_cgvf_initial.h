@@ -26,7 +26,7 @@
  *     cgvf_initial: disk alpha 0.458 (0.627...1.594, +-25.8 deg) at 0.4 Hz, gain interval 0.000...1.59, delay
  *     margin 10.33 samples at 374.5 Hz, stable for residual damping 0.001...0.02: yes
  *   For comparison, the continuous design with the continuous truth plant: UNSTABLE, largest real part of its
- *   poles +1706 1/s.
+ *   poles +895.1 1/s.
  *   design plant: the 4 design modes; truth plant: 14 FE modes below 5000 Hz, residual damping 0.005.
  *   Y_MAX_V = 500 V: 10 x the largest sensor voltage of the open-loop scenarios and of a full actuator reversal
  *   on the truth plant (22.599 V; initial field 5.098 V, 4 std of the white-noise open loop 10.368 V, -U_MAX ->

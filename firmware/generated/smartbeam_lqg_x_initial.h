@@ -23,8 +23,8 @@
  *   samples, stable for residual damping 0.001 to 0.02): PASSED.
  *     lqg_x_initial: disk alpha 0.437 (0.641...1.560, +-24.7 deg) at 6.3 Hz, gain interval 0.000...1.58, delay
  *     margin 94.88 samples at 33.6 Hz, stable for residual damping 0.001...0.02: yes
- *   For comparison, the continuous design with the continuous truth plant: stable, largest real part of its
- *   poles -3.236 1/s.
+ *   For comparison, the continuous design with the continuous truth plant: UNSTABLE, largest real part of its
+ *   poles +4.84 1/s.
  *   design plant: the 4 design modes; truth plant: 14 FE modes below 5000 Hz, residual damping 0.005.
  *   Y_MAX_V = 500 V: 10 x the largest sensor voltage of the open-loop scenarios and of a full actuator reversal
  *   on the truth plant (22.599 V; initial field 5.098 V, 4 std of the white-noise open loop 10.368 V, -U_MAX ->

@@ -24,7 +24,7 @@
  *     lqg_y_white_noise: disk alpha 0.304 (0.736...1.359, +-17.3 deg) at 0.8 Hz, gain interval 0.000...1.36,
  *     delay margin 18.24 samples at 197.6 Hz, stable for residual damping 0.001...0.02: yes
  *   For comparison, the continuous design with the continuous truth plant: UNSTABLE, largest real part of its
- *   poles +31.19 1/s.
+ *   poles +230.5 1/s.
  *   design plant: the 4 design modes; truth plant: 14 FE modes below 5000 Hz, residual damping 0.005.
  *   Y_MAX_V = 500 V: 10 x the largest sensor voltage of the open-loop scenarios and of a full actuator reversal
  *   on the truth plant (22.599 V; initial field 5.098 V, 4 std of the white-noise open loop 10.368 V, -U_MAX ->
