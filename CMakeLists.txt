@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.18)
-project(smartbeam VERSION 0.2.0 LANGUAGES C CXX)
+project(smartbeam VERSION 0.3.0 LANGUAGES C CXX)
 
 # One build for three consumers: the firmware library and native executable, the C++ tests (ctest), and the
 # pybind11 module that scikit-build-core packs into the wheel.

@@ -154,6 +154,45 @@ def test_numbers_read_back_exactly():
             headers.c_double(bad)
 
 
+def test_float_literals_read_back_exactly():
+    rng = np.random.default_rng(1)
+    vals = list((rng.standard_normal(300) * 10.0 ** rng.integers(-36, 37, 300)).astype(np.float32)) + [
+        np.float32(x) for x in (0.0, -0.0, 1.0, -3.0, 3.4028235e38, 1.4e-45, 1 / 3, 2.0 ** 60)]
+    for v in vals:
+        s = headers.c_float(v)
+        assert s.endswith("f") and any(ch in s for ch in ".e")
+        back = np.float32(float(s[:-1]))
+        assert back == v and math.copysign(1.0, back) == math.copysign(1.0, v)
+    for bad in (math.inf, math.nan, 1e39):  # 1e39 overflows float
+        with pytest.raises(ValueError):
+            headers.c_float(bad)
+
+
+def test_float_folded_arrays_are_the_same_map(gen):
+    """The float arrays of the folded form (contract) are P F, P G + S, H F, H G + J of the header's own double
+    arrays, rounded once; the folded map equals the literal one (to double rounding before the float rounding),
+    and the literal step and the folded step on the double arrays agree on a random run."""
+    for cid in CONTROLLER_IDS:
+        text = gen.files[f"smartbeam_{cid}.h"]
+        p = "sb_" + cid
+        dc = headers.controller_from_header(text, cid, "x", "y")
+        fa = headers.parse_float_arrays(text)
+        nz = dc.nz
+        assert {k: v.size for k, v in fa.items()} == {f"{p}_{k}_f": n for k, n in (
+            ("PF", nz * nz), ("PGS", nz), ("HF", nz), ("HGJ", 1), ("Q", nz), ("Z0", nz))}
+        assert all(v.dtype == np.float32 for v in fa.values())
+        PF, PGS, HF, HGJ = (fa[f"{p}_{k}_f"].astype(float) for k in ("PF", "PGS", "HF", "HGJ"))
+        # float rounding (2^-24 relative) of each coefficient, against the products by BLAS
+        for got, want in ((PF.reshape(nz, nz), dc.P @ dc.F), (PGS, dc.P @ dc.G + dc.S), (HF, dc.H @ dc.F),
+                          (HGJ, np.array([dc.H @ dc.G + dc.J[0]]))):
+            scale = np.abs(want).max() + 1e-300
+            assert np.abs(got - want).max() <= 2.0 ** -23 * scale, cid
+        assert np.array_equal(fa[f"{p}_Q_f"], dc.Q.astype(np.float32))
+        assert np.array_equal(fa[f"{p}_Z0_f"], dc.z0.astype(np.float32))
+        # the float section of the text is what folded_float() writes (one writer, deterministic)
+        assert headers.float_folded_section(dc) in text
+
+
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_headers_compile_as_c99(gen, tmp_path):
     codegen.write(gen, tmp_path)

@@ -309,10 +309,24 @@ def test_module_is_built_from_the_committed_headers(hdr):
                 assert info["amplitude_v"] == T(dc.amplitude_v)
                 assert info["rate_hz"] == m[f"{P}_RATE_HZ"] and info["ts_s"] == m[f"{P}_TS_S"]
                 mats = c.matrices()
-                for k in "FGHPQS":
-                    want = getattr(dc, k).astype(T)
-                    assert mats[k].dtype == T and np.array_equal(mats[k].reshape(want.shape), want), (cid, dtype, k)
-                assert mats["J"] == T(dc.J[0])
+                if form == "literal":  # the header's matrices, rounded
+                    want = {k: getattr(dc, k).astype(T) for k in "FGHPQS"}
+                    want["Z0"] = dc.z0.astype(T)
+                    assert mats["J"] == T(dc.J[0])
+                else:  # only what the folded step reads: the products, folded in double, rounded once
+                    want = {k: v.astype(T) for k, v in headers.folded(dc).items() if k != "HGJ"}
+                    assert mats["HGJ"] == T(headers.folded(dc)["HGJ"][0])
+                    if dtype == "float32":  # and these are the header's float arrays, read as they are
+                        fa = headers.parse_float_arrays((GENERATED / f"smartbeam_{cid}.h").read_text())
+                        ff = headers.folded_float(dc)
+                        assert set(fa) == {f"sb_{cid}_{k}_f" for k in ff}
+                        for k, v in ff.items():
+                            assert np.array_equal(fa[f"sb_{cid}_{k}_f"], v.ravel()), (cid, k)
+                            if k != "HGJ":
+                                assert np.array_equal(mats[k].ravel(), v.ravel()), (cid, k)
+                assert set(mats) == set(want) | {"J" if form == "literal" else "HGJ"}
+                for k, w in want.items():
+                    assert mats[k].dtype == T and np.array_equal(mats[k].reshape(w.shape), w), (cid, dtype, k)
             # the per-header factories are the same controllers
             suffix = "f64" if dtype == "float64" else "f32"
             f = getattr(fw, f"{name.replace('-', '_')}_{scenario.replace('-', '_')}_{suffix}")
@@ -687,11 +701,16 @@ def test_noise_functions_are_bit_equal_to_smartbeam_noise(hdr):
 @pytest.mark.parametrize("dtype", DTYPES)
 @pytest.mark.parametrize("name, scenario", CONTROLLERS)
 def test_folded_and_literal_forms_agree(hdr, name, scenario, dtype):
-    """The same map in two associations: the same matrices held; the same u, fault and state on the same
+    """The same map in two associations: each form holds only what its step reads (the folded form the
+    products of the literal form's matrices, the same Q and Z0); the same u, fault and state on the same
     samples and in the closed loop, within the rounding tolerance (double 1e-12; float u_float * kappa)."""
     fo, li = (fw.controller(name, scenario, dtype, f) for f in FORMS)
     mf, ml = fo.matrices(), li.matrices()
-    assert all(np.array_equal(mf[k], ml[k]) for k in "FGHJPQS")
+    assert set(mf) == {"PF", "PGS", "HF", "HGJ", "Q", "Z0"} and set(ml) == {"F", "G", "H", "J", "P", "Q", "S", "Z0"}
+    assert np.array_equal(mf["Q"], ml["Q"]) and np.array_equal(mf["Z0"], ml["Z0"])
+    if dtype == "float64":  # the literal matrices are the header's exactly: their products, to rounding
+        F, P = ml["F"].reshape(-1, ml["G"].size), ml["P"].reshape(-1, ml["G"].size)
+        assert np.allclose(mf["PF"].reshape(F.shape), P @ F, rtol=0, atol=1e-14 * np.abs(P @ F).max())
     ctrl = hdr.controllers[header_id(name, scenario)]
     y = _test_signal(2000, dtype)
     r = _Recording(ctrl)

@@ -141,7 +141,7 @@ struct PlainDense8 {
         }
     for (int r = 0; r < 2; ++r)
       for (int j = 0; j < NX; ++j) C(r, j) = static_cast<Scalar>(p.C[r * p.nx + j]);
-    const auto c = bi::ControllerOf<bi::LqgXWhiteNoise, Scalar>::make();
+    const auto c = sb::make_controller<bi::LqgXWhiteNoise, Scalar, sb::Form::literal>();  // keeps F..S
     F = c.F();
     P = c.P();
     G = c.G();

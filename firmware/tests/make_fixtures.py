@@ -12,6 +12,7 @@ white noise) written here in plain Python floats. The C++ tests compare the firm
 """
 import math
 import os
+import struct
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -133,6 +134,41 @@ def arr(name, vals, shape):
     return "static const double %s[%d] = {%s}; /* %s */\n" % (name, len(vals), body, shape)
 
 
+def f32(x):
+    """x rounded to the nearest float32 (IEEE round to nearest even), as a Python float."""
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def farr(name, vals, shape):
+    body = ", ".join("%.9gf" % f32(v) if any(c in "%.9g" % f32(v) for c in ".en") else "%.9g.0f" % f32(v)
+                     for v in vals)
+    return "static const float %s[%d] = {%s}; /* %s */\n" % (name, len(vals), body, shape)
+
+
+def folded(d):
+    """The contract's float arrays of the folded form: P F, P G + S, H F, H G + J summed in double, first term
+    then l = 0, 1, ..., then rounded once to float; Q and Z0 rounded as they are."""
+    n = d["nz"]
+    F, G, H, P, S = d["F"], d["G"], d["H"], d["P"], d["S"]
+    pf, pgs, hf = [], [], []
+    for i in range(n):
+        a, r = S[i], 0.0
+        for l in range(n):
+            a += P[i][l] * G[l]
+            r += H[l] * F[l][i]
+        pgs.append(a)
+        hf.append(r)
+        for j in range(n):
+            m = 0.0
+            for l in range(n):
+                m += P[i][l] * F[l][j]
+            pf.append(m)
+    c = d["J"]
+    for l in range(n):
+        c += H[l] * G[l]
+    return {"PF": pf, "PGS": pgs, "HF": hf, "HGJ": [c], "Q": d["Q"], "Z0": d.get("Z0", [0.0] * n)}
+
+
 BANNER = "/* Test fixture written by firmware/tests/make_fixtures.py: do not edit; regenerate instead. */\n"
 
 
@@ -150,6 +186,9 @@ def controller_header(d):
     s += arr(p + "_J", [d["J"]], "[1]") + arr(p + "_P", flat(d["P"]), "[NZ*NZ]")
     s += arr(p + "_Q", d["Q"], "[NZ]") + arr(p + "_S", d["S"], "[NZ]")
     s += arr(p + "_Z0", d.get("Z0", [0.0] * n), "[NZ]")
+    fo = folded(d)
+    for nm in ("PF", "PGS", "HF", "HGJ", "Q", "Z0"):
+        s += farr(p + "_" + nm + "_f", fo[nm], "[1]" if nm == "HGJ" else ("[NZ*NZ]" if nm == "PF" else "[NZ]"))
     return s + "\n#endif\n"
 
 

@@ -41,6 +41,15 @@ void controller_header(const char* label) {
   CHECK(s.law == 0 ? s.amplitude_v == 0 : s.amplitude_v > 0);
   CHECK(s.on_start_step >= 0 && (s.on_stop_step == -1 || s.on_stop_step > s.on_start_step));
   CHECK(std::strlen(s.input_hash) > 7 && std::strncmp(s.input_hash, "sha256:", 7) == 0);
+  // The header's float arrays of the folded form are the firmware's own double folding rounded to float, bit
+  // for bit: the float controller a target builds from them equals the one built from the double arrays.
+  const Controller<float, Tag::NZ> from_double(s);
+  const auto from_float = make_controller<Tag, float>();
+  CHECK(from_double.PF() == from_float.PF() && from_double.PGS() == from_float.PGS());
+  CHECK(from_double.HF() == from_float.HF() && from_double.HGJ() == from_float.HGJ());
+  CHECK(from_double.Q() == from_float.Q() && from_double.Z0() == from_float.Z0());
+  CHECK(from_float.u_max_v() == static_cast<float>(s.u_max_v) && from_float.y_max_v() == static_cast<float>(s.y_max_v));
+  CHECK(from_float.amplitude_v() == static_cast<float>(s.amplitude_v) && from_float.law() == from_double.law());
   std::printf("%s: NZ %d, law %d, U_MAX %g V, Y_MAX %g V, window [%lld, %lld)\n", label, s.nz, s.law, s.u_max_v,
               s.y_max_v, static_cast<long long>(s.on_start_step), static_cast<long long>(s.on_stop_step));
 }

@@ -38,7 +38,7 @@ void reference_sequences(double tol) {
 // The update uses the saturated voltage: redo one step by hand from the controller's own (rounded) matrices.
 template <class Scalar>
 void saturation_feeds_update() {
-  auto c = make_controller<fixture::Linear, Scalar>();
+  auto c = make_controller<fixture::Linear, Scalar, Form::literal>();  // the literal form keeps F..S
   using V = typename decltype(c)::StateVector;
   const Scalar y = Scalar(4.9);  // in range (Y_MAX = 5), large enough that |v| > U_MAX = 2 once the law is on
   for (int k = 0; k < 6; ++k) {
@@ -212,10 +212,18 @@ void spec_copy() {
   const ControllerSpec s = fixture::Linear::spec();
   CHECK(s.nz == 3 && s.law == 0 && s.on_start_step == 2 && s.on_stop_step == -1);
   CHECK(s.u_max_v == 2.0 && s.y_max_v == 5.0 && s.rate_hz == 5000.0);
-  auto c = make_controller<fixture::Linear, float>();
+  auto c = make_controller<fixture::Linear, float, Form::literal>();
   CHECK(c.F()(1, 0) == -0.1f && c.F()(0, 1) == 0.05f);  // row-major header -> (row, col)
   CHECK(c.P()(2, 0) == -0.02f && c.H()(2) == 2.0f && c.J() == 0.25f);
   CHECK(fixture::Sign::spec().on_stop_step == 10 && fixture::Sign::LAW == 1);
+  // The float folded controller reads the header's float arrays (make_fixtures.py folds them independently):
+  // the same coefficients as the firmware's folding of the double arrays, to the bit.
+  const Controller<float, 3> from_double(s);
+  const auto from_float = make_controller<fixture::Linear, float>();
+  CHECK(from_double.PF() == from_float.PF() && from_double.PGS() == from_float.PGS());
+  CHECK(from_double.HF() == from_float.HF() && from_double.HGJ() == from_float.HGJ());
+  CHECK(from_double.Q() == from_float.Q() && from_double.Z0() == from_float.Z0());
+  CHECK(from_float.PF()(0, 1) == 0.0555000007f);  // P F (row 0, column 1): the header's row-major layout
 }
 
 }  // namespace

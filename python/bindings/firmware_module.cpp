@@ -134,13 +134,21 @@ struct Handle final : ControllerHandle<typename Ctrl::scalar_type> {
   py::object matrices() const override {
     py::dict d;
     if constexpr (Ctrl::nz > 0) {
-      d["F"] = to_numpy(c.F());
-      d["G"] = to_numpy(c.G());
-      d["H"] = to_numpy(c.H());
-      d["J"] = c.J();
-      d["P"] = to_numpy(c.P());
+      // What the controller keeps: the literal form the header's F..S, the folded form its products.
+      if constexpr (Ctrl::form == sb::Form::literal) {
+        d["F"] = to_numpy(c.F());
+        d["G"] = to_numpy(c.G());
+        d["H"] = to_numpy(c.H());
+        d["J"] = c.J();
+        d["P"] = to_numpy(c.P());
+        d["S"] = to_numpy(c.S());
+      } else {
+        d["PF"] = to_numpy(c.PF());
+        d["PGS"] = to_numpy(c.PGS());
+        d["HF"] = to_numpy(c.HF());
+        d["HGJ"] = c.HGJ();
+      }
       d["Q"] = to_numpy(c.Q());
-      d["S"] = to_numpy(c.S());
       d["Z0"] = to_numpy(c.Z0());
     }
     return d;

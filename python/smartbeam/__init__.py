@@ -1,3 +1,3 @@
 """smartbeam: active vibration control of smart piezoelectric beams (Vasques & Dias Rodrigues 2006)."""
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"

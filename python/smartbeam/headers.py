@@ -5,7 +5,8 @@ literal of 17 significant digits (``%.17g``, with ``.0`` appended where %.17g wo
 that it reads back exactly; arrays are flat and row-major with their shape in the comment; integers are
 plain (``long`` ones with an ``L`` suffix); no timestamps, so the same inputs give the same bytes.
 
-:func:`parse_header` reads the macros and arrays back (for the generator's own validation and the tests).
+:func:`parse_header` reads the macros and double arrays back (for the generator's own validation and the tests),
+:func:`parse_float_arrays` the float arrays of the folded form (:func:`float_folded_section`).
 """
 
 from __future__ import annotations
@@ -172,8 +173,104 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     for nm, size, com in arrays:
         txt.append(_array(f"{p}_{nm}", size, arr[nm], com))
         txt.append("\n")
+    txt.append(float_folded_section(ctrl))
     txt.append(f"#endif /* {_guard(fname)} */\n")
     return "".join(txt)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The float arrays in folded form (for a target without double hardware)
+# --------------------------------------------------------------------------------------------------------------
+
+FLOAT_FOLDED = ("PF", "PGS", "HF", "HGJ", "Q", "Z0")
+
+
+def c_float(x) -> str:
+    """A C float literal (9 significant digits and an ``f``) that reads back to exactly ``x``, a float32."""
+    if not math.isfinite(float(x)) or abs(float(x)) > float(np.finfo(np.float32).max):
+        raise ValueError(f"cannot write {float(x)!r} into a header as a float (not finite in float32)")
+    x = np.float32(x)
+    s = "%.9g" % float(x)
+    if not any(ch in s for ch in ".eEn"):
+        s += ".0"
+    return s + "f"
+
+
+def folded_float(ctrl: DiscreteController) -> dict:
+    """The folded form's coefficients rounded to float32 (:func:`folded`), the contract's ``<p>_<name>_f``."""
+    return {k: v.astype(np.float32) for k, v in folded(ctrl).items()}
+
+
+def folded(ctrl: DiscreteController) -> dict:
+    """The folded form's coefficients in double, as the contract defines them (GENERATED_HEADERS.md).
+
+    ``PF = P F``, ``PGS = P G + S``, ``HF = H F``, ``HGJ = H G + J`` (the same map as the literal step with one
+    NZ x NZ product per step), each entry summed in double in a fixed order (the first term, then l = 0, 1, ...,
+    one rounding per product and per sum, no fused multiply-add: the order the firmware's double folding uses,
+    so that both give the same floats); :func:`folded_float` rounds them once to float32 (round to nearest
+    even), ``Q`` and ``Z0`` as they are.  Plain loops instead of ``@`` because BLAS does not promise an order of
+    summation.
+    """
+    nz = ctrl.nz
+    F, G, H, P, S = (np.asarray(getattr(ctrl, k), dtype=float) for k in ("F", "G", "H", "P", "S"))
+    J = float(np.asarray(ctrl.J, dtype=float).ravel()[0])
+    PF = np.zeros((nz, nz))
+    PGS, HF = np.zeros(nz), np.zeros(nz)
+    for i in range(nz):
+        n, r = float(S[i]), 0.0
+        for l in range(nz):
+            n += float(P[i, l]) * float(G[l])
+            r += float(H[l]) * float(F[l, i])
+        PGS[i], HF[i] = n, r
+        for j in range(nz):
+            m = 0.0
+            for l in range(nz):
+                m += float(P[i, l]) * float(F[l, j])
+            PF[i, j] = m
+    c = J
+    for l in range(nz):
+        c += float(H[l]) * float(G[l])
+    out = {"PF": PF, "PGS": PGS, "HF": HF, "HGJ": np.array([c]), "Q": np.asarray(ctrl.Q, dtype=float),
+           "Z0": np.asarray(ctrl.z0, dtype=float)}
+    return out
+
+
+def _float_array(name: str, size_expr: str, values, comment: str) -> str:
+    items = [c_float(x) for x in np.asarray(values, dtype=np.float32).ravel()]
+    rows = [", ".join(items[i:i + PER_LINE]) for i in range(0, len(items), PER_LINE)]
+    body = ",\n".join("    " + r for r in rows)
+    return f"/* {comment} */\nstatic const float {name}[{size_expr}] {UNUSED} = {{\n{body}\n}};\n"
+
+
+def float_folded_section(ctrl: DiscreteController) -> str:
+    """The contract's ``<p>_PF_f`` ... ``<p>_Z0_f`` arrays: what a float controller's step reads, ready to use."""
+    P, p, nz = "SB_" + ctrl.id.upper(), "sb_" + ctrl.id, ctrl.nz
+    f = folded_float(ctrl)
+    n2 = f"{P}_NZ * {P}_NZ"
+    arrays = (("PF", n2, f"folded P F in float, shape ({nz}, {nz}), row-major [1]"),
+              ("PGS", f"{P}_NZ", f"folded P G + S in float, shape ({nz},) [state units per V]"),
+              ("HF", f"{P}_NZ", f"folded H F in float, shape (1, {nz}) [V per state unit]"),
+              ("HGJ", "1", "folded H G + J in float, shape (1,) [V/V]"),
+              ("Q", f"{P}_NZ", f"Q in float, shape ({nz},) [state units per V]"),
+              ("Z0", f"{P}_NZ", f"Z0 in float, shape ({nz},) [state units per V]"))
+    txt = ["/* The folded form in float (contract: 'Float arrays in folded form'): a target without double hardware"
+           " reads these directly, with no double arithmetic. */\n"]
+    for nm, size, com in arrays:
+        txt.append(_float_array(f"{p}_{nm}_f", size, f[nm], com))
+        txt.append("\n")
+    return "".join(txt)
+
+
+_FARRAY = re.compile(r"static const float (sb_[A-Za-z0-9_]+)\[([^\]]+)\] " + UNUSED + r" = \{([^}]*)\};")
+
+
+def parse_float_arrays(text: str) -> dict:
+    """{name: np.ndarray of float32} of the float arrays of a generated header (read back exactly)."""
+    out = {}
+    for m in _FARRAY.finditer(text):
+        vals = [v.strip().rstrip("f") for v in m.group(3).replace("\n", " ").split(",") if v.strip()]
+        out[m.group(1)] = np.array([float(v) for v in vals], dtype=np.float32)
+    return out
 
 
 def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: float, noise_std_n: float,

@@ -4,8 +4,13 @@
 // that the loop, the executable and the bindings treat them alike. The step is the contract's algorithm, in
 // its order (checks, correction, law, window, non-finite check, saturation, update with the *applied* voltage).
 //
-// The NZ x NZ products go through small_matvec() (types.hpp), not Eigen's operator*, which would send an 8 x 8
-// product to its run-time sized, out-of-line GEMV kernel.
+// The literal form's NZ x NZ products go through small_matvec() (types.hpp), not Eigen's operator*, which would
+// send an 8 x 8 product to its run-time sized, out-of-line GEMV kernel; the folded form's one product is written
+// out as multiply-adds (detail::madd), fused where the target has a float FMA (SMARTBEAM_FMA).
+//
+// Lean for a Cortex-M4F: a controller keeps only the coefficients its form's step reads (detail::Coefficients),
+// and a float folded controller made from a header (make_controller) copies the header's float arrays of the
+// folded form (FloatFoldedSpec): no double arithmetic anywhere in its constructor or step.
 //
 // Control path (step, reset): no heap (fixed-size Eigen members only), no exceptions (everything noexcept;
 // a bad sample is a latched fault, never a throw), no I/O, bounded time (no data-dependent loops).
@@ -16,11 +21,25 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 
 #include "smartbeam/types.hpp"
 
 #if defined(__FAST_MATH__)
 #error "smartbeam: the fault checks need IEEE NaN/inf semantics; do not build the firmware with -ffast-math"
+#endif
+
+// SMARTBEAM_FMA = 1: the float folded step's multiply-adds are fused (std::fma: one rounding, exactly specified by
+// IEEE 754, so every compiler and C library gives the same bits). Default on where the hardware has a float FMA
+// (Cortex-M4F: VFMA.F32, __ARM_FEATURE_FMA); elsewhere 0 (a separate multiply and add), so that the host's tests
+// and benchmarks keep their plain arithmetic. The host build that is compared with the target bit for bit
+// (tools/mcu-pil.sh) sets it to 1. Double is never fused (on the M4 a double fma is a library call).
+#ifndef SMARTBEAM_FMA
+#if defined(__ARM_FEATURE_FMA) && defined(__ARM_FP) && (__ARM_FP & 4)
+#define SMARTBEAM_FMA 1
+#else
+#define SMARTBEAM_FMA 0
+#endif
 #endif
 
 namespace smartbeam {
@@ -62,7 +81,38 @@ inline Scalar sign(Scalar v) noexcept {
   return v;  // +-0 -> the same zero; NaN -> NaN
 }
 
+// a * b + c: fused (one rounding) for float when SMARTBEAM_FMA, else a multiply then an add.
+template <class Scalar>
+inline Scalar madd(Scalar a, Scalar b, Scalar c) noexcept {
+#if SMARTBEAM_FMA
+  if constexpr (std::is_same<Scalar, float>::value) return std::fma(a, b, c);
+#endif
+  return a * b + c;
+}
+
 }  // namespace detail
+
+// The float arrays of the folded form of one generated header (GENERATED_HEADERS.md, "Float arrays in folded
+// form") and the scalars a float folded step needs, already in float: what a target without double hardware
+// builds its controller from. Made by the traits struct of SMARTBEAM_CONTROLLER_DATA (folded_float()).
+struct FloatFoldedSpec {
+  const char* symbol;       // the header's lower-case prefix
+  int nz;                   // <P>_NZ
+  double rate_hz;           // <P>_RATE_HZ (information only: copied, never computed with)
+  double ts_s;              // <P>_TS_S (information only)
+  int law;                  // <P>_LAW
+  float amplitude_v;        // <P>_AMPLITUDE_V, rounded to float at compile time
+  StepIndex on_start_step;  // <P>_ON_START_STEP
+  StepIndex on_stop_step;   // <P>_ON_STOP_STEP
+  float u_max_v;            // <P>_U_MAX_V, rounded at compile time
+  float y_max_v;            // <P>_Y_MAX_V, rounded at compile time
+  const float* PF;          // <p>_PF_f  [NZ*NZ] row-major: P F
+  const float* PGS;         // <p>_PGS_f [NZ]: P G + S
+  const float* HF;          // <p>_HF_f  [NZ]: H F
+  const float* HGJ;         // <p>_HGJ_f [1]: H G + J
+  const float* Q;           // <p>_Q_f   [NZ]
+  const float* Z0;          // <p>_Z0_f  [NZ]
+};
 
 // How step() evaluates the contract's linear algebra. Both run the same algorithm (the same checks, window,
 // law, saturation, the applied voltage fed to the update, the same state z = x[k+1|k]); they differ only in
@@ -71,11 +121,36 @@ inline Scalar sign(Scalar v) noexcept {
 //  * folded (default): the products are associated once, at construction and in double,
 //        v = (H F) z + (H G + J) y;   z = (P F) z + (P G + S) y + Q u_sat,
 //    which is the same map with one NZ x NZ product per step instead of two: half the work of an LQG step.
-//    zc is never needed on its own (u depends on it only through v).
+//    zc is never needed on its own (u depends on it only through v). The generator also writes these products
+//    rounded to float (<p>_PF_f, ...), so that a float target gets them without computing in double.
 enum class Form { folded, literal };
 
-// The generic controller, NZ states, arithmetic in Scalar. The double arrays of the header are rounded to
-// Scalar once, at construction (the folded products are formed in double first, then rounded).
+namespace detail {
+
+// What each form's step reads, and nothing else (on the M4 every byte of it is RAM).
+template <class Scalar, int NZ, Form FORM>
+struct Coefficients;
+template <class Scalar, int NZ>
+struct Coefficients<Scalar, NZ, Form::folded> {
+  Matrix<Scalar, NZ, NZ> PF;     // P F
+  Vector<Scalar, NZ> PGS, Q, Z0;  // P G + S, Q, Z0
+  RowVector<Scalar, NZ> HF;       // H F
+  Scalar HGJ = Scalar(0);         // H G + J
+};
+template <class Scalar, int NZ>
+struct Coefficients<Scalar, NZ, Form::literal> {
+  Matrix<Scalar, NZ, NZ> F, P;
+  Vector<Scalar, NZ> G, Q, S, Z0;
+  RowVector<Scalar, NZ> H;
+  Scalar J = Scalar(0);
+};
+
+}  // namespace detail
+
+// The generic controller, NZ states, arithmetic in Scalar. From a ControllerSpec the header's double arrays are
+// rounded to Scalar once, at construction (the folded products are formed in double first, then rounded); a
+// float folded controller from a FloatFoldedSpec copies the header's float arrays, which the generator formed
+// the same way (the same sums in the same order, one rounding to float), so both give the same coefficients.
 template <class Scalar, int NZ, Form FORM = Form::folded>
 class Controller {
   static_assert(is_supported_scalar<Scalar>::value, "Scalar must be float or double");
@@ -103,36 +178,69 @@ class Controller {
         ts_s_(spec.ts_s) {
     assert(spec.nz == NZ && "controller header dimension does not match the template");
     assert((spec.law == 0 || spec.law == 1) && "unknown law");
-    for (int i = 0; i < NZ; ++i) {
-      for (int j = 0; j < NZ; ++j) {
-        F_(i, j) = static_cast<Scalar>(spec.F[i * NZ + j]);
-        P_(i, j) = static_cast<Scalar>(spec.P[i * NZ + j]);
+    if constexpr (FORM == Form::literal) {
+      for (int i = 0; i < NZ; ++i) {
+        for (int j = 0; j < NZ; ++j) {
+          c_.F(i, j) = static_cast<Scalar>(spec.F[i * NZ + j]);
+          c_.P(i, j) = static_cast<Scalar>(spec.P[i * NZ + j]);
+        }
+        c_.G(i) = static_cast<Scalar>(spec.G[i]);
+        c_.H(i) = static_cast<Scalar>(spec.H[i]);
+        c_.S(i) = static_cast<Scalar>(spec.S[i]);
       }
-      G_(i) = static_cast<Scalar>(spec.G[i]);
-      H_(i) = static_cast<Scalar>(spec.H[i]);
-      Q_(i) = static_cast<Scalar>(spec.Q[i]);
-      S_(i) = static_cast<Scalar>(spec.S[i]);
-      Z0_(i) = static_cast<Scalar>(spec.Z0[i]);
+      c_.J = static_cast<Scalar>(spec.J[0]);
+    } else {
+      // The folded form's coefficients, accumulated in double from the header's numbers (the order of
+      // smartbeam.headers.folded_float, which writes the same numbers rounded to float into the header).
+      for (int i = 0; i < NZ; ++i) {
+        double n = spec.S[i], r = 0.0;
+        for (int l = 0; l < NZ; ++l) {
+          n += spec.P[i * NZ + l] * spec.G[l];
+          r += spec.H[l] * spec.F[l * NZ + i];
+        }
+        for (int j = 0; j < NZ; ++j) {
+          double m = 0.0;
+          for (int l = 0; l < NZ; ++l) m += spec.P[i * NZ + l] * spec.F[l * NZ + j];
+          c_.PF(i, j) = static_cast<Scalar>(m);
+        }
+        c_.PGS(i) = static_cast<Scalar>(n);
+        c_.HF(i) = static_cast<Scalar>(r);
+      }
+      double c = spec.J[0];
+      for (int l = 0; l < NZ; ++l) c += spec.H[l] * spec.G[l];
+      c_.HGJ = static_cast<Scalar>(c);
     }
-    J_ = static_cast<Scalar>(spec.J[0]);
-    // The folded form's coefficients, accumulated in double from the header's numbers.
     for (int i = 0; i < NZ; ++i) {
-      double n = spec.S[i], r = 0.0;
-      for (int l = 0; l < NZ; ++l) {
-        n += spec.P[i * NZ + l] * spec.G[l];
-        r += spec.H[l] * spec.F[l * NZ + i];
-      }
-      for (int j = 0; j < NZ; ++j) {
-        double m = 0.0;
-        for (int l = 0; l < NZ; ++l) m += spec.P[i * NZ + l] * spec.F[l * NZ + j];
-        PF_(i, j) = static_cast<Scalar>(m);
-      }
-      PGS_(i) = static_cast<Scalar>(n);
-      HF_(i) = static_cast<Scalar>(r);
+      c_.Q(i) = static_cast<Scalar>(spec.Q[i]);
+      c_.Z0(i) = static_cast<Scalar>(spec.Z0[i]);
     }
-    double c = spec.J[0];
-    for (int l = 0; l < NZ; ++l) c += spec.H[l] * spec.G[l];
-    HGJ_ = static_cast<Scalar>(c);
+    reset();
+  }
+
+  // The float folded controller from the header's float arrays: copies only (no double arithmetic, so nothing
+  // of the soft-double library is linked on a single-precision FPU).
+  template <class S = Scalar, Form F_ = FORM,
+            typename std::enable_if<std::is_same<S, float>::value && F_ == Form::folded, int>::type = 0>
+  explicit Controller(const FloatFoldedSpec& spec) noexcept
+      : symbol_(spec.symbol),
+        law_(spec.law == 1 ? Law::sign : Law::linear),
+        amplitude_(spec.amplitude_v),
+        u_max_(spec.u_max_v),
+        y_max_(spec.y_max_v),
+        on_start_(spec.on_start_step),
+        on_stop_(spec.on_stop_step),
+        rate_hz_(spec.rate_hz),
+        ts_s_(spec.ts_s) {
+    assert(spec.nz == NZ && "controller header dimension does not match the template");
+    assert((spec.law == 0 || spec.law == 1) && "unknown law");
+    for (int i = 0; i < NZ; ++i) {
+      for (int j = 0; j < NZ; ++j) c_.PF(i, j) = spec.PF[i * NZ + j];
+      c_.PGS(i) = spec.PGS[i];
+      c_.HF(i) = spec.HF[i];
+      c_.Q(i) = spec.Q[i];
+      c_.Z0(i) = spec.Z0[i];
+    }
+    c_.HGJ = spec.HGJ[0];
     reset();
   }
 
@@ -144,32 +252,52 @@ class Controller {
     if (std::abs(y) > y_max_) return trip(Fault::input_out_of_range);
     // The first accepted sample after a reset starts the state: a sensor filter at rest on it (no derivative
     // kick when switched on under a static deflection), an estimator at zero (Z0 = 0).
-    if (k_ == 0) z_ = Z0_ * y;
+    if (k_ == 0) z_ = c_.Z0 * y;
 
     Scalar v;
-    if (FORM == Form::literal) {
-      small_matvec(F_, z_, zc_);  // zc = F z + G y (LQG current estimator: x[k|k])
-      zc_ += G_ * y;
-      v = H_.dot(zc_) + J_ * y;
+    StateVector zc;  // literal form: zc = F z + G y (LQG current estimator: x[k|k]); folded: never needed
+    if constexpr (FORM == Form::literal) {
+      small_matvec(c_.F, z_, zc);
+      zc += c_.G * y;
+      v = c_.H.dot(zc) + c_.J * y;
     } else {
-      v = HF_.dot(z_) + HGJ_ * y;  // = H (F z + G y) + J y
+      v = c_.HGJ * y;  // = H (F z + G y) + J y, term by term
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+      for (int j = 0; j < NZ; ++j) v = detail::madd(c_.HF(j), z_(j), v);
     }
     Scalar u = Scalar(0);  // outside the on-window the law is silent (the states still update)
     if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
     if (!std::isfinite(u)) return trip(Fault::non_finite_state);
-    // clamp(u, -U_MAX, U_MAX); u is finite here. min/max compile to minsd/maxsd: no branch to mispredict
-    // when the loop goes in and out of saturation.
+    // clamp(u, -U_MAX, U_MAX); u is finite here. min/max compile to minsd/maxsd on x86 (compares and conditional
+    // moves on the M4): no branch to mispredict when the loop goes in and out of saturation.
     const Scalar u_sat = std::min(std::max(u, -u_max_), u_max_);
 
     // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
-    if (FORM == Form::literal) {
-      small_matvec(P_, zc_, z_);
-      z_ += Q_ * u_sat;
-      z_ += S_ * y;
+    if constexpr (FORM == Form::literal) {
+      small_matvec(c_.P, zc, z_);
+      z_ += c_.Q * u_sat;
+      z_ += c_.S * y;
     } else {
-      small_matvec(PF_, z_, zc_);  // zc_ is only scratch here
-      zc_ += PGS_ * y + Q_ * u_sat;
-      z_ = zc_;
+      // z = (P F) z + (P G + S) y + Q u_sat, column by column of P F: NZ independent accumulators (no chain of
+      // dependent additions), every coefficient loaded once.
+      StateVector zn;
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+      for (int i = 0; i < NZ; ++i) zn(i) = detail::madd(c_.PGS(i), y, c_.Q(i) * u_sat);
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+      for (int j = 0; j < NZ; ++j) {
+        const Scalar zj = z_(j);
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+        for (int i = 0; i < NZ; ++i) zn(i) = detail::madd(c_.PF(i, j), zj, zn(i));
+      }
+      z_ = zn;
     }
     ++k_;
     return u_sat;
@@ -178,7 +306,6 @@ class Controller {
   // Zeroes the state and the step counter and clears the fault (the only way out of a fault).
   void reset() noexcept {
     z_.setZero();
-    zc_.setZero();
     k_ = 0;
     fault_ = Fault::none;
   }
@@ -202,14 +329,20 @@ class Controller {
   StepIndex on_stop_step() const noexcept { return on_stop_; }
   double rate_hz() const noexcept { return rate_hz_; }
   double ts_s() const noexcept { return ts_s_; }
-  const StateMatrix& F() const noexcept { return F_; }
-  const StateVector& G() const noexcept { return G_; }
-  const OutputRow& H() const noexcept { return H_; }
-  Scalar J() const noexcept { return J_; }
-  const StateMatrix& P() const noexcept { return P_; }
-  const StateVector& Q() const noexcept { return Q_; }
-  const StateVector& S() const noexcept { return S_; }
-  const StateVector& Z0() const noexcept { return Z0_; }
+  // The coefficients the step reads. Literal form: the header's F, G, H, J, P, S; folded form: P F, P G + S,
+  // H F, H G + J; both: Q, Z0 (rounded to Scalar). An accessor of the other form does not compile.
+  const StateMatrix& F() const noexcept { return c_.F; }
+  const StateVector& G() const noexcept { return c_.G; }
+  const OutputRow& H() const noexcept { return c_.H; }
+  Scalar J() const noexcept { return c_.J; }
+  const StateMatrix& P() const noexcept { return c_.P; }
+  const StateVector& S() const noexcept { return c_.S; }
+  const StateMatrix& PF() const noexcept { return c_.PF; }
+  const StateVector& PGS() const noexcept { return c_.PGS; }
+  const OutputRow& HF() const noexcept { return c_.HF; }
+  Scalar HGJ() const noexcept { return c_.HGJ; }
+  const StateVector& Q() const noexcept { return c_.Q; }
+  const StateVector& Z0() const noexcept { return c_.Z0; }
 
  private:
   Scalar trip(Fault f) noexcept {
@@ -217,15 +350,8 @@ class Controller {
     return Scalar(0);
   }
 
-  StateMatrix F_, P_;
-  StateVector G_, Q_, S_, Z0_;
-  OutputRow H_;
-  Scalar J_ = Scalar(0);
-  StateMatrix PF_;       // folded: P F
-  StateVector PGS_;      // folded: P G + S
-  OutputRow HF_;         // folded: H F
-  Scalar HGJ_ = Scalar(0);  // folded: H G + J
-  StateVector z_, zc_;  // zc_ is scratch, a member so that step() needs no stack temporaries of size NZ
+  detail::Coefficients<Scalar, NZ, FORM> c_;
+  StateVector z_;
   StepIndex k_ = 0;
   Fault fault_ = Fault::none;
   const char* symbol_;
@@ -285,10 +411,16 @@ class OpenController {
 template <class Traits, class Scalar, Form FORM = Form::folded>
 using ControllerFor = Controller<Scalar, Traits::NZ, FORM>;
 
+// A float folded controller is made from the header's float arrays (Traits::folded_float()), every other one
+// from its double arrays (Traits::spec()).
 template <class Traits, class Scalar, Form FORM = Form::folded>
 ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
   static_assert(Traits::NZ >= 1, "the contract requires NZ >= 1");
-  return ControllerFor<Traits, Scalar, FORM>(Traits::spec());
+  if constexpr (std::is_same<Scalar, float>::value && FORM == Form::folded) {
+    return ControllerFor<Traits, Scalar, FORM>(Traits::folded_float());
+  } else {
+    return ControllerFor<Traits, Scalar, FORM>(Traits::spec());
+  }
 }
 
 }  // namespace smartbeam
@@ -313,6 +445,29 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
     static_assert(sizeof(p##_Q) == sizeof(double) * NZ, #p "_Q must be double[NZ]");                           \
     static_assert(sizeof(p##_S) == sizeof(double) * NZ, #p "_S must be double[NZ]");                           \
     static_assert(sizeof(p##_Z0) == sizeof(double) * NZ, #p "_Z0 must be double[NZ]");                         \
+    static_assert(sizeof(p##_PF_f) == sizeof(float) * NZ * NZ, #p "_PF_f must be float[NZ*NZ]");               \
+    static_assert(sizeof(p##_PGS_f) == sizeof(float) * NZ && sizeof(p##_HF_f) == sizeof(float) * NZ &&        \
+                      sizeof(p##_Q_f) == sizeof(float) * NZ && sizeof(p##_Z0_f) == sizeof(float) * NZ,         \
+                  #p "_PGS_f, _HF_f, _Q_f, _Z0_f must be float[NZ]");                                          \
+    static_assert(sizeof(p##_HGJ_f) == sizeof(float), #p "_HGJ_f must be float[1]");                           \
+    static ::smartbeam::FloatFoldedSpec folded_float() noexcept {                                              \
+      return ::smartbeam::FloatFoldedSpec{#p,                                                                  \
+                                          NZ,                                                                  \
+                                          static_cast<double>(P##_RATE_HZ),                                    \
+                                          static_cast<double>(P##_TS_S),                                       \
+                                          LAW,                                                                 \
+                                          static_cast<float>(P##_AMPLITUDE_V),                                 \
+                                          static_cast<::smartbeam::StepIndex>(P##_ON_START_STEP),              \
+                                          static_cast<::smartbeam::StepIndex>(P##_ON_STOP_STEP),               \
+                                          static_cast<float>(P##_U_MAX_V),                                     \
+                                          static_cast<float>(P##_Y_MAX_V),                                     \
+                                          p##_PF_f,                                                            \
+                                          p##_PGS_f,                                                           \
+                                          p##_HF_f,                                                            \
+                                          p##_HGJ_f,                                                           \
+                                          p##_Q_f,                                                             \
+                                          p##_Z0_f};                                                           \
+    }                                                                                                          \
     static ::smartbeam::ControllerSpec spec() noexcept {                                                       \
       return ::smartbeam::ControllerSpec{#p,                                                                   \
                                          P##_GENERATOR_VERSION,                                                \

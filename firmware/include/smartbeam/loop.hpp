@@ -1,7 +1,8 @@
 // The closed loop of GENERATED_HEADERS.md ("The closed loop"), for the native executable, the bindings and the
 // tests. At step k (t = k Ts):
 //     y_k = C x_k;  u_k = controller.step(y_k[0]);  F_k = disturbance(k);  x_{k+1} = Ad x_k + Bd [u_k, F_k]
-// and recorded per step: t_k, tip y_k[1], sensor y_k[0], applied u_k, the controller's fault code after the step.
+// and recorded per step: k (t_k = k Ts, time_s()), tip y_k[1], sensor y_k[0], applied u_k, the controller's fault
+// code after the step.
 //
 // The runner writes into caller-provided buffers (run_into) or hands each sample to a callback (run); it never
 // allocates, throws or does I/O itself, so the control path stays clean whatever the caller does with the
@@ -37,8 +38,8 @@ class ArrayForce {
 // One recorded step.
 template <class Scalar>
 struct LoopSample {
-  StepIndex k;
-  double t_s;       // k * Ts, in double whatever Scalar is (a float time axis loses the sample period)
+  StepIndex k;       // t_k = k Ts: the time stamp is made from k where it is stored (run_into, the host), not
+                     // in step(): on a float-only FPU a double product per step would be soft-double work
   Scalar tip_m;     // y_k[1]
   Scalar sensor_v;  // y_k[0]
   Scalar u_v;       // applied (saturated) voltage
@@ -73,8 +74,7 @@ class ClosedLoop {
     const Scalar u = ctrl_.step(y.sensor_v);        // u_k from the sensor sample
     const Scalar f = dist_(k_);                     // F_k
     plant_.advance(u, f);                           // x_{k+1} = Ad x_k + Bd [u_k, F_k]
-    const LoopSample<Scalar> s{k_, static_cast<double>(k_) * ts_s_, y.tip_m, y.sensor_v, u,
-                               static_cast<std::uint8_t>(ctrl_.fault_code())};
+    const LoopSample<Scalar> s{k_, y.tip_m, y.sensor_v, u, static_cast<std::uint8_t>(ctrl_.fault_code())};
     ++k_;
     return s;
   }
@@ -90,7 +90,7 @@ class ClosedLoop {
   SMARTBEAM_HOT void run_into(StepIndex n, const LoopBuffers<Scalar>& b) noexcept {
     for (StepIndex i = 0; i < n; ++i) {
       const LoopSample<Scalar> s = step();
-      if (b.t_s) b.t_s[i] = s.t_s;
+      if (b.t_s) b.t_s[i] = time_s(s.k);
       if (b.tip_m) b.tip_m[i] = s.tip_m;
       if (b.sensor_v) b.sensor_v[i] = s.sensor_v;
       if (b.u_v) b.u_v[i] = s.u_v;
@@ -100,6 +100,8 @@ class ClosedLoop {
 
   StepIndex k() const noexcept { return k_; }
   double ts_s() const noexcept { return ts_s_; }
+  // t_k = k Ts [s], in double whatever Scalar is (a float time axis loses the sample period).
+  double time_s(StepIndex k) const noexcept { return static_cast<double>(k) * ts_s_; }
 
  private:
   Plant& plant_;
