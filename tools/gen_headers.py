@@ -2,8 +2,9 @@
 """Generate the firmware's C headers: the build's entry point (CMake can call it) and a check for CI.
 
     python3 tools/gen_headers.py [smartbeam codegen options]      write the headers (default --out firmware/generated)
-    python3 tools/gen_headers.py --check [options]                regenerate in memory and compare with the
-                                                                  headers in --out; exit 1 if they differ
+    python3 tools/gen_headers.py --check [options]                regenerate in memory and compare the whole
+                                                                  text of every header in --out with it; exit
+                                                                  1 and name the first differing line if any
 
 The options are those of ``smartbeam codegen`` (--case, --rate, --controllers, --truth-cutoff, --out,
 --allow-spillover, --predictor, --cgvf-corner).  The committed headers of the built-in case are
@@ -50,11 +51,12 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"gen_headers.py: error: {exc}", file=sys.stderr)
         return 2
-    problems = codegen.compare(gen, args.out)
+    problems = codegen.text_differences(gen, args.out)
     for p in problems:
         print(f"gen_headers.py: {p}", file=sys.stderr)
     print(f"gen_headers.py --check: {len(gen.files)} headers in {args.out}: "
-          + ("agree with a regeneration" if not problems else f"{len(problems)} differences"))
+          + ("agree with a regeneration, byte for byte" if not problems
+             else f"{len(problems)} differ from a regeneration"))
     return 1 if problems else 0
 
 

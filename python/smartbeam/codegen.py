@@ -262,6 +262,39 @@ def write(gen: Generation, out_dir) -> dict:
     return status
 
 
+def text_differences(gen: Generation, out_dir) -> list:
+    """The headers in ``out_dir`` against the text of ``gen``, whole: one line per header that is missing,
+    unreadable or not byte for byte the generated text, naming its first differing line (an empty list: they
+    agree).  The generator is deterministic, so any difference, a comment or an appended line included, is an
+    edit or another generation; nothing of the committed text is parsed, so no edit can make this fail
+    otherwise than with a difference."""
+    problems = []
+    out = Path(out_dir)
+    for fname, text in gen.files.items():
+        path = out / fname
+        try:
+            have = path.read_bytes()
+        except FileNotFoundError:
+            problems.append(f"{fname}: missing")
+            continue
+        except OSError as exc:
+            problems.append(f"{fname}: cannot be read ({exc.strerror})")
+            continue
+        want = text.encode("utf-8")
+        if have == want:
+            continue
+        a, b = have.split(b"\n"), want.split(b"\n")
+        i = next((j for j in range(min(len(a), len(b))) if a[j] != b[j]), min(len(a), len(b)))
+
+        def shown(lines, j):
+            if j >= len(lines):
+                return "<end of file>"
+            s = lines[j].decode("utf-8", "backslashreplace")
+            return repr(s if len(s) <= 100 else s[:100] + "...")
+        problems.append(f"{path}: line {i + 1} differs: has {shown(a, i)}, the generator writes {shown(b, i)}")
+    return problems
+
+
 def compare(gen: Generation, out_dir, rtol: float = 1e-9) -> list:
     """Differences between the headers of ``gen`` and those in ``out_dir`` (an empty list: they agree).
 
