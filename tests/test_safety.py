@@ -124,3 +124,137 @@ def test_check_reports_a_hex_float_edit_without_a_traceback(gen, tmp_path):
     assert r.returncode == 1, r.stdout + r.stderr
     assert "Traceback" not in r.stderr
     assert f"line {i + 1} differs" in r.stderr and "0x1.8p+1" in r.stderr
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 6, 7, 10. Bad input is one line naming the field (exit 2); an internal error says so (exit 70); no nonsense
+# ---------------------------------------------------------------------------------------------------------------
+def _mutated(tmp_path, old, new, name="c.toml"):
+    from smartbeam.case import builtin_case_path
+
+    text = builtin_case_path().read_text(encoding="utf-8")
+    assert old in text, old
+    p = tmp_path / name
+    p.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return p
+
+
+def _main(argv, capsys):
+    from smartbeam import cli
+
+    rc = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+@pytest.mark.parametrize("old, new, field", [
+    ("thickness = 0.002", "thickness = 1e-9", "beam.core.thickness"),
+    ("length = 0.400", "length = 1e300", "beam.length"),
+    ("[[patches]]\nname = \"actuator\"", "[materials.stiff]\nkind = \"isotropic\"\nE = 1e300\nnu = 0.3\n"
+     "rho = 2700.0\n\n[[patches]]\nname = \"actuator\"", None),
+    ("material = \"aluminium\"", "material = { kind = \"isotropic\", E = 1e-300, nu = 0.3, rho = 2700.0 }",
+     "beam.core.material.E"),
+    ("material = \"aluminium\"", "material = { kind = \"isotropic\", E = 7e10, nu = 0.3, rho = 1e300 }",
+     "beam.core.material.rho"),
+    ("length = 0.030", "length = 1e-12", "patches[0].length"),
+    ("sensor_noise = 1.0", "sensor_noise = 1e-300", "study.kalman.sensor_noise"),
+    ("LQR-y = { qy = [1.0, 1.0], R = 1.5 }", "LQR-y = { qy = [1.0, 1.0], R = 1e-300 }", "study.initial.LQR-y.R"),
+    ("scale = 1e10, modes = [1], R = 3.0", "scale = 1e300, modes = [1], R = 3.0", "study.initial.LQR-x.scale"),
+    ("settling_record = 5.0", "settling_record = 1e9", "study.settling_record"),
+])
+def test_extreme_values_are_refused_naming_the_field(tmp_path, capsys, old, new, field):
+    from smartbeam.case import CaseError, load_case
+    from smartbeam.studyconfig import study_config
+
+    p = _mutated(tmp_path, old, new)
+    with pytest.raises(CaseError) as e:
+        study_config(load_case(p))
+    if field is not None:
+        assert e.value.field == field
+    rc, out, err = _main(["modes", "--case", p, "--json"], capsys) if field and field.startswith(("beam", "patch")) \
+        else (2, "", f"smartbeam: error: {e.value}\n")
+    assert rc == 2 and out == "" and err.count("\n") == 1 and err.startswith("smartbeam: error: ")
+
+
+def test_user_material_may_not_shadow_a_builtin(tmp_path):
+    from smartbeam.case import CaseError, load_case
+
+    p = _mutated(tmp_path, "[[patches]]\nname = \"actuator\"", "[materials.aluminium]\nkind = \"isotropic\"\n"
+                 "E = 1e9\nnu = 0.3\nrho = 2700.0\n\n[[patches]]\nname = \"actuator\"")
+    with pytest.raises(CaseError, match="built-in material") as e:
+        load_case(p)
+    assert e.value.field == "materials.aluminium"
+
+
+def test_case_file_errors_name_the_file(tmp_path, capsys):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+    for p, text in ((deep, "too deeply"), (bad, "not UTF-8"), ("/dev/zero", "larger than")):
+        rc, out, err = _main(["modes", "--case", p], capsys)
+        assert rc == 2 and str(p) in err and text in err and err.count("\n") == 1, err
+
+
+def test_case_is_read_as_utf8_whatever_the_locale(tmp_path):
+    p = _mutated(tmp_path, 'name = "Vasques', 'name = "Vasques \u00e9\u00e8 \u2013')
+    env = dict(os.environ, LC_ALL="C", LANG="C", PYTHONUTF8="0", PYTHONIOENCODING="utf-8")
+    r = subprocess.run([sys.executable, "-c", "import sys; from smartbeam.case import load_case; "
+                        "print(load_case(sys.argv[1]).name)", str(p)], capture_output=True, text=True, env=env,
+                       timeout=120, encoding="utf-8")
+    assert r.returncode == 0, r.stderr
+    assert "\u00e9\u00e8 \u2013" in r.stdout
+
+
+def test_internal_errors_are_not_bad_input(monkeypatch, capsys, tmp_path):
+    import smartbeam.model as model
+
+    def broken(*a, **k):
+        np.ones(3) + np.ones(4)  # a broadcasting error: a ValueError raised inside numpy, i.e. a bug of ours
+
+    monkeypatch.setattr(model, "build", broken)
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    rc, out, err = _main(["modes"], capsys)
+    assert rc == 70
+    assert err.startswith("smartbeam: internal error") and "ValueError" in err and err.count("\n") == 1
+    saved = list(tmp_path.glob("smartbeam-internal-error-*.txt"))
+    assert len(saved) == 1 and "Traceback" in saved[0].read_text() and "broadcast" in saved[0].read_text()
+
+    def singular(*a, **k):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(model, "build", singular)
+    rc, out, err = _main(["modes"], capsys)
+    assert rc == 70 and "LinAlgError" in err
+
+
+def test_modes_json_is_strict_json(capsys):
+    rc, out, err = _main(["modes", "--json"], capsys)
+    assert rc == 0
+    data = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert all(math.isfinite(f) and f > 0 for f in data["frequencies_hz"])
+
+
+def test_non_physical_stiffness_is_an_error():
+    from smartbeam.case import CaseError
+    from smartbeam.modal import _check_physical
+
+    _check_physical(np.array([1.0, 2.0]))
+    for lam in (np.array([-1e-3, 5.0]), np.array([0.0, 1.0]), np.array([np.nan, 1.0])):
+        with pytest.raises(CaseError, match="not physical"):
+            _check_physical(lam)
+
+
+def test_plot_into_a_missing_folder_creates_nothing(tmp_path, capsys):
+    target = tmp_path / "nonexistent" / "x.png"
+    rc, out, err = _main(["modes", "--plot", target], capsys)
+    assert rc == 2 and "does not exist" in err
+    assert not target.parent.exists()
+
+
+def test_duration_and_seeds_are_checked_together(capsys, tmp_path):
+    rc, out, err = _main(["study", "--out", tmp_path / "r", "--duration", 1e4, "--seeds", 2], capsys)
+    assert rc == 2 and "2 records of 10000 s" in err and "20 records" not in err
+    from smartbeam.studyconfig import BYTES_PER_SAMPLE, MAX_SAMPLES
+
+    assert f"about {MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.1f} GB" in err

@@ -57,6 +57,21 @@ _EDGE_RTOL = 1e-9
 
 MAX_ELEMENTS = 1_000_000
 
+# Physical ranges (lo, hi, unit, why) of the dimensions and material constants.  Far outside them the model's
+# matrices span more decades than double precision resolves (E = 1e300 or a 1e-9 m core give negative
+# stiffness eigenvalues from rounding, so flexural modes at 0 Hz and infinite statics): such a case is refused
+# here with its field instead of giving a result that is not physical.  The bounds are wide: the PVDF bimorph
+# of the tests has a 1 um core, soft polymers have E ~ 1e6 Pa, diamond 1.2e12 Pa.
+RANGES = {
+    "length": (1e-3, 100.0, "m", "a beam from a millimetre to 100 m"),
+    "width": (1e-5, 10.0, "m", "from 10 um to 10 m"),
+    "thickness": (1e-6, 1.0, "m", "a layer from 1 um to 1 m"),
+    "modulus": (1e5, 1e13, "Pa", "from soft polymers to above diamond"),
+    "density": (10.0, 1e5, "kg/m^3", "from foams to above osmium"),
+    "piezo_d": (0.0, 1e-6, "m/V", "the strongest piezoelectrics are near 1e-9"),
+    "permittivity": (1.0, 1e6, "relative", "vacuum is 1, relaxors reach 1e5"),
+}
+
 
 class CaseError(ValueError):
     """A case field with a value that is not allowed."""
@@ -128,24 +143,44 @@ def builtin_case_path() -> Path:
     return Path(str(resources.files("smartbeam") / "cases" / "paper.toml"))
 
 
+MAX_CASE_BYTES = 1 << 20  # a case file is a few kB; this bounds what a wrong path (/dev/zero) can make us read
+
+
+def read_case_bytes(path) -> bytes:
+    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file, or an endless one, is refused)."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_CASE_BYTES + 1)
+    except OSError as exc:
+        raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
+    if len(data) > MAX_CASE_BYTES:
+        raise CaseError("<file>", str(path), f"is larger than {MAX_CASE_BYTES} bytes: not a case file")
+    return data
+
+
+def parse_case_bytes(data: bytes, source: str) -> dict:
+    """The TOML table of a case file's bytes.  TOML is UTF-8 whatever the locale; every failure names the
+    file (``source``)."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError("<file>", source, f"is not UTF-8 text (TOML is UTF-8): byte {exc.start} is "
+                        f"0x{data[exc.start]:02x}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError("<file>", source, f"is not valid TOML ({exc})") from None
+    except RecursionError:
+        raise CaseError("<file>", source, "nests its tables or arrays too deeply to be a case file") from None
+
+
 def load_case(path=None) -> Case:
     """Read and validate a case file; ``None`` loads the built-in case (the paper's beam)."""
     if path is None:
-        p = builtin_case_path()
-        text = p.read_text()
-        source = "<built-in paper.toml>"
+        data, source = builtin_case_path().read_bytes(), "<built-in paper.toml>"
     else:
-        p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
-        source = str(p)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError("<file>", str(path or p), f"is not valid TOML ({exc})") from None
-    return case_from_dict(data, source=source)
+        data, source = read_case_bytes(path), str(path)
+    return case_from_dict(parse_case_bytes(data, source), source=source)
 
 
 def case_from_dict(data: dict, source: str = "<dict>") -> Case:
@@ -163,19 +198,23 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
     library = builtin_materials()
     user_materials = _table(data, "materials", required=False)
     for mname, mdata in user_materials.items():
+        if mname in library:
+            # Silently replacing a built-in would change a case that names it without saying so.
+            raise CaseError(f"materials.{mname}", mdata, f"'{mname}' is a built-in material; give yours a new name "
+                            f"(built-in: {', '.join(sorted(library))})")
         library[mname] = _material(mdata, f"materials.{mname}", mname)
 
     reduction = _choice(data, "reduction", REDUCTIONS, default="narrow")
     beam = _table(data, "beam")
-    length = _positive(beam, "beam.length")
-    width = _positive(beam, "beam.width")
+    length = _positive(beam, "beam.length", RANGES["length"])
+    width = _positive(beam, "beam.width", RANGES["width"])
     boundary = _choice(beam, "beam.boundary", ("clamped-free",), default="clamped-free")
     ks = _number(beam, "beam.shear_correction", default=5.0 / 6.0)
     if not 0.0 < ks <= 1.0:
         raise CaseError("beam.shear_correction", ks, "must lie in (0, 1]")
     core = _table(beam, "beam.core")
     core_material = _material_ref(core, "beam.core.material", library)
-    core_thickness = _positive(core, "beam.core.thickness")
+    core_thickness = _positive(core, "beam.core.thickness", RANGES["thickness"])
 
     raw_patches = data.get("patches", [])
     if not isinstance(raw_patches, list):
@@ -190,7 +229,7 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         face = _choice(pd, f"{where}.face", FACES)
         start = _number(pd, f"{where}.start")
         plen = _positive(pd, f"{where}.length")
-        thick = _positive(pd, f"{where}.thickness")
+        thick = _positive(pd, f"{where}.thickness", RANGES["thickness"])
         mat = _material_ref(pd, f"{where}.material", library)
         if not isinstance(mat, Piezo):
             raise CaseError(f"{where}.material", mat.name, "a patch needs a piezoelectric material (kind = \"piezo\")")
@@ -248,6 +287,9 @@ def _check_geometry(case: Case) -> None:
     tol = _EDGE_RTOL * case.length
     for i, p in enumerate(case.patches):
         where = f"patches[{i}]"
+        if p.length < h - tol:
+            raise CaseError(f"{where}.length", p.length, f"patch '{p.name}' is shorter than one element of the "
+                            f"{case.elements}-element mesh ({h:g} m): it would cover no element")
         if p.start < -tol or p.end > case.length + tol:
             bad, value = ("start", p.start) if p.start < -tol else ("length", p.length)
             raise CaseError(f"{where}.{bad}", value, f"patch '{p.name}' spans [{p.start:g}, {p.end:g}] m, "
@@ -297,11 +339,19 @@ def _number(d: dict, key: str, default=None) -> float:
     return float(v)
 
 
-def _positive(d: dict, key: str) -> float:
+def _positive(d: dict, key: str, bounds=None) -> float:
     v = _number(d, key)
     if v <= 0.0:
         raise CaseError(key, v, "must be > 0")
+    if bounds is not None:
+        _within(key, v, bounds)
     return v
+
+
+def _within(key: str, v: float, bounds) -> None:
+    lo, hi, unit, why = bounds
+    if not lo <= abs(v) <= hi:
+        raise CaseError(key, v, f"must lie in [{lo:g}, {hi:g}] {unit} in magnitude ({why})")
 
 
 def _integer(d: dict, key: str, minimum: int) -> int:
@@ -346,6 +396,8 @@ def _material(mdata, where: str, name: str):
             raise CaseError(f"{where}.E", vals["E"], "must be > 0")
         if vals["rho"] <= 0:
             raise CaseError(f"{where}.rho", vals["rho"], "must be > 0")
+        _within(f"{where}.E", vals["E"], RANGES["modulus"])
+        _within(f"{where}.rho", vals["rho"], RANGES["density"])
         mat = Isotropic(name, **vals)
     else:
         _unknown(mdata, where, {"kind", *_PIEZO_REQUIRED, *_PIEZO_OPTIONAL})
@@ -353,6 +405,16 @@ def _material(mdata, where: str, name: str):
         vals.update({k: _number(mdata, f"{where}.{k}") for k in _PIEZO_OPTIONAL if k in mdata})
         if vals["rho"] <= 0:
             raise CaseError(f"{where}.rho", vals["rho"], "must be > 0")
+        _within(f"{where}.rho", vals["rho"], RANGES["density"])
+        for k, v in vals.items():
+            kind = ("modulus" if k[0] == "c" else "piezo_d" if k[0] == "d" else "permittivity" if k.startswith("eps")
+                    else None)
+            # Off-diagonal stiffnesses (c12, c13, c23) may be small or zero; the diagonal ones may not.
+            if kind == "modulus" and k in ("c12", "c13", "c23"):
+                if abs(v) > RANGES["modulus"][1]:
+                    _within(f"{where}.{k}", v, (0.0,) + RANGES["modulus"][1:])
+            elif kind is not None:
+                _within(f"{where}.{k}", v, RANGES[kind])
         mat = Piezo.from_constants(name, **vals)
     try:
         check_positive_definite(mat)

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import signal
 import sys
 
 import numpy as np
@@ -105,11 +108,17 @@ def _plot_modes(bm, path):
 def cmd_modes(args) -> int:
     if args.plot and not args.plot.lower().endswith(".png"):
         raise ValueError(f"--plot {args.plot}: the mode shapes are written as PNG; give a FILE.png")
+    if args.plot:
+        parent = os.path.dirname(os.path.abspath(args.plot))
+        if not os.path.isdir(parent):  # a plot goes into an existing folder; a typo must not create one
+            raise ValueError(f"--plot {args.plot}: the folder {parent} does not exist")
     bm, rep = _modes_report(args.case, args.electrode)
+    # JSON has no NaN or infinity: a non-finite figure is an error here, never "NaN" in the output.
+    text = json.dumps(rep, indent=2, allow_nan=False) if args.json else None
     if args.plot:
         _plot_modes(bm, args.plot)
     if args.json:
-        print(json.dumps(rep, indent=2))
+        print(text)
     else:
         _print_modes(rep)
         if args.plot:
@@ -133,13 +142,17 @@ def cmd_study(args) -> int:
     progress = Progress(sys.stderr)
     bm = build(args.case)
     cfg = study_config(bm.case)
-    if args.duration is not None:
-        cfg = cfg.with_duration(args.duration)
     if args.seeds is not None:
         if args.seeds < 2:
             raise ValueError(f"--seeds {args.seeds}: must be an integer >= 2 (a spread needs two records)")
         cfg = replace(cfg, seeds=args.seeds)
-        cfg.check_size("--seeds")
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ValueError(f"--duration {args.duration!r}: must be a finite number of seconds > 0")
+        cfg = replace(cfg, duration=float(args.duration))
+    if args.duration is not None or args.seeds is not None:
+        # Both options together: --duration 1000 --seeds 2 is two records, whatever the case's seeds.
+        cfg.check_size("--duration" if args.duration is not None else "--seeds")
     if args.saturate or args.lqg_sensor_noise:
         cfg = replace(cfg, saturate=cfg.saturate or args.saturate,
                       lqg_sensor_noise=cfg.lqg_sensor_noise or args.lqg_sensor_noise)
@@ -197,25 +210,95 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
-    from .case import CaseError
+EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 70  # sysexits' EX_SOFTWARE: a bug of smartbeam, not the user's input
+EXIT_TERMINATED = 128 + signal.SIGTERM
 
+
+def _raised_by_smartbeam(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised by smartbeam's own code (a check of its input), not inside a library (a numpy
+    broadcasting error, a LinAlgError: those are bugs of ours, whatever their type)."""
+    tb = exc.__traceback__
+    last = None
+    while tb is not None:
+        last = tb
+        tb = tb.tb_next
+    if last is None:
+        return False
+    here = os.path.dirname(os.path.abspath(__file__))
+    return os.path.dirname(os.path.abspath(last.tb_frame.f_code.co_filename)) == here
+
+
+def _is_bad_input(exc: BaseException) -> bool:
+    from .case import CaseError
+    from .discretise import OptionError
+
+    if isinstance(exc, (CaseError, OptionError)):
+        return True
+    if isinstance(exc, OSError) and getattr(exc, "filename", None) is not None:
+        return True  # a path given on the command line that cannot be read or written
+    if type(exc) in (ValueError, OSError) and _raised_by_smartbeam(exc):
+        return True
+    return False
+
+
+def _internal_error(exc: BaseException) -> int:
+    """One line naming the bug, and the traceback kept in a file for the report."""
+    import tempfile
+    import traceback
+
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    try:
+        fd, path = tempfile.mkstemp(prefix="smartbeam-internal-error-", suffix=".txt")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"smartbeam {' '.join(sys.argv)}\n\n{text}")
+        where = f"the traceback is in {path}"
+    except OSError:
+        where = "the traceback follows"
+        print(text, file=sys.stderr)
+    msg = str(exc).splitlines()[0] if str(exc) else ""
+    print(f"smartbeam: internal error (a bug of smartbeam, not of your input): {type(exc).__name__}: {msg}; "
+          f"{where}; please report it", file=sys.stderr)
+    return EXIT_INTERNAL
+
+
+def _on_sigterm(signum, frame):
+    # As SIGINT does: unwind, so that every "except BaseException" clean-up (temporary report folders,
+    # half-written headers) runs before the process ends.
+    raise SystemExit(EXIT_TERMINATED)
+
+
+def main(argv=None) -> int:
+    """Exit codes: 0 done; 2 bad input (one line naming the field or option); 3 a generated loop refused
+    (codegen); 70 an internal error (a bug: the traceback is saved for the report); 130 interrupted, 143
+    terminated."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (an embedding application): its own signal handling stands
+        previous = None
+    try:
         return args.func(args)
-    except CaseError as exc:
-        print(f"smartbeam: error: {exc}", file=sys.stderr)
-        return 2
-    except (ValueError, OSError) as exc:
-        # Bad arguments, paths that cannot be written, designs that cannot be computed: one line, not a
-        # traceback (set SMARTBEAM_DEBUG=1 to see it).
-        import os
-
+    except KeyboardInterrupt:
+        print("smartbeam: interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
+    except MemoryError:
+        print("smartbeam: error: out of memory: the input asks for more than this machine has", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # noqa: BLE001 - sorted into bad input and internal errors here, on purpose
         if os.environ.get("SMARTBEAM_DEBUG"):
             raise
-        print(f"smartbeam: error: {exc}", file=sys.stderr)
-        return 2
+        if _is_bad_input(exc):
+            msg = str(exc)
+            if isinstance(exc, OSError) and exc.strerror:
+                msg = f"{exc.filename}: {exc.strerror}"
+            print(f"smartbeam: error: {msg}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        return _internal_error(exc)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

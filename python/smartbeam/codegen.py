@@ -75,23 +75,19 @@ def parse_controllers(spec) -> tuple:
 
 def case_bytes(case_path) -> tuple:
     """(bytes of the case file, its display name); the built-in case's packaged file for None."""
+    from .case import read_case_bytes
+
     if case_path is None:
         return builtin_case_path().read_bytes(), "<built-in paper.toml>"
-    try:
-        return Path(case_path).read_bytes(), Path(case_path).name
-    except OSError as exc:
-        raise CaseError("<file>", str(case_path), f"cannot be read ({exc.strerror})") from None
+    return read_case_bytes(case_path), Path(case_path).name
 
 
 def _case_from_bytes(data: bytes, path):
     """The case of exactly the bytes that are hashed (load_case's validation and messages)."""
-    from .case import case_from_dict, tomllib
+    from .case import case_from_dict, parse_case_bytes
 
-    try:
-        raw = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise CaseError("<file>", str(path or "<built-in>"), f"is not valid TOML ({exc})") from None
-    return case_from_dict(raw, source="<built-in paper.toml>" if path is None else str(path))
+    source = "<built-in paper.toml>" if path is None else str(path)
+    return case_from_dict(parse_case_bytes(data, source), source=source)
 
 
 def input_hash(data: bytes, opts: Options) -> str:

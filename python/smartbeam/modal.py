@@ -90,6 +90,7 @@ def solve_modes(fe: FEModel, count: int | None = None, f_max: float | None = Non
         if (enough_count and enough_f) or k is None or k >= n - 2:
             break
         k = min(2 * k, n - 2)
+    _check_physical(lam)
     omega = np.sqrt(np.maximum(lam, 0.0))
     if f_max is not None:
         keep = omega / (2 * np.pi) <= f_max
@@ -99,6 +100,20 @@ def solve_modes(fe: FEModel, count: int | None = None, f_max: float | None = Non
     elif count is not None:
         omega, vec = omega[:count], vec[:, :count]
     return _normalise(fe, omega, vec)
+
+
+def _check_physical(lam) -> None:
+    """K and M are positive definite for a physical beam, so every eigenvalue is > 0.  A zero, negative or
+    non-finite one is rounding in matrices that span more decades than double precision resolves (an extreme
+    modulus or thickness): an error, not a mode at 0 Hz."""
+    from .case import CaseError
+
+    lam = np.asarray(lam)
+    if not np.all(np.isfinite(lam)) or not np.all(lam > 0):
+        bad = lam[~(np.isfinite(lam) & (lam > 0))]
+        raise CaseError("<case>", "the model", f"is not physical: its stiffness has {bad.size} eigenvalue(s) <= 0 or "
+                        f"not finite (smallest {float(np.min(lam)):.3g}), from constants or dimensions too extreme "
+                        "for double precision; check the materials and the thicknesses")
 
 
 def _normalise(fe: FEModel, omega, vec) -> Modes:

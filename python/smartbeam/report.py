@@ -388,7 +388,7 @@ def check_output_folder(out) -> Path:
             foreign = sorted(entries - own)
             if foreign:
                 shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-                raise ValueError(f"--out {out}: the folder exists and holds files no smartbeam report wrote there "
+                raise ValueError(f"--out {out}: the folder exists and is not a smartbeam report: it holds files no report wrote "
                                  f"({shown}); choose a new or empty folder")
     try:  # the report is assembled beside its destination: probe that this works at all
         out.parent.mkdir(parents=True, exist_ok=True)

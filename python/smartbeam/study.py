@@ -135,7 +135,13 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
         res.poles[sc] = {n: poles_table(l) for n, l in loops[sc].items() if isinstance(l, LinearLoop)}
         for n, l in loops[sc].items():
             if isinstance(l, LinearLoop) and not np.all(l.eigenvalues().real < 0):
-                raise RuntimeError(f"{sc} loop {n} is unstable: check the design parameters")
+                from .case import CaseError
+
+                design = n.replace("LQG", "LQR")
+                extra = " and study.kalman" if n.startswith("LQG") else ""
+                raise CaseError(f"study.{sc}.{design}", cfg.designs[sc].get(design),
+                                f"gives an unstable {n} loop (largest real part of its poles "
+                                f"{float(np.max(l.eigenvalues().real)):+.3g} 1/s): change this design{extra}")
 
     # --- Scenario 1: initial displacement field -------------------------------------------------------------
     n_set = cfg.steps(max(cfg.settling_record, cfg.duration))

@@ -29,7 +29,10 @@ DESIGNS = ("CGVF", "CAVF", "LQR-y", "LQR-x")
 LOOPS = ("open", "CGVF", "CAVF", "LQR-y", "LQG-y", "LQR-x", "LQG-x")
 
 
-MAX_SAMPLES = 2e7  # white-noise samples over all records (~10 arrays of 8 bytes each: ~2 GB at most)
+MAX_SAMPLES = 2e7  # white-noise samples over all records
+# Peak memory of a study per white-noise sample (issue 9: 5.4 GB at 2e7 samples; the records, their spectra and
+# the lifted simulation's states), for the message that refuses a larger one.
+BYTES_PER_SAMPLE = 270
 
 
 @dataclass(frozen=True)
@@ -68,19 +71,30 @@ class StudyConfig:
     def check_size(self, where: str) -> None:
         """Refuse records that would not fit in memory, before any work: every white-noise record is held as
         (seeds x steps) arrays of a few signals, and the lifted simulation keeps a state per hold interval."""
-        samples = self.seeds * max(self.duration, self.settling_record) / self.dt
+        samples = self.seeds * self.duration / self.dt + self.settling_record / self.dt
         if samples > MAX_SAMPLES:
-            raise ValueError(f"{where}: {self.seeds} records of {self.duration:g} s at dt = {self.dt:g} s are "
-                             f"{samples:.3g} samples; at most {MAX_SAMPLES:.0e} (about 2 GB) fit: shorten the records "
-                             "or use fewer seeds")
+            what = (f"{self.seeds} records of {self.duration:g} s" if where != "study.settling_record"
+                    else f"an initial-field record of {self.settling_record:g} s")
+            raise ValueError(f"{where}: {what} at dt = {self.dt:g} s make {samples:.3g} samples; at most "
+                             f"{MAX_SAMPLES:.0e} fit in memory (about {MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.1f} GB): "
+                             "shorten the records or use fewer seeds")
 
 
-def _num(d, key, where, default, positive=True, allow_inf=False):
+# Ranges of the design weights and noise intensities: far outside them the Riccati equations are beyond double
+# precision (scipy then fails with a message that names no field, or returns a loop that is not stable).
+WEIGHT_RANGE = (1e-12, 1e12)
+SCALE_RANGE = (1e-12, 1e20)
+
+
+def _num(d, key, where, default, positive=True, allow_inf=False, bounds=None):
     v = d.get(key, default)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or (math.isinf(v) and not allow_inf):
         raise CaseError(f"{where}.{key}", v, "must be a finite number" + (" or inf" if allow_inf else ""))
     if positive and not v > 0:
         raise CaseError(f"{where}.{key}", v, "must be > 0")
+    if bounds is not None and not bounds[0] <= v <= bounds[1]:
+        raise CaseError(f"{where}.{key}", v, f"must lie in [{bounds[0]:g}, {bounds[1]:g}] (beyond that the design "
+                        "equations exceed double precision)")
     return float(v)
 
 
@@ -128,13 +142,17 @@ def _design(name, d, where, n_modes):
         if (not isinstance(qy, list) or len(qy) != 2 or
                 not all(isinstance(q, (int, float)) and not isinstance(q, bool) and q >= 0 for q in qy) or sum(qy) == 0):
             raise CaseError(f"{where}.qy", qy, "must be two weights >= 0 (phi_s, phi_s'), not both zero")
-        return {"qy": [float(q) for q in qy], "R": _num(d, "R", where, None)}
+        if any(q > WEIGHT_RANGE[1] or 0 < q < WEIGHT_RANGE[0] for q in qy):
+            raise CaseError(f"{where}.qy", qy, f"each weight must be 0 or lie in [{WEIGHT_RANGE[0]:g}, "
+                            f"{WEIGHT_RANGE[1]:g}]")
+        return {"qy": [float(q) for q in qy], "R": _num(d, "R", where, None, bounds=WEIGHT_RANGE)}
     _known(d, where, {"scale", "modes", "R"})
     modes = d.get("modes", [1])
     if (not isinstance(modes, list) or not modes or
             not all(isinstance(m, int) and not isinstance(m, bool) and 1 <= m <= n_modes for m in modes)):
         raise CaseError(f"{where}.modes", modes, f"must be a non-empty list of mode numbers in 1..{n_modes}")
-    return {"scale": _num(d, "scale", where, 1e10), "modes": list(modes), "R": _num(d, "R", where, None)}
+    return {"scale": _num(d, "scale", where, 1e10, bounds=SCALE_RANGE), "modes": list(modes),
+            "R": _num(d, "R", where, None, bounds=WEIGHT_RANGE)}
 
 
 def study_config(case: Case) -> StudyConfig:
@@ -159,8 +177,8 @@ def study_config(case: Case) -> StudyConfig:
         seeds=_int(raw, "seeds", w, 20, 2), first_seed=_int(raw, "first_seed", w, 1, 0),
         voltage_limit=_num(raw, "voltage_limit", w, 300.0), saturate=_bool(raw, "saturate", w, False),
         lqg_sensor_noise=_bool(raw, "lqg_sensor_noise", w, False),
-        plant_noise=_num(kal, "plant_noise", "study.kalman", 4e-4),
-        sensor_noise=_num(kal, "sensor_noise", "study.kalman", 1.0),
+        plant_noise=_num(kal, "plant_noise", "study.kalman", 4e-4, bounds=WEIGHT_RANGE),
+        sensor_noise=_num(kal, "sensor_noise", "study.kalman", 1.0, bounds=WEIGHT_RANGE),
     )
     ratio = cfg.noise_hold / cfg.dt
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
@@ -179,8 +197,11 @@ def study_config(case: Case) -> StudyConfig:
                 raise CaseError(f"study.{sc}.{name}", None, "is missing")
             designs[sc][name] = _design(name, tab[name], f"study.{sc}.{name}", case.modes)
     cfg = replace(cfg, designs=designs)
+    # The longer record is the one too large: name that field.
+    field_name, value = (("study.settling_record", cfg.settling_record) if cfg.settling_record > cfg.duration
+                         else ("study.duration", cfg.duration))
     try:
-        cfg.check_size("study.duration")
+        cfg.check_size(field_name)
     except ValueError as exc:
-        raise CaseError("study.duration", cfg.duration, str(exc).split(": ", 1)[1]) from None
+        raise CaseError(field_name, value, str(exc).split(": ", 1)[1]) from None
     return cfg
