@@ -258,3 +258,29 @@ def test_duration_and_seeds_are_checked_together(capsys, tmp_path):
     from smartbeam.studyconfig import BYTES_PER_SAMPLE, MAX_SAMPLES
 
     assert f"about {MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.1f} GB" in err
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 4. SIGTERM cleans up as SIGINT does (the study)
+# ---------------------------------------------------------------------------------------------------------------
+def test_study_terminated_while_writing_leaves_nothing(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "rep"
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(out), "--duration", "0.2",
+                             "--seeds", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)
+    t_end = time.monotonic() + 240
+    seen = False
+    while time.monotonic() < t_end and proc.poll() is None:
+        if any(p.name.startswith(".rep.") and ".probe." not in p.name for p in tmp_path.iterdir()):
+            seen = True
+            break
+        time.sleep(0.01)
+    assert seen, "the study never started writing its report"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # neither the report nor its temporary folder
