@@ -284,3 +284,54 @@ def test_study_terminated_while_writing_leaves_nothing(tmp_path):
     assert proc.returncode == 143, err
     assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # neither the report nor its temporary folder
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 4, 5. smartbeam-loop: SIGTERM removes the partial CSV; a record that will not fit is refused before the run
+# ---------------------------------------------------------------------------------------------------------------
+def _loop_exe():
+    import shutil
+
+    exe = shutil.which("smartbeam-loop")
+    if exe is None:
+        pytest.skip("the native executable is not installed")
+    return exe
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_loop_killed_mid_record_leaves_no_partial_file(tmp_path, sig):
+    import signal
+    import time
+
+    proc = subprocess.Popen([_loop_exe(), "--controller", "LQG-x", "--scenario", "white-noise", "--duration", "2000",
+                             "--out", str(tmp_path / "big.csv")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    t_end = time.monotonic() + 30
+    while time.monotonic() < t_end and not any(p.stat().st_size > 1 << 20 for p in tmp_path.iterdir()):
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    proc.send_signal(getattr(signal, sig))
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + getattr(signal, sig), err
+    assert out == "" and "removed" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_loop_refuses_a_record_larger_than_the_free_space(tmp_path):
+    import re
+
+    # Where the 86400 s record (8.64e8 rows, up to 98 bytes each: 84.7 GB) does not fit.
+    need = 64 + 98 * 864_000_000
+    target = min((tmp_path, Path("/dev/shm")), key=lambda d: os.statvfs(d).f_bavail * os.statvfs(d).f_frsize
+                 if d.is_dir() else math.inf)
+    st = os.statvfs(target)
+    if st.f_bavail * st.f_frsize >= need:
+        pytest.skip("every candidate file system has room for the largest record")
+    out = target / f"smartbeam-issue9-{os.getpid()}.csv"
+    r = subprocess.run([_loop_exe(), "--controller", "LQG-x", "--scenario", "initial", "--duration", "86400",
+                        "--out", str(out)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and r.stdout == ""
+    m = re.search(r"needs up to ([0-9.]+) GB .* has ([0-9.]+) GB free", r.stderr)
+    assert m, r.stderr
+    assert float(m.group(1)) == pytest.approx(need / 1e9, rel=1e-2)  # printed to 3 digits
+    assert not out.exists() and not list(target.glob(out.name + ".tmp.*"))

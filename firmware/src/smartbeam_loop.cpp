@@ -12,7 +12,10 @@
 // Summary: tip_std_mm and voltage_std_v are population standard deviations (ddof = 0) over the whole record for
 // the initial field and over the record after its first tenth (k >= floor(n / 10)) for white noise;
 // peak_voltage_v is max |u| over the whole record; settling_5pct_s (initial field only) is the last time at which
-// |tip| > 5 % of |tip(0)|, 0 if never. Exit codes: 0 ok, 1 run/I/O failure, 2 bad arguments.
+// |tip| > 5 % of |tip(0)|, 0 if never, and null with settling_5pct_reason when it cannot be read off the record
+// (|tip| still above 5 % at the record's last sample: the record is too short; or tip(0) = 0).
+// Exit codes: 0 ok, 1 run/I/O failure (a record that will not fit on its file system is refused before the run),
+// 2 bad arguments, 128 + N when ended by signal N (SIGINT, SIGTERM, SIGHUP: the partial CSV is removed first).
 //
 // The loop runs in blocks into fixed buffers; the CSV and the statistics are done between blocks, never inside
 // the control path.
@@ -25,6 +28,9 @@
 #include <cstring>
 #include <string>
 
+#include <csignal>
+
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include "smartbeam/builtin.hpp"
@@ -36,6 +42,30 @@ namespace {
 
 constexpr int kBad = 2;
 constexpr double kMaxDurationS = 86400.0;
+// The longest CSV row: four %.17g numbers of at most 23 characters ("-1.2345678901234567e-05"), four commas, a
+// one-digit fault code and the newline. The record's size is bounded by this times its rows.
+constexpr double kMaxRowBytes = 4 * 23 + 4 + 1 + 1;
+
+// Set by the signal handler, polled between blocks: the loop stops, the partial CSV is removed, and the process
+// ends with 128 + the signal, as it would have without the handler.
+volatile std::sig_atomic_t g_signal = 0;
+extern "C" void on_signal(int sig) { g_signal = sig; }
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a blocked write returns, and the block loop sees the flag
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
+}
+
+// The folder of a path ("." for a bare file name), for the free-space check.
+std::string folder_of(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  if (slash == std::string::npos) return ".";
+  if (slash == 0) return "/";
+  return path.substr(0, slash);
+}
 
 const char kUsage[] =
     "usage: smartbeam-loop --controller NAME --scenario initial|white-noise [--seed N] [--duration S]\n"
@@ -187,6 +217,20 @@ int run(const Options& o) {
   std::FILE* csv = nullptr;
   std::string tmp;
   if (!o.out.empty()) {
+    // Refuse, before the run, a record its file system cannot hold (the bound is the longest row's size).
+    const double need = 64.0 + kMaxRowBytes * static_cast<double>(n);
+    struct statvfs fs {};
+    const std::string dir = folder_of(o.out);
+    if (statvfs(dir.c_str(), &fs) == 0) {
+      const double avail = static_cast<double>(fs.f_bavail) * static_cast<double>(fs.f_frsize);
+      if (need > avail) {
+        std::fprintf(stderr,
+                     "smartbeam-loop: error: the record of %.17g s (%lld samples) needs up to %.3g GB (%.0f bytes per "
+                     "row) but %s has %.3g GB free; shorten --duration or write elsewhere\n",
+                     o.duration_s, static_cast<long long>(n), need / 1e9, kMaxRowBytes, dir.c_str(), avail / 1e9);
+        return 1;
+      }
+    }
     tmp = o.out + ".tmp." + std::to_string(static_cast<long>(getpid()));
     csv = std::fopen(tmp.c_str(), "w");
     if (!csv) {
@@ -215,18 +259,20 @@ int run(const Options& o) {
 
   Stat tip_stat, u_stat;
   double peak_u = 0, tip0 = 0, settling = 0;
+  bool over_at_end = false;  // |tip| > 5 % of |tip(0)| at the last sample: not settled within the record
   int last_fault = 0;
   sb::StepIndex k0 = 0;
   bool io_ok = true;
   bi::with_scenario_loop(ctrl, cfg, [&](auto& loop) {
-    while (k0 < n) {
+    while (k0 < n && g_signal == 0) {
       const int m = static_cast<int>(n - k0 < kBlock ? n - k0 : kBlock);
       loop.run_into(m, b);  // the control path: fixed buffers, nothing else
       for (int i = 0; i < m; ++i) {
         const sb::StepIndex k = k0 + i;
         const double tp = static_cast<double>(tip[i]), uv = static_cast<double>(u[i]);
         if (k == 0) tip0 = tp;
-        if (std::abs(tp) > 0.05 * std::abs(tip0)) settling = t[i];
+        over_at_end = std::abs(tp) > 0.05 * std::abs(tip0);
+        if (over_at_end) settling = t[i];
         if (k >= k_stats) {
           tip_stat.add(tp);
           u_stat.add(uv);
@@ -240,7 +286,15 @@ int run(const Options& o) {
       k0 += m;
     }
   });
-  if (tip0 == 0.0) settling = 0.0;  // no initial amplitude: the threshold is 0 and "exceeds" is meaningless
+  if (g_signal != 0) {
+    if (csv) {
+      std::fclose(csv);
+      std::remove(tmp.c_str());
+    }
+    std::fprintf(stderr, "smartbeam-loop: ended by signal %d at step %lld of %lld%s\n", static_cast<int>(g_signal),
+                 static_cast<long long>(k0), static_cast<long long>(n), csv ? "; the partial record was removed" : "");
+    return 128 + static_cast<int>(g_signal);
+  }
 
   if (csv) {
     io_ok = (std::fflush(csv) == 0) && io_ok && !std::ferror(csv);
@@ -265,7 +319,22 @@ int run(const Options& o) {
   json_number(&s, "tip_std_mm", 1e3 * tip_stat.std_pop());
   json_number(&s, "voltage_std_v", u_stat.std_pop());
   json_number(&s, "peak_voltage_v", peak_u);
-  if (!white) json_number(&s, "settling_5pct_s", settling);
+  if (!white) {
+    // As the study's settling time: a record that ends above the threshold has not shown when it settles.
+    const char* reason = nullptr;
+    if (tip0 == 0.0) {
+      reason = "no initial tip displacement: a fraction of it is no threshold";
+    } else if (over_at_end) {
+      reason = "not settled within the record: |tip| is above 5 % of its initial value at the last sample";
+    }
+    if (reason) {
+      s += ",\"settling_5pct_s\":null,\"settling_5pct_reason\":\"";
+      s += reason;
+      s += "\"";
+    } else {
+      json_number(&s, "settling_5pct_s", settling);
+    }
+  }
   s += ",\"fault\":" + std::to_string(last_fault);
   s += "}\n";
   std::fputs(s.c_str(), stdout);
@@ -278,6 +347,7 @@ int main(int argc, char** argv) {
   Options o;
   const int rc = parse(argc, argv, &o);
   if (rc >= 0) return rc;
+  install_signal_handlers();
   return bi::visit_controller(o.name, o.scenario, [&](auto tag) {
     using Tag = decltype(tag);
     return o.use_float ? run<Tag, float>(o) : run<Tag, double>(o);

@@ -103,3 +103,15 @@ endif()
 # An unwritable output: exit 1, nothing left behind.
 expect_rc(1 --controller CGVF --scenario initial --duration 0.01 --out "${WORK}/no/such/dir/x.csv")
 expect_match("${ERR}" "cannot write" "unwritable CSV")
+
+# settling_5pct_s: a record that ends above 5 % of the initial tip has not shown its settling time (null with a
+# reason, as the study's "> record"), one step included; a long enough record gives the time.
+expect_rc(0 --controller LQG-x --scenario initial --duration 0.3)
+expect_match("${OUT}" "\"settling_5pct_s\":null,\"settling_5pct_reason\":\"not settled within the record" "0.3 s record")
+expect_rc(0 --controller LQG-x --scenario initial --duration 0.0001)
+expect_match("${OUT}" "\"n_steps\":1,.*\"settling_5pct_s\":null," "one step")
+expect_rc(0 --controller LQG-x --scenario initial --duration 1)
+expect_match("${OUT}" "\"settling_5pct_s\":0\\.45[0-9]*," "1 s record")
+if(OUT MATCHES "reason")
+  message(SEND_ERROR "a settled record has no reason: ${OUT}")
+endif()
