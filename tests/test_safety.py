@@ -335,3 +335,80 @@ def test_loop_refuses_a_record_larger_than_the_free_space(tmp_path):
     assert m, r.stderr
     assert float(m.group(1)) == pytest.approx(need / 1e9, rel=1e-2)  # printed to 3 digits
     assert not out.exists() and not list(target.glob(out.name + ".tmp.*"))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 8, 9. Report sentences computed from the run; a hold is a whole number of steps
+# ---------------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def short_study():
+    from dataclasses import replace
+
+    from smartbeam.model import build
+    from smartbeam.study import reduction_sensitivity, run_study
+    from smartbeam.studyconfig import study_config
+
+    bm = build()
+    cfg = replace(study_config(bm.case), duration=0.2, seeds=2)
+    res = run_study(bm, cfg)
+    extra = {"case_name": "x", "case_source": "y", "reduction": bm.case.reduction, "damping": list(bm.modal.zeta),
+             "builtin": True, "reduction_sensitivity": reduction_sensitivity(bm, cfg)}
+    return bm, res, extra
+
+
+def test_hold_of_1_25_ms_is_13_substeps_not_12_steps(short_study):
+    from smartbeam.study import hold_substeps
+
+    assert hold_substeps(1e-3, 1e-4) == (10, pytest.approx(1e-4, rel=1e-15))
+    assert hold_substeps(1.25e-3, 1e-4) == (13, pytest.approx(1.25e-3 / 13, rel=1e-15))
+    bm, res, _ = short_study
+    row = next(r for r in res.ambiguities["noise_hold"] if r["hold_s"] == 1.25e-3)
+    assert row["hold_steps"] * row["step_s"] == pytest.approx(1.25e-3, rel=1e-15)
+    # A true 1.25 ms hold: the same figure at a 4x finer sub-step (averaging over 13 or 50 sub-steps of the hold
+    # differs by 1e-10 relative), and not the 1.2 ms hold of 12 steps of 0.1 ms (0.555 mm).
+    from smartbeam.closedloop import open_loop
+    from smartbeam.simulate import stationary_covariance
+
+    fine = math.sqrt(stationary_covariance(open_loop(bm.ss), 1.25e-3 / 50, 50, res.cfg.noise_variance)[0, 0]) * 1e3
+    assert row["open_tip_std_mm"] == pytest.approx(fine, rel=1e-6)
+    assert round(row["open_tip_std_mm"], 3) == 0.567
+
+
+def test_report_sentences_follow_the_run(short_study):
+    from smartbeam.report import _markdown
+
+    bm, res, extra = short_study
+    md = _markdown(res, extra)
+    import re
+
+    assert not re.search(r"(?<![0-9.])2 s FFT", md) and "0.5 Hz bins" not in md
+    assert "0.2 s FFTs" in md and "5 Hz bins" in md
+    from smartbeam.report import _reasons
+
+    why = _reasons(res, extra)  # printed where a figure is more than 15 % off; every number is this run's
+    assert "1.25 ms would give 0.567 mm" in why[("tip_std_mm", "open")]
+    assert "0.2 s records spread over" in why[("tip_std_mm", "open")]
+    assert f"q = {res.cfg.plant_noise:g} N^2, V = {res.cfg.sensor_noise:g} V^2" in why[("settling_5pct_s", "LQG-y")]
+    assert "switches off at 0.2 s" in why[("settling_10pct_s", "CAVF")]
+    assert _reasons(res, dict(extra, builtin=False)) == {}  # another beam: no explanations written for the paper's
+    other = _markdown(res, dict(extra, builtin=False))
+    assert "would give" not in other and "G = 0.4" not in other and "q = 0.0004" not in other
+
+
+def test_too_short_records_give_no_fft_estimate(short_study):
+    from dataclasses import replace
+
+    from smartbeam.report import _markdown
+    from smartbeam.study import run_study
+
+    bm, _, extra = short_study
+    from smartbeam.studyconfig import study_config
+
+    cfg = replace(study_config(bm.case), duration=1e-5, seeds=2)
+    res = run_study(bm, cfg, ambiguities=False)
+    for name in ("CGVF", "CAVF", "LQG-x"):
+        assert res.metrics[name]["first_mode_reduction_db_estimated"] is None
+        assert "too coarse" in res.metrics[name]["first_mode_reduction_estimate_note"]
+    assert res.metrics["CAVF"]["first_mode_reduction_db"] is None  # its only figure is the estimate
+    md = _markdown(res, dict(extra, reduction_sensitivity=None))
+    assert "No FFT estimates in this run" in md and "-16.2" not in md

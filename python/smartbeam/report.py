@@ -26,29 +26,69 @@ LABELS = {
     "settling_10pct_s": ("10 % settling time, initial field", "s"),
     "tip_std_mm": ("tip displacement std, white noise", "mm"),
     "voltage_std_v": ("control voltage std, white noise", "V"),
-    "first_mode_reduction_db": ("first-resonance reduction (estimated from 2 s FFTs, as the paper)", "dB"),
+    "first_mode_reduction_db": ("first-resonance reduction (estimated from FFTs of the records, as the paper)", "dB"),
 }
 
-# Why a figure of ours differs from the paper's by more than ~15 %, per (figure, loop).  Each reason points to
-# evidence the report itself prints (the sensitivity tables below the comparison).
-REASONS = {
-    ("settling_5pct_s", "CGVF"): "coupling: the narrow-beam constants give a weaker actuator/sensor pair than the "
-                                 "paper's model; the wide-beam reading (table 'Beam reduction') settles faster",
-    ("settling_10pct_s", "CGVF"): "as the 5 % figure: coupling strength (see 'Beam reduction')",
-    ("settling_5pct_s", "CAVF"): "CAVF acts only for 0.2 s: after that the free first mode decays at 1.71 %, so the "
-                                 "settling time is set by the amplitude left at 0.2 s, i.e. by the coupling",
-    ("settling_10pct_s", "CAVF"): "as the 5 % figure: the amplitude left when CAVF switches off at 0.2 s",
-    ("settling_5pct_s", "LQG-y"): "our Kalman filter (q = 4e-4 N^2, V = 1 V^2) converges within a few cycles, so "
-                                  "LQG-y follows LQR-y; the paper's slower LQG-y suggests a slower estimator "
-                                  "(unstated initial estimate or noise scaling)",
-    ("settling_5pct_s", "LQR-x"): "within the spread of the R readings; see 'R in the initial-field case'",
-    ("settling_5pct_s", "LQG-x"): "within the spread of the R readings; see 'R in the initial-field case'",
-    ("tip_std_mm", "open"): "the paper's 0.57 mm is one 2 s record (which scatters by a factor of two); ours is the "
-                            "exact stationary value for 1 ms noise samples, whose interval the paper does not give "
-                            "(1.25 ms would give 0.56 mm); compare the ratios to the open loop",
-    ("voltage_std_v", "CGVF"): "coupling: a weaker sensor reads a smaller voltage rate, so G = 0.4 commands less",
-    ("voltage_std_v", "LQG-y"): "the estimator: our LQG-y uses less voltage than LQR-y, the paper's more",
-}
+
+def _record_s(cfg) -> float:
+    """The white-noise records' length: cfg.duration rounded up to whole hold intervals, as the study runs them."""
+    return cfg.steps(cfg.duration) * cfg.dt
+
+
+def _labels(cfg) -> dict:
+    """LABELS with the record length of this run in the reduction's label."""
+    out = dict(LABELS)
+    out["first_mode_reduction_db"] = (f"first-resonance reduction (estimated from {_record_s(cfg):g} s FFTs, as the "
+                                      "paper)", "dB")
+    return out
+
+
+def _nearest_hold(res: StudyResult, mm: float):
+    """The noise-hold reading whose open-loop tip std is nearest ``mm`` (None without the readings)."""
+    rows = (res.ambiguities or {}).get("noise_hold") or []
+    return min(rows, key=lambda r: abs(r["open_tip_std_mm"] - mm)) if rows else None
+
+
+def _reasons(res: StudyResult, extra: dict) -> dict:
+    """Why a figure of ours differs from the paper's by more than ~15 %, per (figure, loop).  Each reason points to
+    evidence the report itself prints (the sensitivity tables below the comparison), and every number in it is
+    this run's.  They explain our model of the paper's beam against the paper: another beam gets none."""
+    if not extra.get("builtin", True):
+        return {}
+    cfg = res.cfg
+    ini = cfg.designs["initial"]
+    off = ini["CAVF"]["off"]
+    zeta1 = extra.get("damping", [math.nan])[0]
+    g = cfg.designs["white-noise"]["CGVF"]["gain"]
+    r = {
+        ("settling_5pct_s", "CGVF"): "coupling: the narrow-beam constants give a weaker actuator/sensor pair than the "
+                                     "paper's model; the wide-beam reading (table 'Beam reduction') settles faster",
+        ("settling_10pct_s", "CGVF"): "as the 5 % figure: coupling strength (see 'Beam reduction')",
+        ("settling_5pct_s", "LQG-y"): f"our Kalman filter (q = {cfg.plant_noise:g} N^2, V = {cfg.sensor_noise:g} V^2) "
+                                      "converges within a few cycles, so LQG-y follows LQR-y; the paper's slower LQG-y "
+                                      "suggests a slower estimator (unstated initial estimate or noise scaling)",
+        ("settling_5pct_s", "LQR-x"): "within the spread of the R readings; see 'R in the initial-field case'",
+        ("settling_5pct_s", "LQG-x"): "within the spread of the R readings; see 'R in the initial-field case'",
+        ("voltage_std_v", "CGVF"): f"coupling: a weaker sensor reads a smaller voltage rate, so G = {g:g} commands less",
+        ("voltage_std_v", "LQG-y"): "the estimator: our LQG-y uses less voltage than LQR-y, the paper's more"
+                                    if res.metrics["LQG-y"]["voltage_std_v"] < res.metrics["LQR-y"]["voltage_std_v"]
+                                    else "the estimator: our LQG-y's voltage against LQR-y's differs from the paper's",
+    }
+    if math.isfinite(off):
+        r[("settling_5pct_s", "CAVF")] = (f"CAVF acts only for {off:g} s: after that the free first mode decays at "
+                                          f"{zeta1 * 100:.3g} %, so the settling time is set by the amplitude left at "
+                                          f"{off:g} s, i.e. by the coupling")
+        r[("settling_10pct_s", "CAVF")] = f"as the 5 % figure: the amplitude left when CAVF switches off at {off:g} s"
+    paper_open = PAPER["tip_std_mm"]["open"]
+    near = _nearest_hold(res, paper_open)
+    hold_note = (f" ({near['hold_s'] * 1e3:g} ms would give {near['open_tip_std_mm']:.3f} mm)"
+                 if near is not None and abs(near["hold_s"] - cfg.noise_hold) > 1e-12 else "")
+    r[("tip_std_mm", "open")] = (f"the paper's {paper_open:g} mm is one 2 s record (which scatters: our "
+                                 f"{cfg.duration:g} s records spread over {_fmt(res.metrics['open']['tip_std_mm_mc_p5'])}-"
+                                 f"{_fmt(res.metrics['open']['tip_std_mm_mc_p95'])} mm, 5-95 %); ours is the exact "
+                                 f"stationary value for {cfg.noise_hold * 1e3:g} ms noise samples, whose interval the "
+                                 f"paper does not give{hold_note}; compare the ratios to the open loop")
+    return r
 
 
 def _closest(rows, pairs, what) -> str:
@@ -62,15 +102,19 @@ def _closest(rows, pairs, what) -> str:
     return (f"Nearest the paper's {what}: **{rows[best]['reading']}** (mean difference from the paper; {others}).")
 
 
-def _reduction_reason(m: dict, paper: float) -> str:
+def _reduction_reason(m: dict, paper: float, cfg, f1_hz: float, zeta1: float) -> str:
     """Why a first-resonance reduction differs: the estimate's resolution, with our two values as evidence."""
     ex, est = m.get("first_mode_reduction_db"), m.get("first_mode_reduction_db_estimated")
+    if est is None or ex is None:
+        return m.get("first_mode_reduction_estimate_note", "no estimate")
     where = ("lies between them" if min(ex, est) <= paper <= max(ex, est) else
              "is below both: our loop damps the first mode more than the paper's, or its estimate smoothed the "
              "peaks more" if paper < min(ex, est) else "is above both")
+    bin_hz, band = 1.0 / _record_s(cfg), 2.0 * zeta1 * f1_hz
+    cmp = "wider than" if bin_hz > band else "narrower than"
     return (f"the way of estimating moves this figure: exact (analytic receptance) {ex:.1f} dB, estimated as the "
-            f"paper did (plain 2 s FFTs, 0.5 Hz bins wider than the first mode's 0.4 Hz half-power band) "
-            f"{est:.1f} dB; the paper's figure {where}")
+            f"paper did (plain {_record_s(cfg):g} s FFTs, {bin_hz:.3g} Hz bins {cmp} the first mode's {band:.2g} Hz "
+            f"half-power band) {est:.1f} dB; the paper's figure {where}")
 
 
 def _fmt(v, nd=3):
@@ -222,7 +266,7 @@ def _markdown(res: StudyResult, extra: dict) -> str:
     L.append(f"Case: {extra.get('case_name', '')} ({extra.get('case_source', '')}); "
              f"{extra.get('reduction', '')}-beam material constants; simulation step {cfg.dt:g} s; "
              f"white noise: variance {cfg.noise_variance:g} N^2 held over {cfg.noise_hold:g} s, "
-             f"{cfg.seeds} records of {cfg.duration:g} s (seeds {cfg.first_seed}..{cfg.first_seed + cfg.seeds - 1}); "
+             f"{cfg.seeds} records of {_record_s(cfg):g} s (seeds {cfg.first_seed}..{cfg.first_seed + cfg.seeds - 1}); "
              f"saturation {'on at +/-%g V' % cfg.voltage_limit if cfg.saturate else 'off (as in the paper)'}.\n")
     L.append("## Natural frequencies (sensor open-circuit)\n")
     L.append("| mode | f [Hz] | damping ratio |\n| --- | --- | --- |")
@@ -234,7 +278,9 @@ def _markdown(res: StudyResult, extra: dict) -> str:
         L.append("*This is not the paper's beam: the paper's figures are shown for orientation only.*\n")
     L.append("![comparison](comparison_with_paper.png)\n")
     L.append("| figure | loop | paper | smartbeam | difference | why, where above 15 % |\n| --- | --- | --- | --- | --- | --- |")
-    for key, (lab, unit) in LABELS.items():
+    reasons = _reasons(res, extra)
+    f1, zeta1 = res.frequencies_hz[0], extra.get("damping", [math.nan])[0]
+    for key, (lab, unit) in _labels(cfg).items():
         for name in LOOPS:
             if name not in PAPER[key]:
                 continue
@@ -242,21 +288,24 @@ def _markdown(res: StudyResult, extra: dict) -> str:
             # The paper estimated its reductions from FFTs of 2 s records: compare like with like.
             ours = res.metrics[name].get(key + "_estimated" if key == "first_mode_reduction_db" else key)
             if ours is None or math.isinf(ours):
-                diff, why = "-", "record too short"
+                diff = "-"
+                why = (res.metrics[name].get("first_mode_reduction_estimate_note", "record too short")
+                       if key == "first_mode_reduction_db" else "record too short")
             else:
                 rel = (ours - p) / p
                 diff = f"{rel * 100:+.0f} %"
                 why = ""
                 if abs(rel) > 0.15:
-                    why = (_reduction_reason(res.metrics[name], p) if key == "first_mode_reduction_db"
-                           else REASONS.get((key, name), ""))
+                    why = (_reduction_reason(res.metrics[name], p, cfg, f1, zeta1) if key == "first_mode_reduction_db"
+                           else reasons.get((key, name), ""))
             L.append(f"| {lab} [{unit}] | {name} | {p:g} | {_fmt(ours)} | {diff} | {why} |")
     L.append("\nRatios to the open loop (white noise, tip std): " + ", ".join(
         f"{n} {res.metrics[n]['tip_std_mm'] / res.metrics['open']['tip_std_mm']:.2f} (paper "
         f"{PAPER['tip_std_mm'][n] / PAPER['tip_std_mm']['open']:.2f})" for n in LOOPS[1:]) + ".\n")
     L.append("## Every loop\n")
-    L.append("| loop | settling 5 % [s] | settling 10 % [s] | peak V, initial | tip std exact [mm] | tip std 2 s records "
-             "[mm] (5-95 %) | voltage std [V] | peak V, white noise | reduction exact [dB] | reduction 2 s FFT [dB] | > limit |")
+    L.append(f"| loop | settling 5 % [s] | settling 10 % [s] | peak V, initial | tip std exact [mm] | tip std "
+             f"{cfg.duration:g} s records [mm] (5-95 %) | voltage std [V] | peak V, white noise | reduction exact [dB] | "
+             f"reduction {cfg.duration:g} s FFT [dB] | > limit |")
     L.append("| --- " * 11 + "|")
     for n in LOOPS:
         m = res.metrics[n]
@@ -266,9 +315,16 @@ def _markdown(res: StudyResult, extra: dict) -> str:
                  f"{_fmt(m.get('peak_voltage_white_noise_v'))} | "
                  f"{_fmt(m.get('first_mode_reduction_db') if m.get('first_mode_reduction_method') == 'exact' else None)} | "
                  f"{_fmt(m.get('first_mode_reduction_db_estimated'))} | {'**yes**' if m['over_voltage_limit'] else 'no'} |")
-    L.append(f"\nCAVF is not linear: its std is estimated from {10} records of 8 s with their first 2 s discarded "
-             f"(stationary, like the Lyapunov values of the linear loops), its reduction from the records. Loops whose voltage "
-             f"exceeds {cfg.voltage_limit:g} V are flagged: the paper's runs are unsaturated, and so are ours by default.\n")
+    est = next((res.metrics[n]["stationary_estimate"] for n in LOOPS if "stationary_estimate" in res.metrics[n]), None)
+    if est is not None:
+        L.append(f"\nCAVF is not linear: its std is estimated from {est['records']} records of {est['record_s']:g} s "
+                 f"with their first {est['discarded_s']:g} s discarded (stationary, like the Lyapunov values of the "
+                 f"linear loops), its reduction from the records.")
+    note = res.metrics["CGVF"].get("first_mode_reduction_estimate_note")
+    if note:
+        L.append(f"\n**No FFT estimates in this run**: {note}.")
+    L.append(f"\nLoops whose voltage exceeds {cfg.voltage_limit:g} V are flagged: the paper's runs are "
+             f"unsaturated, and so are ours {'unless saturation is on (it is here)' if cfg.saturate else 'by default'}.\n")
     L.append(f"Initial field: the tip force {res.initial_force:.4f} N gives {cfg.initial_tip * 1e3:g} mm in the full FE "
              f"model; its projection on the {len(res.frequencies_hz)} modes gives {res.x0_tip * 1e3:.4f} mm at the tip "
              f"(the truncated modes carry the rest of the static shape).\n")
@@ -282,7 +338,7 @@ def _markdown(res: StudyResult, extra: dict) -> str:
                    ("fig9_receptance_state_weighting.png", "Fig. 9: receptance, state weighting")):
         L.append(f"### {cap}\n\n![{cap}]({f})\n")
     L.append("Receptances: H1 = S_Fx/S_FF from the white-noise records, one plain (rectangular-window) FFT per record "
-             f"({1 / cfg.duration:g} Hz bins), averaged over the {cfg.seeds} records; the analytic receptance of each "
+             f"({1 / _record_s(cfg):.3g} Hz bins), averaged over the {cfg.seeds} records; the analytic receptance of each "
              "linear loop is overlaid.\n")
     L.append("## Closed-loop poles\n")
     for sc in ("initial", "white-noise"):
@@ -327,7 +383,7 @@ def _markdown(res: StudyResult, extra: dict) -> str:
             L.append(f"| {r['hold_s']:g} | {r['open_tip_std_mm']:.3f} | {r['cgvf_tip_std_mm']:.3f} | {r['cgvf_ratio']:.3f} |")
         L.append(f"\nThis case holds the noise over {cfg.noise_hold:g} s. The standard deviations scale with the square "
                  f"root of the interval and their ratios do not move, so the interval only sets the scale; the paper's "
-                 f"0.57 mm is one 2 s record, and our 2 s records spread over "
+                 f"{PAPER['tip_std_mm']['open']:g} mm is one 2 s record, and our {cfg.duration:g} s records spread over "
                  f"{_fmt(res.metrics['open']['tip_std_mm_mc_p5'])}-{_fmt(res.metrics['open']['tip_std_mm_mc_p95'])} mm "
                  f"(5-95 %).\n")
     red = extra.get("reduction_sensitivity")
@@ -338,8 +394,14 @@ def _markdown(res: StudyResult, extra: dict) -> str:
             L.append(f"| {r['reduction']} | {r['f1_hz']:.3f} | {_fmt(r['settling_5pct_s'])} | {_fmt(r['settling_10pct_s'])} | "
                      f"{_fmt(r['peak_voltage_v'])} | {_fmt(r['tip_std_mm'])} | {_fmt(r['voltage_std_v'])} |")
         L.append("| paper | - | 0.5 | 0.38 | - | 0.26 | 79.6 |\n")
-        L.append("The paper does not say which reduction it used; the two bracket its CGVF figures. We keep the "
-                 "narrow beam (15 mm wide, free edges) by default.\n")
+        pairs = (("settling_5pct_s", PAPER["settling_5pct_s"]["CGVF"]), ("settling_10pct_s", PAPER["settling_10pct_s"]["CGVF"]),
+                 ("tip_std_mm", PAPER["tip_std_mm"]["CGVF"]), ("voltage_std_v", PAPER["voltage_std_v"]["CGVF"]))
+        inside = [k for k, p in pairs if min(red[0][k], red[-1][k]) <= p <= max(red[0][k], red[-1][k])]
+        verdict = ("the two bracket all four of its CGVF figures" if len(inside) == len(pairs) else
+                   f"the two bracket {len(inside)} of its four CGVF figures"
+                   + (f" ({', '.join(inside)})" if inside else ""))
+        L.append(f"The paper does not say which reduction it used; {verdict}. This case uses the "
+                 f"{extra.get('reduction', '?')} reduction.\n")
     L.append(f"\nRun time: {res.timings.get('study_s', 0):.1f} s for the study, "
              f"{extra.get('total_s', 0):.1f} s with the figures.\n")
     return "\n".join(L)

@@ -210,11 +210,14 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
     # First-resonance reduction, exact (analytic, linear loops) and as the paper estimated it (2 s FFTs).
     open_exact = peak_db(f_grid, res.receptance["open"]["H"], band1)[0]
     open_est = peak_db(res.receptance["open"]["f_est"], res.receptance["open"]["H_est"], band1)[0]
+    too_short = estimate_too_short(cfg, float(bm.modal.frequencies_hz[0]))
     for name in LOOPS[1:]:
         e = res.receptance[name]
         est = peak_db(e["f_est"], e["H_est"], band1)[0]
         m = res.metrics[name]
-        m["first_mode_reduction_db_estimated"] = float(open_est - est)
+        m["first_mode_reduction_db_estimated"] = None if too_short else float(open_est - est)
+        if too_short:
+            m["first_mode_reduction_estimate_note"] = too_short
         # A switching loop has no analytic receptance: its figure is the estimate, and says so.
         exact = "H" in e
         m["first_mode_reduction_db"] = (float(open_exact - peak_db(f_grid, e["H"], band1)[0]) if exact
@@ -270,15 +273,43 @@ def ambiguity_readings(bm: BeamModel, cfg: StudyConfig, x0) -> dict:
     rows = []
     ol = open_loop(ss)
     cg = linear_loop(ss, D.cgvf(ss, wn["CGVF"]["gain"]))
-    for hold_s in (0.5e-3, 1e-3, 1.25e-3, 2e-3):
-        m = int(round(hold_s / cfg.dt))
-        po = stationary_covariance(ol, cfg.dt, m, cfg.noise_variance)
-        pc = stationary_covariance(cg, cfg.dt, m, cfg.noise_variance)
-        rows.append({"hold_s": hold_s, "open_tip_std_mm": float(math.sqrt(po[0, 0]) * 1e3),
+    for hold_s in NOISE_HOLD_READINGS_S:
+        # A hold is a whole number of sub-steps: of the study's dt when it divides the hold, else of the largest
+        # step below dt that does (1.25 ms at dt = 0.1 ms: 13 steps of 96 us, not 12 of 100 us, which would be
+        # a 1.2 ms hold).  The loops are continuous, so their exact ZOH covariance is exact at any sub-step.
+        m, dt_h = hold_substeps(hold_s, cfg.dt)
+        po = stationary_covariance(ol, dt_h, m, cfg.noise_variance)
+        pc = stationary_covariance(cg, dt_h, m, cfg.noise_variance)
+        rows.append({"hold_s": hold_s, "hold_steps": m, "step_s": dt_h,
+                     "open_tip_std_mm": float(math.sqrt(po[0, 0]) * 1e3),
                      "cgvf_tip_std_mm": float(math.sqrt(pc[0, 0]) * 1e3),
                      "cgvf_ratio": float(math.sqrt(pc[0, 0] / po[0, 0]))})
     out["noise_hold"] = rows
     return out
+
+
+NOISE_HOLD_READINGS_S = (0.5e-3, 1e-3, 1.25e-3, 2e-3)
+
+
+def hold_substeps(hold_s: float, dt: float) -> tuple:
+    """(m, hold_s / m): the fewest sub-steps of at most ``dt`` that make up the hold exactly."""
+    ratio = hold_s / dt
+    m = int(round(ratio)) if abs(ratio - round(ratio)) <= 1e-9 * ratio else int(math.ceil(ratio))
+    if m < 1:
+        raise ValueError(f"a noise hold of {hold_s:g} s is shorter than the step {dt:g} s")
+    return m, hold_s / m
+
+
+def estimate_too_short(cfg: StudyConfig, f1_hz: float):
+    """Why a record of cfg.duration is too short for the FFT estimate of the first resonance (None: it is not):
+    one plain FFT per record has bins of 1 / duration, and the peak needs at least two bins below f1."""
+    record_s = cfg.steps(cfg.duration) * cfg.dt  # the records are whole hold intervals
+    bin_hz = 1.0 / record_s
+    if bin_hz > 0.5 * f1_hz:
+        return (f"records of {record_s:g} s give FFT bins of {bin_hz:.3g} Hz, wider than half the first natural "
+                f"frequency ({0.5 * f1_hz:.3g} Hz): too coarse to estimate the first resonance (records of at least "
+                f"{2.0 / f1_hz:.3g} s are needed)")
+    return None
 
 
 def reduction_sensitivity(bm_case: BeamModel, cfg: StudyConfig) -> list:
