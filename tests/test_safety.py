@@ -412,3 +412,67 @@ def test_too_short_records_give_no_fft_estimate(short_study):
     assert res.metrics["CAVF"]["first_mode_reduction_db"] is None  # its only figure is the estimate
     md = _markdown(res, dict(extra, reduction_sensitivity=None))
     assert "No FFT estimates in this run" in md and "-16.2" not in md
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 3. A header set is one generation: written whole, checked at compile time
+# ---------------------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def other_gen(tmp_path_factory):
+    from smartbeam import codegen
+    from smartbeam.discretise import Options
+
+    p = tmp_path_factory.mktemp("other") / "other.toml"
+    from smartbeam.case import builtin_case_path
+
+    p.write_text(builtin_case_path().read_text().replace("damping = [0.0171,", "damping = [0.0200,", 1))
+    return codegen.generate(p, Options(), ids="lqg_x")
+
+
+def _syntax_check(folder: Path):
+    import shutil
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    return subprocess.run([cc, "-std=c99", "-fsyntax-only", "-x", "c", str(folder / "smartbeam_generated.h")],
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_codegen_replaces_the_whole_set(gen, other_gen, tmp_path):
+    from smartbeam import codegen
+
+    d = tmp_path / "D"
+    codegen.write(gen, d)
+    assert _syntax_check(d).returncode == 0
+    status = codegen.write(other_gen, d)
+    assert sorted(p.name for p in d.iterdir()) == sorted(other_gen.files)
+    assert sorted(f for f, s in status.items() if s == "removed") == sorted(set(gen.files) - set(other_gen.files))
+    assert codegen.text_differences(other_gen, d) == []
+    assert _syntax_check(d).returncode == 0
+
+
+def test_a_member_of_another_generation_is_a_compile_error(gen, other_gen, tmp_path):
+    from smartbeam import codegen
+
+    d = tmp_path / "D"
+    codegen.write(gen, d)
+    (d / "smartbeam_plant.h").write_text(other_gen.files["smartbeam_plant.h"])  # another case's plant
+    r = _syntax_check(d)
+    assert r.returncode != 0
+    assert "smartbeam_plant.h is not of this generation" in r.stderr
+    import re
+
+    # Only the plant: the controllers are this set's.
+    assert re.findall(r'error: #error "(smartbeam_\w+\.h) is not', r.stderr) == ["smartbeam_plant.h"]
+
+
+def test_codegen_refuses_a_folder_of_other_files(tmp_path, capsys):
+    from smartbeam import codegen
+
+    d = tmp_path / "src"
+    d.mkdir()
+    (d / "main.c").write_text("int main(void) { return 0; }\n")
+    assert codegen.main(["--out", str(d), "--controllers", "lqg_x"]) == 2
+    assert "no set of generated headers" in capsys.readouterr().err
+    assert [p.name for p in d.iterdir()] == ["main.c"]

@@ -10,7 +10,9 @@
  * Units: SI (V, N, m, s, Hz). Numbers: double literals, 17 significant digits (%.17g). Arrays: flat, row-major,
  * shape in the comment. Plain C99, usable from C and C++.
  *
- * Includes every header of this generation:
+ * The set header: one generation. Includes every header of this generation and checks at compile time that each
+ * carries this generation's input hash (a header of another case or other options is an #error). Include this
+ * header, not the members one by one:
  *   smartbeam_plant.h
  *   smartbeam_lqg_x_initial.h
  *   smartbeam_lqg_x_white_noise.h
@@ -26,6 +28,8 @@
 
 #define SB_GENERATED_GENERATOR_VERSION "0.2.0"
 #define SB_GENERATED_INPUT_HASH "sha256:071fd36d01095f545d49d3987408e494060143732f5b69adc31caa3068ea7c33"
+#define SB_GENERATED_INPUT_ID 0x071fd36d01095f5LL  /* the input hash's first 60 bits */
+#define SB_GENERATED_MEMBERS 9  /* headers in this set */
 
 #include "smartbeam_plant.h"
 #include "smartbeam_lqg_x_initial.h"
@@ -36,5 +40,34 @@
 #include "smartbeam_cgvf_white_noise.h"
 #include "smartbeam_cavf_initial.h"
 #include "smartbeam_cavf_white_noise.h"
+
+/* Every member must be of this generation. */
+#if !defined(SB_PLANT_INPUT_ID) || SB_PLANT_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_plant.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_LQG_X_INITIAL_INPUT_ID) || SB_LQG_X_INITIAL_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_lqg_x_initial.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_LQG_X_WHITE_NOISE_INPUT_ID) || SB_LQG_X_WHITE_NOISE_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_lqg_x_white_noise.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_LQG_Y_INITIAL_INPUT_ID) || SB_LQG_Y_INITIAL_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_lqg_y_initial.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_LQG_Y_WHITE_NOISE_INPUT_ID) || SB_LQG_Y_WHITE_NOISE_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_lqg_y_white_noise.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_CGVF_INITIAL_INPUT_ID) || SB_CGVF_INITIAL_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_cgvf_initial.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_CGVF_WHITE_NOISE_INPUT_ID) || SB_CGVF_WHITE_NOISE_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_cgvf_white_noise.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_CAVF_INITIAL_INPUT_ID) || SB_CAVF_INITIAL_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_cavf_initial.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
+#if !defined(SB_CAVF_WHITE_NOISE_INPUT_ID) || SB_CAVF_WHITE_NOISE_INPUT_ID != SB_GENERATED_INPUT_ID
+#error "smartbeam_cavf_white_noise.h is not of this generation (its input hash differs from smartbeam_generated.h's): regenerate the whole set"
+#endif
 
 #endif /* SMARTBEAM_GENERATED_H */

@@ -46,6 +46,7 @@
 
 #define SB_LQG_X_WHITE_NOISE_GENERATOR_VERSION "0.2.0"
 #define SB_LQG_X_WHITE_NOISE_INPUT_HASH "sha256:071fd36d01095f545d49d3987408e494060143732f5b69adc31caa3068ea7c33"
+#define SB_LQG_X_WHITE_NOISE_INPUT_ID 0x071fd36d01095f5LL  /* the input hash's first 60 bits (set check) */
 #define SB_LQG_X_WHITE_NOISE_NZ 8  /* controller states */
 #define SB_LQG_X_WHITE_NOISE_RATE_HZ 10000.0  /* sample rate [Hz] */
 #define SB_LQG_X_WHITE_NOISE_TS_S 0.0001  /* sample period [s] */

@@ -54,6 +54,7 @@
 
 #define SB_PLANT_GENERATOR_VERSION "0.2.0"
 #define SB_PLANT_INPUT_HASH "sha256:071fd36d01095f545d49d3987408e494060143732f5b69adc31caa3068ea7c33"
+#define SB_PLANT_INPUT_ID 0x071fd36d01095f5LL  /* the input hash's first 60 bits (set check) */
 #define SB_PLANT_N_MODES 14  /* modes */
 #define SB_PLANT_NX 28  /* states, 2 per mode */
 #define SB_PLANT_RATE_HZ 10000.0  /* sample rate [Hz] */

@@ -224,17 +224,30 @@ def validate(gen: Generation) -> None:
 
 
 def write(gen: Generation, out_dir) -> dict:
-    """Write the headers into ``out_dir``: {file name: "written" | "unchanged"}.  All or nothing: if a write
-    fails, the files this call already replaced get their old bytes back (new ones are removed)."""
+    """Write the headers into ``out_dir`` as one set: {file name: "written" | "unchanged" | "removed"}.
+
+    A set is one generation: the members of the set already in ``out_dir`` (those its set header,
+    smartbeam_generated.h, includes) that this generation does not write are removed, so that no header of
+    another case or other options is left beside the new ones.  The set header is written last.  All or
+    nothing: if a write fails, every file this call changed gets its old bytes back (new ones are removed)."""
     from .fileio import atomic_write_bytes, atomic_write_text
+    from .headers import set_members
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    umbrella = out / UMBRELLA_FILE
+    try:
+        previous_set = set_members(umbrella.read_text(encoding="utf-8", errors="replace")) if umbrella.is_file() else []
+    except OSError:
+        previous_set = []
+    stale = [f for f in previous_set if f not in gen.files and (out / f).is_file()]
+    order = [f for f in gen.files if f != UMBRELLA_FILE] + [UMBRELLA_FILE]
     old = {}
     status = {}
     done = []
     try:
-        for fname, text in gen.files.items():
+        for fname in order:
+            text = gen.files[fname]
             path = out / fname
             prev = path.read_bytes() if path.exists() else None
             if prev == text.encode("utf-8"):
@@ -244,8 +257,14 @@ def write(gen: Generation, out_dir) -> dict:
             atomic_write_text(path, text)
             done.append(fname)
             status[fname] = "written"
+        for fname in stale:
+            path = out / fname
+            old[fname] = path.read_bytes()
+            os.unlink(path)
+            done.append(fname)
+            status[fname] = "removed"
     except BaseException:
-        for fname in done:
+        for fname in reversed(done):
             path = out / fname
             try:
                 if old[fname] is None:
@@ -369,6 +388,9 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
             print(f"    {t.unstable[0].describe()}")
     for fname, text in gen.files.items():
         print(f"  {status.get(fname, '?'):9s} {Path(out_dir) / fname} ({len(text.encode('utf-8'))} bytes)")
+    for fname, st in status.items():
+        if st == "removed":
+            print(f"  removed   {Path(out_dir) / fname} (a member of the previous set, not of this one)")
     print(f"  input hash {gen.meta.input_hash}")
 
 
@@ -378,6 +400,10 @@ def run(args) -> int:
         out = Path(args.out)
         if out.exists() and not out.is_dir():
             raise OptionError("--out", args.out, "is a file, not a folder")
+        if out.is_dir() and not (out / UMBRELLA_FILE).is_file() and any(out.iterdir()):
+            # Headers go into a folder of their own: a new or empty one, or the folder of an earlier set.
+            raise OptionError("--out", args.out, f"holds other files and no set of generated headers "
+                              f"({UMBRELLA_FILE}); choose a new or empty folder, or one of an earlier generation")
         opts = Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=bool(args.predictor),
                        cgvf_corner_hz=args.cgvf_corner)
         gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.allow_spillover))

@@ -108,6 +108,15 @@ def _define(name: str, value: str, comment: str = "") -> str:
     return f"#define {name} {value}{c}\n"
 
 
+def input_id(input_hash: str) -> str:
+    """The input hash as a C integer literal the preprocessor can compare (strings it cannot): its first 60 bits,
+    which fit the preprocessor's intmax_t on every compiler."""
+    hexdigits = input_hash.split(":", 1)[-1]
+    if len(hexdigits) < 15 or any(c not in "0123456789abcdef" for c in hexdigits[:15]):
+        raise ValueError(f"input hash {input_hash!r} is not a sha256 hex digest")
+    return f"0x{hexdigits[:15]}LL"
+
+
 def _long(v: int) -> str:
     v = int(v)
     return f"({v}L)" if v < 0 else f"{v}L"
@@ -150,6 +159,7 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n", _UNUSED_DEF, "\n",
            _define(f"{P}_GENERATOR_VERSION", c_string(meta.version)),
            _define(f"{P}_INPUT_HASH", c_string(meta.input_hash)),
+           _define(f"{P}_INPUT_ID", input_id(meta.input_hash), "the input hash's first 60 bits (set check)"),
            _define(f"{P}_NZ", str(nz), "controller states"),
            _define(f"{P}_RATE_HZ", c_double(ctrl.rate_hz), "sample rate [Hz]"),
            _define(f"{P}_TS_S", c_double(1.0 / ctrl.rate_hz), "sample period [s]"),
@@ -200,6 +210,7 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n", _UNUSED_DEF, "\n",
            _define(f"{P}_GENERATOR_VERSION", c_string(meta.version)),
            _define(f"{P}_INPUT_HASH", c_string(meta.input_hash)),
+           _define(f"{P}_INPUT_ID", input_id(meta.input_hash), "the input hash's first 60 bits (set check)"),
            _define(f"{P}_N_MODES", str(n), "modes"),
            _define(f"{P}_NX", str(plant.nx), "states, 2 per mode"),
            _define(f"{P}_RATE_HZ", c_double(plant.rate_hz), "sample rate [Hz]"),
@@ -223,16 +234,38 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
     return "".join(txt)
 
 
+def member_prefix(fname: str) -> str:
+    """The upper-case macro prefix of a generated member header: smartbeam_plant.h -> SB_PLANT."""
+    return "SB_" + fname[len("smartbeam_"):-len(".h")].upper()
+
+
 def umbrella_header(files, meta: HeaderMeta) -> str:
-    """``smartbeam_generated.h``: includes every generated header of this generation."""
+    """``smartbeam_generated.h``, the set header: includes every header of this generation and pins each one's
+    input hash, so that a header of another generation in the set is a compile-time #error, in C and C++."""
     fname = "smartbeam_generated.h"
-    body = ["Includes every header of this generation:"] + [f"  {f}" for f in files]
+    body = ["The set header: one generation. Includes every header of this generation and checks at compile time "
+            "that each carries this generation's input hash (a header of another case or other options is an "
+            "#error). Include this header, not the members one by one:"] + [f"  {f}" for f in files]
+    gid = input_id(meta.input_hash)
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n",
            _define("SB_GENERATED_GENERATOR_VERSION", c_string(meta.version)),
-           _define("SB_GENERATED_INPUT_HASH", c_string(meta.input_hash)), "\n"]
+           _define("SB_GENERATED_INPUT_HASH", c_string(meta.input_hash)),
+           _define("SB_GENERATED_INPUT_ID", gid, "the input hash's first 60 bits"),
+           _define("SB_GENERATED_MEMBERS", str(len(files)), "headers in this set"), "\n"]
     txt += [f'#include "{f}"\n' for f in files]
+    txt.append("\n/* Every member must be of this generation. */\n")
+    for f in files:
+        P = member_prefix(f)
+        txt.append(f"#if !defined({P}_INPUT_ID) || {P}_INPUT_ID != SB_GENERATED_INPUT_ID\n"
+                   f'#error "{f} is not of this generation (its input hash differs from smartbeam_generated.h\'s): '
+                   f'regenerate the whole set"\n#endif\n')
     txt.append(f"\n#endif /* {_guard(fname)} */\n")
     return "".join(txt)
+
+
+def set_members(text: str) -> list:
+    """The member file names a set header (smartbeam_generated.h) includes."""
+    return re.findall(r'^#include "(smartbeam_[a-z0-9_]+\.h)"$', text, re.M)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -249,6 +282,8 @@ def _value(s: str):
         return s[1:-1]
     if s.startswith("(") and s.endswith(")"):
         s = s[1:-1]
+    if re.fullmatch(r"0x[0-9a-f]+LL", s):
+        return int(s[2:-2], 16)
     if s.endswith("L"):
         return int(s[:-1])
     if re.fullmatch(r"-?\d+", s):

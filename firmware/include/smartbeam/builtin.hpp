@@ -8,15 +8,8 @@
 #include <cstdint>
 #include <cstring>
 
-#include "smartbeam_plant.h"
-#include "smartbeam_lqg_x_initial.h"
-#include "smartbeam_lqg_x_white_noise.h"
-#include "smartbeam_lqg_y_initial.h"
-#include "smartbeam_lqg_y_white_noise.h"
-#include "smartbeam_cgvf_initial.h"
-#include "smartbeam_cgvf_white_noise.h"
-#include "smartbeam_cavf_initial.h"
-#include "smartbeam_cavf_white_noise.h"
+// The set header: includes every generated header and checks at compile time that all are of one generation.
+#include "smartbeam_generated.h"
 
 #include "smartbeam/controller.hpp"
 #include "smartbeam/loop.hpp"
