@@ -46,6 +46,7 @@
 
 #define SB_CAVF_WHITE_NOISE_GENERATOR_VERSION "0.3.0"
 #define SB_CAVF_WHITE_NOISE_INPUT_HASH "sha256:8c6e8a058d360c4ae108169a6b619efa33b893c31ca23181f7935e19ea5fee77"
+#define SB_CAVF_WHITE_NOISE_INPUT_ID 0x8c6e8a058d360c4LL  /* the input hash's first 60 bits (set check) */
 #define SB_CAVF_WHITE_NOISE_NZ 9  /* controller states */
 #define SB_CAVF_WHITE_NOISE_RATE_HZ 10000.0  /* sample rate [Hz] */
 #define SB_CAVF_WHITE_NOISE_TS_S 0.0001  /* sample period [s] */

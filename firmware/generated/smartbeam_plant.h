@@ -57,6 +57,7 @@
 
 #define SB_PLANT_GENERATOR_VERSION "0.3.0"
 #define SB_PLANT_INPUT_HASH "sha256:8c6e8a058d360c4ae108169a6b619efa33b893c31ca23181f7935e19ea5fee77"
+#define SB_PLANT_INPUT_ID 0x8c6e8a058d360c4LL  /* the input hash's first 60 bits (set check) */
 #define SB_PLANT_N_MODES 14  /* modes */
 #define SB_PLANT_NX 28  /* states, 2 per mode */
 #define SB_PLANT_RATE_HZ 10000.0  /* sample rate [Hz] */

@@ -77,23 +77,19 @@ def parse_controllers(spec) -> tuple:
 
 def case_bytes(case_path) -> tuple:
     """(bytes of the case file, its display name); the built-in case's packaged file for None."""
+    from .case import read_case_bytes
+
     if case_path is None:
         return builtin_case_path().read_bytes(), "<built-in paper.toml>"
-    try:
-        return Path(case_path).read_bytes(), Path(case_path).name
-    except OSError as exc:
-        raise CaseError("<file>", str(case_path), f"cannot be read ({exc.strerror})") from None
+    return read_case_bytes(case_path), Path(case_path).name
 
 
 def _case_from_bytes(data: bytes, path):
     """The case of exactly the bytes that are hashed (load_case's validation and messages)."""
-    from .case import case_from_dict, tomllib
+    from .case import case_from_dict, parse_case_bytes
 
-    try:
-        raw = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise CaseError("<file>", str(path or "<built-in>"), f"is not valid TOML ({exc})") from None
-    return case_from_dict(raw, source="<built-in paper.toml>" if path is None else str(path))
+    source = "<built-in paper.toml>" if path is None else str(path)
+    return case_from_dict(parse_case_bytes(data, source), source=source)
 
 
 def input_hash(data: bytes, opts: Options) -> str:
@@ -238,17 +234,30 @@ def validate(gen: Generation) -> None:
 
 
 def write(gen: Generation, out_dir) -> dict:
-    """Write the headers into ``out_dir``: {file name: "written" | "unchanged"}.  All or nothing: if a write
-    fails, the files this call already replaced get their old bytes back (new ones are removed)."""
+    """Write the headers into ``out_dir`` as one set: {file name: "written" | "unchanged" | "removed"}.
+
+    A set is one generation: the members of the set already in ``out_dir`` (those its set header,
+    smartbeam_generated.h, includes) that this generation does not write are removed, so that no header of
+    another case or other options is left beside the new ones.  The set header is written last.  All or
+    nothing: if a write fails, every file this call changed gets its old bytes back (new ones are removed)."""
     from .fileio import atomic_write_bytes, atomic_write_text
+    from .headers import set_members
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    umbrella = out / UMBRELLA_FILE
+    try:
+        previous_set = set_members(umbrella.read_text(encoding="utf-8", errors="replace")) if umbrella.is_file() else []
+    except OSError:
+        previous_set = []
+    stale = [f for f in previous_set if f not in gen.files and (out / f).is_file()]
+    order = [f for f in gen.files if f != UMBRELLA_FILE] + [UMBRELLA_FILE]
     old = {}
     status = {}
     done = []
     try:
-        for fname, text in gen.files.items():
+        for fname in order:
+            text = gen.files[fname]
             path = out / fname
             prev = path.read_bytes() if path.exists() else None
             if prev == text.encode("utf-8"):
@@ -258,8 +267,14 @@ def write(gen: Generation, out_dir) -> dict:
             atomic_write_text(path, text)
             done.append(fname)
             status[fname] = "written"
+        for fname in stale:
+            path = out / fname
+            old[fname] = path.read_bytes()
+            os.unlink(path)
+            done.append(fname)
+            status[fname] = "removed"
     except BaseException:
-        for fname in done:
+        for fname in reversed(done):
             path = out / fname
             try:
                 if old[fname] is None:
@@ -270,6 +285,39 @@ def write(gen: Generation, out_dir) -> dict:
                 pass
         raise
     return status
+
+
+def text_differences(gen: Generation, out_dir) -> list:
+    """The headers in ``out_dir`` against the text of ``gen``, whole: one line per header that is missing,
+    unreadable or not byte for byte the generated text, naming its first differing line (an empty list: they
+    agree).  The generator is deterministic, so any difference, a comment or an appended line included, is an
+    edit or another generation; nothing of the committed text is parsed, so no edit can make this fail
+    otherwise than with a difference."""
+    problems = []
+    out = Path(out_dir)
+    for fname, text in gen.files.items():
+        path = out / fname
+        try:
+            have = path.read_bytes()
+        except FileNotFoundError:
+            problems.append(f"{fname}: missing")
+            continue
+        except OSError as exc:
+            problems.append(f"{fname}: cannot be read ({exc.strerror})")
+            continue
+        want = text.encode("utf-8")
+        if have == want:
+            continue
+        a, b = have.split(b"\n"), want.split(b"\n")
+        i = next((j for j in range(min(len(a), len(b))) if a[j] != b[j]), min(len(a), len(b)))
+
+        def shown(lines, j):
+            if j >= len(lines):
+                return "<end of file>"
+            s = lines[j].decode("utf-8", "backslashreplace")
+            return repr(s if len(s) <= 100 else s[:100] + "...")
+        problems.append(f"{path}: line {i + 1} differs: has {shown(a, i)}, the generator writes {shown(b, i)}")
+    return problems
 
 
 def compare(gen: Generation, out_dir, rtol: float = 1e-9) -> list:
@@ -365,6 +413,9 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
             print(f"    FAILS: {f}")
     for fname, text in gen.files.items():
         print(f"  {status.get(fname, '?'):9s} {Path(out_dir) / fname} ({len(text.encode('utf-8'))} bytes)")
+    for fname, st in status.items():
+        if st == "removed":
+            print(f"  removed   {Path(out_dir) / fname} (a member of the previous set, not of this one)")
     print(f"  input hash {gen.meta.input_hash}")
 
 
@@ -384,6 +435,10 @@ def run(args) -> int:
         out = Path(args.out)
         if out.exists() and not out.is_dir():
             raise OptionError("--out", args.out, "is a file, not a folder")
+        if out.is_dir() and not (out / UMBRELLA_FILE).is_file() and any(out.iterdir()):
+            # Headers go into a folder of their own: a new or empty one, or the folder of an earlier set.
+            raise OptionError("--out", args.out, f"holds other files and no set of generated headers "
+                              f"({UMBRELLA_FILE}); choose a new or empty folder, or one of an earlier generation")
         opts = options_from_args(args)
         gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate))
         status = write(gen, args.out)
