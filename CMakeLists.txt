@@ -1,16 +1,26 @@
-cmake_minimum_required(VERSION 3.18)
+cmake_minimum_required(VERSION 3.21)  # PROJECT_IS_TOP_LEVEL
 project(smartbeam VERSION 0.2.0 LANGUAGES C CXX)
 
-# One build for three consumers: the firmware library and native executable, the C++ tests (ctest), and the
-# pybind11 module that scikit-build-core packs into the wheel.
+# One build for four consumers: the firmware library and native executable, the C++ tests (ctest), the
+# pybind11 module that scikit-build-core packs into the wheel, and other CMake projects (find_package(smartbeam)
+# after `cmake --install`, or add_subdirectory; targets smartbeam::firmware and smartbeam::generated).
+# Directory-scoped (not cached): a parent project that adds us keeps its own language settings.
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+# The build type and the tests are ours to choose only when we are the top-level project; under a parent's
+# add_subdirectory both stay the parent's (nothing is written into its cache).
+if(PROJECT_IS_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()
 
-option(SMARTBEAM_BUILD_TESTS "Build the C++ tests (ctest)" ON)
+option(SMARTBEAM_BUILD_TESTS "Build the C++ tests (ctest)" ${PROJECT_IS_TOP_LEVEL})
+set(_smartbeam_install_default ${PROJECT_IS_TOP_LEVEL})
+if(SKBUILD)
+  set(_smartbeam_install_default OFF)  # the wheel carries the Python module and smartbeam-loop only
+endif()
+option(SMARTBEAM_INSTALL "install() rules of the CMake package (headers, smartbeam-loop, config files)"
+       ${_smartbeam_install_default})
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
@@ -42,6 +52,9 @@ if(SKBUILD)
   set(PYBIND11_FINDPYTHON ON)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_firmware MODULE python/bindings/firmware_module.cpp)
-  target_link_libraries(_firmware PRIVATE smartbeam_firmware)
+  target_link_libraries(_firmware PRIVATE smartbeam_firmware smartbeam_generated)
   install(TARGETS _firmware DESTINATION smartbeam)
 endif()
+
+# find_package(smartbeam) support: install/export rules, config and version file, and the consumer tests.
+include(cmake/smartbeamPackage.cmake)

@@ -2,19 +2,34 @@
 # case (firmware/generated/, written by the Python generator; see GENERATED_HEADERS.md).
 #
 # Targets:
-#   smartbeam_firmware   INTERFACE library: include paths + Eigen (the pybind11 module links it)
+#   smartbeam::firmware  (smartbeam_firmware)  INTERFACE: the hand-written headers + Eigen, C++17
+#   smartbeam::generated (smartbeam_generated) INTERFACE: the generated headers of the built-in case (C99,
+#                        no Eigen: a C-only project links this one alone)
+#   smartbeam_add_header_set(<name> DIRECTORY <dir>)  a user's own generated set (cmake/smartbeamFunctions.cmake)
 #   smartbeam-loop       native closed-loop executable         } only when the generated headers exist
 #   smartbeam-bench-loop timing program (built, not run by ctest) }
 #   test_* (ctest)       unit tests on hand-written fixtures (always), plus built-in checks when generated
+include(GNUInstallDirs)
 set(SMARTBEAM_GENERATED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/generated" CACHE PATH
     "Directory of the generated C headers (smartbeam_plant.h, smartbeam_<id>.h)")
 
 add_library(smartbeam_firmware INTERFACE)
+add_library(smartbeam::firmware ALIAS smartbeam_firmware)
+set_target_properties(smartbeam_firmware PROPERTIES EXPORT_NAME firmware)
 target_include_directories(smartbeam_firmware INTERFACE
-  ${CMAKE_CURRENT_SOURCE_DIR}/include
-  ${SMARTBEAM_GENERATED_DIR})
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(smartbeam_firmware INTERFACE Eigen3::Eigen)
 target_compile_features(smartbeam_firmware INTERFACE cxx_std_17)
+
+# The built-in case's header set; installed under include/smartbeam/generated so that its plain names
+# (smartbeam_plant.h) do not land in a shared include/ folder.
+add_library(smartbeam_generated INTERFACE)
+add_library(smartbeam::generated ALIAS smartbeam_generated)
+set_target_properties(smartbeam_generated PROPERTIES EXPORT_NAME generated)
+target_include_directories(smartbeam_generated INTERFACE
+  $<BUILD_INTERFACE:${SMARTBEAM_GENERATED_DIR}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/smartbeam/generated>)
 
 set(SMARTBEAM_HAVE_GENERATED OFF)
 if(EXISTS "${SMARTBEAM_GENERATED_DIR}/smartbeam_plant.h")
@@ -28,7 +43,7 @@ message(STATUS "smartbeam firmware: generated headers in ${SMARTBEAM_GENERATED_D
 # checks need IEEE NaN/inf; controller.hpp refuses to compile under it).
 set(SMARTBEAM_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 function(smartbeam_program target)
-  target_link_libraries(${target} PRIVATE smartbeam_firmware)
+  target_link_libraries(${target} PRIVATE smartbeam_firmware smartbeam_generated)
   if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
     target_compile_options(${target} PRIVATE ${SMARTBEAM_WARNINGS} -Werror $<$<CONFIG:Release>:-O2>)
   endif()
@@ -47,6 +62,8 @@ if(SMARTBEAM_HAVE_GENERATED)
   if(SKBUILD)
     # pip puts it on PATH beside the `smartbeam` console script.
     install(TARGETS smartbeam-loop DESTINATION ${SKBUILD_SCRIPTS_DIR})
+  elseif(SMARTBEAM_INSTALL)
+    install(TARGETS smartbeam-loop RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
   endif()
 endif()
 
