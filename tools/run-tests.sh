@@ -1,8 +1,18 @@
 #!/usr/bin/env bash
-# Every test: the pytest suites against the installed package, then the C++ tests under ctest.
+# Every test, in the environment tools/setup.sh made (SMARTBEAM_VENV, default <checkout>/.venv): the pytest
+# suites against the installed package, then the C++ tests under ctest (with that environment's cmake, ninja
+# and Python).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python3 -m pytest -q
-cmake -S . -B build/ctest -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMARTBEAM_BUILD_TESTS=ON >/dev/null
+venv=${SMARTBEAM_VENV:-$(pwd)/.venv}
+if [ -x "$venv/bin/python" ]; then
+  export VIRTUAL_ENV="$venv" PATH="$venv/bin:$PATH"
+  py="$venv/bin/python"
+else
+  echo "run-tests: no environment at $venv (bash tools/setup.sh makes it); using python3 from PATH" >&2
+  py=$(command -v python3)
+fi
+"$py" -m pytest -q
+cmake -S . -B build/ctest -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMARTBEAM_BUILD_TESTS=ON "-DPython3_EXECUTABLE=$py" >/dev/null
 cmake --build build/ctest -j 2
 ctest --test-dir build/ctest --output-on-failure

@@ -1,34 +1,68 @@
 #!/usr/bin/env bash
-# Set up smartbeam on a Debian machine, as root: system packages (only what is missing), the Python build tools,
-# then the package itself (its compiled firmware module and the smartbeam-loop executable included).
+# Set up smartbeam on a Debian machine, as root, without touching the system Python:
+#   1. Debian packages, only those missing (the list below);
+#   2. a virtual environment, by default <checkout>/.venv (SMARTBEAM_VENV=DIR for another), with the pinned
+#      build tools of tools/build-requirements.txt;
+#   3. the package built and installed into it (the compiled firmware module and smartbeam-loop included), its
+#      CMake build folder inside the environment (<venv>/build), not in the source tree;
+#   4. `smartbeam` and `smartbeam-loop` linked into /usr/local/bin (SMARTBEAM_BIN_DIR=DIR for another).
+# tools/run-tests.sh uses the same environment. The installed distributions of the system python3 are compared
+# before and after: the script fails if it changed them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+root=$(pwd)
+venv=${SMARTBEAM_VENV:-$root/.venv}
+bin_dir=${SMARTBEAM_BIN_DIR:-/usr/local/bin}
 
-need_apt=()
-[ -f /usr/include/eigen3/Eigen/Core ] || need_apt+=(libeigen3-dev)
-command -v g++ >/dev/null 2>&1 || need_apt+=(g++)
-if command -v python3 >/dev/null 2>&1; then
+# Debian packages, one a line: "package|shell test that it is already there".
+apt_packages=(
+  "libeigen3-dev|test -f /usr/include/eigen3/Eigen/Core"
+  "g++|command -v g++"
+  "python3|command -v python3"
   # The pybind11 module needs the interpreter's headers, which Debian ships apart from python3.
-  python3 -c 'import os, sysconfig, sys; sys.exit(0 if os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")) else 1)' \
-    || need_apt+=(python3-dev)
-  python3 -m pip --version >/dev/null 2>&1 || need_apt+=(python3-pip)
-else
-  need_apt+=(python3 python3-dev python3-pip)
-fi
+  "python3-dev|python3 -c 'import os, sysconfig, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()[\"include\"], \"Python.h\")))'"
+  # Debian's python3 makes virtual environments only with python3-venv (ensurepip).
+  "python3-venv|python3 -c 'import ensurepip, venv'"
+)
+need_apt=()
+for entry in "${apt_packages[@]}"; do
+  bash -c "${entry#*|}" >/dev/null 2>&1 || need_apt+=("${entry%%|*}")
+done
 if [ ${#need_apt[@]} -gt 0 ]; then
   echo "smartbeam setup: apt-get install ${need_apt[*]}"
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"
 fi
 
-pip_flags=(--quiet --disable-pip-version-check)
-# Debian's own python3 refuses system-wide pip installs (PEP 668); this script is the machine's set-up, as root.
-if python3 -c 'import sys, sysconfig, os; sys.exit(0 if os.path.exists(os.path.join(sysconfig.get_path("stdlib"), "EXTERNALLY-MANAGED")) else 1)'; then
-  pip_flags+=(--break-system-packages)
+# What the system interpreter has installed (as pip list shows it; importlib works without pip too).
+system_dists() {
+  python3 -c 'import importlib.metadata as m; print("\n".join(sorted({f"{d.metadata[\"Name\"]}=={d.version}" for d in m.distributions()})))'
+}
+system_before=$(system_dists)
+
+if ! "$venv/bin/python" -c 'import sys; sys.exit(sys.prefix == sys.base_prefix)' >/dev/null 2>&1; then
+  echo "smartbeam setup: virtual environment $venv"
+  python3 -m venv "$venv"
 fi
-echo "smartbeam setup: build tools"
-python3 -m pip install "${pip_flags[@]}" "scikit-build-core>=0.10,<2" "pybind11>=2.12,<4" "cmake>=3.18" "ninja>=1.10"
-echo "smartbeam setup: pip install .[test] (compiles the firmware module)"
-python3 -m pip install "${pip_flags[@]}" --no-build-isolation ".[test]"
-command -v pyenv >/dev/null 2>&1 && pyenv rehash || true
-echo "smartbeam setup: done ($(command -v smartbeam || echo 'smartbeam not on PATH'))"
+py="$venv/bin/python"
+pip_flags=(--quiet --disable-pip-version-check)
+echo "smartbeam setup: build tools (tools/build-requirements.txt)"
+"$py" -m pip install "${pip_flags[@]}" -r tools/build-requirements.txt
+echo "smartbeam setup: pip install .[test] into $venv (compiles the firmware module)"
+"$py" -m pip install "${pip_flags[@]}" --no-build-isolation -C "build-dir=$venv/build/{wheel_tag}" ".[test]"
+
+mkdir -p "$bin_dir"
+for cmd in smartbeam smartbeam-loop; do
+  ln -sf "$venv/bin/$cmd" "$bin_dir/$cmd"
+done
+
+if [ "$(system_dists)" != "$system_before" ]; then
+  echo "smartbeam setup: error: the system python3's installed packages changed:" >&2
+  diff <(echo "$system_before") <(system_dists) >&2 || true
+  exit 1
+fi
+found=$(command -v smartbeam || true)
+if [ "$found" != "$bin_dir/smartbeam" ]; then
+  echo "smartbeam setup: note: 'smartbeam' on PATH is ${found:-missing}, not $bin_dir/smartbeam (put $bin_dir first on PATH, or run $venv/bin/smartbeam)" >&2
+fi
+echo "smartbeam setup: done ($bin_dir/smartbeam -> $venv/bin/smartbeam; system python3 unchanged)"
