@@ -36,7 +36,7 @@ fi
 
 # What the system interpreter has installed (as pip list shows it; importlib works without pip too).
 system_dists() {
-  python3 -c 'import importlib.metadata as m; print("\n".join(sorted({f"{d.metadata[\"Name\"]}=={d.version}" for d in m.distributions()})))'
+  python3 -c 'import importlib.metadata as m; print("\n".join(sorted({str(d.metadata["Name"]) + "==" + d.version for d in m.distributions()})))'
 }
 system_before=$(system_dists)
 

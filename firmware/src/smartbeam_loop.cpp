@@ -40,7 +40,7 @@ constexpr double kMaxDurationS = 86400.0;
 const char kUsage[] =
     "usage: smartbeam-loop --controller NAME --scenario initial|white-noise [--seed N] [--duration S]\n"
     "                      [--out FILE.csv] [--scalar double|float]\n"
-    "  --controller  LQG-x, LQG-y, CGVF, CAVF or open\n"
+    "  --controller  LQG-x, LQG-y, CGVF, CAVF or open (lqg_x, lqg_y, cgvf, cavf also accepted)\n"
     "  --scenario    initial (released from the initial field, no force) or white-noise (tip force from rest)\n"
     "  --seed        white-noise seed, an unsigned 64-bit integer (default 1)\n"
     "  --duration    record length in s, > 0 and <= 86400 (default 2)\n"

@@ -151,16 +151,33 @@ def cmd_study(args) -> int:
     extra["reduction_sensitivity"] = reduction_sensitivity(bm, cfg)
     progress("beam-reduction sensitivity (narrow vs wide constants)")
     extra["t0"] = t0  # the report states the run time with its figures
+    from .codegen import case_bytes
+    from .report import study_input_hash
+
+    extra["input_hash"] = study_input_hash(case_bytes(args.case)[0], cfg)
     out = write_report(res, args.out, extra, progress)
-    m = res.metrics
-    print("loop     settle5%[s]  tip std[mm]  voltage std[V]  reduction[dB]")
-    for name in m:
-        r = m[name].get("first_mode_reduction_db")
-        print(f"{name:7s}  {m[name]['settling_5pct_s']:10.3f}  {m[name]['tip_std_mm']:11.3f}  "
-              f"{m[name]['voltage_std_v']:14.1f}  {'' if r is None else f'{r:12.1f}'}")
+    _print_study_table(res.metrics)
     print(f"report written to {out / 'report.md'} (results.json, figures beside it) in "
           f"{time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def _print_study_table(m: dict) -> None:
+    """The console summary, each column saying how its number was obtained: settling from the simulated record,
+    standard deviations stationary (exact from the Lyapunov equation; * from long records for the switching
+    CAVF), the first-resonance reduction exact (analytic receptance) and estimated (2 s FFTs, as the paper and
+    the comparison chart)."""
+    print("loop     settle 5% [s]  tip std [mm]  voltage std [V]  reduction [dB]  reduction [dB]")
+    print("         simulated      stationary    stationary       exact           estimated (FFT)")
+    for name in m:
+        r = m[name]
+        est = "*" if "stationary_estimate" in r else " "
+        exact = r.get("first_mode_reduction_db") if r.get("first_mode_reduction_method") == "exact" else None
+        red_e = r.get("first_mode_reduction_db_estimated")
+        print(f"{name:7s}  {r['settling_5pct_s']:13.3f}  {r['tip_std_mm']:11.3f}{est}  {r['voltage_std_v']:14.1f}{est}  "
+              f"{'' if exact is None else f'{exact:14.1f}':>14s}  {'' if red_e is None else f'{red_e:14.1f}':>14s}")
+    if any("stationary_estimate" in r for r in m.values()):
+        print("(* from long records: a switching loop has no Lyapunov equation; CAVF's reduction is estimated only)")
 
 
 def _add_study_args(p):

@@ -66,7 +66,8 @@ def parse_controllers(spec) -> tuple:
             raise OptionError("--controllers", tok, "full-state LQR needs the whole modal state measured; the "
                               "firmware runs its output-feedback form, lqg_x / lqg_y")
         else:
-            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(sorted(names)) + ", or "
+            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(n for _, n in CONTROLLER_NAMES)
+                              + " (or " + ", ".join(n for n, _ in CONTROLLER_NAMES) + "), or "
                               "an id: " + ", ".join(CONTROLLER_IDS))
     if not chosen:
         raise OptionError("--controllers", spec, "names no controller")
@@ -309,8 +310,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--rate", metavar="HZ", type=float, default=DEFAULT_RATE_HZ,
                    help=f"sample rate [Hz] (default {DEFAULT_RATE_HZ:g})")
     p.add_argument("--controllers", metavar="NAMES", default=None,
-                   help="comma-separated: all (default), lqg_x, lqg_y, cgvf, cavf (both scenarios), or ids such as "
-                        "lqg_x_initial, cavf_white_noise")
+                   help="comma-separated: all (default), LQG-x, LQG-y, CGVF, CAVF (both scenarios; lqg_x, cgvf, ... "
+                        "also accepted), or header ids such as lqg_x_initial, cavf_white_noise")
     p.add_argument("--truth-cutoff", metavar="HZ", type=float, default=DEFAULT_TRUTH_CUTOFF_HZ,
                    help=f"truth plant: every FE mode up to this frequency [Hz] (default {DEFAULT_TRUTH_CUTOFF_HZ:g}, "
                         "at most rate/2)")
@@ -333,7 +334,8 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
     for cid, (d, t) in ds.checks.items():
         # A sign law is not decided by eigenvalues: only its linear parts (estimator, plant) are checked.
         what = "linear parts " if ds.controllers[cid].law == LAW_SIGN else ""
-        print(f"  {cid:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
+        label = "{} {}".format(*ID_PARTS[cid])  # the paper's names, as every command prints them
+        print(f"  {label:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
               f"truth: {what}{'stable' if t.stable else 'SPILLOVER'} (radius {t.max_radius:.6f})"
               + ("; the sign law itself is not decided by a linear check" if what else ""))
         if not t.stable:

@@ -48,6 +48,13 @@ class LinearController:
     def n_states(self) -> int:
         return self.A_c.shape[0]
 
+    def to_control(self):
+        """This design as a continuous ``control.StateSpace`` to ``phi_a`` [V] from its named measurement;
+        see :func:`smartbeam.interop.linear_controller_to_control`."""
+        from .interop import linear_controller_to_control
+
+        return linear_controller_to_control(self)
+
 
 @dataclass(frozen=True)
 class CAVFDesign:

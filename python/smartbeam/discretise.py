@@ -194,6 +194,13 @@ class DiscretePlant:
         s = -self.zeta * self.omega + 1j * self.omega * np.sqrt(np.maximum(1.0 - self.zeta ** 2, 0.0))
         return np.exp(s * self.ts_s)
 
+    def to_control(self):
+        """This plant as a discrete ``control.StateSpace`` (``dt`` = the sample period [s]; inputs ``phi_a`` [V],
+        ``F`` [N]; outputs ``phi_s`` [V], ``w_tip`` [m]); see :func:`smartbeam.interop.plant_to_control`."""
+        from .interop import plant_to_control
+
+        return plant_to_control(self)
+
     def mode_label(self, i: int) -> str:
         kind = "flexural" if self.kinds[i] == "flexural" else "extensional/other"
         lab = f"{self.name} mode {i + 1} ({self.freq_hz[i]:.2f} Hz, {kind}"
@@ -240,6 +247,14 @@ class DiscreteController:
     @property
     def ts_s(self) -> float:
         return 1.0 / self.rate_hz
+
+    def to_control(self, nonlinear: bool | None = None):
+        """This controller as a discrete python-control system from ``phi_s`` [V] to ``phi_a`` [V] (LTI for the
+        linear law, the contract's whole step for the sign law); see
+        :func:`smartbeam.interop.controller_to_control`."""
+        from .interop import controller_to_control
+
+        return controller_to_control(self, nonlinear=nonlinear)
 
     def own_poles(self) -> np.ndarray:
         """Poles of the controller's own recursion z -> P F z (its linear part, y and u_sat as inputs)."""

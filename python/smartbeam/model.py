@@ -12,6 +12,9 @@ from .statespace import StateSpace, state_space
 
 @dataclass(frozen=True)
 class BeamModel:
+    """Everything :func:`build` makes of a case: the validated case, the FE model (paper Section 2), its
+    flexural modes, the modal model and its state space (paper Eqs. 6-11, SI units)."""
+
     case: Case
     fe: FEModel
     modes: Modes
@@ -20,7 +23,26 @@ class BeamModel:
 
 
 def build(case: Case | str | None = None) -> BeamModel:
-    """Build the model of ``case`` (a Case, a case-file path, or None for the built-in case)."""
+    """Build the whole model of a case: FE assembly, flexural modes, modal model, state space.
+
+    Parameters
+    ----------
+    case : Case, str, path or None
+        A validated :class:`~smartbeam.case.Case`, the path of a case file (TOML, schema in smartbeam.case), or
+        None for the built-in case (the paper's beam, ``smartbeam/cases/paper.toml``).
+
+    Returns
+    -------
+    BeamModel
+        ``.fe`` (sparse K, M [N/m, kg] with electrodes), ``.modes``, ``.modal`` (``frequencies_hz`` [Hz],
+        ``zeta`` [-], participations), ``.ss`` (:class:`~smartbeam.statespace.StateSpace`: inputs phi_a [V],
+        F [N]; outputs phi_s [V], phi_s' [V/s], w_tip [m]; ``to_control()``).
+
+    Raises
+    ------
+    CaseError
+        A field of the case file is missing or out of range (the message names it).
+    """
     if not isinstance(case, Case):
         case = load_case(case)
     fe = assemble(case)

@@ -81,7 +81,32 @@ def _fmt(v, nd=3):
     return f"{v:.{nd}g}" if abs(v) < 1000 else f"{v:.0f}"
 
 
+# results.json: SCHEMA_VERSION counts incompatible changes of its layout (a key renamed, moved or given another
+# meaning or unit); adding keys does not change it. Version 1: the layout of smartbeam 0.2.
+SCHEMA_VERSION = 1
+
+
+def study_input_hash(case_data: bytes, cfg) -> str:
+    """``sha256:`` of what a study's numbers depend on: the case file's bytes and the effective study
+    configuration (after the command-line overrides) in canonical JSON."""
+    import hashlib
+
+    h = hashlib.sha256()
+    h.update(b"smartbeam-study-inputs-v1\0case\0")
+    h.update(len(case_data).to_bytes(8, "little"))
+    h.update(case_data)
+    h.update(b"\0config\0")
+    conf = _clean({k: v for k, v in cfg.__dict__.items()})
+    h.update(json.dumps(conf, sort_keys=True, separators=(",", ":")).encode("ascii"))
+    return "sha256:" + h.hexdigest()
+
+
 def results_json(res: StudyResult, extra: dict) -> dict:
+    """The content of results.json: first what made it (``schema_version``, ``generator``,
+    ``generator_version``, ``input_hash``), then every number of the report (SI units, or the unit in the key:
+    ``_mm``, ``_db``, ``_hz``)."""
+    from . import __version__
+
     loops = {}
     for name in LOOPS:
         m = dict(res.metrics[name])
@@ -89,6 +114,10 @@ def results_json(res: StudyResult, extra: dict) -> dict:
             m.pop("first_mode_reduction_db", None)
         loops[name] = m  # infinities (a record too short to settle) become null in _clean
     return {
+        "schema_version": SCHEMA_VERSION,
+        "generator": "smartbeam",
+        "generator_version": __version__,
+        "input_hash": extra.get("input_hash"),
         "frequencies_hz": res.frequencies_hz,
         "loops": loops,
         "paper": PAPER,
@@ -195,9 +224,20 @@ def _plots(res: StudyResult, d: Path, progress):
     rec_fig(["LQR-y", "LQG-y"], "fig8_receptance_output_weighting.png", "Tip point receptance (paper Fig. 8)")
     rec_fig(["LQR-x", "LQG-x"], "fig9_receptance_state_weighting.png", "Tip point receptance (paper Fig. 9)")
 
-    # Our figures beside the paper's, as ratios, at a glance.
-    fig, axes = plt.subplots(1, len(LABELS), figsize=(15, 4))
-    for ax, (key, (lab, unit)) in zip(axes, LABELS.items()):
+    comparison_figure(res, d / "comparison_with_paper.png")
+    progress("figures written")
+
+
+def comparison_figure(res: StudyResult, path) -> None:
+    """Our figures beside the paper's, one panel per figure of merit: a bar pair per loop, the title wrapped to
+    its panel, the unit on the y axis, every reduction the estimate (2 s FFTs, as the paper measured it)."""
+    import textwrap
+
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), layout="constrained")
+    panels = axes.ravel()
+    for ax, (key, (lab, unit)) in zip(panels, LABELS.items()):
         names = [n for n in LOOPS if n in PAPER[key]]
         ours = [res.metrics[n].get(key + "_estimated" if key == "first_mode_reduction_db" else key) for n in names]
         ours = [np.nan if (v is None or math.isinf(v)) else v for v in ours]
@@ -205,14 +245,17 @@ def _plots(res: StudyResult, d: Path, progress):
         x = np.arange(len(names))
         ax.bar(x - 0.2, paper, 0.4, label="paper", color="0.6")
         ax.bar(x + 0.2, ours, 0.4, label="smartbeam", color="C0")
-        ax.set_xticks(x, names, rotation=45, fontsize=8)
-        ax.set_title(f"{lab} [{unit}]", fontsize=9)
+        ax.set_xticks(x, names, rotation=30, ha="right", fontsize=9)
+        ax.set_title("\n".join(textwrap.wrap(lab, 34)), fontsize=10)
+        ax.set_ylabel(f"[{unit}]")
         ax.grid(alpha=0.3, axis="y")
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    atomic_savefig(fig, d / "comparison_with_paper.png", dpi=110)
+    legend_ax = panels[len(LABELS)]
+    legend_ax.axis("off")
+    h, lab = panels[0].get_legend_handles_labels()
+    legend_ax.legend(h, lab, loc="center", fontsize=11, title="bars per loop")
+    fig.suptitle("smartbeam beside the paper (Vasques & Dias Rodrigues 2006, Section 4)")
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
-    progress("figures written")
 
 
 def _markdown(res: StudyResult, extra: dict) -> str:

@@ -47,14 +47,12 @@ class StateSpace:
         """[C; C_tip]: rows phi_s, phi_s', w_tip."""
         return np.vstack([self.C, self.C_tip])
 
-    def to_control(self):
-        """The same model as a python-control StateSpace with named signals."""
-        import control
+    def to_control(self, full_state: bool = False):
+        """This model as a ``control.StateSpace`` with named signals (inputs ``phi_a`` [V], ``F`` [N]; outputs
+        ``phi_s`` [V], ``dphi_s`` [V/s], ``w_tip`` [m]); see :func:`smartbeam.interop.statespace_to_control`."""
+        from .interop import statespace_to_control
 
-        r = self.omega.size
-        states = [f"eta{i + 1}" for i in range(r)] + [f"deta{i + 1}" for i in range(r)]
-        return control.ss(self.A, self.B, self.C_all, np.zeros((3, 2)), inputs=["phi_a", "F"],
-                          outputs=["phi_s", "dphi_s", "w_tip"], states=states, name="smartbeam")
+        return statespace_to_control(self, full_state=full_state)
 
 
 def state_space(mm: ModalModel, force: np.ndarray | None = None) -> StateSpace:

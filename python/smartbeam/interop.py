@@ -1,0 +1,223 @@
+"""python-control systems of the package's models and controllers, with named signals.
+
+One job: turn the package's plain arrays into ``control`` objects, so that a user can close, interconnect and
+analyse them with python-control.  The conventions are the package's own, written once where they live:
+signal order and signs in :mod:`smartbeam.statespace` (continuous model) and :mod:`smartbeam.designs`
+(feedback signs), the discrete plant's interleaved state order in :mod:`smartbeam.discretise`, the discrete
+controllers' step in firmware/GENERATED_HEADERS.md.
+
+Signal names (SI units), shared by every system so that ``control.interconnect`` connects them by name:
+
+=========  =====  ==========================================================
+``phi_a``  V      actuator voltage (a controller's output, a plant's input)
+``F``      N      tip force, +z (a plant's disturbance input)
+``phi_s``  V      sensor voltage (a plant's output, a controller's input)
+``dphi_s`` V/s    its rate (continuous model only; CGVF's measurement)
+``w_tip``  m      tip displacement, +z
+=========  =====  ==========================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SENSOR, RATE, TIP, ACTUATOR, FORCE = "phi_s", "dphi_s", "w_tip", "phi_a", "F"
+
+
+def _control():
+    import control
+
+    return control
+
+
+def modal_state_names(r: int, interleaved: bool) -> list:
+    """Names of the modal states: ``eta<i>`` (modal coordinate) and ``deta<i>`` (its rate), i = 1..r;
+    stacked [eta_1..eta_r, deta_1..deta_r] (continuous model) or interleaved [eta_1, deta_1, ...] (discrete)."""
+    if interleaved:
+        return [n for i in range(r) for n in (f"eta{i + 1}", f"deta{i + 1}")]
+    return [f"eta{i + 1}" for i in range(r)] + [f"deta{i + 1}" for i in range(r)]
+
+
+def statespace_to_control(ss, name: str = "smartbeam", full_state: bool = False):
+    """The continuous modal model (paper Eqs. 9-11) as a ``control.StateSpace``.
+
+    Parameters
+    ----------
+    ss : smartbeam.statespace.StateSpace
+        The modal state space.
+    name : str
+        The system's name.
+    full_state : bool
+        Also output every state under its own name (for closing a full-state LQR).
+
+    Returns
+    -------
+    control.StateSpace
+        Continuous (``dt = 0``); inputs ``phi_a`` [V], ``F`` [N]; outputs ``phi_s`` [V], ``dphi_s`` [V/s],
+        ``w_tip`` [m] (then the states when ``full_state``); states ``eta1..etar, deta1..detar`` (modal
+        coordinates [m sqrt(kg)] and their rates [m sqrt(kg)/s]).
+    """
+    control = _control()
+    r = ss.omega.size
+    states = modal_state_names(r, interleaved=False)
+    C, outputs = ss.C_all, [SENSOR, RATE, TIP]
+    if full_state:
+        C, outputs = np.vstack([C, np.eye(2 * r)]), outputs + states
+    return control.ss(ss.A, ss.B, C, np.zeros((C.shape[0], 2)), inputs=[ACTUATOR, FORCE], outputs=outputs,
+                      states=states, name=name)
+
+
+def plant_to_control(plant):
+    """A discrete plant (ZOH at its rate) as a discrete-time ``control.StateSpace``.
+
+    Parameters
+    ----------
+    plant : smartbeam.discretise.DiscretePlant
+        The design or truth plant of a :class:`~smartbeam.discretise.DiscreteSet`.
+
+    Returns
+    -------
+    control.StateSpace
+        ``dt`` = the sample period [s]; inputs ``phi_a`` [V], ``F`` [N] (held over the sample); outputs
+        ``phi_s`` [V], ``w_tip`` [m]; states interleaved ``eta1, deta1, eta2, ...``.  The sample is
+        y_k = C x_k + D u_k, x_{k+1} = Ad x_k + Bd u_k (D is the plant's feedthrough, zero for this model).
+    """
+    control = _control()
+    return control.ss(plant.Ad, plant.Bd, plant.C, plant.D, dt=plant.ts_s, inputs=[ACTUATOR, FORCE],
+                      outputs=[SENSOR, TIP], states=modal_state_names(plant.n_modes, interleaved=True),
+                      name=f"{plant.name}_plant")
+
+
+def controller_lti_matrices(ctrl):
+    """(A, B, C, D) of a discrete controller with the linear law, no saturation and the law always on.
+
+    From the contract's step (zc = F z + G y, u = H zc + J y, z+ = P zc + Q u + S y)::
+
+        A = P F + Q H F,   B = P G + S + Q (H G + J),   C = H F,   D = H G + J
+    """
+    F, G, H, J = ctrl.F, ctrl.G[:, None], ctrl.H[None, :], ctrl.J.reshape(1, 1)
+    P, Q, S = ctrl.P, ctrl.Q[:, None], ctrl.S[:, None]
+    D = H @ G + J
+    return P @ F + Q @ H @ F, P @ G + S + Q @ D, H @ F, D
+
+
+def controller_to_control(ctrl, nonlinear: bool | None = None):
+    """A discrete controller of the generated headers as a python-control system.
+
+    Parameters
+    ----------
+    ctrl : smartbeam.discretise.DiscreteController
+        One controller of a :class:`~smartbeam.discretise.DiscreteSet` (``dset.controllers[id]``).
+    nonlinear : bool or None
+        False: the linear time-invariant part (a ``control.StateSpace``): the linear law with no saturation and
+        the law always on; only for a controller with the linear law.  True: the contract's whole step as a
+        discrete ``control.NonlinearIOSystem`` (on/off window, linear or sign law, saturation at
+        ``U_MAX_V``, the *applied* voltage fed to the update, the ``Z0`` start on the first sample); the input
+        fault checks are left out (a simulation has no broken sensor).  None (default): False for the linear
+        law, True for the sign law (CAVF).
+
+    Returns
+    -------
+    control.StateSpace or control.NonlinearIOSystem
+        ``dt`` = the sample period [s]; input ``phi_s`` [V]; output ``phi_a`` [V]; states ``z1..z<nz>``;
+        named after the controller id.  For the LTI system, start it from ``X0 = Z0 * y_0`` to reproduce the
+        firmware's first sample (zero for the estimators; CGVF's differentiator starts at rest on y_0).
+    """
+    from .discretise import LAW_LINEAR
+
+    control = _control()
+    if nonlinear is None:
+        nonlinear = ctrl.law != LAW_LINEAR
+    states = [f"z{i + 1}" for i in range(ctrl.nz)]
+    if not nonlinear:
+        if ctrl.law != LAW_LINEAR:
+            raise ValueError(f"{ctrl.id}: the sign law has no linear time-invariant form; use nonlinear=True")
+        A, B, C, D = controller_lti_matrices(ctrl)
+        return control.ss(A, B, C, D, dt=ctrl.ts_s, inputs=[SENSOR], outputs=[ACTUATOR], states=states,
+                          name=ctrl.id)
+
+    from .discrete_loop import ReferenceController, _sign
+
+    ref = ReferenceController(ctrl)  # the contract's arithmetic, one implementation
+    ts = ctrl.ts_s
+
+    def law(t, x, u):
+        """(zc, u_sat) of the step at time t = k ts from the state x and the sensor sample u[0]."""
+        k = int(round(t / ts))
+        y = float(u[0])
+        z = ref.Z0 * y if k == 0 else np.asarray(x, dtype=float)
+        zc = ref.F @ z + ref.G * y
+        v = float(ref.H @ zc) + ref.J * y
+        if not ref.in_window(k):
+            w = 0.0
+        elif ref.law == LAW_LINEAR:
+            w = v
+        else:
+            w = ref.amplitude * _sign(v)
+        return zc, y, min(max(w, -ref.u_max), ref.u_max)
+
+    def update(t, x, u, params):
+        zc, y, u_sat = law(t, x, u)
+        return ref.P @ zc + ref.Q * u_sat + ref.S * y
+
+    def output(t, x, u, params):
+        return np.array([law(t, x, u)[2]])
+
+    return control.nlsys(update, output, inputs=[SENSOR], outputs=[ACTUATOR], states=states, dt=ts,
+                         name=ctrl.id)
+
+
+def linear_controller_to_control(ctrl, ss=None):
+    """A continuous linear design (CGVF, LQR, LQG of :mod:`smartbeam.designs`) as a ``control.StateSpace``.
+
+    Parameters
+    ----------
+    ctrl : smartbeam.designs.LinearController
+        The design: x_c' = A_c x_c + B_c z, u = C_c x_c + D_c z with the measurement z = C_z x.
+    ss : smartbeam.statespace.StateSpace, optional
+        Not needed for the names; accepted so that the call reads the same for every design.
+
+    Returns
+    -------
+    control.StateSpace
+        Continuous; output ``phi_a`` [V]; inputs named after the measurement: ``phi_s`` [V] (LQG),
+        ``phi_s, dphi_s`` [V, V/s] (CGVF) or the modal states ``eta<i>, deta<i>`` (full-state LQR: close it
+        with ``StateSpace.to_control(full_state=True)``); states ``xc1..``.
+    """
+    control = _control()
+    rows = ctrl.C_z.shape[0]
+    if rows == 1:
+        inputs = [SENSOR]
+    elif np.array_equal(ctrl.C_z, np.eye(rows)):   # full-state feedback (LQR): z = x
+        inputs = modal_state_names(rows // 2, interleaved=False)
+    else:                                          # CGVF: z = [phi_s, phi_s']
+        inputs = [SENSOR, RATE]
+    states = [f"xc{i + 1}" for i in range(ctrl.n_states)]
+    return control.ss(ctrl.A_c, ctrl.B_c, ctrl.C_c, ctrl.D_c, inputs=inputs, outputs=[ACTUATOR], states=states,
+                      name=ctrl.name)
+
+
+def closed_loop(plant, ctrl, nonlinear: bool | None = None):
+    """A discrete controller closed around a discrete plant in python-control (connected by signal name).
+
+    Parameters
+    ----------
+    plant : smartbeam.discretise.DiscretePlant
+        The design or truth plant.
+    ctrl : smartbeam.discretise.DiscreteController
+        The controller (same sample rate).
+    nonlinear : bool or None
+        As :func:`controller_to_control`.
+
+    Returns
+    -------
+    control.InterconnectedSystem or control.StateSpace
+        Input ``F`` [N] (tip force); outputs ``w_tip`` [m], ``phi_a`` [V] (applied), ``phi_s`` [V]; states the
+        plant's then the controller's.  The loop of the contract: y_k = C x_k, u_k from y_k, x_{k+1} =
+        Ad x_k + Bd [u_k, F_k].
+    """
+    control = _control()
+    if abs(plant.rate_hz - ctrl.rate_hz) > 1e-9 * plant.rate_hz:
+        raise ValueError(f"{ctrl.id} runs at {ctrl.rate_hz:g} Hz, the plant at {plant.rate_hz:g} Hz")
+    return control.interconnect([plant_to_control(plant), controller_to_control(ctrl, nonlinear)],
+                                inplist=[FORCE], outlist=[TIP, ACTUATOR, SENSOR], name=f"{ctrl.id}_loop")

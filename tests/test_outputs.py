@@ -1,0 +1,107 @@
+"""What the study writes and prints: results.json says what made it (schema version, generator version, input
+hash that follows the inputs), the console table labels every column as exact or estimated, and the
+comparison chart's titles fit their panels without overlapping."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def _study(out, *extra):
+    p = subprocess.run([sys.executable, "-m", "smartbeam", "study", "--out", str(out), "--duration", "0.3",
+                        "--seeds", "2", *extra], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return p.stdout, json.loads((out / "results.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("study")
+    return _study(d / "a"), d
+
+
+def test_results_json_says_what_made_it(runs):
+    from smartbeam import __version__
+    from smartbeam.report import SCHEMA_VERSION
+
+    from dataclasses import replace
+
+    from smartbeam import build, study_config
+    from smartbeam.codegen import case_bytes
+    from smartbeam.report import study_input_hash
+
+    (_, a), _ = runs
+    assert a["schema_version"] == SCHEMA_VERSION == 1
+    assert a["generator"] == "smartbeam" and a["generator_version"] == __version__
+    assert a["input_hash"].startswith("sha256:") and len(a["input_hash"]) == 7 + 64
+    # the hash of the run's inputs (built-in case file, --duration 0.3 --seeds 2), recomputed here
+    cfg = replace(study_config(build().case).with_duration(0.3), seeds=2)
+    data = case_bytes(None)[0]
+    assert study_input_hash(data, cfg) == a["input_hash"]
+    assert study_input_hash(data, replace(cfg, saturate=True)) != a["input_hash"]     # an option changes it
+    assert study_input_hash(data + b"\n# comment", cfg) != a["input_hash"]           # so does the case file
+
+
+def test_console_table_labels_exact_and_estimated(runs):
+    (out, res), _ = runs
+    lines = out.splitlines()
+    assert "reduction [dB]" in lines[0] and "exact" in lines[1] and "estimated" in lines[1]
+    rows = {l.split()[0]: l for l in lines[2:] if l.split() and l.split()[0] in res["loops"]}
+    assert set(rows) == set(res["loops"])
+    for name, row in rows.items():
+        m = res["loops"][name]
+        if name == "open":
+            continue
+        est = m["first_mode_reduction_db_estimated"]
+        assert f"{est:.1f}" == row.split()[-1]             # the last column is the estimate (the chart's)
+        if m["first_mode_reduction_method"] == "exact":
+            assert f"{m['first_mode_reduction_db']:.1f}" == row.split()[-2]
+        else:                                               # CAVF: no exact value, and its stds are marked
+            assert "*" in row and "estimated only" in out
+
+
+def test_comparison_chart_titles_fit_and_do_not_overlap(runs):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from smartbeam import report
+    from smartbeam.study import StudyResult
+
+    _, d = runs
+    res = json.loads((d / "a" / "results.json").read_text())
+    fake = StudyResult.__new__(StudyResult)
+    object.__setattr__(fake, "metrics", {n: {k: (float("nan") if v is None else v) for k, v in m.items()}
+                                         for n, m in res["loops"].items()})
+    captured = {}
+    real_close = plt.close
+    plt.close = lambda fig: captured.setdefault("fig", fig)
+    try:
+        report.comparison_figure(fake, d / "chart.png")
+    finally:
+        plt.close = real_close
+    fig = captured["fig"]
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    W, H = fig.bbox.width, fig.bbox.height
+    boxes = []
+    for ax in fig.axes:
+        if not ax.axison:       # the legend's panel
+            continue
+        for t in (ax.title, ax.yaxis.label, *ax.get_xticklabels()):
+            if not t.get_text():
+                continue
+            bb = t.get_window_extent(r)
+            assert bb.x0 >= 0 and bb.y0 >= 0 and bb.x1 <= W and bb.y1 <= H, f"cut off: {t.get_text()!r}"
+        if ax.title.get_text():
+            boxes.append((ax.title.get_text(), ax.title.get_window_extent(r)))
+        assert ax.yaxis.label.get_text().startswith("[")   # the unit
+    for i, (ta, a) in enumerate(boxes):
+        for tb, b in boxes[i + 1:]:
+            assert not a.overlaps(b), f"titles overlap: {ta!r} / {tb!r}"
+    real_close(fig)
