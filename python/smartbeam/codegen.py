@@ -1,7 +1,7 @@
 """``smartbeam codegen``: discretise the controllers at a fixed rate and write the C headers of the firmware.
 
     smartbeam codegen [--case FILE] [--rate HZ] [--controllers NAMES] [--truth-cutoff HZ] [--out DIR]
-                      [--allow-spillover] [--predictor] [--cgvf-corner HZ]
+                      [--allow-spillover] [--predictor] [--cgvf-corner HZ] [--c-step]
 
 Writes ``smartbeam_<id>.h`` per controller and scenario, ``smartbeam_plant.h`` (the discrete truth plant) and
 ``smartbeam_generated.h`` (includes them all) into DIR, following firmware/GENERATED_HEADERS.md.
@@ -105,7 +105,7 @@ def input_hash(data: bytes, opts: Options) -> str:
     return "sha256:" + h.hexdigest()
 
 
-def canonical_command(case_name, opts: Options, ids, allow_spillover: bool) -> str:
+def canonical_command(case_name, opts: Options, ids, allow_spillover: bool, c_step: bool = False) -> str:
     """The command line that reproduces the generation (no output folder: it does not change the bytes)."""
     parts = ["smartbeam codegen"]
     if case_name is not None:
@@ -120,6 +120,8 @@ def canonical_command(case_name, opts: Options, ids, allow_spillover: bool) -> s
         parts.append("--predictor")
     if allow_spillover:
         parts.append("--allow-spillover")
+    if c_step:
+        parts.append("--c-step")
     return " ".join(parts)
 
 
@@ -133,8 +135,9 @@ class Generation:
 
 
 def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allow_spillover: bool = False,
-             bm=None) -> Generation:
-    """Design, discretise, check and write the text of every header (nothing is written to disk)."""
+             bm=None, c_step: bool = False) -> Generation:
+    """Design, discretise, check and write the text of every header (nothing is written to disk); with
+    ``c_step`` also each controller's C99 step function (smartbeam.cstep, ``smartbeam_<id>_step.h``)."""
     from threadpoolctl import threadpool_limits
 
     from .studyconfig import study_config
@@ -152,7 +155,7 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allo
     od = opts.as_dict()
     meta = HeaderMeta(
         version=__version__, input_hash=h,
-        command=canonical_command(None if case_path is None else shown, opts, ids, allow_spillover),
+        command=canonical_command(None if case_path is None else shown, opts, ids, allow_spillover, c_step),
         inputs=(f"case file: {shown} (its bytes), options: rate {od['rate_hz']:g} Hz, truth cut-off "
                 f"{od['truth_cutoff_hz']:g} Hz, Kalman form {od['kalman_form']}, CGVF differentiator corner "
                 f"{od['cgvf_corner_hz']:g} Hz",),
@@ -184,6 +187,11 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, allo
     files[PLANT_FILE] = plant_header(dset.truth, meta, dset.x0_truth, dset.initial_tip_m, dset.noise_std_n,
                                      dset.noise_hold_steps, notes=notes)
     files[UMBRELLA_FILE] = umbrella_header([PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids], meta)
+    if c_step:
+        from .cstep import step_file, step_header
+
+        for cid in ids:
+            files[step_file(cid)] = step_header(cid, meta)
     gen = Generation(files=files, dset=dset, meta=meta)
     validate(gen)
     return gen
@@ -195,6 +203,8 @@ def validate(gen: Generation) -> None:
     for fname, text in gen.files.items():
         if not text.isascii():
             raise ValueError(f"{fname}: not ASCII")
+        if fname.endswith("_step.h"):  # code over the controller header's arrays, no numbers of its own
+            continue
         parsed = parse_header(text)
         mac, arr = parsed["macros"], parsed["arrays"]
         sizes = array_sizes(text)
@@ -277,6 +287,10 @@ def compare(gen: Generation, out_dir, rtol: float = 1e-9) -> list:
         if not path.exists():
             problems.append(f"{fname}: missing")
             continue
+        if fname.endswith("_step.h"):  # code, not numbers: the same text (the banner's hash included)
+            if path.read_text() != text:
+                problems.append(f"{fname}: differs from a regeneration")
+            continue
         a, b = parse_header(path.read_text()), parse_header(text)
         for name in sorted(set(a["macros"]) | set(b["macros"])):
             va, vb = a["macros"].get(name), b["macros"].get(name)
@@ -322,6 +336,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Kalman filter in predictor form x[k+1|k] (default: current estimator x[k|k])")
     p.add_argument("--cgvf-corner", metavar="HZ", type=float, default=None,
                    help="corner of CGVF's band-limited differentiator [Hz] (default rate/5)")
+    p.add_argument("--c-step", action="store_true",
+                   help="also write smartbeam_<id>_step.h per controller: the step function in plain C99 (no Eigen, "
+                        "no C++), for a C-only MCU project")
     p.set_defaults(func=run)
     return p
 
@@ -353,7 +370,8 @@ def run(args) -> int:
             raise OptionError("--out", args.out, "is a file, not a folder")
         opts = Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=bool(args.predictor),
                        cgvf_corner_hz=args.cgvf_corner)
-        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.allow_spillover))
+        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.allow_spillover),
+                       c_step=bool(args.c_step))
         status = write(gen, args.out)
     except StabilityError as exc:
         print(f"smartbeam codegen: {exc}", file=sys.stderr)
