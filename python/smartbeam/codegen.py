@@ -2,7 +2,7 @@
 
     smartbeam codegen [--case FILE] [--rate HZ] [--controllers NAMES] [--truth-cutoff HZ] [--out DIR]
                       [--designs robust|paper] [--kalman-detune X] [--delay-samples N] [--override-gate]
-                      [--predictor] [--cgvf-corner HZ]
+                      [--predictor] [--cgvf-corner HZ] [--c-step]
 
 Writes ``smartbeam_<id>.h`` per controller and scenario, ``smartbeam_plant.h`` (the discrete truth plant) and
 ``smartbeam_generated.h`` (includes them all) into DIR, following firmware/GENERATED_HEADERS.md.
@@ -68,7 +68,8 @@ def parse_controllers(spec) -> tuple:
             raise OptionError("--controllers", tok, "full-state LQR needs the whole modal state measured; the "
                               "firmware runs its output-feedback form, lqg_x / lqg_y")
         else:
-            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(sorted(names)) + ", or "
+            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(n for _, n in CONTROLLER_NAMES)
+                              + " (or " + ", ".join(n for n, _ in CONTROLLER_NAMES) + "), or "
                               "an id: " + ", ".join(CONTROLLER_IDS))
     if not chosen:
         raise OptionError("--controllers", spec, "names no controller")
@@ -102,7 +103,7 @@ def input_hash(data: bytes, opts: Options) -> str:
     return "sha256:" + h.hexdigest()
 
 
-def canonical_command(case_name, opts: Options, ids, override_gate: bool) -> str:
+def canonical_command(case_name, opts: Options, ids, override_gate: bool, c_step: bool = False) -> str:
     """The command line that reproduces the generation (no output folder: it does not change the bytes)."""
     parts = ["smartbeam codegen"]
     if case_name is not None:
@@ -123,6 +124,8 @@ def canonical_command(case_name, opts: Options, ids, override_gate: bool) -> str
         parts.append(f"--delay-samples {opts.delay_samples}")
     if override_gate:
         parts.append("--override-gate")
+    if c_step:
+        parts.append("--c-step")
     return " ".join(parts)
 
 
@@ -136,8 +139,9 @@ class Generation:
 
 
 def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, override_gate: bool = False,
-             bm=None) -> Generation:
-    """Design, discretise, check and write the text of every header (nothing is written to disk)."""
+             bm=None, c_step: bool = False) -> Generation:
+    """Design, discretise, check and write the text of every header (nothing is written to disk); with
+    ``c_step`` also each controller's C99 step function (smartbeam.cstep, ``smartbeam_<id>_step.h``)."""
     from threadpoolctl import threadpool_limits
 
     from .studyconfig import study_config
@@ -155,7 +159,7 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
     od = opts.as_dict()
     meta = HeaderMeta(
         version=__version__, input_hash=h,
-        command=canonical_command(None if case_path is None else shown, opts, ids, override_gate),
+        command=canonical_command(None if case_path is None else shown, opts, ids, override_gate, c_step),
         inputs=(f"case file: {shown} (its bytes), options: rate {od['rate_hz']:g} Hz, truth cut-off "
                 f"{od['truth_cutoff_hz']:g} Hz, designs {od['designs']}, Kalman form {od['kalman_form']}, CGVF "
                 f"differentiator corner {od['cgvf_corner_hz']:g} Hz"
@@ -189,6 +193,11 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
     files[PLANT_FILE] = plant_header(dset.truth, meta, dset.x0_truth, dset.initial_tip_m, dset.noise_std_n,
                                      dset.noise_hold_steps, notes=notes, initial_force_n=dset.initial_force_n)
     files[UMBRELLA_FILE] = umbrella_header([PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids], meta)
+    if c_step:
+        from .cstep import step_file, step_header
+
+        for cid in ids:
+            files[step_file(cid)] = step_header(cid, meta)
     gen = Generation(files=files, dset=dset, meta=meta)
     validate(gen)
     return gen
@@ -200,6 +209,8 @@ def validate(gen: Generation) -> None:
     for fname, text in gen.files.items():
         if not text.isascii():
             raise ValueError(f"{fname}: not ASCII")
+        if fname.endswith("_step.h"):  # code over the controller header's arrays, no numbers of its own
+            continue
         parsed = parse_header(text)
         mac, arr = parsed["macros"], parsed["arrays"]
         sizes = array_sizes(text)
@@ -334,6 +345,10 @@ def compare(gen: Generation, out_dir, rtol: float = 1e-9) -> list:
         if not path.exists():
             problems.append(f"{fname}: missing")
             continue
+        if fname.endswith("_step.h"):  # code, not numbers: the same text (the banner's hash included)
+            if path.read_text() != text:
+                problems.append(f"{fname}: differs from a regeneration")
+            continue
         a, b = parse_header(path.read_text()), parse_header(text)
         for name in sorted(set(a["macros"]) | set(b["macros"])):
             va, vb = a["macros"].get(name), b["macros"].get(name)
@@ -367,8 +382,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--rate", metavar="HZ", type=float, default=DEFAULT_RATE_HZ,
                    help=f"sample rate [Hz] (default {DEFAULT_RATE_HZ:g})")
     p.add_argument("--controllers", metavar="NAMES", default=None,
-                   help="comma-separated: all (default), lqg_x, lqg_y, cgvf, cavf (both scenarios), or ids such as "
-                        "lqg_x_initial, cavf_white_noise")
+                   help="comma-separated: all (default), LQG-x, LQG-y, CGVF, CAVF (both scenarios; lqg_x, cgvf, ... "
+                        "also accepted), or header ids such as lqg_x_initial, cavf_white_noise")
     p.add_argument("--truth-cutoff", metavar="HZ", type=float, default=DEFAULT_TRUTH_CUTOFF_HZ,
                    help=f"truth plant: every FE mode up to this frequency [Hz] (default {DEFAULT_TRUTH_CUTOFF_HZ:g}, "
                         "at most rate/2)")
@@ -389,6 +404,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Kalman filter in predictor form x[k+1|k] (default: current estimator x[k|k])")
     p.add_argument("--cgvf-corner", metavar="HZ", type=float, default=None,
                    help="corner of CGVF's band-limited differentiator [Hz] (default rate/5)")
+    p.add_argument("--c-step", action="store_true",
+                   help="also write smartbeam_<id>_step.h per controller: the step function in plain C99 (no Eigen, "
+                        "no C++), for a C-only MCU project")
     p.set_defaults(func=run)
     return p
 
@@ -403,7 +421,8 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
         what = "linear parts " if ds.controllers[cid].law == LAW_SIGN else ""
         g = ds.gates.get(cid)
         det = ds.controllers[cid].info.get("detune")
-        print(f"  {cid:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
+        label = "{} {}".format(*ID_PARTS[cid])  # the paper's names, as every command prints them
+        print(f"  {label:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
               f"truth: {what}{'stable' if t.stable else 'UNSTABLE'} (radius {t.max_radius:.6f})"
               + (f"; Kalman detune {det:g}" if det is not None else "")
               + ("; the sign law itself is not decided by a linear check" if what else ""))
@@ -440,7 +459,8 @@ def run(args) -> int:
             raise OptionError("--out", args.out, f"holds other files and no set of generated headers "
                               f"({UMBRELLA_FILE}); choose a new or empty folder, or one of an earlier generation")
         opts = options_from_args(args)
-        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate))
+        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate),
+                       c_step=bool(args.c_step))
         status = write(gen, args.out)
     except StabilityError as exc:
         print(f"smartbeam codegen: {exc}", file=sys.stderr)
