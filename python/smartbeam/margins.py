@@ -220,7 +220,15 @@ def is_stable(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int
 
 class _Response:
     """Frequency responses of one plant and one controller, their constant parts computed once (the margins
-    evaluate the loop at a few thousand grid points and then at single points while refining)."""
+    evaluate the loop at a few thousand grid points and then at a few hundred while refining).
+
+    The sums over modes are einsums: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
+    384 x 14 product on this class of machine, a thousand times the einsum.  The controller's response comes
+    from its balanced complex Schur form Ak = U T U^H, K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back
+    substitution vectorised over the frequencies: backward stable like a solve per point (these controllers'
+    eigenvector matrices have condition numbers up to 1e10, so partial fractions are not), at n^2/2 array
+    operations.  Balancing first (a permuted diagonal similarity, exact in binary) keeps the small entries of
+    states that mix modal coordinates and volts over many decades."""
 
     def __init__(self, plant: DiscretePlant, ctrl: DiscreteController | None, delay_samples: int = 0):
         A, B = plant.blocks_A, plant.blocks_B
@@ -229,35 +237,42 @@ class _Response:
         self.b1, self.b2 = B[:, 0, 0], B[:, 1, 0]
         self.d = float(plant.D[0, 0])
         self.N = int(delay_samples)
+        self.n = 0
         if ctrl is not None:
+            import scipy.linalg as sla
+
             Ak, Bk, Ck, Dk = controller_matrices(ctrl)
-            self.Ak, self.Bk, self.Ck, self.Dk = Ak, Bk, Ck, float(Dk[0, 0])
-            # Partial fractions through the eigenvectors when they are well conditioned (they are for these
-            # small controllers); a batched solve otherwise.
-            lam, V = np.linalg.eig(Ak) if Ak.size else (np.zeros(0), np.zeros((0, 0)))
-            self.modal = Ak.size == 0 or np.linalg.cond(V) < 1e8
-            if self.modal and Ak.size:
-                self.lam = lam
-                self.res = (Ck @ V)[0] * np.linalg.solve(V, Bk)[:, 0]
+            self.Dk = float(Dk[0, 0])
+            self.n = Ak.shape[0]
+            if self.n:
+                Ab, Tb = sla.matrix_balance(Ak, permute=True)
+                T, U = sla.schur(Ab, output="complex")
+                self.T = T
+                self.b = U.conj().T @ np.linalg.solve(Tb, Bk[:, 0]).astype(complex)
+                self.c = (Ck[0] @ Tb).astype(complex) @ U
 
     def plant(self, theta) -> np.ndarray:
-        z = np.exp(1j * np.asarray(theta, dtype=float))[:, None]
-        det = (z - self.a11) * (z - self.a22) - self.a12 * self.a21
-        x1 = ((z - self.a22) * self.b1 + self.a12 * self.b2) / det
-        x2 = (self.a21 * self.b1 + (z - self.a11) * self.b2) / det
-        P = (x1 @ self.c1 + x2 @ self.c2) + self.d / z[:, 0]
-        return P * z[:, 0] ** (-self.N) if self.N else P
+        z = np.exp(1j * np.asarray(theta, dtype=float))
+        zc = z[:, None]
+        det = (zc - self.a11) * (zc - self.a22) - self.a12 * self.a21
+        num = self.c1 * ((zc - self.a22) * self.b1 + self.a12 * self.b2) + \
+            self.c2 * (self.a21 * self.b1 + (zc - self.a11) * self.b2)
+        P = np.einsum("ij->i", num / det) + self.d / z
+        return P * z ** (-self.N) if self.N else P
 
     def controller(self, theta) -> np.ndarray:
         z = np.exp(1j * np.asarray(theta, dtype=float))
-        if self.Ak.size == 0:
-            return np.full(z.shape, self.Dk, dtype=complex)
-        if self.modal:
-            return (1.0 / (z[:, None] - self.lam[None, :])) @ self.res + self.Dk
-        n = self.Ak.shape[0]
-        M = z[:, None, None] * np.eye(n)[None] - self.Ak[None]
-        X = np.linalg.solve(M, np.broadcast_to(self.Bk.astype(complex), (z.size, n, 1)))
-        return (self.Ck[None] @ X)[:, 0, 0] + self.Dk
+        out = np.full(z.shape, self.Dk, dtype=complex)
+        n = self.n
+        x = [None] * n
+        for i in range(n - 1, -1, -1):
+            acc = np.full(z.shape, self.b[i], dtype=complex)
+            for j in range(i + 1, n):
+                if self.T[i, j] != 0.0:
+                    acc += self.T[i, j] * x[j]
+            x[i] = acc / (z - self.T[i, i])
+            out += self.c[i] * x[i]
+        return out
 
     def loop(self, theta) -> np.ndarray:
         return -self.controller(theta) * self.plant(theta)
@@ -290,7 +305,9 @@ def _grid(plant: DiscretePlant, ctrl: DiscreteController) -> np.ndarray:
     """theta in (0, pi]: uniform, plus points over +-8 half-power bandwidths of every lightly damped pole of the
     plant and the controller (a 0.1 %-damped mode's peak is 2e-3 of its frequency wide)."""
     ts = plant.ts_s
-    pts = [np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
+    # theta = 1e-9 stands for 0 Hz: a loop whose |S - T| grows towards DC (low-frequency gain against the
+    # static coupling) has its peak there, below the uniform grid's first point.
+    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
     poles = list(plant.open_loop_poles()) + list(np.linalg.eigvals(controller_matrices(ctrl)[0]))
     for p in poles:
         r, th = abs(p), abs(np.angle(p))
@@ -339,10 +356,12 @@ class LoopMargins:
                 "delay_samples": self.delay_samples, "max_radius": f(self.max_radius)}
 
 
-def _refine_max(fun, theta, values, top: int = 8, iters: int = 40):
-    """The largest maximum of ``fun`` near the ``top`` largest grid maxima: a golden-section search on all of
-    them at once (``fun`` takes an array), between each maximum's grid neighbours."""
-    i = np.argsort(values)[::-1][:top]
+def _refine_max(fun, theta, values, top: int = 8, iters: int = 30):
+    """The largest maximum of ``fun`` near the ``top`` largest local maxima on the grid: a golden-section search on
+    all of them at once (``fun`` takes an array), between each maximum's grid neighbours."""
+    v = np.asarray(values)
+    local = np.flatnonzero(np.r_[True, v[1:-1] >= np.maximum(v[:-2], v[2:]), True])
+    i = local[np.argsort(v[local])[::-1][:top]]
     lo = theta[np.maximum(i - 1, 0)].astype(float)
     hi = theta[np.minimum(i + 1, theta.size - 1)].astype(float)
     g = (math.sqrt(5.0) - 1.0) / 2.0
@@ -367,9 +386,9 @@ def _refine_max(fun, theta, values, top: int = 8, iters: int = 40):
     return float(t[k]), float(v[k])
 
 
-def _roots(fun, theta, values, iters: int = 48):
+def _roots(fun, theta, values, iters: int = 40):
     """Every sign change of ``values`` on ``theta``, refined by bisection on ``fun`` (all brackets at once;
-    48 halvings take a grid step of 5e-4 rad below 1e-17)."""
+    40 halvings take a grid step of 5e-4 rad below 1e-15)."""
     s = np.sign(values)
     i = np.flatnonzero(s[:-1] * s[1:] < 0)
     if i.size == 0:

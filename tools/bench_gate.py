@@ -1,0 +1,95 @@
+#!/usr/bin/env python3
+"""Benchmark of the margin gate (smartbeam.margins.gate) on the eight default controllers of the built-in case.
+
+Command (from the repository root, the package installed with ``bash tools/setup.sh``)::
+
+    python3 tools/bench_gate.py                       # table on stdout, JSON in build/bench/bench_gate.json
+    python3 tools/bench_gate.py --repeats 5 --out FILE.json
+
+Measured, BLAS pinned to one thread (threadpoolctl: these are 10-40-state problems, where a second BLAS thread
+only costs), each the median of ``--repeats`` runs, on a truth plant and a set designed once beforehand:
+
+* ``gate``: ``margins.gate`` for all eight controllers (six linear: disk margin, gain interval, delay margin at
+  the case's residual damping and stability over the nine residual dampings of the sweep; two sign laws: their
+  linear parts), the plants of the sweep built once and shared, as ``discretise`` shares them;
+* ``margins``: ``margins.loop_margins`` alone for the six linear loops;
+* ``python-control``: ``control.disk_margins`` (0.10.2) of the same six loops on the same frequency grid, the
+  loop built as a python-control discrete StateSpace (``series`` of plant and controller), for the disk margin
+  alone: the obvious library alternative for the most expensive of the three margins.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from benchutil import median_time, write_json  # tools/benchutil.py beside this script
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--out", default="build/bench/bench_gate.json")
+    args = ap.parse_args(argv)
+
+    import control
+
+    from smartbeam import discretise as Dz
+    from smartbeam import margins as Mg
+    from smartbeam.model import build
+    from smartbeam.studyconfig import study_config
+
+    with threadpool_limits(limits=1):
+        bm = build()
+        cfg = study_config(bm.case)
+        ds = Dz.discretise(bm, cfg, Dz.Options())
+        zeta = float(bm.case.residual_damping)
+        ctrls = list(ds.controllers.values())
+        linear = [c for c in ctrls if c.law == Dz.LAW_LINEAR]
+        plants = {}
+
+        def truth_at(z):
+            if z not in plants:
+                plants[z] = ds.truth_at(z)
+            return plants[z]
+
+        for z in (*Mg.GATE_DAMPING, zeta):
+            truth_at(z)
+
+        t_gate, gates = median_time(lambda: [Mg.gate(truth_at, c, zeta) for c in ctrls], args.repeats)
+        t_marg, margins = median_time(lambda: [Mg.loop_margins(ds.truth, c) for c in linear], args.repeats)
+
+        grids = [Mg._grid(ds.truth, c) for c in linear]
+        Ap, Bp, Cp = Mg.plant_matrices(ds.truth)
+        P = control.ss(Ap, Bp[:, 0:1], Cp[0:1], np.zeros((1, 1)), ds.truth.ts_s)
+        loops = []
+        for c in linear:
+            Ak, Bk, Ck, Dk = Mg.controller_matrices(c)
+            K = control.ss(Ak, Bk, Ck, Dk, ds.truth.ts_s)
+            loops.append(control.series(P, -K))         # L = -K P
+
+        def pc():
+            return [control.disk_margins(L, g / ds.truth.ts_s, skew=0.0)[0] for L, g in zip(loops, grids)]
+
+        t_pc, dms = median_time(pc, args.repeats)
+    ours = [m.disk_alpha for m in margins]
+    agree = max(abs(a - float(np.min(b))) / a for a, b in zip(ours, dms))
+    rows = {"gate_all_eight_s": t_gate, "loop_margins_six_s": t_marg, "python_control_disk_margins_six_s": t_pc,
+            "ratio_python_control_over_ours": t_pc / t_marg, "disk_margin_relative_difference": agree,
+            "all_passed": all(g.passed for g in gates), "repeats": args.repeats,
+            "grid_points": [int(g.size) for g in grids], "python": sys.version.split()[0],
+            "control": control.__version__, "machine": platform.machine(), "blas_threads": 1}
+    print(f"gate, all eight controllers:                {t_gate * 1e3:8.1f} ms (all passed: {rows['all_passed']})")
+    print(f"loop_margins, six linear loops:             {t_marg * 1e3:8.1f} ms")
+    print(f"python-control disk_margins, same loops:    {t_pc * 1e3:8.1f} ms  "
+          f"({t_pc / t_marg:.1f}x ours; disk margins agree to {agree:.1e} relative: ours refine the peak)")
+    print(f"written {write_json(args.out, rows)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
