@@ -2,6 +2,7 @@
 
     smartbeam [study] [--case FILE] [--out DIR] [--duration S] [--seeds N] [--saturate] [--lqg-sensor-noise]
     smartbeam modes [--case FILE] [--json] [--plot FILE.png] [--electrode element-average|equipotential]
+    smartbeam robustness [--case FILE] [--samples N] [--seed S] [--out DIR] [--jobs J]   (smartbeam.robustness)
 """
 
 from __future__ import annotations
@@ -184,6 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     from . import codegen
 
     codegen.add_parser(sub)
+    from . import robustness
+
+    robustness.add_parser(sub)
     st = sub.add_parser("study", help="run the control study and write the report (the default command)")
     _add_study_args(st)
     st.set_defaults(func=cmd_study)

@@ -1,0 +1,750 @@
+"""``smartbeam robustness``: Monte Carlo over as-built beams, every default controller closed around each.
+
+    smartbeam robustness [--case FILE] [--samples N] [--seed S] [--out DIR] [--jobs J]
+
+The controllers are designed once, on the *nominal* beam (``smartbeam.discretise.discretise``, the defaults of
+``smartbeam codegen``).  Each sample is a beam as it might come out of the workshop: the case with every layer's
+modulus, density and thickness, each mode's damping ratio and each patch's position perturbed (below), validated
+like a case file (``Case.with_changes``), rebuilt from the FE model (``smartbeam.model.build``), its own discrete
+truth plant at the codegen rate and cut-off, and every controller closed around that plant.  Per controller the
+command reports the fraction of beams on which the loop is stable and the distribution of the disk margin alpha
+(balanced skew, loop broken at the actuator input) against the gate alpha = 0.3.  CAVF's sign law is not linear:
+for it only the linear parts are checked (the controller's own recursion and the open-loop plant, as codegen
+does), and it has no disk margin.
+
+The scatter (class :class:`Scatter`; every draw is independent)
+    ===========================  ==========================================  ====================================
+    quantity                     distribution (defaults)                     why
+    ===========================  ==========================================  ====================================
+    core Young's modulus E       normal, 2 % sd                              wrought aluminium alloys: 69-72 GPa
+    core density                 normal, 1 % sd                              alloy composition
+    core thickness               normal, 2 % sd                              rolled 2 mm sheet, +-0.05 mm class
+    patch stiffness cE (all      normal, 5 % sd, one factor on the whole     piezoceramic data sheets give their
+    constants of the patch)      6x6 matrix (Poisson ratios kept)            elastic constants to +-5..10 %
+    patch density                normal, 2 % sd                              sintering porosity
+    patch thickness              normal, 3 % sd                              lapped 1 mm plates, +-0.03 mm class
+    damping ratio of each        lognormal, median the nominal, sd of        damping is the least known number
+    truth-plant mode             ln(zeta) 0.3 (x/÷ 1.35)                     of a structure (factor 2 spreads)
+    each patch's position        uniform on +-0.5 mm, snapped to the         bonding by hand against a mark
+                                 refined mesh (below)
+    ===========================  ==========================================  ====================================
+
+    Each patch (actuator and sensor) is drawn on its own: they are separate plates bonded one at a time, and a
+    relative offset is what breaks their collocation.  Normals are truncated at ``truncation`` = 3 standard
+    deviations (inverse-CDF sampling, so one uniform number per quantity and no rejection loop), the lognormal
+    at 3 standard deviations of its logarithm: every factor lies in [1 - 3 sd, 1 + 3 sd] (damping in
+    [exp(-0.9), exp(0.9)] = [0.41, 2.46] x nominal, so the residual 0.5 % stays inside the gate's 0.1 .. 2 %),
+    every offset in [-0.5, 0.5] mm (:meth:`Scatter.bounds`).  Not perturbed: the piezoelectric and dielectric
+    constants, the beam's length and width, the bond layers (not in the model), the sample rate.
+
+Patch position and the mesh
+    A case's mesh has equal elements with every patch edge on a node (2.5 mm on the built-in case, five times the
+    tolerance).  When positions are perturbed every sample is built on the same refined mesh, the case's elements
+    times the smallest integer m with h/m <= tolerance/2 (1600 elements, 0.25 mm on the built-in case, so the
+    nominal nodes stay nodes), and each offset is snapped to its nearest node (the nearest one inside the band).
+    Refining only the samples that moved would mix mesh error into the scatter, so the refined mesh is the
+    run's, and the report gives the nominal beam on both meshes beside the samples.  With zero position scatter
+    the case's own mesh is kept, and the zero perturbation reproduces the nominal verdicts exactly.  An offset
+    that would move a patch off the beam is limited to the beam (a patch at the clamp can only move away from it).
+
+Seeds and parallel runs
+    Sample i draws from ``numpy.random.SeedSequence(seed, spawn_key=(i,))``: its first child for the layers and
+    the positions (a fixed number of draws), its second for the per-mode damping (a stream read from its start,
+    so that a different number of truth modes does not shift any other draw).  A sample's result is a function of
+    (case, seed, i) alone, so the run does not depend on ``--jobs`` or on the order the workers finish in.  The
+    samples run in a ``concurrent.futures.ProcessPoolExecutor`` (``fork`` where the platform has it: the workers
+    inherit the imported modules instead of importing scipy again, about 1 s each; ``spawn`` elsewhere), one
+    task per sample, BLAS pinned to one thread per worker (threadpoolctl) so that J workers use J cores; results
+    are placed by index.
+
+Past one machine
+    A sample needs only the payload (the case, the scatter, the options and the nominal controllers: tens of kB,
+    picklable) and its index, and returns a small record; there is no communication between samples.  So the
+    same function scales out as an embarrassingly parallel map: a batch array job (Slurm, Kubernetes Jobs) whose
+    task k evaluates indices k, k + K, ... and writes its records, then one reduce step that orders them by index
+    and writes the summary; or an executor with the ``concurrent.futures`` interface over a cluster (dask
+    ``distributed.Client``, Ray, ``mpi4py.futures.MPIPoolExecutor``) passed where the process pool is made.
+    Because the seeds are per index, the result is bit for bit the same on any partition; what does not scale is
+    the nominal design (once, about 5 s), which the workers should receive rather than redo.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .case import Case, CaseError
+
+GATE_ALPHA = 0.3            # the disk-margin gate of codegen (issue 7): alpha >= 0.3
+GATE_DELAY_SAMPLES = 2.0    # and a delay margin >= 2 samples
+DEFAULT_SAMPLES = 200
+DEFAULT_SEED = 1
+DEFAULT_OUT = "smartbeam-robustness"
+MAX_SAMPLES = 100_000
+MAX_MC_ELEMENTS = 20_000    # the refined mesh: beyond this the FE solve, not the loop, dominates every sample
+FILES = ("robustness.md", "robustness.json", "robustness.png")
+
+
+class RobustnessError(ValueError):
+    """A robustness option with a value that is not allowed (names the option)."""
+
+    def __init__(self, option: str, value, allowed: str):
+        super().__init__(f"{option} {value}: {allowed}")
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The scatter and its draws
+# --------------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Scatter:
+    """The as-built scatter (module docstring): relative standard deviations of the normal factors, the standard
+    deviation of ln(zeta), the half-width of the uniform patch offset [m], the truncation [standard deviations]."""
+
+    core_modulus: float = 0.02
+    core_density: float = 0.01
+    core_thickness: float = 0.02
+    piezo_modulus: float = 0.05
+    piezo_density: float = 0.02
+    piezo_thickness: float = 0.03
+    damping_log: float = 0.3
+    position_m: float = 0.5e-3
+    truncation: float = 3.0
+
+    @classmethod
+    def zero(cls) -> "Scatter":
+        """No scatter at all: every sample is the nominal beam."""
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    RELATIVE = ("core_modulus", "core_density", "core_thickness", "piezo_modulus", "piezo_density",
+                "piezo_thickness")
+
+    def validate(self) -> "Scatter":
+        c = self.truncation
+        if not (isinstance(c, (int, float)) and math.isfinite(c) and c > 0):
+            raise RobustnessError("truncation", c, "must be a finite number of standard deviations > 0")
+        for name in self.RELATIVE:
+            v = getattr(self, name)
+            # A factor 1 - c sd must stay positive: a modulus or a thickness cannot change sign.
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v * c < 1.0):
+                raise RobustnessError(name, v, f"must be a relative standard deviation in [0, 1/{c:g})")
+        for name in ("damping_log", "position_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise RobustnessError(name, v, "must be a finite number >= 0")
+        return self
+
+    def bounds(self) -> dict:
+        """The documented bounds of every draw: factor ranges [lo, hi] and the offset range [m]."""
+        c = self.truncation
+        out = {name: [1.0 - c * getattr(self, name), 1.0 + c * getattr(self, name)] for name in self.RELATIVE}
+        out["damping_factor"] = [math.exp(-c * self.damping_log), math.exp(c * self.damping_log)]
+        out["position_offset_m"] = [-self.position_m, self.position_m]
+        return out
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """The draws of one sample: factors on the core's (E, rho, t), per patch (case order) the factors on
+    (cE, rho, t) and the offset [m] before snapping, and a damping factor per truth mode (``damping_factors(n)``)."""
+
+    index: int
+    core: tuple
+    patches: tuple          # ((f_cE, f_rho, f_t, offset_m), ...)
+    damping_seed: tuple     # (entropy, spawn_key) of the damping stream
+
+    def damping_factors(self, n: int, scatter: Scatter) -> np.ndarray:
+        """n lognormal damping factors, the first n of this sample's damping stream (prefix-stable in n)."""
+        entropy, key = self.damping_seed
+        u = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=key)).random(n)
+        return np.exp(scatter.damping_log * _truncated_normal(u, scatter.truncation))
+
+
+def _truncated_normal(u, c: float):
+    """Inverse CDF of the standard normal truncated to [-c, c], at uniforms u in [0, 1)."""
+    from scipy.special import ndtr, ndtri
+
+    lo = ndtr(-c)
+    x = ndtri(lo + np.asarray(u, dtype=float) * (1.0 - 2.0 * lo))
+    return np.clip(x, -c, c)      # the inverse CDF at the ends rounds to within an ulp of c; keep the bound exact
+
+
+def draw(scatter: Scatter, seed: int, index: int, n_patches: int) -> Perturbation:
+    """The draws of sample ``index`` of a run seeded with ``seed`` (module docstring: Seeds)."""
+    ss = np.random.SeedSequence(seed, spawn_key=(index,))
+    layers, damping = ss.spawn(2)
+    u = np.random.default_rng(layers).random(3 + 4 * n_patches)
+    c = scatter.truncation
+    z = _truncated_normal(u, c)
+    core = (1.0 + scatter.core_modulus * z[0], 1.0 + scatter.core_density * z[1], 1.0 + scatter.core_thickness * z[2])
+    patches = []
+    for k in range(n_patches):
+        b = 3 + 4 * k
+        patches.append((1.0 + scatter.piezo_modulus * z[b], 1.0 + scatter.piezo_density * z[b + 1],
+                        1.0 + scatter.piezo_thickness * z[b + 2],
+                        scatter.position_m * (2.0 * u[b + 3] - 1.0)))
+    return Perturbation(index=index, core=tuple(float(v) for v in core),
+                        patches=tuple(tuple(float(v) for v in p) for p in patches),
+                        damping_seed=(damping.entropy, tuple(damping.spawn_key)))
+
+
+def mc_elements(case: Case, scatter: Scatter) -> int:
+    """The mesh of the run: the case's, or refined so that a node lies every position_m / 2 at most."""
+    if scatter.position_m == 0.0:
+        return case.elements
+    h = case.length / case.elements
+    m = max(1, math.ceil(h / (scatter.position_m / 2.0) - 1e-9))
+    n = case.elements * m
+    if n > MAX_MC_ELEMENTS:
+        raise RobustnessError("position_m", scatter.position_m, f"needs a {n}-element mesh (more than "
+                              f"{MAX_MC_ELEMENTS}) to place the patches; use a larger position tolerance")
+    return n
+
+
+def snap_offset(case: Case, patch, offset: float, elements: int, half_width: float) -> float:
+    """``offset`` [m] moved to the nearest node of the ``elements`` mesh inside the band [-half_width, half_width]
+    and inside the beam (the patch's nominal edges are nodes of that mesh)."""
+    h = case.length / elements
+    tol = 1e-9 * h
+    lo = max(-half_width, -patch.start)             # not past the clamp
+    hi = min(half_width, case.length - patch.end)   # nor past the tip
+    k = round(min(max(offset, lo), hi) / h)
+    if k * h > hi + tol:
+        k -= 1
+    if k * h < lo - tol:
+        k += 1
+    return k * h
+
+
+def apply(case: Case, pert: Perturbation, scatter: Scatter) -> Case:
+    """The perturbed case (validated by ``Case.with_changes``; a perturbed material by its positive definiteness)."""
+    from .materials import Isotropic, Piezo, check_positive_definite
+
+    if len(pert.patches) != len(case.patches):
+        raise ValueError(f"{len(pert.patches)} patch perturbations for {len(case.patches)} patches")
+    n = mc_elements(case, scatter)
+    fE, frho, ft = pert.core
+    core = case.core_material
+    if not isinstance(core, Isotropic):
+        raise CaseError("beam.core.material", getattr(core, "name", core), "the robustness run perturbs an "
+                        "isotropic core (E, rho)")
+    core = replace(core, E=core.E * fE, rho=core.rho * frho)
+    patches = []
+    for p, (fc, fr, fth, off) in zip(case.patches, pert.patches):
+        m = p.material
+        mat = Piezo(name=m.name, cE=m.cE * fc, d=m.d, epsT=m.epsT, rho=m.rho * fr)
+        try:
+            check_positive_definite(mat)
+        except ValueError as exc:
+            raise ValueError(f"sample {pert.index}: patch '{p.name}' perturbed: {exc}") from None
+        d = snap_offset(case, p, off, n, scatter.position_m) if scatter.position_m > 0 else 0.0
+        patches.append(replace(p, material=mat, thickness=p.thickness * fth, start=p.start + d))
+    try:
+        return case.with_changes(core_material=core, core_thickness=case.core_thickness * ft,
+                                 patches=tuple(patches), elements=n)
+    except CaseError as exc:
+        raise ValueError(f"sample {pert.index}: the perturbed beam is not a valid case: {exc}") from None
+
+
+# --------------------------------------------------------------------------------------------------------------
+# One beam
+# --------------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Payload:
+    """What every sample needs (picklable, sent once per task): the nominal case, the scatter, the seed, the
+    discretisation options and the nominal controllers (id -> DiscreteController)."""
+
+    case: Case
+    scatter: Scatter
+    seed: int
+    opts: object
+    controllers: dict
+
+
+def _truth_plant(bm, opts, damping=None):
+    """The discrete truth plant of ``bm`` with per-mode ``damping`` (None: the case's)."""
+    from .discretise import discrete_plant, truth_model
+
+    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
+    if damping is not None:
+        tmm = replace(tmm, zeta=np.asarray(damping, dtype=float))
+    return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index)
+
+
+def _nominal_zeta(bm, opts) -> np.ndarray:
+    from .discretise import truth_model
+
+    tmm, _ = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
+    return np.asarray(tmm.zeta, dtype=float)
+
+
+def close_loops(plant, controllers: dict) -> dict:
+    """id -> verdict record of every controller closed around ``plant``: ``stable`` and, for a linear law,
+    the margins (``disk_alpha`` etc., None where not computed); for the sign law ``linear_parts_only``."""
+    from .discretise import LAW_SIGN, check
+
+    out = {}
+    for cid, ctrl in controllers.items():
+        chk = check(plant, ctrl)
+        rec = {"stable": bool(chk.stable), "max_radius": float(chk.max_radius)}
+        if ctrl.law == LAW_SIGN:
+            rec["linear_parts_only"] = True
+        else:
+            rec.update(_margins(plant, ctrl, chk.stable))
+        out[cid] = rec
+    return out
+
+
+def _margins(plant, ctrl, stable: bool) -> dict:
+    """Disk margin (balanced), its frequency, gain interval and delay margin of a linear loop; an unstable loop
+    has none (alpha = 0: it is unstable without any perturbation)."""
+    try:
+        from .margins import loop_margins
+    except ImportError:   # not on this branch yet: stability only
+        return {"disk_alpha": None, "disk_freq_hz": None, "gain_interval": None, "delay_margin_samples": None}
+    lm = loop_margins(plant, ctrl)
+    return {"disk_alpha": float(lm.disk_alpha) if lm.stable else 0.0,
+            "disk_freq_hz": _f(lm.disk_freq_hz), "gain_interval": [_f(g) for g in lm.gain_interval],
+            "delay_margin_samples": _f(lm.delay_margin_samples)}
+
+
+def _f(v):
+    return None if v is None else float(v)
+
+
+def evaluate(payload: Payload, index: int) -> dict:
+    """Sample ``index``: draw, build the beam, its truth plant, close every controller.  index = -1 is the
+    nominal beam on the run's mesh (no draw)."""
+    case, sc = payload.case, payload.scatter
+    if index < 0:
+        pcase = case.with_changes(elements=mc_elements(case, sc))
+        pert = None
+    else:
+        pert = draw(sc, payload.seed, index, len(case.patches))
+        pcase = apply(case, pert, sc)
+    from .model import build
+
+    bm = build(pcase)
+    zeta0 = _nominal_zeta(bm, payload.opts)
+    if pert is None or sc.damping_log == 0.0:
+        factors = np.ones(zeta0.size)
+    else:
+        factors = pert.damping_factors(zeta0.size, sc)
+    plant = _truth_plant(bm, payload.opts, zeta0 * factors)
+    rec = {"index": index, "elements": pcase.elements, "truth_modes": int(plant.n_modes),
+           "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers)}
+    if pert is not None:
+        rec["draw"] = {"core": {"E": pert.core[0], "rho": pert.core[1], "thickness": pert.core[2]},
+                       "patches": {p.name: {"cE": d[0], "rho": d[1], "thickness": d[2],
+                                            "offset_m": q.start - p.start, "offset_drawn_m": d[3]}
+                                   for p, q, d in zip(case.patches, pcase.patches, pert.patches)},
+                       "damping": factors.tolist()}
+    return rec
+
+
+def _pin_blas() -> None:
+    """Worker initializer: one BLAS thread per worker process (J workers on J cores, not J x BLAS threads)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The run
+# --------------------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunResult:
+    settings: dict
+    nominal: dict           # "design_mesh": the nominal beam's verdicts as codegen sees them; "run_mesh"
+    samples: list           # per-sample records, by index
+    summary: dict           # id -> statistics
+    elapsed_s: float
+    jobs: int
+
+
+def _mp_context():
+    import multiprocessing as mp
+
+    return mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+
+
+def run_samples(payload: Payload, indices, jobs: int, progress=None) -> list:
+    """Evaluate ``indices`` with ``jobs`` processes (1: in this process); records in the order of ``indices``."""
+    from threadpoolctl import threadpool_limits
+
+    indices = list(indices)
+    label = " (the nominal beam and the samples)" if -1 in indices else ""
+    out = [None] * len(indices)
+    done = 0
+    t0 = time.perf_counter()
+    last = [t0]
+
+    def tick():
+        nonlocal done
+        done += 1
+        now = time.perf_counter()
+        if progress is not None and (now - last[0] >= 2.0 or done == len(indices)):
+            last[0] = now
+            rate = done / max(now - t0, 1e-9)
+            left = (len(indices) - done) / rate
+            progress(f"beams {done}/{len(indices)}{label} ({rate:.1f}/s, about {left:.0f} s left)")
+
+    if jobs == 1:
+        with threadpool_limits(limits=1):
+            for k, i in enumerate(indices):
+                out[k] = evaluate(payload, i)
+                tick()
+        return out
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context(), initializer=_pin_blas) as ex:
+        futs = {ex.submit(evaluate, payload, i): k for k, i in enumerate(indices)}
+        try:
+            for fut in as_completed(futs):
+                out[futs[fut]] = fut.result()
+                tick()
+        except BaseException:
+            for f in futs:
+                f.cancel()
+            raise
+    return out
+
+
+def nominal_set(case=None, opts=None):
+    """The nominal beam, its study configuration and its discrete set (the default controllers, codegen's)."""
+    from .discretise import Options, discretise
+    from .model import build
+    from .studyconfig import study_config
+
+    bm = build(case)
+    cfg = study_config(bm.case)
+    return bm, discretise(bm, cfg, opts or Options())
+
+
+def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, jobs: int | None = None,
+        scatter: Scatter = Scatter(), progress=None, nominal=None) -> RunResult:
+    """The Monte Carlo run: ``samples`` perturbed beams of ``case`` (a Case, a path or None for the built-in one).
+    ``nominal`` = (bm, DiscreteSet) skips the nominal design (tests reuse it)."""
+    from threadpoolctl import threadpool_limits
+
+    samples, seed, jobs = check_arguments(samples, seed, jobs)
+    scatter = scatter.validate()
+    t0 = time.perf_counter()
+    with threadpool_limits(limits=1):
+        bm, dset = nominal if nominal is not None else nominal_set(case)
+    if progress:
+        progress(f"nominal design: {len(dset.controllers)} controllers at {dset.options.rate_hz:g} Hz, truth plant "
+                 f"{dset.truth.n_modes} modes up to {dset.options.truth_cutoff_hz:g} Hz")
+    mc_elements(bm.case, scatter)   # a bad position tolerance is refused before any work
+    payload = Payload(case=bm.case, scatter=scatter, seed=seed, opts=dset.options, controllers=dset.controllers)
+    if progress:
+        progress(f"{samples} beams on {jobs} process{'es' if jobs > 1 else ''}, "
+                 f"{mc_elements(bm.case, scatter)}-element mesh")
+    recs = run_samples(payload, [-1, *range(samples)], jobs, progress)
+    ref, recs = recs[0], recs[1:]
+    design_mesh = {cid: {"stable": bool(t.stable), "max_radius": float(t.max_radius)}
+                   for cid, (_, t) in dset.checks.items()}
+    for cid, ctrl in dset.controllers.items():
+        if ctrl.law != 1:
+            design_mesh[cid].update(_margins(dset.truth, ctrl, dset.checks[cid][1].stable))
+        else:
+            design_mesh[cid]["linear_parts_only"] = True
+    settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed,
+                "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements, "length_m": bm.case.length,
+                "run_elements": mc_elements(bm.case, scatter), "options": dset.options.as_dict(),
+                "gate": {"disk_alpha": GATE_ALPHA, "delay_margin_samples": GATE_DELAY_SAMPLES},
+                "margins": "loop_margins" if _margins_available() else "stability only"}
+    nominal_rec = {"design_mesh": design_mesh, "run_mesh": ref["loops"]}
+    return RunResult(settings=settings, nominal=nominal_rec, samples=recs, summary=summarise(recs, dset.controllers),
+                     elapsed_s=time.perf_counter() - t0, jobs=jobs)
+
+
+def _margins_available() -> bool:
+    try:
+        from .margins import loop_margins  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def summarise(recs: list, controllers: dict) -> dict:
+    """id -> fraction stable (with a 95 % Wilson interval), and for the linear laws the disk-margin quantiles
+    (an unstable loop counts as alpha = 0) and the fraction that meets the gate."""
+    from .discretise import LAW_SIGN
+
+    n = len(recs)
+    out = {}
+    for cid, ctrl in controllers.items():
+        stable = np.array([r["loops"][cid]["stable"] for r in recs], dtype=bool)
+        k = int(stable.sum())
+        s = {"name": ctrl.name, "scenario": ctrl.scenario, "law": "sign" if ctrl.law == LAW_SIGN else "linear",
+             "stable": k, "samples": n, "fraction_stable": k / n, "fraction_stable_95ci": list(_wilson(k, n))}
+        alphas = [r["loops"][cid].get("disk_alpha") for r in recs]
+        if ctrl.law != LAW_SIGN and all(a is not None for a in alphas):
+            a = np.asarray(alphas, dtype=float)
+            s["disk_alpha"] = {"min": float(a.min()), "p05": float(np.quantile(a, 0.05)),
+                               "median": float(np.median(a)), "max": float(a.max())}
+            s["fraction_alpha_ge_gate"] = float(np.mean(a >= GATE_ALPHA))
+            dm = [r["loops"][cid].get("delay_margin_samples") for r in recs]
+            if all(d is not None for d in dm):
+                d = np.asarray(dm, dtype=float)
+                s["fraction_meets_gate"] = float(np.mean((a >= GATE_ALPHA) & (d >= GATE_DELAY_SAMPLES)))
+        out[cid] = s
+    return out
+
+
+def _wilson(k: int, n: int, z: float = 1.959963984540054):
+    p = k / n
+    den = 1.0 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, mid - half), min(1.0, mid + half)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Output
+# --------------------------------------------------------------------------------------------------------------
+
+def table_lines(res: RunResult) -> list:
+    """The summary table (plain text, one controller per line)."""
+    lines = [f"{'controller':18s} {'stable':>16s}  {'nominal':>9s}  {'alpha min':>9s} {'p5':>6s} {'median':>7s}  "
+             f"{'alpha>=' + format(GATE_ALPHA, 'g'):>9s}  {'gate':>6s}"]
+    for cid, s in res.summary.items():
+        nom = res.nominal["design_mesh"][cid]
+        nom_txt = ("stable" if nom["stable"] else "UNSTABLE")
+        st = f"{s['stable']}/{s['samples']} ({100 * s['fraction_stable']:.1f} %)"
+        if "disk_alpha" in s:
+            d = s["disk_alpha"]
+            gate = f"{100 * s['fraction_meets_gate']:.1f} %" if "fraction_meets_gate" in s else "-"
+            rest = (f"{d['min']:9.3f} {d['p05']:6.3f} {d['median']:7.3f}  "
+                    f"{100 * s['fraction_alpha_ge_gate']:8.1f} %  {gate:>6s}")
+        elif s["law"] == "sign":
+            rest = "sign law: linear parts only, no disk margin"
+        else:
+            rest = "(margins not available on this branch: stability only)"
+        lines.append(f"{cid:18s} {st:>16s}  {nom_txt:>9s}  {rest}")
+    return lines
+
+
+def markdown(res: RunResult) -> str:
+    st = res.settings
+    sc = st["scatter"]
+    b = st["bounds"]
+    out = [f"# As-built scatter: {st['samples']} perturbed beams", "",
+           f"Case: {st['case']} ({st['case_source']}). Seed {st['seed']}; controllers designed once on the nominal "
+           f"beam ({st['options']['rate_hz']:g} Hz, truth plant up to {st['options']['truth_cutoff_hz']:g} Hz, "
+           f"Kalman {st['options']['kalman_form']} form), each closed around every perturbed beam's own truth plant "
+           f"(loop broken at the actuator input). Mesh of the run: {st['run_elements']} elements (the case's "
+           f"{st['case_elements']}, refined so that the patches can move in steps of "
+           f"{1e3 * st['length_m'] / st['run_elements']:.3g} mm).", "",
+           "| controller | stable | nominal (case mesh / run mesh) | disk alpha min | p5 | median | "
+           f"alpha >= {GATE_ALPHA:g} | gate (alpha and delay >= {GATE_DELAY_SAMPLES:g} samples) |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for cid, s in res.summary.items():
+        n0, n1 = res.nominal["design_mesh"][cid], res.nominal["run_mesh"][cid]
+        lo, hi = s["fraction_stable_95ci"]
+        nom = " / ".join(_nom(x) for x in (n0, n1))
+        cells = [cid, f"{s['stable']}/{s['samples']} ({100 * s['fraction_stable']:.1f} %, 95 % CI "
+                      f"{100 * lo:.1f}-{100 * hi:.1f} %)", nom]
+        if "disk_alpha" in s:
+            d = s["disk_alpha"]
+            cells += [f"{d['min']:.3f}", f"{d['p05']:.3f}", f"{d['median']:.3f}",
+                      f"{100 * s['fraction_alpha_ge_gate']:.1f} %",
+                      f"{100 * s['fraction_meets_gate']:.1f} %" if "fraction_meets_gate" in s else "-"]
+        else:
+            why = "sign law: linear parts only" if s["law"] == "sign" else "stability only"
+            cells += [why, "-", "-", "-", "-"]
+        out.append("| " + " | ".join(cells) + " |")
+    out += ["", "An unstable loop counts as disk margin alpha = 0. CAVF's sign law is not linear: its row checks "
+            "only the linear parts (the controller's own recursion and the open-loop plant), as codegen does.", "",
+            "## Scatter", "",
+            "| quantity | distribution | bounds |", "| --- | --- | --- |",
+            *[f"| {label} | normal, {100 * sc[key]:g} % sd, truncated at {sc['truncation']:g} sd | "
+              f"x [{b[key][0]:.3f}, {b[key][1]:.3f}] |"
+              for label, key in (("core Young's modulus E", "core_modulus"), ("core density", "core_density"),
+                                 ("core thickness", "core_thickness"),
+                                 ("each patch's stiffness cE (one factor on the matrix)", "piezo_modulus"),
+                                 ("each patch's density", "piezo_density"),
+                                 ("each patch's thickness", "piezo_thickness"))],
+            f"| each truth mode's damping ratio | lognormal, median nominal, sd of ln {sc['damping_log']:g}, truncated "
+            f"at {sc['truncation']:g} sd | "
+            f"x [{b['damping_factor'][0]:.3f}, {b['damping_factor'][1]:.3f}] |",
+            f"| each patch's position | uniform +-{1e3 * sc['position_m']:g} mm, snapped to the run's mesh | "
+            f"[{1e3 * b['position_offset_m'][0]:g}, {1e3 * b['position_offset_m'][1]:g}] mm |", "",
+            f"Every draw and every verdict is in robustness.json; the distributions in robustness.png. "
+            f"Run: {res.elapsed_s:.1f} s on {res.jobs} process{'es' if res.jobs > 1 else ''}.", ""]
+    return "\n".join(out)
+
+
+def _nom(rec: dict) -> str:
+    txt = "stable" if rec["stable"] else "UNSTABLE"
+    if rec.get("disk_alpha") is not None:
+        txt += f", alpha {rec['disk_alpha']:.3f}"
+    return txt
+
+
+def result_json(res: RunResult) -> str:
+    data = {"settings": res.settings, "nominal": res.nominal, "summary": res.summary, "samples": res.samples,
+            "run": {"elapsed_s": res.elapsed_s, "jobs": res.jobs}}
+    return json.dumps(data, indent=1, allow_nan=False) + "\n"
+
+
+def plot_png(res: RunResult) -> bytes:
+    """Left: the fraction stable per controller (95 % intervals); right: the empirical CDF of the disk margin of
+    every linear controller, the gate alpha = 0.3 marked."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ids = list(res.summary)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8))
+    frac = np.array([res.summary[c]["fraction_stable"] for c in ids])
+    ci = np.array([res.summary[c]["fraction_stable_95ci"] for c in ids])
+    y = np.arange(len(ids))
+    ax1.barh(y, 100 * frac, xerr=100 * np.abs(ci.T - frac), color=["C0" if res.summary[c]["law"] == "linear"
+                                                                     else "C7" for c in ids], capsize=3)
+    ax1.set_yticks(y, [c + (" (linear parts)" if res.summary[c]["law"] == "sign" else "") for c in ids])
+    ax1.invert_yaxis()
+    ax1.set_xlim(0, 100)
+    ax1.set_xlabel("beams with a stable loop [%]")
+    ax1.set_title(f"{res.settings['samples']} as-built beams")
+    ax1.grid(alpha=0.3, axis="x")
+    any_alpha = False
+    for k, cid in enumerate(ids):
+        a = [r["loops"][cid].get("disk_alpha") for r in res.samples]
+        if res.summary[cid]["law"] != "linear" or any(v is None for v in a):
+            continue
+        any_alpha = True
+        a = np.sort(np.asarray(a, dtype=float))
+        ax2.step(a, np.arange(1, a.size + 1) / a.size * 100, where="post", label=cid, color=f"C{k}")
+    ax2.axvline(GATE_ALPHA, color="k", ls="--", lw=1, label=f"gate alpha = {GATE_ALPHA:g}")
+    ax2.set_xlabel("disk margin alpha (balanced; unstable = 0)")
+    ax2.set_ylabel("beams with a margin <= alpha [%]")
+    ax2.set_title("disk margin at the actuator input" + ("" if any_alpha else " (not available: stability only)"))
+    ax2.set_ylim(0, 100)
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def check_out(out) -> Path:
+    """``--out`` resolved, refused before any work when it is a file or cannot be written."""
+    import tempfile
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RobustnessError("--out", str(out), "is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        os.close(fd := tempfile.mkstemp(dir=out, prefix=".probe.")[0])
+        for p in out.glob(".probe.*"):
+            p.unlink()
+    except OSError as exc:
+        raise RobustnessError("--out", str(out), f"cannot be written ({exc.strerror or exc})") from None
+    del fd
+    return out
+
+
+def write(res: RunResult, out) -> list:
+    """Write robustness.md, .json, .png into ``out``: every file atomically, and if one write fails the ones
+    already replaced in this call are put back, so the folder holds either the old set or the new one."""
+    from .fileio import atomic_write_bytes
+
+    out = Path(out)
+    files = {"robustness.json": result_json(res).encode("utf-8"), "robustness.md": markdown(res).encode("utf-8"),
+             "robustness.png": plot_png(res)}
+    old = {name: ((out / name).read_bytes() if (out / name).exists() else None) for name in files}
+    written = []
+    try:
+        for name, data in files.items():
+            atomic_write_bytes(out / name, data)
+            written.append(name)
+    except BaseException:
+        for name in written:
+            try:
+                if old[name] is None:
+                    (out / name).unlink()
+                else:
+                    atomic_write_bytes(out / name, old[name])
+            except OSError:
+                pass
+        raise
+    return [out / n for n in files]
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The command
+# --------------------------------------------------------------------------------------------------------------
+
+def default_jobs() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def _int_arg(option: str, value, minimum: int, maximum: int | None = None) -> int:
+    if isinstance(value, bool):
+        raise RobustnessError(option, value, f"must be an integer >= {minimum}")
+    try:
+        v = int(value) if isinstance(value, (int, np.integer)) else int(str(value).strip(), 10)
+    except ValueError:
+        raise RobustnessError(option, value, f"must be an integer >= {minimum}") from None
+    if v < minimum or (maximum is not None and v > maximum):
+        rng = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise RobustnessError(option, value, f"must be an integer {rng}")
+    return v
+
+
+def check_arguments(samples, seed, jobs):
+    """(samples, seed, jobs) as integers, or a RobustnessError naming the option."""
+    samples = _int_arg("--samples", samples, 1, MAX_SAMPLES)
+    seed = _int_arg("--seed", seed, 0, 2 ** 63 - 1)
+    jobs = default_jobs() if jobs is None else _int_arg("--jobs", jobs, 1, 256)
+    return samples, seed, jobs
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "robustness", help="Monte Carlo over as-built beams: every default controller on perturbed beams",
+        description="Perturb the beam (moduli, densities and thicknesses of every layer, each mode's damping, the "
+                    "patch positions), rebuild it from the FE model and close every default controller, designed "
+                    "on the nominal beam, around its truth plant; fraction stable and disk margins per controller.")
+    p.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
+    # Integers are parsed here, not by argparse, so that a bad value is the command's one-line error.
+    p.add_argument("--samples", metavar="N", default=DEFAULT_SAMPLES, help=f"perturbed beams (default {DEFAULT_SAMPLES})")
+    p.add_argument("--seed", metavar="S", default=DEFAULT_SEED, help=f"seed of the draws (default {DEFAULT_SEED})")
+    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output folder (default ./{DEFAULT_OUT})")
+    p.add_argument("--jobs", metavar="J", default=None, help="worker processes (default: the cores available)")
+    p.set_defaults(func=cmd_robustness)
+    return p
+
+
+def cmd_robustness(args) -> int:
+    from .study import Progress
+
+    samples, seed, jobs = check_arguments(args.samples, args.seed, args.jobs)
+    out = check_out(args.out)
+    res = run(args.case, samples, seed, jobs, progress=Progress(sys.stderr))
+    for line in table_lines(res):
+        print(line)
+    paths = write(res, out)
+    print(f"written: {', '.join(str(p) for p in paths)} ({res.elapsed_s:.1f} s, {jobs} process"
+          f"{'es' if jobs > 1 else ''})")
+    return 0
