@@ -644,20 +644,26 @@ def plot_png(res: RunResult) -> bytes:
 
 
 def check_out(out) -> Path:
-    """``--out`` resolved, refused before any work when it is a file or cannot be written."""
+    """``--out``, refused before any work when it is a file or cannot be written (nothing is created here: the
+    folder is made when the results are written)."""
     import tempfile
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RobustnessError("--out", str(out), "is a file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        os.close(fd := tempfile.mkstemp(dir=out, prefix=".probe.")[0])
-        for p in out.glob(".probe.*"):
-            p.unlink()
-    except OSError as exc:
-        raise RobustnessError("--out", str(out), f"cannot be written ({exc.strerror or exc})") from None
-    del fd
+    if out.is_dir():
+        try:
+            fd, probe = tempfile.mkstemp(dir=out, prefix=".probe.")
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as exc:
+            raise RobustnessError("--out", str(out), f"cannot be written ({exc.strerror or exc})") from None
+        return out
+    parent = out.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise RobustnessError("--out", str(out), f"cannot be created ({parent} is not a writable folder)")
     return out
 
 

@@ -1,0 +1,199 @@
+"""smartbeam robustness: the Monte Carlo over as-built beams (a handful of samples; the 200-beam timing is a
+benchmark, tools/bench_robustness.py, not a test)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from threadpoolctl import threadpool_limits
+
+from smartbeam import robustness as R
+from smartbeam.case import load_case
+from smartbeam.cli import main
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    with threadpool_limits(limits=1):
+        return R.nominal_set()
+
+
+def _loops_json(res):
+    return json.dumps([r for r in res.samples], sort_keys=True)
+
+
+def test_deterministic_for_a_seed_independent_of_jobs(nominal):
+    serial = R.run(samples=3, seed=7, jobs=1, nominal=nominal)
+    pooled = R.run(samples=3, seed=7, jobs=2, nominal=nominal)
+    # The same draws, the same beams, the same verdicts and margins, bit for bit: each sample is a function of
+    # (case, seed, index) alone and BLAS runs on one thread in both.
+    assert _loops_json(serial) == _loops_json(pooled)
+    assert json.dumps(serial.summary, sort_keys=True) == json.dumps(pooled.summary, sort_keys=True)
+    other = R.run(samples=3, seed=8, jobs=1, nominal=nominal)
+    assert [r["draw"] for r in other.samples] != [r["draw"] for r in serial.samples]
+    # The samples really are perturbed beams: their first frequencies differ from each other.
+    f1 = [r["f1_hz"] for r in serial.samples]
+    assert len(set(f1)) == 3
+
+
+def test_sample_does_not_depend_on_the_other_samples(nominal):
+    """Sample 2 of a 3-sample run is the sample evaluated on its own (how a run is split across machines)."""
+    res = R.run(samples=3, seed=7, jobs=1, nominal=nominal)
+    payload = R.Payload(case=nominal[0].case, scatter=R.Scatter(), seed=7, opts=nominal[1].options,
+                        controllers=nominal[1].controllers)
+    with threadpool_limits(limits=1):
+        alone = R.evaluate(payload, 2)
+    assert json.dumps(alone, sort_keys=True) == json.dumps(res.samples[2], sort_keys=True)
+
+
+def test_zero_perturbation_reproduces_the_nominal_verdicts(nominal):
+    bm, dset = nominal
+    res = R.run(samples=2, seed=3, jobs=1, scatter=R.Scatter.zero(), nominal=nominal)
+    assert res.settings["run_elements"] == bm.case.elements     # no position scatter: the case's own mesh
+    for rec in res.samples:
+        assert rec["truth_modes"] == dset.truth.n_modes
+        d = rec["draw"]
+        assert d["core"] == {"E": 1.0, "rho": 1.0, "thickness": 1.0}
+        assert all(p["offset_m"] == 0.0 for p in d["patches"].values())
+        assert d["damping"] == [1.0] * dset.truth.n_modes
+        for cid, (_, truth_check) in dset.checks.items():
+            loop = rec["loops"][cid]
+            assert loop["stable"] == truth_check.stable, cid
+            # The same case rebuilt from scratch: the same FE model and plant, so the same poles (to rounding).
+            assert loop["max_radius"] == pytest.approx(truth_check.max_radius, rel=1e-12, abs=0)
+            nom = res.nominal["design_mesh"][cid]
+            if nom.get("disk_alpha") is not None:
+                assert loop["disk_alpha"] == pytest.approx(nom["disk_alpha"], rel=1e-9, abs=1e-12)
+
+
+def test_perturbation_stays_within_its_documented_bounds():
+    case = load_case()
+    sc = R.Scatter()
+    b = sc.bounds()
+    assert b["core_modulus"] == pytest.approx([0.94, 1.06])
+    assert b["piezo_modulus"] == pytest.approx([0.85, 1.15])
+    assert b["damping_factor"] == pytest.approx([math.exp(-0.9), math.exp(0.9)])
+    n = R.mc_elements(case, sc)
+    assert n == 1600                                      # 2.5 mm / 10 = 0.25 mm <= 0.5 mm / 2
+    h = case.length / n
+    keys = [("core_modulus", "piezo_modulus"), ("core_density", "piezo_density"),
+            ("core_thickness", "piezo_thickness")]
+    draws = [R.draw(sc, 11, i, len(case.patches)) for i in range(4000)]
+    core = np.array([d.core for d in draws])
+    pat = np.array([d.patches for d in draws])            # (samples, patches, 4)
+    for j, (ck, pk) in enumerate(keys):
+        lo, hi = b[ck]
+        assert lo <= core[:, j].min() and core[:, j].max() <= hi
+        lo, hi = b[pk]
+        assert lo <= pat[:, :, j].min() and pat[:, :, j].max() <= hi
+    # Not degenerate: the spread is the documented one (a normal truncated at 3 sd has sd 0.9865 of the
+    # untruncated; 4000 draws give the sample sd to about 1.1 % (1/sqrt(2 n)), so 5 % is a safe tolerance).
+    assert np.std(core[:, 0]) == pytest.approx(0.02 * 0.9865, rel=0.05)
+    assert np.std(pat[:, :, 0]) == pytest.approx(0.05 * 0.9865, rel=0.05)
+    # The offsets: drawn uniform on +-0.5 mm, the two patches independent.
+    off = pat[:, :, 3]
+    assert np.abs(off).max() <= sc.position_m
+    assert np.std(off) == pytest.approx(sc.position_m / math.sqrt(3), rel=0.05)
+    assert abs(np.corrcoef(off[:, 0], off[:, 1])[0, 1]) < 0.05
+    # Damping factors: within bounds, and the first n of the stream do not depend on how many are asked for.
+    zf = np.concatenate([d.damping_factors(20, sc) for d in draws[:500]])
+    assert b["damping_factor"][0] <= zf.min() and zf.max() <= b["damping_factor"][1]
+    assert np.std(np.log(zf)) == pytest.approx(0.3 * 0.9865, rel=0.05)
+    assert np.array_equal(draws[0].damping_factors(10, sc), draws[0].damping_factors(20, sc)[:10])
+    # The perturbed case: factors applied, patches moved by whole nodes of the run's mesh within the band.
+    for d in draws[:50]:
+        pc = R.apply(case, d, sc)
+        assert pc.elements == n
+        assert pc.core_material.E == case.core_material.E * d.core[0]
+        assert pc.core_thickness == case.core_thickness * d.core[2]
+        for p0, p1, (fc, fr, ft, o) in zip(case.patches, pc.patches, d.patches):
+            assert np.array_equal(p1.material.cE, p0.material.cE * fc)
+            assert p1.material.rho == p0.material.rho * fr
+            assert p1.thickness == p0.thickness * ft
+            assert p1.length == p0.length
+            moved = p1.start - p0.start
+            assert abs(moved) <= sc.position_m * (1 + 1e-12)
+            assert abs(moved / h - round(moved / h)) < 1e-6
+            assert abs(moved - o) <= h / 2 * (1 + 1e-9)       # the nearest node to the drawn offset
+
+
+def test_snap_keeps_a_patch_on_the_beam():
+    from dataclasses import replace
+
+    case = load_case()
+    p = replace(case.patches[0], start=0.0)
+    h = case.length / 1600
+    assert R.snap_offset(case, p, -0.4e-3, 1600, 0.5e-3) == 0.0           # cannot move past the clamp
+    assert R.snap_offset(case, p, 0.37e-3, 1600, 0.5e-3) == pytest.approx(1 * h)
+    assert R.snap_offset(case, case.patches[0], -0.49e-3, 1600, 0.5e-3) == pytest.approx(-2 * h)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--samples", "0"], "--samples 0: must be an integer in [1, 100000]"),
+    (["--samples", "many"], "--samples many: must be an integer >= 1"),
+    (["--samples", "2.5"], "--samples 2.5"),
+    (["--seed", "-1"], "--seed -1"),
+    (["--jobs", "0"], "--jobs 0"),
+])
+def test_bad_arguments_are_one_line_errors(argv, needle, capsys, tmp_path):
+    rc = main(["robustness", *argv, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("smartbeam: error: ") and needle in err
+    assert not (tmp_path / "out").exists()                 # refused before anything was made
+
+
+def test_out_that_is_a_file_is_refused(capsys, tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("mine")
+    rc = main(["robustness", "--samples", "1", "--out", str(f)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "is a file, not a folder" in err
+    assert f.read_text() == "mine"
+
+
+def test_bad_scatter_is_refused():
+    with pytest.raises(ValueError, match="piezo_modulus"):
+        R.Scatter(piezo_modulus=0.4).validate()             # 1 - 3 x 0.4 < 0: a negative stiffness
+    with pytest.raises(ValueError, match="damping_log"):
+        R.Scatter(damping_log=-0.1).validate()
+
+
+def test_command_writes_table_and_files(capsys, tmp_path):
+    out = tmp_path / "rob"
+    rc = main(["robustness", "--samples", "2", "--seed", "5", "--jobs", "1", "--out", str(out)])
+    o = capsys.readouterr().out
+    assert rc == 0
+    assert {p.name for p in out.iterdir()} == set(R.FILES)
+    data = json.loads((out / "robustness.json").read_text())
+    assert data["settings"]["samples"] == 2 and len(data["samples"]) == 2
+    assert list(data["summary"]) == [line.split()[0] for line in o.splitlines()[1:9]]
+    md = (out / "robustness.md").read_text()
+    assert "| lqg_x_initial |" in md and "linear parts only" in md
+    assert (out / "robustness.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_failed_write_leaves_the_old_set(nominal, tmp_path, monkeypatch):
+    res = R.run(samples=1, seed=2, jobs=1, nominal=nominal)
+    out = tmp_path / "rob"
+    R.write(res, out)
+    before = {n: (out / n).read_bytes() for n in R.FILES}
+    res2 = R.run(samples=1, seed=3, jobs=1, nominal=nominal)
+    import smartbeam.fileio as fio
+
+    real = fio.atomic_write_bytes
+    calls = []
+
+    def flaky(path, data):
+        calls.append(path)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        real(path, data)
+
+    monkeypatch.setattr(fio, "atomic_write_bytes", flaky)
+    with pytest.raises(OSError):
+        R.write(res2, out)
+    assert {n: (out / n).read_bytes() for n in R.FILES} == before
+    assert sorted(p.name for p in out.iterdir()) == sorted(R.FILES)   # no temporary left behind
