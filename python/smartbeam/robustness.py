@@ -271,21 +271,16 @@ class Payload:
     controllers: dict
 
 
-def _truth_plant(bm, opts, damping=None):
-    """The discrete truth plant of ``bm`` with per-mode ``damping`` (None: the case's)."""
+def perturbed_truth_plant(bm, opts, factors=None):
+    """The discrete truth plant of ``bm`` at ``opts``' rate and cut-off, each mode's damping ratio multiplied by
+    ``factors(n_modes)`` (None: the case's ratios, design modes from ``modal.damping``, the others
+    ``modal.residual_damping``)."""
     from .discretise import discrete_plant, truth_model
 
     tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
-    if damping is not None:
-        tmm = replace(tmm, zeta=np.asarray(damping, dtype=float))
+    if factors is not None:
+        tmm = replace(tmm, zeta=np.asarray(tmm.zeta, dtype=float) * factors(tmm.n_modes))
     return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index)
-
-
-def _nominal_zeta(bm, opts) -> np.ndarray:
-    from .discretise import truth_model
-
-    tmm, _ = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
-    return np.asarray(tmm.zeta, dtype=float)
 
 
 def close_loops(plant, controllers: dict) -> dict:
@@ -335,12 +330,15 @@ def evaluate(payload: Payload, index: int) -> dict:
     from .model import build
 
     bm = build(pcase)
-    zeta0 = _nominal_zeta(bm, payload.opts)
-    if pert is None or sc.damping_log == 0.0:
-        factors = np.ones(zeta0.size)
-    else:
-        factors = pert.damping_factors(zeta0.size, sc)
-    plant = _truth_plant(bm, payload.opts, zeta0 * factors)
+    drawn = []
+
+    def factors(n):
+        f = np.ones(n) if pert is None or sc.damping_log == 0.0 else pert.damping_factors(n, sc)
+        drawn.append(f)
+        return f
+
+    plant = perturbed_truth_plant(bm, payload.opts, factors)
+    factors = drawn[0]
     rec = {"index": index, "elements": pcase.elements, "truth_modes": int(plant.n_modes),
            "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers)}
     if pert is not None:
