@@ -283,38 +283,225 @@ def perturbed_truth_plant(bm, opts, factors=None):
     return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index)
 
 
-def close_loops(plant, controllers: dict) -> dict:
-    """id -> verdict record of every controller closed around ``plant``: ``stable`` and, for a linear law,
-    the margins (``disk_alpha`` etc., None where not computed); for the sign law ``linear_parts_only``."""
-    from .discretise import LAW_SIGN, check
+def close_loops(plant, controllers: dict, fast: bool = False) -> dict:
+    """id -> verdict record of every controller closed around ``plant``.  A linear law: ``stable``, the largest
+    closed-loop pole radius and the margins at the actuator input (smartbeam.margins.loop_margins: ``disk_alpha``,
+    balanced, 0 for an unstable loop; ``disk_freq_hz``; ``gain_interval`` [lo, hi]; ``delay_margin_samples``;
+    JSON null for a value that is not finite: an unbounded gain interval, no gain crossover).  The sign law:
+    ``stable`` of its linear parts only (``linear_parts_only``), no margins.  ``fast``: the samples' path
+    (:func:`sample_margins`: the disk and delay margins, no gain interval)."""
+    from .discretise import LAW_SIGN
 
+    linear = {cid: c for cid, c in controllers.items() if c.law != LAW_SIGN}
+    fast_recs = sample_margins(plant, linear) if fast and _margins_available() else {}
     out = {}
     for cid, ctrl in controllers.items():
-        chk = check(plant, ctrl)
-        rec = {"stable": bool(chk.stable), "max_radius": float(chk.max_radius)}
         if ctrl.law == LAW_SIGN:
-            rec["linear_parts_only"] = True
+            chk = _check(plant, ctrl)
+            out[cid] = {"stable": bool(chk.stable), "max_radius": float(chk.max_radius), "linear_parts_only": True}
         else:
-            rec.update(_margins(plant, ctrl, chk.stable))
+            out[cid] = fast_recs[cid] if cid in fast_recs else _linear_verdict(plant, ctrl)
+    return out
+
+
+def _check(plant, ctrl):
+    try:
+        from .margins import check
+    except ImportError:   # before the checks moved out of discretise.py
+        from .discretise import check
+    return check(plant, ctrl)
+
+
+def _linear_verdict(plant, ctrl) -> dict:
+    """The full margins of one linear loop (smartbeam.margins.loop_margins), or stability alone before it exists."""
+    try:
+        from .margins import loop_margins
+    except ImportError:   # not on this branch yet: stability only
+        chk = _check(plant, ctrl)
+        return {"stable": bool(chk.stable), "max_radius": float(chk.max_radius), "disk_alpha": None,
+                "disk_freq_hz": None, "gain_interval": None, "delay_margin_samples": None}
+    lm = loop_margins(plant, ctrl)
+    return {"stable": bool(lm.stable), "max_radius": float(lm.max_radius),
+            "disk_alpha": float(lm.disk_alpha) if lm.stable else 0.0, "disk_freq_hz": _finite(lm.disk_freq_hz),
+            "gain_interval": [_finite(g) for g in lm.gain_interval],
+            "delay_margin_samples": _finite(lm.delay_margin_samples)}
+
+
+# The samples' margins.  smartbeam.margins.loop_margins evaluates the plant afresh for every controller and refines
+# each margin by some hundred small evaluations (about 0.1-0.2 s per loop here: 200 beams x 6 loops would take
+# minutes).  A sample needs the disk margin and the delay margin of six controllers around *one* plant, so the
+# plant's response is evaluated once on a grid shared by the six, and the peaks and crossings are refined by
+# three rounds of 64-point local grids at once (a step of 2/63 of the bracket per round: 3e-5 of a grid step
+# after three, so the peak of a smooth maximum is exact to ~1e-9).  The same definitions as loop_margins
+# (alpha = 2 / max |(1 - L)/(1 + L)|, L = -K P at the actuator input; delay margin = the phase lag to -1 over
+# theta at each gain crossover), from margins' own frequency responses; tests/test_robustness.py checks the two
+# agree on every default controller.
+_GRID_POINTS = 6000         # as margins: uniform over (0, pi], plus each lightly damped pole's neighbourhood
+_RESONANCE_POINTS = 60      # over +-8 half-power bandwidths of each pole
+_REFINE_POINTS = 64
+_REFINE_ROUNDS = 3
+_REFINE_TOP = 6             # local maxima of |S - T| refined
+
+
+def _shared_grid(plant, ctrls) -> np.ndarray:
+    """theta = w T in (0, pi]: uniform plus points over +-8 half-power bandwidths of every lightly damped pole of
+    the plant and of every controller."""
+    from .margins import controller_matrices
+
+    # theta = 1e-9 stands for 0 Hz: a loop whose |S - T| grows towards DC (too much low-frequency gain) has its
+    # peak there, below the uniform grid's first point.
+    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
+    poles = list(plant.open_loop_poles())
+    for c in ctrls:
+        Ak = controller_matrices(c)[0]
+        if Ak.size:
+            poles += list(np.linalg.eigvals(Ak))
+    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
+    for p in poles:
+        r, th = abs(p), abs(np.angle(p))
+        if r < 0.5 or th <= 0.0:
+            continue
+        pts.append(th + max(-math.log(r), 1e-7) * span)
+    g = np.concatenate(pts)
+    return np.unique(g[(g > 0.0) & (g <= math.pi)])
+
+
+def _refine(fun, lo, hi, pick):
+    """Shrink the brackets [lo, hi] (arrays) by rounds of local grids: ``pick(t, v)`` returns, per bracket row of
+    the (brackets, points) grid t and values v, the index of the sub-interval [t_i, t_(i+1)] to keep."""
+    for _ in range(_REFINE_ROUNDS):
+        t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _REFINE_POINTS)[None, :]
+        v = fun(t.ravel()).reshape(t.shape)
+        i = pick(t, v)
+        rows = np.arange(t.shape[0])
+        lo, hi = t[rows, i], t[rows, np.minimum(i + 1, _REFINE_POINTS - 1)]
+    return lo, hi
+
+
+def _plant_fr(plant):
+    """theta -> P(e^{j theta}), the plant from the controller's output to the sensor [V/V]: the same response as
+    smartbeam.margins.plant_response (per mode its 2x2 block in closed form, the feedthrough on the held input,
+    z^-1 D; no delay), with the sum over the modes as an einsum.  numpy's complex ``@`` runs through this
+    machine's OpenBLAS at about 15 ms for a 384 x 14 product, a thousand times the einsum's 0.01 ms, and it is
+    what made the loop evaluations slow (tests/test_robustness.py pins the two responses equal)."""
+    A, B = plant.blocks_A, plant.blocks_B
+    c1, c2 = plant.C[0, 0::2], plant.C[0, 1::2]
+    a11, a12, a21, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
+    b1, b2 = B[:, 0, 0], B[:, 1, 0]
+    d = float(plant.D[0, 0]) if getattr(plant, "D", None) is not None else 0.0
+
+    def P(theta):
+        z = np.exp(1j * np.asarray(theta, dtype=float))
+        zc = z[:, None]
+        det = (zc - a11) * (zc - a22) - a12 * a21
+        num = c1 * ((zc - a22) * b1 + a12 * b2) + c2 * (a21 * b1 + (zc - a11) * b2)
+        return np.einsum("ij->i", num / det) + d / z
+
+    return P
+
+
+def _controller_fr(ctrl):
+    """theta -> K(e^{j theta}) of the controller's linear map y -> u (margins.controller_matrices), through its
+    complex Schur form Ak = U T U^H: K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back substitution, vectorised over
+    the frequencies.  Backward stable like a linear solve per point (these controllers' eigenvector matrices have
+    condition numbers up to 1e10, so partial fractions are not), at the cost of n^2/2 array operations."""
+    import scipy.linalg as sla
+
+    from .margins import controller_matrices
+
+    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
+    d = float(Dk[0, 0])
+    n = Ak.shape[0]
+    if n == 0:
+        return lambda t: np.full(np.shape(t), d, dtype=complex)
+    # Balance first (a permuted diagonal similarity, exact in binary): the states mix modal coordinates,
+    # velocities and volts over many decades, and a unitary Schur reduction of the unbalanced matrix loses the
+    # small entries (1e-4 relative error in K without it, 1e-11 with it, against a 40-digit solve).
+    Ab, Tb = sla.matrix_balance(Ak, permute=True)
+    T, U = sla.schur(Ab, output="complex")
+    b = U.conj().T @ np.linalg.solve(Tb, Bk[:, 0]).astype(complex)
+    c = (Ck[0] @ Tb).astype(complex) @ U
+
+    def K(theta):
+        z = np.exp(1j * np.asarray(theta, dtype=float))
+        x = [None] * n
+        out = np.full(z.shape, d, dtype=complex)
+        for i in range(n - 1, -1, -1):
+            acc = np.full(z.shape, b[i], dtype=complex)
+            for j in range(i + 1, n):
+                if T[i, j] != 0.0:
+                    acc += T[i, j] * x[j]
+            x[i] = acc / (z - T[i, i])
+            out += c[i] * x[i]
+        return out
+
+    return K
+
+
+def sample_margins(plant, controllers: dict) -> dict:
+    """id -> {stable, max_radius, disk_alpha, disk_freq_hz, delay_margin_samples} of every *linear* controller
+    around ``plant`` (the plant's response computed once; see the comment above)."""
+    from .margins import closed_loop
+
+    ctrls = dict(controllers)
+    theta = _shared_grid(plant, ctrls.values())
+    Pf = _plant_fr(plant)
+    P = Pf(theta)
+    hz = plant.rate_hz / (2.0 * math.pi)
+    out = {}
+    for cid, ctrl in ctrls.items():
+        rmax = float(np.max(np.abs(np.linalg.eigvals(closed_loop(plant, ctrl)[0]))))
+        if not rmax < 1.0:
+            out[cid] = {"stable": False, "max_radius": rmax, "disk_alpha": 0.0, "disk_freq_hz": None,
+                        "delay_margin_samples": 0.0}
+            continue
+
+        K = _controller_fr(ctrl)
+
+        def L(t, K=K):
+            return -K(t) * Pf(t)
+
+        Lg = -K(theta) * P
+        st = np.abs((1.0 - Lg) / (1.0 + Lg))
+        # the largest local maxima of |S - T| on the grid, each refined between its neighbours
+        interior = np.r_[True, st[1:-1] >= np.maximum(st[:-2], st[2:]), True]
+        cand = np.flatnonzero(interior)
+        cand = cand[np.argsort(st[cand])[::-1][:_REFINE_TOP]]
+        lo = theta[np.maximum(cand - 1, 0)]
+        hi = theta[np.minimum(cand + 1, theta.size - 1)]
+        def f(t):
+            v = L(t)
+            return np.abs((1.0 - v) / (1.0 + v))
+
+        lo, hi = _refine(f, lo, hi, lambda t, v: np.clip(np.argmax(v, axis=1) - 1, 0, _REFINE_POINTS - 2))
+        tt = np.concatenate([theta[cand], lo, hi])
+        vv = np.concatenate([st[cand], f(lo), f(hi)])
+        k = int(np.argmax(vv))
+        rec = {"stable": True, "max_radius": rmax, "disk_alpha": float(2.0 / vv[k]),
+               "disk_freq_hz": float(tt[k] * hz), "delay_margin_samples": None}
+        # gain crossovers |L| = 1: the phase lag that takes L onto -1, in samples (lag / theta)
+        g = np.abs(Lg) - 1.0
+        i = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
+        if i.size:
+            gm = lambda t: np.abs(L(t)) - 1.0   # noqa: E731
+
+            def first_change(t, v):
+                s = np.sign(v)
+                ch = s[:, :-1] * s[:, 1:] <= 0
+                return np.argmax(ch, axis=1)
+
+            lo, hi = _refine(gm, theta[i], theta[i + 1], first_change)
+            glo, ghi = gm(lo), gm(hi)
+            w = np.where(ghi != glo, glo / (glo - ghi), 0.5)
+            tg = lo + w * (hi - lo)
+            lag = (np.angle(L(tg)) - math.pi) % (2.0 * math.pi)
+            rec["delay_margin_samples"] = float(np.min(lag / tg))
         out[cid] = rec
     return out
 
 
-def _margins(plant, ctrl, stable: bool) -> dict:
-    """Disk margin (balanced), its frequency, gain interval and delay margin of a linear loop; an unstable loop
-    has none (alpha = 0: it is unstable without any perturbation)."""
-    try:
-        from .margins import loop_margins
-    except ImportError:   # not on this branch yet: stability only
-        return {"disk_alpha": None, "disk_freq_hz": None, "gain_interval": None, "delay_margin_samples": None}
-    lm = loop_margins(plant, ctrl)
-    return {"disk_alpha": float(lm.disk_alpha) if lm.stable else 0.0,
-            "disk_freq_hz": _f(lm.disk_freq_hz), "gain_interval": [_f(g) for g in lm.gain_interval],
-            "delay_margin_samples": _f(lm.delay_margin_samples)}
-
-
-def _f(v):
-    return None if v is None else float(v)
+def _finite(v):
+    return float(v) if v is not None and math.isfinite(v) else None
 
 
 def evaluate(payload: Payload, index: int) -> dict:
@@ -340,7 +527,7 @@ def evaluate(payload: Payload, index: int) -> dict:
     plant = perturbed_truth_plant(bm, payload.opts, factors)
     factors = drawn[0]
     rec = {"index": index, "elements": pcase.elements, "truth_modes": int(plant.n_modes),
-           "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers)}
+           "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers, fast=True)}
     if pert is not None:
         rec["draw"] = {"core": {"E": pert.core[0], "rho": pert.core[1], "thickness": pert.core[2]},
                        "patches": {p.name: {"cE": d[0], "rho": d[1], "thickness": d[2],
@@ -449,13 +636,7 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
                  f"{mc_elements(bm.case, scatter)}-element mesh")
     recs = run_samples(payload, [-1, *range(samples)], jobs, progress)
     ref, recs = recs[0], recs[1:]
-    design_mesh = {cid: {"stable": bool(t.stable), "max_radius": float(t.max_radius)}
-                   for cid, (_, t) in dset.checks.items()}
-    for cid, ctrl in dset.controllers.items():
-        if ctrl.law != 1:
-            design_mesh[cid].update(_margins(dset.truth, ctrl, dset.checks[cid][1].stable))
-        else:
-            design_mesh[cid]["linear_parts_only"] = True
+    design_mesh = close_loops(dset.truth, dset.controllers)    # the nominal truth plant, as codegen judges it
     settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed,
                 "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements, "length_m": bm.case.length,
                 "run_elements": mc_elements(bm.case, scatter), "options": dset.options.as_dict(),
@@ -489,15 +670,22 @@ def summarise(recs: list, controllers: dict) -> dict:
         alphas = [r["loops"][cid].get("disk_alpha") for r in recs]
         if ctrl.law != LAW_SIGN and all(a is not None for a in alphas):
             a = np.asarray(alphas, dtype=float)
-            s["disk_alpha"] = {"min": float(a.min()), "p05": float(np.quantile(a, 0.05)),
-                               "median": float(np.median(a)), "max": float(a.max())}
+            s["disk_alpha"] = {"min": float(a.min()), "p05": _quantile(a, 0.05), "median": _quantile(a, 0.5),
+                               "max": float(a.max())}
             s["fraction_alpha_ge_gate"] = float(np.mean(a >= GATE_ALPHA))
-            dm = [r["loops"][cid].get("delay_margin_samples") for r in recs]
-            if all(d is not None for d in dm):
-                d = np.asarray(dm, dtype=float)
-                s["fraction_meets_gate"] = float(np.mean((a >= GATE_ALPHA) & (d >= GATE_DELAY_SAMPLES)))
+            # A stable loop without a gain crossover has an infinite delay margin (null in the records).
+            d = np.array([math.inf if r["loops"][cid]["delay_margin_samples"] is None else
+                          r["loops"][cid]["delay_margin_samples"] for r in recs], dtype=float)
+            s["delay_margin_samples"] = {"min": _finite(d.min()), "p05": _finite(_quantile(d, 0.05)),
+                                         "median": _finite(_quantile(d, 0.5))}
+            s["fraction_meets_gate"] = float(np.mean(stable & (a >= GATE_ALPHA) & (d >= GATE_DELAY_SAMPLES)))
         out[cid] = s
     return out
+
+
+def _quantile(x, q: float) -> float:
+    """The empirical q-quantile (a value that occurred: no interpolation, which infinite margins would spoil)."""
+    return float(np.quantile(np.asarray(x, dtype=float), q, method="inverted_cdf"))
 
 
 def _wilson(k: int, n: int, z: float = 1.959963984540054):
