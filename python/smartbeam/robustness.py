@@ -283,24 +283,23 @@ def perturbed_truth_plant(bm, opts, factors=None):
     return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index)
 
 
-def close_loops(plant, controllers: dict, fast: bool = False) -> dict:
-    """id -> verdict record of every controller closed around ``plant``.  A linear law: ``stable``, the largest
-    closed-loop pole radius and the margins at the actuator input (smartbeam.margins.loop_margins: ``disk_alpha``,
-    balanced, 0 for an unstable loop; ``disk_freq_hz``; ``gain_interval`` [lo, hi]; ``delay_margin_samples``;
-    JSON null for a value that is not finite: an unbounded gain interval, no gain crossover).  The sign law:
-    ``stable`` of its linear parts only (``linear_parts_only``), no margins.  ``fast``: the samples' path
-    (:func:`sample_margins`: the disk and delay margins, no gain interval)."""
+def close_loops(plant, controllers: dict) -> dict:
+    """id -> verdict record of every controller closed around ``plant``.  A linear law (:func:`loop_margins`):
+    ``stable``, ``max_radius`` (the largest closed-loop pole radius), ``disk_alpha`` (balanced, at the actuator
+    input; 0 for an unstable loop), ``disk_freq_hz``, ``delay_margin_samples`` (0 for an unstable loop, JSON null
+    for infinite: no gain crossover).  The sign law: ``stable`` of its linear parts only
+    (``linear_parts_only``), no margins."""
     from .discretise import LAW_SIGN
 
     linear = {cid: c for cid, c in controllers.items() if c.law != LAW_SIGN}
-    fast_recs = sample_margins(plant, linear) if fast and _margins_available() else {}
+    lin = loop_margins(plant, linear)
     out = {}
     for cid, ctrl in controllers.items():
         if ctrl.law == LAW_SIGN:
             chk = _check(plant, ctrl)
             out[cid] = {"stable": bool(chk.stable), "max_radius": float(chk.max_radius), "linear_parts_only": True}
         else:
-            out[cid] = fast_recs[cid] if cid in fast_recs else _linear_verdict(plant, ctrl)
+            out[cid] = lin[cid]
     return out
 
 
@@ -312,30 +311,23 @@ def _check(plant, ctrl):
     return check(plant, ctrl)
 
 
-def _linear_verdict(plant, ctrl) -> dict:
-    """The full margins of one linear loop (smartbeam.margins.loop_margins), or stability alone before it exists."""
-    try:
-        from .margins import loop_margins
-    except ImportError:   # not on this branch yet: stability only
-        chk = _check(plant, ctrl)
-        return {"stable": bool(chk.stable), "max_radius": float(chk.max_radius), "disk_alpha": None,
-                "disk_freq_hz": None, "gain_interval": None, "delay_margin_samples": None}
-    lm = loop_margins(plant, ctrl)
-    return {"stable": bool(lm.stable), "max_radius": float(lm.max_radius),
-            "disk_alpha": float(lm.disk_alpha) if lm.stable else 0.0, "disk_freq_hz": _finite(lm.disk_freq_hz),
-            "gain_interval": [_finite(g) for g in lm.gain_interval],
-            "delay_margin_samples": _finite(lm.delay_margin_samples)}
+def _finite(v):
+    return float(v) if v is not None and math.isfinite(v) else None
 
 
-# The samples' margins.  smartbeam.margins.loop_margins evaluates the plant afresh for every controller and refines
-# each margin by some hundred small evaluations (about 0.1-0.2 s per loop here: 200 beams x 6 loops would take
-# minutes).  A sample needs the disk margin and the delay margin of six controllers around *one* plant, so the
-# plant's response is evaluated once on a grid shared by the six, and the peaks and crossings are refined by
-# three rounds of 64-point local grids at once (a step of 2/63 of the bracket per round: 3e-5 of a grid step
-# after three, so the peak of a smooth maximum is exact to ~1e-9).  The same definitions as loop_margins
-# (alpha = 2 / max |(1 - L)/(1 + L)|, L = -K P at the actuator input; delay margin = the phase lag to -1 over
-# theta at each gain crossover), from margins' own frequency responses; tests/test_robustness.py checks the two
-# agree on every default controller.
+# The margins of a beam.  smartbeam.margins.loop_margins (the gate's) takes 0.1-0.2 s per loop here: it
+# evaluates the plant afresh for every controller, refines each margin with about 140 small evaluations, and its
+# sums over modes and controller states are complex ``@`` products, which this machine's OpenBLAS runs a thousand
+# times slower than an einsum (15 ms against 0.01 ms for 384 x 14).  200 beams x 6 loops would take minutes.  So
+# a beam's six linear loops share one plant response on one grid (uniform plus every lightly damped pole's
+# neighbourhood, as margins does, plus theta -> 0), the sums are einsums, the controllers' responses come from
+# their balanced Schur forms, and peaks and crossings are refined by three rounds of 64-point local grids (2/63
+# of the bracket per round).  The definitions are margins' (module docstring there): L = -K P at the actuator
+# input, alpha = 2 / max |(1 - L)/(1 + L)|, the delay margin the phase lag to -1 over theta at each gain
+# crossover, the plant's feedthrough on the held input.  tests/test_robustness.py pins the responses to
+# margins.plant_response / controller_response (1e-10) and the margins to margins.loop_margins; they differ only
+# where |S - T| peaks at 0 Hz, below margins' first grid point (pi/6000 rad, 0.83 Hz at 10 kHz), where this
+# alpha is the smaller, true supremum.
 _GRID_POINTS = 6000         # as margins: uniform over (0, pi], plus each lightly damped pole's neighbourhood
 _RESONANCE_POINTS = 60      # over +-8 half-power bandwidths of each pole
 _REFINE_POINTS = 64
@@ -438,9 +430,17 @@ def _controller_fr(ctrl):
     return K
 
 
-def sample_margins(plant, controllers: dict) -> dict:
+def loop_margins(plant, controllers: dict) -> dict:
     """id -> {stable, max_radius, disk_alpha, disk_freq_hz, delay_margin_samples} of every *linear* controller
-    around ``plant`` (the plant's response computed once; see the comment above)."""
+    around ``plant`` (the plant's response computed once; see the comment above).  Before smartbeam.margins
+    exists on the branch: stability alone (margins None)."""
+    if not _margins_available():
+        out = {}
+        for cid, ctrl in controllers.items():
+            chk = _check(plant, ctrl)
+            out[cid] = {"stable": bool(chk.stable), "max_radius": float(chk.max_radius), "disk_alpha": None,
+                        "disk_freq_hz": None, "delay_margin_samples": None}
+        return out
     from .margins import closed_loop
 
     ctrls = dict(controllers)
@@ -527,7 +527,7 @@ def evaluate(payload: Payload, index: int) -> dict:
     plant = perturbed_truth_plant(bm, payload.opts, factors)
     factors = drawn[0]
     rec = {"index": index, "elements": pcase.elements, "truth_modes": int(plant.n_modes),
-           "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers, fast=True)}
+           "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers)}
     if pert is not None:
         rec["draw"] = {"core": {"E": pert.core[0], "rho": pert.core[1], "thickness": pert.core[2]},
                        "patches": {p.name: {"cE": d[0], "rho": d[1], "thickness": d[2],
