@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from threadpoolctl import threadpool_limits
 
 from smartbeam import robustness as R
 from smartbeam.case import load_case
@@ -15,7 +14,7 @@ from smartbeam.cli import main
 
 @pytest.fixture(scope="module")
 def nominal():
-    with threadpool_limits(limits=1):
+    with R.one_blas_thread():
         return R.nominal_set()
 
 
@@ -42,7 +41,7 @@ def test_sample_does_not_depend_on_the_other_samples(nominal):
     res = R.run(samples=3, seed=7, jobs=1, nominal=nominal)
     payload = R.Payload(case=nominal[0].case, scatter=R.Scatter(), seed=7, opts=nominal[1].options,
                         controllers=nominal[1].controllers)
-    with threadpool_limits(limits=1):
+    with R.one_blas_thread():
         alone = R.evaluate(payload, 2)
     assert json.dumps(alone, sort_keys=True) == json.dumps(res.samples[2], sort_keys=True)
 
@@ -65,6 +64,89 @@ def test_zero_perturbation_reproduces_the_nominal_verdicts(nominal):
             nom = res.nominal["design_mesh"][cid]
             if nom.get("disk_alpha") is not None:
                 assert loop["disk_alpha"] == pytest.approx(nom["disk_alpha"], rel=1e-9, abs=1e-12)
+
+
+def _perturbed_plant(nominal, index=3):
+    from smartbeam.model import build
+
+    bm, dset = nominal
+    sc = R.Scatter()
+    pert = R.draw(sc, 1, index, len(bm.case.patches))
+    b = build(R.apply(bm.case, pert, sc))
+    return b, R.perturbed_truth_plant(b, dset.options, lambda n: pert.damping_factors(n, sc))
+
+
+def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
+    """The one-solve truth plant of a perturbed beam is smartbeam.discretise.truth_plant's, array for array."""
+    from smartbeam.discretise import truth_plant
+
+    bm, dset = nominal
+    b, mine = _perturbed_plant(nominal)
+    with R.one_blas_thread():
+        nominal_zeta = truth_plant(b, dset.options).zeta
+        ref = truth_plant(b, dset.options, damping=mine.zeta)
+        plain = R.perturbed_truth_plant(b, dset.options)
+    assert not np.array_equal(mine.zeta, nominal_zeta)          # the damping really was perturbed
+    for name in ("blocks_A", "blocks_B", "C", "D", "freq_hz", "zeta", "design_index", "omega"):
+        assert np.array_equal(getattr(mine, name), getattr(ref, name)), name
+    assert np.array_equal(plain.zeta, nominal_zeta)
+    assert np.array_equal(R.perturbed_truth_plant(bm, dset.options).blocks_A, dset.truth.blocks_A)
+
+
+def test_frequency_responses_are_margins_responses(nominal):
+    """The fast responses (einsum plant, balanced Schur controller) against smartbeam.margins' own: the plant to
+    rounding (the same closed form summed in another order), the controllers to 1e-9 (both backward stable; the
+    controllers' (zI - A) are ill-conditioned near their lightly damped poles, observed 8e-11)."""
+    from smartbeam.margins import controller_response, plant_response
+
+    _, dset = nominal
+    _, pert = _perturbed_plant(nominal)
+    theta = np.concatenate([[1e-9], np.linspace(1e-4, np.pi, 3000)])
+    for plant in (dset.truth, pert):
+        ref = plant_response(plant, theta)
+        assert np.max(np.abs(R._plant_fr(plant)(theta) - ref) / np.abs(ref)) < 1e-13
+    for cid, ctrl in dset.controllers.items():
+        ref = controller_response(ctrl, theta)
+        err = np.max(np.abs(R._controller_fr(ctrl)(theta) - ref) / np.abs(ref))
+        assert err < 1e-9, (cid, err)
+
+
+def test_margins_agree_with_the_gate_s_loop_margins(nominal):
+    """robustness.loop_margins (one shared plant response, local-grid refinement) against margins.loop_margins
+    (the gate's: its own grid, golden-section and bisection refinement) on the nominal and a perturbed truth
+    plant, and on the paper's designs (unstable there)."""
+    from smartbeam import margins as M
+    from smartbeam.discretise import LAW_SIGN
+
+    _, dset = nominal
+    _, pert = _perturbed_plant(nominal)
+    lowest_hz = dset.truth.rate_hz / 2.0 / 6000            # margins' first grid point, pi / 6000 rad
+    cases = [(dset.truth, dset.controllers), (pert, dset.controllers), (dset.truth, dset.paper)]
+    seen_unstable = False
+    for plant, ctrls in cases:
+        lin = {k: c for k, c in ctrls.items() if c.law != LAW_SIGN}
+        mine = R.loop_margins(plant, lin)
+        for cid, c in lin.items():
+            ref = M.loop_margins(plant, c)
+            m = mine[cid]
+            assert m["stable"] == ref.stable, cid
+            if not ref.stable:
+                seen_unstable = True
+                assert m["disk_alpha"] == 0.0 and m["delay_margin_samples"] == 0.0
+                continue
+            # alpha is a supremum over frequency: never above the gate's value (which evaluates a subset of
+            # (0, pi]), and equal to it to the refinement's accuracy unless the peak is at 0 Hz, below margins'
+            # grid, where this one is smaller (seen: LQG-y 0.30616 against 0.30647).
+            assert m["disk_alpha"] <= ref.disk_alpha * (1 + 1e-7), cid
+            if ref.disk_freq_hz > 1.5 * lowest_hz:
+                assert m["disk_alpha"] == pytest.approx(ref.disk_alpha, rel=1e-7), cid
+                # where a flat peak lies is ill-determined (a 1e-7 change of the value moves it by ~1e-3): 1 %
+                assert m["disk_freq_hz"] == pytest.approx(ref.disk_freq_hz, rel=1e-2), cid
+            else:
+                assert m["disk_alpha"] == pytest.approx(ref.disk_alpha, rel=3e-3), cid
+            # delay margin: both refine the same crossing to ~1e-12 rad
+            assert m["delay_margin_samples"] == pytest.approx(ref.delay_margin_samples, rel=1e-8), cid
+    assert seen_unstable                                      # the unstable branch was exercised
 
 
 def test_perturbation_stays_within_its_documented_bounds():
@@ -171,7 +253,7 @@ def test_command_writes_table_and_files(capsys, tmp_path):
     assert data["settings"]["samples"] == 2 and len(data["samples"]) == 2
     assert list(data["summary"]) == [line.split()[0] for line in o.splitlines()[1:9]]
     md = (out / "robustness.md").read_text()
-    assert "| lqg_x_initial |" in md and "linear parts only" in md
+    assert "| lqg_x_initial |" in md and "only the linear parts" in md
     assert (out / "robustness.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -40,9 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default="build/bench/bench_robustness.json", help="where to write the figures")
     args = ap.parse_args(argv)
 
-    from threadpoolctl import threadpool_limits
-
-    threadpool_limits(limits=1)
+    R.one_blas_thread()   # numpy's and scipy's OpenBLAS both (threadpoolctl limits only the loaded ones)
     load0 = os.getloadavg()
     t_nom, _ = median_time(lambda: R.nominal_set(), args.repeats)
     t_par, par = median_time(lambda: R.run(samples=args.samples, seed=args.seed, jobs=args.jobs), args.repeats)

@@ -272,15 +272,19 @@ class Payload:
 
 
 def perturbed_truth_plant(bm, opts, factors=None):
-    """The discrete truth plant of ``bm`` at ``opts``' rate and cut-off, each mode's damping ratio multiplied by
-    ``factors(n_modes)`` (None: the case's ratios, design modes from ``modal.damping``, the others
-    ``modal.residual_damping``)."""
+    """The discrete truth plant of ``bm`` (smartbeam.discretise.truth_plant: every FE mode up to ``opts``' cut-off,
+    statically corrected, at its rate) with each mode's damping ratio multiplied by ``factors(n_modes)`` (None:
+    the case's ratios).  The same steps as ``truth_plant(bm, opts, damping=zeta * factors)``, with one modal
+    solve instead of two: the number of truth modes, and so the length of ``damping``, is known only after the
+    solve (tests/test_robustness.py checks the two plants are the same arrays)."""
     from .discretise import discrete_plant, truth_model
+    from .statics import static_correction
 
+    opts = opts.validate()
     tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
     if factors is not None:
         tmm = replace(tmm, zeta=np.asarray(tmm.zeta, dtype=float) * factors(tmm.n_modes))
-    return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index)
+    return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=static_correction(bm.fe, tmm))
 
 
 def close_loops(plant, controllers: dict) -> dict:
@@ -304,10 +308,8 @@ def close_loops(plant, controllers: dict) -> dict:
 
 
 def _check(plant, ctrl):
-    try:
-        from .margins import check
-    except ImportError:   # before the checks moved out of discretise.py
-        from .discretise import check
+    from .margins import check
+
     return check(plant, ctrl)
 
 
@@ -432,15 +434,7 @@ def _controller_fr(ctrl):
 
 def loop_margins(plant, controllers: dict) -> dict:
     """id -> {stable, max_radius, disk_alpha, disk_freq_hz, delay_margin_samples} of every *linear* controller
-    around ``plant`` (the plant's response computed once; see the comment above).  Before smartbeam.margins
-    exists on the branch: stability alone (margins None)."""
-    if not _margins_available():
-        out = {}
-        for cid, ctrl in controllers.items():
-            chk = _check(plant, ctrl)
-            out[cid] = {"stable": bool(chk.stable), "max_radius": float(chk.max_radius), "disk_alpha": None,
-                        "disk_freq_hz": None, "delay_margin_samples": None}
-        return out
+    around ``plant`` (the plant's response computed once; see the comment above)."""
     from .margins import closed_loop
 
     ctrls = dict(controllers)
@@ -537,11 +531,20 @@ def evaluate(payload: Payload, index: int) -> dict:
     return rec
 
 
-def _pin_blas() -> None:
-    """Worker initializer: one BLAS thread per worker process (J workers on J cores, not J x BLAS threads)."""
+def one_blas_thread():
+    """``threadpool_limits(1)`` over every BLAS a run uses.  numpy and scipy load separate OpenBLAS libraries and
+    threadpoolctl limits only those already loaded, so scipy's linear algebra is imported first.  On this shared
+    machine an unpinned 4x4 ``expm`` took 21 ms instead of 13 us (two BLAS threads spinning against the load)."""
+    import scipy.linalg  # noqa: F401
+    import scipy.sparse.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
 
-    threadpool_limits(limits=1)
+    return threadpool_limits(limits=1)
+
+
+def _pin_blas() -> None:
+    """Worker initializer: one BLAS thread per worker process (J workers on J cores, not J x BLAS threads)."""
+    one_blas_thread()
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -566,8 +569,6 @@ def _mp_context():
 
 def run_samples(payload: Payload, indices, jobs: int, progress=None) -> list:
     """Evaluate ``indices`` with ``jobs`` processes (1: in this process); records in the order of ``indices``."""
-    from threadpoolctl import threadpool_limits
-
     indices = list(indices)
     label = " (the nominal beam and the samples)" if -1 in indices else ""
     out = [None] * len(indices)
@@ -586,7 +587,7 @@ def run_samples(payload: Payload, indices, jobs: int, progress=None) -> list:
             progress(f"beams {done}/{len(indices)}{label} ({rate:.1f}/s, about {left:.0f} s left)")
 
     if jobs == 1:
-        with threadpool_limits(limits=1):
+        with one_blas_thread():
             for k, i in enumerate(indices):
                 out[k] = evaluate(payload, i)
                 tick()
@@ -619,12 +620,10 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
         scatter: Scatter = Scatter(), progress=None, nominal=None) -> RunResult:
     """The Monte Carlo run: ``samples`` perturbed beams of ``case`` (a Case, a path or None for the built-in one).
     ``nominal`` = (bm, DiscreteSet) skips the nominal design (tests reuse it)."""
-    from threadpoolctl import threadpool_limits
-
     samples, seed, jobs = check_arguments(samples, seed, jobs)
     scatter = scatter.validate()
     t0 = time.perf_counter()
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         bm, dset = nominal if nominal is not None else nominal_set(case)
     if progress:
         progress(f"nominal design: {len(dset.controllers)} controllers at {dset.options.rate_hz:g} Hz, truth plant "
@@ -641,18 +640,10 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
                 "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements, "length_m": bm.case.length,
                 "run_elements": mc_elements(bm.case, scatter), "options": dset.options.as_dict(),
                 "gate": {"disk_alpha": GATE_ALPHA, "delay_margin_samples": GATE_DELAY_SAMPLES},
-                "margins": "loop_margins" if _margins_available() else "stability only"}
+                "margins": "disk and delay margins at the actuator input (smartbeam.robustness.loop_margins)"}
     nominal_rec = {"design_mesh": design_mesh, "run_mesh": ref["loops"]}
     return RunResult(settings=settings, nominal=nominal_rec, samples=recs, summary=summarise(recs, dset.controllers),
                      elapsed_s=time.perf_counter() - t0, jobs=jobs)
-
-
-def _margins_available() -> bool:
-    try:
-        from .margins import loop_margins  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def summarise(recs: list, controllers: dict) -> dict:
@@ -700,25 +691,35 @@ def _wilson(k: int, n: int, z: float = 1.959963984540054):
 # Output
 # --------------------------------------------------------------------------------------------------------------
 
+def _row(res: RunResult, cid: str) -> list:
+    """The cells of one controller's summary: stable, nominal, alpha min / p5 / median, fraction alpha >= gate,
+    delay margin p5, fraction meeting the gate."""
+    s = res.summary[cid]
+    cells = [f"{s['stable']}/{s['samples']} ({100 * s['fraction_stable']:.1f} %)",
+             " / ".join(_nom(res.nominal[k][cid]) for k in ("design_mesh", "run_mesh"))]
+    if s["law"] == "sign":
+        return cells + ["-"] * 6       # the sign law: linear parts only, no margins (said under the table)
+    d, dm = s["disk_alpha"], s["delay_margin_samples"]
+    return cells + [f"{d['min']:.3f}", f"{d['p05']:.3f}", f"{d['median']:.3f}",
+                    f"{100 * s['fraction_alpha_ge_gate']:.1f} %",
+                    "inf" if dm["p05"] is None else f"{dm['p05']:.2f}", f"{100 * s['fraction_meets_gate']:.1f} %"]
+
+
+_HEADS = ("stable", "nominal (case / run mesh)", "alpha min", "p5", "median", f"alpha>={GATE_ALPHA:g}",
+          "delay p5", "gate")
+
+
 def table_lines(res: RunResult) -> list:
     """The summary table (plain text, one controller per line)."""
-    lines = [f"{'controller':18s} {'stable':>16s}  {'nominal':>9s}  {'alpha min':>9s} {'p5':>6s} {'median':>7s}  "
-             f"{'alpha>=' + format(GATE_ALPHA, 'g'):>9s}  {'gate':>6s}"]
-    for cid, s in res.summary.items():
-        nom = res.nominal["design_mesh"][cid]
-        nom_txt = ("stable" if nom["stable"] else "UNSTABLE")
-        st = f"{s['stable']}/{s['samples']} ({100 * s['fraction_stable']:.1f} %)"
-        if "disk_alpha" in s:
-            d = s["disk_alpha"]
-            gate = f"{100 * s['fraction_meets_gate']:.1f} %" if "fraction_meets_gate" in s else "-"
-            rest = (f"{d['min']:9.3f} {d['p05']:6.3f} {d['median']:7.3f}  "
-                    f"{100 * s['fraction_alpha_ge_gate']:8.1f} %  {gate:>6s}")
-        elif s["law"] == "sign":
-            rest = "sign law: linear parts only, no disk margin"
-        else:
-            rest = "(margins not available on this branch: stability only)"
-        lines.append(f"{cid:18s} {st:>16s}  {nom_txt:>9s}  {rest}")
-    return lines
+    rows = [[cid, *_row(res, cid)] for cid in res.summary]
+    heads = ["controller", *_HEADS]
+    w = [max(len(str(r[i])) for r in [heads, *rows]) for i in range(len(heads))]
+    fmt = lambda r: "  ".join(str(c).ljust(w[i]) if i < 3 else str(c).rjust(w[i])  # noqa: E731
+                              for i, c in enumerate(r)).rstrip()
+    return [fmt(heads), *[fmt(r) for r in rows],
+            f"(disk margin alpha balanced, at the actuator input, an unstable loop counted as 0; delay margin in "
+            f"samples; gate: stable, alpha >= {GATE_ALPHA:g} and delay >= {GATE_DELAY_SAMPLES:g} samples; CAVF: its sign "
+            f"law is not linear, only its linear parts are checked, no margins)"]
 
 
 def markdown(res: RunResult) -> str:
@@ -729,27 +730,18 @@ def markdown(res: RunResult) -> str:
            f"Case: {st['case']} ({st['case_source']}). Seed {st['seed']}; controllers designed once on the nominal "
            f"beam ({st['options']['rate_hz']:g} Hz, truth plant up to {st['options']['truth_cutoff_hz']:g} Hz, "
            f"Kalman {st['options']['kalman_form']} form), each closed around every perturbed beam's own truth plant "
-           f"(loop broken at the actuator input). Mesh of the run: {st['run_elements']} elements (the case's "
-           f"{st['case_elements']}, refined so that the patches can move in steps of "
+           f"(statically corrected; the loop broken at the actuator input). Mesh of the run: {st['run_elements']} "
+           f"elements (the case's {st['case_elements']}, refined so that the patches can move in steps of "
            f"{1e3 * st['length_m'] / st['run_elements']:.3g} mm).", "",
-           "| controller | stable | nominal (case mesh / run mesh) | disk alpha min | p5 | median | "
-           f"alpha >= {GATE_ALPHA:g} | gate (alpha and delay >= {GATE_DELAY_SAMPLES:g} samples) |",
-           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+           "| controller | stable (95 % interval) | nominal (case mesh / run mesh) | disk alpha min | p5 | median | "
+           f"alpha >= {GATE_ALPHA:g} | delay margin p5 [samples] | gate (stable, alpha >= {GATE_ALPHA:g}, delay >= "
+           f"{GATE_DELAY_SAMPLES:g}) |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for cid, s in res.summary.items():
-        n0, n1 = res.nominal["design_mesh"][cid], res.nominal["run_mesh"][cid]
+        cells = _row(res, cid)
         lo, hi = s["fraction_stable_95ci"]
-        nom = " / ".join(_nom(x) for x in (n0, n1))
-        cells = [cid, f"{s['stable']}/{s['samples']} ({100 * s['fraction_stable']:.1f} %, 95 % CI "
-                      f"{100 * lo:.1f}-{100 * hi:.1f} %)", nom]
-        if "disk_alpha" in s:
-            d = s["disk_alpha"]
-            cells += [f"{d['min']:.3f}", f"{d['p05']:.3f}", f"{d['median']:.3f}",
-                      f"{100 * s['fraction_alpha_ge_gate']:.1f} %",
-                      f"{100 * s['fraction_meets_gate']:.1f} %" if "fraction_meets_gate" in s else "-"]
-        else:
-            why = "sign law: linear parts only" if s["law"] == "sign" else "stability only"
-            cells += [why, "-", "-", "-", "-"]
-        out.append("| " + " | ".join(cells) + " |")
+        cells[0] += f" ({100 * lo:.1f}-{100 * hi:.1f} %)"
+        out.append("| " + " | ".join([cid, *cells]) + " |")
     out += ["", "An unstable loop counts as disk margin alpha = 0. CAVF's sign law is not linear: its row checks "
             "only the linear parts (the controller's own recursion and the open-loop plant), as codegen does.", "",
             "## Scatter", "",
@@ -807,18 +799,16 @@ def plot_png(res: RunResult) -> bytes:
     ax1.set_xlabel("beams with a stable loop [%]")
     ax1.set_title(f"{res.settings['samples']} as-built beams")
     ax1.grid(alpha=0.3, axis="x")
-    any_alpha = False
     for k, cid in enumerate(ids):
         a = [r["loops"][cid].get("disk_alpha") for r in res.samples]
-        if res.summary[cid]["law"] != "linear" or any(v is None for v in a):
+        if res.summary[cid]["law"] != "linear":
             continue
-        any_alpha = True
         a = np.sort(np.asarray(a, dtype=float))
         ax2.step(a, np.arange(1, a.size + 1) / a.size * 100, where="post", label=cid, color=f"C{k}")
     ax2.axvline(GATE_ALPHA, color="k", ls="--", lw=1, label=f"gate alpha = {GATE_ALPHA:g}")
     ax2.set_xlabel("disk margin alpha (balanced; unstable = 0)")
     ax2.set_ylabel("beams with a margin <= alpha [%]")
-    ax2.set_title("disk margin at the actuator input" + ("" if any_alpha else " (not available: stability only)"))
+    ax2.set_title("disk margin at the actuator input")
     ax2.set_ylim(0, 100)
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=8)
