@@ -93,21 +93,28 @@ def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
     assert np.array_equal(R.perturbed_truth_plant(bm, dset.options).blocks_A, dset.truth.blocks_A)
 
 
-def test_frequency_responses_are_margins_responses(nominal):
-    """The fast responses (einsum plant, balanced Schur controller) against smartbeam.margins' own: the plant to
-    rounding (the same closed form summed in another order), the controllers to 1e-9 (both backward stable; the
-    controllers' (zI - A) are ill-conditioned near their lightly damped poles, observed 8e-11)."""
-    from smartbeam.margins import controller_response, plant_response
+def test_frequency_responses_are_the_state_space_ones(nominal):
+    """The fast responses the margins use (smartbeam.margins.plant_fr: closed-form 2x2 blocks, einsum;
+    controller_fr: back substitution on the balanced Schur form) against a plain solve per frequency of the
+    state-space matrices (margins.plant_matrices: the augmented plant with the feedthrough on the held input;
+    margins.controller_response: the controller's (zI - Ak)^-1 Bk): the plant to 1e-11 (the same rational
+    function, another order of operations), the controllers to 1e-9 (both backward stable; the controllers'
+    (zI - A) are ill-conditioned near their lightly damped poles, observed 8e-11)."""
+    from smartbeam.margins import controller_fr, controller_response, plant_fr, plant_matrices
 
     _, dset = nominal
     _, pert = _perturbed_plant(nominal)
     theta = np.concatenate([[1e-9], np.linspace(1e-4, np.pi, 3000)])
+    z = np.exp(1j * theta)
     for plant in (dset.truth, pert):
-        ref = plant_response(plant, theta)
-        assert np.max(np.abs(R._plant_fr(plant)(theta) - ref) / np.abs(ref)) < 1e-13
+        A, B, C = plant_matrices(plant)
+        M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+        ref = (C[0][None, None, :] @ np.linalg.solve(M, np.broadcast_to(B[:, 0:1].astype(complex),
+                                                                        (z.size, A.shape[0], 1))))[:, 0, 0]
+        assert np.max(np.abs(plant_fr(plant)(theta) - ref) / np.abs(ref)) < 1e-11
     for cid, ctrl in dset.controllers.items():
         ref = controller_response(ctrl, theta)
-        err = np.max(np.abs(R._controller_fr(ctrl)(theta) - ref) / np.abs(ref))
+        err = np.max(np.abs(controller_fr(ctrl)(theta) - ref) / np.abs(ref))
         assert err < 1e-9, (cid, err)
 
 

@@ -63,7 +63,7 @@ def main(argv=None) -> int:
         t_gate, gates = median_time(lambda: [Mg.gate(truth_at, c, zeta) for c in ctrls], args.repeats)
         t_marg, margins = median_time(lambda: [Mg.loop_margins(ds.truth, c) for c in linear], args.repeats)
 
-        grids = [Mg._grid(ds.truth, c) for c in linear]
+        grids = [Mg.grid(ds.truth, [c]) for c in linear]
         Ap, Bp, Cp = Mg.plant_matrices(ds.truth)
         P = control.ss(Ap, Bp[:, 0:1], Cp[0:1], np.zeros((1, 1)), ds.truth.ts_s)
         loops = []

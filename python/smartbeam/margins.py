@@ -47,7 +47,7 @@ GATE_DAMPING = (0.001, 0.0015, 0.002, 0.003, 0.005, 0.0075, 0.01, 0.015, 0.02)
 GATE_MIN_DISK_ALPHA = 0.3
 GATE_MIN_DELAY_SAMPLES = 2.0
 
-_GRID_POINTS = 6000          # uniform grid over (0, pi]: the resonances get their own points (_grid)
+_GRID_POINTS = 6000          # uniform grid over (0, pi]: the resonances get their own points (grid)
 _RESONANCE_POINTS = 60       # per lightly damped pole, over +-8 half-power bandwidths
 
 
@@ -218,61 +218,73 @@ def is_stable(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int
 # Frequency responses and margins
 # --------------------------------------------------------------------------------------------------------------
 
-class _Response:
-    """Frequency responses of one plant and one controller, their constant parts computed once (the margins
-    evaluate the loop at a few thousand grid points and then at a few hundred while refining).
+def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
+    """theta -> P(e^{j theta}) [V/V], the plant from the controller's output to the sensor (theta = w T): per
+    mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N.
 
-    The sums over modes are einsums: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
-    384 x 14 product on this class of machine, a thousand times the einsum.  The controller's response comes
-    from its balanced complex Schur form Ak = U T U^H, K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back
-    substitution vectorised over the frequencies: backward stable like a solve per point (these controllers'
-    eigenvector matrices have condition numbers up to 1e10, so partial fractions are not), at n^2/2 array
-    operations.  Balancing first (a permuted diagonal similarity, exact in binary) keeps the small entries of
-    states that mix modal coordinates and volts over many decades."""
+    The sum over the modes is an einsum: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
+    384 x 14 product on this class of machine, a thousand times the einsum."""
+    A, B = plant.blocks_A, plant.blocks_B
+    c1, c2 = plant.C[0, 0::2], plant.C[0, 1::2]
+    a11, a12, a21, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
+    b1, b2 = B[:, 0, 0], B[:, 1, 0]
+    d = float(plant.D[0, 0])
+    N = int(delay_samples)
 
-    def __init__(self, plant: DiscretePlant, ctrl: DiscreteController | None, delay_samples: int = 0):
-        A, B = plant.blocks_A, plant.blocks_B
-        self.c1, self.c2 = plant.C[0, 0::2], plant.C[0, 1::2]
-        self.a11, self.a12, self.a21, self.a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
-        self.b1, self.b2 = B[:, 0, 0], B[:, 1, 0]
-        self.d = float(plant.D[0, 0])
-        self.N = int(delay_samples)
-        self.n = 0
-        if ctrl is not None:
-            import scipy.linalg as sla
-
-            Ak, Bk, Ck, Dk = controller_matrices(ctrl)
-            self.Dk = float(Dk[0, 0])
-            self.n = Ak.shape[0]
-            if self.n:
-                Ab, Tb = sla.matrix_balance(Ak, permute=True)
-                T, U = sla.schur(Ab, output="complex")
-                self.T = T
-                self.b = U.conj().T @ np.linalg.solve(Tb, Bk[:, 0]).astype(complex)
-                self.c = (Ck[0] @ Tb).astype(complex) @ U
-
-    def plant(self, theta) -> np.ndarray:
+    def P(theta):
         z = np.exp(1j * np.asarray(theta, dtype=float))
         zc = z[:, None]
-        det = (zc - self.a11) * (zc - self.a22) - self.a12 * self.a21
-        num = self.c1 * ((zc - self.a22) * self.b1 + self.a12 * self.b2) + \
-            self.c2 * (self.a21 * self.b1 + (zc - self.a11) * self.b2)
-        P = np.einsum("ij->i", num / det) + self.d / z
-        return P * z ** (-self.N) if self.N else P
+        det = (zc - a11) * (zc - a22) - a12 * a21
+        num = c1 * ((zc - a22) * b1 + a12 * b2) + c2 * (a21 * b1 + (zc - a11) * b2)
+        out = np.einsum("ij->i", num / det) + d / z
+        return out * z ** (-N) if N else out
 
-    def controller(self, theta) -> np.ndarray:
+    return P
+
+
+def controller_fr(ctrl: DiscreteController):
+    """theta -> K(e^{j theta}) [V/V] of the controller's linear map y -> u (:func:`controller_matrices`).
+
+    Through its balanced complex Schur form Ak = U T U^H: K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back
+    substitution vectorised over the frequencies.  Backward stable like a solve per point (these controllers'
+    eigenvector matrices have condition numbers up to 1e10, so partial fractions are not), at n^2/2 array
+    operations; balancing first (a permuted diagonal similarity, exact in binary) keeps the small entries of
+    states that mix modal coordinates and volts over many decades."""
+    import scipy.linalg as sla
+
+    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
+    d = float(Dk[0, 0])
+    n = Ak.shape[0]
+    if n == 0:
+        return lambda theta: np.full(np.shape(theta), d, dtype=complex)
+    Ab, Tb = sla.matrix_balance(Ak, permute=True)
+    T, U = sla.schur(Ab, output="complex")
+    b = U.conj().T @ np.linalg.solve(Tb, Bk[:, 0]).astype(complex)
+    c = (Ck[0] @ Tb).astype(complex) @ U
+
+    def K(theta):
         z = np.exp(1j * np.asarray(theta, dtype=float))
-        out = np.full(z.shape, self.Dk, dtype=complex)
-        n = self.n
+        out = np.full(z.shape, d, dtype=complex)
         x = [None] * n
         for i in range(n - 1, -1, -1):
-            acc = np.full(z.shape, self.b[i], dtype=complex)
+            acc = np.full(z.shape, b[i], dtype=complex)
             for j in range(i + 1, n):
-                if self.T[i, j] != 0.0:
-                    acc += self.T[i, j] * x[j]
-            x[i] = acc / (z - self.T[i, i])
-            out += self.c[i] * x[i]
+                if T[i, j] != 0.0:
+                    acc += T[i, j] * x[j]
+            x[i] = acc / (z - T[i, i])
+            out += c[i] * x[i]
         return out
+
+    return K
+
+
+class _Response:
+    """The plant's and the controller's responses of one loop (:func:`plant_fr`, :func:`controller_fr`)."""
+
+    def __init__(self, plant: DiscretePlant, ctrl: DiscreteController | None, delay_samples: int = 0):
+        self.plant = plant_fr(plant, delay_samples)
+        if ctrl is not None:
+            self.controller = controller_fr(ctrl)
 
     def loop(self, theta) -> np.ndarray:
         return -self.controller(theta) * self.plant(theta)
@@ -301,24 +313,26 @@ def loop_response(plant: DiscretePlant, ctrl: DiscreteController, theta, delay_s
     return _Response(plant, ctrl, delay_samples).loop(np.atleast_1d(theta))
 
 
-def _grid(plant: DiscretePlant, ctrl: DiscreteController) -> np.ndarray:
-    """theta in (0, pi]: uniform, plus points over +-8 half-power bandwidths of every lightly damped pole of the
-    plant and the controller (a 0.1 %-damped mode's peak is 2e-3 of its frequency wide)."""
-    ts = plant.ts_s
-    # theta = 1e-9 stands for 0 Hz: a loop whose |S - T| grows towards DC (low-frequency gain against the
-    # static coupling) has its peak there, below the uniform grid's first point.
+def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
+    """theta in (0, pi] for the loops of ``plant`` with the controllers ``ctrls``: 0 Hz (as theta = 1e-9), a
+    uniform grid, and points over +-8 half-power bandwidths of every lightly damped pole of the plant and of the
+    controllers (a 0.1 %-damped mode's peak is 2e-3 of its frequency wide).  0 Hz is there because a loop whose
+    |S - T| grows towards DC (low-frequency gain against the static coupling) has its peak below the uniform
+    grid's first point."""
     pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
-    poles = list(plant.open_loop_poles()) + list(np.linalg.eigvals(controller_matrices(ctrl)[0]))
+    poles = list(plant.open_loop_poles())
+    for c in ctrls:
+        Ak = controller_matrices(c)[0]
+        if Ak.size:
+            poles += list(np.linalg.eigvals(Ak))
+    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
     for p in poles:
         r, th = abs(p), abs(np.angle(p))
-        if r == 0 or th <= 0 or r < 0.5:
+        if r < 0.5 or th <= 0.0:
             continue
-        bw = max(-math.log(r), 1e-7)                 # half-power half-width in theta ~ -ln r
-        pts.append(th + bw * np.linspace(-8.0, 8.0, _RESONANCE_POINTS))
+        pts.append(th + max(-math.log(r), 1e-7) * span)     # half-power half-width in theta ~ -ln r
     g = np.concatenate(pts)
-    g = g[(g > 0) & (g <= math.pi)]
-    del ts
-    return np.unique(g)
+    return np.unique(g[(g > 0.0) & (g <= math.pi)])
 
 
 @dataclass(frozen=True)
@@ -422,7 +436,7 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
     def L(t):
         return resp.loop(np.atleast_1d(t))
 
-    th = _grid(plant, ctrl)
+    th = grid(plant, [ctrl])
     Lg = L(th)
 
     # disk margin: alpha = 2 / max |S - T| = 2 / max |(1 - L) / (1 + L)|

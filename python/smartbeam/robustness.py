@@ -82,6 +82,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .discretise import OptionError
 from .case import Case, CaseError
 
 GATE_ALPHA = 0.3            # the disk-margin gate of codegen (issue 7): alpha >= 0.3
@@ -94,11 +95,12 @@ MAX_MC_ELEMENTS = 20_000    # the refined mesh: beyond this the FE solve, not th
 FILES = ("robustness.md", "robustness.json", "robustness.png")
 
 
-class RobustnessError(ValueError):
-    """A robustness option with a value that is not allowed (names the option)."""
+class RobustnessError(OptionError):
+    """A robustness option with a value that is not allowed (names the option): bad input to the CLI."""
 
     def __init__(self, option: str, value, allowed: str):
-        super().__init__(f"{option} {value}: {allowed}")
+        super().__init__(option, value, allowed)
+        self.args = (f"{option} {value}: {allowed}",)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -317,47 +319,16 @@ def _finite(v):
     return float(v) if v is not None and math.isfinite(v) else None
 
 
-# The margins of a beam.  smartbeam.margins.loop_margins (the gate's) takes 0.1-0.2 s per loop here: it
-# evaluates the plant afresh for every controller, refines each margin with about 140 small evaluations, and its
-# sums over modes and controller states are complex ``@`` products, which this machine's OpenBLAS runs a thousand
-# times slower than an einsum (15 ms against 0.01 ms for 384 x 14).  200 beams x 6 loops would take minutes.  So
-# a beam's six linear loops share one plant response on one grid (uniform plus every lightly damped pole's
-# neighbourhood, as margins does, plus theta -> 0), the sums are einsums, the controllers' responses come from
-# their balanced Schur forms, and peaks and crossings are refined by three rounds of 64-point local grids (2/63
-# of the bracket per round).  The definitions are margins' (module docstring there): L = -K P at the actuator
-# input, alpha = 2 / max |(1 - L)/(1 + L)|, the delay margin the phase lag to -1 over theta at each gain
-# crossover, the plant's feedthrough on the held input.  tests/test_robustness.py pins the responses to
-# margins.plant_response / controller_response (1e-10) and the margins to margins.loop_margins; they differ only
-# where |S - T| peaks at 0 Hz, below margins' first grid point (pi/6000 rad, 0.83 Hz at 10 kHz), where this
-# alpha is the smaller, true supremum.
-_GRID_POINTS = 6000         # as margins: uniform over (0, pi], plus each lightly damped pole's neighbourhood
-_RESONANCE_POINTS = 60      # over +-8 half-power bandwidths of each pole
+# The margins of a beam.  The definitions and the responses are smartbeam.margins' (plant_fr, controller_fr,
+# grid; module docstring there): L = -K P at the actuator input, alpha = 2 / max |(1 - L)/(1 + L)|, the delay
+# margin the phase lag to -1 over theta at each gain crossover, the plant's feedthrough on the held input.  What
+# differs is the bookkeeping for many loops on one plant: a beam's six linear loops share one plant response on
+# one grid (margins.loop_margins evaluates the plant afresh per loop), and peaks and crossings are refined by
+# three rounds of 64-point local grids (2/63 of the bracket per round) on all candidates at once.
+# tests/test_robustness.py pins these margins to margins.loop_margins.
 _REFINE_POINTS = 64
 _REFINE_ROUNDS = 3
 _REFINE_TOP = 6             # local maxima of |S - T| refined
-
-
-def _shared_grid(plant, ctrls) -> np.ndarray:
-    """theta = w T in (0, pi]: uniform plus points over +-8 half-power bandwidths of every lightly damped pole of
-    the plant and of every controller."""
-    from .margins import controller_matrices
-
-    # theta = 1e-9 stands for 0 Hz: a loop whose |S - T| grows towards DC (too much low-frequency gain) has its
-    # peak there, below the uniform grid's first point.
-    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
-    poles = list(plant.open_loop_poles())
-    for c in ctrls:
-        Ak = controller_matrices(c)[0]
-        if Ak.size:
-            poles += list(np.linalg.eigvals(Ak))
-    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
-    for p in poles:
-        r, th = abs(p), abs(np.angle(p))
-        if r < 0.5 or th <= 0.0:
-            continue
-        pts.append(th + max(-math.log(r), 1e-7) * span)
-    g = np.concatenate(pts)
-    return np.unique(g[(g > 0.0) & (g <= math.pi)])
 
 
 def _refine(fun, lo, hi, pick):
@@ -372,74 +343,14 @@ def _refine(fun, lo, hi, pick):
     return lo, hi
 
 
-def _plant_fr(plant):
-    """theta -> P(e^{j theta}), the plant from the controller's output to the sensor [V/V]: the same response as
-    smartbeam.margins.plant_response (per mode its 2x2 block in closed form, the feedthrough on the held input,
-    z^-1 D; no delay), with the sum over the modes as an einsum.  numpy's complex ``@`` runs through this
-    machine's OpenBLAS at about 15 ms for a 384 x 14 product, a thousand times the einsum's 0.01 ms, and it is
-    what made the loop evaluations slow (tests/test_robustness.py pins the two responses equal)."""
-    A, B = plant.blocks_A, plant.blocks_B
-    c1, c2 = plant.C[0, 0::2], plant.C[0, 1::2]
-    a11, a12, a21, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
-    b1, b2 = B[:, 0, 0], B[:, 1, 0]
-    d = float(plant.D[0, 0]) if getattr(plant, "D", None) is not None else 0.0
-
-    def P(theta):
-        z = np.exp(1j * np.asarray(theta, dtype=float))
-        zc = z[:, None]
-        det = (zc - a11) * (zc - a22) - a12 * a21
-        num = c1 * ((zc - a22) * b1 + a12 * b2) + c2 * (a21 * b1 + (zc - a11) * b2)
-        return np.einsum("ij->i", num / det) + d / z
-
-    return P
-
-
-def _controller_fr(ctrl):
-    """theta -> K(e^{j theta}) of the controller's linear map y -> u (margins.controller_matrices), through its
-    complex Schur form Ak = U T U^H: K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back substitution, vectorised over
-    the frequencies.  Backward stable like a linear solve per point (these controllers' eigenvector matrices have
-    condition numbers up to 1e10, so partial fractions are not), at the cost of n^2/2 array operations."""
-    import scipy.linalg as sla
-
-    from .margins import controller_matrices
-
-    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
-    d = float(Dk[0, 0])
-    n = Ak.shape[0]
-    if n == 0:
-        return lambda t: np.full(np.shape(t), d, dtype=complex)
-    # Balance first (a permuted diagonal similarity, exact in binary): the states mix modal coordinates,
-    # velocities and volts over many decades, and a unitary Schur reduction of the unbalanced matrix loses the
-    # small entries (1e-4 relative error in K without it, 1e-11 with it, against a 40-digit solve).
-    Ab, Tb = sla.matrix_balance(Ak, permute=True)
-    T, U = sla.schur(Ab, output="complex")
-    b = U.conj().T @ np.linalg.solve(Tb, Bk[:, 0]).astype(complex)
-    c = (Ck[0] @ Tb).astype(complex) @ U
-
-    def K(theta):
-        z = np.exp(1j * np.asarray(theta, dtype=float))
-        x = [None] * n
-        out = np.full(z.shape, d, dtype=complex)
-        for i in range(n - 1, -1, -1):
-            acc = np.full(z.shape, b[i], dtype=complex)
-            for j in range(i + 1, n):
-                if T[i, j] != 0.0:
-                    acc += T[i, j] * x[j]
-            x[i] = acc / (z - T[i, i])
-            out += c[i] * x[i]
-        return out
-
-    return K
-
-
 def loop_margins(plant, controllers: dict) -> dict:
     """id -> {stable, max_radius, disk_alpha, disk_freq_hz, delay_margin_samples} of every *linear* controller
     around ``plant`` (the plant's response computed once; see the comment above)."""
-    from .margins import closed_loop
+    from .margins import closed_loop, controller_fr, grid, plant_fr
 
     ctrls = dict(controllers)
-    theta = _shared_grid(plant, ctrls.values())
-    Pf = _plant_fr(plant)
+    theta = grid(plant, ctrls.values())
+    Pf = plant_fr(plant)
     P = Pf(theta)
     hz = plant.rate_hz / (2.0 * math.pi)
     out = {}
@@ -450,7 +361,7 @@ def loop_margins(plant, controllers: dict) -> dict:
                         "delay_margin_samples": 0.0}
             continue
 
-        K = _controller_fr(ctrl)
+        K = controller_fr(ctrl)
 
         def L(t, K=K):
             return -K(t) * Pf(t)
