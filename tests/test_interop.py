@@ -22,7 +22,8 @@ import pytest
 import smartbeam
 from smartbeam import interop
 from smartbeam.discrete_loop import run_loop, run_scenario
-from smartbeam.discretise import CONTROLLER_IDS, LAW_LINEAR, closed_loop
+from smartbeam.discretise import CONTROLLER_IDS, LAW_LINEAR
+from smartbeam.margins import closed_loop
 from smartbeam.metrics import settling_time
 from smartbeam.noise import held_force
 
@@ -83,7 +84,7 @@ def test_every_controller_closes_the_loop_as_the_firmware_reference(dset, cid):
 
 @pytest.mark.parametrize("cid", [i for i in CONTROLLER_IDS if not i.startswith("cavf")])
 def test_lti_controllers_give_the_package_poles_and_verdicts(dset, cid):
-    """The LTI controller closed with each plant: the poles of discretise.closed_loop, hence the same stability
+    """The LTI controller closed with each plant: the poles of margins.closed_loop, hence the same stability
     verdicts as the checks that codegen enforces (CGVF and LQG-y unstable with the truth plant)."""
     c = dset.controllers[cid]
     for plant, chk in zip((dset.design, dset.truth), dset.checks[cid]):

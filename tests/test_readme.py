@@ -55,7 +55,8 @@ def _readme_row(command: str) -> str:
 
 
 @pytest.mark.parametrize("argv, row", [([], "smartbeam` (= `smartbeam study`)"), (["modes"], "smartbeam modes"),
-                                       (["codegen"], "smartbeam codegen")])
+                                       (["codegen"], "smartbeam codegen"),
+                                       (["robustness"], "smartbeam robustness")])
 def test_readme_command_table_matches_help(argv, row):
     want = _help_options(argv)
     got = set(re.findall(r"(--[a-z][a-z0-9-]*)", _readme_row(row)))

@@ -29,7 +29,7 @@ What is timed, ns per step
   z = P zc + Q u + S y; x = Ad x + Bu u + BF F), in double and float32; and the closed loop as one 36 x 36 LTI
   matvec ([x; z] <- A [x; z] + B F, unsaturated).
 * python-control forced_response on that same discrete LTI closed loop (control.ss(A, B, C, 0, dt);
-  smartbeam.discretise.closed_loop builds A, B, C), --py-steps steps.  LQG-x does not saturate in this record,
+  smartbeam.margins.closed_loop builds A, B, C), --py-steps steps.  LQG-x does not saturate in this record,
   so the LTI loops compute the same numbers as the firmware's: the agreement is checked and written too.
 
 BLAS is pinned to one thread with threadpoolctl for every Python timing (numpy's small matvecs would not gain
@@ -166,7 +166,7 @@ def main(argv=None) -> int:
     from smartbeam import _firmware as fw
     from smartbeam.discrete_loop import run_loop
     from smartbeam.noise import held_force
-    from smartbeam.discretise import closed_loop
+    from smartbeam.margins import closed_loop
 
     build_dir = Path(args.build_dir)
     exe = build_dir / "firmware" / "smartbeam-bench-loop"

@@ -79,26 +79,32 @@ def plant_to_control(plant):
     -------
     control.StateSpace
         ``dt`` = the sample period [s]; inputs ``phi_a`` [V], ``F`` [N] (held over the sample); outputs
-        ``phi_s`` [V], ``w_tip`` [m]; states interleaved ``eta1, deta1, eta2, ...``.  The sample is
-        y_k = C x_k + D u_k, x_{k+1} = Ad x_k + Bd u_k (D is the plant's feedthrough, zero for this model).
+        ``phi_s`` [V], ``w_tip`` [m]; states interleaved ``eta1, deta1, eta2, ...``, then, when the plant carries
+        the static correction D, the inputs held over the previous interval ``phi_a_prev``, ``F_prev``: the
+        sample is y_k = C x_k + D w_{k-1} (smartbeam.discretise's sampling order; the system is
+        :func:`smartbeam.margins.plant_matrices`, strictly proper).
     """
+    from .margins import plant_matrices
+
     control = _control()
-    return control.ss(plant.Ad, plant.Bd, plant.C, plant.D, dt=plant.ts_s, inputs=[ACTUATOR, FORCE],
-                      outputs=[SENSOR, TIP], states=modal_state_names(plant.n_modes, interleaved=True),
-                      name=f"{plant.name}_plant")
+    A, B, C = plant_matrices(plant)
+    states = modal_state_names(plant.n_modes, interleaved=True)
+    if A.shape[0] > plant.nx:
+        states += ["phi_a_prev", "F_prev"]
+    return control.ss(A, B, C, np.zeros((2, 2)), dt=plant.ts_s, inputs=[ACTUATOR, FORCE],
+                      outputs=[SENSOR, TIP], states=states, name=f"{plant.name}_plant")
 
 
 def controller_lti_matrices(ctrl):
-    """(A, B, C, D) of a discrete controller with the linear law, no saturation and the law always on.
-
-    From the contract's step (zc = F z + G y, u = H zc + J y, z+ = P zc + Q u + S y)::
+    """(A, B, C, D) of a discrete controller with the linear law, no saturation and the law always on
+    (:func:`smartbeam.margins.controller_matrices`, from the contract's step zc = F z + G y, u = H zc + J y,
+    z+ = P zc + Q u + S y)::
 
         A = P F + Q H F,   B = P G + S + Q (H G + J),   C = H F,   D = H G + J
     """
-    F, G, H, J = ctrl.F, ctrl.G[:, None], ctrl.H[None, :], ctrl.J.reshape(1, 1)
-    P, Q, S = ctrl.P, ctrl.Q[:, None], ctrl.S[:, None]
-    D = H @ G + J
-    return P @ F + Q @ H @ F, P @ G + S + Q @ D, H @ F, D
+    from .margins import controller_matrices
+
+    return controller_matrices(ctrl)
 
 
 def controller_to_control(ctrl, nonlinear: bool | None = None):
@@ -213,8 +219,8 @@ def closed_loop(plant, ctrl, nonlinear: bool | None = None):
     -------
     control.InterconnectedSystem or control.StateSpace
         Input ``F`` [N] (tip force); outputs ``w_tip`` [m], ``phi_a`` [V] (applied), ``phi_s`` [V]; states the
-        plant's then the controller's.  The loop of the contract: y_k = C x_k, u_k from y_k, x_{k+1} =
-        Ad x_k + Bd [u_k, F_k].
+        plant's (with the held inputs when it carries the static correction) then the controller's.  The loop
+        of the contract: y_k = C x_k + D w_{k-1}, u_k from y_k, x_{k+1} = Ad x_k + Bd [u_k, F_k].
     """
     control = _control()
     if abs(plant.rate_hz - ctrl.rate_hz) > 1e-9 * plant.rate_hz:
