@@ -23,7 +23,7 @@
  *   cgvf_initial with the truth plant: stable (closed loop, unsaturated; max pole radius 0.999566)
  *   Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= 0.3, delay margin >= 2
  *   samples, stable for residual damping 0.001 to 0.02): PASSED.
- *     cgvf_initial: disk alpha 0.458 (0.627...1.594, +-25.8 deg) at 0.4 Hz, gain interval 0.000...1.59, delay
+ *     cgvf_initial: disk alpha 0.458 (0.627...1.594, +-25.8 deg) at 0.0 Hz, gain interval 0.000...1.59, delay
  *     margin 10.33 samples at 374.5 Hz, stable for residual damping 0.001...0.02: yes
  *   For comparison, the continuous design with the continuous truth plant: UNSTABLE, largest real part of its
  *   poles +895.1 1/s.

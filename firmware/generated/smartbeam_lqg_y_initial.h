@@ -21,7 +21,7 @@
  *   lqg_y_initial with the truth plant: stable (closed loop, unsaturated; max pole radius 0.999444)
  *   Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= 0.3, delay margin >= 2
  *   samples, stable for residual damping 0.001 to 0.02): PASSED.
- *     lqg_y_initial: disk alpha 0.306 (0.734...1.362, +-17.4 deg) at 0.8 Hz, gain interval 0.000...1.36, delay
+ *     lqg_y_initial: disk alpha 0.306 (0.734...1.362, +-17.4 deg) at 0.0 Hz, gain interval 0.000...1.36, delay
  *     margin 11.30 samples at 373.8 Hz, stable for residual damping 0.001...0.02: yes
  *   For comparison, the continuous design with the continuous truth plant: UNSTABLE, largest real part of its
  *   poles +192.8 1/s.

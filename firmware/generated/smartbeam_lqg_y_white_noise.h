@@ -21,7 +21,7 @@
  *   lqg_y_white_noise with the truth plant: stable (closed loop, unsaturated; max pole radius 0.999388)
  *   Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= 0.3, delay margin >= 2
  *   samples, stable for residual damping 0.001 to 0.02): PASSED.
- *     lqg_y_white_noise: disk alpha 0.304 (0.736...1.359, +-17.3 deg) at 0.8 Hz, gain interval 0.000...1.36,
+ *     lqg_y_white_noise: disk alpha 0.304 (0.736...1.358, +-17.3 deg) at 0.0 Hz, gain interval 0.000...1.36,
  *     delay margin 18.24 samples at 197.6 Hz, stable for residual damping 0.001...0.02: yes
  *   For comparison, the continuous design with the continuous truth plant: UNSTABLE, largest real part of its
  *   poles +230.5 1/s.
