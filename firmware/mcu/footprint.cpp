@@ -20,7 +20,9 @@ int main() {
 #include "smartbeam/controller.hpp"
 #include FP_HEADER
 
-SMARTBEAM_CONTROLLER_DATA(FpTag, FP_P, FP_p);
+// One level of indirection so that FP_P and FP_p are expanded before the traits macro pastes them.
+#define FP_CONTROLLER_DATA(Tag, P, p) SMARTBEAM_CONTROLLER_DATA(Tag, P, p)
+FP_CONTROLLER_DATA(FpTag, FP_P, FP_p);
 using Ctrl = smartbeam::ControllerFor<FpTag, FP_SCALAR>;
 
 // The controller in .bss-backed static storage, constructed at start-up (as an application would keep it);

@@ -13,8 +13,8 @@
 //  3. "S <id> <ctrl ticks sum> <max> <min> <loop ticks sum> <max> <stack bytes> <replay mismatches> <steps>".
 // First "C <ticks> <instructions>": SysTick against a loop of known length (the calibration), and
 // "O <ticks sum> <calls>": the cost of timing an empty call (subtracted by the analysis).
-// With "profile" on the command line only PIL_PROFILE_STEPS steps per controller run and nothing is printed
-// but the "P" lines (the instruction trace of tools/mcu_pil.py counts them exactly).
+// With "profile [N]" on the command line only N (PIL_PROFILE_STEPS) steps per controller run and nothing is
+// printed but the "P" lines (the instruction trace of tools/mcu_pil.py counts them exactly).
 //
 // Scalar is PIL_SCALAR (float: the product; double: soft-float contrast). No heap, no exceptions, no stdio on
 // the target: the output is formatted by hand into a static buffer.
@@ -240,7 +240,17 @@ int main(int argc, char** argv) {
 #endif
   char cmd[256] = {0};
   const bool profile = bsp_cmdline(cmd, sizeof cmd) == 0 && has_word(cmd, "profile");
-  const int n = profile ? PIL_PROFILE_STEPS : kSteps;
+  int n = kSteps;
+  if (profile) {  // "profile [N]": N steps per controller (default PIL_PROFILE_STEPS), at most kSteps
+    n = PIL_PROFILE_STEPS;
+    const char* p = strstr(cmd, "profile") + 7;
+    while (*p == ' ') ++p;
+    if (*p >= '0' && *p <= '9') {
+      n = 0;
+      while (*p >= '0' && *p <= '9' && n <= kSteps) n = 10 * n + (*p++ - '0');
+    }
+    if (n < 1 || n > kSteps) n = kSteps;
+  }
 
   put(sizeof(Scalar) == 4 ? "# smartbeam PIL float\n" : "# smartbeam PIL double\n");
   // Calibration: SysTick ticks for a loop of 2 * 100000 + 1 instructions, and the cost of timing a call.

@@ -53,4 +53,12 @@ if(SMARTBEAM_HAVE_GENERATED)
     COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:smartbeam-loop> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli
             -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
   set_tests_properties(test_smartbeam_loop_cli PROPERTIES TIMEOUT 60)
+
+  # Processor-in-the-loop on a Cortex-M4F in QEMU (tools/mcu-pil.sh): every recorded sample bit-identical with
+  # the host build, the footprint and instruction targets of issue 8, no allocator, no soft double in a float
+  # step. Skipped (exit 77) only when the cross toolchain or QEMU is not installed.
+  add_test(NAME test_mcu_pil
+    COMMAND bash ${PROJECT_SOURCE_DIR}/tools/mcu-pil.sh --check --skip-if-no-toolchain
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(test_mcu_pil PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
 endif()

@@ -171,7 +171,7 @@ class Controller {
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(static_cast<Scalar>(spec.amplitude_v)),
         u_max_(static_cast<Scalar>(spec.u_max_v)),
-        y_max_(static_cast<Scalar>(spec.y_max_v)),
+        y_max_(finite_range(static_cast<Scalar>(spec.y_max_v))),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
         rate_hz_(spec.rate_hz),
@@ -226,7 +226,7 @@ class Controller {
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(spec.amplitude_v),
         u_max_(spec.u_max_v),
-        y_max_(spec.y_max_v),
+        y_max_(finite_range(spec.y_max_v)),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
         rate_hz_(spec.rate_hz),
@@ -248,8 +248,10 @@ class Controller {
   // line; see GENERATED_HEADERS.md.
   SMARTBEAM_HOT Scalar step(Scalar y) noexcept {
     if (fault_ != Fault::none) return Scalar(0);  // latched safe state until reset()
-    if (!std::isfinite(y)) return trip(Fault::non_finite_input);
-    if (std::abs(y) > y_max_) return trip(Fault::input_out_of_range);
+    // One compare on the normal path: abs(y) <= Y_MAX is false for a NaN and, Y_MAX being finite (clamped at
+    // construction), for an infinity; only then is it told which fault it is (the contract's order: 1 before 2).
+    if (!(std::abs(y) <= y_max_))
+      return trip(std::isfinite(y) ? Fault::input_out_of_range : Fault::non_finite_input);
     // The first accepted sample after a reset starts the state: a sensor filter at rest on it (no derivative
     // kick when switched on under a static deflection), an estimator at zero (Z0 = 0).
     if (k_ == 0) z_ = c_.Z0 * y;
@@ -345,6 +347,10 @@ class Controller {
   const StateVector& Z0() const noexcept { return c_.Z0; }
 
  private:
+  // A sensor range of +inf means "every finite sample": the largest finite Scalar, so that the step's single
+  // range compare still rejects an infinite sample (a NaN range stays NaN: every sample is out of range).
+  static Scalar finite_range(Scalar y_max) noexcept { return std::min(y_max, std::numeric_limits<Scalar>::max()); }
+
   Scalar trip(Fault f) noexcept {
     fault_ = f;
     return Scalar(0);
