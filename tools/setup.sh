@@ -15,10 +15,19 @@ if command -v python3 >/dev/null 2>&1; then
 else
   need_apt+=(python3 python3-dev python3-pip)
 fi
-if [ ${#need_apt[@]} -gt 0 ]; then
-  echo "smartbeam setup: apt-get install ${need_apt[*]}"
+# The Cortex-M4F cross toolchain and its emulator (tools/mcu-pil.sh, ctest test_mcu_pil), without QEMU's
+# recommended GUI and firmware packages (--no-install-recommends: a third of the install time).
+need_mcu=()
+for p in gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || need_mcu+=("$p")
+done
+if [ ${#need_apt[@]} -gt 0 ] || [ ${#need_mcu[@]} -gt 0 ]; then
+  echo "smartbeam setup: apt-get install ${need_apt[*]} ${need_mcu[*]}"
   apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"
+  if [ ${#need_apt[@]} -gt 0 ]; then DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"; fi
+  if [ ${#need_mcu[@]} -gt 0 ]; then
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need_mcu[@]}"
+  fi
 fi
 
 pip_flags=(--quiet --disable-pip-version-check)
