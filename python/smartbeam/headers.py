@@ -33,7 +33,7 @@ class HeaderMeta:
     input_hash: str
     command: str
     inputs: tuple = ()          # lines describing the inputs (case, options)
-    allow_spillover: bool = False
+    override_gate: bool = False  # written with --override-gate (a loop below the margin gate)
 
 
 def c_double(x) -> str:
@@ -109,6 +109,15 @@ def _define(name: str, value: str, comment: str = "") -> str:
     return f"#define {name} {value}{c}\n"
 
 
+def input_id(input_hash: str) -> str:
+    """The input hash as a C integer literal the preprocessor can compare (strings it cannot): its first 60 bits,
+    which fit the preprocessor's intmax_t on every compiler."""
+    hexdigits = input_hash.split(":", 1)[-1]
+    if len(hexdigits) < 15 or any(c not in "0123456789abcdef" for c in hexdigits[:15]):
+        raise ValueError(f"input hash {input_hash!r} is not a sha256 hex digest")
+    return f"0x{hexdigits[:15]}LL"
+
+
 def _long(v: int) -> str:
     v = int(v)
     return f"({v}L)" if v < 0 else f"{v}L"
@@ -121,7 +130,18 @@ def _check_lines(checks) -> list:
     return out
 
 
-def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), plant_notes=()) -> str:
+def _gate_lines(gate) -> list:
+    """The margin gate's verdict (smartbeam.margins.GateResult) for the banner."""
+    sp = gate.spec
+    out = [f"Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= {sp.min_disk_alpha:g}, "
+           f"delay margin >= {sp.min_delay_samples:g} samples, stable for residual damping {min(sp.damping):g} to "
+           f"{max(sp.damping):g}): {'PASSED' if gate.passed else 'FAILED'}.",
+           "  " + gate.summary()]
+    out += [f"  FAILS: {f}" for f in gate.failures]
+    return out
+
+
+def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), plant_notes=(), gate=None) -> str:
     """The text of ``smartbeam_<id>.h``."""
     fname = f"smartbeam_{ctrl.id}.h"
     P = "SB_" + ctrl.id.upper()
@@ -139,8 +159,11 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     if checks:
         body.append(f"Stability checks at {ctrl.rate_hz:g} Hz:")
         body += _check_lines(checks)
-        if any(not c.stable for c in checks):
-            body.append("  Generated with --allow-spillover: this loop is NOT stable with the truth plant.")
+        if gate is not None:
+            body += ["  " + ln for ln in _gate_lines(gate)]
+            if not gate.passed:
+                body.append("  Generated with --override-gate: this loop does NOT meet the margin gate on the truth "
+                            "plant. Do not run it on a real beam.")
         body += [f"  {ln}" for ln in plant_notes]
         body.append("")
     body += ["Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output, "
@@ -151,6 +174,7 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n", _UNUSED_DEF, "\n",
            _define(f"{P}_GENERATOR_VERSION", c_string(meta.version)),
            _define(f"{P}_INPUT_HASH", c_string(meta.input_hash)),
+           _define(f"{P}_INPUT_ID", input_id(meta.input_hash), "the input hash's first 60 bits (set check)"),
            _define(f"{P}_NZ", str(nz), "controller states"),
            _define(f"{P}_RATE_HZ", c_double(ctrl.rate_hz), "sample rate [Hz]"),
            _define(f"{P}_TS_S", c_double(1.0 / ctrl.rate_hz), "sample period [s]"),
@@ -274,20 +298,26 @@ def parse_float_arrays(text: str) -> dict:
 
 
 def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: float, noise_std_n: float,
-                 noise_hold_steps: int, notes=()) -> str:
-    """The text of ``smartbeam_plant.h`` (the discrete truth plant)."""
+                 noise_hold_steps: int, notes=(), *, initial_force_n: float) -> str:
+    """The text of ``smartbeam_plant.h`` (the discrete truth plant).  ``initial_force_n`` [N]: the tip force
+    that held the beam in the initial field, released at t = 0 (the held input the first sample sees)."""
     fname = "smartbeam_plant.h"
     P, p = "SB_PLANT", "sb_plant"
     n = plant.n_modes
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (plant.nx,):
         raise ValueError(f"x0 has shape {x0.shape}, expected ({plant.nx},)")
+    if np.shape(plant.D) != (2, 2):
+        raise ValueError(f"D has shape {np.shape(plant.D)}, expected (2, 2)")
     body = [f"The discrete truth plant: every FE mode below the cut-off ({n} modes), exact zero-order hold at "
             f"{plant.rate_hz:g} Hz; the design modes are the controllers' model modes bit for bit.",
             "State x interleaved per mode [eta_1, eta_1', eta_2, eta_2', ...] (mass-normalised modal coordinates "
             "[m sqrt(kg)] and their rates); inputs [phi_a [V], F [N] at the free tip]; outputs [sensor voltage "
             "[V], tip displacement [m]].",
-            "Loop (contract): y_k = C x_k; u_k = controller.step(y_k[0]); x_{k+1} = Ad x_k + Bd [u_k, F_k].", ""]
+            "Loop (contract): y_k = C x_k + D w_{k-1} with w_{k-1} = [u_{k-1}, F_{k-1}] the input held over the "
+            "previous interval (the sensor is sampled before u_k is computed); u_k = controller.step(y_k[0]); "
+            "x_{k+1} = Ad x_k + Bd [u_k, F_k]. Initial field: w_{-1} = [0, INITIAL_FORCE_N] (the holding force, "
+            "released at t = 0); from rest: w_{-1} = 0.", ""]
     body += list(notes)
     body += ["", "Modes:"]
     for i in range(n):
@@ -297,6 +327,7 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n", _UNUSED_DEF, "\n",
            _define(f"{P}_GENERATOR_VERSION", c_string(meta.version)),
            _define(f"{P}_INPUT_HASH", c_string(meta.input_hash)),
+           _define(f"{P}_INPUT_ID", input_id(meta.input_hash), "the input hash's first 60 bits (set check)"),
            _define(f"{P}_N_MODES", str(n), "modes"),
            _define(f"{P}_NX", str(plant.nx), "states, 2 per mode"),
            _define(f"{P}_RATE_HZ", c_double(plant.rate_hz), "sample rate [Hz]"),
@@ -304,12 +335,15 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
            _define(f"{P}_NOISE_STD_N", c_double(noise_std_n), "std of the white-noise tip force [N]"),
            _define(f"{P}_NOISE_HOLD_STEPS", str(int(noise_hold_steps)), "each noise sample held this many steps"),
            _define(f"{P}_INITIAL_TIP_M", c_double(initial_tip_m), "tip displacement of the initial field [m]"),
+           _define(f"{P}_INITIAL_FORCE_N", c_double(initial_force_n),
+                   "tip force that held the initial field, released at t = 0 [N]"),
            "\n"]
     arrays = (("Ad", f"{P}_N_MODES * 4", plant.blocks_A, f"per mode its 2x2 block of Ad, row-major, shape ({n}, 2, 2) [1, s, 1/s, 1]"),
               ("Bd", f"{P}_N_MODES * 4", plant.blocks_B,
                f"per mode 2x2 of Bd, rows (eta_i, eta_i'), columns (phi_a [V], F [N]), shape ({n}, 2, 2)"),
               ("C", f"2 * {P}_NX", plant.C, f"C, shape (2, {plant.nx}), row-major: sensor [V], tip [m]"),
-              ("D", "2 * 2", plant.D, "D, shape (2, 2): zero for this model (not applied in the loop)"),
+              ("D", "2 * 2", plant.D, "feedthrough D, shape (2, 2), rows sensor [V], tip [m], columns phi_a [V], F [N]: "
+               "acts on the input held over the previous interval, y_k = C x_k + D w_{k-1}"),
               ("x0_initial", f"{P}_NX", x0, f"state of the initial-field scenario, shape ({plant.nx},), interleaved"),
               ("freq_hz", f"{P}_N_MODES", plant.freq_hz, f"natural frequencies [Hz], shape ({n},) (information)"),
               ("zeta", f"{P}_N_MODES", plant.zeta, f"modal damping ratios [1], shape ({n},) (information)"))
@@ -320,16 +354,38 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
     return "".join(txt)
 
 
+def member_prefix(fname: str) -> str:
+    """The upper-case macro prefix of a generated member header: smartbeam_plant.h -> SB_PLANT."""
+    return "SB_" + fname[len("smartbeam_"):-len(".h")].upper()
+
+
 def umbrella_header(files, meta: HeaderMeta) -> str:
-    """``smartbeam_generated.h``: includes every generated header of this generation."""
+    """``smartbeam_generated.h``, the set header: includes every header of this generation and pins each one's
+    input hash, so that a header of another generation in the set is a compile-time #error, in C and C++."""
     fname = "smartbeam_generated.h"
-    body = ["Includes every header of this generation:"] + [f"  {f}" for f in files]
+    body = ["The set header: one generation. Includes every header of this generation and checks at compile time "
+            "that each carries this generation's input hash (a header of another case or other options is an "
+            "#error). Include this header, not the members one by one:"] + [f"  {f}" for f in files]
+    gid = input_id(meta.input_hash)
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n",
            _define("SB_GENERATED_GENERATOR_VERSION", c_string(meta.version)),
-           _define("SB_GENERATED_INPUT_HASH", c_string(meta.input_hash)), "\n"]
+           _define("SB_GENERATED_INPUT_HASH", c_string(meta.input_hash)),
+           _define("SB_GENERATED_INPUT_ID", gid, "the input hash's first 60 bits"),
+           _define("SB_GENERATED_MEMBERS", str(len(files)), "headers in this set"), "\n"]
     txt += [f'#include "{f}"\n' for f in files]
+    txt.append("\n/* Every member must be of this generation. */\n")
+    for f in files:
+        P = member_prefix(f)
+        txt.append(f"#if !defined({P}_INPUT_ID) || {P}_INPUT_ID != SB_GENERATED_INPUT_ID\n"
+                   f'#error "{f} is not of this generation (its input hash differs from smartbeam_generated.h\'s): '
+                   f'regenerate the whole set"\n#endif\n')
     txt.append(f"\n#endif /* {_guard(fname)} */\n")
     return "".join(txt)
+
+
+def set_members(text: str) -> list:
+    """The member file names a set header (smartbeam_generated.h) includes."""
+    return re.findall(r'^#include "(smartbeam_[a-z0-9_]+\.h)"$', text, re.M)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -346,6 +402,8 @@ def _value(s: str):
         return s[1:-1]
     if s.startswith("(") and s.endswith(")"):
         s = s[1:-1]
+    if re.fullmatch(r"0x[0-9a-f]+LL", s):
+        return int(s[2:-2], 16)
     if s.endswith("L"):
         return int(s[:-1])
     if re.fullmatch(r"-?\d+", s):
@@ -378,7 +436,8 @@ def controller_from_header(text: str, cid: str, name: str, scenario: str) -> Dis
 
 
 def plant_from_header(text: str) -> DiscretePlant:
-    """The truth plant smartbeam_plant.h carries (mode kinds and design indices are not in the header)."""
+    """The truth plant smartbeam_plant.h carries, with its feedthrough D (mode kinds and design indices are not
+    in the header; the scenarios' data: :func:`plant_scenarios_from_header`)."""
     h = parse_header(text)
     m, a = h["macros"], h["arrays"]
     n = m["SB_PLANT_N_MODES"]
@@ -387,6 +446,26 @@ def plant_from_header(text: str) -> DiscretePlant:
                          blocks_B=a["sb_plant_Bd"].reshape(n, 2, 2), C=a["sb_plant_C"].reshape(2, 2 * n),
                          D=a["sb_plant_D"].reshape(2, 2), freq_hz=f, zeta=a["sb_plant_zeta"], kinds=("?",) * n,
                          design_index=-np.ones(n, dtype=int), omega=2 * np.pi * f)
+
+
+@dataclass(frozen=True)
+class PlantScenarios:
+    """The scenario data of smartbeam_plant.h: the initial field (state, tip, the held tip force the first
+    sample sees through D) and the white noise."""
+
+    x0_initial: np.ndarray
+    initial_tip_m: float
+    initial_force_n: float
+    noise_std_n: float
+    noise_hold_steps: int
+
+
+def plant_scenarios_from_header(text: str) -> PlantScenarios:
+    h = parse_header(text)
+    m, a = h["macros"], h["arrays"]
+    return PlantScenarios(x0_initial=a["sb_plant_x0_initial"], initial_tip_m=m["SB_PLANT_INITIAL_TIP_M"],
+                          initial_force_n=m["SB_PLANT_INITIAL_FORCE_N"], noise_std_n=m["SB_PLANT_NOISE_STD_N"],
+                          noise_hold_steps=m["SB_PLANT_NOISE_HOLD_STEPS"])
 
 
 def size_of(expr: str, macros: dict) -> int:
