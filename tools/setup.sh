@@ -23,6 +23,11 @@ apt_packages=(
   "python3-dev|python3 -c 'import os, sysconfig, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()[\"include\"], \"Python.h\")))'"
   # Debian's python3 makes virtual environments only with python3-venv (ensurepip).
   "python3-venv|python3 -c 'import ensurepip, venv'"
+  # The Cortex-M4F cross toolchain and its emulator (tools/mcu-pil.sh, ctest test_mcu_pil).
+  "gcc-arm-none-eabi|command -v arm-none-eabi-g++"
+  "libnewlib-arm-none-eabi|test -f /usr/lib/arm-none-eabi/newlib/thumb/v7e-m+fp/hard/libc_nano.a"
+  "libstdc++-arm-none-eabi-newlib|test -f /usr/lib/arm-none-eabi/newlib/thumb/v7e-m+fp/hard/libstdc++_nano.a"
+  "qemu-system-arm|command -v qemu-system-arm"
 )
 need_apt=()
 for entry in "${apt_packages[@]}"; do
@@ -31,7 +36,9 @@ done
 if [ ${#need_apt[@]} -gt 0 ]; then
   echo "smartbeam setup: apt-get install ${need_apt[*]}"
   apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"
+  # --no-install-recommends: nothing here needs its recommendations; QEMU's alone are some 150 packages (GUI,
+  # GStreamer, Mesa).
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need_apt[@]}"
 fi
 
 # What the system interpreter has installed (as pip list shows it; importlib works without pip too).
