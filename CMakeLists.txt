@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.21)  # PROJECT_IS_TOP_LEVEL
-project(smartbeam VERSION 0.2.0 LANGUAGES C CXX)
+project(smartbeam VERSION 0.3.0 LANGUAGES C CXX)
 
 # One build for four consumers: the firmware library and native executable, the C++ tests (ctest), the
 # pybind11 module that scikit-build-core packs into the wheel, and other CMake projects (find_package(smartbeam)
@@ -36,13 +36,13 @@ if(NOT SKBUILD)
     # The committed headers of the built-in case come from the generator, never from an editor:
     #   cmake --build <build> --target smartbeam_headers
     add_custom_target(smartbeam_headers
-      COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --allow-spillover
+      COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py
       WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
       COMMENT "smartbeam codegen -> firmware/generated/"
       VERBATIM)
     if(SMARTBEAM_BUILD_TESTS)
       add_test(NAME generated_headers_up_to_date
-               COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --check --allow-spillover
+               COMMAND ${Python3_EXECUTABLE} tools/gen_headers.py --check
                WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
     endif()
   endif()

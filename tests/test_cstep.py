@@ -54,7 +54,7 @@ int main(int argc, char **argv) {
 
 @pytest.fixture(scope="module")
 def gen():
-    return codegen.generate(None, Options(), allow_spillover=True, c_step=True)
+    return codegen.generate(None, Options(), override_gate=True, c_step=True)
 
 
 @pytest.fixture(scope="module")
@@ -130,13 +130,13 @@ def test_c_step_in_float_follows_the_firmware_in_float(built, cid):
 
 
 def test_step_headers_are_deterministic_and_carry_their_origin(gen):
-    again = codegen.generate(None, Options(), allow_spillover=True, c_step=True)
+    again = codegen.generate(None, Options(), override_gate=True, c_step=True)
     for cid in CONTROLLER_IDS:
         text = gen.files[step_file(cid)]
         assert text == again.files[step_file(cid)]
         assert gen.meta.input_hash in text and f"smartbeam {gen.meta.version}" in text and "--c-step" in text
         assert "Eigen" not in text.replace("no Eigen", "") and "#include <math.h>" in text
-    plain = codegen.generate(None, Options(), allow_spillover=True, ids="lqg_x_initial")
+    plain = codegen.generate(None, Options(), override_gate=True, ids="lqg_x_initial")
     assert not any(f.endswith("_step.h") for f in plain.files)
 
 

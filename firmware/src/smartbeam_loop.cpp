@@ -2,17 +2,23 @@
 //
 //   smartbeam-loop --controller LQG-x|LQG-y|CGVF|CAVF|open --scenario initial|white-noise
 //                  [--seed N] [--duration S] [--out FILE.csv] [--scalar double|float]
+//                  [--delay-samples N] [--adc-bits B [--adc-range V]] [--dac-bits B [--dac-range V]]
 //
 // Picks the generated header for (controller, scenario), runs the contract's loop (GENERATED_HEADERS.md) on the
-// block-diagonal truth plant, and prints a one-line JSON summary. initial: from sb_plant_x0_initial, no force;
-// white-noise: from rest, tip force NOISE_STD_N * g_{floor(k / HOLD)} for the seed. With --out, writes the
+// block-diagonal truth plant, and prints a one-line JSON summary. initial: from sb_plant_x0_initial, no force
+// (the first sample sees the released holding force INITIAL_FORCE_N through D); white-noise: from rest, tip force
+// NOISE_STD_N * g_{floor(k / HOLD)} for the seed. The rig's effects (rig.hpp, all off by default): a computation
+// delay of N samples, an ADC on the sensor and a DAC on the actuator (bits; range default Y_MAX / U_MAX). With --out, writes the
 // record as CSV (t_s,tip_m,sensor_v,control_v,fault; %.17g), to a temporary file renamed into place at the end,
 // so a failed run never leaves a half file.
 //
 // Summary: tip_std_mm and voltage_std_v are population standard deviations (ddof = 0) over the whole record for
 // the initial field and over the record after its first tenth (k >= floor(n / 10)) for white noise;
 // peak_voltage_v is max |u| over the whole record; settling_5pct_s (initial field only) is the last time at which
-// |tip| > 5 % of |tip(0)|, 0 if never. Exit codes: 0 ok, 1 run/I/O failure, 2 bad arguments.
+// |tip| > 5 % of |tip(0)|, 0 if never, and null with settling_5pct_reason when it cannot be read off the record
+// (|tip| still above 5 % at the record's last sample: the record is too short; or tip(0) = 0).
+// Exit codes: 0 ok, 1 run/I/O failure (a record that will not fit on its file system is refused before the run),
+// 2 bad arguments, 128 + N when ended by signal N (SIGINT, SIGTERM, SIGHUP: the partial CSV is removed first).
 //
 // The loop runs in blocks into fixed buffers; the CSV and the statistics are done between blocks, never inside
 // the control path.
@@ -25,6 +31,9 @@
 #include <cstring>
 #include <string>
 
+#include <csignal>
+
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include "smartbeam/builtin.hpp"
@@ -36,16 +45,46 @@ namespace {
 
 constexpr int kBad = 2;
 constexpr double kMaxDurationS = 86400.0;
+// The longest CSV row: four %.17g numbers of at most 23 characters ("-1.2345678901234567e-05"), four commas, a
+// one-digit fault code and the newline. The record's size is bounded by this times its rows.
+constexpr double kMaxRowBytes = 4 * 23 + 4 + 1 + 1;
+
+// Set by the signal handler, polled between blocks: the loop stops, the partial CSV is removed, and the process
+// ends with 128 + the signal, as it would have without the handler.
+volatile std::sig_atomic_t g_signal = 0;
+extern "C" void on_signal(int sig) { g_signal = sig; }
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a blocked write returns, and the block loop sees the flag
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
+}
+
+// The folder of a path ("." for a bare file name), for the free-space check.
+std::string folder_of(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  if (slash == std::string::npos) return ".";
+  if (slash == 0) return "/";
+  return path.substr(0, slash);
+}
 
 const char kUsage[] =
     "usage: smartbeam-loop --controller NAME --scenario initial|white-noise [--seed N] [--duration S]\n"
-    "                      [--out FILE.csv] [--scalar double|float]\n"
+    "                      [--out FILE.csv] [--scalar double|float] [--delay-samples N]\n"
+    "                      [--adc-bits B [--adc-range V]] [--dac-bits B [--dac-range V]]\n"
     "  --controller  LQG-x, LQG-y, CGVF, CAVF or open (lqg_x, lqg_y, cgvf, cavf also accepted)\n"
     "  --scenario    initial (released from the initial field, no force) or white-noise (tip force from rest)\n"
     "  --seed        white-noise seed, an unsigned 64-bit integer (default 1)\n"
     "  --duration    record length in s, > 0 and <= 86400 (default 2)\n"
     "  --out         write the record as CSV (t_s,tip_m,sensor_v,control_v,fault)\n"
     "  --scalar      arithmetic of the controller and plant (default double)\n"
+    "  --delay-samples  computation delay: the voltage from sample k is applied at k + N, 0 to 16 (default 0)\n"
+    "  --adc-bits    sensor ADC, 2 to 24 bits, mid-tread, saturating (default: none)\n"
+    "  --adc-range   ADC range +-V (default: the controller's Y_MAX)\n"
+    "  --dac-bits    actuator DAC, 2 to 24 bits, mid-tread, saturating (default: none)\n"
+    "  --dac-range   DAC range +-V (default: the controller's U_MAX)\n"
     "Prints a one-line JSON summary on stdout.\n";
 
 struct Options {
@@ -55,6 +94,7 @@ struct Options {
   double duration_s = 2.0;
   std::string out;
   bool use_float = false;
+  sb::LoopEffects effects;
 };
 
 int bad(const char* fmt, const char* a, const char* b = "") {
@@ -103,7 +143,8 @@ int parse(int argc, char** argv, Options* o) {
       inline_value = true;
     }
     if (key != "--controller" && key != "--scenario" && key != "--seed" && key != "--duration" && key != "--out" &&
-        key != "--scalar")
+        key != "--scalar" && key != "--delay-samples" && key != "--adc-bits" && key != "--adc-range" &&
+        key != "--dac-bits" && key != "--dac-range")
       return bad("unknown option '%s'%s", key.c_str());
     if (!inline_value) {
       if (i + 1 >= argc) return bad("option %s needs a value%s", key.c_str());
@@ -127,6 +168,22 @@ int parse(int argc, char** argv, Options* o) {
     } else if (key == "--out") {
       if (value.empty()) return bad("--out needs a file name%s%s", "");
       o->out = value;
+    } else if (key == "--delay-samples" || key == "--adc-bits" || key == "--dac-bits") {
+      std::uint64_t n = 0;
+      const bool delay = key == "--delay-samples";
+      const std::uint64_t lo = delay ? 0 : sb::kMinConverterBits;
+      const std::uint64_t hi = delay ? sb::kMaxDelaySamples : sb::kMaxConverterBits;
+      if (!parse_u64(v, &n) || n < lo || n > hi)
+        return bad(delay ? "%s '%s' is not an integer from 0 to 16 (the delay line's capacity)"
+                         : "%s '%s' is not an integer from 2 to 24",
+                   key.c_str(), v);
+      (delay ? o->effects.delay_samples : key == "--adc-bits" ? o->effects.adc_bits : o->effects.dac_bits) =
+          static_cast<int>(n);
+    } else if (key == "--adc-range" || key == "--dac-range") {
+      double r = 0;
+      if (!parse_double(v, &r) || !std::isfinite(r) || !(r > 0.0))
+        return bad("%s '%s' is not a number of volts > 0", key.c_str(), v);
+      (key == "--adc-range" ? o->effects.adc_range_v : o->effects.dac_range_v) = r;
     } else if (key == "--scalar") {
       if (value == "double" || value == "float64") {
         o->use_float = false;
@@ -139,6 +196,8 @@ int parse(int argc, char** argv, Options* o) {
   }
   if (!have_name) return bad("--controller is required%s%s", "");
   if (!have_scenario) return bad("--scenario is required%s%s", "");
+  if (o->effects.adc_range_v != 0.0 && o->effects.adc_bits == 0) return bad("--adc-range needs --adc-bits%s%s", "");
+  if (o->effects.dac_range_v != 0.0 && o->effects.dac_bits == 0) return bad("--dac-range needs --dac-bits%s%s", "");
   return -1;
 }
 
@@ -184,9 +243,34 @@ int run(const Options& o) {
   const bool white = o.scenario == bi::Scenario::white_noise;
   const sb::StepIndex k_stats = white ? n / 10 : 0;  // white noise: skip the first tenth (start from rest)
 
+  auto ctrl = Ctrl::make();
+  bi::ScenarioConfig<Scalar> cfg;
+  cfg.scenario = o.scenario;
+  cfg.seed = o.seed;
+  cfg.effects = o.effects;
+  const sb::LoopEffects fx = bi::scenario_effects(ctrl, o.effects);
+  if (const char* e = fx.error()) {  // only the open loop's missing converter range gets here
+    std::fprintf(stderr, "smartbeam-loop: error: %s\n", e);
+    return kBad;
+  }
+
   std::FILE* csv = nullptr;
   std::string tmp;
   if (!o.out.empty()) {
+    // Refuse, before the run, a record its file system cannot hold (the bound is the longest row's size).
+    const double need = 64.0 + kMaxRowBytes * static_cast<double>(n);
+    struct statvfs fs {};
+    const std::string dir = folder_of(o.out);
+    if (statvfs(dir.c_str(), &fs) == 0) {
+      const double avail = static_cast<double>(fs.f_bavail) * static_cast<double>(fs.f_frsize);
+      if (need > avail) {
+        std::fprintf(stderr,
+                     "smartbeam-loop: error: the record of %.17g s (%lld samples) needs up to %.3g GB (%.0f bytes per "
+                     "row) but %s has %.3g GB free; shorten --duration or write elsewhere\n",
+                     o.duration_s, static_cast<long long>(n), need / 1e9, kMaxRowBytes, dir.c_str(), avail / 1e9);
+        return 1;
+      }
+    }
     tmp = o.out + ".tmp." + std::to_string(static_cast<long>(getpid()));
     csv = std::fopen(tmp.c_str(), "w");
     if (!csv) {
@@ -196,11 +280,6 @@ int run(const Options& o) {
     std::setvbuf(csv, nullptr, _IOFBF, 1 << 16);
     std::fputs("t_s,tip_m,sensor_v,control_v,fault\n", csv);
   }
-
-  auto ctrl = Ctrl::make();
-  bi::ScenarioConfig<Scalar> cfg;
-  cfg.scenario = o.scenario;
-  cfg.seed = o.seed;
 
   constexpr int kBlock = 4096;
   static double t[kBlock];
@@ -215,18 +294,20 @@ int run(const Options& o) {
 
   Stat tip_stat, u_stat;
   double peak_u = 0, tip0 = 0, settling = 0;
+  bool over_at_end = false;  // |tip| > 5 % of |tip(0)| at the last sample: not settled within the record
   int last_fault = 0;
   sb::StepIndex k0 = 0;
   bool io_ok = true;
   bi::with_scenario_loop(ctrl, cfg, [&](auto& loop) {
-    while (k0 < n) {
+    while (k0 < n && g_signal == 0) {
       const int m = static_cast<int>(n - k0 < kBlock ? n - k0 : kBlock);
       loop.run_into(m, b);  // the control path: fixed buffers, nothing else
       for (int i = 0; i < m; ++i) {
         const sb::StepIndex k = k0 + i;
         const double tp = static_cast<double>(tip[i]), uv = static_cast<double>(u[i]);
         if (k == 0) tip0 = tp;
-        if (std::abs(tp) > 0.05 * std::abs(tip0)) settling = t[i];
+        over_at_end = std::abs(tp) > 0.05 * std::abs(tip0);
+        if (over_at_end) settling = t[i];
         if (k >= k_stats) {
           tip_stat.add(tp);
           u_stat.add(uv);
@@ -240,7 +321,15 @@ int run(const Options& o) {
       k0 += m;
     }
   });
-  if (tip0 == 0.0) settling = 0.0;  // no initial amplitude: the threshold is 0 and "exceeds" is meaningless
+  if (g_signal != 0) {
+    if (csv) {
+      std::fclose(csv);
+      std::remove(tmp.c_str());
+    }
+    std::fprintf(stderr, "smartbeam-loop: ended by signal %d at step %lld of %lld%s\n", static_cast<int>(g_signal),
+                 static_cast<long long>(k0), static_cast<long long>(n), csv ? "; the partial record was removed" : "");
+    return 128 + static_cast<int>(g_signal);
+  }
 
   if (csv) {
     io_ok = (std::fflush(csv) == 0) && io_ok && !std::ferror(csv);
@@ -262,10 +351,30 @@ int run(const Options& o) {
   json_number(&s, "rate_hz", rate);
   s += ",\"n_steps\":" + std::to_string(static_cast<long long>(n));
   s += std::string(",\"scalar\":\"") + (o.use_float ? "float" : "double") + "\"";
+  s += ",\"delay_samples\":" + std::to_string(fx.delay_samples);
+  s += ",\"adc_bits\":" + std::to_string(fx.adc_bits);
+  json_number(&s, "adc_range_v", fx.adc_range_v);
+  s += ",\"dac_bits\":" + std::to_string(fx.dac_bits);
+  json_number(&s, "dac_range_v", fx.dac_range_v);
   json_number(&s, "tip_std_mm", 1e3 * tip_stat.std_pop());
   json_number(&s, "voltage_std_v", u_stat.std_pop());
   json_number(&s, "peak_voltage_v", peak_u);
-  if (!white) json_number(&s, "settling_5pct_s", settling);
+  if (!white) {
+    // As the study's settling time: a record that ends above the threshold has not shown when it settles.
+    const char* reason = nullptr;
+    if (tip0 == 0.0) {
+      reason = "no initial tip displacement: a fraction of it is no threshold";
+    } else if (over_at_end) {
+      reason = "not settled within the record: |tip| is above 5 % of its initial value at the last sample";
+    }
+    if (reason) {
+      s += ",\"settling_5pct_s\":null,\"settling_5pct_reason\":\"";
+      s += reason;
+      s += "\"";
+    } else {
+      json_number(&s, "settling_5pct_s", settling);
+    }
+  }
   s += ",\"fault\":" + std::to_string(last_fault);
   s += "}\n";
   std::fputs(s.c_str(), stdout);
@@ -278,6 +387,7 @@ int main(int argc, char** argv) {
   Options o;
   const int rc = parse(argc, argv, &o);
   if (rc >= 0) return rc;
+  install_signal_handlers();
   return bi::visit_controller(o.name, o.scenario, [&](auto tag) {
     using Tag = decltype(tag);
     return o.use_float ? run<Tag, float>(o) : run<Tag, double>(o);

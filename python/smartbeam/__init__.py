@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 # public name -> module that defines it
 _EXPORTS = {
@@ -25,7 +25,8 @@ _EXPORTS = {
     "design": "api", "discrete_set": "api",
     "run_study": "study", "StudyResult": "study",
     "Options": "discretise", "DiscreteSet": "discretise", "DiscretePlant": "discretise",
-    "DiscreteController": "discretise", "StabilityCheck": "discretise", "CONTROLLER_IDS": "discretise",
+    "DiscreteController": "discretise", "StabilityCheck": "margins", "CONTROLLER_IDS": "discretise",
+    "loop_margins": "margins", "LoopMargins": "margins", "gate": "margins",
     "run_loop": "discrete_loop", "run_scenario": "discrete_loop", "ReferenceController": "discrete_loop",
     "closed_loop": "interop",
 }
@@ -35,8 +36,8 @@ if TYPE_CHECKING:
     from .api import design, discrete_set
     from .case import Case, CaseError, load_case
     from .discrete_loop import ReferenceController, run_loop, run_scenario
-    from .discretise import (CONTROLLER_IDS, DiscreteController, DiscretePlant, DiscreteSet, Options,
-                             StabilityCheck)
+    from .discretise import CONTROLLER_IDS, DiscreteController, DiscretePlant, DiscreteSet, Options
+    from .margins import LoopMargins, StabilityCheck, gate, loop_margins
     from .interop import closed_loop
     from .model import BeamModel, build
     from .study import StudyResult, run_study

@@ -45,7 +45,7 @@ def design(bm: BeamModel, scenario: str = "initial", cfg: StudyConfig | None = N
 
 def discrete_set(bm: BeamModel, rate_hz: float = Options.rate_hz, truth_cutoff_hz: float = Options.truth_cutoff_hz,
                  predictor: bool = False, cgvf_corner_hz: float | None = None, controllers=None,
-                 cfg: StudyConfig | None = None) -> DiscreteSet:
+                 cfg: StudyConfig | None = None, designs: str = "robust") -> DiscreteSet:
     """The fixed-rate plants and controllers that ``smartbeam codegen`` writes, with their stability checks.
 
     Parameters
@@ -65,21 +65,25 @@ def discrete_set(bm: BeamModel, rate_hz: float = Options.rate_hz, truth_cutoff_h
         both scenarios); default all.
     cfg : StudyConfig, optional
         The study configuration; default ``study_config(bm.case)``.
+    designs : {"robust", "paper"}
+        The shipped robust designs (default: statically corrected model, estimators tuned to pass the margin
+        gate) or the paper's designs discretised.
 
     Returns
     -------
     DiscreteSet
         ``.design`` and ``.truth`` (:class:`~smartbeam.discretise.DiscretePlant`), ``.controllers[id]``
         (:class:`~smartbeam.discretise.DiscreteController`), ``.checks[id]`` = (design check, truth check)
-        (:class:`~smartbeam.discretise.StabilityCheck`: ``.stable``, ``.max_radius``, ``.verdict()``); every
-        plant and controller has ``to_control()``.  No loop is refused here (``smartbeam codegen`` refuses).
+        (:class:`~smartbeam.margins.StabilityCheck`: ``.stable``, ``.max_radius``, ``.verdict()``),
+        ``.gates[id]`` (:class:`~smartbeam.margins.GateResult`: margins on the truth plant); every plant and
+        controller has ``to_control()``.  No loop is refused here (``smartbeam codegen`` refuses).
     """
     from .codegen import parse_controllers
     from threadpoolctl import threadpool_limits
 
     cfg = study_config(bm.case) if cfg is None else cfg
     opts = Options(rate_hz=rate_hz, truth_cutoff_hz=truth_cutoff_hz, predictor=predictor,
-                   cgvf_corner_hz=cgvf_corner_hz)
+                   cgvf_corner_hz=cgvf_corner_hz, designs=designs)
     ids = CONTROLLER_IDS if controllers is None else parse_controllers(controllers)
     with threadpool_limits(limits=1):  # the same numbers as codegen (deterministic BLAS)
         return discretise(bm, cfg, opts, ids)
