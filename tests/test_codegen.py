@@ -315,7 +315,7 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     # Only --rate given: the default cut-off lies above its Nyquist frequency, and the message names --rate.
     (["--rate", "8000"], "option '--rate' = 8000.0: is below twice the default truth-plant cut-off 5000 Hz"),
     (["--rate", "1e9"], "option '--rate' = 1000000000.0: must be <= 1e+06 Hz"),
-    (["--controllers", "pid"], "option '--controllers' = 'pid': unknown; allowed: all, cavf, cgvf"),
+    (["--controllers", "pid"], "option '--controllers' = 'pid': unknown; allowed: all, LQG-x, LQG-y, CGVF, CAVF (or lqg_x, lqg_y, cgvf, cavf)"),
     (["--controllers", "LQR-x"], "full-state LQR"),
     (["--controllers", ""], "option '--controllers'"),
     (["--cgvf-corner", "-5"], "option '--cgvf-corner'"),

@@ -13,14 +13,14 @@ the header's double arrays are converted to it when they are read.  The algorith
 form (zc = F z + G y; v = H zc + J y; z = P zc + Q u_sat + S y), with the sums in index order; the tests
 compare it sample by sample with the C++ firmware (smartbeam._firmware, literal form).
 
-The text depends only on the id (the numbers stay in ``smartbeam_<id>.h``), so a step header is regenerated
-only when this generator changes; it carries the generator version and the input hash of the set it was
-written with, like every generated file.
+The numbers stay in ``smartbeam_<id>.h``; the step file carries the generator version and the input hash of the
+generation it was written with, and refuses (``#error``) to build beside a controller header of another
+generation (the contract's set check on ``<P>_INPUT_ID``).
 """
 
 from __future__ import annotations
 
-from .headers import HeaderMeta, _banner, _guard
+from .headers import HeaderMeta, _banner, _guard, input_id
 
 
 def step_file(cid: str) -> str:
@@ -49,6 +49,11 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
 #include <math.h>
 
 #include "{data}"
+
+/* The set check (GENERATED_HEADERS.md): this step file belongs to the generation of its controller header. */
+#if !defined({P}_INPUT_ID) || {P}_INPUT_ID != {input_id(meta.input_hash)}
+#error "{fname} was written for another generation than {data}: regenerate both with smartbeam codegen --c-step"
+#endif
 
 #ifndef {R}
 #define {R} double
