@@ -28,6 +28,13 @@ import time
 from benchutil import median_time, write_json  # tools/benchutil.py beside this script
 
 
+def _cpu() -> float:
+    import resource
+
+    a, b = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
+
+
 def main(argv=None) -> int:
     from smartbeam import robustness as R
 
@@ -42,13 +49,24 @@ def main(argv=None) -> int:
 
     R.one_blas_thread()   # numpy's and scipy's OpenBLAS both (threadpoolctl limits only the loaded ones)
     load0 = os.getloadavg()
-    t_nom, _ = median_time(lambda: R.nominal_set(), args.repeats)
-    t_par, par = median_time(lambda: R.run(samples=args.samples, seed=args.seed, jobs=args.jobs), args.repeats)
-    t_ser, ser = median_time(lambda: R.run(samples=args.samples, seed=args.seed, jobs=1), args.repeats)
+    cpu = {}
+
+    def timed(label, fn):
+        # CPU seconds of this process and of its finished children (the pool's workers are joined at the end
+        # of a run): what the run costs whatever the machine's load, beside the wall clock it took.
+        c0 = _cpu()
+        out = median_time(fn, args.repeats)
+        cpu[label] = (_cpu() - c0) / args.repeats
+        return out
+
+    t_nom, _ = timed("nominal", lambda: R.nominal_set())
+    t_par, par = timed("parallel", lambda: R.run(samples=args.samples, seed=args.seed, jobs=args.jobs))
+    t_ser, ser = timed("serial", lambda: R.run(samples=args.samples, seed=args.seed, jobs=1))
     same = json.dumps(par.samples, sort_keys=True) == json.dumps(ser.samples, sort_keys=True)
     out = {"samples": args.samples, "jobs": args.jobs, "cores": os.cpu_count(), "repeats": args.repeats,
            "nominal_design_s": t_nom, "parallel_s": t_par, "serial_s": t_ser, "speedup": t_ser / t_par,
            "parallel_per_beam_ms": 1e3 * t_par / args.samples, "serial_per_beam_ms": 1e3 * t_ser / args.samples,
+           "cpu_s": cpu, "cpu_per_beam_ms": 1e3 * (cpu["serial"] - cpu["nominal"]) / args.samples,
            "identical_records": same, "margins": par.settings["margins"],
            "load_average_before": load0, "load_average_after": os.getloadavg(),
            "python": platform.python_version(), "machine": platform.machine()}
@@ -67,6 +85,8 @@ def main(argv=None) -> int:
     print(f"  parallel, {args.jobs} processes            {t_par:7.2f} s  ({out['parallel_per_beam_ms']:.0f} ms per beam)")
     print(f"  serial, --jobs 1                   {t_ser:7.2f} s  ({out['serial_per_beam_ms']:.0f} ms per beam)")
     print(f"  serial / parallel                  {out['speedup']:7.2f} x")
+    print(f"  CPU: nominal {cpu['nominal']:.2f} s, parallel run {cpu['parallel']:.2f} s, serial run {cpu['serial']:.2f} s "
+          f"({out['cpu_per_beam_ms']:.0f} ms per beam)")
     if "cli_fresh_process_s" in out:
         print(f"  'smartbeam robustness' (fresh process, report written) {out['cli_fresh_process_s']:.2f} s")
     print(f"  records identical: {same}; load average {load0[0]:.2f} before, {out['load_average_after'][0]:.2f} after")
