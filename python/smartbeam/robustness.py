@@ -446,8 +446,10 @@ def loop_margins(plant, controllers: dict) -> dict:
     for cid, ctrl in ctrls.items():
         rmax = float(np.max(np.abs(np.linalg.eigvals(closed_loop(plant, ctrl)[0]))))
         if not rmax < 1.0:
+            worst = _check(plant, ctrl).unstable[0]     # which pole, near which mode: the report's diagnosis
             out[cid] = {"stable": False, "max_radius": rmax, "disk_alpha": 0.0, "disk_freq_hz": None,
-                        "delay_margin_samples": 0.0}
+                        "delay_margin_samples": 0.0, "unstable_pole_hz": float(worst.freq_hz),
+                        "nearest_open_loop_pole": worst.nearest}
             continue
 
         K = _controller_fr(ctrl)
@@ -744,6 +746,7 @@ def markdown(res: RunResult) -> str:
         out.append("| " + " | ".join([cid, *cells]) + " |")
     out += ["", "An unstable loop counts as disk margin alpha = 0. CAVF's sign law is not linear: its row checks "
             "only the linear parts (the controller's own recursion and the open-loop plant), as codegen does.", "",
+            *_unstable_lines(res),
             "## Scatter", "",
             "| quantity | distribution | bounds |", "| --- | --- | --- |",
             *[f"| {label} | normal, {100 * sc[key]:g} % sd, truncated at {sc['truncation']:g} sd | "
@@ -761,6 +764,21 @@ def markdown(res: RunResult) -> str:
             f"Every draw and every verdict is in robustness.json; the distributions in robustness.png. "
             f"Run: {res.elapsed_s:.1f} s on {res.jobs} process{'es' if res.jobs > 1 else ''}.", ""]
     return "\n".join(out)
+
+
+def _unstable_lines(res: RunResult, limit: int = 30) -> list:
+    """A section listing the unstable loops (sample, controller, the worst pole's frequency and nearest mode)."""
+    bad = [(r["index"], cid, v) for r in res.samples for cid, v in r["loops"].items()
+           if not v["stable"] and "unstable_pole_hz" in v]
+    if not bad:
+        return []
+    out = ["## Unstable loops", "", "| sample | controller | largest pole radius | its angle [Hz] | nearest open-loop "
+           "pole |", "| --- | --- | --- | --- | --- |"]
+    out += [f"| {i} | {cid} | {v['max_radius']:.6f} | {v['unstable_pole_hz']:.1f} | {v['nearest_open_loop_pole']} |"
+            for i, cid, v in bad[:limit]]
+    if len(bad) > limit:
+        out.append(f"| ... | {len(bad) - limit} more in robustness.json | | | |")
+    return out + [""]
 
 
 def _nom(rec: dict) -> str:
@@ -799,13 +817,17 @@ def plot_png(res: RunResult) -> bytes:
     ax1.set_xlabel("beams with a stable loop [%]")
     ax1.set_title(f"{res.settings['samples']} as-built beams")
     ax1.grid(alpha=0.3, axis="x")
-    for k, cid in enumerate(ids):
-        a = [r["loops"][cid].get("disk_alpha") for r in res.samples]
+    # colour per design, line style per scenario (CGVF's two scenarios are the same controller: the dashed line
+    # lies on the solid one)
+    names = list(dict.fromkeys(res.summary[c]["name"] for c in ids))
+    for cid in ids:
         if res.summary[cid]["law"] != "linear":
             continue
-        a = np.sort(np.asarray(a, dtype=float))
-        ax2.step(a, np.arange(1, a.size + 1) / a.size * 100, where="post", label=cid, color=f"C{k}")
-    ax2.axvline(GATE_ALPHA, color="k", ls="--", lw=1, label=f"gate alpha = {GATE_ALPHA:g}")
+        a = np.sort(np.array([r["loops"][cid]["disk_alpha"] for r in res.samples], dtype=float))
+        ax2.step(a, np.arange(1, a.size + 1) / a.size * 100, where="post", label=cid,
+                 color=f"C{names.index(res.summary[cid]['name'])}",
+                 ls="-" if res.summary[cid]["scenario"] == "initial" else "--")
+    ax2.axvline(GATE_ALPHA, color="k", ls=":", lw=1.5, label=f"gate alpha = {GATE_ALPHA:g}")
     ax2.set_xlabel("disk margin alpha (balanced; unstable = 0)")
     ax2.set_ylabel("beams with a margin <= alpha [%]")
     ax2.set_title("disk margin at the actuator input")
@@ -924,9 +946,9 @@ def cmd_robustness(args) -> int:
     samples, seed, jobs = check_arguments(args.samples, args.seed, args.jobs)
     out = check_out(args.out)
     res = run(args.case, samples, seed, jobs, progress=Progress(sys.stderr))
+    paths = write(res, out)       # first: the results are kept even if the console goes away
     for line in table_lines(res):
         print(line)
-    paths = write(res, out)
     print(f"written: {', '.join(str(p) for p in paths)} ({res.elapsed_s:.1f} s, {jobs} process"
           f"{'es' if jobs > 1 else ''})")
     return 0
