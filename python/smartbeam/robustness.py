@@ -6,11 +6,17 @@ The controllers are designed once, on the *nominal* beam (``smartbeam.discretise
 ``smartbeam codegen``).  Each sample is a beam as it might come out of the workshop: the case with every layer's
 modulus, density and thickness, each mode's damping ratio and each patch's position perturbed (below), validated
 like a case file (``Case.with_changes``), rebuilt from the FE model (``smartbeam.model.build``), its own discrete
-truth plant at the codegen rate and cut-off, and every controller closed around that plant.  Per controller the
-command reports the fraction of beams on which the loop is stable and the distribution of the disk margin alpha
-(balanced skew, loop broken at the actuator input) against the gate alpha = 0.3.  CAVF's sign law is not linear:
-for it only the linear parts are checked (the controller's own recursion and the open-loop plant, as codegen
-does), and it has no disk margin.
+truth plant at the codegen rate and cut-off (``discretise.truth_plant``: statically corrected for the modes above
+the cut-off), and every controller closed around that plant.  Per controller the command reports the fraction of
+beams on which the loop is stable, the distribution of the disk margin alpha (balanced skew, loop broken at the
+actuator input; an unstable loop counts as 0) against the gate alpha = 0.3, the delay margin, and the fraction of
+beams that would pass codegen's gate at their own residual damping (stable, alpha >= 0.3, delay >= 2 samples; the
+gate's sweep over residual damping is not repeated per beam: the damping scatter is that sweep here).  CAVF's
+sign law is not linear: for it only the linear parts are checked (the controller's own recursion and the
+open-loop plant, as codegen does), and it has no margins.  Unstable loops are listed with their worst pole and
+the open-loop mode nearest to it.  Output: a table on the console; robustness.md, robustness.json (every draw and
+every verdict) and robustness.png (fraction stable, the CDF of alpha) in ``--out``, each written atomically,
+and if one fails the others are put back (smartbeam.fileio).
 
 The scatter (class :class:`Scatter`; every draw is independent)
     ===========================  ==========================================  ====================================
