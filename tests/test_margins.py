@@ -53,20 +53,12 @@ LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_whit
 SIGN_IDS = ("cavf_initial", "cavf_white_noise")
 EPS = 1e-5
 
-# The disk margin's worst frequency of these four loops is z = 1 (theta = 0): alpha(theta) decreases
-# monotonically to its DC value, but margins._grid starts at theta = pi / 6000 (0.833 Hz at 10 kHz) and
-# _refine_max cannot leave the first grid interval, so the reported alpha is the value at 0.833 Hz (LQG-y)
-# or at a resonance-cluster point (CGVF, 0.375 Hz), larger than the true margin.
-_DC_REASON = ("margins.loop_margins misses the disk margin's worst point at z = 1 (theta = 0): its grid starts "
-              "at pi/6000 (0.833 Hz); the reported alpha is too large (lqg_y_initial 0.306475 vs 0.306162, "
-              "lqg_y_white_noise 0.304130 vs 0.303764, cgvf_* 0.458172 vs 0.458135 at 0 Hz)")
-DC_MISSED = {"lqg_y_initial", "lqg_y_white_noise", "cgvf_initial", "cgvf_white_noise"}
-
-
-def _ids(dc_xfail: bool):
-    return [pytest.param(c, marks=pytest.mark.xfail(strict=True, raises=AssertionError, reason=_DC_REASON))
-            if dc_xfail and c in DC_MISSED
-            else c for c in LINEAR_IDS]
+# The disk margin's worst frequency of the LQG-y and CGVF loops is z = 1 (theta = 0): alpha(theta) decreases
+# monotonically to its DC value (0.306162, 0.303764, 0.458135).  margins.py at 22e7cbf missed it (its grid began
+# at pi/6000, 0.833 Hz, and reported 0.306475, 0.304130, 0.458172); main's grid now carries theta = 1e-9.  The
+# tests below that caught it (dense grid, disk just inside, disk interval within the gain interval, the gate
+# message's frequency) run on these loops unmarked.
+DC_WORST = {"lqg_y_initial", "lqg_y_white_noise", "cgvf_initial", "cgvf_white_noise"}
 
 
 # ---------------------------------------------------------------------------------------------------- fixtures
@@ -358,7 +350,7 @@ def test_disk_margin_value_is_python_controls_at_the_reported_frequency(shipped,
     assert m.disk_phase_deg == pytest.approx(math.degrees(2.0 * math.atan(m.disk_alpha / 2.0)), rel=1e-12)
 
 
-@pytest.mark.parametrize("cid", _ids(True))
+@pytest.mark.parametrize("cid", LINEAR_IDS)
 def test_disk_margin_is_the_minimum_of_python_controls_on_a_dense_grid(shipped, reported, own, cid):
     """No frequency of a dense grid (z = 1, 2500 log-spaced points, 200 points around our own worst frequency
     and the reported one) has a smaller disk margin than the reported alpha (the grid minimum is an upper bound
@@ -377,9 +369,11 @@ def test_disk_margin_is_the_minimum_of_python_controls_on_a_dense_grid(shipped, 
         f"{m.disk_alpha:.9f} at {m.disk_freq_hz:.4g} Hz")
     # and our own refined minimum agrees with python-control's grid minimum
     assert o["alpha"] <= DM[j] * (1 + 1e-9)
+    if cid in DC_WORST:                        # the worst point of these loops is z = 1 (see DC_WORST)
+        assert o["theta_alpha"] == 0.0 and m.disk_freq_hz < 1e-3
 
 
-@pytest.mark.parametrize("cid", _ids(True))
+@pytest.mark.parametrize("cid", LINEAR_IDS)
 def test_disk_margin_stable_for_every_gain_on_the_disk_just_inside(shipped, reported, own, cid):
     """Complex gains f on the boundary of D(alpha (1 - EPS)) (240 angles, the real axis and the worst angle of
     our own grid): every loop stable."""
@@ -430,7 +424,7 @@ def test_gain_interval_by_eigenvalue_scan(shipped, reported, own, cid):
         assert np.max(np.abs(tr.open_loop_poles())) < 1.0
 
 
-@pytest.mark.parametrize("cid", _ids(True))
+@pytest.mark.parametrize("cid", LINEAR_IDS)
 def test_disk_gain_interval_lies_inside_the_gain_interval(reported, cid):
     """A real gain is a complex one: the disk's real-axis diameter must lie in the gain interval (rounding)."""
     m = reported[cid]
@@ -546,10 +540,10 @@ def test_gate_failure_names_margin_shortfall_and_frequency(detuned):
         assert named == (radius(detuned.truth_at(z), ctrl) >= 1.0), z
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=_DC_REASON + "; the gate message then names 0.8 Hz, the true worst "
-                   "frequency is 0 Hz")
 def test_gate_failure_frequency_is_the_worst_frequency(detuned):
     g = detuned.gates["lqg_y_white_noise"]
     o = own_margins(detuned.truth, detuned.controllers["lqg_y_white_noise"])
     true_hz = o["theta_alpha"] / (2.0 * math.pi * detuned.truth.ts_s)
+    assert true_hz < 0.05                      # this loop's worst point is DC (z = 1)
     assert g.margins.disk_freq_hz == pytest.approx(true_hz, abs=0.05)
+    assert g.margins.disk_alpha == pytest.approx(o["alpha"], rel=1e-6)
