@@ -36,7 +36,7 @@ rounding is relative to its terms, and CGVF's v is a difference of two ~1e5 V te
   add (D_u u + D_F F) to C x in the same order, so it adds one rounding of the output (inside
   OUTPUT_ROUNDINGS).  The initial field holds w_{-1} = [0, SB_PLANT_INITIAL_FORCE_N] on both sides.
 * The rig's effects (delay, ADC, DAC).  The delay is a permutation of exact values: same bound, with kappa of
-  the delayed loop (smartbeam.discrete_loop.augmented_plant closed by the controller).  A converter is a
+  the delayed loop (smartbeam.margins.plant_matrices closed by the controller).  A converter is a
   staircase: where both sides' inputs fall on the same step it outputs the same double, which removes the
   error instead of carrying it; a difference of a few u can only matter within that much of a step's edge,
   which the double records (errors ~1e-15 of the scale, steps of 1e-4 to 1e-5 of the range) do not meet:
@@ -67,7 +67,7 @@ import pytest
 from smartbeam import headers, noise
 from smartbeam.noise import held_force
 from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, Converter, OpenReference,
-                                     ReferenceController, ReferencePlant, augmented_plant, converters, run_loop)
+                                     ReferenceController, ReferencePlant, converters, run_loop)
 from smartbeam.discretise import ID_PARTS, LAW_SIGN, DiscreteController, DiscretePlant
 from smartbeam.margins import closed_loop
 
@@ -793,7 +793,7 @@ def _simulate(A, B, C, X0, inputs):
 
 @pytest.mark.parametrize("delay", (0, 1, 4))
 def test_augmented_plant_matches_the_reference_loop(hdr, delay):
-    """augmented_plant(plant, N) (and smartbeam.margins.plant_matrices, the lead's own build of the same system)
+    """smartbeam.margins.plant_matrices(plant, N), the plant with its held input and delay line as one system
     from [c, F] to [sensor, tip], against run_loop with the same controller outputs, the delay and the held
     initial force, sample by sample: 1e-12 of the record's peak (two sums of the same products in another
     order, along the plant's stable modes: kappa u < 1e-12 as in the loop tests)."""
@@ -807,16 +807,14 @@ def test_augmented_plant_matches_the_reference_loop(hdr, delay):
                  delay_samples=delay)
     assert np.array_equal(r.u, np.r_[np.zeros(delay), c[:n - delay]])          # u_applied_k = c_{k-N}
     X0 = np.r_[hdr.x0, 0.0, hdr.initial_force_n, np.zeros(delay)]
-    for build in (augmented_plant, plant_matrices):
-        A, B, C = build(hdr.plant, delay)
-        assert A.shape == (hdr.plant.nx + 2 + delay,) * 2 and B.shape == (A.shape[0], 2) and C.shape == (2, A.shape[0])
-        y = _simulate(A, B, C, X0, np.column_stack([c, f]))
-        assert rel_err(y[:, 0], r.sensor) <= 1e-12 and rel_err(y[:, 1], r.tip) <= 1e-12, build.__name__
+    A, B, C = plant_matrices(hdr.plant, delay)
+    assert A.shape == (hdr.plant.nx + 2 + delay,) * 2 and B.shape == (A.shape[0], 2) and C.shape == (2, A.shape[0])
+    y = _simulate(A, B, C, X0, np.column_stack([c, f]))
+    assert rel_err(y[:, 0], r.sensor) <= 1e-12 and rel_err(y[:, 1], r.tip) <= 1e-12
     # The closed loop of the firmware's linear controller on this plant: the same spectrum either way.
     ctrl = hdr.controllers["lqg_x_white_noise"]
     from smartbeam.margins import closed_loop as cl_lead, controller_matrices
     Ak, Bk, Ck, Dk = controller_matrices(ctrl)
-    A, B, C = augmented_plant(hdr.plant, delay)
     bu, cy = B[:, :1], C[:1]
     A_cl = np.block([[A + bu @ Dk @ cy, bu @ Ck], [Bk @ cy, Ak]])
     assert np.allclose(np.sort_complex(np.linalg.eigvals(A_cl)), np.sort_complex(np.linalg.eigvals(cl_lead(hdr.plant, ctrl, delay)[0])),
@@ -825,11 +823,11 @@ def test_augmented_plant_matches_the_reference_loop(hdr, delay):
 
 @pytest.mark.parametrize("name, delay", [("LQG-x", 0), ("LQG-y", 2), ("CGVF", 3)])
 def test_the_delayed_linear_loop_is_the_reference_loop(hdr, name, delay):
-    """The linear closed loop (augmented_plant closed by the controller's linear form) driven by the white-noise
+    """The linear closed loop (margins.plant_matrices closed by the controller's linear form) driven by the white-noise
     force against run_loop with the reference controller and the delay, sample by sample: 1e-10 of the peak
     (the loop is stable and never saturates here, asserted; the two evaluate the same recursion in another
     association: u kappa ~ 1e-13, with margin)."""
-    from smartbeam.margins import controller_matrices
+    from smartbeam.margins import controller_matrices, plant_matrices
 
     ctrl = hdr.controllers[header_id(name, "white-noise")]
     n = 4000
@@ -837,7 +835,7 @@ def test_the_delayed_linear_loop_is_the_reference_loop(hdr, name, delay):
     r = run_loop(hdr.plant, ctrl, n, force=f, delay_samples=delay)
     assert np.abs(r.u).max() < ctrl.u_max_v and not r.fault.any()
     Ak, Bk, Ck, Dk = controller_matrices(ctrl)
-    A, B, C = augmented_plant(hdr.plant, delay)
+    A, B, C = plant_matrices(hdr.plant, delay)
     bu, bf, cy = B[:, :1], B[:, 1:], C[:1]
     A_cl = np.block([[A + bu @ Dk @ cy, bu @ Ck], [Bk @ cy, Ak]])
     assert np.abs(np.linalg.eigvals(A_cl)).max() < 1.0

@@ -24,8 +24,8 @@ parsing C), so that tests can compare the C++ firmware with it sample by sample:
   The white-noise force is smartbeam.noise.held_force (the contract's portable generator); w_{-1} is
   [0, held_force_n]: the initial field's holding force (released at t = 0, still seen by the sample at t_0),
   0 from rest.
-* :func:`augmented_plant` is the same plant as one linear system with the delay line and the held input as
-  extra states, for the margins of the linear loop.
+* The same plant as one linear system (the held input and the delay line as extra states) is
+  :func:`smartbeam.margins.plant_matrices`, where the margins of the linear loop use it.
 """
 
 from __future__ import annotations
@@ -323,37 +323,3 @@ def run_scenario(dset, cid: str | None, scenario: str, n_steps: int, seed: int =
         return run_loop(pl, ctrl, n_steps, force=held_force(seed, n_steps, dset.noise_hold_steps, dset.noise_std_n),
                         **fx)
     raise ValueError(f"scenario {scenario!r}: allowed 'initial', 'white-noise'")
-
-
-def augmented_plant(plant: DiscretePlant, delay_samples: int = 0):
-    """The plant with its sampling order as one strictly proper linear system, (A, B, C), from [c_k, F_k]
-    (the controller's output, before the delay, and the tip force) to [sensor, tip] at step k:
-    X_{k+1} = A X_k + B [c_k, F_k], y_k = C X_k (no direct term: y_k depends on inputs before step k only).
-
-    State X_k = [x_k; u_applied_{k-1}; F_{k-1}; c_{k-1}; ...; c_{k-N}]: the plant's state, the held input the
-    feedthrough D acts on, and the N samples of the delay line (N = ``delay_samples``; none for N = 0, then
-    u_applied_k = c_k).  The loop of :func:`run_loop` without converters is this system closed by the
-    controller: c_k = K(y_k[0])."""
-    n = check_delay(delay_samples)
-    Ad, Bd, C, D = plant.Ad, plant.Bd, plant.C, np.asarray(plant.D, dtype=float)
-    nx = plant.nx
-    m = nx + 2 + n
-    A = np.zeros((m, m))
-    B = np.zeros((m, 2))
-    Cout = np.zeros((2, m))
-    A[:nx, :nx] = Ad
-    Cout[:, :nx] = C
-    Cout[:, nx:nx + 2] = D
-    B[:nx, 1] = Bd[:, 1]          # x_{k+1} gets Bd_F F_k
-    B[nx + 1, 1] = 1.0            # F_k is the next held force
-    if n == 0:
-        B[:nx, 0] = Bd[:, 0]      # u_applied_k = c_k
-        B[nx, 0] = 1.0
-    else:
-        last = nx + 2 + n - 1     # c_{k-N}, the applied voltage
-        A[:nx, last] = Bd[:, 0]
-        A[nx, last] = 1.0
-        B[nx + 2, 0] = 1.0        # c_k enters the line
-        for j in range(1, n):     # c_{k-j} moves to c_{k-j-1}'s slot
-            A[nx + 2 + j, nx + 2 + j - 1] = 1.0
-    return A, B, Cout
