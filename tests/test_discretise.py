@@ -317,13 +317,18 @@ def test_cavf_bandpass_variant_is_a_stable_filter(model):
 # ------------------------------------------------------------------------------------------- reference loop
 
 def test_reference_loop_equals_the_closed_loop_matrix_unsaturated(dset):
-    # CGVF on the design plant: with the truth plant it diverges (radius 30) once unsaturated.
-    for cid, plant, x0 in (("lqg_y_initial", dset.truth, dset.x0_truth), ("cgvf_initial", dset.design, dset.x0_design),
+    """run_loop against margins.closed_loop's matrix, the truth plant's feedthrough on the held input and the
+    initial field's held force included.  The paper's designs are unstable on the corrected truth plant: LQG-x
+    grows slowly enough (4.8 and 30 1/s) for 0.3 s records; CGVF (radius 60) runs on its design plant."""
+    from smartbeam.interop import plant_state
+
+    f0 = dset.initial_force_n
+    for cid, plant, x0 in (("lqg_x_initial", dset.truth, dset.x0_truth), ("cgvf_initial", dset.design, dset.x0_design),
                            ("lqg_x_white_noise", dset.truth, dset.x0_truth)):
         c = replace(dset.controllers[cid], u_max_v=math.inf, y_max_v=math.inf)
-        r = run_loop(plant, c, 3000, x0=x0)
+        r = run_loop(plant, c, 3000, x0=x0, held_force_n=f0)
         A, _, C = Mg.closed_loop(plant, c)
-        x = np.concatenate([x0, np.zeros(c.nz)])
+        x = np.concatenate([plant_state(plant, x0, f0), np.zeros(c.nz)])
         x[-c.nz:] = c.z0 * (C[2] @ x)  # the contract's first step: z = Z0 y
         tip, u = np.empty(3000), np.empty(3000)
         for k in range(3000):

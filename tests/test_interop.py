@@ -22,6 +22,7 @@ import pytest
 import smartbeam
 from smartbeam import interop
 from smartbeam.discrete_loop import run_loop, run_scenario
+from smartbeam.interop import plant_state
 from smartbeam.discretise import CONTROLLER_IDS, LAW_LINEAR
 from smartbeam.margins import closed_loop
 from smartbeam.metrics import settling_time
@@ -49,7 +50,8 @@ def test_named_signals_and_sample_period(dset):
     pl = dset.truth.to_control()
     assert pl.dt == pytest.approx(1e-4) and pl.input_labels == ["phi_a", "F"]
     assert pl.output_labels == ["phi_s", "w_tip"] and pl.state_labels[:4] == ["eta1", "deta1", "eta2", "deta2"]
-    assert pl.nstates == dset.truth.nx == 28
+    # the modal states, then the held input the static correction acts on (y_k = C x_k + D w_{k-1})
+    assert pl.nstates == dset.truth.nx + 2 == 30 and pl.state_labels[-2:] == ["phi_a_prev", "F_prev"]
     for cid, c in dset.controllers.items():
         k = c.to_control()
         assert k.dt == pytest.approx(1e-4) and k.input_labels == ["phi_s"] and k.output_labels == ["phi_a"]
@@ -58,11 +60,13 @@ def test_named_signals_and_sample_period(dset):
 
 
 def test_lti_plant_is_the_package_plant(dset):
-    """One step of the python-control plant is the reference plant's step (x_{k+1} = Ad x + Bd u)."""
+    """Three steps of the python-control plant are the reference plant's (x_{k+1} = Ad x + Bd u, the sample
+    y_k = C x_k + D w_{k-1}), the initial field's held force included."""
     pl = dset.truth.to_control()
     x0 = dset.x0_truth
-    ref = run_loop(dset.truth, None, 3, x0=x0, force=[0.1, 0.0, 0.2])  # open loop: u = 0
-    r = control.forced_response(pl, np.arange(3) * pl.dt, np.array([[0.0] * 3, [0.1, 0.0, 0.2]]), X0=x0)
+    ref = run_loop(dset.truth, None, 3, x0=x0, force=[0.1, 0.0, 0.2], held_force_n=dset.initial_force_n)
+    r = control.forced_response(pl, np.arange(3) * pl.dt, np.array([[0.0] * 3, [0.1, 0.0, 0.2]]),
+                                X0=plant_state(dset.truth, x0, dset.initial_force_n))
     assert np.allclose(r.outputs[1], ref.tip, rtol=0, atol=1e-12 * np.max(np.abs(ref.tip)))
     assert np.allclose(r.outputs[0], ref.sensor, rtol=0, atol=1e-12 * np.max(np.abs(ref.sensor)))
 
@@ -74,7 +78,8 @@ def test_every_controller_closes_the_loop_as_the_firmware_reference(dset, cid):
     c = dset.controllers[cid]
     loop = smartbeam.closed_loop(dset.truth, c, nonlinear=True)
     T = np.arange(N) * c.ts_s
-    r = control.input_output_response(loop, T, np.zeros(N), X0=np.concatenate([dset.x0_truth, np.zeros(c.nz)]))
+    X0 = np.concatenate([plant_state(dset.truth, dset.x0_truth, dset.initial_force_n), np.zeros(c.nz)])
+    r = control.input_output_response(loop, T, np.zeros(N), X0=X0)
     ref = run_scenario(dset, cid, "initial", N)
     tip, u = r.outputs[0], r.outputs[1]
     assert np.all(np.isfinite(ref.tip))
@@ -104,8 +109,8 @@ def test_lti_loop_reproduces_the_reference_records(dset, cid):
     loop = smartbeam.closed_loop(dset.design, c)
     T = np.arange(N) * c.ts_s
     if cid.endswith("initial"):
-        y0 = float(dset.design.C[0] @ dset.x0_design)
-        X0 = np.concatenate([dset.x0_design, c.z0 * y0])
+        y0 = float(dset.design.C[0] @ dset.x0_design + dset.design.D[0, 1] * dset.initial_force_n)
+        X0 = np.concatenate([plant_state(dset.design, dset.x0_design, dset.initial_force_n), c.z0 * y0])
         r = control.forced_response(loop, T, np.zeros(N), X0=X0)
         ref = run_scenario(dset, cid, "initial", N, plant="design")
     else:
@@ -119,16 +124,17 @@ def test_lti_loop_reproduces_the_reference_records(dset, cid):
 
 def test_lqg_x_settling_in_python_control_is_the_package_figure(dset):
     """LQG-x, initial field, design plant, 2 s: python-control's 5 % settling time is the package's (README:
-    0.304 s for the discrete loop on the design plant)."""
+    0.337 s for the shipped discrete design on the corrected design plant)."""
     c = dset.controllers["lqg_x_initial"]
     n = 20000
     T = np.arange(n) * c.ts_s
     r = control.forced_response(smartbeam.closed_loop(dset.design, c), T, np.zeros(n),
-                                X0=np.concatenate([dset.x0_design, np.zeros(c.nz)]))
+                                X0=np.concatenate([plant_state(dset.design, dset.x0_design, dset.initial_force_n),
+                                                   np.zeros(c.nz)]))
     ref = run_scenario(dset, "lqg_x_initial", "initial", n, plant="design")
     ts_pc = settling_time(T, r.outputs[0], 0.05)
     assert ts_pc == settling_time(ref.t, ref.tip, 0.05)
-    assert ts_pc == pytest.approx(0.304, abs=0.0015)
+    assert ts_pc == pytest.approx(0.337, abs=0.0015)
 
 
 def test_lti_refused_for_the_sign_law(dset):

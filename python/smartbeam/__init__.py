@@ -28,7 +28,7 @@ _EXPORTS = {
     "DiscreteController": "discretise", "StabilityCheck": "margins", "CONTROLLER_IDS": "discretise",
     "loop_margins": "margins", "LoopMargins": "margins", "gate": "margins",
     "run_loop": "discrete_loop", "run_scenario": "discrete_loop", "ReferenceController": "discrete_loop",
-    "closed_loop": "interop",
+    "closed_loop": "interop", "plant_state": "interop",
 }
 __all__ = ["__version__", *_EXPORTS]
 
@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from .discrete_loop import ReferenceController, run_loop, run_scenario
     from .discretise import CONTROLLER_IDS, DiscreteController, DiscretePlant, DiscreteSet, Options
     from .margins import LoopMargins, StabilityCheck, gate, loop_margins
-    from .interop import closed_loop
+    from .interop import closed_loop, plant_state
     from .model import BeamModel, build
     from .study import StudyResult, run_study
     from .studyconfig import StudyConfig, study_config

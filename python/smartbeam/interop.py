@@ -95,6 +95,16 @@ def plant_to_control(plant):
                       outputs=[SENSOR, TIP], states=states, name=f"{plant.name}_plant")
 
 
+def plant_state(plant, x0=None, held_force_n: float = 0.0, held_voltage_v: float = 0.0) -> np.ndarray:
+    """The state of :func:`plant_to_control`'s system: the modal state ``x0`` (interleaved, default rest) and,
+    when the plant carries the static correction, the held input w_{-1} = [held_voltage_v, held_force_n] the
+    first sample sees (the initial field: 0 V and ``DiscreteSet.initial_force_n``)."""
+    x = np.zeros(plant.nx) if x0 is None else np.asarray(x0, dtype=float)
+    if np.any(plant.D != 0.0):
+        return np.concatenate([x, [float(held_voltage_v), float(held_force_n)]])
+    return x.copy()
+
+
 def controller_lti_matrices(ctrl):
     """(A, B, C, D) of a discrete controller with the linear law, no saturation and the law always on
     (:func:`smartbeam.margins.controller_matrices`, from the contract's step zc = F z + G y, u = H zc + J y,
