@@ -1,11 +1,12 @@
 # ctest driver of the consumer project: cmake -DMODE=package|subdirectory -DSOURCE=<smartbeam source>
-#   -DBUILD=<smartbeam build tree> -DWORK=<scratch folder> -DGENERATOR=... -DC_COMPILER=... -DCXX_COMPILER=...
+#   -DBUILD=<smartbeam build tree> -DWORK=<scratch folder> -DGENERATOR=... -DVERSION=<its version>
+#   -DC_COMPILER=... -DCXX_COMPILER=...
 #   -P run.cmake
 # package: `cmake --install BUILD --prefix WORK/prefix`, then the consumer with find_package against that prefix
 # only (no package registry, no source tree); subdirectory: the consumer with add_subdirectory(SOURCE).
 # The user's header set is a copy of the built-in one in WORK/user-headers (as `smartbeam codegen --out` writes).
 cmake_minimum_required(VERSION 3.21)
-foreach(v MODE SOURCE BUILD WORK GENERATOR)
+foreach(v MODE SOURCE BUILD WORK GENERATOR VERSION)
   if(NOT DEFINED ${v})
     message(FATAL_ERROR "run.cmake: -D${v}=... is required")
   endif()
@@ -26,6 +27,7 @@ file(COPY ${headers} DESTINATION "${WORK}/user-headers")
 
 set(args -S "${SOURCE}/tests/cmake_consumer" -B "${WORK}/build" -G "${GENERATOR}"
          -DSMARTBEAM_CONSUMER_MODE=${MODE} "-DUSER_HEADER_SET=${WORK}/user-headers"
+         "-DSMARTBEAM_EXPECTED_VERSION=${VERSION}"
          -DCMAKE_FIND_PACKAGE_NO_PACKAGE_REGISTRY=ON -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF)
 if(C_COMPILER)
   list(APPEND args "-DCMAKE_C_COMPILER=${C_COMPILER}" "-DCMAKE_CXX_COMPILER=${CXX_COMPILER}")
