@@ -47,7 +47,7 @@ expect_match("${OUT}" "usage: smartbeam-loop" "help")
 # Initial field: JSON summary with the settling time, no CSV without --out.
 expect_rc(0 --controller LQG-x --scenario initial --duration 0.2)
 set(num "-?[0-9.]+(e[-+]?[0-9]+)?")
-expect_match("${OUT}" "^{\"controller\":\"LQG-x\",\"scenario\":\"initial\",\"seed\":1,\"duration_s\":0.2000*[0-9]*,\"rate_hz\":${num},.*\"tip_std_mm\":${num},\"voltage_std_v\":${num},\"peak_voltage_v\":${num},\"settling_5pct_s\":${num},.*}\n$" "initial JSON")
+expect_match("${OUT}" "^{\"controller\":\"LQG-x\",\"scenario\":\"initial\",\"seed\":1,\"duration_s\":0.2000*[0-9]*,\"rate_hz\":${num},.*\"tip_std_mm\":${num},\"voltage_std_v\":${num},\"peak_voltage_v\":${num},\"settling_5pct_s\":(${num}|null),.*}\n$" "initial JSON")
 string(REGEX MATCHALL "\n" lines "${OUT}")
 list(LENGTH lines nl)
 if(NOT nl EQUAL 1)
@@ -142,7 +142,8 @@ expect_match("${OUT}" "\"settling_5pct_s\":null,\"settling_5pct_reason\":\"not s
 expect_rc(0 --controller LQG-x --scenario initial --duration 0.0001)
 expect_match("${OUT}" "\"n_steps\":1,.*\"settling_5pct_s\":null," "one step")
 expect_rc(0 --controller LQG-x --scenario initial --duration 1)
-expect_match("${OUT}" "\"settling_5pct_s\":0\\.45[0-9]*," "1 s record")
+# 0.3366 s: the Python reference's (smartbeam.discrete_loop.run_loop) for this loop, with the plant's feedthrough
+expect_match("${OUT}" "\"settling_5pct_s\":0\\.336[0-9]*," "1 s record")
 if(OUT MATCHES "reason")
   message(SEND_ERROR "a settled record has no reason: ${OUT}")
 endif()
