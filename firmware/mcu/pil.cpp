@@ -148,7 +148,7 @@ void run_controller(const char* id, bool initial, bool profile, int n) {
   sb::BlockPlantFor<bi::PlantData, Scalar> plant(ps);
   auto ctrl = sb::make_controller<Tag, Scalar>();
   if (initial) {
-    plant.reset(sb_plant_x0_initial);
+    plant.reset(sb_plant_x0_initial, Scalar(0), static_cast<Scalar>(ps.initial_force_n));  // w_{-1} = [0, F0]
   } else {
     plant.reset();
   }

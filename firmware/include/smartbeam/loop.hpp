@@ -13,6 +13,7 @@
 // samples between two calls (the executable writes its CSV between blocks of samples, not inside the loop).
 #pragma once
 
+#include <cassert>
 #include <cstdint>
 #include <type_traits>
 
@@ -71,7 +72,8 @@ class ClosedLoop {
                 "the plant and the controller must use the same Scalar");
 
   // effects: validated by the caller (LoopEffects::error() == nullptr, after with_defaults()); an invalid value
-  // is clamped or turned off by DelayLine and Converter, never undefined.
+  // fails the assert in a debug build and is clamped or turned off by DelayLine and Converter in a release
+  // build, never undefined.
   ClosedLoop(Plant& plant, Ctrl& ctrl, Disturbance& disturbance, double ts_s,
              const LoopEffects& effects = LoopEffects()) noexcept
       : plant_(plant),
@@ -80,7 +82,9 @@ class ClosedLoop {
         ts_s_(ts_s),
         adc_(effects.adc_bits, effects.adc_range_v),
         dac_(effects.dac_bits, effects.dac_range_v),
-        delay_(effects.delay_samples) {}
+        delay_(effects.delay_samples) {
+    assert(effects.error() == nullptr && "LoopEffects not validated: with_defaults(), then error() == nullptr");
+  }
 
   // One step in the contract's order; returns the recorded sample.
   SMARTBEAM_HOT LoopSample<Scalar> step() noexcept {
