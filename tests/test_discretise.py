@@ -321,9 +321,10 @@ def test_reference_loop_equals_the_closed_loop_matrix_unsaturated(dset):
     for cid, plant, x0 in (("lqg_y_initial", dset.truth, dset.x0_truth), ("cgvf_initial", dset.design, dset.x0_design),
                            ("lqg_x_white_noise", dset.truth, dset.x0_truth)):
         c = replace(dset.controllers[cid], u_max_v=math.inf, y_max_v=math.inf)
-        r = run_loop(plant, c, 3000, x0=x0)
+        r = run_loop(plant, c, 3000, x0=x0, held_force_n=dset.initial_force_n)
         A, _, C = Mg.closed_loop(plant, c)
-        x = np.concatenate([x0, np.zeros(c.nz)])
+        held = [0.0, dset.initial_force_n] if plant.D.any() else []           # w_{-1} = [0, F0], a state if D != 0
+        x = np.concatenate([x0, held, np.zeros(c.nz)])
         x[-c.nz:] = c.z0 * (C[2] @ x)  # the contract's first step: z = Z0 y
         tip, u = np.empty(3000), np.empty(3000)
         for k in range(3000):
