@@ -27,12 +27,23 @@ for t in arm-none-eabi-g++ qemu-system-arm cmake python3; do
 done
 gen=(); command -v ninja >/dev/null 2>&1 && gen=(-G Ninja)
 jobs="${SMARTBEAM_JOBS:-2}"
+mkdir -p build/mcu
+log=build/mcu/build.log
+: > "$log"
+# Build output goes to the log; on failure its end is shown, with the step that failed.
+step() {
+  if ! "$@" >> "$log" 2>&1; then
+    echo "mcu-pil.sh: failed: $*" >&2
+    tail -n 40 "$log" >&2
+    exit 1
+  fi
+}
 start=$(date +%s)
-echo "mcu-pil: building the target (arm-none-eabi, Cortex-M4F) and the host build of the PIL app" >&2
-cmake -S firmware/mcu -B build/mcu/target "${gen[@]}" -DCMAKE_BUILD_TYPE=Release \
-  -DCMAKE_TOOLCHAIN_FILE="$PWD/firmware/mcu/arm-none-eabi-cortex-m4f.cmake" >/dev/null
-cmake --build build/mcu/target -j "$jobs" >/dev/null
-cmake -S firmware/mcu -B build/mcu/host "${gen[@]}" -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build/mcu/host -j "$jobs" >/dev/null
+echo "mcu-pil: building the target (arm-none-eabi, Cortex-M4F) and the host build of the PIL app (log: $log)" >&2
+step cmake -S firmware/mcu -B build/mcu/target "${gen[@]}" -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_TOOLCHAIN_FILE="$PWD/firmware/mcu/arm-none-eabi-cortex-m4f.cmake"
+step cmake --build build/mcu/target -j "$jobs"
+step cmake -S firmware/mcu -B build/mcu/host "${gen[@]}" -DCMAKE_BUILD_TYPE=Release
+step cmake --build build/mcu/host -j "$jobs"
 echo "mcu-pil: built in $(( $(date +%s) - start )) s" >&2
 python3 tools/mcu_pil.py run --target build/mcu/target --host build/mcu/host --json build/mcu/pil.json ${args[@]+"${args[@]}"}

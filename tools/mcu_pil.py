@@ -408,6 +408,18 @@ def stats(v) -> dict:
     return {"mean": sum(v) / len(v), "worst": max(v), "best": min(v), "steps": len(v)} if v else {}
 
 
+def header_nz(gen_dir: Path = ROOT / "firmware" / "generated") -> dict:
+    """{id: NZ} of the generated controller headers the PIL was built from."""
+    out = {}
+    for cid in IDS:
+        text = (gen_dir / f"smartbeam_{cid}.h").read_text()
+        m = re.search(rf"#define SB_{cid.upper()}_NZ (\d+)", text)
+        if not m:
+            fail(f"smartbeam_{cid}.h has no SB_{cid.upper()}_NZ")
+        out[cid] = int(m.group(1))
+    return out
+
+
 def run(target: Path, host: Path, json_path: Path, check: bool, profile_steps_float: int,
         profile_steps_double: int) -> int:
     t_start = time.monotonic()
@@ -507,7 +519,7 @@ def run(target: Path, host: Path, json_path: Path, check: bool, profile_steps_fl
     result["heap_symbols"] = sorted(heap)
     result["soft_double_in_step"] = any(f[cid]["soft_double_reachable"] or f[cid]["loop_soft_double_reachable"]
                                         or f[cid]["footprint_soft_double_symbols"] for cid in IDS)
-    full = {"summary": result, "detail": detail, "targets": targets(), "basis": BASIS,
+    full = {"summary": result, "detail": detail, "targets": targets(header_nz()), "basis": BASIS,
             "wall_s": time.monotonic() - t_start}
     json_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = json_path.with_suffix(".tmp")
@@ -529,20 +541,23 @@ BASIS = ("instructions: QEMU's instruction trace of the controller's step as the
          "2, or 1 after another, VFMA 3, VLDR/VSTR 2), at 168 MHz, against the 100 us period of 10 kHz")
 
 
-def targets() -> dict:
-    """Issue 8's targets. LQG-x as stated; LQG-y and CAVF have its shape (NZ = 8: 97 coefficients, 8 states, one
-    8 x 8 product per step): the same. CGVF (NZ = 1) "in proportion": every step pays the same fixed part (the
-    input checks, the window, the law, the saturation, the step counter), and each coefficient adds a load and a
-    multiply-add to the step and 4 bytes to flash and to RAM (each state 4 bytes of RAM), so its targets are
-    LQG-x's less what its missing 97 - 6 coefficients (and 8 - 1 states) would cost: 2 instructions, 4 bytes of
-    flash, 4 bytes of RAM each."""
-    n_coef = {8: 8 * 8 + 4 * 8 + 1, 1: 1 + 4 + 1}  # PF, PGS, HF, Q, Z0, HGJ
+def targets(nz: dict) -> dict:
+    """Issue 8's targets, for the NZ of each header (``nz``: id -> NZ). LQG-x (and LQG-y) as stated: 300
+    instructions, 3 KB of flash, 600 B of RAM. CGVF and CAVF "in proportion": every step pays the same fixed part
+    (input checks, window, law, saturation, step counter), and each coefficient it reads (NZ^2 + 4 NZ + 1 of
+    them: PF, PGS, HF, Q, Z0, HGJ) adds a load and a multiply-add (2 instructions) and 4 bytes of flash and of
+    RAM, each state 4 bytes of RAM; so a controller's targets are LQG-x's plus or minus those costs of the
+    difference in size (equal NZ: equal targets; the sign law's few extra instructions are not credited)."""
+    def n_coef(n):
+        return n * n + 4 * n + 1
+    ref = nz["lqg_x_initial"]
     t = {}
     for cid in IDS:
-        nz = 1 if cid.startswith("cgvf") else 8
-        dc, ds = n_coef[8] - n_coef[nz], 8 - nz
-        t[cid] = {"insn_per_step": TARGETS["insn_per_step"] - 2 * dc, "flash_bytes": TARGETS["flash_bytes"] - 4 * dc,
-                  "ram_bytes": TARGETS["ram_bytes"] - 4 * (dc + ds)}
+        dc, ds = n_coef(nz[cid]) - n_coef(ref), nz[cid] - ref
+        t[cid] = {"insn_per_step": TARGETS["insn_per_step"] + 2 * dc, "flash_bytes": TARGETS["flash_bytes"] + 4 * dc,
+                  "ram_bytes": TARGETS["ram_bytes"] + 4 * (dc + ds)}
+        if cid.startswith("lqg"):
+            t[cid] = dict(TARGETS)
     return t
 
 

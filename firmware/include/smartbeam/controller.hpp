@@ -170,7 +170,7 @@ class Controller {
       : symbol_(spec.symbol),
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(static_cast<Scalar>(spec.amplitude_v)),
-        u_max_(static_cast<Scalar>(spec.u_max_v)),
+        u_max_(finite_range(static_cast<Scalar>(spec.u_max_v))),
         y_max_(finite_range(static_cast<Scalar>(spec.y_max_v))),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
@@ -225,7 +225,7 @@ class Controller {
       : symbol_(spec.symbol),
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(spec.amplitude_v),
-        u_max_(spec.u_max_v),
+        u_max_(finite_range(spec.u_max_v)),
         y_max_(finite_range(spec.y_max_v)),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
@@ -254,12 +254,14 @@ class Controller {
       return trip(std::isfinite(y) ? Fault::input_out_of_range : Fault::non_finite_input);
     // The first accepted sample after a reset starts the state: a sensor filter at rest on it (no derivative
     // kick when switched on under a static deflection), an estimator at zero (Z0 = 0).
-    if (k_ == 0) z_ = c_.Z0 * y;
+    // (Into a local: on the first step the start state goes straight into the registers the products read.)
+    StateVector z = z_;
+    if (k_ == 0) z = c_.Z0 * y;
 
     Scalar v;
     StateVector zc;  // literal form: zc = F z + G y (LQG current estimator: x[k|k]); folded: never needed
     if constexpr (FORM == Form::literal) {
-      small_matvec(c_.F, z_, zc);
+      small_matvec(c_.F, z, zc);
       zc += c_.G * y;
       v = c_.H.dot(zc) + c_.J * y;
     } else {
@@ -267,14 +269,20 @@ class Controller {
 #if defined(__GNUC__)
 #pragma GCC unroll 16
 #endif
-      for (int j = 0; j < NZ; ++j) v = detail::madd(c_.HF(j), z_(j), v);
+      for (int j = 0; j < NZ; ++j) v = detail::madd(c_.HF(j), z(j), v);
     }
     Scalar u = Scalar(0);  // outside the on-window the law is silent (the states still update)
     if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
-    if (!std::isfinite(u)) return trip(Fault::non_finite_state);
-    // clamp(u, -U_MAX, U_MAX); u is finite here. min/max compile to minsd/maxsd on x86 (compares and conditional
-    // moves on the M4): no branch to mispredict when the loop goes in and out of saturation.
-    const Scalar u_sat = std::min(std::max(u, -u_max_), u_max_);
+    // clamp(u, -U_MAX, U_MAX), and fault 3 for a non-finite u: one compare on the normal path (abs(u) <= U_MAX is
+    // false for a NaN and an infinity), the rest only when it fails; the clamped value is copysign(U_MAX, u).
+    Scalar u_sat = u;
+    if (!(std::abs(u) <= u_max_)) {
+      if (!std::isfinite(u)) {
+        z_ = z;  // the state the faulting step started from (Z0 y on a first step), as the contract leaves it
+        return trip(Fault::non_finite_state);
+      }
+      u_sat = std::copysign(u_max_, u);
+    }
 
     // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
     if constexpr (FORM == Form::literal) {
@@ -293,7 +301,7 @@ class Controller {
 #pragma GCC unroll 16
 #endif
       for (int j = 0; j < NZ; ++j) {
-        const Scalar zj = z_(j);
+        const Scalar zj = z(j);
 #if defined(__GNUC__)
 #pragma GCC unroll 16
 #endif
@@ -347,8 +355,8 @@ class Controller {
   const StateVector& Z0() const noexcept { return c_.Z0; }
 
  private:
-  // A sensor range of +inf means "every finite sample": the largest finite Scalar, so that the step's single
-  // range compare still rejects an infinite sample (a NaN range stays NaN: every sample is out of range).
+  // A range of +inf (sensor or saturation) means "every finite value": the largest finite Scalar, so that the
+  // step's single compares still catch an infinite sample or law output (a NaN range stays NaN).
   static Scalar finite_range(Scalar y_max) noexcept { return std::min(y_max, std::numeric_limits<Scalar>::max()); }
 
   Scalar trip(Fault f) noexcept {
