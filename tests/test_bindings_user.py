@@ -43,7 +43,7 @@ def _plant(p, dtype="float64"):
 def test_user_arrays_reproduce_the_reference_loop(dset, cid):
     c = dset.controllers[cid]
     k, p = _ctrl(c), _plant(dset.truth)
-    p.reset(dset.x0_truth)
+    p.reset(dset.x0_truth, held_f=dset.initial_force_n)   # w_{-1} = [0, F_0]: the initial field's release
     t, tip, sensor, u, fault = fw.user_closed_loop(k, p, N)
     ref = run_scenario(dset, cid, "initial", N)
     assert np.array_equal(fault, ref.fault)
@@ -79,13 +79,14 @@ def test_user_controller_refuses_bad_arrays(dset):
         a = dict(good, **over)
         return fw.user_controller(a["F"], a["G"], a["H"], a["J"], a["P"], a["Q"], a["S"], **dict(kw, **over.get("kw", {})))
 
-    assert call().nz == 8
-    for name, bad in (("G", c.G[:3]), ("H", np.ones((2, 8))), ("P", np.eye(7)), ("Q", np.ones(9)),
-                      ("S", np.ones((8, 2))), ("J", np.ones(2))):
+    nz = c.nz
+    assert call().nz == nz
+    for name, bad in (("G", c.G[:3]), ("H", np.ones((2, nz))), ("P", np.eye(nz - 1)), ("Q", np.ones(nz + 1)),
+                      ("S", np.ones((nz, 2))), ("J", np.ones(2))):
         with pytest.raises(ValueError, match=rf"^{name} has shape"):
             call(**{name: bad})
     with pytest.raises(ValueError, match="F must be a square"):
-        call(F=np.ones((8, 7)))
+        call(F=np.ones((nz, nz - 1)))
     with pytest.raises(ValueError, match="G has a non-finite value at index 2"):
         g = c.G.copy()
         g[2] = np.nan

@@ -40,6 +40,18 @@ def dset(bm):
     return smartbeam.discrete_set(bm)
 
 
+def _x0(dset, plant, ctrl, initial: bool, z0_start: bool = False):
+    """X0 of a python-control loop: the plant's state (the initial field or rest), then the inputs held before
+    step 0 where the plant carries the static correction D (w_{-1} = [0, F_0] for the initial field), then the
+    controller's state (Z0 y_0 for the LTI form's first sample, else 0)."""
+    x = (dset.x0_truth if plant is dset.truth else dset.x0_design) if initial else np.zeros(plant.nx)
+    f0 = dset.initial_force_n if initial else 0.0
+    held = [0.0, f0] if plant.to_control().nstates > plant.nx else []
+    y0 = float(plant.C[0] @ x + plant.D[0, 1] * f0)
+    z = ctrl.z0 * y0 if z0_start else np.zeros(ctrl.nz)
+    return np.concatenate([x, held, z])
+
+
 def _poles_match(a, b):
     a, b = np.sort_complex(np.asarray(a)), np.sort_complex(np.asarray(b))
     return a.shape == b.shape and np.max(np.abs(a - b)) < 1e-9
@@ -49,7 +61,8 @@ def test_named_signals_and_sample_period(dset):
     pl = dset.truth.to_control()
     assert pl.dt == pytest.approx(1e-4) and pl.input_labels == ["phi_a", "F"]
     assert pl.output_labels == ["phi_s", "w_tip"] and pl.state_labels[:4] == ["eta1", "deta1", "eta2", "deta2"]
-    assert pl.nstates == dset.truth.nx == 28
+    # 14 modes, then the inputs held over the previous interval (the static correction D acts on them)
+    assert pl.nstates == dset.truth.nx + 2 == 30 and pl.state_labels[-2:] == ["phi_a_prev", "F_prev"]
     for cid, c in dset.controllers.items():
         k = c.to_control()
         assert k.dt == pytest.approx(1e-4) and k.input_labels == ["phi_s"] and k.output_labels == ["phi_a"]
@@ -61,8 +74,9 @@ def test_lti_plant_is_the_package_plant(dset):
     """One step of the python-control plant is the reference plant's step (x_{k+1} = Ad x + Bd u)."""
     pl = dset.truth.to_control()
     x0 = dset.x0_truth
-    ref = run_loop(dset.truth, None, 3, x0=x0, force=[0.1, 0.0, 0.2])  # open loop: u = 0
-    r = control.forced_response(pl, np.arange(3) * pl.dt, np.array([[0.0] * 3, [0.1, 0.0, 0.2]]), X0=x0)
+    ref = run_loop(dset.truth, None, 3, x0=x0, force=[0.1, 0.0, 0.2])  # open loop: u = 0, w_{-1} = 0
+    X0 = np.concatenate([x0, np.zeros(pl.nstates - x0.size)])
+    r = control.forced_response(pl, np.arange(3) * pl.dt, np.array([[0.0] * 3, [0.1, 0.0, 0.2]]), X0=X0)
     assert np.allclose(r.outputs[1], ref.tip, rtol=0, atol=1e-12 * np.max(np.abs(ref.tip)))
     assert np.allclose(r.outputs[0], ref.sensor, rtol=0, atol=1e-12 * np.max(np.abs(ref.sensor)))
 
@@ -74,7 +88,7 @@ def test_every_controller_closes_the_loop_as_the_firmware_reference(dset, cid):
     c = dset.controllers[cid]
     loop = smartbeam.closed_loop(dset.truth, c, nonlinear=True)
     T = np.arange(N) * c.ts_s
-    r = control.input_output_response(loop, T, np.zeros(N), X0=np.concatenate([dset.x0_truth, np.zeros(c.nz)]))
+    r = control.input_output_response(loop, T, np.zeros(N), X0=_x0(dset, dset.truth, c, True))
     ref = run_scenario(dset, cid, "initial", N)
     tip, u = r.outputs[0], r.outputs[1]
     assert np.all(np.isfinite(ref.tip))
@@ -104,9 +118,7 @@ def test_lti_loop_reproduces_the_reference_records(dset, cid):
     loop = smartbeam.closed_loop(dset.design, c)
     T = np.arange(N) * c.ts_s
     if cid.endswith("initial"):
-        y0 = float(dset.design.C[0] @ dset.x0_design)
-        X0 = np.concatenate([dset.x0_design, c.z0 * y0])
-        r = control.forced_response(loop, T, np.zeros(N), X0=X0)
+        r = control.forced_response(loop, T, np.zeros(N), X0=_x0(dset, dset.design, c, True, z0_start=True))
         ref = run_scenario(dset, cid, "initial", N, plant="design")
     else:
         f = held_force(5, N, dset.noise_hold_steps, dset.noise_std_n)
@@ -117,14 +129,15 @@ def test_lti_loop_reproduces_the_reference_records(dset, cid):
     assert np.max(np.abs(r.outputs[1] - ref.u)) <= 1e-9 * np.max(np.abs(ref.u))
 
 
-def test_lqg_x_settling_in_python_control_is_the_package_figure(dset):
-    """LQG-x, initial field, design plant, 2 s: python-control's 5 % settling time is the package's (README:
-    0.304 s for the discrete loop on the design plant)."""
+def test_lqg_x_settling_in_python_control_is_the_package_figure(bm):
+    """The paper's LQG-x, initial field, design plant, 2 s: python-control's 5 % settling time is the package's
+    (README, the firmware against the study: 0.304 s for the discrete loop on the design plant)."""
+    dset = smartbeam.discrete_set(bm, controllers="lqg_x_initial", designs="paper")
     c = dset.controllers["lqg_x_initial"]
     n = 20000
     T = np.arange(n) * c.ts_s
     r = control.forced_response(smartbeam.closed_loop(dset.design, c), T, np.zeros(n),
-                                X0=np.concatenate([dset.x0_design, np.zeros(c.nz)]))
+                                X0=_x0(dset, dset.design, c, True))
     ref = run_scenario(dset, "lqg_x_initial", "initial", n, plant="design")
     ts_pc = settling_time(T, r.outputs[0], 0.05)
     assert ts_pc == settling_time(ref.t, ref.tip, 0.05)
