@@ -35,6 +35,7 @@ if(SMARTBEAM_BUILD_TESTS AND SMARTBEAM_INSTALL AND NOT SKBUILD)
     add_test(NAME cmake_consumer_${mode}
       COMMAND ${CMAKE_COMMAND} -DMODE=${mode} -DSOURCE=${PROJECT_SOURCE_DIR} -DBUILD=${PROJECT_BINARY_DIR}
               -DWORK=${PROJECT_BINARY_DIR}/cmake_consumer/${mode} -DGENERATOR=${CMAKE_GENERATOR}
+              -DVERSION=${PROJECT_VERSION}
               -DC_COMPILER=${CMAKE_C_COMPILER} -DCXX_COMPILER=${CMAKE_CXX_COMPILER}
               -P ${PROJECT_SOURCE_DIR}/tests/cmake_consumer/run.cmake)
     set_tests_properties(cmake_consumer_${mode} PROPERTIES TIMEOUT 300)

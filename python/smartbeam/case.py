@@ -175,7 +175,24 @@ def parse_case_bytes(data: bytes, source: str) -> dict:
 
 
 def load_case(path=None) -> Case:
-    """Read and validate a case file; ``None`` loads the built-in case (the paper's beam)."""
+    """Read and validate a case file.
+
+    Parameters
+    ----------
+    path : str or path, optional
+        A TOML case file (schema in this module's docstring; lengths in m, moduli in Pa, densities in kg/m^3);
+        None loads the built-in case (the paper's beam, ``smartbeam/cases/paper.toml``).
+
+    Returns
+    -------
+    Case
+        The validated case.
+
+    Raises
+    ------
+    CaseError
+        The file cannot be read, is not TOML, or a field is missing or out of range (the message names it).
+    """
     if path is None:
         data, source = builtin_case_path().read_bytes(), "<built-in paper.toml>"
     else:

@@ -119,7 +119,25 @@ class StudyResult:
 
 
 def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool = True) -> StudyResult:
-    """Run the whole study (both scenarios, every loop)."""
+    """Run the whole study of the paper's Section 4: both scenarios, every loop.
+
+    Parameters
+    ----------
+    bm : BeamModel
+        The model (:func:`smartbeam.build`).
+    cfg : StudyConfig
+        The study's designs and simulation settings (:func:`smartbeam.study_config`).
+    progress : callable, optional
+        Called with one line of text per stage (e.g. :class:`Progress` on stderr); default silent.
+    ambiguities : bool
+        Also score the readings of the paper's ambiguous values (R scales, noise sample interval).
+
+    Returns
+    -------
+    StudyResult
+        ``.metrics[loop]``: settling times [s], tip std [mm], voltage std [V], first-resonance reduction [dB]
+        (exact and estimated), peak voltages [V]; the records, receptances [m/N] and closed-loop poles [1/s].
+    """
     progress = progress or Progress(None)
     t_start = time.perf_counter()
     ss = bm.ss

@@ -156,8 +156,25 @@ def _design(name, d, where, n_modes):
 
 
 def study_config(case: Case) -> StudyConfig:
-    """The validated study configuration of ``case`` (its ``[study]`` table; every field has the paper's
-    default except the designs, which the table must give for both scenarios)."""
+    """The validated study configuration of a case.
+
+    Parameters
+    ----------
+    case : Case
+        A validated case (:func:`smartbeam.load_case`); its ``[study]`` table is read.  Every field has the
+        paper's default except the designs, which the table must give for both scenarios.
+
+    Returns
+    -------
+    StudyConfig
+        Durations and sample period [s], initial tip [m], noise variance [N^2] held over ``noise_hold`` [s],
+        voltage limit [V], seeds, Kalman intensities, and the designs per scenario.
+
+    Raises
+    ------
+    CaseError
+        A field is missing, unknown or out of range (the message names it).
+    """
     raw = case.extra.get("study")
     if raw is None:
         raise CaseError("study", None, "is missing: the control study needs a [study] table (see the built-in case)")

@@ -6,7 +6,8 @@ cmake_minimum_required(VERSION 3.21)
 project(smartbeam_consumer LANGUAGES C CXX)
 
 if(SMARTBEAM_CONSUMER_MODE STREQUAL "package")
-  find_package(smartbeam 0.2 CONFIG REQUIRED)
+  # The version of the tree that installed it (run.cmake passes it): the version file must accept it.
+  find_package(smartbeam ${SMARTBEAM_EXPECTED_VERSION} EXACT CONFIG REQUIRED)
   # The targets must come from the installed prefix, not from a source or build tree.
   get_target_property(inc smartbeam::firmware INTERFACE_INCLUDE_DIRECTORIES)
   foreach(d ${inc} ${smartbeam_DIR})

@@ -4,7 +4,7 @@
 #include <cstdio>
 
 #include "smartbeam/controller.hpp"
-#include "smartbeam_lqg_x_initial.h"
+#include "smartbeam_generated.h"  // the set header (GENERATED_HEADERS.md): every member, checked as one set
 
 SMARTBEAM_CONTROLLER_DATA(UserLqgX, SB_LQG_X_INITIAL, sb_lqg_x_initial);
 

@@ -1,11 +1,12 @@
 # ctest driver of the consumer project: cmake -DMODE=package|subdirectory -DSOURCE=<smartbeam source>
-#   -DBUILD=<smartbeam build tree> -DWORK=<scratch folder> -DGENERATOR=... -DC_COMPILER=... -DCXX_COMPILER=...
+#   -DBUILD=<smartbeam build tree> -DWORK=<scratch folder> -DGENERATOR=... -DVERSION=<smartbeam's version>
+#   -DC_COMPILER=... -DCXX_COMPILER=...
 #   -P run.cmake
 # package: `cmake --install BUILD --prefix WORK/prefix`, then the consumer with find_package against that prefix
 # only (no package registry, no source tree); subdirectory: the consumer with add_subdirectory(SOURCE).
 # The user's header set is a copy of the built-in one in WORK/user-headers (as `smartbeam codegen --out` writes).
 cmake_minimum_required(VERSION 3.21)
-foreach(v MODE SOURCE BUILD WORK GENERATOR)
+foreach(v MODE SOURCE BUILD WORK GENERATOR VERSION)
   if(NOT DEFINED ${v})
     message(FATAL_ERROR "run.cmake: -D${v}=... is required")
   endif()
@@ -39,7 +40,8 @@ if(MODE STREQUAL "package")
       message(FATAL_ERROR "cmake --install did not install ${f}")
     endif()
   endforeach()
-  list(APPEND args "-DCMAKE_PREFIX_PATH=${WORK}/prefix" "-DSMARTBEAM_EXPECTED_PREFIX=${WORK}/prefix")
+  list(APPEND args "-DCMAKE_PREFIX_PATH=${WORK}/prefix" "-DSMARTBEAM_EXPECTED_PREFIX=${WORK}/prefix"
+                   "-DSMARTBEAM_EXPECTED_VERSION=${VERSION}")
 else()
   list(APPEND args "-DSMARTBEAM_SOURCE_DIR=${SOURCE}")
 endif()
