@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.21)  # PROJECT_IS_TOP_LEVEL
-project(smartbeam VERSION 0.3.0 LANGUAGES C CXX)
+project(smartbeam VERSION 0.4.0 LANGUAGES C CXX)
 
 # One build for four consumers: the firmware library and native executable, the C++ tests (ctest), the
 # pybind11 module that scikit-build-core packs into the wheel, and other CMake projects (find_package(smartbeam)
