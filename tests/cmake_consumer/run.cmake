@@ -1,5 +1,5 @@
 # ctest driver of the consumer project: cmake -DMODE=package|subdirectory -DSOURCE=<smartbeam source>
-#   -DBUILD=<smartbeam build tree> -DWORK=<scratch folder> -DGENERATOR=... -DVERSION=<its version>
+#   -DBUILD=<smartbeam build tree> -DWORK=<scratch folder> -DGENERATOR=... -DVERSION=<smartbeam's version>
 #   -DC_COMPILER=... -DCXX_COMPILER=...
 #   -P run.cmake
 # package: `cmake --install BUILD --prefix WORK/prefix`, then the consumer with find_package against that prefix
@@ -27,7 +27,6 @@ file(COPY ${headers} DESTINATION "${WORK}/user-headers")
 
 set(args -S "${SOURCE}/tests/cmake_consumer" -B "${WORK}/build" -G "${GENERATOR}"
          -DSMARTBEAM_CONSUMER_MODE=${MODE} "-DUSER_HEADER_SET=${WORK}/user-headers"
-         "-DSMARTBEAM_EXPECTED_VERSION=${VERSION}"
          -DCMAKE_FIND_PACKAGE_NO_PACKAGE_REGISTRY=ON -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF)
 if(C_COMPILER)
   list(APPEND args "-DCMAKE_C_COMPILER=${C_COMPILER}" "-DCMAKE_CXX_COMPILER=${CXX_COMPILER}")
@@ -41,12 +40,14 @@ if(MODE STREQUAL "package")
       message(FATAL_ERROR "cmake --install did not install ${f}")
     endif()
   endforeach()
-  list(APPEND args "-DCMAKE_PREFIX_PATH=${WORK}/prefix" "-DSMARTBEAM_EXPECTED_PREFIX=${WORK}/prefix")
+  list(APPEND args "-DCMAKE_PREFIX_PATH=${WORK}/prefix" "-DSMARTBEAM_EXPECTED_PREFIX=${WORK}/prefix"
+                   "-DSMARTBEAM_EXPECTED_VERSION=${VERSION}")
 else()
   list(APPEND args "-DSMARTBEAM_SOURCE_DIR=${SOURCE}")
 endif()
 run(${CMAKE_COMMAND} ${args})
-run(${CMAKE_COMMAND} --build "${WORK}/build" -j 2)
+# Only the consumer's own programs: under add_subdirectory smartbeam's executables are in "all" too.
+run(${CMAKE_COMMAND} --build "${WORK}/build" -j 2 --target consumer_builtin consumer_user consumer_c)
 foreach(exe consumer_builtin consumer_user consumer_c)
   run("${WORK}/build/${exe}")
 endforeach()
