@@ -29,6 +29,12 @@ def test_deterministic_for_a_seed_independent_of_jobs(nominal):
     # (case, seed, index) alone and BLAS runs on one thread in both.
     assert _loops_json(serial) == _loops_json(pooled)
     assert json.dumps(serial.summary, sort_keys=True) == json.dumps(pooled.summary, sort_keys=True)
+    # Any concurrent.futures executor (how a run goes past one machine): a thread pool stands in for a cluster's.
+    from concurrent.futures import ThreadPoolExecutor
+
+    with R.one_blas_thread(), ThreadPoolExecutor(max_workers=2) as ex:
+        foreign = R.run(samples=3, seed=7, jobs=2, nominal=nominal, executor=ex)
+    assert _loops_json(foreign) == _loops_json(serial)
     other = R.run(samples=3, seed=8, jobs=1, nominal=nominal)
     assert [r["draw"] for r in other.samples] != [r["draw"] for r in serial.samples]
     # The samples really are perturbed beams: their first frequencies differ from each other.

@@ -69,9 +69,12 @@ Past one machine
     same function scales out as an embarrassingly parallel map: a batch array job (Slurm, Kubernetes Jobs) whose
     task k evaluates indices k, k + K, ... and writes its records, then one reduce step that orders them by index
     and writes the summary; or an executor with the ``concurrent.futures`` interface over a cluster (dask
-    ``distributed.Client``, Ray, ``mpi4py.futures.MPIPoolExecutor``) passed where the process pool is made.
-    Because the seeds are per index, the result is bit for bit the same on any partition; what does not scale is
-    the nominal design (once, about 5 s), which the workers should receive rather than redo.
+    ``distributed.Client``, Ray, ``mpi4py.futures.MPIPoolExecutor``) passed to :func:`run` as ``executor``.
+    Because the seeds are per index, the result is bit for bit the same on any partition (given the same library
+    versions and one BLAS thread per worker); what does not scale is the nominal design (once, about 3 CPU
+    seconds), which the workers receive rather than redo.  At about 0.13 CPU seconds per beam a single machine
+    does 10^4 beams in minutes; past that the records (a few kB per beam) would go to files per task rather than
+    through one process.
 """
 
 from __future__ import annotations
@@ -575,8 +578,10 @@ def _mp_context():
     return mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
 
 
-def run_samples(payload: Payload, indices, jobs: int, progress=None) -> list:
-    """Evaluate ``indices`` with ``jobs`` processes (1: in this process); records in the order of ``indices``."""
+def run_samples(payload: Payload, indices, jobs: int, progress=None, executor=None) -> list:
+    """Evaluate ``indices`` with ``jobs`` processes (1: in this process), or on ``executor`` (any
+    concurrent.futures.Executor, e.g. a cluster's; its workers should pin BLAS as :func:`_pin_blas` does);
+    records in the order of ``indices``."""
     indices = list(indices)
     label = " (the nominal beam and the samples)" if -1 in indices else ""
     out = [None] * len(indices)
@@ -594,22 +599,26 @@ def run_samples(payload: Payload, indices, jobs: int, progress=None) -> list:
             left = (len(indices) - done) / rate
             progress(f"beams {done}/{len(indices)}{label} ({rate:.1f}/s, about {left:.0f} s left)")
 
-    if jobs == 1:
+    if jobs == 1 and executor is None:
         with one_blas_thread():
             for k, i in enumerate(indices):
                 out[k] = evaluate(payload, i)
                 tick()
         return out
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context(), initializer=_pin_blas) as ex:
-        futs = {ex.submit(evaluate, payload, i): k for k, i in enumerate(indices)}
-        try:
-            for fut in as_completed(futs):
-                out[futs[fut]] = fut.result()
-                tick()
-        except BaseException:
-            for f in futs:
-                f.cancel()
-            raise
+    own = executor is None
+    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context(), initializer=_pin_blas) if own else executor
+    futs = {ex.submit(evaluate, payload, i): k for k, i in enumerate(indices)}
+    try:
+        for fut in as_completed(futs):
+            out[futs[fut]] = fut.result()
+            tick()
+    except BaseException:
+        for f in futs:
+            f.cancel()
+        raise
+    finally:
+        if own:
+            ex.shutdown(wait=True, cancel_futures=True)
     return out
 
 
@@ -625,9 +634,10 @@ def nominal_set(case=None, opts=None):
 
 
 def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, jobs: int | None = None,
-        scatter: Scatter = Scatter(), progress=None, nominal=None) -> RunResult:
+        scatter: Scatter = Scatter(), progress=None, nominal=None, executor=None) -> RunResult:
     """The Monte Carlo run: ``samples`` perturbed beams of ``case`` (a Case, a path or None for the built-in one).
-    ``nominal`` = (bm, DiscreteSet) skips the nominal design (tests reuse it)."""
+    ``nominal`` = (bm, DiscreteSet) skips the nominal design (tests reuse it); ``executor``: run the samples there
+    instead of on a local process pool (module docstring: Past one machine)."""
     samples, seed, jobs = check_arguments(samples, seed, jobs)
     scatter = scatter.validate()
     t0 = time.perf_counter()
@@ -641,7 +651,7 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
     if progress:
         progress(f"{samples} beams on {jobs} process{'es' if jobs > 1 else ''}, "
                  f"{mc_elements(bm.case, scatter)}-element mesh")
-    recs = run_samples(payload, [-1, *range(samples)], jobs, progress)
+    recs = run_samples(payload, [-1, *range(samples)], jobs, progress, executor)
     ref, recs = recs[0], recs[1:]
     design_mesh = close_loops(dset.truth, dset.controllers)    # the nominal truth plant, as codegen judges it
     settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed,
