@@ -2,7 +2,7 @@
 
     smartbeam codegen [--case FILE] [--rate HZ] [--controllers NAMES] [--truth-cutoff HZ] [--out DIR]
                       [--designs robust|paper] [--kalman-detune X] [--delay-samples N] [--override-gate]
-                      [--predictor] [--cgvf-corner HZ]
+                      [--predictor] [--cgvf-corner HZ] [--c-step]
 
 Writes ``smartbeam_<id>.h`` per controller and scenario, ``smartbeam_plant.h`` (the discrete truth plant) and
 ``smartbeam_generated.h`` (includes them all) into DIR, following firmware/GENERATED_HEADERS.md.
@@ -68,7 +68,8 @@ def parse_controllers(spec) -> tuple:
             raise OptionError("--controllers", tok, "full-state LQR needs the whole modal state measured; the "
                               "firmware runs its output-feedback form, lqg_x / lqg_y")
         else:
-            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(sorted(names)) + ", or "
+            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(n for _, n in CONTROLLER_NAMES)
+                              + " (or " + ", ".join(n for n, _ in CONTROLLER_NAMES) + "), or "
                               "an id: " + ", ".join(CONTROLLER_IDS))
     if not chosen:
         raise OptionError("--controllers", spec, "names no controller")
@@ -77,23 +78,19 @@ def parse_controllers(spec) -> tuple:
 
 def case_bytes(case_path) -> tuple:
     """(bytes of the case file, its display name); the built-in case's packaged file for None."""
+    from .case import read_case_bytes
+
     if case_path is None:
         return builtin_case_path().read_bytes(), "<built-in paper.toml>"
-    try:
-        return Path(case_path).read_bytes(), Path(case_path).name
-    except OSError as exc:
-        raise CaseError("<file>", str(case_path), f"cannot be read ({exc.strerror})") from None
+    return read_case_bytes(case_path), Path(case_path).name
 
 
 def _case_from_bytes(data: bytes, path):
     """The case of exactly the bytes that are hashed (load_case's validation and messages)."""
-    from .case import case_from_dict, tomllib
+    from .case import case_from_dict, parse_case_bytes
 
-    try:
-        raw = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise CaseError("<file>", str(path or "<built-in>"), f"is not valid TOML ({exc})") from None
-    return case_from_dict(raw, source="<built-in paper.toml>" if path is None else str(path))
+    source = "<built-in paper.toml>" if path is None else str(path)
+    return case_from_dict(parse_case_bytes(data, source), source=source)
 
 
 def input_hash(data: bytes, opts: Options) -> str:
@@ -106,7 +103,7 @@ def input_hash(data: bytes, opts: Options) -> str:
     return "sha256:" + h.hexdigest()
 
 
-def canonical_command(case_name, opts: Options, ids, override_gate: bool) -> str:
+def canonical_command(case_name, opts: Options, ids, override_gate: bool, c_step: bool = False) -> str:
     """The command line that reproduces the generation (no output folder: it does not change the bytes)."""
     parts = ["smartbeam codegen"]
     if case_name is not None:
@@ -127,6 +124,8 @@ def canonical_command(case_name, opts: Options, ids, override_gate: bool) -> str
         parts.append(f"--delay-samples {opts.delay_samples}")
     if override_gate:
         parts.append("--override-gate")
+    if c_step:
+        parts.append("--c-step")
     return " ".join(parts)
 
 
@@ -140,8 +139,9 @@ class Generation:
 
 
 def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, override_gate: bool = False,
-             bm=None) -> Generation:
-    """Design, discretise, check and write the text of every header (nothing is written to disk)."""
+             bm=None, c_step: bool = False) -> Generation:
+    """Design, discretise, check and write the text of every header (nothing is written to disk); with
+    ``c_step`` also each controller's C99 step function (smartbeam.cstep, ``smartbeam_<id>_step.h``)."""
     from threadpoolctl import threadpool_limits
 
     from .studyconfig import study_config
@@ -159,7 +159,7 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
     od = opts.as_dict()
     meta = HeaderMeta(
         version=__version__, input_hash=h,
-        command=canonical_command(None if case_path is None else shown, opts, ids, override_gate),
+        command=canonical_command(None if case_path is None else shown, opts, ids, override_gate, c_step),
         inputs=(f"case file: {shown} (its bytes), options: rate {od['rate_hz']:g} Hz, truth cut-off "
                 f"{od['truth_cutoff_hz']:g} Hz, designs {od['designs']}, Kalman form {od['kalman_form']}, CGVF "
                 f"differentiator corner {od['cgvf_corner_hz']:g} Hz"
@@ -191,8 +191,13 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
              f"{dset.noise_hold_steps} steps.",
              f"Actuator limit U_MAX = study.voltage_limit = {cfg.voltage_limit:g} V; {y_note}")
     files[PLANT_FILE] = plant_header(dset.truth, meta, dset.x0_truth, dset.initial_tip_m, dset.noise_std_n,
-                                     dset.noise_hold_steps, notes=notes)
+                                     dset.noise_hold_steps, notes=notes, initial_force_n=dset.initial_force_n)
     files[UMBRELLA_FILE] = umbrella_header([PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids], meta)
+    if c_step:
+        from .cstep import step_file, step_header
+
+        for cid in ids:
+            files[step_file(cid)] = step_header(cid, meta)
     gen = Generation(files=files, dset=dset, meta=meta)
     validate(gen)
     return gen
@@ -204,6 +209,8 @@ def validate(gen: Generation) -> None:
     for fname, text in gen.files.items():
         if not text.isascii():
             raise ValueError(f"{fname}: not ASCII")
+        if fname.endswith("_step.h"):  # code over the controller header's arrays, no numbers of its own
+            continue
         parsed = parse_header(text)
         mac, arr = parsed["macros"], parsed["arrays"]
         sizes = array_sizes(text)
@@ -238,17 +245,30 @@ def validate(gen: Generation) -> None:
 
 
 def write(gen: Generation, out_dir) -> dict:
-    """Write the headers into ``out_dir``: {file name: "written" | "unchanged"}.  All or nothing: if a write
-    fails, the files this call already replaced get their old bytes back (new ones are removed)."""
+    """Write the headers into ``out_dir`` as one set: {file name: "written" | "unchanged" | "removed"}.
+
+    A set is one generation: the members of the set already in ``out_dir`` (those its set header,
+    smartbeam_generated.h, includes) that this generation does not write are removed, so that no header of
+    another case or other options is left beside the new ones.  The set header is written last.  All or
+    nothing: if a write fails, every file this call changed gets its old bytes back (new ones are removed)."""
     from .fileio import atomic_write_bytes, atomic_write_text
+    from .headers import set_members
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    umbrella = out / UMBRELLA_FILE
+    try:
+        previous_set = set_members(umbrella.read_text(encoding="utf-8", errors="replace")) if umbrella.is_file() else []
+    except OSError:
+        previous_set = []
+    stale = [f for f in previous_set if f not in gen.files and (out / f).is_file()]
+    order = [f for f in gen.files if f != UMBRELLA_FILE] + [UMBRELLA_FILE]
     old = {}
     status = {}
     done = []
     try:
-        for fname, text in gen.files.items():
+        for fname in order:
+            text = gen.files[fname]
             path = out / fname
             prev = path.read_bytes() if path.exists() else None
             if prev == text.encode("utf-8"):
@@ -258,8 +278,14 @@ def write(gen: Generation, out_dir) -> dict:
             atomic_write_text(path, text)
             done.append(fname)
             status[fname] = "written"
+        for fname in stale:
+            path = out / fname
+            old[fname] = path.read_bytes()
+            os.unlink(path)
+            done.append(fname)
+            status[fname] = "removed"
     except BaseException:
-        for fname in done:
+        for fname in reversed(done):
             path = out / fname
             try:
                 if old[fname] is None:
@@ -270,6 +296,39 @@ def write(gen: Generation, out_dir) -> dict:
                 pass
         raise
     return status
+
+
+def text_differences(gen: Generation, out_dir) -> list:
+    """The headers in ``out_dir`` against the text of ``gen``, whole: one line per header that is missing,
+    unreadable or not byte for byte the generated text, naming its first differing line (an empty list: they
+    agree).  The generator is deterministic, so any difference, a comment or an appended line included, is an
+    edit or another generation; nothing of the committed text is parsed, so no edit can make this fail
+    otherwise than with a difference."""
+    problems = []
+    out = Path(out_dir)
+    for fname, text in gen.files.items():
+        path = out / fname
+        try:
+            have = path.read_bytes()
+        except FileNotFoundError:
+            problems.append(f"{fname}: missing")
+            continue
+        except OSError as exc:
+            problems.append(f"{fname}: cannot be read ({exc.strerror})")
+            continue
+        want = text.encode("utf-8")
+        if have == want:
+            continue
+        a, b = have.split(b"\n"), want.split(b"\n")
+        i = next((j for j in range(min(len(a), len(b))) if a[j] != b[j]), min(len(a), len(b)))
+
+        def shown(lines, j):
+            if j >= len(lines):
+                return "<end of file>"
+            s = lines[j].decode("utf-8", "backslashreplace")
+            return repr(s if len(s) <= 100 else s[:100] + "...")
+        problems.append(f"{path}: line {i + 1} differs: has {shown(a, i)}, the generator writes {shown(b, i)}")
+    return problems
 
 
 def compare(gen: Generation, out_dir, rtol: float = 1e-9) -> list:
@@ -285,6 +344,10 @@ def compare(gen: Generation, out_dir, rtol: float = 1e-9) -> list:
         path = out / fname
         if not path.exists():
             problems.append(f"{fname}: missing")
+            continue
+        if fname.endswith("_step.h"):  # code, not numbers: the same text (the banner's hash included)
+            if path.read_text() != text:
+                problems.append(f"{fname}: differs from a regeneration")
             continue
         a, b = parse_header(path.read_text()), parse_header(text)
         for name in sorted(set(a["macros"]) | set(b["macros"])):
@@ -319,8 +382,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--rate", metavar="HZ", type=float, default=DEFAULT_RATE_HZ,
                    help=f"sample rate [Hz] (default {DEFAULT_RATE_HZ:g})")
     p.add_argument("--controllers", metavar="NAMES", default=None,
-                   help="comma-separated: all (default), lqg_x, lqg_y, cgvf, cavf (both scenarios), or ids such as "
-                        "lqg_x_initial, cavf_white_noise")
+                   help="comma-separated: all (default), LQG-x, LQG-y, CGVF, CAVF (both scenarios; lqg_x, cgvf, ... "
+                        "also accepted), or header ids such as lqg_x_initial, cavf_white_noise")
     p.add_argument("--truth-cutoff", metavar="HZ", type=float, default=DEFAULT_TRUTH_CUTOFF_HZ,
                    help=f"truth plant: every FE mode up to this frequency [Hz] (default {DEFAULT_TRUTH_CUTOFF_HZ:g}, "
                         "at most rate/2)")
@@ -341,6 +404,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Kalman filter in predictor form x[k+1|k] (default: current estimator x[k|k])")
     p.add_argument("--cgvf-corner", metavar="HZ", type=float, default=None,
                    help="corner of CGVF's band-limited differentiator [Hz] (default rate/5)")
+    p.add_argument("--c-step", action="store_true",
+                   help="also write smartbeam_<id>_step.h per controller: the step function in plain C99 (no Eigen, "
+                        "no C++), for a C-only MCU project")
     p.set_defaults(func=run)
     return p
 
@@ -355,7 +421,8 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
         what = "linear parts " if ds.controllers[cid].law == LAW_SIGN else ""
         g = ds.gates.get(cid)
         det = ds.controllers[cid].info.get("detune")
-        print(f"  {cid:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
+        label = "{} {}".format(*ID_PARTS[cid])  # the paper's names, as every command prints them
+        print(f"  {label:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
               f"truth: {what}{'stable' if t.stable else 'UNSTABLE'} (radius {t.max_radius:.6f})"
               + (f"; Kalman detune {det:g}" if det is not None else "")
               + ("; the sign law itself is not decided by a linear check" if what else ""))
@@ -365,6 +432,9 @@ def _print_summary(gen: Generation, status: dict, out_dir) -> None:
             print(f"    FAILS: {f}")
     for fname, text in gen.files.items():
         print(f"  {status.get(fname, '?'):9s} {Path(out_dir) / fname} ({len(text.encode('utf-8'))} bytes)")
+    for fname, st in status.items():
+        if st == "removed":
+            print(f"  removed   {Path(out_dir) / fname} (a member of the previous set, not of this one)")
     print(f"  input hash {gen.meta.input_hash}")
 
 
@@ -384,8 +454,13 @@ def run(args) -> int:
         out = Path(args.out)
         if out.exists() and not out.is_dir():
             raise OptionError("--out", args.out, "is a file, not a folder")
+        if out.is_dir() and not (out / UMBRELLA_FILE).is_file() and any(out.iterdir()):
+            # Headers go into a folder of their own: a new or empty one, or the folder of an earlier set.
+            raise OptionError("--out", args.out, f"holds other files and no set of generated headers "
+                              f"({UMBRELLA_FILE}); choose a new or empty folder, or one of an earlier generation")
         opts = options_from_args(args)
-        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate))
+        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate),
+                       c_step=bool(args.c_step))
         status = write(gen, args.out)
     except StabilityError as exc:
         print(f"smartbeam codegen: {exc}", file=sys.stderr)
