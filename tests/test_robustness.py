@@ -133,7 +133,6 @@ def test_margins_agree_with_the_gate_s_loop_margins(nominal):
 
     _, dset = nominal
     _, pert = _perturbed_plant(nominal)
-    lowest_hz = dset.truth.rate_hz / 2.0 / 6000            # margins' first grid point, pi / 6000 rad
     cases = [(dset.truth, dset.controllers), (pert, dset.controllers), (dset.truth, dset.paper)]
     seen_unstable = False
     for plant, ctrls in cases:
@@ -147,16 +146,16 @@ def test_margins_agree_with_the_gate_s_loop_margins(nominal):
                 seen_unstable = True
                 assert m["disk_alpha"] == 0.0 and m["delay_margin_samples"] == 0.0
                 continue
-            # alpha is a supremum over frequency: never above the gate's value (which evaluates a subset of
-            # (0, pi]), and equal to it to the refinement's accuracy unless the peak is at 0 Hz, below margins'
-            # grid, where this one is smaller (seen: LQG-y 0.30616 against 0.30647).
+            # alpha is 2 / a supremum over frequency: the shared grid holds margins' grid for this controller (and
+            # the other controllers' poles), so it is never above the gate's value, and equal to it to the
+            # refinement's accuracy (a local grid to 3e-5 of a grid step against 30 golden-section steps).
             assert m["disk_alpha"] <= ref.disk_alpha * (1 + 1e-7), cid
-            if ref.disk_freq_hz > 1.5 * lowest_hz:
-                assert m["disk_alpha"] == pytest.approx(ref.disk_alpha, rel=1e-7), cid
+            assert m["disk_alpha"] == pytest.approx(ref.disk_alpha, rel=1e-7), cid
+            if ref.disk_freq_hz > 1e-3:
                 # where a flat peak lies is ill-determined (a 1e-7 change of the value moves it by ~1e-3): 1 %
                 assert m["disk_freq_hz"] == pytest.approx(ref.disk_freq_hz, rel=1e-2), cid
-            else:
-                assert m["disk_alpha"] == pytest.approx(ref.disk_alpha, rel=3e-3), cid
+            else:                                             # at 0 Hz (theta = 1e-9 on both grids)
+                assert m["disk_freq_hz"] < 1e-3, cid
             # delay margin: both refine the same crossing to ~1e-12 rad
             assert m["delay_margin_samples"] == pytest.approx(ref.delay_margin_samples, rel=1e-8), cid
     assert seen_unstable                                      # the unstable branch was exercised
