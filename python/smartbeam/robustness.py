@@ -91,11 +91,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .discretise import OptionError
 from .case import Case, CaseError
+from .discretise import OptionError
+from .margins import GATE_MIN_DELAY_SAMPLES, GATE_MIN_DISK_ALPHA
 
-GATE_ALPHA = 0.3            # the disk-margin gate of codegen (issue 7): alpha >= 0.3
-GATE_DELAY_SAMPLES = 2.0    # and a delay margin >= 2 samples
+GATE_ALPHA = GATE_MIN_DISK_ALPHA               # codegen's gate: disk margin alpha >= 0.3
+GATE_DELAY_SAMPLES = GATE_MIN_DELAY_SAMPLES     # and a delay margin >= 2 samples
 DEFAULT_SAMPLES = 200
 DEFAULT_SEED = 1
 DEFAULT_OUT = "smartbeam-robustness"
@@ -385,6 +386,7 @@ def loop_margins(plant, controllers: dict) -> dict:
         cand = cand[np.argsort(st[cand])[::-1][:_REFINE_TOP]]
         lo = theta[np.maximum(cand - 1, 0)]
         hi = theta[np.minimum(cand + 1, theta.size - 1)]
+
         def f(t):
             v = L(t)
             return np.abs((1.0 - v) / (1.0 + v))
@@ -414,10 +416,6 @@ def loop_margins(plant, controllers: dict) -> dict:
             rec["delay_margin_samples"] = float(np.min(lag / tg))
         out[cid] = rec
     return out
-
-
-def _finite(v):
-    return float(v) if v is not None and math.isfinite(v) else None
 
 
 def evaluate(payload: Payload, index: int) -> dict:
@@ -564,10 +562,12 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
                  f"{mc_elements(bm.case, scatter)}-element mesh")
     recs = run_samples(payload, [-1, *range(samples)], jobs, progress, executor)
     ref, recs = recs[0], recs[1:]
-    design_mesh = close_loops(dset.truth, dset.controllers)    # the nominal truth plant, as codegen judges it
+    with one_blas_thread():
+        design_mesh = close_loops(dset.truth, dset.controllers)    # the nominal truth plant, codegen's
     settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed,
-                "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements, "length_m": bm.case.length,
-                "run_elements": mc_elements(bm.case, scatter), "options": dset.options.as_dict(),
+                "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements,
+                "length_m": bm.case.length, "run_elements": mc_elements(bm.case, scatter),
+                "options": dset.options.as_dict(),
                 "gate": {"disk_alpha": GATE_ALPHA, "delay_margin_samples": GATE_DELAY_SAMPLES},
                 "margins": "disk and delay margins at the actuator input (smartbeam.robustness.loop_margins)"}
     nominal_rec = {"design_mesh": design_mesh, "run_mesh": ref["loops"]}
