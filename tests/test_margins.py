@@ -26,7 +26,9 @@ What the literal phase-rotation check of the brief cannot show (kept here as rea
 a complex gain f = e^{-j phi} at the break of a real loop is a phase *lag* phi at positive frequencies and a
 phase *lead* phi at negative ones (L(e^{-j theta}) = conj L(e^{j theta})), so the rotated loop goes unstable
 at the smallest two-sided phase margin, which is not the delay margin's lag at its crossover.  On the shipped
-designs the rotated loop is already unstable at phi = 0.99999 * delay_margin * theta_c.  What is checked
+designs the rotated loop is already unstable at phi = 0.99999 * delay_margin * theta_c (pole radius
+1.0010 to 1.0043): their smallest two-sided phase margin is a *lead* of 22 to 48 deg at 9 to 11 Hz, while the
+delay margin's lag is 115 to 152 deg.  What is checked
 instead: with f = e^{-j phi_c}, phi_c = delay_margin * theta_c, the closed loop has a pole on the unit circle
 at e^{j theta_c} (the crossover), inside for phi slightly below and outside slightly above; and the
 two-sided phase margin, computed independently, is the rotation margin (stable below, unstable above).
