@@ -847,6 +847,37 @@ def test_the_delayed_linear_loop_is_the_reference_loop(hdr, name, delay):
     assert rel_err(y[:n - delay, 2], r.u[delay:]) <= 1e-10
 
 
+@pytest.mark.parametrize("name", ("LQG-x", "LQG-y", "CGVF"))
+def test_the_reports_quantisation_model_against_the_firmware_loop(hdr, name):
+    """The report's figure for the ADC and DAC (smartbeam.realbeam.quantisation_tip_std: each converter's
+    rounding a white noise of variance LSB^2/12, at realbeam.QUANT_BITS on +-Y_MAX / +-U_MAX) against the
+    firmware's loop with those converters: the same white-noise record with and without them (seed and force
+    equal, 20 s), the tip's difference is the quantisation's response; its std against the model's extra part
+    sqrt(model^2 - no-converter^2).  Within 25 %: the std of a record of ~70 first-mode correlation times has a
+    statistical spread of ~10 %, and the white-noise model neglects the rounding's correlation with the signal
+    (observed ratios 0.97 to 1.01 for this seed, 0.99 to 1.13 for seed 3, at 12 bits; at 8 bits the model
+    underestimates 1.5 to 4 times, where the sensor moves by few LSBs per sample: not the report's case)."""
+    from smartbeam.realbeam import QUANT_BITS, quantisation_tip_std, tip_std
+
+    cid = header_id(name, "white-noise")
+    ctrl = hdr.controllers[cid]
+    n = 200000
+    adc = 2.0 * ctrl.y_max_v / 2 ** QUANT_BITS          # the report's LSBs, = range / 2^(bits - 1) of rig.hpp
+    dac = 2.0 * ctrl.u_max_v / 2 ** QUANT_BITS
+    var = hdr.noise_std_n ** 2
+    base = tip_std(hdr.plant, ctrl, hdr.noise_hold_steps, var)[0]
+    model = quantisation_tip_std(hdr.plant, ctrl, hdr.noise_hold_steps, var, adc, dac)
+    extra = math.sqrt(model ** 2 - base ** 2)
+    plain = fw.closed_loop(name, "white-noise", seed=SEED, n_steps=n)
+    quant = fw.closed_loop(name, "white-noise", seed=SEED, n_steps=n, adc_bits=QUANT_BITS, dac_bits=QUANT_BITS)
+    assert not quant[4].any() and np.abs(quant[3]).max() < ctrl.u_max_v             # linear: no clamp, no fault
+    q = ctrl.u_max_v / 2.0 ** (QUANT_BITS - 1)
+    assert np.array_equal(np.round(quant[3] / q) * q, quant[3])                      # the DAC acted
+    sim = float(np.std((quant[1] - plain[1])[n // 10:]))
+    _note(f"quantisation/{name}", model_extra_m=extra, simulated_m=sim, ratio=sim / extra)
+    assert sim == pytest.approx(extra, rel=0.25), (sim, extra)
+
+
 def test_bad_rig_arguments_raise_clear_errors(hdr):
     with pytest.raises(ValueError, match=r"the delay must be an integer number of samples from 0 to 16"):
         fw.closed_loop("LQG-x", "initial", n_steps=5, delay_samples=17)
