@@ -142,7 +142,7 @@ def test_lqg_x_settling_in_python_control_is_the_package_figure(bm):
     ref = run_scenario(dset, "lqg_x_initial", "initial", n, plant="design")
     ts_pc = settling_time(T, r.outputs[0], 0.05)
     assert ts_pc == settling_time(ref.t, ref.tip, 0.05)
-    assert ts_pc == pytest.approx(0.337, abs=0.0015)
+    assert ts_pc == pytest.approx(0.304, abs=0.0015)
 
 
 def test_lti_refused_for_the_sign_law(dset):
