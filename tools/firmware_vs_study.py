@@ -8,7 +8,8 @@ the discrete loop at the codegen rate on the same design plant (smartbeam.discre
 firmware (smartbeam._firmware, double) on the truth plant (every FE mode below the cut-off, residual modes at the
 case's residual damping).  Initial field: 5 % settling time and peak voltage; white noise: tip and voltage
 standard deviations over the records after their first tenth (as smartbeam-loop reports them), mean over seeds.
-Then the truth-plant verdict of each loop as the residual damping (an assumed number) varies.
+Then the truth-plant verdict of each loop (the same controllers) as the residual damping (an assumed number)
+varies.
 """
 
 from __future__ import annotations
@@ -74,12 +75,14 @@ def main(argv=None) -> int:
                 print(f"{r['controller']:6s} {r['scenario']:12s} {k:16s} {v['study']:10.3f} {v['discrete_design']:10.3f} "
                       f"{v['firmware_truth']:10.3f}  {'stable' if r['truth_stable'] else 'UNSTABLE'}")
 
+    from smartbeam.margins import check
+
     sens = []
     for zr in (0.001, 0.002, 0.005, 0.01, 0.02):  # 0 is refused: no stationary response
-        b2 = build(bm.case.with_changes(residual_damping=zr))
-        d2 = discretise(b2, cfg, Options().validate())
-        sens.append({"residual_damping": zr, **{cid: {"stable": bool(c[1].stable), "radius": float(c[1].max_radius)}
-                                                 for cid, c in d2.checks.items()}})
+        pl = dset.truth_at(zr)
+        chk = {cid: check(pl, c) for cid, c in dset.controllers.items()}
+        sens.append({"residual_damping": zr, **{cid: {"stable": bool(c.stable), "radius": float(c.max_radius)}
+                                                 for cid, c in chk.items()}})
     print("\ntruth-plant verdicts against the residual modes' damping (largest closed-loop pole radius):")
     ids = list(dset.checks)
     print("zeta_res " + " ".join(f"{c:>18s}" for c in ids))
