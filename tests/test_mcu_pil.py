@@ -1,0 +1,112 @@
+"""tools/mcu_pil.py without the cross toolchain: the comparison that backs "bit for bit", the cycle table, the
+targets in proportion, the verdict, and mcu-pil.sh's skip when the toolchain is absent. The PIL run itself is
+ctest's test_mcu_pil (firmware/tests/CMakeLists.txt)."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("mcu_pil", ROOT / "tools" / "mcu_pil.py")
+mcu_pil = importlib.util.module_from_spec(spec)
+sys.modules["mcu_pil"] = mcu_pil
+spec.loader.exec_module(mcu_pil)
+
+
+def _hex(x: float) -> str:
+    return struct.pack(">f", x).hex()
+
+
+def _records(vals):
+    return {"lqg_x_initial": [(_hex(a), _hex(b), _hex(c), "0") for a, b, c in vals]}
+
+
+def test_compare_counts_every_differing_bit():
+    vals = [(1e-3 * k, -0.5 * k, 3.0 * k) for k in range(50)]
+    same = mcu_pil.compare(_records(vals), _records(vals))
+    assert same["samples"] == 200 and same["bit_identical"] == 200 and same["max_rel_diff"] == 0.0
+    # one ulp of one sample: found, and measured against the column's peak
+    bumped = list(vals)
+    a, b, c = bumped[7]
+    c1 = struct.unpack(">f", (struct.unpack(">I", struct.pack(">f", c))[0] + 1).to_bytes(4, "big"))[0]
+    bumped[7] = (a, b, c1)
+    d = mcu_pil.compare(_records(bumped), _records(vals))
+    assert d["bit_identical"] == 199
+    assert 0 < d["max_rel_diff"] <= 2.0 ** -23
+    # a -0.0 against 0.0 is a different bit pattern, so it is a difference too
+    z = mcu_pil.compare(_records([(-0.0, 0.0, 0.0)]), _records([(0.0, 0.0, 0.0)]))
+    assert z["samples"] == 4 and z["bit_identical"] == 3  # tip, sensor, u, fault
+    # a missing controller is reported, not silently skipped
+    assert mcu_pil.compare({}, _records(vals))["missing"] == ["lqg_x_initial"]
+
+
+def test_cycle_table_is_the_trm_one():
+    c = mcu_pil.cost
+    assert c("vfma.f32", "s14, s15, s11", False, False) == 3
+    assert c("vldr", "s13, [r0, #60]", False, False) == 2
+    assert c("ldr", "r1, [r0, #68]", False, False) == 2 and c("ldr", "r4, [r0, #64]", False, True) == 1
+    assert c("bne.n", "4a4 <x>", True, False) == 1 + mcu_pil.P_REFILL and c("bne.n", "4a4 <x>", False, False) == 1
+    assert c("pop", "{r4, r5, pc}", True, False) == 1 + 3 + mcu_pil.P_REFILL
+    assert c("vpush", "{d8-d9}", False, False) == 1 + 4  # two D registers are four words
+    assert c("adds", "r3, #1", False, False) == 1 and c("vmul.f32", "s14, s0, s13", False, False) == 1
+
+
+def test_targets_in_proportion():
+    t = mcu_pil.targets({cid: 9 for cid in mcu_pil.IDS})
+    assert all(v == mcu_pil.TARGETS for v in t.values())  # the same NZ: the same targets
+    nz = {cid: 8 for cid in mcu_pil.IDS}
+    nz["cgvf_initial"] = 1
+    t = mcu_pil.targets(nz)
+    assert t["lqg_x_initial"] == mcu_pil.TARGETS
+    # NZ = 1 reads 6 coefficients against 97: 91 fewer, 2 instructions and 4 bytes each; 7 states fewer
+    assert t["cgvf_initial"] == {"insn_per_step": 300 - 182, "flash_bytes": 3072 - 364, "ram_bytes": 600 - 392}
+
+
+def _full(**over):
+    ctrl = {"insn_per_step": 287, "flash_bytes": 2140, "ram_bytes": 576, "stack_bytes": 36}
+    det = {"replay_mismatches": 0, "indirect_branches_reachable": 0, "traced_insn_per_step": 287.1,
+           "systick_insn_per_traced_step": 288.2, "traced_steps": 200}
+    run = {"comparison": {"samples": 10, "bit_identical": 10, "max_rel_diff": 0.0, "missing": []}}
+    full = {"summary": {"controllers": {cid: dict(ctrl) for cid in mcu_pil.IDS}, "heap_symbols": [],
+                        "soft_double_in_step": False},
+            "detail": {s: {**{cid: dict(det) for cid in mcu_pil.IDS}, "_run": run} for s in ("float", "double")},
+            "targets": mcu_pil.targets({cid: 9 for cid in mcu_pil.IDS})}
+    for k, v in over.items():
+        full["summary"][k] = v
+    return full
+
+
+def test_verdict_names_what_is_missed():
+    assert mcu_pil.verdict(_full()) == []
+    f = _full(heap_symbols=["malloc"], soft_double_in_step=True)
+    f["summary"]["controllers"]["lqg_x_initial"]["insn_per_step"] = 301
+    f["detail"]["float"]["_run"]["comparison"] = {"samples": 10, "bit_identical": 9, "max_rel_diff": 1e-7,
+                                                  "missing": []}
+    out = "\n".join(mcu_pil.verdict(f))
+    for want in ("lqg_x_initial: insn_per_step 301 > 300", "malloc", "soft-double", "1 of 10 recorded values differ"):
+        assert want in out
+
+
+def test_script_skips_only_without_the_toolchain(tmp_path):
+    # a PATH with bash and the basics but no arm-none-eabi-g++ and no qemu-system-arm
+    bindir = tmp_path / "bin"
+    bindir.mkdir()
+    for tool in ("bash", "cmake", "python3", "dirname", "date", "tail", "mkdir"):
+        p = shutil.which(tool)
+        if p:
+            os.symlink(p, bindir / tool)
+    env = {"PATH": str(bindir), "HOME": str(tmp_path)}
+    r = subprocess.run([str(bindir / "bash"), str(ROOT / "tools" / "mcu-pil.sh"), "--check", "--skip-if-no-toolchain"],
+                       capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 77 and r.stdout.startswith("SKIPPED: arm-none-eabi-g++ is not installed")
+    r = subprocess.run([str(bindir / "bash"), str(ROOT / "tools" / "mcu-pil.sh")], capture_output=True, text=True,
+                       env=env, timeout=60)
+    assert r.returncode == 2 and "arm-none-eabi-g++ not found" in r.stderr
