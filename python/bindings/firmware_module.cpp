@@ -206,7 +206,9 @@ void bind_handle(py::module_& m, const char* name) {
       .def_property_readonly("steps", &H::steps, "completed steps since the last reset (the on/off window's k)")
       .def("in_window", &H::in_window, py::arg("k"), "whether the law acts at step k (START <= k < STOP)")
       .def_property_readonly("state", &H::state, "z (for the LQG: x[k+1|k])")
-      .def("matrices", &H::matrices, "F, G, H, J, P, Q, S, Z0 as held (rounded to the dtype); empty for the open loop")
+      .def("matrices", &H::matrices,
+           "the coefficients as held (rounded to the dtype), what its step reads: literal form F, G, H, J, P, Q, "
+           "S, Z0; folded form PF, PGS, HF, HGJ, Q, Z0; empty for the open loop")
       .def_property_readonly("info", &H::info, "the header's parameters and identity")
       .def("__getattr__", [](const H& c, const std::string& key) -> py::object {
         py::dict d = c.info();
