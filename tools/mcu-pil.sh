@@ -25,6 +25,13 @@ for t in arm-none-eabi-g++ qemu-system-arm cmake python3; do
     exit 2
   fi
 done
+# The Python that has the project's dependencies (the force table uses its numpy and smartbeam.noise):
+# SMARTBEAM_PYTHON, else the set-up's environment (SMARTBEAM_VENV, default .venv), else python3.
+py="${SMARTBEAM_PYTHON:-}"
+if [ -z "$py" ]; then
+  py="${SMARTBEAM_VENV:-$PWD/.venv}/bin/python"
+  [ -x "$py" ] || py=$(command -v python3)
+fi
 gen=(); command -v ninja >/dev/null 2>&1 && gen=(-G Ninja)
 jobs="${SMARTBEAM_JOBS:-2}"
 mkdir -p build/mcu
@@ -40,10 +47,10 @@ step() {
 }
 start=$(date +%s)
 echo "mcu-pil: building the target (arm-none-eabi, Cortex-M4F) and the host build of the PIL app (log: $log)" >&2
-step cmake -S firmware/mcu -B build/mcu/target "${gen[@]}" -DCMAKE_BUILD_TYPE=Release \
+step cmake -S firmware/mcu -B build/mcu/target "${gen[@]}" -DCMAKE_BUILD_TYPE=Release "-DPython3_EXECUTABLE=$py" \
   -DCMAKE_TOOLCHAIN_FILE="$PWD/firmware/mcu/arm-none-eabi-cortex-m4f.cmake"
 step cmake --build build/mcu/target -j "$jobs"
-step cmake -S firmware/mcu -B build/mcu/host "${gen[@]}" -DCMAKE_BUILD_TYPE=Release
+step cmake -S firmware/mcu -B build/mcu/host "${gen[@]}" -DCMAKE_BUILD_TYPE=Release "-DPython3_EXECUTABLE=$py"
 step cmake --build build/mcu/host -j "$jobs"
 echo "mcu-pil: built in $(( $(date +%s) - start )) s" >&2
-python3 tools/mcu_pil.py run --target build/mcu/target --host build/mcu/host --json build/mcu/pil.json ${args[@]+"${args[@]}"}
+"$py" tools/mcu_pil.py run --target build/mcu/target --host build/mcu/host --json build/mcu/pil.json ${args[@]+"${args[@]}"}

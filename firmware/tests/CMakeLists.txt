@@ -61,4 +61,7 @@ if(SMARTBEAM_HAVE_GENERATED)
     COMMAND bash ${PROJECT_SOURCE_DIR}/tools/mcu-pil.sh --check --skip-if-no-toolchain
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(test_mcu_pil PROPERTIES TIMEOUT 900 SKIP_RETURN_CODE 77)
+  if(Python3_EXECUTABLE)  # the environment the tests run in (tools/run-tests.sh passes it)
+    set_tests_properties(test_mcu_pil PROPERTIES ENVIRONMENT "SMARTBEAM_PYTHON=${Python3_EXECUTABLE}")
+  endif()
 endif()
