@@ -37,6 +37,12 @@ def test_library_example_runs_and_prints_what_it_says():
     assert lines[3] == "True"                                        # the shipped design passes the gate
     assert float(lines[4]) == pytest.approx(286.9, abs=0.05)
     assert ns["on_truth"].stable and ns["on_design"].stable
+    # the python-control record is the package's own loop (1e-9: the same double arithmetic, another order)
+    import numpy as np
+    import smartbeam
+
+    ref = smartbeam.run_scenario(ns["dset"], "lqg_x_initial", "initial", ns["T"].size)
+    assert np.max(np.abs(ns["r"].outputs[1] - ref.u)) <= 1e-9 * np.max(np.abs(ref.u))
 
 
 def _help_options(argv) -> set:
