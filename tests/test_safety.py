@@ -86,7 +86,7 @@ def gen():
     from smartbeam import codegen
     from smartbeam.discretise import Options
 
-    return codegen.generate(None, Options(), allow_spillover=True)
+    return codegen.generate(None, Options())   # the shipped designs pass the gate: no override
 
 
 def _copy_committed(dst: Path) -> Path:
@@ -119,7 +119,7 @@ def test_check_reports_a_hex_float_edit_without_a_traceback(gen, tmp_path):
     i = next(j for j, ln in enumerate(lines) if ln.startswith("    ") and "," in ln)
     lines[i] = "    0x1.8p+1," + lines[i].split(",", 1)[1]
     f.write_text("\n".join(lines))
-    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_headers.py"), "--check", "--allow-spillover",
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_headers.py"), "--check",
                         "--out", str(d)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "Traceback" not in r.stderr
