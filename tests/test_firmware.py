@@ -240,7 +240,10 @@ def error_gain(pl: DiscretePlant, ctrl: DiscreteController | None, ref: Ref) -> 
     if ctrl.law == LAW_SIGN:
         return Gain(rho_open, n, geometric(rho_open, n), "sign law: the plant and the controller's own recursion")
     rho_cl = float(np.abs(np.linalg.eigvals(closed_loop(pl, ctrl)[0])).max())
-    sat = np.abs(ref.u) >= ctrl.u_max_v
+    # After a fault (CGVF's saturation watchdog) both output 0 V and the plant runs free: only the steps before
+    # it say how the loop is clamped.
+    live = int(np.argmax(ref.fault != 0)) if ref.fault.any() else n
+    sat = np.abs(ref.u[:live]) >= ctrl.u_max_v
     if rho_cl < 1.0:
         rho = max(rho_cl, rho_open) if sat.any() else rho_cl
         return Gain(rho, n, geometric(rho, n), "stable closed loop" + (", saturating at times" if sat.any() else ""))
@@ -333,7 +336,8 @@ def test_closed_loop_double_matches_the_reference(hdr, name, scenario, form):
     t, tip, sensor, u, fault = fw.closed_loop(name, scenario, n_steps=N_STEPS, dtype="float64", form=form, **kw)
     assert t.dtype == np.float64 and tip.dtype == np.float64 and fault.dtype == np.uint8
     assert np.array_equal(t, ref.t) and np.array_equal(fault, ref.fault)
-    assert not fault.any()
+    # CGVF's limit cycle at Nyquist on the truth plant: the saturation watchdog stops it (fault 4, in both).
+    assert not fault.any() if name != "CGVF" else set(np.unique(fault)) == {0, 4}
     ctrl = None if name == "open" else hdr.controllers[header_id(name, scenario)]
     gain = error_gain(hdr.plant, ctrl, ref)
     if gain.span == N_STEPS:

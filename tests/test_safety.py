@@ -476,3 +476,99 @@ def test_codegen_refuses_a_folder_of_other_files(tmp_path, capsys):
     assert codegen.main(["--out", str(d), "--controllers", "lqg_x"]) == 2
     assert "no set of generated headers" in capsys.readouterr().err
     assert [p.name for p in d.iterdir()] == ["main.c"]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 10, 11, 12. Firmware: refused specs and bad arguments, the saturation watchdog against the Python reference
+# ---------------------------------------------------------------------------------------------------------------
+def _committed_controller(cid):
+    from smartbeam import headers
+    from smartbeam.discretise import ID_PARTS
+
+    name, scenario = ID_PARTS[cid]
+    return headers.controller_from_header((COMMITTED / f"smartbeam_{cid}.h").read_text(), cid, name, scenario)
+
+
+def test_watchdog_steps_are_in_the_header_and_the_reference():
+    from smartbeam.discretise import SAT_WATCHDOG_S
+
+    c = _committed_controller("cgvf_initial")
+    assert c.sat_watchdog_steps == round(SAT_WATCHDOG_S * c.rate_hz) == c.watchdog_steps == 500
+
+
+def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient():
+    """CGVF's limit cycle on the truth plant sits at the voltage limit: fault 4 once 500 steps in a row are
+    clipped; LQG-y's initial transient on the design plant is clipped for 82 steps and runs on."""
+    from smartbeam.discrete_loop import FAULT_SATURATED, ReferenceController, run_loop
+    from smartbeam.headers import plant_from_header
+
+    plant = plant_from_header((COMMITTED / "smartbeam_plant.h").read_text())
+    from smartbeam.headers import parse_header
+
+    x0 = parse_header((COMMITTED / "smartbeam_plant.h").read_text())["arrays"]["sb_plant_x0_initial"]
+    c = _committed_controller("cgvf_initial")
+    ref = ReferenceController(c)
+    r = run_loop(plant, ref, 2000, x0=x0)
+    k = int(np.argmax(r.fault != 0))
+    assert r.fault[k] == FAULT_SATURATED and np.all(r.fault[k:] == FAULT_SATURATED)
+    clipped = np.abs(r.u[k - c.watchdog_steps + 1:k]) == c.u_max_v
+    assert clipped.all() and r.u[k] == 0.0 and np.all(r.u[k:] == 0.0)
+    # Without the watchdog the same loop would go on at the limit.
+    from dataclasses import replace
+
+    free = run_loop(plant, ReferenceController(replace(c, sat_watchdog_steps=0)), 2000, x0=x0)
+    assert not free.fault.any() and np.mean(np.abs(free.u[k:]) == c.u_max_v) > 0.9
+
+
+def test_firmware_watchdog_matches_the_reference():
+    fw = pytest.importorskip("smartbeam._firmware")
+    from smartbeam.discrete_loop import run_loop
+    from smartbeam.headers import parse_header, plant_from_header
+
+    text = (COMMITTED / "smartbeam_plant.h").read_text()
+    if fw.input_hash != parse_header(text)["macros"]["SB_PLANT_INPUT_HASH"]:
+        pytest.skip("the installed module was built from other headers")
+    plant = plant_from_header(text)
+    x0 = parse_header(text)["arrays"]["sb_plant_x0_initial"]
+    for scenario in ("initial", "white-noise"):
+        cid = "cgvf_" + scenario.replace("-", "_")
+        kw = {} if scenario == "initial" else {"seed": 3}
+        t, tip, sensor, u, fault = fw.closed_loop("CGVF", scenario, n_steps=3000, dtype="float64", **kw)
+        if scenario == "initial":
+            ref = run_loop(plant, _committed_controller(cid), 3000, x0=x0)
+        else:
+            from smartbeam.noise import held_force
+
+            m = parse_header(text)["macros"]
+            ref = run_loop(plant, _committed_controller(cid), 3000,
+                           force=held_force(3, 3000, m["SB_PLANT_NOISE_HOLD_STEPS"], m["SB_PLANT_NOISE_STD_N"]))
+        assert np.array_equal(fault, ref.fault), scenario  # the same step trips, in both
+        assert fault.max() == 4
+        assert np.abs(u - ref.u).max() <= 1e-9 * 300  # double arithmetic in another order (test_firmware.py)
+
+
+def test_bindings_refuse_bad_arguments_with_a_value_error():
+    fw = pytest.importorskip("smartbeam._firmware")
+    for bad in (-1, 2 ** 64, 1.5, True):
+        with pytest.raises(ValueError, match="seed must be an integer"):
+            fw.closed_loop("CGVF", "white-noise", seed=bad, n_steps=10)
+    for y in (math.nan, 0.0, -1.0):
+        with pytest.raises(ValueError, match="y_max_v"):
+            fw.Open_f64(y)
+        with pytest.raises(ValueError, match="y_max_v"):
+            fw.Open_f32(y)
+    assert fw.closed_loop("CGVF", "white-noise", seed=2 ** 64 - 1, n_steps=10)[0].size == 10
+
+
+def test_reference_refuses_what_the_firmware_refuses():
+    from dataclasses import replace
+
+    from smartbeam.discrete_loop import OpenReference, ReferenceController
+
+    c = _committed_controller("lqg_x_initial")
+    for bad in (dict(law=2), dict(y_max_v=math.nan), dict(u_max_v=0.0), dict(G=np.zeros(3)),
+                dict(sat_watchdog_steps=-1)):
+        with pytest.raises(ValueError):
+            ReferenceController(replace(c, **bad))
+    with pytest.raises(ValueError):
+        OpenReference(math.nan)

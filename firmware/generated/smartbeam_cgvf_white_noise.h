@@ -30,7 +30,8 @@
  *   +U_MAX step 16.682 V), rounded up to 1-2-5.
  *
  * Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output,
- * clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault.
+ * clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault, and so are SAT_WATCHDOG_STEPS =
+ * 500 consecutive steps with abs(u) > U_MAX_V (the saturation watchdog).
  * One step (contract): (first step after a reset: z = Z0 y); zc = F z + G y; v = H zc + J y; u = window ? (LAW
  * == 0 ? v : A sign(v)) : 0; u_sat = clamp(u); z = P zc + Q u_sat + S y.
  */
@@ -57,6 +58,7 @@
 #define SB_CGVF_WHITE_NOISE_ON_STOP_STEP (-1L)  /* -1: forever */
 #define SB_CGVF_WHITE_NOISE_U_MAX_V 300.0  /* saturation of the applied voltage [V] */
 #define SB_CGVF_WHITE_NOISE_Y_MAX_V 200.0  /* sensor range [V]: abs(y) > Y_MAX is a fault */
+#define SB_CGVF_WHITE_NOISE_SAT_WATCHDOG_STEPS 500L  /* fault 4 after this many consecutive clipped steps */
 
 /* correction F, shape (1, 1), row-major [1] */
 static const double sb_cgvf_white_noise_F[SB_CGVF_WHITE_NOISE_NZ * SB_CGVF_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {

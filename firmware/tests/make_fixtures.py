@@ -51,6 +51,7 @@ class Ctrl:
         self.z = [0.0] * self.d["nz"]
         self.k = 0
         self.fault = 0
+        self.sat = 0
 
     def step(self, y):
         d = self.d
@@ -75,6 +76,11 @@ class Ctrl:
             self.fault = 3
             return 0.0
         us = min(max(u, -d["u_max"]), d["u_max"])
+        # The saturation watchdog: SAT_WATCHDOG_STEPS clipped steps in a row are fault 4.
+        self.sat = self.sat + 1 if us != u else 0
+        if self.sat >= d.get("watchdog", NO_WATCHDOG):
+            self.fault = 4
+            return 0.0
         self.z = [a + q * us + s * y for a, q, s in zip(matvec(d["P"], zc), d["Q"], d["S"])]
         self.k += 1
         return us
@@ -98,6 +104,8 @@ def zoh_mode(f_hz, zeta, b_acc, ts):
 
 RATE = 5000.0
 TS = 1.0 / RATE
+# The fixtures' SAT_WATCHDOG_STEPS where a fixture does not set its own: longer than any of their records.
+NO_WATCHDOG = 1000000
 
 LINEAR = dict(  # a stable 3-state linear filter with every matrix populated, window from step 2 to forever
     id="fixture_linear", nz=3, law=0, amp=0.0, start=2, stop=-1, u_max=2.0, y_max=5.0,
@@ -145,7 +153,8 @@ def controller_header(d):
     s += "#define %s_NZ %d\n#define %s_RATE_HZ %s\n#define %s_TS_S %s\n" % (P, n, P, fmt(RATE), P, fmt(TS))
     s += "#define %s_LAW %d\n#define %s_AMPLITUDE_V %s\n" % (P, d["law"], P, fmt(d["amp"]))
     s += "#define %s_ON_START_STEP %dL\n#define %s_ON_STOP_STEP (%dL)\n" % (P, d["start"], P, d["stop"])
-    s += "#define %s_U_MAX_V %s\n#define %s_Y_MAX_V %s\n\n" % (P, fmt(d["u_max"]), P, fmt(d["y_max"]))
+    s += "#define %s_U_MAX_V %s\n#define %s_Y_MAX_V %s\n" % (P, fmt(d["u_max"]), P, fmt(d["y_max"]))
+    s += "#define %s_SAT_WATCHDOG_STEPS %dL\n#define %s_INPUT_ID 0x0LL\n\n" % (P, d.get("watchdog", NO_WATCHDOG), P)
     s += arr(p + "_F", flat(d["F"]), "[NZ*NZ]") + arr(p + "_G", d["G"], "[NZ]") + arr(p + "_H", d["H"], "[NZ]")
     s += arr(p + "_J", [d["J"]], "[1]") + arr(p + "_P", flat(d["P"]), "[NZ*NZ]")
     s += arr(p + "_Q", d["Q"], "[NZ]") + arr(p + "_S", d["S"], "[NZ]")
@@ -170,7 +179,7 @@ def plant_header(pl):
     s += "#define %s_N_MODES %d\n#define %s_NX %d\n" % (P, m, P, 2 * m)
     s += "#define %s_RATE_HZ %s\n#define %s_TS_S %s\n" % (P, fmt(RATE), P, fmt(TS))
     s += "#define %s_NOISE_STD_N %s\n#define %s_NOISE_HOLD_STEPS %d\n" % (P, fmt(pl["noise_std"]), P, pl["hold"])
-    s += "#define %s_INITIAL_TIP_M %s\n\n" % (P, fmt(tip0))
+    s += "#define %s_INITIAL_TIP_M %s\n#define %s_INPUT_ID 0x0LL\n\n" % (P, fmt(tip0), P)
     s += arr(p + "_Ad", ad, "[N_MODES*4]") + arr(p + "_Bd", bd, "[N_MODES*4]") + arr(p + "_C", c, "[2*NX]")
     s += arr(p + "_D", [0.0] * 4, "[2*2]") + arr(p + "_x0_initial", pl["x0"], "[NX]")
     s += arr(p + "_freq_hz", pl["freq"], "[N_MODES]") + arr(p + "_zeta", pl["zeta"], "[N_MODES]")
@@ -266,11 +275,18 @@ def standin(out):
     cavf = dict(nz=2, law=1, amp=250.0, start=0, stop=2000, u_max=300.0, y_max=50.0,
                 F=[[1.0, 0.0], [0.0, 1.0]], G=[0.0, 0.0], H=[0.0, -1.0], J=0.0,
                 P=[[0.99, 1e-4], [-5.0, 0.99]], Q=[0.0, 0.0], S=[0.0, 1.0])
+    members = ["smartbeam_plant.h"]
     for name, d in (("lqg_x", lqg), ("lqg_y", lqg), ("cgvf", cgvf), ("cavf", cavf)):
         for scen in ("initial", "white_noise"):
             dd = dict(d, id=name + "_" + scen)
-            with open(os.path.join(out, "smartbeam_%s.h" % dd["id"]), "w") as fh:
+            members.append("smartbeam_%s.h" % dd["id"])
+            with open(os.path.join(out, members[-1]), "w") as fh:
                 fh.write(controller_header(dd))
+    # The set header builtin.hpp includes (every stand-in is of the same made-up generation, id 0).
+    with open(os.path.join(out, "smartbeam_generated.h"), "w") as fh:
+        fh.write(BANNER + "#ifndef SMARTBEAM_GENERATED_H\n#define SMARTBEAM_GENERATED_H\n"
+                 "#define SB_GENERATED_INPUT_ID 0x0LL\n" + "".join('#include "%s"\n' % m for m in members)
+                 + "#endif\n")
 
 
 def main():

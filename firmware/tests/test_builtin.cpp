@@ -65,6 +65,8 @@ void scenario_runs(Name n, Scenario sc) {
   auto l2 = make_loop(dense, c_dense, f2, p.ts_s);
   double max_tip = 0, err = 0, max_u = 0, err_u = 0;
   int faults = 0;
+  long first_fault = -1;
+  std::uint8_t fault_code = 0;
   std::vector<double> tip_d(static_cast<size_t>(steps));
   for (long k = 0; k < steps; ++k) {
     const auto a = l1.step();
@@ -74,10 +76,25 @@ void scenario_runs(Name n, Scenario sc) {
     max_u = std::max(max_u, std::abs(b.u_v));
     err_u = std::max(err_u, std::abs(a.u_v - b.u_v));
     faults += a.fault != 0;
+    if (a.fault != 0 && first_fault < 0) {
+      first_fault = k;
+      fault_code = a.fault;
+    }
     tip_d[static_cast<size_t>(k)] = a.tip_m;
   }
   CHECK(std::isfinite(max_tip) && max_tip > 0);
-  CHECK(faults == 0);
+  // CGVF's limit cycle at Nyquist on the truth plant (clipped at every step) is stopped by the saturation
+  // watchdog: fault 4 once SAT_WATCHDOG_STEPS steps in a row are clipped (not before step N - 1), 0 V after it. Every
+  // other loop runs without a fault.
+  const bool watchdog = n == Name::cgvf;
+  const StepIndex dog = ControllerOf<Tag, double>::make().sat_watchdog_steps();
+  if (watchdog) {
+    if (!CHECK(fault_code == 4 && dog > 0 && first_fault >= dog - 1))
+      std::fprintf(stderr, "  %s %s: first fault %d at step %ld (watchdog %lld)\n", name_label(n), scenario_label(sc),
+                   fault_code, first_fault, static_cast<long long>(dog));
+  } else {
+    CHECK(faults == 0);
+  }
   // A sign law can flip on a last-bit difference; the linear loops must agree to rounding.
   if (Tag::LAW == 0) {
     CHECK(err <= 1e-9 * max_tip);
@@ -97,7 +114,7 @@ void scenario_runs(Name n, Scenario sc) {
   std::printf("%s %s: max |tip| %.3g m, max |u| %.3g V, block-dense %.2g, float-double %.2g (rel. to max tip)\n",
               name_label(n), scenario_label(sc), max_tip, max_u, err / max_tip, err_f / max_tip);
   if (Tag::LAW == 0) CHECK(err_f <= 1e-2 * max_tip);  // loose: float's conditioning is the Python tests' job
-  CHECK(cf.fault() == Fault::none);
+  CHECK(cf.fault() == (watchdog ? Fault::saturated : Fault::none));
 }
 
 }  // namespace

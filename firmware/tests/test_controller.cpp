@@ -140,7 +140,7 @@ void fault_latch_and_reset() {
 void fault_non_finite_state() {
   const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {1.0}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0}, Z0[1] = {0.0};
   const double J_huge[1] = {1e308};
-  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J_huge, P, Q, S, Z0};
+  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J_huge, P, Q, S, Z0, 0};
   Controller<double, 1> c(s);
   CHECK(c.step(1.0) == 300.0);  // 1e308: finite, clamped
   CHECK(c.step(5.0) == 0.0);    // 5e308 = inf
@@ -154,12 +154,13 @@ void fault_non_finite_state() {
   Controller<double, 1> late(s);
   CHECK(late.step(5.0) == 0.0);
   CHECK(late.fault() == Fault::none);
-  // A NaN in the state under the sign law: sign(NaN) is NaN, so fault 3 (not a silent 0 V).
-  const double H_nan[1] = {kNaN};
-  const double J0[1] = {0.0};
-  ControllerSpec t{"t", "v", "h", 1, 1000.0, 1e-3, 1, 250.0, 0, -1, 300.0, 10.0, F, G, H_nan, J0, P, Q, S, Z0};
-  Controller<float, 1> sg(t);
-  CHECK(sg.step(1.0f) == 0.0f);
+  // A NaN in the law's input under the sign law: sign(NaN) is NaN, so fault 3 (not a silent 0 V). The state
+  // overflows to inf (G = 1e300, P = 2: doubling each step), and v = 0 * inf is NaN (a NaN in the spec itself is refused
+  // at construction, fault 5).
+  const double G_big[1] = {1e300}, H0[1] = {0.0}, J0[1] = {0.0}, P2[1] = {2.0};
+  ControllerSpec t{"t", "v", "h", 1, 1000.0, 1e-3, 1, 250.0, 0, -1, 300.0, 10.0, F, G_big, H0, J0, P2, Q, S, Z0, 0};
+  Controller<double, 1> sg(t);
+  for (int k = 0; k < 100 && sg.fault() == Fault::none; ++k) CHECK(sg.step(1.0) == 0.0);
   CHECK(sg.fault() == Fault::non_finite_state);
   (void)kInf;
 }
@@ -218,9 +219,95 @@ void spec_copy() {
   CHECK(fixture::Sign::spec().on_stop_step == 10 && fixture::Sign::LAW == 1);
 }
 
+// A spec the firmware cannot run is refused where the controller is constructed, in every build type (this test
+// is built with asserts, but the check does not use them): fault 5 from the start, 0 V, kept through reset(), and
+// none of the spec's arrays read past what was checked (the wrong-nz spec points at 1-element arrays; ASan in
+// test_fuzz_asan would flag a read of a 3-state controller's 9 entries).
+void refused_specs() {
+  const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {1.0}, J[1] = {0.5}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0},
+               Z0[1] = {0.0};
+  const ControllerSpec ok{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J, P, Q, S, Z0, 0};
+  CHECK(spec_problem(ok, 1) == nullptr);
+  Controller<double, 1> good(ok);
+  CHECK(good.spec_error() == nullptr && good.step(1.0) == 0.5 && good.fault() == Fault::none);
+
+  ControllerSpec wrong_nz = ok;  // says 1 state, compiled for 3
+  Controller<double, 3> c3(wrong_nz);
+  CHECK(c3.spec_error() != nullptr && c3.fault() == Fault::invalid_spec && c3.fault_code() == 5);
+  CHECK(c3.step(1.0) == 0.0 && c3.steps() == 0);
+  c3.reset();
+  CHECK(c3.fault() == Fault::invalid_spec);  // a refused spec stays refused
+
+  struct Bad {
+    const char* what;
+    ControllerSpec spec;
+  };
+  ControllerSpec law2 = ok, nan_ymax = ok, zero_umax = ok, bad_start = ok, bad_stop = ok, bad_dog = ok, bad_ts = ok,
+                 null_f = ok, nan_j = ok;
+  law2.law = 2;
+  nan_ymax.y_max_v = kNaN;
+  zero_umax.u_max_v = 0.0;
+  bad_start.on_start_step = -1;
+  bad_stop.on_stop_step = -2;
+  bad_dog.sat_watchdog_steps = -1;
+  bad_ts.ts_s = 2e-3;
+  null_f.F = nullptr;
+  const double J_nan[1] = {kNaN};
+  nan_j.J = J_nan;
+  for (const Bad& b : {Bad{"law 2", law2}, Bad{"NaN y_max", nan_ymax}, Bad{"u_max 0", zero_umax},
+                       Bad{"start -1", bad_start}, Bad{"stop -2", bad_stop}, Bad{"watchdog -1", bad_dog},
+                       Bad{"ts not 1/rate", bad_ts}, Bad{"null F", null_f}, Bad{"NaN J", nan_j}}) {
+    Controller<float, 1> c(b.spec);
+    if (!CHECK(c.fault() == Fault::invalid_spec)) std::fprintf(stderr, "  not refused: %s\n", b.what);
+    CHECK(c.step(1.0f) == 0.0f);
+  }
+  // The open loop: a NaN or non-positive sensor range would disable its check: refused too.
+  OpenController<double> open_nan(kNaN), open_neg(-1.0), open_inf(kInf);
+  CHECK(open_nan.fault() == Fault::invalid_spec && open_neg.fault() == Fault::invalid_spec);
+  CHECK(open_inf.fault() == Fault::none);
+  open_nan.reset();
+  CHECK(open_nan.fault() == Fault::invalid_spec && open_nan.spec_error() != nullptr);
+  // A noise hold of 0 or fewer steps is refused: NaN samples (the loop's controller faults on them), never a
+  // silent hold of 1.
+  WhiteNoiseForce<double> hold0(1, 1.0, 0), hold_neg(1, 1.0, -3), hold1(1, 1.0, 1);
+  CHECK(!hold0.valid() && std::isnan(hold0(0)) && !hold_neg.valid() && std::isnan(hold_neg(5)));
+  CHECK(hold1.valid() && std::isfinite(hold1(0)));
+}
+
+// The saturation watchdog: fault 4 at the N-th consecutive clipped step (0 V, state not updated, latched until
+// reset); a step inside the limits restarts the count; N = 0 is no watchdog.
+template <class Scalar>
+void saturation_watchdog() {
+  const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {0.0}, J[1] = {100.0}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0},
+               Z0[1] = {0.0};
+  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J, P, Q, S, Z0, 4};
+  Controller<Scalar, 1> c(s);  // u = 100 y: clipped for abs(y) > 3
+  CHECK(c.sat_watchdog_steps() == 4);
+  CHECK(c.step(Scalar(5)) == Scalar(300) && c.step(Scalar(-5)) == Scalar(-300) && c.step(Scalar(5)) == Scalar(300));
+  CHECK(c.saturated_steps() == 3 && c.fault() == Fault::none);
+  CHECK(c.step(Scalar(1)) == Scalar(100) && c.saturated_steps() == 0);  // inside the limits: count restarts
+  for (int k = 0; k < 3; ++k) CHECK(c.step(Scalar(4)) == Scalar(300));
+  CHECK(c.fault() == Fault::none);
+  CHECK(c.step(Scalar(4)) == Scalar(0));  // the 4th in a row
+  CHECK(c.fault() == Fault::saturated && c.fault_code() == 4 && c.steps() == 7);
+  CHECK(c.step(Scalar(0)) == Scalar(0) && c.fault() == Fault::saturated);  // latched
+  c.reset();
+  CHECK(c.fault() == Fault::none && c.saturated_steps() == 0 && c.step(Scalar(4)) == Scalar(300));
+  // Exactly at the limit is not clipped: u = 300 for y = 3 never trips.
+  for (int k = 0; k < 10; ++k) CHECK(c.step(Scalar(3)) == Scalar(300));
+  CHECK(c.fault() == Fault::none);
+  s.sat_watchdog_steps = 0;
+  Controller<Scalar, 1> off(s);
+  for (int k = 0; k < 100; ++k) off.step(Scalar(5));
+  CHECK(off.fault() == Fault::none);
+}
+
 }  // namespace
 
 int main() {
+  refused_specs();
+  saturation_watchdog<double>();
+  saturation_watchdog<float>();
   reference_sequences<double, Form::folded>(1e-14);
   reference_sequences<double, Form::literal>(1e-14);
   reference_sequences<float, Form::folded>(2e-5);  // |u| < 1, 3 states, contraction ~0.95: float ulps accumulate

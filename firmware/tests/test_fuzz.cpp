@@ -48,7 +48,7 @@ template <class Ctrl>
 long fuzz(Ctrl& c, std::uint64_t seed, long n) {
   using Scalar = typename Ctrl::scalar_type;
   std::mt19937_64 rng(seed);
-  long bad = 0, faults[4] = {0, 0, 0, 0};
+  long bad = 0, faults[6] = {0, 0, 0, 0, 0, 0};
   c.reset();
   for (long i = 0; i < n; ++i) {
     bool reset = false;
@@ -73,7 +73,7 @@ long fuzz(Ctrl& c, std::uint64_t seed, long n) {
     } else if (after == Fault::none) {
       bad += c.steps() != k + 1;
     } else {
-      bad += after != Fault::non_finite_state || u != Scalar(0);
+      bad += (after != Fault::non_finite_state && after != Fault::saturated) || u != Scalar(0);
     }
     ++faults[static_cast<int>(after)];
   }

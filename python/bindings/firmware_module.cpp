@@ -370,7 +370,13 @@ py::object closed_loop_run(bi::Scenario sc, py::object forces, py::object seed, 
     cfg.forces = data_1d(f, "forces");
     cfg.n_forces = f.shape(0);
   }
-  if (!seed.is_none()) cfg.seed = seed.cast<std::uint64_t>();
+  if (!seed.is_none()) {
+    // The seed is an unsigned 64-bit integer: anything else is a ValueError naming it, not a cast error.
+    const bool is_int = py::isinstance<py::int_>(seed) && !py::isinstance<py::bool_>(seed);
+    if (!is_int || seed < py::int_(0) || seed > py::int_(std::numeric_limits<std::uint64_t>::max()))
+      throw py::value_error("seed must be an integer in [0, 2**64 - 1], got " + std::string(py::repr(seed)));
+    cfg.seed = seed.cast<std::uint64_t>();
+  }
   const sb::PlantSpec ps = bi::PlantData::spec();
   long long n = 0;
   if (!n_steps_obj.is_none()) {
@@ -455,6 +461,7 @@ PYBIND11_MODULE(_firmware, m) {
   m.def(
       "Open_f64",
       [open_meta](double y_max_v) -> std::unique_ptr<ControllerHandle<double>> {
+        if (!(y_max_v > 0)) throw py::value_error("y_max_v must be > 0 (NaN would disable the range check)");
         return std::make_unique<Handle<sb::OpenController<double>>>(sb::OpenController<double>(y_max_v), open_meta());
       },
       py::arg("y_max_v") = std::numeric_limits<double>::infinity(),
@@ -463,6 +470,7 @@ PYBIND11_MODULE(_firmware, m) {
   m.def(
       "Open_f32",
       [open_meta](float y_max_v) -> std::unique_ptr<ControllerHandle<float>> {
+        if (!(y_max_v > 0)) throw py::value_error("y_max_v must be > 0 (NaN would disable the range check)");
         return std::make_unique<Handle<sb::OpenController<float>>>(sb::OpenController<float>(y_max_v), open_meta());
       },
       py::arg("y_max_v") = std::numeric_limits<float>::infinity(), "As Open_f64, in float.");

@@ -4,7 +4,7 @@ It reads the same arrays the generated headers carry, from the dataclasses of sm
 parsing C), so that tests can compare the C++ firmware with it sample by sample:
 
 * :class:`ReferenceController` is the contract's step algorithm line by line: latched faults (1 non-finite
-  input, 2 input out of range, 3 non-finite state/output), correction ``zc = F z + G y``, law input
+  input, 2 input out of range, 3 non-finite state/output, 4 SAT_WATCHDOG_STEPS clipped steps in a row), correction ``zc = F z + G y``, law input
   ``v = H zc + J y``, the on-window, the linear or sign law (sign(0) = 0, NaN stays NaN), saturation, and the
   update ``z = P zc + Q u_sat + S y`` with the *applied* voltage.  A faulted step returns 0 V and neither
   updates the state nor advances the step counter; ``reset()`` zeroes z and k and clears the fault.
@@ -29,6 +29,7 @@ FAULT_NONE = 0
 FAULT_NON_FINITE_INPUT = 1
 FAULT_INPUT_OUT_OF_RANGE = 2
 FAULT_NON_FINITE_STATE = 3
+FAULT_SATURATED = 4
 
 
 def _sign(v: float) -> float:
@@ -76,12 +77,22 @@ class ReferenceController(_InputCheck):
         self.stop = int(ctrl.on_stop_step)
         self.u_max = float(ctrl.u_max_v)
         self.y_max = float(ctrl.y_max_v)
+        self.watchdog = int(ctrl.watchdog_steps)
+        n = self.F.shape[0]
+        # The firmware refuses these specs where it constructs them (fault 5); the reference refuses them too.
+        shapes = {"F": (n, n), "G": (n,), "H": (n,), "P": (n, n), "Q": (n,), "S": (n,), "Z0": (n,)}
+        for nm, shape in shapes.items():
+            if getattr(self, nm).shape != shape:
+                raise ValueError(f"{ctrl.id}: {nm} has shape {getattr(self, nm).shape}, expected {shape}")
+        if not (self.u_max > 0 and math.isfinite(self.u_max)) or not self.y_max > 0 or self.watchdog < 0:
+            raise ValueError(f"{ctrl.id}: u_max_v must be finite > 0, y_max_v > 0, the watchdog >= 0")
         self.reset()
 
     def reset(self) -> None:
         self.z = np.zeros(self.F.shape[0])
         self.k = 0
         self.fault = FAULT_NONE
+        self.saturated = 0  # consecutive clipped steps (the watchdog's count)
 
     def in_window(self, k: int) -> bool:
         return k >= self.start and (self.stop == -1 or k < self.stop)
@@ -104,6 +115,11 @@ class ReferenceController(_InputCheck):
             self.fault = FAULT_NON_FINITE_STATE
             return 0.0
         u_sat = min(max(u, -self.u_max), self.u_max)
+        # The saturation watchdog: this many clipped steps in a row are fault 4 (0 V, latched; 0: no watchdog).
+        self.saturated = self.saturated + 1 if u_sat != u else 0
+        if self.watchdog > 0 and self.saturated >= self.watchdog:
+            self.fault = FAULT_SATURATED
+            return 0.0
         with np.errstate(over="ignore", invalid="ignore"):
             self.z = self.P @ zc + self.Q * u_sat + self.S * y
         self.k += 1
@@ -115,6 +131,8 @@ class OpenReference(_InputCheck):
 
     def __init__(self, y_max_v: float = math.inf):
         self.y_max = float(y_max_v)
+        if not self.y_max > 0:  # NaN would disable the range check: refused, as the firmware does
+            raise ValueError(f"y_max_v must be > 0, got {y_max_v!r}")
         self.reset()
 
     def reset(self) -> None:

@@ -202,6 +202,14 @@ class DiscretePlant:
         return lab + ")"
 
 
+# The saturation watchdog's time (the header's SAT_WATCHDOG_STEPS = this x the rate): a loop clipped at the voltage
+# limit for this long in a row is faulted (fault 4).  0.05 s is 6x the longest clipped run of a legitimate loop of
+# the built-in case (LQG-y's initial transient on the design plant, 82 steps at 10 kHz), 2x the longest burst of
+# LQG-y's slow drift on the truth plant (218 steps), and under one period of the first mode (86 ms), so CGVF's
+# limit cycle at Nyquist on the truth plant (clipped at every step) is caught within 500 steps.
+SAT_WATCHDOG_S = 0.05
+
+
 @dataclass(frozen=True)
 class DiscreteController:
     """One controller in the contract's generic form (GENERATED_HEADERS.md), plus what it is.
@@ -228,6 +236,14 @@ class DiscreteController:
     description: tuple = ()
     info: dict = field(default_factory=dict, compare=False)
     Z0: np.ndarray | None = None   # start state per volt of the first sample (None: zeros), see start_state()
+    sat_watchdog_steps: int | None = None  # fault 4 after this many clipped steps in a row (None: SAT_WATCHDOG_S)
+
+    @property
+    def watchdog_steps(self) -> int:
+        """SAT_WATCHDOG_STEPS of the header: ``sat_watchdog_steps``, by default SAT_WATCHDOG_S at the rate."""
+        if self.sat_watchdog_steps is not None:
+            return int(self.sat_watchdog_steps)
+        return max(1, int(round(SAT_WATCHDOG_S * self.rate_hz)))
 
     @property
     def nz(self) -> int:

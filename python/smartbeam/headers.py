@@ -152,7 +152,9 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
         body += [f"  {ln}" for ln in plant_notes]
         body.append("")
     body += ["Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output, "
-             "clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault.",
+             "clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault, and so are "
+             f"SAT_WATCHDOG_STEPS = {ctrl.watchdog_steps} consecutive steps with abs(u) > U_MAX_V (the saturation "
+             "watchdog).",
              "One step (contract): (first step after a reset: z = Z0 y); zc = F z + G y; v = H zc + J y; "
              "u = window ? (LAW == 0 ? v : A sign(v)) : 0; u_sat = clamp(u); z = P zc + Q u_sat + S y."]
     law = "linear, u = v" if ctrl.law == LAW_LINEAR else "sign law, u = A sign(v), sign(0) = 0"
@@ -169,6 +171,8 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
            _define(f"{P}_ON_STOP_STEP", _long(ctrl.on_stop_step), "-1: forever"),
            _define(f"{P}_U_MAX_V", c_double(ctrl.u_max_v), "saturation of the applied voltage [V]"),
            _define(f"{P}_Y_MAX_V", c_double(ctrl.y_max_v), "sensor range [V]: abs(y) > Y_MAX is a fault"),
+           _define(f"{P}_SAT_WATCHDOG_STEPS", _long(ctrl.watchdog_steps),
+                   "fault 4 after this many consecutive clipped steps"),
            "\n"]
     n2 = f"{P}_NZ * {P}_NZ"
     arrays = (("F", n2, f"correction F, shape ({nz}, {nz}), row-major [1]"),
@@ -312,7 +316,8 @@ def controller_from_header(text: str, cid: str, name: str, scenario: str) -> Dis
         amplitude_v=m[f"{P}_AMPLITUDE_V"], on_start_step=m[f"{P}_ON_START_STEP"],
         on_stop_step=m[f"{P}_ON_STOP_STEP"], u_max_v=m[f"{P}_U_MAX_V"], y_max_v=m[f"{P}_Y_MAX_V"],
         F=a[f"{p}_F"].reshape(nz, nz), G=a[f"{p}_G"], H=a[f"{p}_H"], J=a[f"{p}_J"],
-        P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"], Z0=a[f"{p}_Z0"])
+        P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"], Z0=a[f"{p}_Z0"],
+        sat_watchdog_steps=m.get(f"{P}_SAT_WATCHDOG_STEPS"))
 
 
 def plant_from_header(text: str) -> DiscretePlant:

@@ -49,7 +49,36 @@ struct ControllerSpec {
   const double* Q;                // [NZ] state update from the applied (saturated) voltage
   const double* S;                // [NZ] state update from the sensor sample
   const double* Z0;               // [NZ] start state per volt of the first accepted sample after a reset
+  StepIndex sat_watchdog_steps;   // <P>_SAT_WATCHDOG_STEPS: fault 4 after this many consecutive clipped steps;
+                                  // 0 (a hand-made spec that leaves it out): no watchdog
 };
+
+// Why a spec is refused (nullptr: it is accepted). Checked by every Controller constructor, in every build type:
+// a refused spec gives a controller that is permanently in fault 5 (invalid_spec) and outputs 0 V, and never
+// reads the spec's arrays beyond what it checked. `nz` is the controller's compiled dimension.
+inline const char* spec_problem(const ControllerSpec& s, int nz) noexcept {
+  if (s.nz != nz) return "nz does not match the controller's compiled dimension";
+  if (s.law != 0 && s.law != 1) return "law must be 0 (linear) or 1 (sign)";
+  if (!s.F || !s.G || !s.H || !s.J || !s.P || !s.Q || !s.S || !s.Z0) return "an array pointer is null";
+  if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
+  if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-9)
+    return "ts_s must be 1 / rate_hz";
+  if (!(std::isfinite(s.u_max_v) && s.u_max_v > 0)) return "u_max_v must be finite and > 0";
+  if (!(s.y_max_v > 0)) return "y_max_v must be > 0 (NaN would disable the range check)";
+  if (!(std::isfinite(s.amplitude_v) && s.amplitude_v >= 0)) return "amplitude_v must be finite and >= 0";
+  if (s.on_start_step < 0) return "on_start_step must be >= 0";
+  if (s.on_stop_step < -1) return "on_stop_step must be -1 (forever) or a step";
+  if (s.sat_watchdog_steps < 0) return "sat_watchdog_steps must be >= 0 (0: no watchdog)";
+  for (int i = 0; i < nz; ++i) {
+    if (!std::isfinite(s.G[i]) || !std::isfinite(s.H[i]) || !std::isfinite(s.Q[i]) || !std::isfinite(s.S[i]) ||
+        !std::isfinite(s.Z0[i]))
+      return "an array holds a non-finite number";
+    for (int j = 0; j < nz; ++j)
+      if (!std::isfinite(s.F[i * nz + j]) || !std::isfinite(s.P[i * nz + j])) return "an array holds a non-finite number";
+  }
+  if (!std::isfinite(s.J[0])) return "an array holds a non-finite number";
+  return nullptr;
+}
 
 namespace detail {
 
@@ -89,20 +118,37 @@ class Controller {
   using OutputRow = RowVector<Scalar, NZ>;
   static constexpr Form form = FORM;
 
-  // Copies and rounds the header's arrays (outside the control path). spec.nz must equal NZ; the traits path
-  // (make_controller<Traits, Scalar>()) checks that at compile time.
+  // Copies and rounds the header's arrays (outside the control path). The spec is checked first, in every
+  // build type (spec_problem()): a refused spec (wrong nz, unknown law, bad numbers) leaves every matrix zero and
+  // the controller permanently in fault 5, 0 V out, without reading the arrays. The traits path
+  // (make_controller<Traits, Scalar>()) also checks nz and the law at compile time.
   explicit Controller(const ControllerSpec& spec) noexcept
-      : symbol_(spec.symbol),
+      : spec_problem_(spec_problem(spec, NZ)),
+        symbol_(spec.symbol),
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(static_cast<Scalar>(spec.amplitude_v)),
         u_max_(static_cast<Scalar>(spec.u_max_v)),
         y_max_(static_cast<Scalar>(spec.y_max_v)),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
+        sat_limit_(spec.sat_watchdog_steps),
         rate_hz_(spec.rate_hz),
         ts_s_(spec.ts_s) {
-    assert(spec.nz == NZ && "controller header dimension does not match the template");
-    assert((spec.law == 0 || spec.law == 1) && "unknown law");
+    F_.setZero();
+    P_.setZero();
+    G_.setZero();
+    H_.setZero();
+    Q_.setZero();
+    S_.setZero();
+    Z0_.setZero();
+    PF_.setZero();
+    PGS_.setZero();
+    HF_.setZero();
+    if (spec_problem_ != nullptr) {
+      u_max_ = Scalar(0);
+      reset();
+      return;
+    }
     for (int i = 0; i < NZ; ++i) {
       for (int j = 0; j < NZ; ++j) {
         F_(i, j) = static_cast<Scalar>(spec.F[i * NZ + j]);
@@ -133,6 +179,12 @@ class Controller {
     double c = spec.J[0];
     for (int l = 0; l < NZ; ++l) c += spec.H[l] * spec.G[l];
     HGJ_ = static_cast<Scalar>(c);
+    // A number finite in double may overflow Scalar (float above 3.4e38), here or in the folded products.
+    const bool finite = F_.allFinite() && P_.allFinite() && G_.allFinite() && H_.allFinite() && Q_.allFinite() &&
+                        S_.allFinite() && Z0_.allFinite() && PF_.allFinite() && PGS_.allFinite() && HF_.allFinite() &&
+                        std::isfinite(J_) && std::isfinite(HGJ_) && std::isfinite(amplitude_) &&
+                        std::isfinite(u_max_);
+    if (!finite) spec_problem_ = "a number overflows the controller's scalar type";
     reset();
   }
 
@@ -160,6 +212,11 @@ class Controller {
     // clamp(u, -U_MAX, U_MAX); u is finite here. min/max compile to minsd/maxsd: no branch to mispredict
     // when the loop goes in and out of saturation.
     const Scalar u_sat = std::min(std::max(u, -u_max_), u_max_);
+    // The saturation watchdog: a loop that asks for more than U_MAX step after step (a limit cycle at the
+    // voltage limit, a diverging loop held by the clamp) is not controlling; after SAT_WATCHDOG_STEPS such steps
+    // in a row it is fault 4, 0 V, latched like every fault. A step inside the limits restarts the count.
+    sat_run_ = (u_sat != u) ? sat_run_ + 1 : 0;
+    if (sat_limit_ > 0 && sat_run_ >= sat_limit_) return trip(Fault::saturated);
 
     // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
     if (FORM == Form::literal) {
@@ -175,13 +232,21 @@ class Controller {
     return u_sat;
   }
 
-  // Zeroes the state and the step counter and clears the fault (the only way out of a fault).
+  // Zeroes the state, the step counter and the watchdog's count and clears the fault (the only way out of a
+  // fault), except fault 5: a refused spec stays refused.
   void reset() noexcept {
     z_.setZero();
     zc_.setZero();
     k_ = 0;
-    fault_ = Fault::none;
+    sat_run_ = 0;
+    fault_ = spec_problem_ != nullptr ? Fault::invalid_spec : Fault::none;
   }
+
+  // Why the spec was refused (nullptr: it was accepted).
+  const char* spec_error() const noexcept { return spec_problem_; }
+  // Consecutive clipped steps so far, and the watchdog's limit (0: none).
+  StepIndex saturated_steps() const noexcept { return sat_run_; }
+  StepIndex sat_watchdog_steps() const noexcept { return sat_limit_; }
 
   Fault fault() const noexcept { return fault_; }
   int fault_code() const noexcept { return static_cast<int>(fault_); }
@@ -228,10 +293,13 @@ class Controller {
   StateVector z_, zc_;  // zc_ is scratch, a member so that step() needs no stack temporaries of size NZ
   StepIndex k_ = 0;
   Fault fault_ = Fault::none;
+  const char* spec_problem_;  // set before the arrays are read; not const: the rounding check may set it too
   const char* symbol_;
   Law law_;
   Scalar amplitude_, u_max_, y_max_;
   StepIndex on_start_, on_stop_;
+  StepIndex sat_limit_;
+  StepIndex sat_run_ = 0;
   double rate_hz_, ts_s_;
 };
 
@@ -247,7 +315,11 @@ class OpenController {
   using scalar_type = Scalar;
   static constexpr int nz = 0;
 
-  explicit OpenController(Scalar y_max_v = std::numeric_limits<Scalar>::infinity()) noexcept : y_max_(y_max_v) {}
+  // A sensor range that is NaN or <= 0 is refused (NaN would silently disable the check): fault 5, permanent.
+  explicit OpenController(Scalar y_max_v = std::numeric_limits<Scalar>::infinity()) noexcept
+      : y_max_(y_max_v), refused_(!(y_max_v > Scalar(0))) {
+    reset();
+  }
 
   SMARTBEAM_HOT Scalar step(Scalar y) noexcept {
     if (fault_ != Fault::none) return Scalar(0);
@@ -264,19 +336,22 @@ class OpenController {
   }
   void reset() noexcept {
     k_ = 0;
-    fault_ = Fault::none;
+    fault_ = refused_ ? Fault::invalid_spec : Fault::none;
   }
+  const char* spec_error() const noexcept { return refused_ ? "y_max_v must be > 0 (NaN would disable the range check)" : nullptr; }
   Fault fault() const noexcept { return fault_; }
   int fault_code() const noexcept { return static_cast<int>(fault_); }
   bool faulted() const noexcept { return fault_ != Fault::none; }
   StepIndex steps() const noexcept { return k_; }
   const char* symbol() const noexcept { return "open"; }
+  StepIndex sat_watchdog_steps() const noexcept { return 0; }  // 0 V is never clipped: no watchdog
   Law law() const noexcept { return Law::linear; }
   Scalar u_max_v() const noexcept { return Scalar(0); }
   Scalar y_max_v() const noexcept { return y_max_; }
 
  private:
   Scalar y_max_;
+  bool refused_;
   StepIndex k_ = 0;
   Fault fault_ = Fault::none;
 };
@@ -305,6 +380,7 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
     static_assert(NZ >= 1, #P "_NZ must be >= 1");                                                             \
     static_assert(LAW == 0 || LAW == 1, #P "_LAW must be 0 (linear) or 1 (sign)");                             \
     static_assert(static_cast<long long>(P##_ON_STOP_STEP) >= -1, #P "_ON_STOP_STEP must be -1 or a step");    \
+    static_assert(static_cast<long long>(P##_SAT_WATCHDOG_STEPS) >= 1, #P "_SAT_WATCHDOG_STEPS must be >= 1");  \
     static_assert(sizeof(p##_F) == sizeof(double) * NZ * NZ, #p "_F must be double[NZ*NZ]");                   \
     static_assert(sizeof(p##_G) == sizeof(double) * NZ, #p "_G must be double[NZ]");                           \
     static_assert(sizeof(p##_H) == sizeof(double) * NZ, #p "_H must be double[NZ]");                           \
@@ -333,6 +409,7 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
                                          p##_P,                                                                \
                                          p##_Q,                                                                \
                                          p##_S,                                                                \
-                                         p##_Z0};                                                              \
+                                         p##_Z0,                                                               \
+                                         static_cast<::smartbeam::StepIndex>(P##_SAT_WATCHDOG_STEPS)};         \
     }                                                                                                          \
   }

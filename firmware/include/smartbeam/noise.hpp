@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include "smartbeam/types.hpp"
 
@@ -48,10 +49,17 @@ inline double standard_normal(std::uint64_t seed, std::uint64_t j) noexcept {
 template <class Scalar>
 class WhiteNoiseForce {
  public:
+  // A hold of 0 or fewer steps, or a non-finite or negative std, is refused: valid() is false and every sample
+  // is NaN, so that the loop's controller faults on the first sample (fault 1) instead of running on a noise
+  // that is not the contract's.
   WhiteNoiseForce(std::uint64_t seed, double std_n, StepIndex hold_steps) noexcept
-      : seed_(seed), std_n_(std_n), hold_(hold_steps > 0 ? hold_steps : 1) {}
+      : seed_(seed), std_n_(std_n), hold_(hold_steps > 0 ? hold_steps : 1),
+        valid_(hold_steps > 0 && std::isfinite(std_n) && std_n >= 0) {}
+
+  bool valid() const noexcept { return valid_; }
 
   Scalar operator()(StepIndex k) noexcept {
+    if (!valid_) return std::numeric_limits<Scalar>::quiet_NaN();
     // Inside the held interval of the cached sample: no division (a 64-bit divide costs more than the rest of
     // a plant step). Negative steps do not occur in a loop; they map to sample 0.
     if (k >= k_begin_ && k < k_end_) return f_;
@@ -70,6 +78,7 @@ class WhiteNoiseForce {
   std::uint64_t seed_;
   double std_n_;
   StepIndex hold_;
+  bool valid_;
   StepIndex k_begin_ = 0, k_end_ = 0;  // the held interval [k_begin, k_end) of f_; empty at first
   Scalar f_ = Scalar(0);
 };

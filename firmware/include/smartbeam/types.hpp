@@ -76,6 +76,8 @@ enum class Fault : std::uint8_t {
   non_finite_input = 1,    // the sensor sample was NaN or +-inf
   input_out_of_range = 2,  // abs(y) > Y_MAX
   non_finite_state = 3,    // the law produced a non-finite voltage (diverged or poisoned state)
+  saturated = 4,           // the law asked for more than U_MAX for SAT_WATCHDOG_STEPS consecutive steps
+  invalid_spec = 5,        // the controller was constructed from a spec it refused (permanent: reset keeps it)
 };
 
 inline const char* fault_name(Fault f) noexcept {
@@ -84,6 +86,8 @@ inline const char* fault_name(Fault f) noexcept {
     case Fault::non_finite_input: return "non-finite input";
     case Fault::input_out_of_range: return "input out of range";
     case Fault::non_finite_state: return "non-finite state";
+    case Fault::saturated: return "saturated too long";
+    case Fault::invalid_spec: return "invalid spec";
   }
   return "unknown";
 }
