@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 
 from smartbeam import __version__, codegen, headers
-from smartbeam.discretise import CONTROLLER_IDS, Options, StabilityError
+from smartbeam.discretise import CONTROLLER_IDS, Options
+from smartbeam.margins import StabilityError
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "firmware" / "generated"
@@ -33,7 +34,7 @@ ALL_FILES = [f"smartbeam_{c}.h" for c in CONTROLLER_IDS] + ["smartbeam_plant.h",
 
 @pytest.fixture(scope="module")
 def gen():
-    return codegen.generate(None, Options(), allow_spillover=True)
+    return codegen.generate(None, Options())
 
 
 # ------------------------------------------------------------------------------------------ committed headers
@@ -49,7 +50,7 @@ def test_committed_headers_agree_with_a_regeneration(gen):
 
 
 def test_determinism_same_inputs_same_bytes(gen):
-    again = codegen.generate(None, Options(), allow_spillover=True)
+    again = codegen.generate(None, Options())
     assert list(again.files) == list(gen.files)
     for f in gen.files:
         assert again.files[f].encode() == gen.files[f].encode(), f
@@ -77,7 +78,8 @@ CONTROLLER_MACROS = {"GENERATOR_VERSION": str, "INPUT_HASH": str, "NZ": int, "RA
                      "LAW": int, "AMPLITUDE_V": float, "ON_START_STEP": int, "ON_STOP_STEP": int, "U_MAX_V": float,
                      "Y_MAX_V": float}
 PLANT_MACROS = {"GENERATOR_VERSION": str, "INPUT_HASH": str, "N_MODES": int, "NX": int, "RATE_HZ": float,
-                "TS_S": float, "NOISE_STD_N": float, "NOISE_HOLD_STEPS": int, "INITIAL_TIP_M": float}
+                "TS_S": float, "NOISE_STD_N": float, "NOISE_HOLD_STEPS": int, "INITIAL_TIP_M": float,
+                "INITIAL_FORCE_N": float}
 
 
 def test_controller_headers_follow_the_contract(gen):
@@ -91,7 +93,7 @@ def test_controller_headers_follow_the_contract(gen):
         nz = mac[f"{P}_NZ"]
         assert nz >= 1 and mac[f"{P}_GENERATOR_VERSION"] == __version__
         assert mac[f"{P}_RATE_HZ"] == 10000.0 and mac[f"{P}_TS_S"] == 1e-4
-        assert mac[f"{P}_U_MAX_V"] == 300.0 and mac[f"{P}_Y_MAX_V"] == 200.0
+        assert mac[f"{P}_U_MAX_V"] == 300.0 and mac[f"{P}_Y_MAX_V"] == gen.dset.sensor_range["y_max_v"] == 500.0
         sizes = {"F": nz * nz, "G": nz, "H": nz, "J": 1, "P": nz * nz, "Q": nz, "S": nz, "Z0": nz}
         assert {k: v.size for k, v in arr.items()} == {f"{p}_{k}": v for k, v in sizes.items()}
         assert headers.array_sizes(text) == {f"{p}_{k}": v for k, v in sizes.items()}
@@ -113,12 +115,25 @@ def test_plant_header_follows_the_contract(gen):
     assert nx == 2 * n and n == 14
     sizes = {"Ad": 4 * n, "Bd": 4 * n, "C": 2 * nx, "D": 4, "x0_initial": nx, "freq_hz": n, "zeta": n}
     assert {k: v.size for k, v in arr.items()} == {f"sb_plant_{k}": v for k, v in sizes.items()}
-    assert not arr["sb_plant_D"].any()
+    # The static correction of the truncated modes (smartbeam.statics): the truth plant's static gains are the
+    # FE static solve's (test_robust.py checks them to 1e-9).
+    assert np.array_equal(arr["sb_plant_D"], gen.dset.truth.D.ravel()) and arr["sb_plant_D"][0] > 0
     assert mac["SB_PLANT_NOISE_STD_N"] == pytest.approx(0.02, rel=1e-15) and mac["SB_PLANT_NOISE_HOLD_STEPS"] == 10
     C = arr["sb_plant_C"].reshape(2, nx)
     x0 = arr["sb_plant_x0_initial"]
-    assert C[1] @ x0 == pytest.approx(mac["SB_PLANT_INITIAL_TIP_M"], rel=1e-12)
-    assert mac["SB_PLANT_INITIAL_TIP_M"] == pytest.approx(1.5e-3, rel=1e-3)
+    # The tip at release: the retained modes' static shape plus the truncated modes' share D F_0 (the force that
+    # held the beam is still held over the interval before the first sample): the FE static tip, 1.5 mm.
+    D = arr["sb_plant_D"].reshape(2, 2)
+    assert C[1] @ x0 + D[1, 1] * gen.dset.initial_force_n == pytest.approx(mac["SB_PLANT_INITIAL_TIP_M"], rel=1e-12)
+    assert mac["SB_PLANT_INITIAL_TIP_M"] == pytest.approx(1.5e-3, rel=1e-12)
+    assert mac["SB_PLANT_INITIAL_FORCE_N"] == gen.dset.initial_force_n > 0.0     # exactly: %.17g round-trips
+    # headers reads back what the loop needs: the plant with its D, and the scenarios' data
+    back = headers.plant_from_header(gen.files["smartbeam_plant.h"])
+    assert np.array_equal(back.D, gen.dset.truth.D) and np.array_equal(back.C, gen.dset.truth.C)
+    sc = headers.plant_scenarios_from_header(gen.files["smartbeam_plant.h"])
+    assert sc.initial_force_n == gen.dset.initial_force_n and np.array_equal(sc.x0_initial, gen.dset.x0_truth)
+    assert (sc.initial_tip_m, sc.noise_std_n, sc.noise_hold_steps) == \
+        (gen.dset.initial_tip_m, gen.dset.noise_std_n, gen.dset.noise_hold_steps)
     assert not x0[1::2].any()                          # released at rest
     f = arr["sb_plant_freq_hz"]
     assert np.all(np.diff(f) > 0) and f[-1] <= 5000.0
@@ -131,7 +146,7 @@ def test_banner_and_umbrella(gen):
     for f, text in gen.files.items():
         head = text.split("*/", 1)[0]
         assert "GENERATED FILE, DO NOT EDIT" in head and f"Generator: smartbeam {__version__}" in head
-        assert "Generated by: smartbeam codegen --rate 10000 --truth-cutoff 5000 --allow-spillover" in head
+        assert "Generated by: smartbeam codegen --rate 10000 --truth-cutoff 5000\n" in head
         assert f"Input hash: {gen.meta.input_hash}" in head
         assert not re.search(r"\d{4}-\d{2}-\d{2}|\d{2}:\d{2}:\d{2}", text)      # no timestamp
         assert text.isascii() and "\r" not in text
@@ -154,6 +169,45 @@ def test_numbers_read_back_exactly():
             headers.c_double(bad)
 
 
+def test_float_literals_read_back_exactly():
+    rng = np.random.default_rng(1)
+    vals = list((rng.standard_normal(300) * 10.0 ** rng.integers(-36, 37, 300)).astype(np.float32)) + [
+        np.float32(x) for x in (0.0, -0.0, 1.0, -3.0, 3.4028235e38, 1.4e-45, 1 / 3, 2.0 ** 60)]
+    for v in vals:
+        s = headers.c_float(v)
+        assert s.endswith("f") and any(ch in s for ch in ".e")
+        back = np.float32(float(s[:-1]))
+        assert back == v and math.copysign(1.0, back) == math.copysign(1.0, v)
+    for bad in (math.inf, math.nan, 1e39):  # 1e39 overflows float
+        with pytest.raises(ValueError):
+            headers.c_float(bad)
+
+
+def test_float_folded_arrays_are_the_same_map(gen):
+    """The float arrays of the folded form (contract) are P F, P G + S, H F, H G + J of the header's own double
+    arrays, rounded once; the folded map equals the literal one (to double rounding before the float rounding),
+    and the literal step and the folded step on the double arrays agree on a random run."""
+    for cid in CONTROLLER_IDS:
+        text = gen.files[f"smartbeam_{cid}.h"]
+        p = "sb_" + cid
+        dc = headers.controller_from_header(text, cid, "x", "y")
+        fa = headers.parse_float_arrays(text)
+        nz = dc.nz
+        assert {k: v.size for k, v in fa.items()} == {f"{p}_{k}_f": n for k, n in (
+            ("PF", nz * nz), ("PGS", nz), ("HF", nz), ("HGJ", 1), ("Q", nz), ("Z0", nz))}
+        assert all(v.dtype == np.float32 for v in fa.values())
+        PF, PGS, HF, HGJ = (fa[f"{p}_{k}_f"].astype(float) for k in ("PF", "PGS", "HF", "HGJ"))
+        # float rounding (2^-24 relative) of each coefficient, against the products by BLAS
+        for got, want in ((PF.reshape(nz, nz), dc.P @ dc.F), (PGS, dc.P @ dc.G + dc.S), (HF, dc.H @ dc.F),
+                          (HGJ, np.array([dc.H @ dc.G + dc.J[0]]))):
+            scale = np.abs(want).max() + 1e-300
+            assert np.abs(got - want).max() <= 2.0 ** -23 * scale, cid
+        assert np.array_equal(fa[f"{p}_Q_f"], dc.Q.astype(np.float32))
+        assert np.array_equal(fa[f"{p}_Z0_f"], dc.z0.astype(np.float32))
+        # the float section of the text is what folded_float() writes (one writer, deterministic)
+        assert headers.float_folded_section(dc) in text
+
+
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_headers_compile_as_c99(gen, tmp_path):
     codegen.write(gen, tmp_path)
@@ -171,7 +225,7 @@ def test_write_is_atomic_and_all_or_nothing(gen, tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert set(codegen.write(gen, out).values()) == {"written"}
     old = {f: (out / f).read_bytes() for f in ALL_FILES}
-    new = codegen.generate(None, Options(predictor=True), allow_spillover=True)
+    new = codegen.generate(None, Options(predictor=True))
     assert any(new.files[f] != gen.files[f] for f in ALL_FILES)
     import smartbeam.fileio as fileio
 
@@ -197,7 +251,7 @@ def test_failed_generation_writes_nothing(tmp_path, monkeypatch):
     # A writer bug that loses digits: the read-back validation catches it before anything is written.
     monkeypatch.setattr(headers, "c_double", lambda x: "%.6e" % x)
     with pytest.raises(ValueError, match="does not read back"):
-        codegen.main(["--out", str(out), "--allow-spillover", "--controllers", "lqg_x_initial"])
+        codegen.main(["--out", str(out), "--controllers", "lqg_x_initial"])
     assert not out.exists()
 
 
@@ -210,25 +264,37 @@ def test_unchanged_headers_are_not_rewritten(gen, tmp_path):
 
 # ---------------------------------------------------------------------------------------- refusals and errors
 
-def test_refuses_spillover_naming_the_mode(tmp_path, capsys):
+def test_the_gate_refuses_the_paper_designs_naming_the_margin(tmp_path, capsys):
+    """--designs paper: every linear design fails the margin gate on the truth plant; the refusal says which
+    requirement, by how much and where, and nothing is written.  --override-gate writes it with a warning."""
     out = tmp_path / "out"
-    rc = codegen.main(["--controllers", "cgvf_initial", "--out", str(out)])
+    rc = codegen.main(["--designs", "paper", "--controllers", "cgvf_initial", "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 3 and not out.exists()
-    assert "spillover" in err and "--allow-spillover" in err
-    assert "truth mode 14 (4557.27 Hz" in err and re.search(r"radius 30\.1\d+", err)
-    with pytest.raises(StabilityError, match=r"(?s)lqg_y_initial.*radius 1\.00.*truth mode 1 \(11\.64 Hz"):
-        codegen.generate(None, Options(), ids=("lqg_y_initial",))
-    rc = codegen.main(["--controllers", "cgvf_initial", "--out", str(out), "--allow-spillover"])
+    assert "below the margin gate" in err and "--override-gate" in err and "disk margin alpha >= 0.3" in err
+    assert "cgvf_initial: unstable with the truth plant" in err and "truth mode 14 (4557.27 Hz" in err
+    with pytest.raises(StabilityError, match=r"(?s)lqg_y_initial: unstable.*radius 1\.01.*truth mode 1 \(11\.64 Hz"):
+        codegen.generate(None, Options(designs="paper"), ids=("lqg_y_initial",))
+    # A design that is stable but short of a margin: named with the margin, the shortfall and the frequency.
+    with pytest.raises(StabilityError, match=r"lqg_y_white_noise: disk margin alpha = 0\.1\d\d < 0\.3 \(short by "
+                                             r"0\.1\d\d\) at \d+\.\d Hz"):
+        codegen.generate(None, Options(kalman_detune=2.0), ids=("lqg_y_white_noise",))
+    rc = codegen.main(["--designs", "paper", "--controllers", "cgvf_initial", "--out", str(out), "--override-gate"])
     assert rc == 0 and sorted(p.name for p in out.iterdir()) == sorted(
         ["smartbeam_cgvf_initial.h", "smartbeam_plant.h", "smartbeam_generated.h"])
-    assert "NOT stable with the truth plant" in (out / "smartbeam_cgvf_initial.h").read_text()
+    text = (out / "smartbeam_cgvf_initial.h").read_text()
+    assert "does NOT meet the margin gate" in text and "--override-gate" in text.split("*/", 1)[0]
 
 
-def test_refuses_a_loop_unstable_with_the_design_plant_even_with_allow_spillover(tmp_path, capsys):
+def test_allow_spillover_is_replaced_by_the_override(tmp_path, capsys):
+    rc = codegen.main(["--allow-spillover", "--out", str(tmp_path / "o")])
+    assert rc == 2 and "--override-gate" in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def test_refuses_a_loop_unstable_with_the_design_plant_even_with_the_override(tmp_path, capsys):
     out = tmp_path / "out"
-    rc = codegen.main(["--rate", "2000", "--truth-cutoff", "1000", "--controllers", "cgvf", "--allow-spillover",
-                       "--out", str(out)])
+    rc = codegen.main(["--rate", "2000", "--truth-cutoff", "1000", "--controllers", "cgvf", "--designs", "paper",
+                       "--override-gate", "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 3 and not out.exists()
     assert "unstable with the design plant" in err and "design mode 4 (372.72 Hz" in err and "radius 1.3" in err
@@ -249,7 +315,7 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     # Only --rate given: the default cut-off lies above its Nyquist frequency, and the message names --rate.
     (["--rate", "8000"], "option '--rate' = 8000.0: is below twice the default truth-plant cut-off 5000 Hz"),
     (["--rate", "1e9"], "option '--rate' = 1000000000.0: must be <= 1e+06 Hz"),
-    (["--controllers", "pid"], "option '--controllers' = 'pid': unknown; allowed: all, cavf, cgvf"),
+    (["--controllers", "pid"], "option '--controllers' = 'pid': unknown; allowed: all, LQG-x, LQG-y, CGVF, CAVF (or lqg_x, lqg_y, cgvf, cavf)"),
     (["--controllers", "LQR-x"], "full-state LQR"),
     (["--controllers", ""], "option '--controllers'"),
     (["--cgvf-corner", "-5"], "option '--cgvf-corner'"),
@@ -275,28 +341,43 @@ def test_controller_names():
 
 def test_cmake_entry_checks_the_committed_headers():
     """tools/gen_headers.py (the build's entry) regenerates in memory from the source tree and compares."""
-    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_headers.py"), "--check", "--allow-spillover"],
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_headers.py"), "--check"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "agree with a regeneration" in r.stdout
 
 
 @pytest.mark.skipif(shutil.which("smartbeam-loop") is None, reason="the native executable is not installed")
-@pytest.mark.parametrize("name, cid, scenario", [("LQG-x", "lqg_x_initial", "initial"),
-                                                 ("LQG-y", "lqg_y_white_noise", "white-noise"),
-                                                 ("CAVF", "cavf_white_noise", "white-noise")])
-def test_reference_loop_matches_the_native_executable(gen, tmp_path, name, cid, scenario):
+@pytest.mark.parametrize("name, cid, scenario, rig", [
+    ("LQG-x", "lqg_x_initial", "initial", {}),
+    ("LQG-y", "lqg_y_white_noise", "white-noise", {}),
+    ("CAVF", "cavf_white_noise", "white-noise", {}),
+    ("LQG-x", "lqg_x_white_noise", "white-noise", {"delay_samples": 2, "adc_bits": 12, "dac_bits": 16}),
+    ("CGVF", "cgvf_initial", "initial", {"delay_samples": 3, "adc_bits": 10, "adc_range_v": 50.0}),
+    (None, None, "initial", {"delay_samples": 1, "dac_bits": 8, "dac_range_v": 10.0})])
+def test_reference_loop_matches_the_native_executable(gen, tmp_path, name, cid, scenario, rig):
     """smartbeam.discrete_loop against the C++ loop of the installed smartbeam-loop (built from the committed
     headers, which test_committed_headers_agree_with_a_regeneration ties to this code), sample by sample over
-    0.3 s: 1e-12 of the peak (double arithmetic in another order; observed 1e-15 to 6e-13, the largest for
-    LQG-y, whose truth loop is unstable until it saturates)."""
+    0.3 s, also with the rig's delay, ADC and DAC: 1e-12 of the peak (double arithmetic in another order along
+    stable loops; a converter gives both sides the same step, asserted for the DAC by bit-equal voltages)."""
+    import json
+
     from smartbeam.discrete_loop import run_scenario
 
     csv = tmp_path / "loop.csv"
-    subprocess.run(["smartbeam-loop", "--controller", name, "--scenario", scenario, "--seed", "3",
-                    "--duration", "0.3", "--out", str(csv)], check=True, capture_output=True, timeout=60)
+    args = [f"--{k.replace('_v', '').replace('_', '-')}={v}" for k, v in rig.items()]
+    out = subprocess.run(["smartbeam-loop", "--controller", name or "open", "--scenario", scenario, "--seed", "3",
+                          "--duration", "0.3", "--out", str(csv), *args], check=True, capture_output=True, text=True,
+                         timeout=60).stdout
+    summary = json.loads(out)
+    assert summary["delay_samples"] == rig.get("delay_samples", 0)
+    assert (summary["adc_bits"], summary["dac_bits"]) == (rig.get("adc_bits", 0), rig.get("dac_bits", 0))
     d = np.loadtxt(csv, delimiter=",", skiprows=1)
-    r = run_scenario(gen.dset, cid, scenario, d.shape[0], seed=3)
-    assert np.array_equal(d[:, 4], r.fault)
+    r = run_scenario(gen.dset, cid, scenario, d.shape[0], seed=3, **rig)
+    assert np.array_equal(d[:, 4], r.fault) and not r.fault.any()
     for col, ref in ((1, r.tip), (2, r.sensor), (3, r.u)):
         assert np.abs(d[:, col] - ref).max() <= 1e-12 * np.abs(ref).max()
+    if rig.get("dac_bits"):
+        assert np.array_equal(d[:, 3], r.u)
+    if scenario == "initial":                       # the first sample: the FE static solve's tip
+        assert d[0, 1] == pytest.approx(1.5e-3, rel=1e-12)

@@ -1,5 +1,5 @@
 // Checks of the built-in generated headers (built only when firmware/generated/ has them): the headers agree
-// with each other and with the contract (rates, D = 0, the initial field's tip), every controller builds in
+// with each other and with the contract (rates, the initial field's tip and its held force through D), every controller builds in
 // float and double, the nominal scenarios run without a fault, and the block plant matches the dense one on the
 // real truth plant inside each closed loop.
 #include <cmath>
@@ -18,14 +18,23 @@ void plant_header() {
   const PlantSpec p = PlantData::spec();
   CHECK(p.nx == 2 * p.n_modes);
   CHECK(p.rate_hz > 0 && std::abs(p.ts_s * p.rate_hz - 1.0) < 1e-12);
-  CHECK(plant_feedthrough_is_zero(p));  // the loop does not apply D: the contract says it is zero
+  CHECK(std::isfinite(p.initial_force_n) && p.initial_force_n * p.initial_tip_m > 0);  // it pushed the tip there
   CHECK(p.noise_std_n >= 0 && p.noise_hold_steps >= 1);
-  double tip0 = 0;
-  for (int j = 0; j < p.nx; ++j) tip0 += p.C[p.nx + j] * p.x0_initial[j];
-  CHECK_NEAR(tip0, p.initial_tip_m, 1e-9 * std::abs(p.initial_tip_m));
+  // The initial field's tip is that of its first sample: C x0 on the retained modes plus the truncated modes'
+  // static part D_{tip,F} F0 of the holding force, which the first sample still sees.
+  double cx0 = 0;
+  for (int j = 0; j < p.nx; ++j) cx0 += p.C[p.nx + j] * p.x0_initial[j];
+  CHECK_NEAR(cx0 + p.D[3] * p.initial_force_n, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
+  CHECK(p.D[3] != 0.0 && p.D[0] != 0.0);  // the static correction is there
   BlockPlantFor<PlantData, double> block(p);
-  block.reset(sb_plant_x0_initial);
+  block.reset(sb_plant_x0_initial);  // no held force: the retained modes only
+  CHECK_NEAR(block.output().tip_m, cx0, 1e-12 * std::abs(cx0));
+  block.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
   CHECK_NEAR(block.output().tip_m, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
+  DensePlantFor<PlantData, double> dense(p);
+  dense.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
+  CHECK_NEAR(dense.output().tip_m, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
+  CHECK_NEAR(dense.output().sensor_v, block.output().sensor_v, 1e-12 * std::abs(block.output().sensor_v));
   for (int i = 0; i < p.n_modes; ++i) CHECK(p.freq_hz[i] > 0 && p.zeta[i] >= 0);
   std::printf("plant: %d modes at %g Hz, initial tip %g m, noise std %g N held %d steps\n", p.n_modes, p.rate_hz,
               p.initial_tip_m, p.noise_std_n, p.noise_hold_steps);
@@ -41,6 +50,15 @@ void controller_header(const char* label) {
   CHECK(s.law == 0 ? s.amplitude_v == 0 : s.amplitude_v > 0);
   CHECK(s.on_start_step >= 0 && (s.on_stop_step == -1 || s.on_stop_step > s.on_start_step));
   CHECK(std::strlen(s.input_hash) > 7 && std::strncmp(s.input_hash, "sha256:", 7) == 0);
+  // The header's float arrays of the folded form are the firmware's own double folding rounded to float, bit
+  // for bit: the float controller a target builds from them equals the one built from the double arrays.
+  const Controller<float, Tag::NZ> from_double(s);
+  const auto from_float = make_controller<Tag, float>();
+  CHECK(from_double.PF() == from_float.PF() && from_double.PGS() == from_float.PGS());
+  CHECK(from_double.HF() == from_float.HF() && from_double.HGJ() == from_float.HGJ());
+  CHECK(from_double.Q() == from_float.Q() && from_double.Z0() == from_float.Z0());
+  CHECK(from_float.u_max_v() == static_cast<float>(s.u_max_v) && from_float.y_max_v() == static_cast<float>(s.y_max_v));
+  CHECK(from_float.amplitude_v() == static_cast<float>(s.amplitude_v) && from_float.law() == from_double.law());
   std::printf("%s: NZ %d, law %d, U_MAX %g V, Y_MAX %g V, window [%lld, %lld)\n", label, s.nz, s.law, s.u_max_v,
               s.y_max_v, static_cast<long long>(s.on_start_step), static_cast<long long>(s.on_stop_step));
 }
@@ -56,8 +74,8 @@ void scenario_runs(Name n, Scenario sc) {
   DensePlantFor<PlantData, double> dense(p);
   const bool initial = sc == Scenario::initial;
   if (initial) {
-    block.reset(sb_plant_x0_initial);
-    dense.reset(sb_plant_x0_initial);
+    block.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
+    dense.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
   }
   WhiteNoiseForce<double> f1(1, initial ? 0.0 : p.noise_std_n, p.noise_hold_steps);
   WhiteNoiseForce<double> f2 = f1;
@@ -83,18 +101,7 @@ void scenario_runs(Name n, Scenario sc) {
     tip_d[static_cast<size_t>(k)] = a.tip_m;
   }
   CHECK(std::isfinite(max_tip) && max_tip > 0);
-  // CGVF's limit cycle at Nyquist on the truth plant (clipped at every step) is stopped by the saturation
-  // watchdog: fault 4 once SAT_WATCHDOG_STEPS steps in a row are clipped (not before step N - 1), 0 V after it. Every
-  // other loop runs without a fault.
-  const bool watchdog = n == Name::cgvf;
-  const StepIndex dog = ControllerOf<Tag, double>::make().sat_watchdog_steps();
-  if (watchdog) {
-    if (!CHECK(fault_code == 4 && dog > 0 && first_fault >= dog - 1))
-      std::fprintf(stderr, "  %s %s: first fault %d at step %ld (watchdog %lld)\n", name_label(n), scenario_label(sc),
-                   fault_code, first_fault, static_cast<long long>(dog));
-  } else {
-    CHECK(faults == 0);
-  }
+  CHECK(faults == 0 && first_fault == -1 && fault_code == 0);
   // A sign law can flip on a last-bit difference; the linear loops must agree to rounding.
   if (Tag::LAW == 0) {
     CHECK(err <= 1e-9 * max_tip);
@@ -114,12 +121,53 @@ void scenario_runs(Name n, Scenario sc) {
   std::printf("%s %s: max |tip| %.3g m, max |u| %.3g V, block-dense %.2g, float-double %.2g (rel. to max tip)\n",
               name_label(n), scenario_label(sc), max_tip, max_u, err / max_tip, err_f / max_tip);
   if (Tag::LAW == 0) CHECK(err_f <= 1e-2 * max_tip);  // loose: float's conditioning is the Python tests' job
-  CHECK(cf.fault() == (watchdog ? Fault::saturated : Fault::none));
+  CHECK(cf.fault() == Fault::none);
+}
+
+// The saturation watchdog on the built-in case: a constant 1 N tip force (more than the actuator can hold
+// against; the LQG's static demand exceeds U_MAX) from rest keeps every loop but CAVF (A < U_MAX) clipped; fault
+// 4 comes exactly at the SAT_WATCHDOG_STEPS-th clipped step in a row, 0 V from then on, in double and float.
+template <class Tag, class Scalar>
+void watchdog_run(Name n) {
+  const PlantSpec p = PlantData::spec();
+  const long steps = 3000;
+  std::vector<Scalar> force(static_cast<size_t>(steps), Scalar(1));
+  auto c = ControllerOf<Tag, Scalar>::make();
+  ScenarioConfig<Scalar> cfg;
+  cfg.scenario = Scenario::white_noise;  // from rest; the forces replace the noise
+  cfg.forces = force.data();
+  cfg.n_forces = steps;
+  std::vector<Scalar> u(static_cast<size_t>(steps));
+  std::vector<std::uint8_t> fault(static_cast<size_t>(steps));
+  LoopBuffers<Scalar> buf;
+  buf.u_v = u.data();
+  buf.fault = fault.data();
+  with_scenario_loop(c, cfg, [&](auto& loop) { loop.run_into(steps, buf); });
+  long first = -1;
+  for (long k = 0; k < steps && first < 0; ++k)
+    if (fault[static_cast<size_t>(k)] != 0) first = k;
+  const long dog = static_cast<long>(c.sat_watchdog_steps());
+  if (!CHECK(first >= dog - 1 && fault[static_cast<size_t>(first)] == 4)) {
+    std::fprintf(stderr, "  %s: first fault at step %ld (watchdog %ld)\n", name_label(n), first, dog);
+    return;
+  }
+  long clipped = 0;  // the dog - 1 steps before the trip are clipped, the one before them is not
+  for (long k = first - dog + 1; k < first; ++k) clipped += std::abs(u[static_cast<size_t>(k)]) == c.u_max_v();
+  CHECK(clipped == dog - 1);
+  CHECK(first - dog < 0 || std::abs(u[static_cast<size_t>(first - dog)]) < c.u_max_v());
+  bool zero_after = true;
+  for (long k = first; k < steps; ++k) zero_after = zero_after && u[static_cast<size_t>(k)] == Scalar(0) && fault[static_cast<size_t>(k)] == 4;
+  CHECK(zero_after && c.fault() == Fault::saturated);
+  (void)p;
 }
 
 }  // namespace
 
 int main() {
+  watchdog_run<LqgXWhiteNoise, double>(Name::lqg_x);
+  watchdog_run<LqgXWhiteNoise, float>(Name::lqg_x);
+  watchdog_run<CgvfInitial, double>(Name::cgvf);
+  watchdog_run<LqgYInitial, float>(Name::lqg_y);
   plant_header();
   controller_header<LqgXInitial>("lqg_x_initial");
   controller_header<LqgXWhiteNoise>("lqg_x_white_noise");

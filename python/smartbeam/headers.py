@@ -5,7 +5,8 @@ literal of 17 significant digits (``%.17g``, with ``.0`` appended where %.17g wo
 that it reads back exactly; arrays are flat and row-major with their shape in the comment; integers are
 plain (``long`` ones with an ``L`` suffix); no timestamps, so the same inputs give the same bytes.
 
-:func:`parse_header` reads the macros and arrays back (for the generator's own validation and the tests).
+:func:`parse_header` reads the macros and double arrays back (for the generator's own validation and the tests),
+:func:`parse_float_arrays` the float arrays of the folded form (:func:`float_folded_section`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ class HeaderMeta:
     input_hash: str
     command: str
     inputs: tuple = ()          # lines describing the inputs (case, options)
-    allow_spillover: bool = False
+    override_gate: bool = False  # written with --override-gate (a loop below the margin gate)
 
 
 def c_double(x) -> str:
@@ -129,7 +130,18 @@ def _check_lines(checks) -> list:
     return out
 
 
-def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), plant_notes=()) -> str:
+def _gate_lines(gate) -> list:
+    """The margin gate's verdict (smartbeam.margins.GateResult) for the banner."""
+    sp = gate.spec
+    out = [f"Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= {sp.min_disk_alpha:g}, "
+           f"delay margin >= {sp.min_delay_samples:g} samples, stable for residual damping {min(sp.damping):g} to "
+           f"{max(sp.damping):g}): {'PASSED' if gate.passed else 'FAILED'}.",
+           "  " + gate.summary()]
+    out += [f"  FAILS: {f}" for f in gate.failures]
+    return out
+
+
+def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), plant_notes=(), gate=None) -> str:
     """The text of ``smartbeam_<id>.h``."""
     fname = f"smartbeam_{ctrl.id}.h"
     P = "SB_" + ctrl.id.upper()
@@ -147,8 +159,11 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     if checks:
         body.append(f"Stability checks at {ctrl.rate_hz:g} Hz:")
         body += _check_lines(checks)
-        if any(not c.stable for c in checks):
-            body.append("  Generated with --allow-spillover: this loop is NOT stable with the truth plant.")
+        if gate is not None:
+            body += ["  " + ln for ln in _gate_lines(gate)]
+            if not gate.passed:
+                body.append("  Generated with --override-gate: this loop does NOT meet the margin gate on the truth "
+                            "plant. Do not run it on a real beam.")
         body += [f"  {ln}" for ln in plant_notes]
         body.append("")
     body += ["Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output, "
@@ -186,25 +201,127 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
     for nm, size, com in arrays:
         txt.append(_array(f"{p}_{nm}", size, arr[nm], com))
         txt.append("\n")
+    txt.append(float_folded_section(ctrl))
     txt.append(f"#endif /* {_guard(fname)} */\n")
     return "".join(txt)
 
 
+# --------------------------------------------------------------------------------------------------------------
+# The float arrays in folded form (for a target without double hardware)
+# --------------------------------------------------------------------------------------------------------------
+
+FLOAT_FOLDED = ("PF", "PGS", "HF", "HGJ", "Q", "Z0")
+
+
+def c_float(x) -> str:
+    """A C float literal (9 significant digits and an ``f``) that reads back to exactly ``x``, a float32."""
+    if not math.isfinite(float(x)) or abs(float(x)) > float(np.finfo(np.float32).max):
+        raise ValueError(f"cannot write {float(x)!r} into a header as a float (not finite in float32)")
+    x = np.float32(x)
+    s = "%.9g" % float(x)
+    if not any(ch in s for ch in ".eEn"):
+        s += ".0"
+    return s + "f"
+
+
+def folded_float(ctrl: DiscreteController) -> dict:
+    """The folded form's coefficients rounded to float32 (:func:`folded`), the contract's ``<p>_<name>_f``."""
+    return {k: v.astype(np.float32) for k, v in folded(ctrl).items()}
+
+
+def folded(ctrl: DiscreteController) -> dict:
+    """The folded form's coefficients in double, as the contract defines them (GENERATED_HEADERS.md).
+
+    ``PF = P F``, ``PGS = P G + S``, ``HF = H F``, ``HGJ = H G + J`` (the same map as the literal step with one
+    NZ x NZ product per step), each entry summed in double in a fixed order (the first term, then l = 0, 1, ...,
+    one rounding per product and per sum, no fused multiply-add: the order the firmware's double folding uses,
+    so that both give the same floats); :func:`folded_float` rounds them once to float32 (round to nearest
+    even), ``Q`` and ``Z0`` as they are.  Plain loops instead of ``@`` because BLAS does not promise an order of
+    summation.
+    """
+    nz = ctrl.nz
+    F, G, H, P, S = (np.asarray(getattr(ctrl, k), dtype=float) for k in ("F", "G", "H", "P", "S"))
+    J = float(np.asarray(ctrl.J, dtype=float).ravel()[0])
+    PF = np.zeros((nz, nz))
+    PGS, HF = np.zeros(nz), np.zeros(nz)
+    for i in range(nz):
+        n, r = float(S[i]), 0.0
+        for l in range(nz):
+            n += float(P[i, l]) * float(G[l])
+            r += float(H[l]) * float(F[l, i])
+        PGS[i], HF[i] = n, r
+        for j in range(nz):
+            m = 0.0
+            for l in range(nz):
+                m += float(P[i, l]) * float(F[l, j])
+            PF[i, j] = m
+    c = J
+    for l in range(nz):
+        c += float(H[l]) * float(G[l])
+    out = {"PF": PF, "PGS": PGS, "HF": HF, "HGJ": np.array([c]), "Q": np.asarray(ctrl.Q, dtype=float),
+           "Z0": np.asarray(ctrl.z0, dtype=float)}
+    return out
+
+
+def _float_array(name: str, size_expr: str, values, comment: str) -> str:
+    items = [c_float(x) for x in np.asarray(values, dtype=np.float32).ravel()]
+    rows = [", ".join(items[i:i + PER_LINE]) for i in range(0, len(items), PER_LINE)]
+    body = ",\n".join("    " + r for r in rows)
+    return f"/* {comment} */\nstatic const float {name}[{size_expr}] {UNUSED} = {{\n{body}\n}};\n"
+
+
+def float_folded_section(ctrl: DiscreteController) -> str:
+    """The contract's ``<p>_PF_f`` ... ``<p>_Z0_f`` arrays: what a float controller's step reads, ready to use."""
+    P, p, nz = "SB_" + ctrl.id.upper(), "sb_" + ctrl.id, ctrl.nz
+    f = folded_float(ctrl)
+    n2 = f"{P}_NZ * {P}_NZ"
+    arrays = (("PF", n2, f"folded P F in float, shape ({nz}, {nz}), row-major [1]"),
+              ("PGS", f"{P}_NZ", f"folded P G + S in float, shape ({nz},) [state units per V]"),
+              ("HF", f"{P}_NZ", f"folded H F in float, shape (1, {nz}) [V per state unit]"),
+              ("HGJ", "1", "folded H G + J in float, shape (1,) [V/V]"),
+              ("Q", f"{P}_NZ", f"Q in float, shape ({nz},) [state units per V]"),
+              ("Z0", f"{P}_NZ", f"Z0 in float, shape ({nz},) [state units per V]"))
+    txt = ["/* The folded form in float (contract: 'Float arrays in folded form'): a target without double hardware"
+           " reads these directly, with no double arithmetic. */\n"]
+    for nm, size, com in arrays:
+        txt.append(_float_array(f"{p}_{nm}_f", size, f[nm], com))
+        txt.append("\n")
+    return "".join(txt)
+
+
+_FARRAY = re.compile(r"static const float (sb_[A-Za-z0-9_]+)\[([^\]]+)\] " + UNUSED + r" = \{([^}]*)\};")
+
+
+def parse_float_arrays(text: str) -> dict:
+    """{name: np.ndarray of float32} of the float arrays of a generated header (read back exactly)."""
+    out = {}
+    for m in _FARRAY.finditer(text):
+        vals = [v.strip().rstrip("f") for v in m.group(3).replace("\n", " ").split(",") if v.strip()]
+        out[m.group(1)] = np.array([float(v) for v in vals], dtype=np.float32)
+    return out
+
+
 def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: float, noise_std_n: float,
-                 noise_hold_steps: int, notes=()) -> str:
-    """The text of ``smartbeam_plant.h`` (the discrete truth plant)."""
+                 noise_hold_steps: int, notes=(), *, initial_force_n: float) -> str:
+    """The text of ``smartbeam_plant.h`` (the discrete truth plant).  ``initial_force_n`` [N]: the tip force
+    that held the beam in the initial field, released at t = 0 (the held input the first sample sees)."""
     fname = "smartbeam_plant.h"
     P, p = "SB_PLANT", "sb_plant"
     n = plant.n_modes
     x0 = np.asarray(x0, dtype=float)
     if x0.shape != (plant.nx,):
         raise ValueError(f"x0 has shape {x0.shape}, expected ({plant.nx},)")
+    if np.shape(plant.D) != (2, 2):
+        raise ValueError(f"D has shape {np.shape(plant.D)}, expected (2, 2)")
     body = [f"The discrete truth plant: every FE mode below the cut-off ({n} modes), exact zero-order hold at "
             f"{plant.rate_hz:g} Hz; the design modes are the controllers' model modes bit for bit.",
             "State x interleaved per mode [eta_1, eta_1', eta_2, eta_2', ...] (mass-normalised modal coordinates "
             "[m sqrt(kg)] and their rates); inputs [phi_a [V], F [N] at the free tip]; outputs [sensor voltage "
             "[V], tip displacement [m]].",
-            "Loop (contract): y_k = C x_k; u_k = controller.step(y_k[0]); x_{k+1} = Ad x_k + Bd [u_k, F_k].", ""]
+            "Loop (contract): y_k = C x_k + D w_{k-1} with w_{k-1} = [u_{k-1}, F_{k-1}] the input held over the "
+            "previous interval (the sensor is sampled before u_k is computed); u_k = controller.step(y_k[0]); "
+            "x_{k+1} = Ad x_k + Bd [u_k, F_k]. Initial field: w_{-1} = [0, INITIAL_FORCE_N] (the holding force, "
+            "released at t = 0); from rest: w_{-1} = 0.", ""]
     body += list(notes)
     body += ["", "Modes:"]
     for i in range(n):
@@ -222,12 +339,15 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
            _define(f"{P}_NOISE_STD_N", c_double(noise_std_n), "std of the white-noise tip force [N]"),
            _define(f"{P}_NOISE_HOLD_STEPS", str(int(noise_hold_steps)), "each noise sample held this many steps"),
            _define(f"{P}_INITIAL_TIP_M", c_double(initial_tip_m), "tip displacement of the initial field [m]"),
+           _define(f"{P}_INITIAL_FORCE_N", c_double(initial_force_n),
+                   "tip force that held the initial field, released at t = 0 [N]"),
            "\n"]
     arrays = (("Ad", f"{P}_N_MODES * 4", plant.blocks_A, f"per mode its 2x2 block of Ad, row-major, shape ({n}, 2, 2) [1, s, 1/s, 1]"),
               ("Bd", f"{P}_N_MODES * 4", plant.blocks_B,
                f"per mode 2x2 of Bd, rows (eta_i, eta_i'), columns (phi_a [V], F [N]), shape ({n}, 2, 2)"),
               ("C", f"2 * {P}_NX", plant.C, f"C, shape (2, {plant.nx}), row-major: sensor [V], tip [m]"),
-              ("D", "2 * 2", plant.D, "D, shape (2, 2): zero for this model (not applied in the loop)"),
+              ("D", "2 * 2", plant.D, "feedthrough D, shape (2, 2), rows sensor [V], tip [m], columns phi_a [V], F [N]: "
+               "acts on the input held over the previous interval, y_k = C x_k + D w_{k-1}"),
               ("x0_initial", f"{P}_NX", x0, f"state of the initial-field scenario, shape ({plant.nx},), interleaved"),
               ("freq_hz", f"{P}_N_MODES", plant.freq_hz, f"natural frequencies [Hz], shape ({n},) (information)"),
               ("zeta", f"{P}_N_MODES", plant.zeta, f"modal damping ratios [1], shape ({n},) (information)"))
@@ -321,7 +441,8 @@ def controller_from_header(text: str, cid: str, name: str, scenario: str) -> Dis
 
 
 def plant_from_header(text: str) -> DiscretePlant:
-    """The truth plant smartbeam_plant.h carries (mode kinds and design indices are not in the header)."""
+    """The truth plant smartbeam_plant.h carries, with its feedthrough D (mode kinds and design indices are not
+    in the header; the scenarios' data: :func:`plant_scenarios_from_header`)."""
     h = parse_header(text)
     m, a = h["macros"], h["arrays"]
     n = m["SB_PLANT_N_MODES"]
@@ -330,6 +451,26 @@ def plant_from_header(text: str) -> DiscretePlant:
                          blocks_B=a["sb_plant_Bd"].reshape(n, 2, 2), C=a["sb_plant_C"].reshape(2, 2 * n),
                          D=a["sb_plant_D"].reshape(2, 2), freq_hz=f, zeta=a["sb_plant_zeta"], kinds=("?",) * n,
                          design_index=-np.ones(n, dtype=int), omega=2 * np.pi * f)
+
+
+@dataclass(frozen=True)
+class PlantScenarios:
+    """The scenario data of smartbeam_plant.h: the initial field (state, tip, the held tip force the first
+    sample sees through D) and the white noise."""
+
+    x0_initial: np.ndarray
+    initial_tip_m: float
+    initial_force_n: float
+    noise_std_n: float
+    noise_hold_steps: int
+
+
+def plant_scenarios_from_header(text: str) -> PlantScenarios:
+    h = parse_header(text)
+    m, a = h["macros"], h["arrays"]
+    return PlantScenarios(x0_initial=a["sb_plant_x0_initial"], initial_tip_m=m["SB_PLANT_INITIAL_TIP_M"],
+                          initial_force_n=m["SB_PLANT_INITIAL_FORCE_N"], noise_std_n=m["SB_PLANT_NOISE_STD_N"],
+                          noise_hold_steps=m["SB_PLANT_NOISE_HOLD_STEPS"])
 
 
 def size_of(expr: str, macros: dict) -> int:

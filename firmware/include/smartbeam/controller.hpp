@@ -4,8 +4,13 @@
 // that the loop, the executable and the bindings treat them alike. The step is the contract's algorithm, in
 // its order (checks, correction, law, window, non-finite check, saturation, update with the *applied* voltage).
 //
-// The NZ x NZ products go through small_matvec() (types.hpp), not Eigen's operator*, which would send an 8 x 8
-// product to its run-time sized, out-of-line GEMV kernel.
+// The literal form's NZ x NZ products go through small_matvec() (types.hpp), not Eigen's operator*, which would
+// send an 8 x 8 product to its run-time sized, out-of-line GEMV kernel; the folded form's one product is written
+// out as multiply-adds (detail::madd), fused where the target has a float FMA (SMARTBEAM_FMA).
+//
+// Lean for a Cortex-M4F: a controller keeps only the coefficients its form's step reads (detail::Coefficients),
+// and a float folded controller made from a header (make_controller) copies the header's float arrays of the
+// folded form (FloatFoldedSpec): no double arithmetic anywhere in its constructor or step.
 //
 // Control path (step, reset): no heap (fixed-size Eigen members only), no exceptions (everything noexcept;
 // a bad sample is a latched fault, never a throw), no I/O, bounded time (no data-dependent loops).
@@ -15,12 +20,27 @@
 #include <cassert>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
+#include <type_traits>
 
 #include "smartbeam/types.hpp"
 
 #if defined(__FAST_MATH__)
 #error "smartbeam: the fault checks need IEEE NaN/inf semantics; do not build the firmware with -ffast-math"
+#endif
+
+// SMARTBEAM_FMA = 1: the float folded step's multiply-adds are fused (std::fma: one rounding, exactly specified by
+// IEEE 754, so every compiler and C library gives the same bits). Default on where the hardware has a float FMA
+// (Cortex-M4F: VFMA.F32, __ARM_FEATURE_FMA); elsewhere 0 (a separate multiply and add), so that the host's tests
+// and benchmarks keep their plain arithmetic. The host build that is compared with the target bit for bit
+// (tools/mcu-pil.sh) sets it to 1. Double is never fused (on the M4 a double fma is a library call).
+#ifndef SMARTBEAM_FMA
+#if defined(__ARM_FEATURE_FMA) && defined(__ARM_FP) && (__ARM_FP & 4)
+#define SMARTBEAM_FMA 1
+#else
+#define SMARTBEAM_FMA 0
+#endif
 #endif
 
 namespace smartbeam {
@@ -53,33 +73,6 @@ struct ControllerSpec {
                                   // 0 (a hand-made spec that leaves it out): no watchdog
 };
 
-// Why a spec is refused (nullptr: it is accepted). Checked by every Controller constructor, in every build type:
-// a refused spec gives a controller that is permanently in fault 5 (invalid_spec) and outputs 0 V, and never
-// reads the spec's arrays beyond what it checked. `nz` is the controller's compiled dimension.
-inline const char* spec_problem(const ControllerSpec& s, int nz) noexcept {
-  if (s.nz != nz) return "nz does not match the controller's compiled dimension";
-  if (s.law != 0 && s.law != 1) return "law must be 0 (linear) or 1 (sign)";
-  if (!s.F || !s.G || !s.H || !s.J || !s.P || !s.Q || !s.S || !s.Z0) return "an array pointer is null";
-  if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
-  if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-9)
-    return "ts_s must be 1 / rate_hz";
-  if (!(std::isfinite(s.u_max_v) && s.u_max_v > 0)) return "u_max_v must be finite and > 0";
-  if (!(s.y_max_v > 0)) return "y_max_v must be > 0 (NaN would disable the range check)";
-  if (!(std::isfinite(s.amplitude_v) && s.amplitude_v >= 0)) return "amplitude_v must be finite and >= 0";
-  if (s.on_start_step < 0) return "on_start_step must be >= 0";
-  if (s.on_stop_step < -1) return "on_stop_step must be -1 (forever) or a step";
-  if (s.sat_watchdog_steps < 0) return "sat_watchdog_steps must be >= 0 (0: no watchdog)";
-  for (int i = 0; i < nz; ++i) {
-    if (!std::isfinite(s.G[i]) || !std::isfinite(s.H[i]) || !std::isfinite(s.Q[i]) || !std::isfinite(s.S[i]) ||
-        !std::isfinite(s.Z0[i]))
-      return "an array holds a non-finite number";
-    for (int j = 0; j < nz; ++j)
-      if (!std::isfinite(s.F[i * nz + j]) || !std::isfinite(s.P[i * nz + j])) return "an array holds a non-finite number";
-  }
-  if (!std::isfinite(s.J[0])) return "an array holds a non-finite number";
-  return nullptr;
-}
-
 namespace detail {
 
 // The contract's sign law: sign(0) = 0. A NaN stays NaN (as numpy.sign does), so that a poisoned state under
@@ -91,7 +84,98 @@ inline Scalar sign(Scalar v) noexcept {
   return v;  // +-0 -> the same zero; NaN -> NaN
 }
 
+// a * b + c: fused (one rounding) for float when SMARTBEAM_FMA, else a multiply then an add.
+template <class Scalar>
+inline Scalar madd(Scalar a, Scalar b, Scalar c) noexcept {
+#if SMARTBEAM_FMA
+  if constexpr (std::is_same<Scalar, float>::value) return std::fma(a, b, c);
+#endif
+  return a * b + c;
+}
+
 }  // namespace detail
+
+// The float arrays of the folded form of one generated header (GENERATED_HEADERS.md, "Float arrays in folded
+// form") and the scalars a float folded step needs, already in float: what a target without double hardware
+// builds its controller from. Made by the traits struct of SMARTBEAM_CONTROLLER_DATA (folded_float()).
+struct FloatFoldedSpec {
+  const char* symbol;       // the header's lower-case prefix
+  int nz;                   // <P>_NZ
+  double rate_hz;           // <P>_RATE_HZ (information only: copied, never computed with)
+  double ts_s;              // <P>_TS_S (information only)
+  int law;                  // <P>_LAW
+  float amplitude_v;        // <P>_AMPLITUDE_V, rounded to float at compile time
+  StepIndex on_start_step;  // <P>_ON_START_STEP
+  StepIndex on_stop_step;   // <P>_ON_STOP_STEP
+  float u_max_v;            // <P>_U_MAX_V, rounded at compile time
+  float y_max_v;            // <P>_Y_MAX_V, rounded at compile time
+  const float* PF;          // <p>_PF_f  [NZ*NZ] row-major: P F
+  const float* PGS;         // <p>_PGS_f [NZ]: P G + S
+  const float* HF;          // <p>_HF_f  [NZ]: H F
+  const float* HGJ;         // <p>_HGJ_f [1]: H G + J
+  const float* Q;           // <p>_Q_f   [NZ]
+  const float* Z0;          // <p>_Z0_f  [NZ]
+  StepIndex sat_watchdog_steps;  // <P>_SAT_WATCHDOG_STEPS (0: no watchdog)
+};
+
+// The spec checks run once, at construction: kept out of line and not unrolled, so that they cost a Cortex-M's
+// flash a few hundred bytes, not a copy per array.
+#if defined(__GNUC__)
+#define SMARTBEAM_COLD __attribute__((noinline, cold))
+#else
+#define SMARTBEAM_COLD
+#endif
+
+namespace detail {
+template <class T>
+SMARTBEAM_COLD inline bool all_finite(const T* a, int n) noexcept {
+#if defined(__GNUC__)
+#pragma GCC unroll 1
+#endif
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(a[i])) return false;
+  return true;
+}
+// The checks both spec kinds share (the scalars); nullptr when they pass.
+template <class Spec>
+SMARTBEAM_COLD inline const char* common_problem(const Spec& s, int nz) noexcept {
+  if (s.nz != nz) return "nz is not the compiled NZ";
+  if (s.law != 0 && s.law != 1) return "law is not 0 or 1";
+  if (!(std::isfinite(s.u_max_v) && s.u_max_v > 0)) return "u_max_v is not finite > 0";
+  if (!(s.y_max_v > 0)) return "y_max_v is not > 0";
+  if (!(std::isfinite(s.amplitude_v) && s.amplitude_v >= 0)) return "amplitude_v is not finite >= 0";
+  if (s.on_start_step < 0) return "on_start_step < 0";
+  if (s.on_stop_step < -1) return "on_stop_step < -1";
+  if (s.sat_watchdog_steps < 0) return "sat_watchdog_steps < 0";
+  return nullptr;
+}
+}  // namespace detail
+
+// Why a spec is refused (nullptr: it is accepted). Checked by every Controller constructor, in every build type:
+// a refused spec gives a controller that is permanently in fault 5 (invalid_spec) and outputs 0 V, and never
+// reads the spec's arrays beyond what it checked. `nz` is the controller's compiled dimension.
+SMARTBEAM_COLD inline const char* spec_problem(const ControllerSpec& s, int nz) noexcept {
+  if (const char* p = detail::common_problem(s, nz)) return p;
+  // (Not for a FloatFoldedSpec: its rate is information only, and double arithmetic there would link the
+  // soft-double library into a single-precision target.)
+  if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
+  if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-6)
+    return "ts_s must be 1 / rate_hz";
+  if (!s.F || !s.G || !s.H || !s.J || !s.P || !s.Q || !s.S || !s.Z0) return "a null array";
+  if (!detail::all_finite(s.F, nz * nz) || !detail::all_finite(s.P, nz * nz) || !detail::all_finite(s.G, nz) ||
+      !detail::all_finite(s.H, nz) || !detail::all_finite(s.Q, nz) || !detail::all_finite(s.S, nz) ||
+      !detail::all_finite(s.Z0, nz) || !detail::all_finite(s.J, 1))
+    return "a non-finite number";
+  return nullptr;
+}
+SMARTBEAM_COLD inline const char* spec_problem(const FloatFoldedSpec& s, int nz) noexcept {
+  if (const char* p = detail::common_problem(s, nz)) return p;
+  if (!s.PF || !s.PGS || !s.HF || !s.HGJ || !s.Q || !s.Z0) return "a null array";
+  if (!detail::all_finite(s.PF, nz * nz) || !detail::all_finite(s.PGS, nz) || !detail::all_finite(s.HF, nz) ||
+      !detail::all_finite(s.Q, nz) || !detail::all_finite(s.Z0, nz) || !detail::all_finite(s.HGJ, 1))
+    return "a non-finite number";
+  return nullptr;
+}
 
 // How step() evaluates the contract's linear algebra. Both run the same algorithm (the same checks, window,
 // law, saturation, the applied voltage fed to the update, the same state z = x[k+1|k]); they differ only in
@@ -100,11 +184,36 @@ inline Scalar sign(Scalar v) noexcept {
 //  * folded (default): the products are associated once, at construction and in double,
 //        v = (H F) z + (H G + J) y;   z = (P F) z + (P G + S) y + Q u_sat,
 //    which is the same map with one NZ x NZ product per step instead of two: half the work of an LQG step.
-//    zc is never needed on its own (u depends on it only through v).
+//    zc is never needed on its own (u depends on it only through v). The generator also writes these products
+//    rounded to float (<p>_PF_f, ...), so that a float target gets them without computing in double.
 enum class Form { folded, literal };
 
-// The generic controller, NZ states, arithmetic in Scalar. The double arrays of the header are rounded to
-// Scalar once, at construction (the folded products are formed in double first, then rounded).
+namespace detail {
+
+// What each form's step reads, and nothing else (on the M4 every byte of it is RAM).
+template <class Scalar, int NZ, Form FORM>
+struct Coefficients;
+template <class Scalar, int NZ>
+struct Coefficients<Scalar, NZ, Form::folded> {
+  Matrix<Scalar, NZ, NZ> PF;     // P F
+  Vector<Scalar, NZ> PGS, Q, Z0;  // P G + S, Q, Z0
+  RowVector<Scalar, NZ> HF;       // H F
+  Scalar HGJ = Scalar(0);         // H G + J
+};
+template <class Scalar, int NZ>
+struct Coefficients<Scalar, NZ, Form::literal> {
+  Matrix<Scalar, NZ, NZ> F, P;
+  Vector<Scalar, NZ> G, Q, S, Z0;
+  RowVector<Scalar, NZ> H;
+  Scalar J = Scalar(0);
+};
+
+}  // namespace detail
+
+// The generic controller, NZ states, arithmetic in Scalar. From a ControllerSpec the header's double arrays are
+// rounded to Scalar once, at construction (the folded products are formed in double first, then rounded); a
+// float folded controller from a FloatFoldedSpec copies the header's float arrays, which the generator formed
+// the same way (the same sums in the same order, one rounding to float), so both give the same coefficients.
 template <class Scalar, int NZ, Form FORM = Form::folded>
 class Controller {
   static_assert(is_supported_scalar<Scalar>::value, "Scalar must be float or double");
@@ -119,8 +228,8 @@ class Controller {
   static constexpr Form form = FORM;
 
   // Copies and rounds the header's arrays (outside the control path). The spec is checked first, in every
-  // build type (spec_problem()): a refused spec (wrong nz, unknown law, bad numbers) leaves every matrix zero and
-  // the controller permanently in fault 5, 0 V out, without reading the arrays. The traits path
+  // build type (spec_problem()): a refused spec (wrong nz, unknown law, bad numbers) leaves every coefficient
+  // zero and the controller permanently in fault 5, 0 V out, without reading the arrays. The traits path
   // (make_controller<Traits, Scalar>()) also checks nz and the law at compile time.
   explicit Controller(const ControllerSpec& spec) noexcept
       : spec_problem_(spec_problem(spec, NZ)),
@@ -128,63 +237,89 @@ class Controller {
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(static_cast<Scalar>(spec.amplitude_v)),
         u_max_(static_cast<Scalar>(spec.u_max_v)),
-        y_max_(static_cast<Scalar>(spec.y_max_v)),
+        y_max_(finite_range(static_cast<Scalar>(spec.y_max_v))),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
-        sat_limit_(spec.sat_watchdog_steps),
+        sat_limit_(watchdog_limit(spec.sat_watchdog_steps)),
         rate_hz_(spec.rate_hz),
         ts_s_(spec.ts_s) {
-    F_.setZero();
-    P_.setZero();
-    G_.setZero();
-    H_.setZero();
-    Q_.setZero();
-    S_.setZero();
-    Z0_.setZero();
-    PF_.setZero();
-    PGS_.setZero();
-    HF_.setZero();
     if (spec_problem_ != nullptr) {
-      u_max_ = Scalar(0);
-      reset();
+      refuse();
+      return;
+    }
+    if constexpr (FORM == Form::literal) {
+      for (int i = 0; i < NZ; ++i) {
+        for (int j = 0; j < NZ; ++j) {
+          c_.F(i, j) = static_cast<Scalar>(spec.F[i * NZ + j]);
+          c_.P(i, j) = static_cast<Scalar>(spec.P[i * NZ + j]);
+        }
+        c_.G(i) = static_cast<Scalar>(spec.G[i]);
+        c_.H(i) = static_cast<Scalar>(spec.H[i]);
+        c_.S(i) = static_cast<Scalar>(spec.S[i]);
+      }
+      c_.J = static_cast<Scalar>(spec.J[0]);
+    } else {
+      // The folded form's coefficients, accumulated in double from the header's numbers (the order of
+      // smartbeam.headers.folded_float, which writes the same numbers rounded to float into the header).
+      for (int i = 0; i < NZ; ++i) {
+        double n = spec.S[i], r = 0.0;
+        for (int l = 0; l < NZ; ++l) {
+          n += spec.P[i * NZ + l] * spec.G[l];
+          r += spec.H[l] * spec.F[l * NZ + i];
+        }
+        for (int j = 0; j < NZ; ++j) {
+          double m = 0.0;
+          for (int l = 0; l < NZ; ++l) m += spec.P[i * NZ + l] * spec.F[l * NZ + j];
+          c_.PF(i, j) = static_cast<Scalar>(m);
+        }
+        c_.PGS(i) = static_cast<Scalar>(n);
+        c_.HF(i) = static_cast<Scalar>(r);
+      }
+      double c = spec.J[0];
+      for (int l = 0; l < NZ; ++l) c += spec.H[l] * spec.G[l];
+      c_.HGJ = static_cast<Scalar>(c);
+    }
+    for (int i = 0; i < NZ; ++i) {
+      c_.Q(i) = static_cast<Scalar>(spec.Q[i]);
+      c_.Z0(i) = static_cast<Scalar>(spec.Z0[i]);
+    }
+    // A number finite in double may overflow Scalar (float above 3.4e38), here or in the folded products.
+    if (!coefficients_finite()) {
+      spec_problem_ = "a number overflows the scalar type";
+      refuse();
+      return;
+    }
+    reset();
+  }
+
+  // The float folded controller from the header's float arrays: copies only (no double arithmetic, so nothing
+  // of the soft-double library is linked on a single-precision FPU).
+  template <class S = Scalar, Form F_ = FORM,
+            typename std::enable_if<std::is_same<S, float>::value && F_ == Form::folded, int>::type = 0>
+  explicit Controller(const FloatFoldedSpec& spec) noexcept
+      : spec_problem_(spec_problem(spec, NZ)),
+        symbol_(spec.symbol),
+        law_(spec.law == 1 ? Law::sign : Law::linear),
+        amplitude_(spec.amplitude_v),
+        u_max_(spec.u_max_v),
+        y_max_(finite_range(spec.y_max_v)),
+        on_start_(spec.on_start_step),
+        on_stop_(spec.on_stop_step),
+        sat_limit_(watchdog_limit(spec.sat_watchdog_steps)),
+        rate_hz_(spec.rate_hz),
+        ts_s_(spec.ts_s) {
+    if (spec_problem_ != nullptr) {
+      refuse();
       return;
     }
     for (int i = 0; i < NZ; ++i) {
-      for (int j = 0; j < NZ; ++j) {
-        F_(i, j) = static_cast<Scalar>(spec.F[i * NZ + j]);
-        P_(i, j) = static_cast<Scalar>(spec.P[i * NZ + j]);
-      }
-      G_(i) = static_cast<Scalar>(spec.G[i]);
-      H_(i) = static_cast<Scalar>(spec.H[i]);
-      Q_(i) = static_cast<Scalar>(spec.Q[i]);
-      S_(i) = static_cast<Scalar>(spec.S[i]);
-      Z0_(i) = static_cast<Scalar>(spec.Z0[i]);
+      for (int j = 0; j < NZ; ++j) c_.PF(i, j) = spec.PF[i * NZ + j];
+      c_.PGS(i) = spec.PGS[i];
+      c_.HF(i) = spec.HF[i];
+      c_.Q(i) = spec.Q[i];
+      c_.Z0(i) = spec.Z0[i];
     }
-    J_ = static_cast<Scalar>(spec.J[0]);
-    // The folded form's coefficients, accumulated in double from the header's numbers.
-    for (int i = 0; i < NZ; ++i) {
-      double n = spec.S[i], r = 0.0;
-      for (int l = 0; l < NZ; ++l) {
-        n += spec.P[i * NZ + l] * spec.G[l];
-        r += spec.H[l] * spec.F[l * NZ + i];
-      }
-      for (int j = 0; j < NZ; ++j) {
-        double m = 0.0;
-        for (int l = 0; l < NZ; ++l) m += spec.P[i * NZ + l] * spec.F[l * NZ + j];
-        PF_(i, j) = static_cast<Scalar>(m);
-      }
-      PGS_(i) = static_cast<Scalar>(n);
-      HF_(i) = static_cast<Scalar>(r);
-    }
-    double c = spec.J[0];
-    for (int l = 0; l < NZ; ++l) c += spec.H[l] * spec.G[l];
-    HGJ_ = static_cast<Scalar>(c);
-    // A number finite in double may overflow Scalar (float above 3.4e38), here or in the folded products.
-    const bool finite = F_.allFinite() && P_.allFinite() && G_.allFinite() && H_.allFinite() && Q_.allFinite() &&
-                        S_.allFinite() && Z0_.allFinite() && PF_.allFinite() && PGS_.allFinite() && HF_.allFinite() &&
-                        std::isfinite(J_) && std::isfinite(HGJ_) && std::isfinite(amplitude_) &&
-                        std::isfinite(u_max_);
-    if (!finite) spec_problem_ = "a number overflows the controller's scalar type";
+    c_.HGJ = spec.HGJ[0];
     reset();
   }
 
@@ -192,41 +327,65 @@ class Controller {
   // line; see GENERATED_HEADERS.md.
   SMARTBEAM_HOT Scalar step(Scalar y) noexcept {
     if (fault_ != Fault::none) return Scalar(0);  // latched safe state until reset()
-    if (!std::isfinite(y)) return trip(Fault::non_finite_input);
-    if (std::abs(y) > y_max_) return trip(Fault::input_out_of_range);
+    // One compare on the normal path: abs(y) <= Y_MAX is false for a NaN and, Y_MAX being finite (clamped at
+    // construction), for an infinity; only then is it told which fault it is (the contract's order: 1 before 2).
+    if (!(std::abs(y) <= y_max_))
+      return trip(std::isfinite(y) ? Fault::input_out_of_range : Fault::non_finite_input);
     // The first accepted sample after a reset starts the state: a sensor filter at rest on it (no derivative
     // kick when switched on under a static deflection), an estimator at zero (Z0 = 0).
-    if (k_ == 0) z_ = Z0_ * y;
+    if (k_ == 0) z_ = c_.Z0 * y;
 
     Scalar v;
-    if (FORM == Form::literal) {
-      small_matvec(F_, z_, zc_);  // zc = F z + G y (LQG current estimator: x[k|k])
-      zc_ += G_ * y;
-      v = H_.dot(zc_) + J_ * y;
+    StateVector zc;  // literal form: zc = F z + G y (LQG current estimator: x[k|k]); folded: never needed
+    if constexpr (FORM == Form::literal) {
+      small_matvec(c_.F, z_, zc);
+      zc += c_.G * y;
+      v = c_.H.dot(zc) + c_.J * y;
     } else {
-      v = HF_.dot(z_) + HGJ_ * y;  // = H (F z + G y) + J y
+      v = c_.HGJ * y;  // = H (F z + G y) + J y, term by term
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+      for (int j = 0; j < NZ; ++j) v = detail::madd(c_.HF(j), z_(j), v);
     }
     Scalar u = Scalar(0);  // outside the on-window the law is silent (the states still update)
     if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
     if (!std::isfinite(u)) return trip(Fault::non_finite_state);
-    // clamp(u, -U_MAX, U_MAX); u is finite here. min/max compile to minsd/maxsd: no branch to mispredict
-    // when the loop goes in and out of saturation.
+    // clamp(u, -U_MAX, U_MAX); u is finite here. min/max compile to minsd/maxsd on x86 (compares and conditional
+    // moves on the M4): no branch to mispredict when the loop goes in and out of saturation.
     const Scalar u_sat = std::min(std::max(u, -u_max_), u_max_);
     // The saturation watchdog: a loop that asks for more than U_MAX step after step (a limit cycle at the
     // voltage limit, a diverging loop held by the clamp) is not controlling; after SAT_WATCHDOG_STEPS such steps
     // in a row it is fault 4, 0 V, latched like every fault. A step inside the limits restarts the count.
+    // (A 32-bit count, and on the unclipped path only its reset: a few instructions of a Cortex-M4's step.)
+    // (A 32-bit count and one compare: on the M4 a 64-bit one costs several instructions per step.)
     sat_run_ = (u_sat != u) ? sat_run_ + 1 : 0;
-    if (sat_limit_ > 0 && sat_run_ >= sat_limit_) return trip(Fault::saturated);
+    if (sat_run_ >= sat_limit_) return trip(Fault::saturated);
 
     // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
-    if (FORM == Form::literal) {
-      small_matvec(P_, zc_, z_);
-      z_ += Q_ * u_sat;
-      z_ += S_ * y;
+    if constexpr (FORM == Form::literal) {
+      small_matvec(c_.P, zc, z_);
+      z_ += c_.Q * u_sat;
+      z_ += c_.S * y;
     } else {
-      small_matvec(PF_, z_, zc_);  // zc_ is only scratch here
-      zc_ += PGS_ * y + Q_ * u_sat;
-      z_ = zc_;
+      // z = (P F) z + (P G + S) y + Q u_sat, column by column of P F: NZ independent accumulators (no chain of
+      // dependent additions), every coefficient loaded once.
+      StateVector zn;
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+      for (int i = 0; i < NZ; ++i) zn(i) = detail::madd(c_.PGS(i), y, c_.Q(i) * u_sat);
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+      for (int j = 0; j < NZ; ++j) {
+        const Scalar zj = z_(j);
+#if defined(__GNUC__)
+#pragma GCC unroll 16
+#endif
+        for (int i = 0; i < NZ; ++i) zn(i) = detail::madd(c_.PF(i, j), zj, zn(i));
+      }
+      z_ = zn;
     }
     ++k_;
     return u_sat;
@@ -236,7 +395,6 @@ class Controller {
   // fault), except fault 5: a refused spec stays refused.
   void reset() noexcept {
     z_.setZero();
-    zc_.setZero();
     k_ = 0;
     sat_run_ = 0;
     fault_ = spec_problem_ != nullptr ? Fault::invalid_spec : Fault::none;
@@ -246,7 +404,7 @@ class Controller {
   const char* spec_error() const noexcept { return spec_problem_; }
   // Consecutive clipped steps so far, and the watchdog's limit (0: none).
   StepIndex saturated_steps() const noexcept { return sat_run_; }
-  StepIndex sat_watchdog_steps() const noexcept { return sat_limit_; }
+  StepIndex sat_watchdog_steps() const noexcept { return sat_limit_ == kNoWatchdog ? 0 : sat_limit_; }
 
   Fault fault() const noexcept { return fault_; }
   int fault_code() const noexcept { return static_cast<int>(fault_); }
@@ -267,39 +425,68 @@ class Controller {
   StepIndex on_stop_step() const noexcept { return on_stop_; }
   double rate_hz() const noexcept { return rate_hz_; }
   double ts_s() const noexcept { return ts_s_; }
-  const StateMatrix& F() const noexcept { return F_; }
-  const StateVector& G() const noexcept { return G_; }
-  const OutputRow& H() const noexcept { return H_; }
-  Scalar J() const noexcept { return J_; }
-  const StateMatrix& P() const noexcept { return P_; }
-  const StateVector& Q() const noexcept { return Q_; }
-  const StateVector& S() const noexcept { return S_; }
-  const StateVector& Z0() const noexcept { return Z0_; }
+  // The coefficients the step reads. Literal form: the header's F, G, H, J, P, S; folded form: P F, P G + S,
+  // H F, H G + J; both: Q, Z0 (rounded to Scalar). An accessor of the other form does not compile.
+  const StateMatrix& F() const noexcept { return c_.F; }
+  const StateVector& G() const noexcept { return c_.G; }
+  const OutputRow& H() const noexcept { return c_.H; }
+  Scalar J() const noexcept { return c_.J; }
+  const StateMatrix& P() const noexcept { return c_.P; }
+  const StateVector& S() const noexcept { return c_.S; }
+  const StateMatrix& PF() const noexcept { return c_.PF; }
+  const StateVector& PGS() const noexcept { return c_.PGS; }
+  const OutputRow& HF() const noexcept { return c_.HF; }
+  Scalar HGJ() const noexcept { return c_.HGJ; }
+  const StateVector& Q() const noexcept { return c_.Q; }
+  const StateVector& Z0() const noexcept { return c_.Z0; }
 
  private:
+  // A sensor range of +inf means "every finite sample": the largest finite Scalar, so that the step's single
+  // range compare still rejects an infinite sample (a NaN range stays NaN: every sample is out of range).
+  static Scalar finite_range(Scalar y_max) noexcept { return std::min(y_max, std::numeric_limits<Scalar>::max()); }
+
   Scalar trip(Fault f) noexcept {
     fault_ = f;
     return Scalar(0);
   }
 
-  StateMatrix F_, P_;
-  StateVector G_, Q_, S_, Z0_;
-  OutputRow H_;
-  Scalar J_ = Scalar(0);
-  StateMatrix PF_;       // folded: P F
-  StateVector PGS_;      // folded: P G + S
-  OutputRow HF_;         // folded: H F
-  Scalar HGJ_ = Scalar(0);  // folded: H G + J
-  StateVector z_, zc_;  // zc_ is scratch, a member so that step() needs no stack temporaries of size NZ
+  bool coefficients_finite() const noexcept {
+    bool ok = c_.Q.allFinite() && c_.Z0.allFinite() && std::isfinite(amplitude_) && std::isfinite(u_max_);
+    if constexpr (FORM == Form::literal) {
+      ok = ok && c_.F.allFinite() && c_.P.allFinite() && c_.G.allFinite() && c_.H.allFinite() &&
+           c_.S.allFinite() && std::isfinite(c_.J);
+    } else {
+      ok = ok && c_.PF.allFinite() && c_.PGS.allFinite() && c_.HF.allFinite() && std::isfinite(c_.HGJ);
+    }
+    return ok;
+  }
+  // The watchdog's limit as the step compares it: 0 (none) becomes the largest count, so that the step needs no
+  // second compare and the count cannot overflow (a loop clipped for 2^31 - 1 steps, 2.5 days at 10 kHz, trips
+  // even then); larger limits are clamped to it.
+  static constexpr std::int32_t kNoWatchdog = std::numeric_limits<std::int32_t>::max();
+  static std::int32_t watchdog_limit(StepIndex n) noexcept {
+    return (n <= 0 || n >= kNoWatchdog) ? kNoWatchdog : static_cast<std::int32_t>(n);
+  }
+
+  // A refused spec: no output range (u_max 0), fault 5 from the start (reset() keeps it).
+  // Its coefficients are zeroed (one memset: the step never reads them, but the accessors may).
+  void refuse() noexcept {
+    std::memset(static_cast<void*>(&c_), 0, sizeof c_);
+    u_max_ = Scalar(0);
+    reset();
+  }
+
+  detail::Coefficients<Scalar, NZ, FORM> c_;
+  StateVector z_;
   StepIndex k_ = 0;
   Fault fault_ = Fault::none;
-  const char* spec_problem_;  // set before the arrays are read; not const: the rounding check may set it too
+  const char* spec_problem_;  // set before the arrays are read (and by the rounding check)
   const char* symbol_;
   Law law_;
   Scalar amplitude_, u_max_, y_max_;
   StepIndex on_start_, on_stop_;
-  StepIndex sat_limit_;
-  StepIndex sat_run_ = 0;
+  std::int32_t sat_limit_;
+  std::int32_t sat_run_ = 0;
   double rate_hz_, ts_s_;
 };
 
@@ -338,7 +525,9 @@ class OpenController {
     k_ = 0;
     fault_ = refused_ ? Fault::invalid_spec : Fault::none;
   }
-  const char* spec_error() const noexcept { return refused_ ? "y_max_v must be > 0 (NaN would disable the range check)" : nullptr; }
+  const char* spec_error() const noexcept {
+    return refused_ ? "y_max_v is not > 0" : nullptr;
+  }
   Fault fault() const noexcept { return fault_; }
   int fault_code() const noexcept { return static_cast<int>(fault_); }
   bool faulted() const noexcept { return fault_ != Fault::none; }
@@ -360,10 +549,16 @@ class OpenController {
 template <class Traits, class Scalar, Form FORM = Form::folded>
 using ControllerFor = Controller<Scalar, Traits::NZ, FORM>;
 
+// A float folded controller is made from the header's float arrays (Traits::folded_float()), every other one
+// from its double arrays (Traits::spec()).
 template <class Traits, class Scalar, Form FORM = Form::folded>
 ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
   static_assert(Traits::NZ >= 1, "the contract requires NZ >= 1");
-  return ControllerFor<Traits, Scalar, FORM>(Traits::spec());
+  if constexpr (std::is_same<Scalar, float>::value && FORM == Form::folded) {
+    return ControllerFor<Traits, Scalar, FORM>(Traits::folded_float());
+  } else {
+    return ControllerFor<Traits, Scalar, FORM>(Traits::spec());
+  }
 }
 
 }  // namespace smartbeam
@@ -389,6 +584,30 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
     static_assert(sizeof(p##_Q) == sizeof(double) * NZ, #p "_Q must be double[NZ]");                           \
     static_assert(sizeof(p##_S) == sizeof(double) * NZ, #p "_S must be double[NZ]");                           \
     static_assert(sizeof(p##_Z0) == sizeof(double) * NZ, #p "_Z0 must be double[NZ]");                         \
+    static_assert(sizeof(p##_PF_f) == sizeof(float) * NZ * NZ, #p "_PF_f must be float[NZ*NZ]");               \
+    static_assert(sizeof(p##_PGS_f) == sizeof(float) * NZ && sizeof(p##_HF_f) == sizeof(float) * NZ &&        \
+                      sizeof(p##_Q_f) == sizeof(float) * NZ && sizeof(p##_Z0_f) == sizeof(float) * NZ,         \
+                  #p "_PGS_f, _HF_f, _Q_f, _Z0_f must be float[NZ]");                                          \
+    static_assert(sizeof(p##_HGJ_f) == sizeof(float), #p "_HGJ_f must be float[1]");                           \
+    static ::smartbeam::FloatFoldedSpec folded_float() noexcept {                                              \
+      return ::smartbeam::FloatFoldedSpec{#p,                                                                  \
+                                          NZ,                                                                  \
+                                          static_cast<double>(P##_RATE_HZ),                                    \
+                                          static_cast<double>(P##_TS_S),                                       \
+                                          LAW,                                                                 \
+                                          static_cast<float>(P##_AMPLITUDE_V),                                 \
+                                          static_cast<::smartbeam::StepIndex>(P##_ON_START_STEP),              \
+                                          static_cast<::smartbeam::StepIndex>(P##_ON_STOP_STEP),               \
+                                          static_cast<float>(P##_U_MAX_V),                                     \
+                                          static_cast<float>(P##_Y_MAX_V),                                     \
+                                          p##_PF_f,                                                            \
+                                          p##_PGS_f,                                                           \
+                                          p##_HF_f,                                                            \
+                                          p##_HGJ_f,                                                           \
+                                          p##_Q_f,                                                             \
+                                          p##_Z0_f,                                                            \
+                                          static_cast<::smartbeam::StepIndex>(P##_SAT_WATCHDOG_STEPS)};        \
+    }                                                                                                          \
     static ::smartbeam::ControllerSpec spec() noexcept {                                                       \
       return ::smartbeam::ControllerSpec{#p,                                                                   \
                                          P##_GENERATOR_VERSION,                                                \
