@@ -83,6 +83,8 @@ void scenario_runs(Name n, Scenario sc) {
   auto l2 = make_loop(dense, c_dense, f2, p.ts_s);
   double max_tip = 0, err = 0, max_u = 0, err_u = 0;
   int faults = 0;
+  long first_fault = -1;
+  std::uint8_t fault_code = 0;
   std::vector<double> tip_d(static_cast<size_t>(steps));
   for (long k = 0; k < steps; ++k) {
     const auto a = l1.step();
@@ -92,10 +94,14 @@ void scenario_runs(Name n, Scenario sc) {
     max_u = std::max(max_u, std::abs(b.u_v));
     err_u = std::max(err_u, std::abs(a.u_v - b.u_v));
     faults += a.fault != 0;
+    if (a.fault != 0 && first_fault < 0) {
+      first_fault = k;
+      fault_code = a.fault;
+    }
     tip_d[static_cast<size_t>(k)] = a.tip_m;
   }
   CHECK(std::isfinite(max_tip) && max_tip > 0);
-  CHECK(faults == 0);
+  CHECK(faults == 0 && first_fault == -1 && fault_code == 0);
   // A sign law can flip on a last-bit difference; the linear loops must agree to rounding.
   if (Tag::LAW == 0) {
     CHECK(err <= 1e-9 * max_tip);
@@ -118,9 +124,50 @@ void scenario_runs(Name n, Scenario sc) {
   CHECK(cf.fault() == Fault::none);
 }
 
+// The saturation watchdog on the built-in case: a constant 1 N tip force (more than the actuator can hold
+// against; the LQG's static demand exceeds U_MAX) from rest keeps every loop but CAVF (A < U_MAX) clipped; fault
+// 4 comes exactly at the SAT_WATCHDOG_STEPS-th clipped step in a row, 0 V from then on, in double and float.
+template <class Tag, class Scalar>
+void watchdog_run(Name n) {
+  const PlantSpec p = PlantData::spec();
+  const long steps = 3000;
+  std::vector<Scalar> force(static_cast<size_t>(steps), Scalar(1));
+  auto c = ControllerOf<Tag, Scalar>::make();
+  ScenarioConfig<Scalar> cfg;
+  cfg.scenario = Scenario::white_noise;  // from rest; the forces replace the noise
+  cfg.forces = force.data();
+  cfg.n_forces = steps;
+  std::vector<Scalar> u(static_cast<size_t>(steps));
+  std::vector<std::uint8_t> fault(static_cast<size_t>(steps));
+  LoopBuffers<Scalar> buf;
+  buf.u_v = u.data();
+  buf.fault = fault.data();
+  with_scenario_loop(c, cfg, [&](auto& loop) { loop.run_into(steps, buf); });
+  long first = -1;
+  for (long k = 0; k < steps && first < 0; ++k)
+    if (fault[static_cast<size_t>(k)] != 0) first = k;
+  const long dog = static_cast<long>(c.sat_watchdog_steps());
+  if (!CHECK(first >= dog - 1 && fault[static_cast<size_t>(first)] == 4)) {
+    std::fprintf(stderr, "  %s: first fault at step %ld (watchdog %ld)\n", name_label(n), first, dog);
+    return;
+  }
+  long clipped = 0;  // the dog - 1 steps before the trip are clipped, the one before them is not
+  for (long k = first - dog + 1; k < first; ++k) clipped += std::abs(u[static_cast<size_t>(k)]) == c.u_max_v();
+  CHECK(clipped == dog - 1);
+  CHECK(first - dog < 0 || std::abs(u[static_cast<size_t>(first - dog)]) < c.u_max_v());
+  bool zero_after = true;
+  for (long k = first; k < steps; ++k) zero_after = zero_after && u[static_cast<size_t>(k)] == Scalar(0) && fault[static_cast<size_t>(k)] == 4;
+  CHECK(zero_after && c.fault() == Fault::saturated);
+  (void)p;
+}
+
 }  // namespace
 
 int main() {
+  watchdog_run<LqgXWhiteNoise, double>(Name::lqg_x);
+  watchdog_run<LqgXWhiteNoise, float>(Name::lqg_x);
+  watchdog_run<CgvfInitial, double>(Name::cgvf);
+  watchdog_run<LqgYInitial, float>(Name::lqg_y);
   plant_header();
   controller_header<LqgXInitial>("lqg_x_initial");
   controller_header<LqgXWhiteNoise>("lqg_x_white_noise");

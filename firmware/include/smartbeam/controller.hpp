@@ -20,6 +20,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <type_traits>
 
@@ -68,6 +69,8 @@ struct ControllerSpec {
   const double* Q;                // [NZ] state update from the applied (saturated) voltage
   const double* S;                // [NZ] state update from the sensor sample
   const double* Z0;               // [NZ] start state per volt of the first accepted sample after a reset
+  StepIndex sat_watchdog_steps;   // <P>_SAT_WATCHDOG_STEPS: fault 4 after this many consecutive clipped steps;
+                                  // 0 (a hand-made spec that leaves it out): no watchdog
 };
 
 namespace detail {
@@ -112,7 +115,67 @@ struct FloatFoldedSpec {
   const float* HGJ;         // <p>_HGJ_f [1]: H G + J
   const float* Q;           // <p>_Q_f   [NZ]
   const float* Z0;          // <p>_Z0_f  [NZ]
+  StepIndex sat_watchdog_steps;  // <P>_SAT_WATCHDOG_STEPS (0: no watchdog)
 };
+
+// The spec checks run once, at construction: kept out of line and not unrolled, so that they cost a Cortex-M's
+// flash a few hundred bytes, not a copy per array.
+#if defined(__GNUC__)
+#define SMARTBEAM_COLD __attribute__((noinline, cold))
+#else
+#define SMARTBEAM_COLD
+#endif
+
+namespace detail {
+template <class T>
+SMARTBEAM_COLD inline bool all_finite(const T* a, int n) noexcept {
+#if defined(__GNUC__)
+#pragma GCC unroll 1
+#endif
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(a[i])) return false;
+  return true;
+}
+// The checks both spec kinds share (the scalars); nullptr when they pass.
+template <class Spec>
+SMARTBEAM_COLD inline const char* common_problem(const Spec& s, int nz) noexcept {
+  if (s.nz != nz) return "nz is not the compiled NZ";
+  if (s.law != 0 && s.law != 1) return "law is not 0 or 1";
+  if (!(std::isfinite(s.u_max_v) && s.u_max_v > 0)) return "u_max_v is not finite > 0";
+  if (!(s.y_max_v > 0)) return "y_max_v is not > 0";
+  if (!(std::isfinite(s.amplitude_v) && s.amplitude_v >= 0)) return "amplitude_v is not finite >= 0";
+  if (s.on_start_step < 0) return "on_start_step < 0";
+  if (s.on_stop_step < -1) return "on_stop_step < -1";
+  if (s.sat_watchdog_steps < 0) return "sat_watchdog_steps < 0";
+  return nullptr;
+}
+}  // namespace detail
+
+// Why a spec is refused (nullptr: it is accepted). Checked by every Controller constructor, in every build type:
+// a refused spec gives a controller that is permanently in fault 5 (invalid_spec) and outputs 0 V, and never
+// reads the spec's arrays beyond what it checked. `nz` is the controller's compiled dimension.
+SMARTBEAM_COLD inline const char* spec_problem(const ControllerSpec& s, int nz) noexcept {
+  if (const char* p = detail::common_problem(s, nz)) return p;
+  // (Not for a FloatFoldedSpec: its rate is information only, and double arithmetic there would link the
+  // soft-double library into a single-precision target.)
+  if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
+  if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-6)
+    return "ts_s must be 1 / rate_hz";
+  if (!s.F || !s.G || !s.H || !s.J || !s.P || !s.Q || !s.S || !s.Z0) return "a null array";
+  if (!detail::all_finite(s.F, nz * nz) || !detail::all_finite(s.P, nz * nz) || !detail::all_finite(s.G, nz) ||
+      !detail::all_finite(s.H, nz) || !detail::all_finite(s.Q, nz) || !detail::all_finite(s.S, nz) ||
+      !detail::all_finite(s.Z0, nz) || !detail::all_finite(s.J, 1))
+    return "a non-finite number";
+  return nullptr;
+}
+SMARTBEAM_COLD inline const char* spec_problem(const FloatFoldedSpec& s, int nz) noexcept {
+  if (const char* p = detail::common_problem(s, nz)) return p;
+  if (!s.PF || !s.PGS || !s.HF || !s.HGJ || !s.Q || !s.Z0) return "a null array";
+  if (!detail::all_finite(s.PF, nz * nz) || !detail::all_finite(s.PGS, nz) || !detail::all_finite(s.HF, nz) ||
+      !detail::all_finite(s.Q, nz) || !detail::all_finite(s.Z0, nz) || !detail::all_finite(s.HGJ, 1))
+    return "a non-finite number";
+  return nullptr;
+}
 
 // How step() evaluates the contract's linear algebra. Both run the same algorithm (the same checks, window,
 // law, saturation, the applied voltage fed to the update, the same state z = x[k+1|k]); they differ only in
@@ -164,20 +227,26 @@ class Controller {
   using OutputRow = RowVector<Scalar, NZ>;
   static constexpr Form form = FORM;
 
-  // Copies and rounds the header's arrays (outside the control path). spec.nz must equal NZ; the traits path
-  // (make_controller<Traits, Scalar>()) checks that at compile time.
+  // Copies and rounds the header's arrays (outside the control path). The spec is checked first, in every
+  // build type (spec_problem()): a refused spec (wrong nz, unknown law, bad numbers) leaves every coefficient
+  // zero and the controller permanently in fault 5, 0 V out, without reading the arrays. The traits path
+  // (make_controller<Traits, Scalar>()) also checks nz and the law at compile time.
   explicit Controller(const ControllerSpec& spec) noexcept
-      : symbol_(spec.symbol),
+      : spec_problem_(spec_problem(spec, NZ)),
+        symbol_(spec.symbol),
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(static_cast<Scalar>(spec.amplitude_v)),
         u_max_(finite_range(static_cast<Scalar>(spec.u_max_v))),
         y_max_(finite_range(static_cast<Scalar>(spec.y_max_v))),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
+        sat_limit_(watchdog_limit(spec.sat_watchdog_steps)),
         rate_hz_(spec.rate_hz),
         ts_s_(spec.ts_s) {
-    assert(spec.nz == NZ && "controller header dimension does not match the template");
-    assert((spec.law == 0 || spec.law == 1) && "unknown law");
+    if (spec_problem_ != nullptr) {
+      refuse();
+      return;
+    }
     if constexpr (FORM == Form::literal) {
       for (int i = 0; i < NZ; ++i) {
         for (int j = 0; j < NZ; ++j) {
@@ -214,6 +283,12 @@ class Controller {
       c_.Q(i) = static_cast<Scalar>(spec.Q[i]);
       c_.Z0(i) = static_cast<Scalar>(spec.Z0[i]);
     }
+    // A number finite in double may overflow Scalar (float above 3.4e38), here or in the folded products.
+    if (!coefficients_finite()) {
+      spec_problem_ = "a number overflows the scalar type";
+      refuse();
+      return;
+    }
     reset();
   }
 
@@ -222,17 +297,21 @@ class Controller {
   template <class S = Scalar, Form F_ = FORM,
             typename std::enable_if<std::is_same<S, float>::value && F_ == Form::folded, int>::type = 0>
   explicit Controller(const FloatFoldedSpec& spec) noexcept
-      : symbol_(spec.symbol),
+      : spec_problem_(spec_problem(spec, NZ)),
+        symbol_(spec.symbol),
         law_(spec.law == 1 ? Law::sign : Law::linear),
         amplitude_(spec.amplitude_v),
         u_max_(finite_range(spec.u_max_v)),
         y_max_(finite_range(spec.y_max_v)),
         on_start_(spec.on_start_step),
         on_stop_(spec.on_stop_step),
+        sat_limit_(watchdog_limit(spec.sat_watchdog_steps)),
         rate_hz_(spec.rate_hz),
         ts_s_(spec.ts_s) {
-    assert(spec.nz == NZ && "controller header dimension does not match the template");
-    assert((spec.law == 0 || spec.law == 1) && "unknown law");
+    if (spec_problem_ != nullptr) {
+      refuse();
+      return;
+    }
     for (int i = 0; i < NZ; ++i) {
       for (int j = 0; j < NZ; ++j) c_.PF(i, j) = spec.PF[i * NZ + j];
       c_.PGS(i) = spec.PGS[i];
@@ -275,6 +354,10 @@ class Controller {
     if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
     // clamp(u, -U_MAX, U_MAX), and fault 3 for a non-finite u: one compare on the normal path (abs(u) <= U_MAX is
     // false for a NaN and an infinity), the rest only when it fails; the clamped value is copysign(U_MAX, u).
+    // The saturation watchdog: a loop that asks for more than U_MAX step after step (a limit cycle at the
+    // voltage limit, a diverging loop held by the clamp) is not controlling; after SAT_WATCHDOG_STEPS such steps
+    // in a row it is fault 4, 0 V, latched like every fault. A step inside the limits restarts the count.
+    // (A 32-bit count: on the M4 a 64-bit one costs several instructions per step.)
     Scalar u_sat = u;
     if (!(std::abs(u) <= u_max_)) {
       if (!std::isfinite(u)) {
@@ -282,6 +365,12 @@ class Controller {
         return trip(Fault::non_finite_state);
       }
       u_sat = std::copysign(u_max_, u);
+      if (++sat_run_ >= sat_limit_) {
+        z_ = z;  // as for fault 3: the state the step started from
+        return trip(Fault::saturated);
+      }
+    } else {
+      sat_run_ = 0;
     }
 
     // z = P zc + Q u_sat + S y: the estimator is told the voltage actually applied, not the one asked for.
@@ -313,12 +402,20 @@ class Controller {
     return u_sat;
   }
 
-  // Zeroes the state and the step counter and clears the fault (the only way out of a fault).
+  // Zeroes the state, the step counter and the watchdog's count and clears the fault (the only way out of a
+  // fault), except fault 5: a refused spec stays refused.
   void reset() noexcept {
     z_.setZero();
     k_ = 0;
-    fault_ = Fault::none;
+    sat_run_ = 0;
+    fault_ = spec_problem_ != nullptr ? Fault::invalid_spec : Fault::none;
   }
+
+  // Why the spec was refused (nullptr: it was accepted).
+  const char* spec_error() const noexcept { return spec_problem_; }
+  // Consecutive clipped steps so far, and the watchdog's limit (0: none).
+  StepIndex saturated_steps() const noexcept { return sat_run_; }
+  StepIndex sat_watchdog_steps() const noexcept { return sat_limit_ == kNoWatchdog ? 0 : sat_limit_; }
 
   Fault fault() const noexcept { return fault_; }
   int fault_code() const noexcept { return static_cast<int>(fault_); }
@@ -364,14 +461,43 @@ class Controller {
     return Scalar(0);
   }
 
+  bool coefficients_finite() const noexcept {
+    bool ok = c_.Q.allFinite() && c_.Z0.allFinite() && std::isfinite(amplitude_) && std::isfinite(u_max_);
+    if constexpr (FORM == Form::literal) {
+      ok = ok && c_.F.allFinite() && c_.P.allFinite() && c_.G.allFinite() && c_.H.allFinite() &&
+           c_.S.allFinite() && std::isfinite(c_.J);
+    } else {
+      ok = ok && c_.PF.allFinite() && c_.PGS.allFinite() && c_.HF.allFinite() && std::isfinite(c_.HGJ);
+    }
+    return ok;
+  }
+  // The watchdog's limit as the step compares it: 0 (none) becomes the largest count, so that the step needs no
+  // second compare and the count cannot overflow (a loop clipped for 2^31 - 1 steps, 2.5 days at 10 kHz, trips
+  // even then); larger limits are clamped to it.
+  static constexpr std::int32_t kNoWatchdog = std::numeric_limits<std::int32_t>::max();
+  static std::int32_t watchdog_limit(StepIndex n) noexcept {
+    return (n <= 0 || n >= kNoWatchdog) ? kNoWatchdog : static_cast<std::int32_t>(n);
+  }
+
+  // A refused spec: no output range (u_max 0), fault 5 from the start (reset() keeps it).
+  // Its coefficients are zeroed (one memset: the step never reads them, but the accessors may).
+  void refuse() noexcept {
+    std::memset(static_cast<void*>(&c_), 0, sizeof c_);
+    u_max_ = Scalar(0);
+    reset();
+  }
+
   detail::Coefficients<Scalar, NZ, FORM> c_;
   StateVector z_;
   StepIndex k_ = 0;
   Fault fault_ = Fault::none;
+  const char* spec_problem_;  // set before the arrays are read (and by the rounding check)
   const char* symbol_;
   Law law_;
   Scalar amplitude_, u_max_, y_max_;
   StepIndex on_start_, on_stop_;
+  std::int32_t sat_limit_;
+  std::int32_t sat_run_ = 0;
   double rate_hz_, ts_s_;
 };
 
@@ -387,7 +513,11 @@ class OpenController {
   using scalar_type = Scalar;
   static constexpr int nz = 0;
 
-  explicit OpenController(Scalar y_max_v = std::numeric_limits<Scalar>::infinity()) noexcept : y_max_(y_max_v) {}
+  // A sensor range that is NaN or <= 0 is refused (NaN would silently disable the check): fault 5, permanent.
+  explicit OpenController(Scalar y_max_v = std::numeric_limits<Scalar>::infinity()) noexcept
+      : y_max_(y_max_v), refused_(!(y_max_v > Scalar(0))) {
+    reset();
+  }
 
   SMARTBEAM_HOT Scalar step(Scalar y) noexcept {
     if (fault_ != Fault::none) return Scalar(0);
@@ -404,19 +534,24 @@ class OpenController {
   }
   void reset() noexcept {
     k_ = 0;
-    fault_ = Fault::none;
+    fault_ = refused_ ? Fault::invalid_spec : Fault::none;
+  }
+  const char* spec_error() const noexcept {
+    return refused_ ? "y_max_v is not > 0" : nullptr;
   }
   Fault fault() const noexcept { return fault_; }
   int fault_code() const noexcept { return static_cast<int>(fault_); }
   bool faulted() const noexcept { return fault_ != Fault::none; }
   StepIndex steps() const noexcept { return k_; }
   const char* symbol() const noexcept { return "open"; }
+  StepIndex sat_watchdog_steps() const noexcept { return 0; }  // 0 V is never clipped: no watchdog
   Law law() const noexcept { return Law::linear; }
   Scalar u_max_v() const noexcept { return Scalar(0); }
   Scalar y_max_v() const noexcept { return y_max_; }
 
  private:
   Scalar y_max_;
+  bool refused_;
   StepIndex k_ = 0;
   Fault fault_ = Fault::none;
 };
@@ -451,6 +586,7 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
     static_assert(NZ >= 1, #P "_NZ must be >= 1");                                                             \
     static_assert(LAW == 0 || LAW == 1, #P "_LAW must be 0 (linear) or 1 (sign)");                             \
     static_assert(static_cast<long long>(P##_ON_STOP_STEP) >= -1, #P "_ON_STOP_STEP must be -1 or a step");    \
+    static_assert(static_cast<long long>(P##_SAT_WATCHDOG_STEPS) >= 1, #P "_SAT_WATCHDOG_STEPS must be >= 1");  \
     static_assert(sizeof(p##_F) == sizeof(double) * NZ * NZ, #p "_F must be double[NZ*NZ]");                   \
     static_assert(sizeof(p##_G) == sizeof(double) * NZ, #p "_G must be double[NZ]");                           \
     static_assert(sizeof(p##_H) == sizeof(double) * NZ, #p "_H must be double[NZ]");                           \
@@ -480,7 +616,8 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
                                           p##_HF_f,                                                            \
                                           p##_HGJ_f,                                                           \
                                           p##_Q_f,                                                             \
-                                          p##_Z0_f};                                                           \
+                                          p##_Z0_f,                                                            \
+                                          static_cast<::smartbeam::StepIndex>(P##_SAT_WATCHDOG_STEPS)};        \
     }                                                                                                          \
     static ::smartbeam::ControllerSpec spec() noexcept {                                                       \
       return ::smartbeam::ControllerSpec{#p,                                                                   \
@@ -502,6 +639,7 @@ ControllerFor<Traits, Scalar, FORM> make_controller() noexcept {
                                          p##_P,                                                                \
                                          p##_Q,                                                                \
                                          p##_S,                                                                \
-                                         p##_Z0};                                                              \
+                                         p##_Z0,                                                               \
+                                         static_cast<::smartbeam::StepIndex>(P##_SAT_WATCHDOG_STEPS)};         \
     }                                                                                                          \
   }
