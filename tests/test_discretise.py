@@ -30,6 +30,7 @@ from smartbeam.study import design_scenario, initial_field
 from smartbeam.model import build
 from smartbeam.studyconfig import study_config
 
+UNREACHED_V = 1e300   # a voltage limit no record here reaches: the loop unsaturated (the limit must be finite)
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
               "cgvf_white_noise")
 
@@ -271,7 +272,8 @@ def test_current_and_predictor_forms_both_stable_and_close(model):
         # moves it by well under 2 % of the peak (observed 0.6 % for LQG-y, 0.05 % for LQG-x).
         tips = []
         for ds, ctrl in ((cur, c), (pre, p)):
-            r = run_loop(ds.design, replace(ctrl, u_max_v=math.inf), 5000, x0=ds.x0_design)
+            # unsaturated: a finite limit the record never reaches (an infinite one is refused, as by the firmware)
+            r = run_loop(ds.design, replace(ctrl, u_max_v=UNREACHED_V), 5000, x0=ds.x0_design)
             tips.append(r.tip)
         assert np.abs(tips[0] - tips[1]).max() < 0.02 * np.abs(tips[0]).max()
 
@@ -325,7 +327,7 @@ def test_reference_loop_equals_the_closed_loop_matrix_unsaturated(dset):
     f0 = dset.initial_force_n
     for cid, plant, x0 in (("lqg_x_initial", dset.truth, dset.x0_truth), ("cgvf_initial", dset.design, dset.x0_design),
                            ("lqg_x_white_noise", dset.truth, dset.x0_truth)):
-        c = replace(dset.controllers[cid], u_max_v=math.inf, y_max_v=math.inf)
+        c = replace(dset.controllers[cid], u_max_v=UNREACHED_V, y_max_v=math.inf)
         r = run_loop(plant, c, 3000, x0=x0, held_force_n=f0)
         A, _, C = Mg.closed_loop(plant, c)
         x = np.concatenate([plant_state(plant, x0, f0), np.zeros(c.nz)])
@@ -371,15 +373,21 @@ def test_white_noise_force_is_the_contracts(dset):
 
 
 def test_scenario_runs_of_the_reference(dset):
-    """The nominal runs of the stable loops on the truth plant stay in range and fault-free; the spillover of
-    CGVF shows as a saturated limit cycle (|u| = U_MAX) rather than as divergence."""
-    for cid in ("lqg_x_initial", "cavf_white_noise", "cgvf_initial"):
-        sc = "initial" if cid.endswith("initial") else "white-noise"
-        r = run_scenario(dset, cid, sc, 5000, seed=1)
-        assert not r.fault.any() and np.isfinite(r.tip).all()
-        assert np.abs(r.sensor).max() < dset.controllers[cid].y_max_v
+    """The paper's designs on the corrected truth plant: CAVF stays in range and fault-free; CGVF's spillover
+    shows as a limit cycle at the voltage limit rather than as divergence, and the saturation watchdog stops it
+    (fault 4 after SAT_WATCHDOG_STEPS clipped steps in a row, 0 V from then on)."""
+    from smartbeam.discrete_loop import FAULT_SATURATED
+
+    r = run_scenario(dset, "cavf_white_noise", "white-noise", 5000, seed=1)
+    assert not r.fault.any() and np.isfinite(r.tip).all()
+    assert np.abs(r.sensor).max() < dset.controllers["cavf_white_noise"].y_max_v
+    c = dset.controllers["cgvf_initial"]
     r = run_scenario(dset, "cgvf_initial", "initial", 5000)
-    assert np.abs(r.u[-1000:]).max() == 300.0
+    assert r.fault.any()
+    k = int(np.argmax(r.fault != 0))
+    w = c.watchdog_steps
+    assert r.fault[k] == FAULT_SATURATED and k >= w - 1 and np.all(r.fault[k:] == FAULT_SATURATED)
+    assert np.all(np.abs(r.u[k - w + 1:k]) == c.u_max_v) and not r.u[k:].any()
 
 
 # ------------------------------------------------------------------------------------------------ bad options
