@@ -354,10 +354,10 @@ class Controller {
     if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
     // clamp(u, -U_MAX, U_MAX), and fault 3 for a non-finite u: one compare on the normal path (abs(u) <= U_MAX is
     // false for a NaN and an infinity), the rest only when it fails; the clamped value is copysign(U_MAX, u).
-    // The saturation watchdog: a loop that asks for more than U_MAX step after step (a limit cycle at the
-    // voltage limit, a diverging loop held by the clamp) is not controlling; after SAT_WATCHDOG_STEPS such steps
-    // in a row it is fault 4, 0 V, latched like every fault. A step inside the limits restarts the count.
-    // (A 32-bit count: on the M4 a 64-bit one costs several instructions per step.)
+    // The saturation watchdog rides on the same compare: a loop that asks for more than U_MAX step after step (a
+    // limit cycle at the voltage limit, a diverging loop held by the clamp) is not controlling; after
+    // SAT_WATCHDOG_STEPS such steps in a row it is fault 4, 0 V, latched like every fault. A step inside the
+    // limits restarts the count (the normal path's only cost: one store).
     Scalar u_sat = u;
     if (!(std::abs(u) <= u_max_)) {
       if (!std::isfinite(u)) {
