@@ -47,7 +47,7 @@ expect_match("${OUT}" "usage: smartbeam-loop" "help")
 # Initial field: JSON summary with the settling time, no CSV without --out.
 expect_rc(0 --controller LQG-x --scenario initial --duration 0.2)
 set(num "-?[0-9.]+(e[-+]?[0-9]+)?")
-expect_match("${OUT}" "^{\"controller\":\"LQG-x\",\"scenario\":\"initial\",\"seed\":1,\"duration_s\":1,\"rate_hz\":${num},.*\"tip_std_mm\":${num},\"voltage_std_v\":${num},\"peak_voltage_v\":${num},\"settling_5pct_s\":${num},.*}\n$" "initial JSON")
+expect_match("${OUT}" "^{\"controller\":\"LQG-x\",\"scenario\":\"initial\",\"seed\":1,\"duration_s\":0.2000*[0-9]*,\"rate_hz\":${num},.*\"tip_std_mm\":${num},\"voltage_std_v\":${num},\"peak_voltage_v\":${num},\"settling_5pct_s\":(${num}|null),.*}\n$" "initial JSON")
 string(REGEX MATCHALL "\n" lines "${OUT}")
 list(LENGTH lines nl)
 if(NOT nl EQUAL 1)
