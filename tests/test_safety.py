@@ -496,55 +496,78 @@ def test_watchdog_steps_are_in_the_header_and_the_reference():
     assert c.sat_watchdog_steps == round(SAT_WATCHDOG_S * c.rate_hz) == c.watchdog_steps == 500
 
 
-def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient():
-    """CGVF's limit cycle on the truth plant sits at the voltage limit: fault 4 once 500 steps in a row are
-    clipped; LQG-y's initial transient on the design plant is clipped for 82 steps and runs on."""
-    from smartbeam.discrete_loop import FAULT_SATURATED, ReferenceController, run_loop
-    from smartbeam.headers import plant_from_header
+@pytest.fixture(scope="module")
+def paper_cgvf():
+    """The paper's CGVF (differentiated sensor) on the statically corrected truth plant: its spillover is a limit
+    cycle at the voltage limit (the shipped CGVF, on the estimated velocity, has none)."""
+    from smartbeam import discretise as Dz
+    from smartbeam.model import build
+    from smartbeam.studyconfig import study_config
 
-    plant = plant_from_header((COMMITTED / "smartbeam_plant.h").read_text())
-    from smartbeam.headers import parse_header
+    bm = build()
+    return Dz.discretise(bm, study_config(bm.case), Dz.Options(designs="paper"), ids=("cgvf_initial",))
 
-    x0 = parse_header((COMMITTED / "smartbeam_plant.h").read_text())["arrays"]["sb_plant_x0_initial"]
-    c = _committed_controller("cgvf_initial")
-    ref = ReferenceController(c)
-    r = run_loop(plant, ref, 2000, x0=x0)
+
+def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(paper_cgvf):
+    """The paper's CGVF on the truth plant sits at the voltage limit: fault 4 once SAT_WATCHDOG_STEPS steps in a
+    row are clipped, 0 V from then on; without the watchdog the same loop goes on at the limit.  A clipped
+    transient shorter than the watchdog (the shipped LQG-x white-noise design, 313 V unsaturated on the truth
+    plant) runs on."""
+    from dataclasses import replace
+
+    from smartbeam.discrete_loop import FAULT_SATURATED, ReferenceController, run_loop, run_scenario
+
+    ds = paper_cgvf
+    c = ds.controllers["cgvf_initial"]
+    r = run_scenario(ds, "cgvf_initial", "initial", 2000)
     k = int(np.argmax(r.fault != 0))
     assert r.fault[k] == FAULT_SATURATED and np.all(r.fault[k:] == FAULT_SATURATED)
     clipped = np.abs(r.u[k - c.watchdog_steps + 1:k]) == c.u_max_v
     assert clipped.all() and r.u[k] == 0.0 and np.all(r.u[k:] == 0.0)
-    # Without the watchdog the same loop would go on at the limit.
-    from dataclasses import replace
-
-    free = run_loop(plant, ReferenceController(replace(c, sat_watchdog_steps=0)), 2000, x0=x0)
+    free = run_loop(ds.truth, ReferenceController(replace(c, sat_watchdog_steps=0)), 2000, x0=ds.x0_truth,
+                    held_force_n=ds.initial_force_n)
     assert not free.fault.any() and np.mean(np.abs(free.u[k:]) == c.u_max_v) > 0.9
+    from smartbeam.headers import parse_header
+
+    shipped = _committed_controller("lqg_x_white_noise")
+    h = parse_header((COMMITTED / "smartbeam_plant.h").read_text())
+    run = run_loop(plant_from_header_committed(), ReferenceController(shipped), 20000,
+                   x0=h["arrays"]["sb_plant_x0_initial"], held_force_n=h["macros"]["SB_PLANT_INITIAL_FORCE_N"])
+    n_clipped = int(np.sum(np.abs(run.u) == shipped.u_max_v))
+    assert not run.fault.any() and 0 < n_clipped < shipped.watchdog_steps    # clipped for a while, runs on
 
 
-def test_firmware_watchdog_matches_the_reference():
+def plant_from_header_committed():
+    from smartbeam.headers import plant_from_header
+
+    return plant_from_header((COMMITTED / "smartbeam_plant.h").read_text())
+
+
+def test_firmware_watchdog_matches_the_reference(paper_cgvf):
+    """The same limit cycle in the compiled firmware (the paper's CGVF as a user controller, the truth plant as a
+    user plant): the watchdog trips at the same step as the reference's, both scenarios."""
     fw = pytest.importorskip("smartbeam._firmware")
-    from smartbeam.discrete_loop import run_loop
-    from smartbeam.headers import parse_header, plant_from_header
+    from smartbeam.discrete_loop import run_scenario
 
-    text = (COMMITTED / "smartbeam_plant.h").read_text()
-    if fw.input_hash != parse_header(text)["macros"]["SB_PLANT_INPUT_HASH"]:
-        pytest.skip("the installed module was built from other headers")
-    plant = plant_from_header(text)
-    x0 = parse_header(text)["arrays"]["sb_plant_x0_initial"]
-    for scenario in ("initial", "white-noise"):
-        cid = "cgvf_" + scenario.replace("-", "_")
-        kw = {} if scenario == "initial" else {"seed": 3}
-        t, tip, sensor, u, fault = fw.closed_loop("CGVF", scenario, n_steps=3000, dtype="float64", **kw)
+    ds = paper_cgvf
+    c = ds.controllers["cgvf_initial"]
+    for scenario, kw in (("initial", {}), ("white-noise", {"seed": 3})):
+        k = fw.user_controller(c.F, c.G, c.H, c.J, c.P, c.Q, c.S, c.z0, u_max_v=c.u_max_v, y_max_v=c.y_max_v,
+                               rate_hz=c.rate_hz, sat_watchdog_steps=c.watchdog_steps)
+        p = fw.user_plant(ds.truth.blocks_A, ds.truth.blocks_B, ds.truth.C, ds.truth.D, rate_hz=ds.truth.rate_hz)
+        ref = run_scenario(ds, "cgvf_initial", scenario, 3000, **kw)
         if scenario == "initial":
-            ref = run_loop(plant, _committed_controller(cid), 3000, x0=x0)
+            p.reset(ds.x0_truth, held_f=ds.initial_force_n)
+            t, tip, sensor, u, fault = fw.user_closed_loop(k, p, 3000)
         else:
             from smartbeam.noise import held_force
 
-            m = parse_header(text)["macros"]
-            ref = run_loop(plant, _committed_controller(cid), 3000,
-                           force=held_force(3, 3000, m["SB_PLANT_NOISE_HOLD_STEPS"], m["SB_PLANT_NOISE_STD_N"]))
+            p.reset()
+            f = held_force(3, 3000, ds.noise_hold_steps, ds.noise_std_n)
+            t, tip, sensor, u, fault = fw.user_closed_loop(k, p, 3000, forces=f)
         assert np.array_equal(fault, ref.fault), scenario  # the same step trips, in both
         assert fault.max() == 4
-        assert np.abs(u - ref.u).max() <= 1e-9 * 300  # double arithmetic in another order (test_firmware.py)
+        assert np.abs(u - ref.u).max() <= 1e-9 * c.u_max_v  # double arithmetic in another order
 
 
 def test_bindings_refuse_bad_arguments_with_a_value_error():

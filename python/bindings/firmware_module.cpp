@@ -659,7 +659,7 @@ PYBIND11_MODULE(_firmware, m) {
       [](py::object F, py::object G, py::object H, py::object J, py::object P, py::object Q, py::object S,
          py::object Z0, double u_max_v, double y_max_v, double rate_hz, int law, double amplitude_v,
          long long on_start_step, long long on_stop_step, const std::string& dtype, const std::string& form,
-         const std::string& name) -> py::object {
+         const std::string& name, long long sat_watchdog_steps) -> py::object {
         const InArray<double> Fa = InArray<double>::ensure(F);
         if (!Fa || Fa.ndim() != 2 || Fa.shape(0) != Fa.shape(1) || Fa.shape(0) < 1)
           throw py::value_error("F must be a square (NZ, NZ) array with NZ >= 1");
@@ -682,11 +682,13 @@ PYBIND11_MODULE(_firmware, m) {
         if (on_start_step < 0 || (on_stop_step != -1 && on_stop_step < on_start_step))
           throw py::value_error("on window: 0 <= on_start_step and on_stop_step = -1 or >= on_start_step");
         if (law == 1 && !(amplitude_v > 0)) throw py::value_error("the sign law needs amplitude_v > 0");
+        if (sat_watchdog_steps < 0) throw py::value_error("sat_watchdog_steps must be >= 0 (0: no watchdog)");
         if (form != "folded") throw py::value_error("form '" + form + "': a user's controller runs the firmware's folded form");
         const sb::Form fm = sb::Form::folded;
         const sb::ControllerSpec spec{"user", "user", "user", static_cast<int>(nz), rate_hz, 1.0 / rate_hz, law,
                                       amplitude_v, on_start_step, on_stop_step, u_max_v, y_max_v, f_.data(),
-                                      g_.data(), h_.data(), j_.data(), p_.data(), q_.data(), s_.data(), z_.data()};
+                                      g_.data(), h_.data(), j_.data(), p_.data(), q_.data(), s_.data(), z_.data(),
+                                      static_cast<sb::StepIndex>(sat_watchdog_steps)};
         py::dict meta;
         meta["name"] = name;
         meta["scenario"] = "user";
@@ -700,8 +702,10 @@ PYBIND11_MODULE(_firmware, m) {
       py::arg("Z0") = py::none(), py::kw_only(), py::arg("u_max_v"), py::arg("y_max_v"), py::arg("rate_hz"),
       py::arg("law") = 0, py::arg("amplitude_v") = 0.0, py::arg("on_start_step") = 0, py::arg("on_stop_step") = -1,
       py::arg("dtype") = "float64", py::arg("form") = "folded", py::arg("name") = "user",
+      py::arg("sat_watchdog_steps") = 0,
       "A firmware controller from the contract's arrays (GENERATED_HEADERS.md): F, P (NZ, NZ); G, Q, S, Z0 (NZ,); "
-      "H (NZ,) or (1, NZ); J scalar; NZ 1..12; the firmware's folded form. Shapes and values are checked (ValueError naming the array).");
+      "H (NZ,) or (1, NZ); J scalar; NZ 1..12; the firmware's folded form; sat_watchdog_steps: fault 4 after this "
+      "many clipped steps in a row (0: none). Shapes and values are checked (ValueError naming the array).");
   m.def(
       "user_plant",
       [](py::object Ad, py::object Bd, py::object C, py::object D, double rate_hz, const std::string& dtype,
