@@ -372,14 +372,17 @@ def test_white_noise_force_is_the_contracts(dset):
 
 def test_scenario_runs_of_the_reference(dset):
     """The nominal runs of the stable loops on the truth plant stay in range and fault-free; the spillover of
-    CGVF shows as a saturated limit cycle (|u| = U_MAX) rather than as divergence."""
+    the paper's CGVF shows as a saturated limit cycle (|u| = U_MAX) rather than as divergence, which the saturation
+    watchdog stops (fault 4 after SAT_WATCHDOG_STEPS clipped steps in a row, 0 V after)."""
     for cid in ("lqg_x_initial", "cavf_white_noise", "cgvf_initial"):
         sc = "initial" if cid.endswith("initial") else "white-noise"
         r = run_scenario(dset, cid, sc, 5000, seed=1)
-        assert not r.fault.any() and np.isfinite(r.tip).all()
-        assert np.abs(r.sensor).max() < dset.controllers[cid].y_max_v
+        assert np.isfinite(r.tip).all() and np.abs(r.sensor).max() < dset.controllers[cid].y_max_v
+        assert not r.fault.any() if cid != "cgvf_initial" else r.fault.max() == 4
     r = run_scenario(dset, "cgvf_initial", "initial", 5000)
-    assert np.abs(r.u[-1000:]).max() == 300.0
+    k = int(np.argmax(r.fault != 0))
+    n = dset.controllers["cgvf_initial"].watchdog_steps
+    assert np.all(np.abs(r.u[k - n + 1:k]) == 300.0) and np.all(r.u[k:] == 0.0)
 
 
 # ------------------------------------------------------------------------------------------------ bad options

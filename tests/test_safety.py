@@ -86,7 +86,7 @@ def gen():
     from smartbeam import codegen
     from smartbeam.discretise import Options
 
-    return codegen.generate(None, Options(), allow_spillover=True)
+    return codegen.generate(None, Options())
 
 
 def _copy_committed(dst: Path) -> Path:
@@ -119,7 +119,7 @@ def test_check_reports_a_hex_float_edit_without_a_traceback(gen, tmp_path):
     i = next(j for j, ln in enumerate(lines) if ln.startswith("    ") and "," in ln)
     lines[i] = "    0x1.8p+1," + lines[i].split(",", 1)[1]
     f.write_text("\n".join(lines))
-    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_headers.py"), "--check", "--allow-spillover",
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_headers.py"), "--check",
                         "--out", str(d)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "Traceback" not in r.stderr
@@ -496,27 +496,23 @@ def test_watchdog_steps_are_in_the_header_and_the_reference():
     assert c.sat_watchdog_steps == round(SAT_WATCHDOG_S * c.rate_hz) == c.watchdog_steps == 500
 
 
-def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient():
-    """CGVF's limit cycle on the truth plant sits at the voltage limit: fault 4 once 500 steps in a row are
-    clipped; LQG-y's initial transient on the design plant is clipped for 82 steps and runs on."""
+def test_reference_watchdog_trips_when_a_loop_sits_at_the_limit():
+    """A constant 1 N tip force from rest is more than the actuator can hold against: LQG-x asks for more than
+    U_MAX step after step; fault 4 at the 500th clipped step in a row, 0 V from then on. Without the watchdog the
+    same loop stays at the limit."""
+    from dataclasses import replace
+
     from smartbeam.discrete_loop import FAULT_SATURATED, ReferenceController, run_loop
     from smartbeam.headers import plant_from_header
 
     plant = plant_from_header((COMMITTED / "smartbeam_plant.h").read_text())
-    from smartbeam.headers import parse_header
-
-    x0 = parse_header((COMMITTED / "smartbeam_plant.h").read_text())["arrays"]["sb_plant_x0_initial"]
-    c = _committed_controller("cgvf_initial")
-    ref = ReferenceController(c)
-    r = run_loop(plant, ref, 2000, x0=x0)
+    c = _committed_controller("lqg_x_white_noise")
+    force = np.full(3000, 1.0)
+    r = run_loop(plant, ReferenceController(c), 3000, force=force)
     k = int(np.argmax(r.fault != 0))
     assert r.fault[k] == FAULT_SATURATED and np.all(r.fault[k:] == FAULT_SATURATED)
-    clipped = np.abs(r.u[k - c.watchdog_steps + 1:k]) == c.u_max_v
-    assert clipped.all() and r.u[k] == 0.0 and np.all(r.u[k:] == 0.0)
-    # Without the watchdog the same loop would go on at the limit.
-    from dataclasses import replace
-
-    free = run_loop(plant, ReferenceController(replace(c, sat_watchdog_steps=0)), 2000, x0=x0)
+    assert np.all(np.abs(r.u[k - c.watchdog_steps + 1:k]) == c.u_max_v) and np.all(r.u[k:] == 0.0)
+    free = run_loop(plant, ReferenceController(replace(c, sat_watchdog_steps=0)), 3000, force=force)
     assert not free.fault.any() and np.mean(np.abs(free.u[k:]) == c.u_max_v) > 0.9
 
 
@@ -529,20 +525,11 @@ def test_firmware_watchdog_matches_the_reference():
     if fw.input_hash != parse_header(text)["macros"]["SB_PLANT_INPUT_HASH"]:
         pytest.skip("the installed module was built from other headers")
     plant = plant_from_header(text)
-    x0 = parse_header(text)["arrays"]["sb_plant_x0_initial"]
-    for scenario in ("initial", "white-noise"):
-        cid = "cgvf_" + scenario.replace("-", "_")
-        kw = {} if scenario == "initial" else {"seed": 3}
-        t, tip, sensor, u, fault = fw.closed_loop("CGVF", scenario, n_steps=3000, dtype="float64", **kw)
-        if scenario == "initial":
-            ref = run_loop(plant, _committed_controller(cid), 3000, x0=x0)
-        else:
-            from smartbeam.noise import held_force
-
-            m = parse_header(text)["macros"]
-            ref = run_loop(plant, _committed_controller(cid), 3000,
-                           force=held_force(3, 3000, m["SB_PLANT_NOISE_HOLD_STEPS"], m["SB_PLANT_NOISE_STD_N"]))
-        assert np.array_equal(fault, ref.fault), scenario  # the same step trips, in both
+    force = np.full(3000, 1.0)
+    for name, cid in (("LQG-x", "lqg_x_white_noise"), ("CGVF", "cgvf_white_noise")):
+        t, tip, sensor, u, fault = fw.closed_loop(name, "white-noise", forces=force, n_steps=3000, dtype="float64")
+        ref = run_loop(plant, _committed_controller(cid), 3000, force=force)
+        assert np.array_equal(fault, ref.fault), name  # the same step trips, in both
         assert fault.max() == 4
         assert np.abs(u - ref.u).max() <= 1e-9 * 300  # double arithmetic in another order (test_firmware.py)
 

@@ -100,8 +100,9 @@ class ReferenceController(_InputCheck):
         for nm, shape in shapes.items():
             if getattr(self, nm).shape != shape:
                 raise ValueError(f"{ctrl.id}: {nm} has shape {getattr(self, nm).shape}, expected {shape}")
-        if not (self.u_max > 0 and math.isfinite(self.u_max)) or not self.y_max > 0 or self.watchdog < 0:
-            raise ValueError(f"{ctrl.id}: u_max_v must be finite > 0, y_max_v > 0, the watchdog >= 0")
+        # (u_max_v = inf is the reference's unsaturated loop: allowed here, never in a header.)
+        if not self.u_max > 0 or not self.y_max > 0 or self.watchdog < 0:
+            raise ValueError(f"{ctrl.id}: u_max_v and y_max_v must be > 0 (not NaN), the watchdog >= 0")
         self.reset()
 
     def reset(self) -> None:
