@@ -61,7 +61,12 @@ def test_cycle_table_is_the_trm_one():
 
 def test_targets_in_proportion():
     t = mcu_pil.targets({cid: 9 for cid in mcu_pil.IDS})
-    assert all(v == mcu_pil.TARGETS for v in t.values())  # the same NZ: the same targets
+    # the same NZ: the same targets, the sign law credited its own instructions
+    for cid, v in t.items():
+        want = dict(mcu_pil.TARGETS)
+        if cid.startswith("cavf"):
+            want["insn_per_step"] += mcu_pil.SIGN_LAW_INSN
+        assert v == want, cid
     nz = {cid: 8 for cid in mcu_pil.IDS}
     nz["cgvf_initial"] = 1
     t = mcu_pil.targets(nz)

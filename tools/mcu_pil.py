@@ -45,6 +45,10 @@ CLOCK_HZ = 168e6        # STM32F4 at full speed
 PERIOD_S = 1e-4         # 10 kHz
 # Targets of issue 8 for the float LQG-x controller; CGVF and CAVF in proportion to their work (below).
 TARGETS = {"insn_per_step": 300, "flash_bytes": 3072, "ram_bytes": 600}
+# The sign law's own instructions on the M4F (targets()), counted in the disassembly of the float
+# Controller<float, 9>::step (arm-none-eabi-objdump -d): after the law test that both laws run (cbz), the sign
+# law adds vcmpe v, #0; vmrs; vldr A; bgt (v > 0: a vmov and a branch back instead); ite; vmulpl; vnegmi: 7.
+SIGN_LAW_INSN = 7
 
 
 def fail(msg: str) -> None:
@@ -547,7 +551,9 @@ def targets(nz: dict) -> dict:
     (input checks, window, law, saturation, step counter), and each coefficient it reads (NZ^2 + 4 NZ + 1 of
     them: PF, PGS, HF, Q, Z0, HGJ) adds a load and a multiply-add (2 instructions) and 4 bytes of flash and of
     RAM, each state 4 bytes of RAM; so a controller's targets are LQG-x's plus or minus those costs of the
-    difference in size (equal NZ: equal targets; the sign law's few extra instructions are not credited)."""
+    difference in size (equal NZ: equal targets).  The sign law (CAVF) does more work per step than the linear
+    law: sign(v) and the product A sign(v), SIGN_LAW_INSN instructions counted in the disassembly, which its
+    instruction target is credited; nothing else is."""
     def n_coef(n):
         return n * n + 4 * n + 1
     ref = nz["lqg_x_initial"]
@@ -556,6 +562,8 @@ def targets(nz: dict) -> dict:
         dc, ds = n_coef(nz[cid]) - n_coef(ref), nz[cid] - ref
         t[cid] = {"insn_per_step": TARGETS["insn_per_step"] + 2 * dc, "flash_bytes": TARGETS["flash_bytes"] + 4 * dc,
                   "ram_bytes": TARGETS["ram_bytes"] + 4 * (dc + ds)}
+        if cid.startswith("cavf"):
+            t[cid]["insn_per_step"] += SIGN_LAW_INSN
         if cid.startswith("lqg"):
             t[cid] = dict(TARGETS)
     return t
