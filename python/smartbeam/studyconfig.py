@@ -30,8 +30,10 @@ LOOPS = ("open", "CGVF", "CAVF", "LQR-y", "LQG-y", "LQR-x", "LQG-x")
 
 
 MAX_SAMPLES = 2e7  # white-noise samples over all records
-# Peak memory of a study per white-noise sample (issue 9: 5.4 GB at 2e7 samples; the records, their spectra and
-# the lifted simulation's states), for the message that refuses a larger one.
+# Peak memory of a study per white-noise sample (the records, their spectra and the lifted simulation's states),
+# for the message that refuses a larger one.  Measured (peak RSS, /usr/bin/time -v, `smartbeam study --seeds N`):
+# 313 MB at 4e5 samples, 661 MB at 2e6, i.e. 223 B per sample above a 0.23 GB base; 270 B per sample covers both
+# (5.4 GB at 2e7, the figure issue 9 reports; the measured slope predicts 4.7 GB there).
 BYTES_PER_SAMPLE = 270
 
 
