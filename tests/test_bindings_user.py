@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import smartbeam
 from smartbeam.discrete_loop import run_loop, run_scenario
 from smartbeam.discretise import CONTROLLER_IDS
 from smartbeam.noise import held_force
@@ -24,8 +23,8 @@ N = 2000
 
 
 @pytest.fixture(scope="module")
-def dset():
-    return smartbeam.discrete_set(smartbeam.build())
+def dset(shipped):
+    return shipped      # smartbeam.discrete_set(smartbeam.build()), the session's (tests/conftest.py)
 
 
 def _ctrl(c, dtype="float64", **kw):

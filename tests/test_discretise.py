@@ -27,18 +27,10 @@ from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_
                                      ReferenceController, run_loop, run_scenario)
 from smartbeam.simulate import simulate_linear, zoh
 from smartbeam.study import design_scenario, initial_field
-from smartbeam.model import build
-from smartbeam.studyconfig import study_config
 
 UNREACHED_V = 1e300   # a voltage limit no record here reaches: the loop unsaturated (the limit must be finite)
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
               "cgvf_white_noise")
-
-
-@pytest.fixture(scope="module")
-def model():
-    bm = build(None)
-    return bm, study_config(bm.case)
 
 
 @pytest.fixture(scope="module")

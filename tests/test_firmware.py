@@ -857,7 +857,8 @@ def test_the_reports_quantisation_model_against_the_firmware_loop(hdr, name):
     statistical spread of ~10 %, and the white-noise model neglects the rounding's correlation with the signal
     (observed ratios 0.97 to 1.01 for this seed, 0.99 to 1.13 for seed 3, at 12 bits; at 8 bits the model
     underestimates 1.5 to 4 times, where the sensor moves by few LSBs per sample: not the report's case)."""
-    from smartbeam.realbeam import QUANT_BITS, quantisation_tip_std, tip_std
+    from smartbeam.discretise import stationary_std
+    from smartbeam.realbeam import QUANT_BITS, quantisation_tip_std
 
     cid = header_id(name, "white-noise")
     ctrl = hdr.controllers[cid]
@@ -865,7 +866,7 @@ def test_the_reports_quantisation_model_against_the_firmware_loop(hdr, name):
     adc = 2.0 * ctrl.y_max_v / 2 ** QUANT_BITS          # the report's LSBs, = range / 2^(bits - 1) of rig.hpp
     dac = 2.0 * ctrl.u_max_v / 2 ** QUANT_BITS
     var = hdr.noise_std_n ** 2
-    base = tip_std(hdr.plant, ctrl, hdr.noise_hold_steps, var)[0]
+    base = stationary_std(hdr.plant, ctrl, hdr.noise_hold_steps, var)[0]
     model = quantisation_tip_std(hdr.plant, ctrl, hdr.noise_hold_steps, var, adc, dac)
     extra = math.sqrt(model ** 2 - base ** 2)
     plain = fw.closed_loop(name, "white-noise", seed=SEED, n_steps=n)

@@ -20,7 +20,6 @@ import numpy as np
 import pytest
 
 import smartbeam
-from smartbeam import interop
 from smartbeam.discrete_loop import run_loop, run_scenario
 from smartbeam.discretise import CONTROLLER_IDS, LAW_LINEAR
 from smartbeam.margins import closed_loop

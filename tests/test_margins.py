@@ -47,8 +47,6 @@ from threadpoolctl import threadpool_limits
 
 from smartbeam import discretise as Dz
 from smartbeam import margins as Mg
-from smartbeam.model import build
-from smartbeam.studyconfig import study_config
 
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
               "cgvf_white_noise")
@@ -69,19 +67,6 @@ DC_WORST = {"lqg_y_initial", "lqg_y_white_noise", "cgvf_initial", "cgvf_white_no
 def _one_blas_thread():
     with threadpool_limits(1):
         yield
-
-
-@pytest.fixture(scope="module")
-def model():
-    bm = build(None)
-    return bm, study_config(bm.case)
-
-
-@pytest.fixture(scope="module")
-def shipped(model):
-    """The shipped robust designs, the truth plant and (in ``.paper``) the paper's designs."""
-    bm, cfg = model
-    return Dz.discretise(bm, cfg, Dz.Options())
 
 
 @pytest.fixture(scope="module")

@@ -14,10 +14,8 @@ from threadpoolctl import threadpool_limits
 from smartbeam import discretise as Dz
 from smartbeam import margins as Mg
 from smartbeam import realbeam as RB
-from smartbeam.model import build
 from smartbeam.statespace import state_space
 from smartbeam.statics import fe_static_gains, modal_static_gains, static_correction, static_tip_force_shape
-from smartbeam.studyconfig import study_config
 
 LINEAR = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
           "cgvf_white_noise")
@@ -27,18 +25,6 @@ LINEAR = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_no
 def _one_thread():
     with threadpool_limits(limits=1):
         yield
-
-
-@pytest.fixture(scope="module")
-def model():
-    bm = build(None)
-    return bm, study_config(bm.case)
-
-
-@pytest.fixture(scope="module")
-def robust(model):
-    bm, cfg = model
-    return Dz.discretise(bm, cfg, Dz.Options())
 
 
 @pytest.fixture(scope="module")
@@ -68,31 +54,31 @@ def test_static_gains_equal_the_fe_static_solve_for_any_cutoff(model, cutoff):
     assert (0.6 < unc < 0.7) if cutoff == 5_000.0 else (unc > 1.5)
 
 
-def test_design_plant_is_corrected_too(model, robust):
+def test_design_plant_is_corrected_too(model, shipped):
     bm, _ = model
-    assert np.allclose(Dz.static_gains(robust.design), fe_static_gains(bm.fe), rtol=1e-9, atol=0)
-    assert np.array_equal(robust.design.D, static_correction(bm.fe, bm.modal))
+    assert np.allclose(Dz.static_gains(shipped.design), fe_static_gains(bm.fe), rtol=1e-9, atol=0)
+    assert np.array_equal(shipped.design.D, static_correction(bm.fe, bm.modal))
     # the 4-mode model carries 39 % of the FE static coupling of the patch pair; D the rest
     assert modal_static_gains(bm.modal)[0, 0] / fe_static_gains(bm.fe)[0, 0] == pytest.approx(0.393, abs=0.001)
 
 
-def test_the_first_sample_of_the_initial_field_is_the_fe_static_state(model, robust):
+def test_the_first_sample_of_the_initial_field_is_the_fe_static_state(model, shipped):
     """Sampling order: at t_0 the force that held the beam is still the held input, so y_0 = C x_0 + D [0, F_0]
     is the FE static solve's sensor voltage and tip (smartbeam.discretise's docstring)."""
     bm, cfg = model
     q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)
-    assert robust.initial_force_n == f0
+    assert shipped.initial_force_n == f0
     y_fe = np.array([bm.fe.electrode("sensor").c @ q, bm.fe.force_vector() @ q])
-    for plant, x0 in ((robust.truth, robust.x0_truth), (robust.design, robust.x0_design)):
+    for plant, x0 in ((shipped.truth, shipped.x0_truth), (shipped.design, shipped.x0_design)):
         y0 = plant.C @ x0 + plant.D @ np.array([0.0, f0])
         assert np.allclose(y0, y_fe, rtol=1e-9, atol=0)
-    assert robust.initial_tip_m == pytest.approx(cfg.initial_tip, rel=1e-12)
+    assert shipped.initial_tip_m == pytest.approx(cfg.initial_tip, rel=1e-12)
 
 
-def test_truth_plant_function_matches_the_set(model, robust):
+def test_truth_plant_function_matches_the_set(model, shipped):
     bm, _ = model
     tp = Dz.truth_plant(bm, Dz.Options())
-    assert np.array_equal(tp.D, robust.truth.D) and np.array_equal(tp.blocks_A, robust.truth.blocks_A)
+    assert np.array_equal(tp.D, shipped.truth.D) and np.array_equal(tp.blocks_A, shipped.truth.blocks_A)
     z = np.full(tp.n_modes, 0.01)
     assert np.array_equal(Dz.truth_plant(bm, Dz.Options(), damping=z).zeta, z)
     with pytest.raises(ValueError, match="one per|truth plant has"):
@@ -101,15 +87,15 @@ def test_truth_plant_function_matches_the_set(model, robust):
 
 # ------------------------------------------------------------------------------------------ the shipped designs
 
-def test_every_default_design_passes_the_gate(robust):
-    for cid, g in robust.gates.items():
+def test_every_default_design_passes_the_gate(shipped):
+    for cid, g in shipped.gates.items():
         assert g.passed, (cid, g.failures)
         if cid in LINEAR:
             m = g.margins
             assert m.stable and m.disk_alpha >= Mg.GATE_MIN_DISK_ALPHA and m.delay_margin_samples >= 2.0
             assert [z for z, _, _ in g.damping_sweep] == list(Mg.GATE_DAMPING)
             assert all(s for _, s, _ in g.damping_sweep)
-    Dz.enforce(robust)      # no override needed
+    Dz.enforce(shipped)      # no override needed
 
 
 def _blind(ctrl, n):
@@ -118,13 +104,11 @@ def _blind(ctrl, n):
     return replace(ctrl, F=F)
 
 
-def test_the_estimator_carries_the_correction(model, robust):
+def test_the_estimator_carries_the_correction(model, shipped):
     """Open loop on the corrected design plant, an arbitrary voltage: the shipped estimator's state converges to
     the plant's modal state (its innovation subtracts D u_{k-1}); with the correction ignored it does not."""
-    from dataclasses import replace
-
-    ctrl = robust.controllers["lqg_x_white_noise"]
-    plant = robust.design
+    ctrl = shipped.controllers["lqg_x_white_noise"]
+    plant = shipped.design
     Ap, Bp, Cp = Mg.plant_matrices(plant)
     perm = Dz.stacked_order(plant.n_modes)
     rng = np.random.default_rng(3)
@@ -144,33 +128,33 @@ def test_the_estimator_carries_the_correction(model, robust):
 
     # 3 s: the detuned filter's slowest error mode (the first mode's) has decayed by 1e-6 and more; the blind
     # one is left with the voltage's quasi-static share as a persistent error.
-    e, e_blind = run(ctrl), run(blind := _blind(ctrl, plant.nx))
+    e, e_blind = run(ctrl), run(_blind(ctrl, plant.nx))
     assert e < 1e-6 and e_blind > 1e-2, (e, e_blind)
 
 
-def test_verdicts_and_margins_do_not_move_with_the_cutoff(model, robust):
+def test_verdicts_and_margins_do_not_move_with_the_cutoff(model, shipped):
     """With the static correction the truth plant's low-frequency coupling is complete at any cut-off, so every
     verdict agrees and the disk margins move by less than 0.01 (observed 0.002) between 5, 10 and 20 kHz."""
     bm, _ = model
     res = {}
     for fc in RB.CUTOFFS_HZ:
-        pl, _ = RB._truth_at_cutoff(bm, robust.options, fc, corrected=True)
-        res[fc] = {cid: Mg.loop_margins(pl, robust.controllers[cid]) for cid in LINEAR}
+        pl = Dz.truth_plant(bm, shipped.options, cutoff_hz=fc)
+        res[fc] = {cid: Mg.loop_margins(pl, shipped.controllers[cid]) for cid in LINEAR}
         for cid in ("lqg_x_initial", "lqg_y_white_noise", "cgvf_initial"):
-            assert not Mg.is_stable(pl, robust.paper[cid])          # the paper's designs: unstable at every cut-off
+            assert not Mg.is_stable(pl, shipped.paper[cid])          # the paper's designs: unstable at every cut-off
     for cid in LINEAR:
         a = [res[fc][cid].disk_alpha for fc in RB.CUTOFFS_HZ]
         assert all(res[fc][cid].stable for fc in RB.CUTOFFS_HZ)
         assert max(a) - min(a) < 0.01, (cid, a)
 
 
-def test_shipped_performance_within_15_percent_of_the_study(model, robust, study):
+def test_shipped_performance_within_15_percent_of_the_study(model, shipped, study):
     """On the design plant, every shipped design's figures are no worse than 15 % of the continuous study's (the
     paper's designs on the paper's model): 5 % settling and peak voltage of the initial-field designs, tip std of
     the white-noise designs.  One-sided: a lower peak voltage (LQG-y: the paper's 599 V is twice the actuator's
     limit) or a faster settling is no cost."""
     bm, cfg = model
-    rb = RB.evaluate(bm, cfg, robust, study.metrics)
+    rb = RB.evaluate(bm, cfg, shipped, study.metrics)
     checked = 0
     for r in rb["rows"]:
         if r["design"] != "shipped":
@@ -186,27 +170,27 @@ def test_shipped_performance_within_15_percent_of_the_study(model, robust, study
 
 # ---------------------------------------------------------------------------------------------------- CGVF
 
-def test_differentiator_cgvf_is_unstable_at_any_useful_gain(model, robust):
+def test_differentiator_cgvf_is_unstable_at_any_useful_gain(model, shipped):
     """The 3297 Hz extensional mode is anti-collocated: the paper's CGVF on the differentiated sensor is stable
     on the truth plant only for G three orders of magnitude below the case's 0.4 (robustness.md section 3)."""
-    ss_t = state_space(robust.truth_modal)
-    d = float(robust.truth.D[0, 0])
+    ss_t = state_space(shipped.truth_modal)
+    d = float(shipped.truth.D[0, 0])
     g_c = RB.largest_stable_gain(lambda g: RB.continuous_cgvf_stable(ss_t, d, g))
     assert 5e-5 < g_c < 5e-4
-    pc = robust.paper["cgvf_white_noise"]
-    g_d = RB.largest_stable_gain(lambda g: Mg.is_stable(robust.truth, replace(pc, H=pc.H * g / 0.4, J=pc.J * g / 0.4)))
+    pc = shipped.paper["cgvf_white_noise"]
+    g_d = RB.largest_stable_gain(lambda g: Mg.is_stable(shipped.truth, replace(pc, H=pc.H * g / 0.4, J=pc.J * g / 0.4)))
     assert 1e-4 < g_d < 1e-3 and g_d < 0.4 / 300
     # bracketing: stable just below, unstable just above (bisection to 1e-4 relative)
-    assert Mg.is_stable(robust.truth, replace(pc, H=pc.H * 0.999 * g_d / 0.4, J=pc.J * 0.999 * g_d / 0.4))
-    assert not Mg.is_stable(robust.truth, replace(pc, H=pc.H * 1.01 * g_d / 0.4, J=pc.J * 1.01 * g_d / 0.4))
-    mm = robust.truth_modal
+    assert Mg.is_stable(shipped.truth, replace(pc, H=pc.H * 0.999 * g_d / 0.4, J=pc.J * 0.999 * g_d / 0.4))
+    assert not Mg.is_stable(shipped.truth, replace(pc, H=pc.H * 1.01 * g_d / 0.4, J=pc.J * 1.01 * g_d / 0.4))
+    mm = shipped.truth_modal
     res = mm.c_sens * -mm.b_act
     anti = mm.frequencies_hz[np.sign(res) != np.sign(res[0])]
     assert anti.size == 1 and anti[0] == pytest.approx(3297.06, abs=0.1)
     assert mm.kinds[int(np.argmin(np.abs(mm.frequencies_hz - anti[0])))] != "flexural"
 
 
-def test_shipped_cgvf_keeps_the_first_mode_damping_of_g_04(model, robust):
+def test_shipped_cgvf_keeps_the_first_mode_damping_of_g_04(model, shipped):
     """The shipped CGVF (estimated velocity, same G) damps the first mode as the paper's continuous CGVF does
     on the paper's model, within 15 % (the estimator's lag)."""
     from smartbeam.closedloop import linear_loop
@@ -217,9 +201,9 @@ def test_shipped_cgvf_keeps_the_first_mode_damping_of_g_04(model, robust):
     w1 = bm.modal.omega[0]
     p = lam[np.argmin(np.abs(np.abs(lam) - w1))]
     zeta_c = -p.real / abs(p)
-    A = Mg.closed_loop(robust.design, robust.controllers["cgvf_white_noise"])[0]
+    A = Mg.closed_loop(shipped.design, shipped.controllers["cgvf_white_noise"])[0]
     z = np.linalg.eigvals(A).astype(complex)
-    s = np.log(z[np.abs(z) > 1e-9]) * robust.design.rate_hz
+    s = np.log(z[np.abs(z) > 1e-9]) * shipped.design.rate_hz
     q = s[np.argmin(np.abs(np.abs(s) - w1) + 1e3 * (s.imag < 0))]
     zeta_d = -q.real / abs(q)
     assert zeta_d == pytest.approx(zeta_c, rel=0.15), (zeta_d, zeta_c)

@@ -187,7 +187,8 @@ class DiscretePlant:
     """A ZOH-discretised modal plant in the contract's interleaved state order.
 
     ``blocks_A``/``blocks_B``: (n_modes, 2, 2) per mode (B's columns: phi_a [V], F [N]); ``C``: (2, nx), rows
-    sensor [V], tip [m]; ``D``: (2, 2) zeros.  ``design_index[i]``: the design mode (0-based) that truth mode i
+    sensor [V], tip [m]; ``D``: (2, 2) the static correction of the truncated modes, acting on the inputs held
+    over the previous interval (module docstring; zeros for an uncorrected plant).  ``design_index[i]``: the design mode (0-based) that truth mode i
     is, or -1."""
 
     name: str
@@ -351,15 +352,19 @@ def static_gains(plant: DiscretePlant) -> np.ndarray:
     return G
 
 
-def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True) -> DiscretePlant:
+def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
+                cutoff_hz: float | None = None) -> DiscretePlant:
     """The discrete truth plant of the BeamModel ``bm`` at ``opts``' rate and cut-off: every FE mode up to the
     cut-off (:func:`truth_model`), statically corrected for the modes above it (``with_correction``).
     ``damping`` replaces the damping ratios of its modes (one per truth mode; None: the design modes' ratios
-    and ``case.residual_damping`` for the others)."""
+    and ``case.residual_damping`` for the others).  ``cutoff_hz`` overrides ``opts.truth_cutoff_hz`` without
+    the command line's Nyquist rule (the ZOH of a mode above the Nyquist frequency is still exact: the report
+    compares cut-offs up to 20 kHz at 10 kHz)."""
     from .statics import static_correction
 
     opts = opts.validate()
-    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
+    fc = opts.truth_cutoff_hz if cutoff_hz is None else float(cutoff_hz)
+    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, fc)
     if damping is not None:
         z = np.asarray(damping, dtype=float)
         if z.shape != tmm.zeta.shape:
@@ -563,15 +568,11 @@ def _window(t_on: float, t_off: float, ts: float):
 
 
 def _kalman_parts(ss, plant: DiscretePlant, cfg: StudyConfig):
-    ts = plant.ts_s
-    Phi, Gam, _, Cd = design_matrices(plant)
-    Cm = Cd[0:1]
-    W = cfg.plant_noise * (ss.B_u @ ss.B_u.T)
-    Wd = map_noise(ss.A, W, ts)
-    Vd = np.array([[cfg.sensor_noise / ts]])
-    M, Lp, Pp = dkalman(Phi, Cm, Wd, Vd, plant.omega)
-    return Phi, Gam, Cm, M, Lp, {"Wd": Wd, "Vd": Vd, "Pp": Pp, "M": M, "Lp": Lp,
-                                 "kalman_residual": kalman_residual(Phi, Cm, Wd, Vd, Pp)}
+    """kalmd at the case's noise figures: (Phi, Gamma, Cm, M, Lp, info), :func:`corrected_kalman` without its
+    correction term and detune (the paper's designs)."""
+    Phi, Gam, Cm, _, M, Lp, info = corrected_kalman(ss, plant, cfg)
+    info.pop("detune")
+    return Phi, Gam, Cm, M, Lp, info
 
 
 def _estimator_form(Phi, Gam, Cm, M, Lp, H_row, predictor: bool):
@@ -836,7 +837,7 @@ def robust_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opts:
     window = f"steps {start} <= k < " + ("forever" if stop == -1 else f"{stop}")
     desc = (f"CAVF, scenario {scenario}: u = A sign(v), A = {d.amplitude:g} V, on for {window} "
             f"(t in [{d.t_on:g}, {d.t_off:g}) s), outside u = 0 V.",
-            f"v = -s c_1 eta_1' from the statically corrected Kalman filter ("
+            "v = -s c_1 eta_1' from the statically corrected Kalman filter ("
             + ("predictor" if opts.predictor else "current estimator") + f" form, sensor-noise factor {detune:g}); "
             f"s = {d.sign:+g}.")
     info = {"velocity_source": "estimator", **kinfo, "form": "predictor" if opts.predictor else "current",

@@ -105,18 +105,6 @@ def plant_state(plant, x0=None, held_force_n: float = 0.0, held_voltage_v: float
     return x.copy()
 
 
-def controller_lti_matrices(ctrl):
-    """(A, B, C, D) of a discrete controller with the linear law, no saturation and the law always on
-    (:func:`smartbeam.margins.controller_matrices`, from the contract's step zc = F z + G y, u = H zc + J y,
-    z+ = P zc + Q u + S y)::
-
-        A = P F + Q H F,   B = P G + S + Q (H G + J),   C = H F,   D = H G + J
-    """
-    from .margins import controller_matrices
-
-    return controller_matrices(ctrl)
-
-
 def controller_to_control(ctrl, nonlinear: bool | None = None):
     """A discrete controller of the generated headers as a python-control system.
 
@@ -140,6 +128,7 @@ def controller_to_control(ctrl, nonlinear: bool | None = None):
         firmware's first sample (zero for the estimators; CGVF's differentiator starts at rest on y_0).
     """
     from .discretise import LAW_LINEAR
+    from .margins import controller_matrices
 
     control = _control()
     if nonlinear is None:
@@ -148,7 +137,7 @@ def controller_to_control(ctrl, nonlinear: bool | None = None):
     if not nonlinear:
         if ctrl.law != LAW_LINEAR:
             raise ValueError(f"{ctrl.id}: the sign law has no linear time-invariant form; use nonlinear=True")
-        A, B, C, D = controller_lti_matrices(ctrl)
+        A, B, C, D = controller_matrices(ctrl)
         return control.ss(A, B, C, D, dt=ctrl.ts_s, inputs=[SENSOR], outputs=[ACTUATOR], states=states,
                           name=ctrl.id)
 

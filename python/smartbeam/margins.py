@@ -38,7 +38,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.optimize as so
 
 from .discretise import LAW_LINEAR, DiscreteController, DiscretePlant
 

@@ -28,22 +28,13 @@ import numpy as np
 
 from . import margins as Mg
 from .discretise import (CONTROLLER_IDS, ID_PARTS, LAW_LINEAR, DiscreteSet, Options, continuous_truth_growth,
-                         discrete_plant, static_gains, truth_model)
-from .lti import held_noise_output_covariance, held_noise_state_covariance
+                         static_gains, stationary_std, truth_plant)
 from .metrics import settling_time
 
 CUTOFFS_HZ = (5_000.0, 10_000.0, 20_000.0)
 DELAYS = (1, 2)
 QUANT_BITS = 12
 SETTLING_RECORD_S = 5.0
-
-
-def _truth_at_cutoff(bm, opts: Options, cutoff_hz: float, corrected: bool):
-    from .statics import static_correction
-
-    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, cutoff_hz)
-    D = static_correction(bm.fe, tmm) if corrected else None
-    return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=D), tmm
 
 
 def initial_response(plant, ctrl, x0: np.ndarray, f0: float, n_steps: int):
@@ -65,37 +56,25 @@ def initial_response(plant, ctrl, x0: np.ndarray, f0: float, n_steps: int):
     return out[:, 0], out[:, 1]
 
 
-def tip_std(plant, ctrl, hold: int, variance: float) -> tuple:
-    """Stationary std of (tip [m], voltage [V]) under the held white-noise tip force (exact)."""
-    A, B, C = Mg.closed_loop(plant, ctrl)
-    W = np.array([[variance]])
-    X, subs = held_noise_state_covariance(A, B, hold, W)
-    Y = held_noise_output_covariance(X, subs, C, np.zeros((C.shape[0], 1)), W)
-    s = np.sqrt(np.diag(Y))
-    return float(s[0]), float(s[1])
-
-
 def quantisation_tip_std(plant, ctrl, hold: int, variance: float, adc_lsb: float, dac_lsb: float) -> float:
     """Tip std [m] with the white rounding noises of an ADC (LSB ``adc_lsb`` [V], on the sensor sample) and a
     DAC (``dac_lsb`` [V], on the applied voltage) added to the force's response: each a white sequence of
     variance LSB^2/12, independent of the signal (the usual model for a quantiser whose input moves by many
     LSBs between samples)."""
-    A, B, C = Mg.closed_loop(plant, ctrl)
-    Ap, Bp, Cp = Mg.plant_matrices(plant)
-    Ak, Bk, Ck, Dk = Mg.controller_matrices(ctrl)
-    n_p = Ap.shape[0]
+    from scipy.linalg import solve_discrete_lyapunov
+
+    A, _, C = Mg.closed_loop(plant, ctrl)
+    _, Bp, _ = Mg.plant_matrices(plant)
+    Ak, Bk, _, Dk = Mg.controller_matrices(ctrl)
     # ADC noise enters where the controller reads y: through Bk (state) and Dk (voltage -> plant input)
     b_adc = np.concatenate([Bp[:, 0] * Dk[0, 0], Bk[:, 0]])[:, None]
     b_dac = np.concatenate([Bp[:, 0], np.zeros(Ak.shape[0])])[:, None]
-    base = tip_std(plant, ctrl, hold, variance)[0] ** 2
+    base = stationary_std(plant, ctrl, hold, variance)[0] ** 2
     ct = C[0:1]
-    from scipy.linalg import solve_discrete_lyapunov
-
     extra = 0.0
     for b, lsb in ((b_adc, adc_lsb), (b_dac, dac_lsb)):
         X = solve_discrete_lyapunov(A, b @ b.T * (lsb * lsb / 12.0))
         extra += (ct @ X @ ct.T).item()
-    del n_p
     return math.sqrt(base + extra)
 
 
@@ -168,7 +147,7 @@ def _perf(plant, ctrl, x0, f0, dset: DiscreteSet, cfg, n_settle: int) -> dict:
         return {"stable": False}
     t = np.arange(n_settle) * plant.ts_s
     tip, u = initial_response(plant, ctrl, x0, f0, n_settle)
-    s_tip, s_u = tip_std(plant, ctrl, dset.noise_hold_steps, cfg.noise_variance)
+    s_tip, s_u, _ = stationary_std(plant, ctrl, dset.noise_hold_steps, cfg.noise_variance)
     return {"stable": True, "settling_5pct_s": settling_time(t, tip, 0.05), "peak_voltage_v": float(np.max(np.abs(u))),
             "tip_std_mm": s_tip * 1e3, "voltage_std_v": s_u}
 
@@ -204,7 +183,7 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
     as JSON-ready plain data.  ``study_metrics``: the continuous study's metrics by loop name (StudyResult
     .metrics) for the shipped designs' comparison; None leaves that column out."""
     from .statespace import state_space
-    from .statics import fe_static_gains, modal_static_gains
+    from .statics import fe_static_gains
 
     opts = dset.options
     n_settle = int(round(SETTLING_RECORD_S * opts.rate_hz))
@@ -220,7 +199,10 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
             row = {"id": cid, "controller": name, "scenario": scenario, "design": kind,
                    "detune": ctrl.info.get("detune"), "nz": ctrl.nz}
             if ctrl.law == LAW_LINEAR:
-                m = Mg.loop_margins(dset.truth, ctrl)
+                gate = dset.gates.get(cid) if kind == "shipped" else None
+                # the gate judged the shipped design on this truth plant already (with the set's delay)
+                m = gate.margins if gate is not None and gate.margins.delay_samples == 0 else \
+                    Mg.loop_margins(dset.truth, ctrl)
                 row["truth"] = m.as_dict()
                 row["design_plant"] = _perf(dset.design, ctrl, dset.x0_design, f0, dset, cfg, n_settle)
                 row["truth_perf"] = _perf(dset.truth, ctrl, dset.x0_truth, f0, dset, cfg, n_settle)
@@ -255,10 +237,12 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
     G_fe = fe_static_gains(bm.fe)
     cut = []
     for fc in CUTOFFS_HZ:
-        pl, tmm = _truth_at_cutoff(bm, opts, fc, corrected=True)
-        g_unc = float(modal_static_gains(tmm)[0, 0])
-        entry = {"cutoff_hz": fc, "n_modes": int(tmm.n_modes), "static_uncorrected_v_per_v": g_unc,
-                 "static_corrected_v_per_v": float(static_gains(pl)[0, 0]), "fe_static_v_per_v": float(G_fe[0, 0]),
+        # the set's own truth plant at its cut-off; the others rebuilt from the FE model
+        pl = dset.truth if fc == opts.truth_cutoff_hz else truth_plant(bm, opts, cutoff_hz=fc)
+        G = static_gains(pl)
+        entry = {"cutoff_hz": fc, "n_modes": int(pl.n_modes),
+                 "static_uncorrected_v_per_v": float(G[0, 0] - pl.D[0, 0]),
+                 "static_corrected_v_per_v": float(G[0, 0]), "fe_static_v_per_v": float(G_fe[0, 0]),
                  "controllers": {}}
         for cid, ctrl in dset.controllers.items():
             if ctrl.law == LAW_LINEAR:

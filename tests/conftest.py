@@ -1,0 +1,29 @@
+"""Fixtures several test files share: the built-in case's model and its shipped discrete set, built once per
+session (the set's detune ladder runs the margin gate some thirty times: seconds a file otherwise repeats)."""
+
+from __future__ import annotations
+
+import pytest
+from threadpoolctl import threadpool_limits
+
+
+@pytest.fixture(scope="session")
+def model():
+    """(BeamModel, StudyConfig) of the built-in case."""
+    from smartbeam.model import build
+    from smartbeam.studyconfig import study_config
+
+    bm = build(None)
+    return bm, study_config(bm.case)
+
+
+@pytest.fixture(scope="session")
+def shipped(model):
+    """The shipped robust designs of the built-in case at the default options (what `smartbeam codegen`
+    writes): ``.controllers``, the plants, ``.gates`` and, in ``.paper``, the paper's designs.  BLAS on one
+    thread, as codegen builds it (the same numbers)."""
+    from smartbeam import discretise as Dz
+
+    bm, cfg = model
+    with threadpool_limits(limits=1):
+        return Dz.discretise(bm, cfg, Dz.Options())
