@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import pytest
 from threadpoolctl import threadpool_limits
+from smartbeam.discrete.contract import Options
+from smartbeam.pipeline import discretise
 
 
 @pytest.fixture(scope="session")
 def model():
     """(BeamModel, StudyConfig) of the built-in case."""
-    from smartbeam.model import build
-    from smartbeam.studyconfig import study_config
+    from smartbeam.model.build import build
+    from smartbeam.control.studyconfig import study_config
 
     bm = build(None)
     return bm, study_config(bm.case)
@@ -22,8 +24,7 @@ def shipped(model):
     """The shipped robust designs of the built-in case at the default options (what `smartbeam codegen`
     writes): ``.controllers``, the plants, ``.gates`` and, in ``.paper``, the paper's designs.  BLAS on one
     thread, as codegen builds it (the same numbers)."""
-    from smartbeam import discretise as Dz
 
     bm, cfg = model
     with threadpool_limits(limits=1):
-        return Dz.discretise(bm, cfg, Dz.Options())
+        return discretise(bm, cfg, Options())

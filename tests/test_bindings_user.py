@@ -1,7 +1,7 @@
 """The bindings with a user's own arrays: smartbeam._firmware.user_controller / user_plant / user_closed_loop.
 
 Every controller of a fresh discretisation, passed as the contract's arrays, closed with the truth plant passed
-the same way, must reproduce the package's reference loop (smartbeam.discrete_loop) sample by sample; bad
+the same way, must reproduce the package's reference loop (smartbeam.discrete.reference) sample by sample; bad
 shapes and values are refused with a ValueError that names the array.
 
 Tolerance: double within 1e-12 of the record's largest value, the bound of tests/test_firmware.py for the
@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smartbeam.discrete_loop import run_loop, run_scenario
-from smartbeam.discretise import CONTROLLER_IDS
-from smartbeam.noise import held_force
+from smartbeam.discrete.reference import run_loop, run_scenario
+from smartbeam.ids import CONTROLLER_IDS
+from smartbeam.control.noise import held_force
 
 fw = pytest.importorskip("smartbeam._firmware")
 N = 2000

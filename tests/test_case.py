@@ -18,8 +18,9 @@ try:
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-from smartbeam.case import CaseError, builtin_case_path, case_from_dict, load_case
-from smartbeam.materials import Isotropic, Piezo
+from smartbeam.errors import CaseError
+from smartbeam.model.case import builtin_case_path, case_from_dict, load_case
+from smartbeam.model.materials import Isotropic, Piezo
 
 BASE = tomllib.loads(builtin_case_path().read_text())
 

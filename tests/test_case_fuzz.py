@@ -16,9 +16,10 @@ import time
 
 import pytest
 
-from smartbeam import cli
-from smartbeam.case import CaseError, builtin_case_path, case_from_dict, tomllib
-from smartbeam.studyconfig import study_config
+from smartbeam.cli import app as cli
+from smartbeam.errors import CaseError
+from smartbeam.model.case import builtin_case_path, case_from_dict, tomllib
+from smartbeam.control.studyconfig import study_config
 
 SEED = 20260915
 N_LOADER = 300          # mutations through the loader and the [study] validation only (cheap)

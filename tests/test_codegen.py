@@ -1,4 +1,4 @@
-"""Code generation (smartbeam.codegen, smartbeam.headers): the committed headers, the contract's names and
+"""Code generation (smartbeam.codegen.command, smartbeam.codegen.headers): the committed headers, the contract's names and
 kinds, determinism, atomic writes, refusals and bad arguments.
 
 Tolerances, each with its reason:
@@ -23,9 +23,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smartbeam import __version__, codegen, headers
-from smartbeam.discretise import CONTROLLER_IDS, Options
-from smartbeam.margins import StabilityError
+from smartbeam._version import __version__
+from smartbeam.codegen import command as codegen
+from smartbeam.codegen import headers
+from smartbeam.ids import CONTROLLER_IDS
+from smartbeam.discrete.contract import Options
+from smartbeam.errors import StabilityError
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "firmware" / "generated"
@@ -115,7 +118,7 @@ def test_plant_header_follows_the_contract(gen):
     assert nx == 2 * n and n == 14
     sizes = {"Ad": 4 * n, "Bd": 4 * n, "C": 2 * nx, "D": 4, "x0_initial": nx, "freq_hz": n, "zeta": n}
     assert {k: v.size for k, v in arr.items()} == {f"sb_plant_{k}": v for k, v in sizes.items()}
-    # The static correction of the truncated modes (smartbeam.statics): the truth plant's static gains are the
+    # The static correction of the truncated modes (smartbeam.model.statics): the truth plant's static gains are the
     # FE static solve's (test_robust.py checks them to 1e-9).
     assert np.array_equal(arr["sb_plant_D"], gen.dset.truth.D.ravel()) and arr["sb_plant_D"][0] > 0
     assert mac["SB_PLANT_NOISE_STD_N"] == pytest.approx(0.02, rel=1e-15) and mac["SB_PLANT_NOISE_HOLD_STEPS"] == 10
@@ -356,13 +359,13 @@ def test_cmake_entry_checks_the_committed_headers():
     ("CGVF", "cgvf_initial", "initial", {"delay_samples": 3, "adc_bits": 10, "adc_range_v": 50.0}),
     (None, None, "initial", {"delay_samples": 1, "dac_bits": 8, "dac_range_v": 10.0})])
 def test_reference_loop_matches_the_native_executable(gen, tmp_path, name, cid, scenario, rig):
-    """smartbeam.discrete_loop against the C++ loop of the installed smartbeam-loop (built from the committed
+    """smartbeam.discrete.reference against the C++ loop of the installed smartbeam-loop (built from the committed
     headers, which test_committed_headers_agree_with_a_regeneration ties to this code), sample by sample over
     0.3 s, also with the rig's delay, ADC and DAC: 1e-12 of the peak (double arithmetic in another order along
     stable loops; a converter gives both sides the same step, asserted for the DAC by bit-equal voltages)."""
     import json
 
-    from smartbeam.discrete_loop import run_scenario
+    from smartbeam.discrete.reference import run_scenario
 
     csv = tmp_path / "loop.csv"
     args = [f"--{k.replace('_v', '').replace('_', '-')}={v}" for k, v in rig.items()]

@@ -1,4 +1,4 @@
-"""The generated C99 step functions (smartbeam.cstep, ``smartbeam codegen --c-step``) against the C++ firmware.
+"""The generated C99 step functions (smartbeam.codegen.cstep, ``smartbeam codegen --c-step``) against the C++ firmware.
 
 Each controller's ``smartbeam_<id>_step.h`` is compiled as strict C99 (warnings as errors, no C++ and no Eigen
 on the include path) into a driver that steps it over a sensor record; the result is compared sample by
@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smartbeam import codegen
-from smartbeam.cstep import step_file
-from smartbeam.discretise import CONTROLLER_IDS, ID_PARTS, Options
+from smartbeam.codegen import command as codegen
+from smartbeam.codegen.cstep import step_file
+from smartbeam.ids import CONTROLLER_IDS, ID_PARTS
+from smartbeam.discrete.contract import Options
 
 fw = pytest.importorskip("smartbeam._firmware")
 CC = shutil.which("cc") or shutil.which("gcc")
@@ -141,7 +142,7 @@ def test_step_headers_are_deterministic_and_carry_their_origin(gen):
 
 
 def test_codegen_command_writes_step_headers(tmp_path):
-    from smartbeam.cli import main
+    from smartbeam.cli.app import main
 
     assert main(["codegen", "--controllers", "LQG-x", "--c-step", "--out", str(tmp_path)]) == 0
     names = sorted(p.name for p in tmp_path.iterdir())

@@ -1,4 +1,4 @@
-"""Controller designs of smartbeam.designs on the built-in case: Riccati equations, gains, stability, LQG
+"""Controller designs of smartbeam.control.designs on the built-in case: Riccati equations, gains, stability, LQG
 separation and the small-gain damping of CGVF against first-order perturbation theory."""
 
 from __future__ import annotations
@@ -8,11 +8,11 @@ import pytest
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
-from smartbeam import designs as D
-from smartbeam.closedloop import LinearLoop, linear_loop, open_loop
-from smartbeam.model import build
-from smartbeam.study import design_scenario, loops_of
-from smartbeam.studyconfig import SCENARIOS, study_config
+from smartbeam.control import designs as D
+from smartbeam.control.closedloop import LinearLoop, linear_loop, open_loop
+from smartbeam.model.build import build
+from smartbeam.studies.study import design_scenario, loops_of
+from smartbeam.control.studyconfig import SCENARIOS, study_config
 
 EPS = np.finfo(float).eps
 

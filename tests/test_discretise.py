@@ -1,4 +1,4 @@
-"""Discretisation at a fixed rate (smartbeam.discretise) and the Python reference loop (smartbeam.discrete_loop).
+"""Discretisation at a fixed rate (smartbeam.pipeline) and the Python reference loop (smartbeam.discrete.reference).
 
 Tolerances, each with its reason:
 * Riccati residuals 1e-12 (relative to the solution's norm): the doubling algorithm converges to rounding
@@ -20,13 +20,18 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from smartbeam import discretise as Dz
-from smartbeam import margins as Mg
-from smartbeam.closedloop import linear_loop
-from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, FAULT_NON_FINITE_STATE,
-                                     ReferenceController, run_loop, run_scenario)
-from smartbeam.simulate import simulate_linear, zoh
-from smartbeam.study import design_scenario, initial_field
+from smartbeam.control.closedloop import linear_loop
+from smartbeam.discrete.reference import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, FAULT_NON_FINITE_STATE,
+    ReferenceController, run_loop, run_scenario)
+from smartbeam.control.simulate import simulate_linear, zoh
+from smartbeam.studies.study import design_scenario, initial_field
+from smartbeam.analysis.loops import closed_loop
+from smartbeam.discrete.contract import Options
+from smartbeam.discrete.plants import design_matrices, discrete_plant
+from smartbeam.discrete.riccati import dlqr, kalman_residual, lqr_residual, map_cost, map_noise
+from smartbeam.errors import OptionError, StabilityError
+from smartbeam.ids import LAW_SIGN
+from smartbeam.pipeline import discretise, enforce
 
 UNREACHED_V = 1e300   # a voltage limit no record here reaches: the loop unsaturated (the limit must be finite)
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
@@ -38,14 +43,14 @@ def dset(model):
     """The paper's designs discretised (this file tests the discretisation; the shipped robust designs and the
     margins are tested in test_margins.py and test_robust.py)."""
     bm, cfg = model
-    return Dz.discretise(bm, cfg, Dz.Options(designs="paper"))
+    return discretise(bm, cfg, Options(designs="paper"))
 
 
 # ---------------------------------------------------------------------------------------------- plants and maps
 
 def test_design_plant_is_the_exact_zoh_of_the_state_space(model, dset):
     bm, _ = model
-    Phi, Gam_u, Gam_F, C = Dz.design_matrices(dset.design)
+    Phi, Gam_u, Gam_F, C = design_matrices(dset.design)
     Ad, Bd = zoh(bm.ss.A, bm.ss.B, 1e-4)
     # Two exact ZOHs (per 2x2 block vs. the whole 8x8): equal to rounding of expm.
     assert np.allclose(Phi, Ad, rtol=0, atol=1e-12 * np.abs(Ad).max())
@@ -85,7 +90,7 @@ def test_van_loan_maps_against_quadrature():
     R = np.array([[0.7]])
     N = np.array([[0.1], [-0.05]])
     T = 0.05
-    Qd, Rd, Nd = Dz.map_cost(A, B, Q, R, T, N)
+    Qd, Rd, Nd = map_cost(A, B, Q, R, T, N)
     F = np.block([[A, B], [np.zeros((1, 3))]])
     W = np.block([[Q, N], [N.T, R]])
     ref = _quad(lambda t: sla.expm(F.T * t) @ W @ sla.expm(F * t), T)
@@ -93,7 +98,7 @@ def test_van_loan_maps_against_quadrature():
     assert np.allclose(got, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
     Wc = B @ B.T * 0.3
     ref = _quad(lambda t: sla.expm(A * t) @ Wc @ sla.expm(A.T * t), T)
-    assert np.allclose(Dz.map_noise(A, Wc, T), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+    assert np.allclose(map_noise(A, Wc, T), ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
 
 
 # ------------------------------------------------------------------------------------------------ LQG (lqrd/kalmd)
@@ -103,11 +108,11 @@ def test_discrete_riccati_residuals_and_stabilising(dset, cid):
     c = dset.controllers[cid]
     i = c.info
     assert i["lqr_residual"] < 1e-12 and i["kalman_residual"] < 1e-12
-    Phi, Gam, _, Cd = Dz.design_matrices(dset.design)
+    Phi, Gam, _, Cd = design_matrices(dset.design)
     Cm = Cd[0:1]
     # Recompute the residuals from the stored matrices (not trusting the stored numbers).
-    assert Dz.lqr_residual(Phi, Gam, i["Qd"], i["Rd"], i["Nd"], i["X"]) < 1e-12
-    assert Dz.kalman_residual(Phi, Cm, i["Wd"], i["Vd"], i["Pp"]) < 1e-12
+    assert lqr_residual(Phi, Gam, i["Qd"], i["Rd"], i["Nd"], i["X"]) < 1e-12
+    assert kalman_residual(Phi, Cm, i["Wd"], i["Vd"], i["Pp"]) < 1e-12
     # The stabilising solutions: regulator and estimator poles inside the unit circle; X, Pp positive definite.
     assert np.abs(np.linalg.eigvals(Phi - Gam @ i["K"])).max() < 1.0
     assert np.abs(np.linalg.eigvals(Phi @ (np.eye(8) - i["M"] @ Cm))).max() < 1.0
@@ -121,7 +126,7 @@ def test_discrete_riccati_residuals_and_stabilising(dset, cid):
 def test_dare_agrees_with_scipy_where_scipy_solves(model, dset):
     """The doubling solver against scipy's QZ-based solver on a problem scipy handles (LQR-x at 10 kHz)."""
     i = dset.controllers["lqg_x_initial"].info
-    Phi, Gam, _, _ = Dz.design_matrices(dset.design)
+    Phi, Gam, _, _ = design_matrices(dset.design)
     X = sla.solve_discrete_are(Phi, Gam, i["Qd"], i["Rd"], s=i["Nd"])
     # scipy's own residual here is about 1e-15..1e-13 (it fails outright for some roundings of this problem).
     assert np.linalg.norm(X - i["X"]) <= 1e-9 * np.linalg.norm(X)
@@ -133,10 +138,10 @@ def test_lqrd_gain_converges_to_the_continuous_gain(model):
     c = design_scenario(bm.ss, cfg.designs["initial"], cfg)["LQR-x"]
     errs = []
     for rate in (1e3, 1e4, 1e5):
-        pl = Dz.discrete_plant(bm.modal, rate, "design")
-        Phi, Gam, _, _ = Dz.design_matrices(pl)
-        Qd, Rd, Nd = Dz.map_cost(bm.ss.A, bm.ss.B_phi, c.weights["Q"], np.array([[c.weights["R"]]]), 1 / rate)
-        K, _ = Dz.dlqr(Phi, Gam, Qd, Rd, Nd, pl.omega)
+        pl = discrete_plant(bm.modal, rate, "design")
+        Phi, Gam, _, _ = design_matrices(pl)
+        Qd, Rd, Nd = map_cost(bm.ss.A, bm.ss.B_phi, c.weights["Q"], np.array([[c.weights["R"]]]), 1 / rate)
+        K, _ = dlqr(Phi, Gam, Qd, Rd, Nd, pl.omega)
         errs.append(np.abs(K - c.K).max() / np.abs(c.K).max())
     # First order: a factor 10 per decade (observed 0.243, 0.0244, 0.00245); ask for 5.
     assert errs[1] < errs[0] / 5 and errs[2] < errs[1] / 5 and errs[2] < 5e-3
@@ -176,12 +181,12 @@ def test_paper_designs_are_unstable_on_the_corrected_truth_plant(dset):
 def test_an_unstable_design_is_named(model):
     """At 2 kHz (Nyquist 1 kHz) CGVF's differentiator and the hold lose too much phase at mode 4."""
     bm, cfg = model
-    ds = Dz.discretise(bm, cfg, Dz.Options(rate_hz=2000.0, truth_cutoff_hz=1000.0, designs="paper"),
+    ds = discretise(bm, cfg, Options(rate_hz=2000.0, truth_cutoff_hz=1000.0, designs="paper"),
                        ids=("cgvf_initial",))
     d = ds.checks["cgvf_initial"][0]
     assert not d.stable and "design mode 4 (372.72 Hz" in d.unstable[0].nearest
-    with pytest.raises(Mg.StabilityError, match=r"(?s)design plant.*radius 1\.3.*design mode 4 \(372\.72 Hz"):
-        Dz.enforce(ds, override_gate=True)
+    with pytest.raises(StabilityError, match=r"(?s)design plant.*radius 1\.3.*design mode 4 \(372\.72 Hz"):
+        enforce(ds, override_gate=True)
 
 
 # --------------------------------------------------------------------------------------- convergence with rate
@@ -204,13 +209,13 @@ def _errors(model, rate, cid, predictor=False):
     """(initial-field tip error, white-noise tip-std error) of the discrete loop against the continuous design,
     on the design plant, unsaturated, relative to the continuous response's peak / std."""
     bm, cfg = model
-    opts = Dz.Options(rate_hz=rate, truth_cutoff_hz=min(5000.0, rate / 2), predictor=predictor, designs="paper")
-    ds = Dz.discretise(bm, cfg, opts, ids=(cid,))
+    opts = Options(rate_hz=rate, truth_cutoff_hz=min(5000.0, rate / 2), predictor=predictor, designs="paper")
+    ds = discretise(bm, cfg, opts, ids=(cid,))
     dc = ds.controllers[cid]
     cont = design_scenario(bm.ss, cfg.designs[dc.scenario], cfg)[dc.name]
     loop = linear_loop(bm.ss, cont)
     n, ts, hold = int(0.5 * rate), 1.0 / rate, int(round(cfg.noise_hold * rate))
-    A, B, C = Mg.closed_loop(ds.design, dc)
+    A, B, C = closed_loop(ds.design, dc)
     z0 = np.zeros(dc.nz)
     if dc.name == "CGVF":
         # The differentiator's state at rest for the released field (w = y): the continuous CGVF starts with
@@ -252,8 +257,8 @@ def test_discrete_loops_converge_to_the_continuous_ones(model, cid, rates, bound
 
 def test_current_and_predictor_forms_both_stable_and_close(model):
     bm, cfg = model
-    cur = Dz.discretise(bm, cfg, Dz.Options(designs="paper"), ids=("lqg_x_initial", "lqg_y_initial"))
-    pre = Dz.discretise(bm, cfg, Dz.Options(predictor=True, designs="paper"), ids=("lqg_x_initial", "lqg_y_initial"))
+    cur = discretise(bm, cfg, Options(designs="paper"), ids=("lqg_x_initial", "lqg_y_initial"))
+    pre = discretise(bm, cfg, Options(predictor=True, designs="paper"), ids=("lqg_x_initial", "lqg_y_initial"))
     for cid in ("lqg_x_initial", "lqg_y_initial"):
         c, p = cur.controllers[cid], pre.controllers[cid]
         assert cur.checks[cid][0].stable and pre.checks[cid][0].stable
@@ -289,7 +294,7 @@ def test_cgvf_differentiator_phase_loss_as_reported(dset):
 
 def test_cavf_discrete_form(dset):
     ini, wn = dset.controllers["cavf_initial"], dset.controllers["cavf_white_noise"]
-    assert ini.law == Dz.LAW_SIGN and ini.amplitude_v == 250.0
+    assert ini.law == LAW_SIGN and ini.amplitude_v == 250.0
     assert (ini.on_start_step, ini.on_stop_step) == (0, 2000) and (wn.on_start_step, wn.on_stop_step) == (0, -1)
     assert ini.info["velocity_source"] == "estimator"
     # v = -s c_1 eta_1'[k|k]: one non-zero entry of H, on eta_1'.
@@ -302,7 +307,7 @@ def test_cavf_discrete_form(dset):
 def test_cavf_bandpass_variant_is_a_stable_filter(model):
     bm, cfg = model
     designs = {sc: {**d, "CAVF": {**d["CAVF"], "filter": "bandpass"}} for sc, d in cfg.designs.items()}
-    ds = Dz.discretise(bm, replace(cfg, designs=designs), Dz.Options(), ids=("cavf_initial",))
+    ds = discretise(bm, replace(cfg, designs=designs), Options(), ids=("cavf_initial",))
     c = ds.controllers["cavf_initial"]
     assert c.info["velocity_source"] == "bandpass" and c.nz == 3 and not c.Q.any()
     assert ds.checks["cavf_initial"][0].stable and np.abs(c.own_poles()).max() < 1.0
@@ -321,7 +326,7 @@ def test_reference_loop_equals_the_closed_loop_matrix_unsaturated(dset):
                            ("lqg_x_white_noise", dset.truth, dset.x0_truth)):
         c = replace(dset.controllers[cid], u_max_v=UNREACHED_V, y_max_v=math.inf)
         r = run_loop(plant, c, 3000, x0=x0, held_force_n=f0)
-        A, _, C = Mg.closed_loop(plant, c)
+        A, _, C = closed_loop(plant, c)
         x = np.concatenate([plant_state(plant, x0, f0), np.zeros(c.nz)])
         x[-c.nz:] = c.z0 * (C[2] @ x)  # the contract's first step: z = Z0 y
         tip, u = np.empty(3000), np.empty(3000)
@@ -355,7 +360,7 @@ def test_reference_controller_faults_window_and_saturation(dset):
 
 
 def test_white_noise_force_is_the_contracts(dset):
-    from smartbeam.noise import held_force, uniforms
+    from smartbeam.control.noise import held_force, uniforms
 
     f = held_force(7, 35, dset.noise_hold_steps, dset.noise_std_n)
     u = uniforms(7, 0, 8)
@@ -368,7 +373,7 @@ def test_scenario_runs_of_the_reference(dset):
     """The paper's designs on the corrected truth plant: CAVF stays in range and fault-free; CGVF's spillover
     shows as a limit cycle at the voltage limit rather than as divergence, and the saturation watchdog stops it
     (fault 4 after SAT_WATCHDOG_STEPS clipped steps in a row, 0 V from then on)."""
-    from smartbeam.discrete_loop import FAULT_SATURATED
+    from smartbeam.discrete.reference import FAULT_SATURATED
 
     r = run_scenario(dset, "cavf_white_noise", "white-noise", 5000, seed=1)
     assert not r.fault.any() and np.isfinite(r.tip).all()
@@ -393,19 +398,19 @@ def test_scenario_runs_of_the_reference(dset):
     ({"cgvf_corner_hz": 6000.0}, "--cgvf-corner", "rate/2"),
 ])
 def test_bad_options(kw, option, text):
-    with pytest.raises(Dz.OptionError, match=text) as ei:
-        Dz.Options(**kw).validate()
+    with pytest.raises(OptionError, match=text) as ei:
+        Options(**kw).validate()
     assert ei.value.option == option and isinstance(ei.value, ValueError)
 
 
 def test_bad_options_needing_the_model(model):
     bm, cfg = model
-    with pytest.raises(Dz.OptionError, match="highest design mode"):
-        Dz.discretise(bm, cfg, Dz.Options(truth_cutoff_hz=300.0))
-    with pytest.raises(Dz.OptionError, match="whole number of steps"):
-        Dz.discretise(bm, cfg, Dz.Options(rate_hz=2500.0, truth_cutoff_hz=1000.0))
-    with pytest.raises(Dz.OptionError, match="unknown"):
-        Dz.discretise(bm, cfg, Dz.Options(), ids=("lqr_x_initial",))
+    with pytest.raises(OptionError, match="highest design mode"):
+        discretise(bm, cfg, Options(truth_cutoff_hz=300.0))
+    with pytest.raises(OptionError, match="whole number of steps"):
+        discretise(bm, cfg, Options(rate_hz=2500.0, truth_cutoff_hz=1000.0))
+    with pytest.raises(OptionError, match="unknown"):
+        discretise(bm, cfg, Options(), ids=("lqr_x_initial",))
 
 
 def test_cgvf_starts_at_rest_on_its_first_sample(model, dset):

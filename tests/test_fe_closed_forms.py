@@ -24,10 +24,10 @@ import pytest
 import scipy.sparse.linalg as spla
 from scipy.optimize import brentq
 
-from smartbeam.assembly import assemble
-from smartbeam.case import case_from_dict
-from smartbeam.materials import EPS0, builtin_materials, reduce_to_beam
-from smartbeam.modal import flexural_modes, solve_modes
+from smartbeam.model.assembly import assemble
+from smartbeam.model.case import case_from_dict
+from smartbeam.model.materials import EPS0, builtin_materials, reduce_to_beam
+from smartbeam.model.modal import flexural_modes, solve_modes
 
 ALU = builtin_materials()["aluminium"]
 E_AL, NU_AL, RHO_AL = ALU.E, ALU.nu, ALU.rho

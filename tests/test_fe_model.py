@@ -16,13 +16,13 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
-from smartbeam.assembly import assemble
-from smartbeam.case import load_case
-from smartbeam.element import TH_BOT, TH_CORE, TH_TOP, U0
-from smartbeam.materials import reduce_to_beam
-from smartbeam.modal import Modes, flexural_modes, modal_model, solve_modes
-from smartbeam.statespace import state_space
-from smartbeam.statics import fe_statics, modal_statics, static_tip_force_shape
+from smartbeam.model.assembly import assemble
+from smartbeam.model.case import load_case
+from smartbeam.model.element import TH_BOT, TH_CORE, TH_TOP, U0
+from smartbeam.model.materials import reduce_to_beam
+from smartbeam.model.modal import Modes, flexural_modes, modal_model, solve_modes
+from smartbeam.model.statespace import state_space
+from smartbeam.model.statics import fe_statics, modal_statics, static_tip_force_shape
 
 CASE = load_case()
 BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349])

@@ -1,5 +1,5 @@
 """The bound C++ firmware (smartbeam._firmware) against the numpy reference of the same discrete matrices
-(smartbeam.discrete_loop), sample by sample; the controller step API, faults and saturation; the plant alone;
+(smartbeam.discrete.reference), sample by sample; the controller step API, faults and saturation; the plant alone;
 the portable noise; folded vs literal forms; bad arguments.
 
 The reference reads the committed headers (firmware/generated/, the numbers the module was compiled from; the
@@ -27,7 +27,7 @@ rounding is relative to its terms, and CGVF's v is a difference of two ~1e5 V te
 * float: the bound itself, u_float (kappa + 4), per loop: 4.5e-5 to 1.9e-4 over 4000 steps; observed
   1e-6 to 1.4e-5 (a random walk of roundings, not their worst case every step).  Float rounds the matrices,
   the initial state, the noise and every operation: all of that is ~u per step and inside the model.
-* Every shipped loop is stable with the truth plant (the margin gate of smartbeam.margins; asserted here by
+* Every shipped loop is stable with the truth plant (the margin gate of smartbeam.analysis.margins; asserted here by
   the radius of each loop, with the rig's delay too), so kappa is that of the closed loop over the whole
   record; where a stable loop saturates now and then, the larger of it and the open-loop radius.  Every
   controller is also closed around the *design* plant from Python: the bound controller's step() against the
@@ -36,7 +36,7 @@ rounding is relative to its terms, and CGVF's v is a difference of two ~1e5 V te
   add (D_u u + D_F F) to C x in the same order, so it adds one rounding of the output (inside
   OUTPUT_ROUNDINGS).  The initial field holds w_{-1} = [0, SB_PLANT_INITIAL_FORCE_N] on both sides.
 * The rig's effects (delay, ADC, DAC).  The delay is a permutation of exact values: same bound, with kappa of
-  the delayed loop (smartbeam.margins.plant_matrices closed by the controller).  A converter is a
+  the delayed loop (smartbeam.analysis.loops.plant_matrices closed by the controller).  A converter is a
   staircase: where both sides' inputs fall on the same step it outputs the same double, which removes the
   error instead of carrying it; a difference of a few u can only matter within that much of a step's edge,
   which the double records (errors ~1e-15 of the scale, steps of 1e-4 to 1e-5 of the range) do not meet:
@@ -64,12 +64,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smartbeam import headers, noise
-from smartbeam.noise import held_force
-from smartbeam.discrete_loop import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, Converter, OpenReference,
-                                     ReferenceController, ReferencePlant, converters, run_loop)
-from smartbeam.discretise import ID_PARTS, LAW_SIGN, DiscreteController, DiscretePlant
-from smartbeam.margins import closed_loop
+from smartbeam.codegen import headers
+from smartbeam.control import noise
+from smartbeam.control.noise import held_force
+from smartbeam.discrete.reference import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, Converter, OpenReference,
+    ReferenceController, ReferencePlant, converters, run_loop)
+from smartbeam.ids import ID_PARTS, LAW_SIGN
+from smartbeam.discrete.contract import DiscreteController, DiscretePlant
+from smartbeam.analysis.loops import closed_loop
 
 fw = pytest.importorskip("smartbeam._firmware")
 pytestmark = pytest.mark.skipif(not getattr(fw, "has_generated", False),
@@ -138,8 +140,8 @@ def hdr() -> Committed:
 def design():
     """The design plant (the controllers' 4-mode model) and its initial field: the environment of the
     design-plant loops (the same Python plant for the firmware's controller and the reference's)."""
-    from smartbeam import codegen
-    from smartbeam.discretise import Options
+    from smartbeam.codegen import command as codegen
+    from smartbeam.discrete.contract import Options
 
     ds = codegen.generate(None, Options(), ids=("cgvf_initial",)).dset
     return ds.design, ds.x0_design
@@ -658,7 +660,7 @@ def test_sign_law_window_and_sign_of_zero(hdr, dtype):
 
 @pytest.mark.parametrize("cls", ("Plant_f64", "DensePlant_f64", "Plant_f32"))
 def test_plant_alone_matches_the_reference_plant(hdr, cls):
-    """The bound plants driven by the same inputs as smartbeam.discrete_loop.ReferencePlant, from the initial
+    """The bound plants driven by the same inputs as smartbeam.discrete.reference.ReferencePlant, from the initial
     field. Double: the states bit-equal (the block plant's operand order is the reference's; the dense plant's
     extra terms are exact zeros added); the outputs within the bound of a dot product of n terms,
     2 n u sum_i |c_i x_i|. Float: u_float * kappa of the plant's modes."""
@@ -753,7 +755,7 @@ def _float32_converter(x: np.ndarray, bits: int, range_v: float) -> np.ndarray:
 
 @pytest.mark.parametrize("bits, range_v", [(2, 1.0), (8, 300.0), (12, 500.0), (16, 0.1), (24, 7.3)])
 def test_converter_is_bit_equal_to_the_reference(bits, range_v):
-    """The firmware's ADC/DAC (rig.hpp) and smartbeam.discrete_loop.Converter: bit-equal in double, on ties,
+    """The firmware's ADC/DAC (rig.hpp) and smartbeam.discrete.reference.Converter: bit-equal in double, on ties,
     rails, beyond the range, +-inf and NaN; in float, bit-equal to the same steps in numpy's float32."""
     x = _converter_inputs(bits, range_v)
     ref = np.array([Converter(bits, range_v)(v) for v in x])
@@ -793,11 +795,11 @@ def _simulate(A, B, C, X0, inputs):
 
 @pytest.mark.parametrize("delay", (0, 1, 4))
 def test_augmented_plant_matches_the_reference_loop(hdr, delay):
-    """smartbeam.margins.plant_matrices(plant, N), the plant with its held input and delay line as one system
+    """smartbeam.analysis.loops.plant_matrices(plant, N), the plant with its held input and delay line as one system
     from [c, F] to [sensor, tip], against run_loop with the same controller outputs, the delay and the held
     initial force, sample by sample: 1e-12 of the record's peak (two sums of the same products in another
     order, along the plant's stable modes: kappa u < 1e-12 as in the loop tests)."""
-    from smartbeam.margins import plant_matrices
+    from smartbeam.analysis.loops import plant_matrices
 
     n = 3000
     rng = np.random.default_rng(5 + delay)
@@ -813,7 +815,7 @@ def test_augmented_plant_matches_the_reference_loop(hdr, delay):
     assert rel_err(y[:, 0], r.sensor) <= 1e-12 and rel_err(y[:, 1], r.tip) <= 1e-12
     # The closed loop of the firmware's linear controller on this plant: the same spectrum either way.
     ctrl = hdr.controllers["lqg_x_white_noise"]
-    from smartbeam.margins import closed_loop as cl_lead, controller_matrices
+    from smartbeam.analysis.loops import closed_loop as cl_lead, controller_matrices
     Ak, Bk, Ck, Dk = controller_matrices(ctrl)
     bu, cy = B[:, :1], C[:1]
     A_cl = np.block([[A + bu @ Dk @ cy, bu @ Ck], [Bk @ cy, Ak]])
@@ -827,7 +829,7 @@ def test_the_delayed_linear_loop_is_the_reference_loop(hdr, name, delay):
     force against run_loop with the reference controller and the delay, sample by sample: 1e-10 of the peak
     (the loop is stable and never saturates here, asserted; the two evaluate the same recursion in another
     association: u kappa ~ 1e-13, with margin)."""
-    from smartbeam.margins import controller_matrices, plant_matrices
+    from smartbeam.analysis.loops import controller_matrices, plant_matrices
 
     ctrl = hdr.controllers[header_id(name, "white-noise")]
     n = 4000
@@ -849,7 +851,7 @@ def test_the_delayed_linear_loop_is_the_reference_loop(hdr, name, delay):
 
 @pytest.mark.parametrize("name", ("LQG-x", "LQG-y", "CGVF"))
 def test_the_reports_quantisation_model_against_the_firmware_loop(hdr, name):
-    """The report's figure for the ADC and DAC (smartbeam.realbeam.quantisation_tip_std: each converter's
+    """The report's figure for the ADC and DAC (smartbeam.studies.realbeam.quantisation_tip_std: each converter's
     rounding a white noise of variance LSB^2/12, at realbeam.QUANT_BITS on +-Y_MAX / +-U_MAX) against the
     firmware's loop with those converters: the same white-noise record with and without them (seed and force
     equal, 20 s), the tip's difference is the quantisation's response; its std against the model's extra part
@@ -857,8 +859,8 @@ def test_the_reports_quantisation_model_against_the_firmware_loop(hdr, name):
     statistical spread of ~10 %, and the white-noise model neglects the rounding's correlation with the signal
     (observed ratios 0.97 to 1.01 for this seed, 0.99 to 1.13 for seed 3, at 12 bits; at 8 bits the model
     underestimates 1.5 to 4 times, where the sensor moves by few LSBs per sample: not the report's case)."""
-    from smartbeam.discretise import stationary_std
-    from smartbeam.realbeam import QUANT_BITS, quantisation_tip_std
+    from smartbeam.analysis.loops import stationary_std
+    from smartbeam.studies.realbeam import QUANT_BITS, quantisation_tip_std
 
     cid = header_id(name, "white-noise")
     ctrl = hdr.controllers[cid]

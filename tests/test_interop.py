@@ -1,7 +1,7 @@
 """python-control interop (smartbeam.interop and the to_control() methods) against the package's own numbers.
 
 Every discrete controller closed with the discrete plants in python-control must reproduce the package's
-simulation of the firmware loop (smartbeam.discrete_loop, the reference the C++ firmware is tested against)
+simulation of the firmware loop (smartbeam.discrete.reference, the reference the C++ firmware is tested against)
 and its stability verdicts; the continuous model and designs must give the study's closed-loop poles.
 
 Tolerances, each with its reason:
@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 import smartbeam
-from smartbeam.discrete_loop import run_loop, run_scenario
-from smartbeam.discretise import CONTROLLER_IDS, LAW_LINEAR
-from smartbeam.margins import closed_loop
-from smartbeam.metrics import settling_time
-from smartbeam.noise import held_force
+from smartbeam.discrete.reference import run_loop, run_scenario
+from smartbeam.ids import CONTROLLER_IDS, LAW_LINEAR
+from smartbeam.analysis.loops import closed_loop
+from smartbeam.control.metrics import settling_time
+from smartbeam.control.noise import held_force
 
 N = 2000  # 0.2 s at 10 kHz: long enough for CGVF's truth-plant divergence and CAVF's switching to show
 
@@ -152,8 +152,8 @@ def test_lti_refused_for_the_sign_law(dset):
 def test_continuous_model_and_designs(bm):
     """The continuous plant's static tip compliance is the modal model's (README: 25.121 mm/N), and every
     continuous linear design closed with it in python-control has the study's closed-loop poles."""
-    from smartbeam.closedloop import linear_loop
-    from smartbeam.statics import modal_statics
+    from smartbeam.control.closedloop import linear_loop
+    from smartbeam.model.statics import modal_statics
 
     G = bm.ss.to_control()
     assert G.input_labels == ["phi_a", "F"] and G.output_labels == ["phi_s", "dphi_s", "w_tip"]

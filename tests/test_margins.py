@@ -1,4 +1,4 @@
-"""The margins of smartbeam.margins against independent computations (issue 7, items 3 and 7).
+"""The margins of smartbeam.analysis.margins against independent computations (issue 7, items 3 and 7).
 
 Nothing here reuses the module's numerics: the loop is rebuilt from the contract's arrays (the plant's
 Ad, Bd, C, D and the controller's F, G, H, J, P, Q, S), its frequency response is checked against
@@ -6,7 +6,7 @@ python-control 0.10.2, and every margin is checked twice: against a dense-grid c
 python-control's ``disk_margins``) and by closing the loop with the perturbation the margin claims to
 tolerate (eigenvalues of the closed-loop matrix), just inside and just outside it.
 
-The loop (sampling order owned by smartbeam.discretise): y_k = C x_k + D w_{k-1}, w = [u_applied, F],
+The loop (sampling order owned by smartbeam.pipeline): y_k = C x_k + D w_{k-1}, w = [u_applied, F],
 u_applied_k = u_{k-N}; the return ratio at the actuator input is L = -K P (negative feedback, 1 + L).
 
 Tolerances, each with its reason:
@@ -44,9 +44,14 @@ import numpy as np
 import pytest
 import scipy.optimize as so
 from threadpoolctl import threadpool_limits
+from smartbeam.analysis.gate import GATE_DAMPING, GATE_MIN_DELAY_SAMPLES, GATE_MIN_DISK_ALPHA
+from smartbeam.analysis.loops import (closed_loop, controller_matrices, controller_response, loop_response,
+    plant_matrices, plant_response)
+from smartbeam.analysis.margins import loop_margins
+from smartbeam.discrete.contract import Options
+from smartbeam.ids import LAW_SIGN
+from smartbeam.pipeline import discretise
 
-from smartbeam import discretise as Dz
-from smartbeam import margins as Mg
 
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
               "cgvf_white_noise")
@@ -73,7 +78,7 @@ def _one_blas_thread():
 def detuned(model):
     """LQG-y (white noise) at a Kalman detune of 2: below the gate."""
     bm, cfg = model
-    return Dz.discretise(bm, cfg, Dz.Options(kalman_detune=2.0), ids=("lqg_y_white_noise",))
+    return discretise(bm, cfg, Options(kalman_detune=2.0), ids=("lqg_y_white_noise",))
 
 
 # ------------------------------------------------------------------------------- the loop, rebuilt independently
@@ -213,7 +218,7 @@ def truth(shipped):
 
 @pytest.fixture(scope="module")
 def reported(shipped):
-    return {c: Mg.loop_margins(shipped.truth, shipped.controllers[c]) for c in LINEAR_IDS}
+    return {c: loop_margins(shipped.truth, shipped.controllers[c]) for c in LINEAR_IDS}
 
 
 @pytest.fixture(scope="module")
@@ -253,10 +258,10 @@ def test_controller_matrices_and_response_match_python_control(shipped):
         K = control.ss(*controller_ss(ctrl), ctrl.ts_s)
         ref = K(np.exp(1j * th))
         ref = np.asarray(ref).reshape(-1)
-        got = Mg.controller_response(ctrl, th)
+        got = controller_response(ctrl, th)
         assert np.max(np.abs(got - ref)) <= 1e-9 * np.max(np.abs(ref)), cid
         # and the module's own state-space form is the same map (compared through its impulse response)
-        Ak, Bk, Ck, Dk = Mg.controller_matrices(ctrl)
+        Ak, Bk, Ck, Dk = controller_matrices(ctrl)
         mine = controller_ss(ctrl)
         h_mod = [float(Dk[0, 0])] + [(Ck @ np.linalg.matrix_power(Ak, j) @ Bk)[0, 0] for j in range(20)]
         h_own = [float(mine[3][0, 0])] + [(mine[2] @ np.linalg.matrix_power(mine[0], j) @ mine[1])[0, 0]
@@ -281,7 +286,7 @@ def test_plant_matrices_against_a_simulation_of_the_sampling_order(truth, N):
         x = truth.Ad @ x + truth.Bd @ w
         w_prev = w
     ref = np.array(ref)
-    A, B, C = Mg.plant_matrices(truth, N)
+    A, B, C = plant_matrices(truth, N)
     assert A.shape == (truth.nx + 2 + N,) * 2
     s = np.zeros(A.shape[0])
     got = []
@@ -299,7 +304,7 @@ def test_plant_response_against_python_control(truth, N):
                          2 * math.pi * truth.freq_hz * truth.ts_s])            # on the resonances too
     Pc = control.ss(*plant_ss(truth, N), np.zeros((1, 1)), truth.ts_s)
     ref = np.asarray(Pc(np.exp(1j * th))).reshape(-1)
-    got = Mg.plant_response(truth, th, N)
+    got = plant_response(truth, th, N)
     assert np.max(np.abs(got - ref) / np.abs(ref)) <= 1e-9
 
 
@@ -309,7 +314,7 @@ def test_closed_loop_matches_the_rebuilt_loop(shipped, N):
     for cid in LINEAR_IDS:
         ctrl = shipped.controllers[cid]
         for f in (1.0, 1.2 * np.exp(-0.3j)):
-            A = Mg.closed_loop(shipped.truth, ctrl, N, f)[0]
+            A = closed_loop(shipped.truth, ctrl, N, f)[0]
             r_mod = float(np.max(np.abs(np.linalg.eigvals(A))))
             assert r_mod == pytest.approx(radius(shipped.truth, ctrl, f, N), abs=1e-10), (cid, f)
 
@@ -321,7 +326,7 @@ def test_own_loop_response_matches_python_control(shipped):
         ref = np.asarray(loop_pc(shipped.truth, ctrl)(np.exp(1j * th))).reshape(-1)
         got = loop_fast(shipped.truth, ctrl, th)
         assert np.max(np.abs(got - ref) / np.abs(ref)) <= 1e-9, cid
-        assert np.max(np.abs(Mg.loop_response(shipped.truth, ctrl, th[1:]) - ref[1:]) / np.abs(ref[1:])) <= 1e-9
+        assert np.max(np.abs(loop_response(shipped.truth, ctrl, th[1:]) - ref[1:]) / np.abs(ref[1:])) <= 1e-9
 
 
 # ---------------------------------------------------------------------------------------- disk margin (item 1)
@@ -430,7 +435,7 @@ def test_delay_margin_against_own_grid_and_integer_delays(shipped, reported, own
     n_max = int(math.ceil(m.delay_margin_samples)) - 1
     for N in range(0, n_max + 1):
         assert radius(tr, ctrl, 1.0, N) < 1.0, f"unstable with {N} samples of delay < {m.delay_margin_samples:.3f}"
-        A = Mg.closed_loop(tr, ctrl, delay_samples=N)[0]
+        A = closed_loop(tr, ctrl, delay_samples=N)[0]
         assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0, N
 
 
@@ -477,7 +482,7 @@ def test_unstable_loop_reports_no_margin(shipped, cid):
     ctrl = shipped.paper[cid]
     r = radius(shipped.truth, ctrl)
     assert r > 1.0
-    m = Mg.loop_margins(shipped.truth, ctrl)
+    m = loop_margins(shipped.truth, ctrl)
     assert m.stable is False and m.disk_alpha == 0.0 and m.gain_interval == (1.0, 1.0)
     assert m.delay_margin_samples == 0.0
     assert m.max_radius == pytest.approx(r, abs=1e-10)
@@ -486,17 +491,17 @@ def test_unstable_loop_reports_no_margin(shipped, cid):
 @pytest.mark.parametrize("cid", SIGN_IDS)
 def test_sign_law_has_no_margins(shipped, cid):
     ctrl = shipped.controllers[cid]
-    assert ctrl.law == Dz.LAW_SIGN
+    assert ctrl.law == LAW_SIGN
     with pytest.raises(ValueError, match="linear law only"):
-        Mg.loop_margins(shipped.truth, ctrl)
+        loop_margins(shipped.truth, ctrl)
 
 
 def test_shipped_designs_pass_the_gate_by_independent_margins(shipped, own):
     for cid in LINEAR_IDS:
         g = shipped.gates[cid]
         assert g.passed and not g.failures, cid
-        assert own[cid]["alpha"] >= Mg.GATE_MIN_DISK_ALPHA and own[cid]["delay"] >= Mg.GATE_MIN_DELAY_SAMPLES, cid
-        for z in Mg.GATE_DAMPING:
+        assert own[cid]["alpha"] >= GATE_MIN_DISK_ALPHA and own[cid]["delay"] >= GATE_MIN_DELAY_SAMPLES, cid
+        for z in GATE_DAMPING:
             assert radius(shipped.truth_at(z), shipped.controllers[cid]) < 1.0, (cid, z)
 
 
@@ -506,7 +511,7 @@ def test_gate_failure_names_margin_shortfall_and_frequency(detuned):
     ctrl = detuned.controllers[cid]
     assert not g.passed
     o = own_margins(detuned.truth, ctrl)
-    assert o["alpha"] < Mg.GATE_MIN_DISK_ALPHA
+    assert o["alpha"] < GATE_MIN_DISK_ALPHA
     msg = [f for f in g.failures if f.startswith("disk margin")]
     assert len(msg) == 1, g.failures
     mm = re.fullmatch(r"disk margin alpha = ([0-9.]+) < 0\.3 \(short by ([0-9.]+)\) at ([0-9.]+) Hz", msg[0])
@@ -515,14 +520,14 @@ def test_gate_failure_names_margin_shortfall_and_frequency(detuned):
     # printed to 3 decimals: within half a unit of the last digit of the independent value (the DC miss is
     # 1e-3 relative, below that resolution)
     assert abs(alpha - o["alpha"]) <= 5e-4 + 1e-3 * o["alpha"]
-    assert abs(short - (Mg.GATE_MIN_DISK_ALPHA - o["alpha"])) <= 5e-4 + 1e-3 * o["alpha"]
+    assert abs(short - (GATE_MIN_DISK_ALPHA - o["alpha"])) <= 5e-4 + 1e-3 * o["alpha"]
     assert hz == pytest.approx(round(g.margins.disk_freq_hz, 1))
     # the delay margin passes for this design (so it is not named) and the damping sweep failures carry radii
-    assert (o["delay"] >= Mg.GATE_MIN_DELAY_SAMPLES) == (not any(f.startswith("delay margin") for f in g.failures))
+    assert (o["delay"] >= GATE_MIN_DELAY_SAMPLES) == (not any(f.startswith("delay margin") for f in g.failures))
     sweep = [f for f in g.failures if f.startswith("unstable at residual damping")]
     for zs, rs in re.findall(r"([0-9.]+) \(pole radius ([0-9.]+)\)", "".join(sweep)):
         assert radius(detuned.truth_at(float(zs)), ctrl) == pytest.approx(float(rs), abs=1e-6)
-    for z in Mg.GATE_DAMPING:
+    for z in GATE_DAMPING:
         named = any(f" {z:g} (pole radius" in f for f in sweep)
         assert named == (radius(detuned.truth_at(z), ctrl) >= 1.0), z
 

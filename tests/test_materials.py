@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smartbeam.materials import (EPS0, Isotropic, LayerConstants, Piezo, builtin_materials, check_positive_definite,
-                                 reduce_to_beam)
+from smartbeam.model.materials import (EPS0, Isotropic, LayerConstants, Piezo, builtin_materials,
+    check_positive_definite, reduce_to_beam)
 
 PXE5 = builtin_materials()["PXE-5"]
 ALU = builtin_materials()["aluminium"]

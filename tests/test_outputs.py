@@ -25,14 +25,14 @@ def runs(tmp_path_factory):
 
 
 def test_results_json_says_what_made_it(runs):
-    from smartbeam import __version__
-    from smartbeam.report import SCHEMA_VERSION
+    from smartbeam._version import __version__
+    from smartbeam.report.study import SCHEMA_VERSION
 
     from dataclasses import replace
 
     from smartbeam import build, study_config
-    from smartbeam.codegen import case_bytes
-    from smartbeam.report import study_input_hash
+    from smartbeam.codegen.command import case_bytes
+    from smartbeam.report.study import study_input_hash
 
     (_, a), _ = runs
     assert a["schema_version"] == SCHEMA_VERSION == 1
@@ -70,8 +70,8 @@ def test_comparison_chart_titles_fit_and_do_not_overlap(runs):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from smartbeam import report
-    from smartbeam.study import StudyResult
+    from smartbeam.report import study as report
+    from smartbeam.studies.study import StudyResult
 
     _, d = runs
     res = json.loads((d / "a" / "results.json").read_text())

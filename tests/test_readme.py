@@ -46,7 +46,7 @@ def test_library_example_runs_and_prints_what_it_says():
 
 
 def _help_options(argv) -> set:
-    from smartbeam.cli import build_parser
+    from smartbeam.cli.app import build_parser
 
     p = build_parser()
     out = io.StringIO()

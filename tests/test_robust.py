@@ -11,11 +11,17 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from smartbeam import discretise as Dz
-from smartbeam import margins as Mg
-from smartbeam import realbeam as RB
-from smartbeam.statespace import state_space
-from smartbeam.statics import fe_static_gains, modal_static_gains, static_correction, static_tip_force_shape
+from smartbeam.studies import realbeam as RB
+from smartbeam.model.statespace import state_space
+from smartbeam.model.statics import fe_static_gains, modal_static_gains, static_correction, static_tip_force_shape
+from smartbeam.analysis.gate import GATE_DAMPING, GATE_MIN_DISK_ALPHA
+from smartbeam.analysis.loops import closed_loop, plant_matrices
+from smartbeam.analysis.margins import loop_margins
+from smartbeam.analysis.stability import is_stable
+from smartbeam.discrete.contract import Options
+from smartbeam.discrete.plants import discrete_plant, stacked_order, static_gains, truth_model, truth_plant
+from smartbeam.errors import OptionError
+from smartbeam.pipeline import discretise, enforce
 
 LINEAR = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
           "cgvf_white_noise")
@@ -29,7 +35,7 @@ def _one_thread():
 
 @pytest.fixture(scope="module")
 def study(model):
-    from smartbeam.study import run_study
+    from smartbeam.studies.study import run_study
 
     bm, cfg = model
     return run_study(bm, cfg, ambiguities=False)
@@ -44,11 +50,11 @@ def test_static_gains_equal_the_fe_static_solve_for_any_cutoff(model, cutoff):
     (I - Ad) whose conditioning is 1/(omega T)^2 ~ 2e5 for mode 1: a few 1e-11 of rounding)."""
     bm, _ = model
     G = fe_static_gains(bm.fe)
-    tmm, index = Dz.truth_model(bm.case, bm.fe, bm.modes, bm.modal, cutoff)
+    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, cutoff)
     D = static_correction(bm.fe, tmm)
     assert np.allclose(modal_static_gains(tmm) + D, G, rtol=1e-12, atol=0)
-    plant = Dz.discrete_plant(tmm, 10_000.0, "truth", design_index=index, D=D)
-    assert np.allclose(Dz.static_gains(plant), G, rtol=1e-9, atol=0)
+    plant = discrete_plant(tmm, 10_000.0, "truth", design_index=index, D=D)
+    assert np.allclose(static_gains(plant), G, rtol=1e-9, atol=0)
     # Without the correction the sensor's static coupling misses or overshoots (robustness.md section 1).
     unc = modal_static_gains(tmm)[0, 0] / G[0, 0]
     assert (0.6 < unc < 0.7) if cutoff == 5_000.0 else (unc > 1.5)
@@ -56,7 +62,7 @@ def test_static_gains_equal_the_fe_static_solve_for_any_cutoff(model, cutoff):
 
 def test_design_plant_is_corrected_too(model, shipped):
     bm, _ = model
-    assert np.allclose(Dz.static_gains(shipped.design), fe_static_gains(bm.fe), rtol=1e-9, atol=0)
+    assert np.allclose(static_gains(shipped.design), fe_static_gains(bm.fe), rtol=1e-9, atol=0)
     assert np.array_equal(shipped.design.D, static_correction(bm.fe, bm.modal))
     # the 4-mode model carries 39 % of the FE static coupling of the patch pair; D the rest
     assert modal_static_gains(bm.modal)[0, 0] / fe_static_gains(bm.fe)[0, 0] == pytest.approx(0.393, abs=0.001)
@@ -64,7 +70,7 @@ def test_design_plant_is_corrected_too(model, shipped):
 
 def test_the_first_sample_of_the_initial_field_is_the_fe_static_state(model, shipped):
     """Sampling order: at t_0 the force that held the beam is still the held input, so y_0 = C x_0 + D [0, F_0]
-    is the FE static solve's sensor voltage and tip (smartbeam.discretise's docstring)."""
+    is the FE static solve's sensor voltage and tip (smartbeam.pipeline's docstring)."""
     bm, cfg = model
     q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)
     assert shipped.initial_force_n == f0
@@ -77,12 +83,12 @@ def test_the_first_sample_of_the_initial_field_is_the_fe_static_state(model, shi
 
 def test_truth_plant_function_matches_the_set(model, shipped):
     bm, _ = model
-    tp = Dz.truth_plant(bm, Dz.Options())
+    tp = truth_plant(bm, Options())
     assert np.array_equal(tp.D, shipped.truth.D) and np.array_equal(tp.blocks_A, shipped.truth.blocks_A)
     z = np.full(tp.n_modes, 0.01)
-    assert np.array_equal(Dz.truth_plant(bm, Dz.Options(), damping=z).zeta, z)
+    assert np.array_equal(truth_plant(bm, Options(), damping=z).zeta, z)
     with pytest.raises(ValueError, match="one per|truth plant has"):
-        Dz.truth_plant(bm, Dz.Options(), damping=z[:3])
+        truth_plant(bm, Options(), damping=z[:3])
 
 
 # ------------------------------------------------------------------------------------------ the shipped designs
@@ -92,10 +98,10 @@ def test_every_default_design_passes_the_gate(shipped):
         assert g.passed, (cid, g.failures)
         if cid in LINEAR:
             m = g.margins
-            assert m.stable and m.disk_alpha >= Mg.GATE_MIN_DISK_ALPHA and m.delay_margin_samples >= 2.0
-            assert [z for z, _, _ in g.damping_sweep] == list(Mg.GATE_DAMPING)
+            assert m.stable and m.disk_alpha >= GATE_MIN_DISK_ALPHA and m.delay_margin_samples >= 2.0
+            assert [z for z, _, _ in g.damping_sweep] == list(GATE_DAMPING)
             assert all(s for _, s, _ in g.damping_sweep)
-    Dz.enforce(shipped)      # no override needed
+    enforce(shipped)      # no override needed
 
 
 def _blind(ctrl, n):
@@ -109,8 +115,8 @@ def test_the_estimator_carries_the_correction(model, shipped):
     the plant's modal state (its innovation subtracts D u_{k-1}); with the correction ignored it does not."""
     ctrl = shipped.controllers["lqg_x_white_noise"]
     plant = shipped.design
-    Ap, Bp, Cp = Mg.plant_matrices(plant)
-    perm = Dz.stacked_order(plant.n_modes)
+    Ap, Bp, Cp = plant_matrices(plant)
+    perm = stacked_order(plant.n_modes)
     rng = np.random.default_rng(3)
     u = 50.0 * rng.standard_normal(30000)
 
@@ -138,10 +144,10 @@ def test_verdicts_and_margins_do_not_move_with_the_cutoff(model, shipped):
     bm, _ = model
     res = {}
     for fc in RB.CUTOFFS_HZ:
-        pl = Dz.truth_plant(bm, shipped.options, cutoff_hz=fc)
-        res[fc] = {cid: Mg.loop_margins(pl, shipped.controllers[cid]) for cid in LINEAR}
+        pl = truth_plant(bm, shipped.options, cutoff_hz=fc)
+        res[fc] = {cid: loop_margins(pl, shipped.controllers[cid]) for cid in LINEAR}
         for cid in ("lqg_x_initial", "lqg_y_white_noise", "cgvf_initial"):
-            assert not Mg.is_stable(pl, shipped.paper[cid])          # the paper's designs: unstable at every cut-off
+            assert not is_stable(pl, shipped.paper[cid])          # the paper's designs: unstable at every cut-off
     for cid in LINEAR:
         a = [res[fc][cid].disk_alpha for fc in RB.CUTOFFS_HZ]
         assert all(res[fc][cid].stable for fc in RB.CUTOFFS_HZ)
@@ -178,11 +184,11 @@ def test_differentiator_cgvf_is_unstable_at_any_useful_gain(model, shipped):
     g_c = RB.largest_stable_gain(lambda g: RB.continuous_cgvf_stable(ss_t, d, g))
     assert 5e-5 < g_c < 5e-4
     pc = shipped.paper["cgvf_white_noise"]
-    g_d = RB.largest_stable_gain(lambda g: Mg.is_stable(shipped.truth, replace(pc, H=pc.H * g / 0.4, J=pc.J * g / 0.4)))
+    g_d = RB.largest_stable_gain(lambda g: is_stable(shipped.truth, replace(pc, H=pc.H * g / 0.4, J=pc.J * g / 0.4)))
     assert 1e-4 < g_d < 1e-3 and g_d < 0.4 / 300
     # bracketing: stable just below, unstable just above (bisection to 1e-4 relative)
-    assert Mg.is_stable(shipped.truth, replace(pc, H=pc.H * 0.999 * g_d / 0.4, J=pc.J * 0.999 * g_d / 0.4))
-    assert not Mg.is_stable(shipped.truth, replace(pc, H=pc.H * 1.01 * g_d / 0.4, J=pc.J * 1.01 * g_d / 0.4))
+    assert is_stable(shipped.truth, replace(pc, H=pc.H * 0.999 * g_d / 0.4, J=pc.J * 0.999 * g_d / 0.4))
+    assert not is_stable(shipped.truth, replace(pc, H=pc.H * 1.01 * g_d / 0.4, J=pc.J * 1.01 * g_d / 0.4))
     mm = shipped.truth_modal
     res = mm.c_sens * -mm.b_act
     anti = mm.frequencies_hz[np.sign(res) != np.sign(res[0])]
@@ -193,15 +199,15 @@ def test_differentiator_cgvf_is_unstable_at_any_useful_gain(model, shipped):
 def test_shipped_cgvf_keeps_the_first_mode_damping_of_g_04(model, shipped):
     """The shipped CGVF (estimated velocity, same G) damps the first mode as the paper's continuous CGVF does
     on the paper's model, within 15 % (the estimator's lag)."""
-    from smartbeam.closedloop import linear_loop
-    from smartbeam.designs import cgvf
+    from smartbeam.control.closedloop import linear_loop
+    from smartbeam.control.designs import cgvf
 
     bm, cfg = model
     lam = linear_loop(bm.ss, cgvf(bm.ss, 0.4)).eigenvalues()
     w1 = bm.modal.omega[0]
     p = lam[np.argmin(np.abs(np.abs(lam) - w1))]
     zeta_c = -p.real / abs(p)
-    A = Mg.closed_loop(shipped.design, shipped.controllers["cgvf_white_noise"])[0]
+    A = closed_loop(shipped.design, shipped.controllers["cgvf_white_noise"])[0]
     z = np.linalg.eigvals(A).astype(complex)
     s = np.log(z[np.abs(z) > 1e-9]) * shipped.design.rate_hz
     q = s[np.argmin(np.abs(np.abs(s) - w1) + 1e3 * (s.imag < 0))]
@@ -213,23 +219,23 @@ def test_shipped_cgvf_keeps_the_first_mode_damping_of_g_04(model, shipped):
 
 def test_detune_option_and_its_refusal(model):
     bm, cfg = model
-    ds = Dz.discretise(bm, cfg, Dz.Options(kalman_detune=2.0), ids=("lqg_y_white_noise",))
+    ds = discretise(bm, cfg, Options(kalman_detune=2.0), ids=("lqg_y_white_noise",))
     g = ds.gates["lqg_y_white_noise"]
     assert not g.passed and any("disk margin alpha" in f and "short by" in f for f in g.failures)
-    with pytest.raises(Dz.OptionError, match="--kalman-detune"):
-        Dz.Options(kalman_detune=0.0).validate()
-    with pytest.raises(Dz.OptionError, match="--designs"):
-        Dz.Options(designs="magic").validate()
-    with pytest.raises(Dz.OptionError, match="--delay-samples"):
-        Dz.Options(delay_samples=-1).validate()
+    with pytest.raises(OptionError, match="--kalman-detune"):
+        Options(kalman_detune=0.0).validate()
+    with pytest.raises(OptionError, match="--designs"):
+        Options(designs="magic").validate()
+    with pytest.raises(OptionError, match="--delay-samples"):
+        Options(delay_samples=-1).validate()
 
 
 def test_the_gate_judges_the_delay_it_is_given(model):
     """--delay-samples N: the margins are those of the loop with N samples of computation delay."""
     bm, cfg = model
-    ds = Dz.discretise(bm, cfg, Dz.Options(delay_samples=3), ids=("lqg_x_white_noise",))
+    ds = discretise(bm, cfg, Options(delay_samples=3), ids=("lqg_x_white_noise",))
     g = ds.gates["lqg_x_white_noise"]
-    m0 = Mg.loop_margins(ds.truth, ds.controllers["lqg_x_white_noise"])
+    m0 = loop_margins(ds.truth, ds.controllers["lqg_x_white_noise"])
     assert g.margins.delay_samples == 3
     assert g.margins.delay_margin_samples == pytest.approx(m0.delay_margin_samples - 3, abs=1e-6)
     assert math.isfinite(g.margins.disk_alpha)

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from smartbeam import robustness as R
-from smartbeam.case import load_case
-from smartbeam.cli import main
+from smartbeam.studies import robustness as R
+from smartbeam.model.case import load_case
+from smartbeam.cli.app import main
+from smartbeam.analysis.margins import loop_margins
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +74,7 @@ def test_zero_perturbation_reproduces_the_nominal_verdicts(nominal):
 
 
 def _perturbed_plant(nominal, index=3):
-    from smartbeam.model import build
+    from smartbeam.model.build import build
 
     bm, dset = nominal
     sc = R.Scatter()
@@ -83,8 +84,8 @@ def _perturbed_plant(nominal, index=3):
 
 
 def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
-    """The one-solve truth plant of a perturbed beam is smartbeam.discretise.truth_plant's, array for array."""
-    from smartbeam.discretise import truth_plant
+    """The one-solve truth plant of a perturbed beam is smartbeam.discrete.plants.truth_plant's, array for array."""
+    from smartbeam.discrete.plants import truth_plant
 
     bm, dset = nominal
     b, mine = _perturbed_plant(nominal)
@@ -100,13 +101,13 @@ def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
 
 
 def test_frequency_responses_are_the_state_space_ones(nominal):
-    """The fast responses the margins use (smartbeam.margins.plant_fr: closed-form 2x2 blocks, einsum;
+    """The fast responses the margins use (smartbeam.analysis.loops.plant_fr: closed-form 2x2 blocks, einsum;
     controller_fr: back substitution on the balanced Schur form) against a plain solve per frequency of the
     state-space matrices (margins.plant_matrices: the augmented plant with the feedthrough on the held input;
     margins.controller_response: the controller's (zI - Ak)^-1 Bk): the plant to 1e-11 (the same rational
     function, another order of operations), the controllers to 1e-9 (both backward stable; the controllers'
     (zI - A) are ill-conditioned near their lightly damped poles, observed 8e-11)."""
-    from smartbeam.margins import controller_fr, controller_response, plant_fr, plant_matrices
+    from smartbeam.analysis.loops import controller_fr, controller_response, plant_fr, plant_matrices
 
     _, dset = nominal
     _, pert = _perturbed_plant(nominal)
@@ -128,8 +129,7 @@ def test_margins_agree_with_the_gate_s_loop_margins(nominal):
     """robustness.loop_margins (one shared plant response, local-grid refinement) against margins.loop_margins
     (the gate's: its own grid, golden-section and bisection refinement) on the nominal and a perturbed truth
     plant, and on the paper's designs (unstable there)."""
-    from smartbeam import margins as M
-    from smartbeam.discretise import LAW_SIGN
+    from smartbeam.ids import LAW_SIGN
 
     _, dset = nominal
     _, pert = _perturbed_plant(nominal)
@@ -139,7 +139,7 @@ def test_margins_agree_with_the_gate_s_loop_margins(nominal):
         lin = {k: c for k, c in ctrls.items() if c.law != LAW_SIGN}
         mine = R.loop_margins(plant, lin)
         for cid, c in lin.items():
-            ref = M.loop_margins(plant, c)
+            ref = loop_margins(plant, c)
             m = mine[cid]
             assert m["stable"] == ref.stable, cid
             if not ref.stable:

@@ -12,7 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smartbeam import report
+from smartbeam.report import study as report
+from smartbeam.discrete.contract import Options
+from smartbeam.pipeline import discretise
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -83,8 +85,8 @@ COMMITTED = ROOT / "firmware" / "generated"
 
 @pytest.fixture(scope="module")
 def gen():
-    from smartbeam import codegen
-    from smartbeam.discretise import Options
+    from smartbeam.codegen import command as codegen
+    from smartbeam.discrete.contract import Options
 
     return codegen.generate(None, Options())   # the shipped designs pass the gate: no override
 
@@ -97,7 +99,7 @@ def _copy_committed(dst: Path) -> Path:
 
 
 def test_check_names_the_first_line_of_an_appended_override(gen, tmp_path):
-    from smartbeam import codegen
+    from smartbeam.codegen import command as codegen
 
     d = _copy_committed(tmp_path / "h")
     assert codegen.text_differences(gen, d) == []
@@ -130,7 +132,7 @@ def test_check_reports_a_hex_float_edit_without_a_traceback(gen, tmp_path):
 # 6, 7, 10. Bad input is one line naming the field (exit 2); an internal error says so (exit 70); no nonsense
 # ---------------------------------------------------------------------------------------------------------------
 def _mutated(tmp_path, old, new, name="c.toml"):
-    from smartbeam.case import builtin_case_path
+    from smartbeam.model.case import builtin_case_path
 
     text = builtin_case_path().read_text(encoding="utf-8")
     assert old in text, old
@@ -140,7 +142,7 @@ def _mutated(tmp_path, old, new, name="c.toml"):
 
 
 def _main(argv, capsys):
-    from smartbeam import cli
+    from smartbeam.cli import app as cli
 
     rc = cli.main([str(a) for a in argv])
     out, err = capsys.readouterr()
@@ -163,8 +165,9 @@ def _main(argv, capsys):
     ("settling_record = 5.0", "settling_record = 1e9", "study.settling_record"),
 ])
 def test_extreme_values_are_refused_naming_the_field(tmp_path, capsys, old, new, field):
-    from smartbeam.case import CaseError, load_case
-    from smartbeam.studyconfig import study_config
+    from smartbeam.errors import CaseError
+    from smartbeam.model.case import load_case
+    from smartbeam.control.studyconfig import study_config
 
     p = _mutated(tmp_path, old, new)
     with pytest.raises(CaseError) as e:
@@ -177,7 +180,8 @@ def test_extreme_values_are_refused_naming_the_field(tmp_path, capsys, old, new,
 
 
 def test_user_material_may_not_shadow_a_builtin(tmp_path):
-    from smartbeam.case import CaseError, load_case
+    from smartbeam.errors import CaseError
+    from smartbeam.model.case import load_case
 
     p = _mutated(tmp_path, "[[patches]]\nname = \"actuator\"", "[materials.aluminium]\nkind = \"isotropic\"\n"
                  "E = 1e9\nnu = 0.3\nrho = 2700.0\n\n[[patches]]\nname = \"actuator\"")
@@ -199,7 +203,7 @@ def test_case_file_errors_name_the_file(tmp_path, capsys):
 def test_case_is_read_as_utf8_whatever_the_locale(tmp_path):
     p = _mutated(tmp_path, 'name = "Vasques', 'name = "Vasques \u00e9\u00e8 \u2013')
     env = dict(os.environ, LC_ALL="C", LANG="C", PYTHONUTF8="0", PYTHONIOENCODING="utf-8")
-    r = subprocess.run([sys.executable, "-c", "import sys; from smartbeam.case import load_case; "
+    r = subprocess.run([sys.executable, "-c", "import sys; from smartbeam.model.case import load_case; "
                         "print(load_case(sys.argv[1]).name)", str(p)], capture_output=True, text=True, env=env,
                        timeout=120, encoding="utf-8")
     assert r.returncode == 0, r.stderr
@@ -207,7 +211,7 @@ def test_case_is_read_as_utf8_whatever_the_locale(tmp_path):
 
 
 def test_internal_errors_are_not_bad_input(monkeypatch, capsys, tmp_path):
-    import smartbeam.model as model
+    import smartbeam.model.build as model
 
     def broken(*a, **k):
         np.ones(3) + np.ones(4)  # a broadcasting error: a ValueError raised inside numpy, i.e. a bug of ours
@@ -236,8 +240,8 @@ def test_modes_json_is_strict_json(capsys):
 
 
 def test_non_physical_stiffness_is_an_error():
-    from smartbeam.case import CaseError
-    from smartbeam.modal import _check_physical
+    from smartbeam.errors import CaseError
+    from smartbeam.model.modal import _check_physical
 
     _check_physical(np.array([1.0, 2.0]))
     for lam in (np.array([-1e-3, 5.0]), np.array([0.0, 1.0]), np.array([np.nan, 1.0])):
@@ -255,7 +259,7 @@ def test_plot_into_a_missing_folder_creates_nothing(tmp_path, capsys):
 def test_duration_and_seeds_are_checked_together(capsys, tmp_path):
     rc, out, err = _main(["study", "--out", tmp_path / "r", "--duration", 1e4, "--seeds", 2], capsys)
     assert rc == 2 and "2 records of 10000 s" in err and "20 records" not in err
-    from smartbeam.studyconfig import BYTES_PER_SAMPLE, MAX_SAMPLES
+    from smartbeam.control.studyconfig import BYTES_PER_SAMPLE, MAX_SAMPLES
 
     assert f"about {MAX_SAMPLES * BYTES_PER_SAMPLE / 1e9:.1f} GB" in err
 
@@ -344,9 +348,9 @@ def test_loop_refuses_a_record_larger_than_the_free_space(tmp_path):
 def short_study():
     from dataclasses import replace
 
-    from smartbeam.model import build
-    from smartbeam.study import reduction_sensitivity, run_study
-    from smartbeam.studyconfig import study_config
+    from smartbeam.model.build import build
+    from smartbeam.studies.study import reduction_sensitivity, run_study
+    from smartbeam.control.studyconfig import study_config
 
     bm = build()
     cfg = replace(study_config(bm.case), duration=0.2, seeds=2)
@@ -357,7 +361,7 @@ def short_study():
 
 
 def test_hold_of_1_25_ms_is_13_substeps_not_12_steps(short_study):
-    from smartbeam.study import hold_substeps
+    from smartbeam.studies.study import hold_substeps
 
     assert hold_substeps(1e-3, 1e-4) == (10, pytest.approx(1e-4, rel=1e-15))
     assert hold_substeps(1.25e-3, 1e-4) == (13, pytest.approx(1.25e-3 / 13, rel=1e-15))
@@ -366,8 +370,8 @@ def test_hold_of_1_25_ms_is_13_substeps_not_12_steps(short_study):
     assert row["hold_steps"] * row["step_s"] == pytest.approx(1.25e-3, rel=1e-15)
     # A true 1.25 ms hold: the same figure at a 4x finer sub-step (averaging over 13 or 50 sub-steps of the hold
     # differs by 1e-10 relative), and not the 1.2 ms hold of 12 steps of 0.1 ms (0.555 mm).
-    from smartbeam.closedloop import open_loop
-    from smartbeam.simulate import stationary_covariance
+    from smartbeam.control.closedloop import open_loop
+    from smartbeam.control.simulate import stationary_covariance
 
     fine = math.sqrt(stationary_covariance(open_loop(bm.ss), 1.25e-3 / 50, 50, res.cfg.noise_variance)[0, 0]) * 1e3
     assert row["open_tip_std_mm"] == pytest.approx(fine, rel=1e-6)
@@ -375,7 +379,7 @@ def test_hold_of_1_25_ms_is_13_substeps_not_12_steps(short_study):
 
 
 def test_report_sentences_follow_the_run(short_study):
-    from smartbeam.report import _markdown
+    from smartbeam.report.study import _markdown
 
     bm, res, extra = short_study
     md = _markdown(res, extra)
@@ -383,7 +387,7 @@ def test_report_sentences_follow_the_run(short_study):
 
     assert not re.search(r"(?<![0-9.])2 s FFT", md) and "0.5 Hz bins" not in md
     assert "0.2 s FFTs" in md and "5 Hz bins" in md
-    from smartbeam.report import _reasons
+    from smartbeam.report.study import _reasons
 
     why = _reasons(res, extra)  # printed where a figure is more than 15 % off; every number is this run's
     assert "1.25 ms would give 0.567 mm" in why[("tip_std_mm", "open")]
@@ -398,11 +402,11 @@ def test_report_sentences_follow_the_run(short_study):
 def test_too_short_records_give_no_fft_estimate(short_study):
     from dataclasses import replace
 
-    from smartbeam.report import _markdown
-    from smartbeam.study import run_study
+    from smartbeam.report.study import _markdown
+    from smartbeam.studies.study import run_study
 
     bm, _, extra = short_study
-    from smartbeam.studyconfig import study_config
+    from smartbeam.control.studyconfig import study_config
 
     cfg = replace(study_config(bm.case), duration=1e-5, seeds=2)
     res = run_study(bm, cfg, ambiguities=False)
@@ -419,11 +423,11 @@ def test_too_short_records_give_no_fft_estimate(short_study):
 # ---------------------------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def other_gen(tmp_path_factory):
-    from smartbeam import codegen
-    from smartbeam.discretise import Options
+    from smartbeam.codegen import command as codegen
+    from smartbeam.discrete.contract import Options
 
     p = tmp_path_factory.mktemp("other") / "other.toml"
-    from smartbeam.case import builtin_case_path
+    from smartbeam.model.case import builtin_case_path
 
     p.write_text(builtin_case_path().read_text().replace("damping = [0.0171,", "damping = [0.0200,", 1))
     return codegen.generate(p, Options(), ids="lqg_x")
@@ -440,7 +444,7 @@ def _syntax_check(folder: Path):
 
 
 def test_codegen_replaces_the_whole_set(gen, other_gen, tmp_path):
-    from smartbeam import codegen
+    from smartbeam.codegen import command as codegen
 
     d = tmp_path / "D"
     codegen.write(gen, d)
@@ -453,7 +457,7 @@ def test_codegen_replaces_the_whole_set(gen, other_gen, tmp_path):
 
 
 def test_a_member_of_another_generation_is_a_compile_error(gen, other_gen, tmp_path):
-    from smartbeam import codegen
+    from smartbeam.codegen import command as codegen
 
     d = tmp_path / "D"
     codegen.write(gen, d)
@@ -468,7 +472,7 @@ def test_a_member_of_another_generation_is_a_compile_error(gen, other_gen, tmp_p
 
 
 def test_codegen_refuses_a_folder_of_other_files(tmp_path, capsys):
-    from smartbeam import codegen
+    from smartbeam.codegen import command as codegen
 
     d = tmp_path / "src"
     d.mkdir()
@@ -482,15 +486,15 @@ def test_codegen_refuses_a_folder_of_other_files(tmp_path, capsys):
 # 10, 11, 12. Firmware: refused specs and bad arguments, the saturation watchdog against the Python reference
 # ---------------------------------------------------------------------------------------------------------------
 def _committed_controller(cid):
-    from smartbeam import headers
-    from smartbeam.discretise import ID_PARTS
+    from smartbeam.codegen import headers
+    from smartbeam.ids import ID_PARTS
 
     name, scenario = ID_PARTS[cid]
     return headers.controller_from_header((COMMITTED / f"smartbeam_{cid}.h").read_text(), cid, name, scenario)
 
 
 def test_watchdog_steps_are_in_the_header_and_the_reference():
-    from smartbeam.discretise import SAT_WATCHDOG_S
+    from smartbeam.discrete.contract import SAT_WATCHDOG_S
 
     c = _committed_controller("cgvf_initial")
     assert c.sat_watchdog_steps == round(SAT_WATCHDOG_S * c.rate_hz) == c.watchdog_steps == 500
@@ -500,12 +504,11 @@ def test_watchdog_steps_are_in_the_header_and_the_reference():
 def paper_cgvf():
     """The paper's CGVF (differentiated sensor) on the statically corrected truth plant: its spillover is a limit
     cycle at the voltage limit (the shipped CGVF, on the estimated velocity, has none)."""
-    from smartbeam import discretise as Dz
-    from smartbeam.model import build
-    from smartbeam.studyconfig import study_config
+    from smartbeam.model.build import build
+    from smartbeam.control.studyconfig import study_config
 
     bm = build()
-    return Dz.discretise(bm, study_config(bm.case), Dz.Options(designs="paper"), ids=("cgvf_initial",))
+    return discretise(bm, study_config(bm.case), Options(designs="paper"), ids=("cgvf_initial",))
 
 
 def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(paper_cgvf):
@@ -515,7 +518,7 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
     plant) runs on."""
     from dataclasses import replace
 
-    from smartbeam.discrete_loop import FAULT_SATURATED, ReferenceController, run_loop, run_scenario
+    from smartbeam.discrete.reference import FAULT_SATURATED, ReferenceController, run_loop, run_scenario
 
     ds = paper_cgvf
     c = ds.controllers["cgvf_initial"]
@@ -527,7 +530,7 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
     free = run_loop(ds.truth, ReferenceController(replace(c, sat_watchdog_steps=0)), 2000, x0=ds.x0_truth,
                     held_force_n=ds.initial_force_n)
     assert not free.fault.any() and np.mean(np.abs(free.u[k:]) == c.u_max_v) > 0.9
-    from smartbeam.headers import parse_header
+    from smartbeam.codegen.headers import parse_header
 
     shipped = _committed_controller("lqg_x_white_noise")
     h = parse_header((COMMITTED / "smartbeam_plant.h").read_text())
@@ -538,7 +541,7 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
 
 
 def plant_from_header_committed():
-    from smartbeam.headers import plant_from_header
+    from smartbeam.codegen.headers import plant_from_header
 
     return plant_from_header((COMMITTED / "smartbeam_plant.h").read_text())
 
@@ -547,7 +550,7 @@ def test_firmware_watchdog_matches_the_reference(paper_cgvf):
     """The same limit cycle in the compiled firmware (the paper's CGVF as a user controller, the truth plant as a
     user plant): the watchdog trips at the same step as the reference's, both scenarios."""
     fw = pytest.importorskip("smartbeam._firmware")
-    from smartbeam.discrete_loop import run_scenario
+    from smartbeam.discrete.reference import run_scenario
 
     ds = paper_cgvf
     c = ds.controllers["cgvf_initial"]
@@ -560,7 +563,7 @@ def test_firmware_watchdog_matches_the_reference(paper_cgvf):
             p.reset(ds.x0_truth, held_f=ds.initial_force_n)
             t, tip, sensor, u, fault = fw.user_closed_loop(k, p, 3000)
         else:
-            from smartbeam.noise import held_force
+            from smartbeam.control.noise import held_force
 
             p.reset()
             f = held_force(3, 3000, ds.noise_hold_steps, ds.noise_std_n)
@@ -586,7 +589,7 @@ def test_bindings_refuse_bad_arguments_with_a_value_error():
 def test_reference_refuses_what_the_firmware_refuses():
     from dataclasses import replace
 
-    from smartbeam.discrete_loop import OpenReference, ReferenceController
+    from smartbeam.discrete.reference import OpenReference, ReferenceController
 
     c = _committed_controller("lqg_x_initial")
     for bad in (dict(law=2), dict(y_max_v=math.nan), dict(u_max_v=0.0), dict(G=np.zeros(3)),

@@ -12,14 +12,14 @@ import pytest
 import scipy.linalg as sla
 import scipy.signal as sig
 
-from smartbeam import designs as D
-from smartbeam.closedloop import cavf_loop, linear_loop, open_loop
-from smartbeam.metrics import analytic_receptance, h1_estimate, settling_time
-from smartbeam.model import build
-from smartbeam.noise import held_force, normals
-from smartbeam.simulate import simulate_linear, simulate_switched, stationary_covariance
-from smartbeam.study import design_scenario, initial_field
-from smartbeam.studyconfig import study_config
+from smartbeam.control import designs as D
+from smartbeam.control.closedloop import cavf_loop, linear_loop, open_loop
+from smartbeam.control.metrics import analytic_receptance, h1_estimate, settling_time
+from smartbeam.model.build import build
+from smartbeam.control.noise import held_force, normals
+from smartbeam.control.simulate import simulate_linear, simulate_switched, stationary_covariance
+from smartbeam.studies.study import design_scenario, initial_field
+from smartbeam.control.studyconfig import study_config
 
 EPS = np.finfo(float).eps
 
@@ -99,7 +99,7 @@ def test_simulate_linear_rejects_a_force_not_held_over_the_hold(model):
 # ---------------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["open", "CGVF", "LQR-y", "LQG-x"])
 def test_lyapunov_std_matches_monte_carlo(model, name):
-    """Held white noise (smartbeam.noise.held_force, the study's variance and hold) on long records; the start
+    """Held white noise (smartbeam.control.noise.held_force, the study's variance and hold) on long records; the start
     (5 correlation times) is discarded, which leaves a deficit of exp(-10) ~ 5e-5 in the variance."""
     bm, cfg, ctrls = model
     loop = _loop(model, name)

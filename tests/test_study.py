@@ -18,13 +18,14 @@ try:
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-from smartbeam.case import CaseError, builtin_case_path, case_from_dict
-from smartbeam.closedloop import LinearLoop, SwitchedLoop, linear_loop
-from smartbeam.model import build
-from smartbeam.noise import held_force
-from smartbeam.simulate import simulate_switched, stationary_covariance
-from smartbeam.study import design_scenario, initial_field, loops_of, run_study
-from smartbeam.studyconfig import LOOPS, SCENARIOS, study_config
+from smartbeam.errors import CaseError
+from smartbeam.model.case import builtin_case_path, case_from_dict
+from smartbeam.control.closedloop import LinearLoop, SwitchedLoop, linear_loop
+from smartbeam.model.build import build
+from smartbeam.control.noise import held_force
+from smartbeam.control.simulate import simulate_switched, stationary_covariance
+from smartbeam.studies.study import design_scenario, initial_field, loops_of, run_study
+from smartbeam.control.studyconfig import LOOPS, SCENARIOS, study_config
 
 METRIC_KEYS = ("settling_5pct_s", "settling_10pct_s", "tip_std_mm", "tip_std_mm_mc", "voltage_std_v",
                "peak_voltage_v")

@@ -24,12 +24,12 @@ What is timed, ns per step
   steps, amortised (it also writes the five record arrays); Controller.run over an array of as many samples; and
   Controller.step called once per sample from a Python loop (the call overhead, interpreter loop included).
 * numpy, double unless said, one Python iteration per step over --py-steps steps: the reference's step
-  (smartbeam.discrete_loop.run_loop: ReferenceController + ReferencePlant, the contract line by line); a minimal
+  (smartbeam.discrete.reference.run_loop: ReferenceController + ReferencePlant, the contract line by line); a minimal
   plain numpy loop of the contract's step with dense matrices (y = C x; zc = F z + G y; u = clip(H zc + J y);
   z = P zc + Q u + S y; x = Ad x + Bu u + BF F), in double and float32; and the closed loop as one 36 x 36 LTI
   matvec ([x; z] <- A [x; z] + B F, unsaturated).
 * python-control forced_response on that same discrete LTI closed loop (control.ss(A, B, C, 0, dt);
-  smartbeam.margins.closed_loop builds A, B, C), --py-steps steps.  LQG-x does not saturate in this record,
+  smartbeam.analysis.loops.closed_loop builds A, B, C), --py-steps steps.  LQG-x does not saturate in this record,
   so the LTI loops compute the same numbers as the firmware's: the agreement is checked and written too.
 
 BLAS is pinned to one thread with threadpoolctl for every Python timing (numpy's small matvecs would not gain
@@ -94,7 +94,7 @@ def run_bench(exe: Path, steps: int, reps: int) -> dict:
 def load_loop():
     """The truth plant and the LQG-x white-noise controller from the committed headers (the numbers the bench
     and the module were compiled from)."""
-    from smartbeam import headers
+    from smartbeam.codegen import headers
 
     text = (GENERATED / "smartbeam_plant.h").read_text()
     plant = headers.plant_from_header(text)
@@ -164,9 +164,9 @@ def main(argv=None) -> int:
     from threadpoolctl import threadpool_info, threadpool_limits
 
     from smartbeam import _firmware as fw
-    from smartbeam.discrete_loop import run_loop
-    from smartbeam.noise import held_force
-    from smartbeam.margins import closed_loop
+    from smartbeam.discrete.reference import run_loop
+    from smartbeam.control.noise import held_force
+    from smartbeam.analysis.loops import closed_loop
 
     build_dir = Path(args.build_dir)
     exe = build_dir / "firmware" / "smartbeam-bench-loop"

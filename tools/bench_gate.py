@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of the margin gate (smartbeam.margins.gate) on the eight default controllers of the built-in case.
+"""Benchmark of the margin gate (smartbeam.analysis.gate.gate) on the eight default controllers of the built-in case.
 
 Command (from the repository root, the package installed with ``bash tools/setup.sh``)::
 
@@ -28,6 +28,12 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from benchutil import median_time, write_json  # tools/benchutil.py beside this script
+from smartbeam.analysis.gate import GATE_DAMPING, gate
+from smartbeam.analysis.loops import controller_matrices, grid, plant_matrices
+from smartbeam.analysis.margins import loop_margins
+from smartbeam.discrete.contract import Options
+from smartbeam.ids import LAW_LINEAR
+from smartbeam.pipeline import discretise
 
 
 def main(argv=None) -> int:
@@ -38,18 +44,16 @@ def main(argv=None) -> int:
 
     import control
 
-    from smartbeam import discretise as Dz
-    from smartbeam import margins as Mg
-    from smartbeam.model import build
-    from smartbeam.studyconfig import study_config
+    from smartbeam.model.build import build
+    from smartbeam.control.studyconfig import study_config
 
     with threadpool_limits(limits=1):
         bm = build()
         cfg = study_config(bm.case)
-        ds = Dz.discretise(bm, cfg, Dz.Options())
+        ds = discretise(bm, cfg, Options())
         zeta = float(bm.case.residual_damping)
         ctrls = list(ds.controllers.values())
-        linear = [c for c in ctrls if c.law == Dz.LAW_LINEAR]
+        linear = [c for c in ctrls if c.law == LAW_LINEAR]
         plants = {}
 
         def truth_at(z):
@@ -57,18 +61,18 @@ def main(argv=None) -> int:
                 plants[z] = ds.truth_at(z)
             return plants[z]
 
-        for z in (*Mg.GATE_DAMPING, zeta):
+        for z in (*GATE_DAMPING, zeta):
             truth_at(z)
 
-        t_gate, gates = median_time(lambda: [Mg.gate(truth_at, c, zeta) for c in ctrls], args.repeats)
-        t_marg, margins = median_time(lambda: [Mg.loop_margins(ds.truth, c) for c in linear], args.repeats)
+        t_gate, gates = median_time(lambda: [gate(truth_at, c, zeta) for c in ctrls], args.repeats)
+        t_marg, margins = median_time(lambda: [loop_margins(ds.truth, c) for c in linear], args.repeats)
 
-        grids = [Mg.grid(ds.truth, [c]) for c in linear]
-        Ap, Bp, Cp = Mg.plant_matrices(ds.truth)
+        grids = [grid(ds.truth, [c]) for c in linear]
+        Ap, Bp, Cp = plant_matrices(ds.truth)
         P = control.ss(Ap, Bp[:, 0:1], Cp[0:1], np.zeros((1, 1)), ds.truth.ts_s)
         loops = []
         for c in linear:
-            Ak, Bk, Ck, Dk = Mg.controller_matrices(c)
+            Ak, Bk, Ck, Dk = controller_matrices(c)
             K = control.ss(Ak, Bk, Ck, Dk, ds.truth.ts_s)
             loops.append(control.series(P, -K))         # L = -K P
 

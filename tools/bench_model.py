@@ -9,8 +9,8 @@ Command (from the repository root, the package installed with ``bash tools/setup
 For each mesh (elements; multiples of 80 so that the patch edges at 5 and 35 mm fall on nodes):
 
 * ``case``: ``Case.with_changes(elements=N)`` (validation of the geometry);
-* ``assemble``: ``smartbeam.assembly.assemble`` (sparse K, M, electrodes);
-* ``modes``: ``smartbeam.modal.flexural_modes(fe, 4)`` (shift-invert Lanczos on our SuperLU factor);
+* ``assemble``: ``smartbeam.model.assembly.assemble`` (sparse K, M, electrodes);
+* ``modes``: ``smartbeam.model.modal.flexural_modes(fe, 4)`` (shift-invert Lanczos on our SuperLU factor);
 * ``dense``: ``scipy.linalg.eigh(K, M, subset_by_index=[0, k-1])`` on the same K and M as dense arrays, the
   lowest k = 8 eigenpairs (what flexural_modes asks eigsh for), where dense is feasible (``--dense-max``).
 
@@ -33,9 +33,9 @@ import scipy.linalg as sla
 from threadpoolctl import threadpool_info, threadpool_limits
 
 from benchutil import median_time, write_json  # tools/benchutil.py beside this script
-from smartbeam.assembly import assemble
-from smartbeam.case import load_case
-from smartbeam.modal import flexural_modes
+from smartbeam.model.assembly import assemble
+from smartbeam.model.case import load_case
+from smartbeam.model.modal import flexural_modes
 
 MESHES = (160, 320, 640, 1280, 2560, 5120, 10000)
 TARGET_160 = 0.05  # s, case build + modal solve at the paper's mesh

@@ -7,7 +7,7 @@ machine's cores, against the same run serially (--jobs 1) in the same process.
 
 Run it against the installed package (``bash tools/setup.sh``) or with PYTHONPATH=python.  BLAS is pinned to one
 thread in this process and in every worker (threadpoolctl), so J workers use J cores.  Each figure is the median
-of the repeats (wall clock, time.perf_counter) of ``smartbeam.robustness.run`` with everything a run does: the
+of the repeats (wall clock, time.perf_counter) of ``smartbeam.studies.robustness.run`` with everything a run does: the
 nominal design, the nominal beam on the run's mesh, the samples; not the Python start-up and imports, nor the
 writing of the report (``--cli`` adds the whole command as a fresh process, what a user waits for).  The
 parallel and the serial run must give the same records, which the benchmark checks.  Target: the default run
@@ -36,7 +36,7 @@ def _cpu() -> float:
 
 
 def main(argv=None) -> int:
-    from smartbeam import robustness as R
+    from smartbeam.studies import robustness as R
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--samples", type=int, default=R.DEFAULT_SAMPLES, help="beams per run (default: the command's)")

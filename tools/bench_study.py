@@ -10,9 +10,9 @@ OMP_NUM_THREADS / MKL_NUM_THREADS for the ``smartbeam study`` subprocess; every 
 repeats (wall-clock time.perf_counter).
 
 What is timed
-* ``run_study``: smartbeam.study.run_study on the built-in case (both scenarios, every loop, ambiguity readings),
+* ``run_study``: smartbeam.studies.study.run_study on the built-in case (both scenarios, every loop, ambiguity readings),
   the model built once beforehand.
-* ``smartbeam study`` (figures and report included): in-process (smartbeam.cli.main, imports warm) and as a
+* ``smartbeam study`` (figures and report included): in-process (smartbeam.cli.app, imports warm) and as a
   fresh subprocess (what a user waits for, Python start-up and imports included).  Target: under 15 s.
 * Per loop of the white-noise scenario (the study's designs, dt = 1e-4 s, force held over 1 ms), seconds of
   computation per simulated second of one record:
@@ -59,12 +59,12 @@ def main(argv=None) -> int:
     import control
     import numpy as np
 
-    from smartbeam.closedloop import LinearLoop
-    from smartbeam.model import build
-    from smartbeam.noise import held_force
-    from smartbeam.simulate import simulate_linear, simulate_switched, zoh
-    from smartbeam.study import design_scenario, loops_of, run_study
-    from smartbeam.studyconfig import study_config
+    from smartbeam.control.closedloop import LinearLoop
+    from smartbeam.model.build import build
+    from smartbeam.control.noise import held_force
+    from smartbeam.control.simulate import simulate_linear, simulate_switched, zoh
+    from smartbeam.studies.study import design_scenario, loops_of, run_study
+    from smartbeam.control.studyconfig import study_config
 
     result = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "cpus": os.cpu_count(), "numpy": np.__version__, "control": control.__version__},
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
         print(f"run_study (built-in case)          {t_study:7.2f} s")
 
         if not args.skip_cli:
-            from smartbeam import cli
+            from smartbeam.cli import app as cli
 
             def cli_in_process():
                 with tempfile.TemporaryDirectory() as d, contextlib.redirect_stdout(io.StringIO()), \

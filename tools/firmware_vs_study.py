@@ -3,8 +3,8 @@
 
     python3 tools/firmware_vs_study.py [--seeds 10] [--json build/firmware_vs_study.json]
 
-For each controller of both scenarios: the continuous study's figure (smartbeam.study, 4-mode design plant),
-the discrete loop at the codegen rate on the same design plant (smartbeam.discrete_loop), and the compiled
+For each controller of both scenarios: the continuous study's figure (smartbeam.studies.study, 4-mode design plant),
+the discrete loop at the codegen rate on the same design plant (smartbeam.discrete.reference), and the compiled
 firmware (smartbeam._firmware, double) on the truth plant (every FE mode below the cut-off, residual modes at the
 case's residual damping).  Initial field: 5 % settling time and peak voltage; white noise: tip and voltage
 standard deviations over the records after their first tenth (as smartbeam-loop reports them), mean over seeds.
@@ -20,13 +20,14 @@ import sys
 import numpy as np
 
 from benchutil import write_json  # tools/benchutil.py beside this script
-from smartbeam import _firmware  # the installed package (bash tools/setup.sh)
-from smartbeam.discrete_loop import run_scenario
-from smartbeam.discretise import Options, discretise
-from smartbeam.metrics import settling_time
-from smartbeam.model import build
-from smartbeam.study import run_study
-from smartbeam.studyconfig import study_config
+from smartbeam import _firmware
+from smartbeam.discrete.reference import run_scenario
+from smartbeam.discrete.contract import Options
+from smartbeam.pipeline import discretise
+from smartbeam.control.metrics import settling_time
+from smartbeam.model.build import build
+from smartbeam.studies.study import run_study
+from smartbeam.control.studyconfig import study_config
 
 NAMES = {"LQG-x": "lqg_x", "LQG-y": "lqg_y", "CGVF": "cgvf", "CAVF": "cavf"}
 SCEN = {"initial": "initial", "white-noise": "white_noise"}
@@ -75,7 +76,7 @@ def main(argv=None) -> int:
                 print(f"{r['controller']:6s} {r['scenario']:12s} {k:16s} {v['study']:10.3f} {v['discrete_design']:10.3f} "
                       f"{v['firmware_truth']:10.3f}  {'stable' if r['truth_stable'] else 'UNSTABLE'}")
 
-    from smartbeam.margins import check
+    from smartbeam.analysis.stability import check
 
     sens = []
     for zr in (0.001, 0.002, 0.005, 0.01, 0.02):  # 0 is refused: no stationary response

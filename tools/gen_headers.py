@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     argv = [a for a in argv if a != "--check"]
     if not any(a == "--out" or a.startswith("--out=") for a in argv):
         argv += ["--out", str(ROOT / "firmware" / "generated")]
-    from smartbeam import codegen
+    from smartbeam.codegen import command as codegen
 
     if not check:
         return codegen.main(argv)

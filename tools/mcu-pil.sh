@@ -25,7 +25,7 @@ for t in arm-none-eabi-g++ qemu-system-arm cmake python3; do
     exit 2
   fi
 done
-# The Python that has the project's dependencies (the force table uses its numpy and smartbeam.noise):
+# The Python that has the project's dependencies (the force table uses its numpy and smartbeam.control.noise):
 # SMARTBEAM_PYTHON, else the set-up's environment (SMARTBEAM_VENV, default .venv), else python3.
 py="${SMARTBEAM_PYTHON:-}"
 if [ -z "$py" ]; then

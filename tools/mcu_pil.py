@@ -63,7 +63,8 @@ def write_forces(steps: int, seed: int, plant_header: Path, out: Path) -> None:
     float (numpy's float32 cast rounds to nearest even, as C++'s static_cast<float> does)."""
     sys.path.insert(0, str(ROOT / "python"))
     import numpy as np
-    from smartbeam import headers, noise
+    from smartbeam.codegen import headers
+    from smartbeam.control import noise
 
     m = headers.parse_header(plant_header.read_text())["macros"]
     f = noise.held_force(seed, steps, int(m["SB_PLANT_NOISE_HOLD_STEPS"]), float(m["SB_PLANT_NOISE_STD_N"]))

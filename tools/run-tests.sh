@@ -12,6 +12,8 @@ else
   echo "run-tests: no environment at $venv (bash tools/setup.sh makes it); using python3 from PATH" >&2
   py=$(command -v python3)
 fi
+# The layers of the package (pyproject.toml [tool.importlinter]): dependencies point down only, no cycles.
+"$(dirname "$py")/lint-imports" --no-cache
 "$py" -m pytest -q
 cmake -S . -B build/ctest -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMARTBEAM_BUILD_TESTS=ON "-DPython3_EXECUTABLE=$py" >/dev/null
 cmake --build build/ctest -j 2

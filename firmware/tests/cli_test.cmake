@@ -142,7 +142,7 @@ expect_match("${OUT}" "\"settling_5pct_s\":null,\"settling_5pct_reason\":\"not s
 expect_rc(0 --controller LQG-x --scenario initial --duration 0.0001)
 expect_match("${OUT}" "\"n_steps\":1,.*\"settling_5pct_s\":null," "one step")
 expect_rc(0 --controller LQG-x --scenario initial --duration 1)
-# 0.3366 s: the Python reference's (smartbeam.discrete_loop.run_loop) for this loop, with the plant's feedthrough
+# 0.3366 s: the Python reference's (smartbeam.discrete.reference.run_loop) for this loop, with the plant's feedthrough
 expect_match("${OUT}" "\"settling_5pct_s\":0\\.336[0-9]*," "1 s record")
 if(OUT MATCHES "reason")
   message(SEND_ERROR "a settled record has no reason: ${OUT}")

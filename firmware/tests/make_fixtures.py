@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Writes the C++ tests' fixture headers (firmware/tests/fixtures/), in the format of GENERATED_HEADERS.md.
 
-Standard library only, so that it is independent of numpy/scipy and of the real generator (smartbeam.headers):
+Standard library only, so that it is independent of numpy/scipy and of the real generator (smartbeam.codegen.headers):
 the fixtures are small, hand-chosen systems, and the reference sequences in smartbeam_fixture_reference.h come
 from a second, independent implementation of the contract (the step algorithm, the plant, the loop and the
 white noise) written here in plain Python floats. The C++ tests compare the firmware against them.

@@ -15,33 +15,39 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-__version__ = "0.4.0"
+from ._version import __version__
 
 # public name -> module that defines it
 _EXPORTS = {
-    "build": "model", "BeamModel": "model",
-    "load_case": "case", "Case": "case", "CaseError": "case",
-    "study_config": "studyconfig", "StudyConfig": "studyconfig",
+    "build": "model.build", "BeamModel": "model.build",
+    "load_case": "model.case", "Case": "model.case", "CaseError": "errors",
+    "SmartbeamError": "errors", "InputError": "errors", "RefusedError": "errors",
+    "study_config": "control.studyconfig", "StudyConfig": "control.studyconfig",
     "design": "api", "discrete_set": "api",
-    "run_study": "study", "StudyResult": "study",
-    "Options": "discretise", "DiscreteSet": "discretise", "DiscretePlant": "discretise",
-    "DiscreteController": "discretise", "StabilityCheck": "margins", "CONTROLLER_IDS": "discretise",
-    "loop_margins": "margins", "LoopMargins": "margins", "gate": "margins",
-    "run_loop": "discrete_loop", "run_scenario": "discrete_loop", "ReferenceController": "discrete_loop",
+    "run_study": "studies.study", "StudyResult": "studies.study",
+    "Options": "discrete.contract", "DiscreteSet": "pipeline", "DiscretePlant": "discrete.contract",
+    "DiscreteController": "discrete.contract", "StabilityCheck": "analysis.stability", "CONTROLLER_IDS": "ids",
+    "loop_margins": "analysis.margins", "LoopMargins": "analysis.margins", "gate": "analysis.gate",
+    "run_loop": "discrete.reference", "run_scenario": "discrete.reference", "ReferenceController": "discrete.reference",
     "closed_loop": "interop", "plant_state": "interop",
 }
 __all__ = ["__version__", *_EXPORTS]
 
 if TYPE_CHECKING:
     from .api import design, discrete_set
-    from .case import Case, CaseError, load_case
-    from .discrete_loop import ReferenceController, run_loop, run_scenario
-    from .discretise import CONTROLLER_IDS, DiscreteController, DiscretePlant, DiscreteSet, Options
-    from .margins import LoopMargins, StabilityCheck, gate, loop_margins
+    from .model.case import Case, load_case
+    from .errors import CaseError, InputError, RefusedError, SmartbeamError
+    from .discrete.reference import ReferenceController, run_loop, run_scenario
+    from .ids import CONTROLLER_IDS
+    from .discrete.contract import DiscreteController, DiscretePlant, Options
+    from .pipeline import DiscreteSet
+    from .analysis.margins import LoopMargins, loop_margins
+    from .analysis.stability import StabilityCheck
+    from .analysis.gate import gate
     from .interop import closed_loop, plant_state
-    from .model import BeamModel, build
-    from .study import StudyResult, run_study
-    from .studyconfig import StudyConfig, study_config
+    from .model.build import BeamModel, build
+    from .studies.study import StudyResult, run_study
+    from .control.studyconfig import StudyConfig, study_config
 
 
 def __getattr__(name: str):

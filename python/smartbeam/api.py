@@ -5,14 +5,17 @@
     dset = smartbeam.discrete_set(bm, rate_hz=10_000)       # fixed-rate plants, controllers and their checks
 
 Thin wrappers that fill in the defaults the commands use (the case's [study] table, the codegen options); the
-work is done by the modules they call (smartbeam.model, smartbeam.designs, smartbeam.discretise).
+work is done by the modules they call (smartbeam.model.build, smartbeam.control.designs, smartbeam.pipeline).
 """
 
 from __future__ import annotations
 
-from .discretise import CONTROLLER_IDS, DiscreteSet, Options, discretise
-from .model import BeamModel
-from .studyconfig import StudyConfig, study_config
+from .control.studyconfig import StudyConfig, study_config
+from .discrete.contract import Options
+from .errors import InputError
+from .ids import CONTROLLER_IDS
+from .model.build import BeamModel
+from .pipeline import DiscreteSet, discretise
 
 
 def design(bm: BeamModel, scenario: str = "initial", cfg: StudyConfig | None = None) -> dict:
@@ -31,15 +34,15 @@ def design(bm: BeamModel, scenario: str = "initial", cfg: StudyConfig | None = N
     -------
     dict
         Name -> design: ``"CGVF"``, ``"LQR-y"``, ``"LQG-y"``, ``"LQR-x"``, ``"LQG-x"``
-        (:class:`~smartbeam.designs.LinearController`, each with ``to_control()``) and ``"CAVF"``
-        (:class:`~smartbeam.designs.CAVFDesign`, not linear).  Voltages in V, gains in SI units.
+        (:class:`~smartbeam.control.designs.LinearController`, each with ``to_control()``) and ``"CAVF"``
+        (:class:`~smartbeam.control.designs.CAVFDesign`, not linear).  Voltages in V, gains in SI units.
     """
-    from .designs import design_scenario
+    from .control.designs import design_scenario
 
     cfg = study_config(bm.case) if cfg is None else cfg
     key = scenario.replace("_", "-")
     if key not in cfg.designs:
-        raise ValueError(f"scenario {scenario!r}: allowed {', '.join(repr(s) for s in cfg.designs)}")
+        raise InputError(f"scenario {scenario!r}: allowed {', '.join(repr(s) for s in cfg.designs)}")
     return design_scenario(bm.ss, cfg.designs[key], cfg)
 
 
@@ -72,14 +75,15 @@ def discrete_set(bm: BeamModel, rate_hz: float = Options.rate_hz, truth_cutoff_h
     Returns
     -------
     DiscreteSet
-        ``.design`` and ``.truth`` (:class:`~smartbeam.discretise.DiscretePlant`), ``.controllers[id]``
-        (:class:`~smartbeam.discretise.DiscreteController`), ``.checks[id]`` = (design check, truth check)
-        (:class:`~smartbeam.margins.StabilityCheck`: ``.stable``, ``.max_radius``, ``.verdict()``),
-        ``.gates[id]`` (:class:`~smartbeam.margins.GateResult`: margins on the truth plant); every plant and
+        ``.design`` and ``.truth`` (:class:`~smartbeam.discrete.contract.DiscretePlant`), ``.controllers[id]``
+        (:class:`~smartbeam.discrete.contract.DiscreteController`), ``.checks[id]`` = (design check, truth check)
+        (:class:`~smartbeam.analysis.stability.StabilityCheck`: ``.stable``, ``.max_radius``, ``.verdict()``),
+        ``.gates[id]`` (:class:`~smartbeam.analysis.gate.GateResult`: margins on the truth plant); every plant and
         controller has ``to_control()``.  No loop is refused here (``smartbeam codegen`` refuses).
     """
-    from .codegen import parse_controllers
     from threadpoolctl import threadpool_limits
+
+    from .codegen.command import parse_controllers
 
     cfg = study_config(bm.case) if cfg is None else cfg
     opts = Options(rate_hz=rate_hz, truth_cutoff_hz=truth_cutoff_hz, predictor=predictor,

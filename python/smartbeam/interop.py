@@ -2,8 +2,8 @@
 
 One job: turn the package's plain arrays into ``control`` objects, so that a user can close, interconnect and
 analyse them with python-control.  The conventions are the package's own, written once where they live:
-signal order and signs in :mod:`smartbeam.statespace` (continuous model) and :mod:`smartbeam.designs`
-(feedback signs), the discrete plant's interleaved state order in :mod:`smartbeam.discretise`, the discrete
+signal order and signs in :mod:`smartbeam.model.statespace` (continuous model) and :mod:`smartbeam.control.designs`
+(feedback signs), the discrete plant's interleaved state order in :mod:`smartbeam.pipeline`, the discrete
 controllers' step in firmware/GENERATED_HEADERS.md.
 
 Signal names (SI units), shared by every system so that ``control.interconnect`` connects them by name:
@@ -20,6 +20,8 @@ Signal names (SI units), shared by every system so that ``control.interconnect``
 from __future__ import annotations
 
 import numpy as np
+
+from .errors import InputError
 
 SENSOR, RATE, TIP, ACTUATOR, FORCE = "phi_s", "dphi_s", "w_tip", "phi_a", "F"
 
@@ -43,7 +45,7 @@ def statespace_to_control(ss, name: str = "smartbeam", full_state: bool = False)
 
     Parameters
     ----------
-    ss : smartbeam.statespace.StateSpace
+    ss : smartbeam.model.statespace.StateSpace
         The modal state space.
     name : str
         The system's name.
@@ -72,8 +74,8 @@ def plant_to_control(plant):
 
     Parameters
     ----------
-    plant : smartbeam.discretise.DiscretePlant
-        The design or truth plant of a :class:`~smartbeam.discretise.DiscreteSet`.
+    plant : smartbeam.discrete.contract.DiscretePlant
+        The design or truth plant of a :class:`~smartbeam.pipeline.DiscreteSet`.
 
     Returns
     -------
@@ -81,10 +83,10 @@ def plant_to_control(plant):
         ``dt`` = the sample period [s]; inputs ``phi_a`` [V], ``F`` [N] (held over the sample); outputs
         ``phi_s`` [V], ``w_tip`` [m]; states interleaved ``eta1, deta1, eta2, ...``, then, when the plant carries
         the static correction D, the inputs held over the previous interval ``phi_a_prev``, ``F_prev``: the
-        sample is y_k = C x_k + D w_{k-1} (smartbeam.discretise's sampling order; the system is
-        :func:`smartbeam.margins.plant_matrices`, strictly proper).
+        sample is y_k = C x_k + D w_{k-1} (smartbeam.pipeline's sampling order; the system is
+        :func:`smartbeam.analysis.loops.plant_matrices`, strictly proper).
     """
-    from .margins import plant_matrices
+    from .analysis.loops import plant_matrices
 
     control = _control()
     A, B, C = plant_matrices(plant)
@@ -110,8 +112,8 @@ def controller_to_control(ctrl, nonlinear: bool | None = None):
 
     Parameters
     ----------
-    ctrl : smartbeam.discretise.DiscreteController
-        One controller of a :class:`~smartbeam.discretise.DiscreteSet` (``dset.controllers[id]``).
+    ctrl : smartbeam.discrete.contract.DiscreteController
+        One controller of a :class:`~smartbeam.pipeline.DiscreteSet` (``dset.controllers[id]``).
     nonlinear : bool or None
         False: the linear time-invariant part (a ``control.StateSpace``): the linear law with no saturation and
         the law always on; only for a controller with the linear law.  True: the contract's whole step as a
@@ -127,8 +129,8 @@ def controller_to_control(ctrl, nonlinear: bool | None = None):
         named after the controller id.  For the LTI system, start it from ``X0 = Z0 * y_0`` to reproduce the
         firmware's first sample (zero for the estimators; CGVF's differentiator starts at rest on y_0).
     """
-    from .discretise import LAW_LINEAR
-    from .margins import controller_matrices
+    from .analysis.loops import controller_matrices
+    from .ids import LAW_LINEAR
 
     control = _control()
     if nonlinear is None:
@@ -136,12 +138,12 @@ def controller_to_control(ctrl, nonlinear: bool | None = None):
     states = [f"z{i + 1}" for i in range(ctrl.nz)]
     if not nonlinear:
         if ctrl.law != LAW_LINEAR:
-            raise ValueError(f"{ctrl.id}: the sign law has no linear time-invariant form; use nonlinear=True")
+            raise InputError(f"{ctrl.id}: the sign law has no linear time-invariant form; use nonlinear=True")
         A, B, C, D = controller_matrices(ctrl)
         return control.ss(A, B, C, D, dt=ctrl.ts_s, inputs=[SENSOR], outputs=[ACTUATOR], states=states,
                           name=ctrl.id)
 
-    from .discrete_loop import ReferenceController, _sign
+    from .discrete.reference import ReferenceController, _sign
 
     ref = ReferenceController(ctrl)  # the contract's arithmetic, one implementation
     ts = ctrl.ts_s
@@ -173,13 +175,13 @@ def controller_to_control(ctrl, nonlinear: bool | None = None):
 
 
 def linear_controller_to_control(ctrl, ss=None):
-    """A continuous linear design (CGVF, LQR, LQG of :mod:`smartbeam.designs`) as a ``control.StateSpace``.
+    """A continuous linear design (CGVF, LQR, LQG of :mod:`smartbeam.control.designs`) as a ``control.StateSpace``.
 
     Parameters
     ----------
-    ctrl : smartbeam.designs.LinearController
+    ctrl : smartbeam.control.designs.LinearController
         The design: x_c' = A_c x_c + B_c z, u = C_c x_c + D_c z with the measurement z = C_z x.
-    ss : smartbeam.statespace.StateSpace, optional
+    ss : smartbeam.model.statespace.StateSpace, optional
         Not needed for the names; accepted so that the call reads the same for every design.
 
     Returns
@@ -207,9 +209,9 @@ def closed_loop(plant, ctrl, nonlinear: bool | None = None):
 
     Parameters
     ----------
-    plant : smartbeam.discretise.DiscretePlant
+    plant : smartbeam.discrete.contract.DiscretePlant
         The design or truth plant.
-    ctrl : smartbeam.discretise.DiscreteController
+    ctrl : smartbeam.discrete.contract.DiscreteController
         The controller (same sample rate).
     nonlinear : bool or None
         As :func:`controller_to_control`.
@@ -223,6 +225,6 @@ def closed_loop(plant, ctrl, nonlinear: bool | None = None):
     """
     control = _control()
     if abs(plant.rate_hz - ctrl.rate_hz) > 1e-9 * plant.rate_hz:
-        raise ValueError(f"{ctrl.id} runs at {ctrl.rate_hz:g} Hz, the plant at {plant.rate_hz:g} Hz")
+        raise InputError(f"{ctrl.id} runs at {ctrl.rate_hz:g} Hz, the plant at {plant.rate_hz:g} Hz")
     return control.interconnect([plant_to_control(plant), controller_to_control(ctrl, nonlinear)],
                                 inplist=[FORCE], outlist=[TIP, ACTUATOR, SENSOR], name=f"{ctrl.id}_loop")

@@ -260,7 +260,7 @@ class Controller {
       c_.J = static_cast<Scalar>(spec.J[0]);
     } else {
       // The folded form's coefficients, accumulated in double from the header's numbers (the order of
-      // smartbeam.headers.folded_float, which writes the same numbers rounded to float into the header).
+      // smartbeam.codegen.headers.folded_float, which writes the same numbers rounded to float into the header).
       for (int i = 0; i < NZ; ++i) {
         double n = spec.S[i], r = 0.0;
         for (int l = 0; l < NZ; ++l) {

@@ -99,7 +99,7 @@ class BlockPlant {
 
   // x <- Ad x + Bd [u, F], one 2x2 block per mode, all modes at once, then y = C x of the new state. Per mode
   // the operands are combined in the textbook order, a11 eta + a12 eta' + b1u u + b1f F (left to right, no
-  // FMA), which is also the order of the Python reference (smartbeam.discrete_loop.ReferencePlant), so that
+  // FMA), which is also the order of the Python reference (smartbeam.discrete.reference.ReferencePlant), so that
   // the states agree to the bit for the same inputs; only the two output sums differ in association.
   // w = [u, F] is then the held input of the next output.
   SMARTBEAM_HOT void advance(Scalar u, Scalar f) noexcept {

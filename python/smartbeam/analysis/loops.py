@@ -1,0 +1,230 @@
+"""Loop algebra of a discrete plant and controller: their matrices, the closed loop, frequency responses.
+
+The loop (sampling order of the plant, owned by :mod:`smartbeam.discrete.plants`)::
+
+    y_k = C x_k + D w_{k-1},  w = [u_applied, F]       (D acts on the inputs held over the previous interval)
+    u_k = controller(y_k[0])                            (the contract's generic form, unsaturated)
+    u_applied_k = u_{k-N}                               (N samples of computation delay, default 0)
+    x_{k+1} = Ad x_k + Bd w_k
+
+As one linear system the plant is augmented with the held input w_{k-1} (two states) and the N-sample delay
+line (N states), see :func:`plant_matrices`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..control.lti import held_noise_output_covariance, held_noise_state_covariance
+from ..discrete.contract import DiscreteController, DiscretePlant
+
+
+def stationary_std(plant: DiscretePlant, ctrl: DiscreteController, hold: int, force_variance: float):
+    """Stationary std of (tip [m], voltage [V], sensor [V]) of the linear discrete loop driven by a tip force
+    held over ``hold`` steps (variance per held sample), averaged over the steps of a hold interval."""
+    A, B, C = closed_loop(plant, ctrl)
+    W = np.array([[force_variance]])
+    X, subs = held_noise_state_covariance(A, B, hold, W)
+    Y = held_noise_output_covariance(X, subs, C, np.zeros((C.shape[0], 1)), W)
+    return np.sqrt(np.diag(Y))
+
+
+_GRID_POINTS = 6000          # uniform grid over (0, pi]: the resonances get their own points (grid)
+
+
+
+_RESONANCE_POINTS = 60       # per lightly damped pole, over +-8 half-power bandwidths
+
+
+
+def controller_matrices(ctrl: DiscreteController):
+    """(Ak, Bk, Ck, Dk) of the controller's linear map y -> u (law linear, unsaturated, on): from the contract's
+    step, zc = F z + G y, u = H zc + J y, z+ = P zc + Q u + S y."""
+    F, G, H, J = ctrl.F, ctrl.G[:, None], ctrl.H[None, :], ctrl.J.reshape(1, 1)
+    P, Q, S = ctrl.P, ctrl.Q[:, None], ctrl.S[:, None]
+    Dk = H @ G + J
+    Ck = H @ F
+    Ak = P @ F + Q @ Ck
+    Bk = P @ G + S + Q @ Dk
+    return Ak, Bk, Ck, Dk
+
+
+
+def plant_matrices(plant: DiscretePlant, delay_samples: int = 0):
+    """(A, B, C) of the plant as one strictly proper system from [u, F] (u the controller's output) to
+    [sensor, tip]: state [x; w_{k-1} (2); delay line (N)], the feedthrough D acting on w_{k-1} (module
+    docstring).  Without feedthrough and delay it is (Ad, Bd, C) itself."""
+    n, N = plant.nx, int(delay_samples)
+    Ad, Bd, C, D = plant.Ad, plant.Bd, plant.C, plant.D
+    has_d = bool(np.any(D != 0.0))
+    nw = 2 if has_d else 0
+    m = n + nw + N
+    A = np.zeros((m, m))
+    B = np.zeros((m, 2))
+    Cm = np.zeros((2, m))
+    A[:n, :n] = Ad
+    Cm[:, :n] = C
+    if N == 0:
+        A_u = None
+        B[:n, 0] = Bd[:, 0]
+    else:
+        # delay line d_1..d_N: d_1+ = u, d_j+ = d_{j-1}; the applied voltage is d_N
+        lo = n + nw
+        B[lo, 0] = 1.0
+        for j in range(1, N):
+            A[lo + j, lo + j - 1] = 1.0
+        A_u = lo + N - 1
+        A[:n, A_u] = Bd[:, 0]
+    B[:n, 1] = Bd[:, 1]
+    if has_d:
+        # w_{k-1}+ = w_k = [u_applied_k, F_k]
+        if A_u is None:
+            B[n, 0] = 1.0
+        else:
+            A[n, A_u] = 1.0
+        B[n + 1, 1] = 1.0
+        Cm[:, n:n + 2] = D
+    return A, B, Cm
+
+
+
+def closed_loop(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0, gain: complex = 1.0):
+    """(A, B_F, C_out) of the linear loop (no saturation, law linear) with state [plant; controller], the tip
+    force as input and outputs rows tip [m], voltage [V] (the controller's output), sensor [V].  ``gain``
+    multiplies the loop at the actuator input (a perturbation; complex for the disk-margin scan)."""
+    Ap, Bp, Cp = plant_matrices(plant, delay_samples)
+    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
+    cy = Cp[0:1]
+    bu = Bp[:, 0:1] * gain
+    A = np.block([[Ap + bu @ Dk @ cy, bu @ Ck], [Bk @ cy, Ak]])
+    nz = Ak.shape[0]
+    B_F = np.vstack([Bp[:, 1:2], np.zeros((nz, 1))])
+    C_out = np.vstack([np.hstack([Cp[1:2], np.zeros((1, nz))]), np.hstack([Dk @ cy, Ck]),
+                       np.hstack([cy, np.zeros((1, nz))])])
+    return A, B_F, C_out
+
+
+
+def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
+    """theta -> P(e^{j theta}) [V/V], the plant from the controller's output to the sensor (theta = w T): per
+    mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N.
+
+    The sum over the modes is an einsum: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
+    384 x 14 product on this class of machine, a thousand times the einsum."""
+    A, B = plant.blocks_A, plant.blocks_B
+    c1, c2 = plant.C[0, 0::2], plant.C[0, 1::2]
+    a11, a12, a21, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
+    b1, b2 = B[:, 0, 0], B[:, 1, 0]
+    d = float(plant.D[0, 0])
+    N = int(delay_samples)
+
+    def P(theta):
+        z = np.exp(1j * np.asarray(theta, dtype=float))
+        zc = z[:, None]
+        det = (zc - a11) * (zc - a22) - a12 * a21
+        num = c1 * ((zc - a22) * b1 + a12 * b2) + c2 * (a21 * b1 + (zc - a11) * b2)
+        out = np.einsum("ij->i", num / det) + d / z
+        return out * z ** (-N) if N else out
+
+    return P
+
+
+
+def controller_fr(ctrl: DiscreteController):
+    """theta -> K(e^{j theta}) [V/V] of the controller's linear map y -> u (:func:`controller_matrices`).
+
+    Through its balanced complex Schur form Ak = U T U^H: K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back
+    substitution vectorised over the frequencies.  Backward stable like a solve per point (these controllers'
+    eigenvector matrices have condition numbers up to 1e10, so partial fractions are not), at n^2/2 array
+    operations; balancing first (a permuted diagonal similarity, exact in binary) keeps the small entries of
+    states that mix modal coordinates and volts over many decades."""
+
+    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
+    d = float(Dk[0, 0])
+    n = Ak.shape[0]
+    if n == 0:
+        return lambda theta: np.full(np.shape(theta), d, dtype=complex)
+    Ab, Tb = sla.matrix_balance(Ak, permute=True)
+    T, U = sla.schur(Ab, output="complex")
+    b = U.conj().T @ np.linalg.solve(Tb, Bk[:, 0]).astype(complex)
+    c = (Ck[0] @ Tb).astype(complex) @ U
+
+    def K(theta):
+        z = np.exp(1j * np.asarray(theta, dtype=float))
+        out = np.full(z.shape, d, dtype=complex)
+        x = [None] * n
+        for i in range(n - 1, -1, -1):
+            acc = np.full(z.shape, b[i], dtype=complex)
+            for j in range(i + 1, n):
+                if T[i, j] != 0.0:
+                    acc += T[i, j] * x[j]
+            x[i] = acc / (z - T[i, i])
+            out += c[i] * x[i]
+        return out
+
+    return K
+
+
+
+class _Response:
+    """The plant's and the controller's responses of one loop (:func:`plant_fr`, :func:`controller_fr`)."""
+
+    def __init__(self, plant: DiscretePlant, ctrl: DiscreteController | None, delay_samples: int = 0):
+        self.plant = plant_fr(plant, delay_samples)
+        if ctrl is not None:
+            self.controller = controller_fr(ctrl)
+
+    def loop(self, theta) -> np.ndarray:
+        return -self.controller(theta) * self.plant(theta)
+
+
+
+def plant_response(plant: DiscretePlant, theta: np.ndarray, delay_samples: int = 0) -> np.ndarray:
+    """P(e^{j theta}) from the controller's output u to the sensor [V/V], theta = w T in (0, pi]: per mode its
+    2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N."""
+    return _Response(plant, None, delay_samples).plant(np.atleast_1d(theta))
+
+
+
+def controller_response(ctrl: DiscreteController, theta: np.ndarray) -> np.ndarray:
+    """K(e^{j theta}) of the controller's linear map y -> u [V/V]."""
+    Ak, Bk, Ck, Dk = controller_matrices(ctrl)
+    z = np.exp(1j * np.atleast_1d(np.asarray(theta, dtype=float)))
+    n = Ak.shape[0]
+    if n == 0:
+        return np.full(z.shape, Dk[0, 0], dtype=complex)
+    M = z[:, None, None] * np.eye(n)[None] - Ak[None]
+    X = np.linalg.solve(M, np.broadcast_to(Bk.astype(complex), (z.size, n, 1)))
+    return (Ck[None] @ X)[:, 0, 0] + Dk[0, 0]
+
+
+
+def loop_response(plant: DiscretePlant, ctrl: DiscreteController, theta, delay_samples: int = 0) -> np.ndarray:
+    """L(e^{j theta}) = -K P, the return ratio at the actuator input (module docstring)."""
+    return _Response(plant, ctrl, delay_samples).loop(np.atleast_1d(theta))
+
+
+
+def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
+    """theta in (0, pi] for the loops of ``plant`` with the controllers ``ctrls``: 0 Hz (as theta = 1e-9), a
+    uniform grid, and points over +-8 half-power bandwidths of every lightly damped pole of the plant and of the
+    controllers (a 0.1 %-damped mode's peak is 2e-3 of its frequency wide).  0 Hz is there because a loop whose
+    |S - T| grows towards DC (low-frequency gain against the static coupling) has its peak below the uniform
+    grid's first point."""
+    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
+    poles = list(plant.open_loop_poles())
+    for c in ctrls:
+        Ak = controller_matrices(c)[0]
+        if Ak.size:
+            poles += list(np.linalg.eigvals(Ak))
+    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
+    for p in poles:
+        r, th = abs(p), abs(np.angle(p))
+        if r < 0.5 or th <= 0.0:
+            continue
+        pts.append(th + max(-math.log(r), 1e-7) * span)     # half-power half-width in theta ~ -ln r
+    g = np.concatenate(pts)
+    return np.unique(g[(g > 0.0) & (g <= math.pi)])

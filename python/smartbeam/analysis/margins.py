@@ -1,0 +1,172 @@
+"""Margins of a discrete loop at the actuator input: disk, gain interval, delay.
+
+Margins: the loop is broken at the actuator input (between the controller's output and the plant's input, the
+place where an amplifier's gain or a late sample perturbs it).  With the controller y -> u as K(z) and the plant
+u -> y as P(z), the return ratio is L(z) = -K(z) P(z) (negative-feedback convention: the loop is 1 + L).
+
+* disk margin alpha (balanced, skew 0; Seiler, Packard & Gahinet, IEEE CSM 2020): the largest alpha such that the
+  loop stays stable for every complex gain f at the break in the disk whose real-axis diameter is
+  [(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]; alpha = 2 / max_w |S - T| with S = 1/(1 + L),
+  T = L/(1 + L).  Its gain and phase equivalents: that interval and +-2 atan(alpha/2).  python-control 0.10.2's
+  ``disk_margins`` computes the same on a given grid (checked in the tests); ours refines the peak.
+* gain interval [k_lo, k_hi]: the real gains k at the break for which the loop stays stable (k = 1 nominal),
+  from the loop's real-axis crossings k = -1/L(e^{jw}) (the phase crossovers, w = 0 and the Nyquist frequency).
+* delay margin [samples]: the smallest extra delay d (continuous in d) that makes the loop marginal: at each
+  gain crossover w_c (|L| = 1), the phase lag that takes L onto -1 divided by w_c T.
+
+A margin is meaningful only for a stable loop; an unstable one has alpha = 0, an empty gain interval and a delay
+margin of 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..discrete.contract import DiscreteController, DiscretePlant
+from ..errors import InputError
+from ..ids import LAW_LINEAR
+from .loops import _Response, closed_loop, grid
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Margins at the actuator input (module docstring).  Frequencies in Hz; the delay margin in samples."""
+
+    controller: str
+    plant: str
+    delay_samples: int
+    stable: bool
+    disk_alpha: float
+    disk_freq_hz: float
+    gain_interval: tuple          # (k_lo, k_hi); (1, 1) when unstable
+    gain_freq_hz: tuple           # frequencies of the crossings that bound it (nan: none)
+    delay_margin_samples: float   # inf: |L| < 1 everywhere
+    delay_freq_hz: float
+    disk_phase_deg: float = 0.0   # +-2 atan(alpha/2)
+    max_radius: float = 0.0
+
+    @property
+    def disk_gain_interval(self) -> tuple:
+        a = self.disk_alpha
+        if a >= 2.0:
+            return (0.0, math.inf)
+        return ((2.0 - a) / (2.0 + a), (2.0 + a) / (2.0 - a))
+
+    def as_dict(self) -> dict:
+        def f(x):
+            return None if x is None or not math.isfinite(x) else float(x)
+
+        return {"stable": self.stable, "disk_alpha": f(self.disk_alpha), "disk_freq_hz": f(self.disk_freq_hz),
+                "disk_phase_deg": f(self.disk_phase_deg), "disk_gain_interval": [f(v) for v in self.disk_gain_interval],
+                "gain_interval": [f(v) for v in self.gain_interval], "gain_freq_hz": [f(v) for v in self.gain_freq_hz],
+                "delay_margin_samples": f(self.delay_margin_samples), "delay_freq_hz": f(self.delay_freq_hz),
+                "delay_samples": self.delay_samples, "max_radius": f(self.max_radius)}
+
+
+
+def _refine_max(fun, theta, values, top: int = 8, iters: int = 30):
+    """The largest maximum of ``fun`` near the ``top`` largest local maxima on the grid: a golden-section search on
+    all of them at once (``fun`` takes an array), between each maximum's grid neighbours."""
+    v = np.asarray(values)
+    local = np.flatnonzero(np.r_[True, v[1:-1] >= np.maximum(v[:-2], v[2:]), True])
+    i = local[np.argsort(v[local])[::-1][:top]]
+    lo = theta[np.maximum(i - 1, 0)].astype(float)
+    hi = theta[np.minimum(i + 1, theta.size - 1)].astype(float)
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = fun(a), fun(b)
+    for _ in range(iters):
+        left = fa > fb                      # the maximum is in [lo, b]
+        hi = np.where(left, b, hi)
+        lo = np.where(left, lo, a)
+        b_new = np.where(left, a, lo + g * (hi - lo))
+        a_new = np.where(left, hi - g * (hi - lo), b)
+        fb_new = np.where(left, fa, np.nan)
+        fa_new = np.where(left, np.nan, fb)
+        need_a, need_b = np.isnan(fa_new), np.isnan(fb_new)
+        ev = fun(np.where(need_a, a_new, b_new))
+        fa = np.where(need_a, ev, fa_new)
+        fb = np.where(need_b, ev, fb_new)
+        a, b = a_new, b_new
+    t = np.concatenate([theta[i], a, b])
+    v = np.concatenate([values[i], fa, fb])
+    k = int(np.argmax(v))
+    return float(t[k]), float(v[k])
+
+
+
+def _roots(fun, theta, values, iters: int = 40):
+    """Every sign change of ``values`` on ``theta``, refined by bisection on ``fun`` (all brackets at once;
+    40 halvings take a grid step of 5e-4 rad below 1e-15)."""
+    s = np.sign(values)
+    i = np.flatnonzero(s[:-1] * s[1:] < 0)
+    if i.size == 0:
+        return np.zeros(0)
+    lo, hi = theta[i].astype(float), theta[i + 1].astype(float)
+    flo = values[i]
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        fm = fun(mid)
+        same = np.sign(fm) == np.sign(flo)
+        lo = np.where(same, mid, lo)
+        flo = np.where(same, fm, flo)
+        hi = np.where(same, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+
+def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0) -> LoopMargins:
+    """Disk margin, gain interval and delay margin of ``ctrl`` with ``plant`` broken at the actuator input
+    (module docstring), with ``delay_samples`` of computation delay in the loop."""
+    if ctrl.law != LAW_LINEAR:
+        raise InputError(f"{ctrl.id}: margins are defined for a linear law only (the sign law is not linear)")
+    hz = 1.0 / (2.0 * math.pi * plant.ts_s)
+    lam = np.linalg.eigvals(closed_loop(plant, ctrl, delay_samples)[0])
+    rmax = float(np.max(np.abs(lam)))
+    if not rmax < 1.0:
+        return LoopMargins(ctrl.id, plant.name, int(delay_samples), False, 0.0, math.nan, (1.0, 1.0),
+                           (math.nan, math.nan), 0.0, math.nan, 0.0, rmax)
+
+    resp = _Response(plant, ctrl, delay_samples)
+
+    def L(t):
+        return resp.loop(np.atleast_1d(t))
+
+    th = grid(plant, [ctrl])
+    Lg = L(th)
+
+    # disk margin: alpha = 2 / max |S - T| = 2 / max |(1 - L) / (1 + L)|
+    def st(t):
+        v = L(t)
+        return np.abs((1.0 - v) / (1.0 + v))
+
+    t_dm, peak = _refine_max(st, th, np.abs((1.0 - Lg) / (1.0 + Lg)))
+    alpha = 2.0 / peak
+
+    # gain interval: real-axis crossings (Im L = 0), plus theta -> 0 and theta = pi
+    tc = np.concatenate([_roots(lambda t: L(t).imag, th, Lg.imag), [1e-9, math.pi]])
+    Lc = L(tc).real
+    lo, lo_t, hi, hi_t = 0.0, math.nan, math.inf, math.nan
+    for t, v in zip(tc, Lc):
+        if v == 0.0:
+            continue
+        k = -1.0 / v
+        if 0.0 <= k < 1.0 and k > lo:
+            lo, lo_t = k, float(t)
+        elif k > 1.0 and k < hi:
+            hi, hi_t = k, float(t)
+
+    # delay margin: at each gain crossover, the phase lag that takes L onto -1, over theta
+    dmin, d_t = math.inf, math.nan
+    tg = _roots(lambda t: np.abs(L(t)) - 1.0, th, np.abs(Lg) - 1.0)
+    if tg.size:
+        lag = (np.angle(L(tg)) - math.pi) % (2.0 * math.pi)
+        d = lag / tg
+        k = int(np.argmin(d))
+        dmin, d_t = float(d[k]), float(tg[k])
+    return LoopMargins(ctrl.id, plant.name, int(delay_samples), True, float(alpha), t_dm * hz, (lo, hi),
+                       (lo_t * hz, hi_t * hz), float(dmin), d_t * hz,
+                       float(math.degrees(2.0 * math.atan(alpha / 2.0))), rmax)

@@ -1,0 +1,318 @@
+"""The ``smartbeam`` console command.
+
+    smartbeam [study] [--case FILE] [--out DIR] [--duration S] [--seeds N] [--saturate] [--lqg-sensor-noise]
+    smartbeam modes [--case FILE] [--json] [--plot FILE.png] [--electrode element-average|equipotential]
+    smartbeam robustness [--case FILE] [--samples N] [--seed S] [--out DIR] [--jobs J]   (smartbeam.studies.robustness)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import sys
+
+import numpy as np
+
+from ..errors import InputError
+
+
+def _modes_report(case_path, electrode=None):
+    from dataclasses import replace
+
+    from ..model.build import build
+    from ..model.case import load_case
+    from ..model.modal import solve_modes
+    from ..model.statics import fe_statics, modal_statics
+
+    case = load_case(case_path)
+    if electrode is not None:  # every sensor patch with this electrode model instead of the case's
+        case = case.with_changes(patches=tuple(replace(p, electrode=electrode) if p.role == "sensor" else p
+                                               for p in case.patches))
+    bm = build(case)
+    fe_st = fe_statics(bm.fe)
+    md_st = modal_statics(bm.modal)
+    lowest = solve_modes(bm.fe, count=max(2 * bm.case.modes, 8))
+    return bm, {
+        "case": bm.case.name,
+        "source": bm.case.source,
+        "reduction": bm.case.reduction,
+        "sensor_electrode": [p.electrode for p in bm.case.patches if p.role == "sensor"],
+        "elements": bm.case.elements,
+        "dofs": bm.fe.n_dof,
+        "frequencies_hz": bm.modal.frequencies_hz.tolist(),
+        "damping_ratios": bm.modal.zeta.tolist(),
+        "modal_tip": bm.modal.t_tip.tolist(),
+        "modal_actuator": (-bm.modal.b_act).tolist(),
+        "modal_sensor": bm.modal.c_sens.tolist(),
+        "lowest_modes": [{"frequency_hz": float(f), "kind": "flexural" if k else "extensional/other",
+                          "transverse_fraction": float(t)}
+                         for f, k, t in zip(lowest.frequencies_hz, lowest.flexural, lowest.transverse_fraction)],
+        "static": {
+            "fe": {"tip_compliance_m_per_n": fe_st.tip_compliance, "sensor_v_per_mm": fe_st.sensor_v_per_mm,
+                   "tip_m_per_v": fe_st.tip_per_volt},
+            "modal": {"tip_compliance_m_per_n": md_st.tip_compliance, "sensor_v_per_mm": md_st.sensor_v_per_mm,
+                      "tip_m_per_v": md_st.tip_per_volt},
+        },
+    }
+
+
+def _print_modes(rep):
+    print(f"{rep['case']}  ({rep['source']}; {rep['elements']} elements, {rep['dofs']} DoFs, "
+          f"{rep['reduction']}-beam constants, sensor electrode {', '.join(rep['sensor_electrode'])})")
+    print()
+    print(" mode   f [Hz]    zeta    tip [m/sqrt(kg)]  actuator [N/V/sqrt(kg)]  sensor [V/(m sqrt(kg))]")
+    for i, f in enumerate(rep["frequencies_hz"]):
+        print(f" {i + 1:4d} {f:9.3f}  {rep['damping_ratios'][i]:6.4f}  {rep['modal_tip'][i]:+16.5e}  "
+              f"{rep['modal_actuator'][i]:+22.5e}  {rep['modal_sensor'][i]:+22.5e}")
+    print()
+    print(" lowest modes of the FE model:")
+    for m in rep["lowest_modes"]:
+        print(f"   {m['frequency_hz']:10.3f} Hz  {m['kind']:<18s} (transverse kinetic energy {m['transverse_fraction']:.3f})")
+    print()
+    st = rep["static"]
+    print("                                 full FE        modal model")
+    print(f" tip compliance [mm/N]      {st['fe']['tip_compliance_m_per_n'] * 1e3:12.5f}   {st['modal']['tip_compliance_m_per_n'] * 1e3:12.5f}")
+    print(f" sensor [V per mm of tip]   {st['fe']['sensor_v_per_mm']:12.5f}   {st['modal']['sensor_v_per_mm']:12.5f}")
+    print(f" tip per actuator volt [um/V]{st['fe']['tip_m_per_v'] * 1e6:11.5f}   {st['modal']['tip_m_per_v'] * 1e6:12.5f}")
+
+
+def _plot_modes(bm, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..model.element import W0
+
+    idx = bm.fe.dof_index[:, W0]
+    x = bm.fe.x_nodes * 1e3
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i in range(bm.modal.n_modes):
+        w = np.where(idx >= 0, bm.modal.shapes[np.maximum(idx, 0), i], 0.0)
+        ax.plot(x, w / np.max(np.abs(w)), label=f"mode {i + 1}: {bm.modal.frequencies_hz[i]:.2f} Hz")
+    for p in bm.case.patches:
+        ax.axvspan(p.start * 1e3, p.end * 1e3, alpha=0.15, color="C3" if p.role == "actuator" else "C2")
+    ax.set_xlabel("x from the clamp [mm]")
+    ax.set_ylabel("transverse displacement (normalised)")
+    ax.set_title("Flexural modes (shaded: piezoelectric patches)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    from ..fileio import atomic_savefig
+
+    atomic_savefig(fig, path)
+    plt.close(fig)
+
+
+def cmd_modes(args) -> int:
+    if args.plot and not args.plot.lower().endswith(".png"):
+        raise InputError(f"--plot {args.plot}: the mode shapes are written as PNG; give a FILE.png")
+    if args.plot:
+        parent = os.path.dirname(os.path.abspath(args.plot))
+        if not os.path.isdir(parent):  # a plot goes into an existing folder; a typo must not create one
+            raise InputError(f"--plot {args.plot}: the folder {parent} does not exist")
+    bm, rep = _modes_report(args.case, args.electrode)
+    # JSON has no NaN or infinity: a non-finite figure is an error here, never "NaN" in the output.
+    text = json.dumps(rep, indent=2, allow_nan=False) if args.json else None
+    if args.plot:
+        _plot_modes(bm, args.plot)
+    if args.json:
+        print(text)
+    else:
+        _print_modes(rep)
+        if args.plot:
+            print(f"\n mode shapes written to {args.plot}")
+    return 0
+
+
+def cmd_study(args) -> int:
+    import time
+    from dataclasses import replace
+
+    from ..control.studyconfig import study_config
+    from ..model.build import build
+    from ..report.study import check_output_folder, write_report
+    from ..studies.study import Progress, reduction_sensitivity, run_study
+
+    t0 = time.perf_counter()
+    check_output_folder(args.out)  # refuse a bad --out before minutes of work, not after
+    progress = Progress(sys.stderr)
+    bm = build(args.case)
+    cfg = study_config(bm.case)
+    if args.seeds is not None:
+        if args.seeds < 2:
+            raise InputError(f"--seeds {args.seeds}: must be an integer >= 2 (a spread needs two records)")
+        cfg = replace(cfg, seeds=args.seeds)
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise InputError(f"--duration {args.duration!r}: must be a finite number of seconds > 0")
+        cfg = replace(cfg, duration=float(args.duration))
+    if args.duration is not None or args.seeds is not None:
+        # Both options together: --duration 1000 --seeds 2 is two records, whatever the case's seeds.
+        cfg.check_size("--duration" if args.duration is not None else "--seeds")
+    if args.saturate or args.lqg_sensor_noise:
+        cfg = replace(cfg, saturate=cfg.saturate or args.saturate,
+                      lqg_sensor_noise=cfg.lqg_sensor_noise or args.lqg_sensor_noise)
+    progress(f"model: {bm.case.elements} elements, {bm.fe.n_dof} DoFs, modes at "
+             + ", ".join(f"{f:.2f}" for f in bm.modal.frequencies_hz) + " Hz")
+    res = run_study(bm, cfg, progress)
+    extra = {"case_name": bm.case.name, "case_source": bm.case.source, "reduction": bm.case.reduction,
+             "damping": list(bm.modal.zeta), "builtin": args.case is None}
+    extra["reduction_sensitivity"] = reduction_sensitivity(bm, cfg)
+    progress("beam-reduction sensitivity (narrow vs wide constants)")
+    from ..studies.realbeam import real_beam
+
+    extra["real_beam"] = real_beam(bm, cfg, res.metrics, progress)
+    extra["t0"] = t0  # the report states the run time with its figures
+    from ..codegen.command import case_bytes
+    from ..report.study import study_input_hash
+
+    extra["input_hash"] = study_input_hash(case_bytes(args.case)[0], cfg)
+    out = write_report(res, args.out, extra, progress)
+    _print_study_table(res.metrics)
+    print(f"report written to {out / 'report.md'} (results.json, figures beside it) in "
+          f"{time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _print_study_table(m: dict) -> None:
+    """The console summary, each column saying how its number was obtained: settling from the simulated record,
+    standard deviations stationary (exact from the Lyapunov equation; * from long records for the switching
+    CAVF), the first-resonance reduction exact (analytic receptance) and estimated (2 s FFTs, as the paper and
+    the comparison chart)."""
+    print("loop     settle 5% [s]  tip std [mm]  voltage std [V]  reduction [dB]  reduction [dB]")
+    print("         simulated      stationary    stationary       exact           estimated (FFT)")
+    for name in m:
+        r = m[name]
+        est = "*" if "stationary_estimate" in r else " "
+        exact = r.get("first_mode_reduction_db") if r.get("first_mode_reduction_method") == "exact" else None
+        red_e = r.get("first_mode_reduction_db_estimated")
+        print(f"{name:7s}  {r['settling_5pct_s']:13.3f}  {r['tip_std_mm']:11.3f}{est}  {r['voltage_std_v']:14.1f}{est}  "
+              f"{'' if exact is None else f'{exact:14.1f}':>14s}  {'' if red_e is None else f'{red_e:14.1f}':>14s}")
+    if any("stationary_estimate" in r for r in m.values()):
+        print("(* from long records: a switching loop has no Lyapunov equation; CAVF's reduction is estimated only)")
+
+
+def _add_study_args(p):
+    p.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
+    p.add_argument("--out", metavar="DIR", default="smartbeam-report", help="report folder (default ./smartbeam-report)")
+    p.add_argument("--duration", type=float, metavar="S", help="length of the white-noise records [s] (default 2)")
+    p.add_argument("--seeds", type=int, metavar="N", help="number of white-noise records (default 20)")
+    p.add_argument("--saturate", action="store_true", help="clip every loop at the voltage limit (300 V)")
+    p.add_argument("--lqg-sensor-noise", action="store_true",
+                   help="add the Kalman design's sensor noise to the LQG loops' measurement")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .._version import __version__
+
+    p = argparse.ArgumentParser(prog="smartbeam", description="Active vibration control of smart piezoelectric beams.")
+    p.add_argument("--version", action="version", version=f"smartbeam {__version__}")
+    _add_study_args(p)
+    p.set_defaults(func=cmd_study)
+    sub = p.add_subparsers(dest="command")
+    from ..codegen import command as codegen
+
+    codegen.add_parser(sub)
+    from ..studies import robustness
+
+    robustness.add_parser(sub)
+    st = sub.add_parser("study", help="run the control study and write the report (the default command)")
+    _add_study_args(st)
+    st.set_defaults(func=cmd_study)
+    m = sub.add_parser("modes", help="natural frequencies, modal participations and static figures")
+    m.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
+    m.add_argument("--json", action="store_true", help="print one JSON object")
+    m.add_argument("--plot", metavar="FILE.png", help="write the mode shapes as a PNG")
+    m.add_argument("--electrode", choices=("element-average", "equipotential"),
+                   help="sensor electrode model for this run (default: the case's)")
+    m.set_defaults(func=cmd_modes)
+    return p
+
+
+EXIT_BAD_INPUT = 2
+EXIT_REFUSED = 3    # a result refused by a check (the margin gate): RefusedError
+EXIT_INTERNAL = 70  # sysexits' EX_SOFTWARE: a bug of smartbeam, not the user's input
+EXIT_TERMINATED = 128 + signal.SIGTERM
+
+
+def _is_bad_input(exc: BaseException) -> bool:
+    """Bad input is decided by the error's type (:mod:`smartbeam.errors`), never by where it was raised: an
+    :class:`~smartbeam.errors.InputError` (a case field, an option, a file), or an OSError on a named path
+    (a file given on the command line that cannot be read or written).  Anything else is a bug of ours."""
+    from ..errors import InputError
+
+    if isinstance(exc, InputError):
+        return True
+    return isinstance(exc, OSError) and getattr(exc, "filename", None) is not None
+
+
+def _internal_error(exc: BaseException) -> int:
+    """One line naming the bug, and the traceback kept in a file for the report."""
+    import tempfile
+    import traceback
+
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    try:
+        fd, path = tempfile.mkstemp(prefix="smartbeam-internal-error-", suffix=".txt")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"smartbeam {' '.join(sys.argv)}\n\n{text}")
+        where = f"the traceback is in {path}"
+    except OSError:
+        where = "the traceback follows"
+        print(text, file=sys.stderr)
+    msg = str(exc).splitlines()[0] if str(exc) else ""
+    print(f"smartbeam: internal error (a bug of smartbeam, not of your input): {type(exc).__name__}: {msg}; "
+          f"{where}; please report it", file=sys.stderr)
+    return EXIT_INTERNAL
+
+
+def _on_sigterm(signum, frame):
+    # As SIGINT does: unwind, so that every "except BaseException" clean-up (temporary report folders,
+    # half-written headers) runs before the process ends.
+    raise SystemExit(EXIT_TERMINATED)
+
+
+def main(argv=None) -> int:
+    """Exit codes: 0 done; 2 bad input (one line naming the field or option); 3 a generated loop refused
+    (codegen); 70 an internal error (a bug: the traceback is saved for the report); 130 interrupted, 143
+    terminated."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (an embedding application): its own signal handling stands
+        previous = None
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("smartbeam: interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
+    except MemoryError:
+        print("smartbeam: error: out of memory: the input asks for more than this machine has", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as exc:  # noqa: BLE001 - sorted into bad input and internal errors here, on purpose
+        if os.environ.get("SMARTBEAM_DEBUG"):
+            raise
+        from ..errors import RefusedError
+
+        if isinstance(exc, RefusedError):
+            print(f"smartbeam: refused: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+        if _is_bad_input(exc):
+            msg = str(exc)
+            if isinstance(exc, OSError) and exc.strerror:
+                msg = f"{exc.filename}: {exc.strerror}"
+            print(f"smartbeam: error: {msg}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        return _internal_error(exc)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

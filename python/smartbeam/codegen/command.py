@@ -1,0 +1,493 @@
+"""``smartbeam codegen``: discretise the controllers at a fixed rate and write the C headers of the firmware.
+
+    smartbeam codegen [--case FILE] [--rate HZ] [--controllers NAMES] [--truth-cutoff HZ] [--out DIR]
+                      [--designs robust|paper] [--kalman-detune X] [--delay-samples N] [--override-gate]
+                      [--predictor] [--cgvf-corner HZ] [--c-step]
+
+Writes ``smartbeam_<id>.h`` per controller and scenario, ``smartbeam_plant.h`` (the discrete truth plant) and
+``smartbeam_generated.h`` (includes them all) into DIR, following firmware/GENERATED_HEADERS.md.
+
+Order of work: load and validate every input, design and discretise, check every loop (refusing a loop that
+is unstable with the design plant always, and a linear loop below the margin gate of smartbeam.analysis.margins on the
+truth plant unless --override-gate: disk margin, delay margin, stability over the residual damping), generate
+every header's text, read the text back and compare it with the numbers it came from, and only then write.
+Each file is written atomically (smartbeam.fileio); if one write fails, the files already replaced in this run
+are put back, so a failed generation leaves the old set of headers as it was.  Unchanged files are not
+rewritten (their modification time stays, so a build that depends on them is not redone).
+
+The input hash is the sha256 of the case file's bytes (the built-in case's packaged file when no --case is
+given) and of the design options in canonical JSON; the numbers are deterministic (fixed Lanczos start, BLAS
+limited to one thread), so the same inputs give the same bytes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._version import __version__
+from ..discrete.contract import DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ, Options
+from ..errors import InputError, OptionError, RefusedError
+from ..ids import CONTROLLER_IDS, CONTROLLER_NAMES, ID_PARTS, LAW_SIGN
+from ..model.build import build
+from ..model.case import builtin_case_path
+from ..pipeline import discretise, enforce
+from .headers import (
+    HeaderMeta,
+    array_sizes,
+    controller_header,
+    parse_header,
+    plant_header,
+    umbrella_header,
+)
+
+PLANT_FILE = "smartbeam_plant.h"
+UMBRELLA_FILE = "smartbeam_generated.h"
+DEFAULT_OUT = "smartbeam-headers"
+
+
+def parse_controllers(spec) -> tuple:
+    """Controller ids from a comma-separated list of ids (``lqg_x_initial``), names (``lqg_x``, ``LQG-x``: both
+    scenarios) or ``all``; in the canonical order."""
+    if spec is None:
+        return CONTROLLER_IDS
+    if isinstance(spec, str):
+        tokens = [t.strip() for t in spec.split(",")]
+    else:
+        tokens = [str(t).strip() for t in spec]
+    chosen = set()
+    names = {n for n, _ in CONTROLLER_NAMES}
+    for tok in tokens:
+        t = tok.lower().replace("-", "_")
+        if t == "all":
+            chosen.update(CONTROLLER_IDS)
+        elif t in CONTROLLER_IDS:
+            chosen.add(t)
+        elif t in names:
+            chosen.update(i for i in CONTROLLER_IDS if ID_PARTS[i][0].lower().replace("-", "_") == t)
+        elif t in ("lqr_x", "lqr_y") or t.startswith(("lqr_x_", "lqr_y_")):
+            raise OptionError("--controllers", tok, "full-state LQR needs the whole modal state measured; the "
+                              "firmware runs its output-feedback form, lqg_x / lqg_y")
+        else:
+            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(n for _, n in CONTROLLER_NAMES)
+                              + " (or " + ", ".join(n for n, _ in CONTROLLER_NAMES) + "), or "
+                              "an id: " + ", ".join(CONTROLLER_IDS))
+    if not chosen:
+        raise OptionError("--controllers", spec, "names no controller")
+    return tuple(i for i in CONTROLLER_IDS if i in chosen)
+
+
+def case_bytes(case_path) -> tuple:
+    """(bytes of the case file, its display name); the built-in case's packaged file for None."""
+    from ..model.case import read_case_bytes
+
+    if case_path is None:
+        return builtin_case_path().read_bytes(), "<built-in paper.toml>"
+    return read_case_bytes(case_path), Path(case_path).name
+
+
+def _case_from_bytes(data: bytes, path):
+    """The case of exactly the bytes that are hashed (load_case's validation and messages)."""
+    from ..model.case import case_from_dict, parse_case_bytes
+
+    source = "<built-in paper.toml>" if path is None else str(path)
+    return case_from_dict(parse_case_bytes(data, source), source=source)
+
+
+def input_hash(data: bytes, opts: Options) -> str:
+    h = hashlib.sha256()
+    h.update(b"smartbeam-codegen-inputs-v1\0case\0")
+    h.update(len(data).to_bytes(8, "little"))
+    h.update(data)
+    h.update(b"\0options\0")
+    h.update(json.dumps(opts.as_dict(), sort_keys=True, separators=(",", ":")).encode("ascii"))
+    return "sha256:" + h.hexdigest()
+
+
+def canonical_command(case_name, opts: Options, ids, override_gate: bool, c_step: bool = False) -> str:
+    """The command line that reproduces the generation (no output folder: it does not change the bytes)."""
+    parts = ["smartbeam codegen"]
+    if case_name is not None:
+        parts.append(f"--case {case_name}")
+    parts.append(f"--rate {opts.rate_hz:g}")
+    parts.append(f"--truth-cutoff {opts.truth_cutoff_hz:g}")
+    if opts.cgvf_corner_hz is not None:
+        parts.append(f"--cgvf-corner {opts.cgvf_corner_hz:g}")
+    if tuple(ids) != CONTROLLER_IDS:
+        parts.append("--controllers " + ",".join(ids))
+    if opts.predictor:
+        parts.append("--predictor")
+    if opts.designs != "robust":
+        parts.append(f"--designs {opts.designs}")
+    if opts.kalman_detune is not None:
+        parts.append(f"--kalman-detune {opts.kalman_detune:g}")
+    if opts.delay_samples:
+        parts.append(f"--delay-samples {opts.delay_samples}")
+    if override_gate:
+        parts.append("--override-gate")
+    if c_step:
+        parts.append("--c-step")
+    return " ".join(parts)
+
+
+@dataclass(frozen=True)
+class Generation:
+    """Everything a generation produced, before anything is written."""
+
+    files: dict          # file name -> text (CONTROLLER_IDS order, then the plant, then the umbrella)
+    dset: object         # smartbeam.pipeline.DiscreteSet
+    meta: HeaderMeta
+
+
+def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, override_gate: bool = False,
+             bm=None, c_step: bool = False) -> Generation:
+    """Design, discretise, check and write the text of every header (nothing is written to disk); with
+    ``c_step`` also each controller's C99 step function (smartbeam.codegen.cstep, ``smartbeam_<id>_step.h``)."""
+    from threadpoolctl import threadpool_limits
+
+    from ..control.studyconfig import study_config
+
+    opts = opts.validate()
+    ids = parse_controllers(ids)
+    data, shown = case_bytes(case_path)
+    with threadpool_limits(limits=1):
+        if bm is None:
+            bm = build(_case_from_bytes(data, shown if case_path is not None else None))
+        cfg = study_config(bm.case)
+        dset = discretise(bm, cfg, opts, ids)
+    enforce(dset, override_gate=override_gate)
+    h = input_hash(data, opts)
+    od = opts.as_dict()
+    meta = HeaderMeta(
+        version=__version__, input_hash=h,
+        command=canonical_command(None if case_path is None else shown, opts, ids, override_gate, c_step),
+        inputs=(f"case file: {shown} (its bytes), options: rate {od['rate_hz']:g} Hz, truth cut-off "
+                f"{od['truth_cutoff_hz']:g} Hz, designs {od['designs']}, Kalman form {od['kalman_form']}, CGVF "
+                f"differentiator corner {od['cgvf_corner_hz']:g} Hz"
+                + (f", Kalman detune {od['kalman_detune']:g}" if "kalman_detune" in od else "")
+                + (f", margins with a {od['delay_samples']}-sample delay" if "delay_samples" in od else ""),),
+        override_gate=override_gate)
+    rng = dset.sensor_range
+    y_note = (f"Y_MAX_V = {rng['y_max_v']:g} V: 10 x the largest sensor voltage of the open-loop scenarios and of "
+              f"a full actuator reversal on the truth plant ({rng['largest_v']:.3f} V; initial field "
+              f"{rng['initial_field_v']:.3f} V, 4 std of the white-noise open loop {rng['white_noise_open_4std_v']:.3f} V, "
+              f"-U_MAX -> +U_MAX step {rng['reversal_peak_v']:.3f} V), rounded up to 1-2-5.")
+    files = {}
+    for cid in ids:
+        ctrl = dset.controllers[cid]
+        g = dset.continuous_truth.get(cid)
+        cont = () if g is None else (
+            f"For comparison, the continuous design with the continuous truth plant: "
+            f"{'stable' if g < 0 else 'UNSTABLE'}, largest real part of its poles {g:+.4g} 1/s.",)
+        files[f"smartbeam_{cid}.h"] = controller_header(
+            ctrl, meta, checks=dset.checks[cid], gate=dset.gates.get(cid),
+            plant_notes=cont + (f"design plant: the {dset.design.n_modes} design modes; truth plant: {dset.truth.n_modes} "
+                         f"FE modes below {opts.truth_cutoff_hz:g} Hz, residual damping "
+                         f"{bm.case.residual_damping:g}.", y_note))
+    notes = (f"Initial field: the static shape under the tip force that gives {cfg.initial_tip:g} m at the tip "
+             f"(full FE model), projected on these modes (eta = Phi' M q); its tip on these modes: "
+             f"{dset.initial_tip_m:.9g} m (SB_PLANT_INITIAL_TIP_M).",
+             f"White noise: tip force of std sqrt(study.noise_variance = {cfg.noise_variance:g} N^2) = "
+             f"{dset.noise_std_n:.6g} N, each sample held study.noise_hold = {cfg.noise_hold:g} s = "
+             f"{dset.noise_hold_steps} steps.",
+             f"Actuator limit U_MAX = study.voltage_limit = {cfg.voltage_limit:g} V; {y_note}")
+    files[PLANT_FILE] = plant_header(dset.truth, meta, dset.x0_truth, dset.initial_tip_m, dset.noise_std_n,
+                                     dset.noise_hold_steps, notes=notes, initial_force_n=dset.initial_force_n)
+    files[UMBRELLA_FILE] = umbrella_header([PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids], meta)
+    if c_step:
+        from .cstep import step_file, step_header
+
+        for cid in ids:
+            files[step_file(cid)] = step_header(cid, meta)
+    gen = Generation(files=files, dset=dset, meta=meta)
+    validate(gen)
+    return gen
+
+
+def validate(gen: Generation) -> None:
+    """Read every header back and compare it with the numbers it came from (exactly: %.17g round-trips)."""
+    ds = gen.dset
+    for fname, text in gen.files.items():
+        if not text.isascii():
+            raise InputError(f"{fname}: not ASCII")
+        if fname.endswith("_step.h"):  # code over the controller header's arrays, no numbers of its own
+            continue
+        parsed = parse_header(text)
+        mac, arr = parsed["macros"], parsed["arrays"]
+        sizes = array_sizes(text)
+        for name, a in arr.items():
+            if a.size != sizes[name]:
+                raise InputError(f"{fname}: {name} has {a.size} numbers, its declared size is {sizes[name]}")
+        if fname == UMBRELLA_FILE:
+            continue
+        if fname == PLANT_FILE:
+            pl = ds.truth
+            want = {"sb_plant_Ad": pl.blocks_A, "sb_plant_Bd": pl.blocks_B, "sb_plant_C": pl.C, "sb_plant_D": pl.D,
+                    "sb_plant_x0_initial": ds.x0_truth, "sb_plant_freq_hz": pl.freq_hz, "sb_plant_zeta": pl.zeta}
+            scal = {"SB_PLANT_N_MODES": pl.n_modes, "SB_PLANT_NX": pl.nx, "SB_PLANT_RATE_HZ": pl.rate_hz,
+                    "SB_PLANT_NOISE_STD_N": ds.noise_std_n, "SB_PLANT_NOISE_HOLD_STEPS": ds.noise_hold_steps,
+                    "SB_PLANT_INITIAL_TIP_M": ds.initial_tip_m, "SB_PLANT_INPUT_HASH": gen.meta.input_hash}
+        else:
+            cid = fname[len("smartbeam_"):-2]
+            c = ds.controllers[cid]
+            P, p = "SB_" + cid.upper(), "sb_" + cid
+            want = {f"{p}_{n}": getattr(c, n) for n in ("F", "G", "H", "J", "P", "Q", "S")}
+            want[f"{p}_Z0"] = c.z0
+            scal = {f"{P}_NZ": c.nz, f"{P}_RATE_HZ": c.rate_hz, f"{P}_LAW": c.law, f"{P}_AMPLITUDE_V": c.amplitude_v,
+                    f"{P}_ON_START_STEP": c.on_start_step, f"{P}_ON_STOP_STEP": c.on_stop_step,
+                    f"{P}_U_MAX_V": c.u_max_v, f"{P}_Y_MAX_V": c.y_max_v, f"{P}_INPUT_HASH": gen.meta.input_hash,
+                    f"{P}_SAT_WATCHDOG_STEPS": c.watchdog_steps}
+        for name, v in want.items():
+            got = arr.get(name)
+            if got is None or not np.array_equal(got, np.asarray(v, dtype=float).ravel()):
+                raise InputError(f"{fname}: {name} does not read back to the generated numbers")
+        for name, v in scal.items():
+            if mac.get(name) != v:
+                raise InputError(f"{fname}: {name} = {mac.get(name)!r}, expected {v!r}")
+
+
+def write(gen: Generation, out_dir) -> dict:
+    """Write the headers into ``out_dir`` as one set: {file name: "written" | "unchanged" | "removed"}.
+
+    A set is one generation: the members of the set already in ``out_dir`` (those its set header,
+    smartbeam_generated.h, includes) that this generation does not write are removed, so that no header of
+    another case or other options is left beside the new ones.  The set header is written last.  All or
+    nothing: if a write fails, every file this call changed gets its old bytes back (new ones are removed)."""
+    from ..fileio import atomic_write_bytes, atomic_write_text
+    from .headers import set_members
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    umbrella = out / UMBRELLA_FILE
+    try:
+        previous_set = set_members(umbrella.read_text(encoding="utf-8", errors="replace")) if umbrella.is_file() else []
+    except OSError:
+        previous_set = []
+    stale = [f for f in previous_set if f not in gen.files and (out / f).is_file()]
+    order = [f for f in gen.files if f != UMBRELLA_FILE] + [UMBRELLA_FILE]
+    old = {}
+    status = {}
+    done = []
+    try:
+        for fname in order:
+            text = gen.files[fname]
+            path = out / fname
+            prev = path.read_bytes() if path.exists() else None
+            if prev == text.encode("utf-8"):
+                status[fname] = "unchanged"
+                continue
+            old[fname] = prev
+            atomic_write_text(path, text)
+            done.append(fname)
+            status[fname] = "written"
+        for fname in stale:
+            path = out / fname
+            old[fname] = path.read_bytes()
+            os.unlink(path)
+            done.append(fname)
+            status[fname] = "removed"
+    except BaseException:
+        for fname in reversed(done):
+            path = out / fname
+            try:
+                if old[fname] is None:
+                    os.unlink(path)
+                else:
+                    atomic_write_bytes(path, old[fname])
+            except OSError:
+                pass
+        raise
+    return status
+
+
+def text_differences(gen: Generation, out_dir) -> list:
+    """The headers in ``out_dir`` against the text of ``gen``, whole: one line per header that is missing,
+    unreadable or not byte for byte the generated text, naming its first differing line (an empty list: they
+    agree).  The generator is deterministic, so any difference, a comment or an appended line included, is an
+    edit or another generation; nothing of the committed text is parsed, so no edit can make this fail
+    otherwise than with a difference."""
+    problems = []
+    out = Path(out_dir)
+    for fname, text in gen.files.items():
+        path = out / fname
+        try:
+            have = path.read_bytes()
+        except FileNotFoundError:
+            problems.append(f"{fname}: missing")
+            continue
+        except OSError as exc:
+            problems.append(f"{fname}: cannot be read ({exc.strerror})")
+            continue
+        want = text.encode("utf-8")
+        if have == want:
+            continue
+        a, b = have.split(b"\n"), want.split(b"\n")
+        i = next((j for j in range(min(len(a), len(b))) if a[j] != b[j]), min(len(a), len(b)))
+
+        def shown(lines, j):
+            if j >= len(lines):
+                return "<end of file>"
+            s = lines[j].decode("utf-8", "backslashreplace")
+            return repr(s if len(s) <= 100 else s[:100] + "...")
+        problems.append(f"{path}: line {i + 1} differs: has {shown(a, i)}, the generator writes {shown(b, i)}")
+    return problems
+
+
+def compare(gen: Generation, out_dir, rtol: float = 1e-9) -> list:
+    """Differences between the headers of ``gen`` and those in ``out_dir`` (an empty list: they agree).
+
+    The input hash, the strings and the integers must be equal; the doubles within ``rtol`` of the largest
+    magnitude of their array (or of the value itself, for a scalar).  Norm-wise, not element-wise: entries that
+    are rounding noise of a Riccati solution (e.g. LQG-x's gains on modes it does not weight, 1e-14 of the
+    largest gain) have no digits that another LAPACK would reproduce."""
+    problems = []
+    out = Path(out_dir)
+    for fname, text in gen.files.items():
+        path = out / fname
+        if not path.exists():
+            problems.append(f"{fname}: missing")
+            continue
+        if fname.endswith("_step.h"):  # code, not numbers: the same text (the banner's hash included)
+            if path.read_text() != text:
+                problems.append(f"{fname}: differs from a regeneration")
+            continue
+        a, b = parse_header(path.read_text()), parse_header(text)
+        for name in sorted(set(a["macros"]) | set(b["macros"])):
+            va, vb = a["macros"].get(name), b["macros"].get(name)
+            if isinstance(vb, float) and isinstance(va, float):
+                if not abs(va - vb) <= rtol * abs(vb):
+                    problems.append(f"{fname}: {name} = {va!r}, regenerated {vb!r}")
+            elif va != vb:
+                problems.append(f"{fname}: {name} = {va!r}, regenerated {vb!r}")
+        for name in sorted(set(a["arrays"]) | set(b["arrays"])):
+            va, vb = a["arrays"].get(name), b["arrays"].get(name)
+            if va is None or vb is None or va.shape != vb.shape:
+                problems.append(f"{fname}: array {name} missing or of another size")
+                continue
+            scale = float(np.max(np.abs(vb))) if vb.size else 0.0
+            err = float(np.max(np.abs(va - vb))) if vb.size else 0.0
+            if not err <= rtol * scale:
+                problems.append(f"{fname}: {name} differs by {err:.3g} (tolerance {rtol:g} x {scale:.3g})")
+    return problems
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The command
+# --------------------------------------------------------------------------------------------------------------
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "codegen", help="discretise the controllers at a fixed rate and write the firmware's C headers",
+        description="Discretise the plant and the controllers at a fixed rate, check every loop with the design "
+                    "plant and with the truth plant, and write the C99 headers of firmware/GENERATED_HEADERS.md.")
+    p.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
+    p.add_argument("--rate", metavar="HZ", type=float, default=DEFAULT_RATE_HZ,
+                   help=f"sample rate [Hz] (default {DEFAULT_RATE_HZ:g})")
+    p.add_argument("--controllers", metavar="NAMES", default=None,
+                   help="comma-separated: all (default), LQG-x, LQG-y, CGVF, CAVF (both scenarios; lqg_x, cgvf, ... "
+                        "also accepted), or header ids such as lqg_x_initial, cavf_white_noise")
+    p.add_argument("--truth-cutoff", metavar="HZ", type=float, default=DEFAULT_TRUTH_CUTOFF_HZ,
+                   help=f"truth plant: every FE mode up to this frequency [Hz] (default {DEFAULT_TRUTH_CUTOFF_HZ:g}, "
+                        "at most rate/2)")
+    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument("--designs", choices=("robust", "paper"), default="robust",
+                   help="robust (default): the shipped designs on the statically corrected model, estimators tuned "
+                        "to pass the margin gate; paper: the paper's designs discretised (they fail the gate)")
+    p.add_argument("--kalman-detune", metavar="X", type=float, default=None,
+                   help="robust designs: the Kalman sensor-noise factor (default: the smallest of the ladder that "
+                        "passes the gate)")
+    p.add_argument("--delay-samples", metavar="N", type=int, default=0,
+                   help="judge the margins with N samples of computation delay in the loop (default 0)")
+    p.add_argument("--override-gate", action="store_true",
+                   help="write loops that fail the margin gate on the truth plant (disk margin, delay margin, "
+                        "residual-damping sweep); the headers then say so. Never loops unstable with the design plant")
+    p.add_argument("--allow-spillover", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--predictor", action="store_true",
+                   help="Kalman filter in predictor form x[k+1|k] (default: current estimator x[k|k])")
+    p.add_argument("--cgvf-corner", metavar="HZ", type=float, default=None,
+                   help="corner of CGVF's band-limited differentiator [Hz] (default rate/5)")
+    p.add_argument("--c-step", action="store_true",
+                   help="also write smartbeam_<id>_step.h per controller: the step function in plain C99 (no Eigen, "
+                        "no C++), for a C-only MCU project")
+    p.set_defaults(func=run)
+    return p
+
+
+def _print_summary(gen: Generation, status: dict, out_dir) -> None:
+    ds = gen.dset
+    o = ds.options
+    print(f"smartbeam codegen: {o.rate_hz:g} Hz, truth plant {ds.truth.n_modes} modes up to {o.truth_cutoff_hz:g} Hz, "
+          f"Kalman {o.as_dict()['kalman_form']} form, CGVF corner {o.corner_hz:g} Hz")
+    for cid, (d, t) in ds.checks.items():
+        # A sign law is not decided by eigenvalues: only its linear parts (estimator, plant) are checked.
+        what = "linear parts " if ds.controllers[cid].law == LAW_SIGN else ""
+        g = ds.gates.get(cid)
+        det = ds.controllers[cid].info.get("detune")
+        label = "{} {}".format(*ID_PARTS[cid])  # the paper's names, as every command prints them
+        print(f"  {label:18s} design: {what}{'stable' if d.stable else 'UNSTABLE'} (radius {d.max_radius:.6f}); "
+              f"truth: {what}{'stable' if t.stable else 'UNSTABLE'} (radius {t.max_radius:.6f})"
+              + (f"; Kalman detune {det:g}" if det is not None else "")
+              + ("; the sign law itself is not decided by a linear check" if what else ""))
+        if g is not None and g.margins is not None:
+            print(f"    gate {'passed' if g.passed else 'FAILED'}: {g.summary().split(': ', 1)[1]}")
+        for f in (g.failures if g is not None else ()):
+            print(f"    FAILS: {f}")
+    for fname, text in gen.files.items():
+        print(f"  {status.get(fname, '?'):9s} {Path(out_dir) / fname} ({len(text.encode('utf-8'))} bytes)")
+    for fname, st in status.items():
+        if st == "removed":
+            print(f"  removed   {Path(out_dir) / fname} (a member of the previous set, not of this one)")
+    print(f"  input hash {gen.meta.input_hash}")
+
+
+def options_from_args(args) -> Options:
+    """The discretisation options of the parsed command line (validated)."""
+    if getattr(args, "allow_spillover", False):
+        raise OptionError("--allow-spillover", True, "was replaced by the margin gate: every default design passes "
+                          "it; to write a loop that fails it, pass --override-gate")
+    return Options(rate_hz=args.rate, truth_cutoff_hz=args.truth_cutoff, predictor=bool(args.predictor),
+                   cgvf_corner_hz=args.cgvf_corner, designs=args.designs, kalman_detune=args.kalman_detune,
+                   delay_samples=args.delay_samples).validate()
+
+
+def run(args) -> int:
+    """Run the command; 0 on success, 2 for bad input, 3 when a loop is refused."""
+    try:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise OptionError("--out", args.out, "is a file, not a folder")
+        if out.is_dir() and not (out / UMBRELLA_FILE).is_file() and any(out.iterdir()):
+            # Headers go into a folder of their own: a new or empty one, or the folder of an earlier set.
+            raise OptionError("--out", args.out, f"holds other files and no set of generated headers "
+                              f"({UMBRELLA_FILE}); choose a new or empty folder, or one of an earlier generation")
+        opts = options_from_args(args)
+        gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate),
+                       c_step=bool(args.c_step))
+        status = write(gen, args.out)
+    except RefusedError as exc:
+        print(f"smartbeam codegen: {exc}", file=sys.stderr)
+        return 3
+    except InputError as exc:
+        print(f"smartbeam codegen: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"smartbeam codegen: error: cannot write {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    _print_summary(gen, status, args.out)
+    return 0
+
+
+def main(argv=None) -> int:
+    """Stand-alone entry (tools/gen_headers.py): the same options as ``smartbeam codegen``."""
+    parser = argparse.ArgumentParser(prog="smartbeam")
+    sub = parser.add_subparsers(dest="command")
+    add_parser(sub)
+    args = parser.parse_args(["codegen", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)

@@ -1,0 +1,191 @@
+"""Controller designs of the paper's Section 3, on the modal state space (smartbeam.model.statespace).
+
+Every linear controller is one continuous LTI block from a measurement z = C_z x to the actuator voltage::
+
+    x_c' = A_c x_c + B_c z,      u = C_c x_c + D_c z
+
+* CGVF (Eq. 15):  z = [phi_s, phi_s'] = C x,  u = -s G phi_s'  (no controller state).
+* LQR (Eqs. 16-21): z = x (full state),  u = -K x,  K = R^-1 B_phi^T P,  with Q = C^T Q_y C (output weighting,
+  Eq. 16) or Q = Q_x (state weighting, Eq. 17); P from the algebraic Riccati equation (python-control ``lqr``).
+* Kalman-Bucy (Eqs. 23-27): measurement phi_s only (C_m = first row of C), plant noise through B_w = B_u with
+  intensity q [N^2], sensor noise intensity V [V^2]; L = M C_m^T V^-1 (python-control ``lqe``).
+* LQG (Eq. 28): z = phi_s,  x_c' = (A - B_phi K - L C_m) x_c + L phi_s,  u = -K x_c.
+
+CAVF (Eq. 14) is not linear: u = -s A sign(v) while the window is on, with v the first-mode part of phi_s'
+(ideal modal filter v = c_1 eta_1', or a realisable second-order band-pass on phi_s' centred on mode 1).
+
+Sign convention: s = sign(c_1 * (-b_1)), the sign of the first mode's actuator-to-sensor gain (positive for the
+paper's collocated pair with both patches poled alike), so that u = -s G phi_s' removes energy from mode 1 and,
+with a collocated pair, from every mode.  The paper writes u = -G y with its own, unstated, sign convention.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..model.statespace import StateSpace
+
+
+@dataclass(frozen=True)
+class LinearController:
+    """u = C_c x_c + D_c z, x_c' = A_c x_c + B_c z, z = C_z x (module docstring).  ``K`` and ``L`` hold the
+    regulator and estimator gains where the design has them (for reports and discretisation); ``weights``
+    the design's Q, R (and W, V for an estimator)."""
+
+    name: str
+    A_c: np.ndarray
+    B_c: np.ndarray
+    C_c: np.ndarray
+    D_c: np.ndarray
+    C_z: np.ndarray
+    K: np.ndarray | None = None
+    L: np.ndarray | None = None
+    weights: dict = field(default_factory=dict)
+
+    @property
+    def n_states(self) -> int:
+        return self.A_c.shape[0]
+
+    def to_control(self):
+        """This design as a continuous ``control.StateSpace`` to ``phi_a`` [V] from its named measurement;
+        see :func:`smartbeam.interop.linear_controller_to_control`."""
+        from ..interop import linear_controller_to_control
+
+        return linear_controller_to_control(self)
+
+
+@dataclass(frozen=True)
+class CAVFDesign:
+    """Constant-amplitude velocity feedback: u = -sign * amplitude * sign(v) for t in [t_on, t_off)."""
+
+    name: str
+    amplitude: float
+    t_on: float
+    t_off: float
+    sign: float
+    filter: str
+    C_v: np.ndarray              # ideal filter: v = C_v x
+    bandpass: tuple | None = None  # (A_f, B_f, C_f): realisable filter on phi_s', v = C_f x_f
+
+
+def actuation_sign(ss: StateSpace) -> float:
+    """s of the module docstring: the sign of the first mode's actuator-to-sensor gain."""
+    r = ss.omega.size
+    g = ss.C[0, 0] * ss.B_phi[r, 0]
+    if g == 0.0:
+        raise InputError("the first mode is neither controllable nor observable from the patch pair")
+    return float(np.sign(g))
+
+
+def cgvf(ss: StateSpace, gain: float) -> LinearController:
+    """Constant-gain velocity feedback, paper Eq. (15): u = -s G phi_s'."""
+    if not gain > 0:
+        raise InputError(f"CGVF gain must be > 0, got {gain!r}")
+    s = actuation_sign(ss)
+    return LinearController("CGVF", A_c=np.zeros((0, 0)), B_c=np.zeros((0, 2)), C_c=np.zeros((1, 0)),
+                            D_c=np.array([[0.0, -s * gain]]), C_z=ss.C.copy(), weights={"G": gain})
+
+
+def lqr(ss: StateSpace, Q: np.ndarray, R: float, name: str) -> LinearController:
+    """Steady-state LQR, paper Eq. (21), by python-control's ``lqr`` (continuous ARE)."""
+    import control
+
+    if not R > 0:
+        raise InputError(f"{name}: R must be > 0, got {R!r}")
+    # method='scipy': the same solver with or without slycot installed (slycot's sb02md gives other last digits,
+    # and the shipped headers must not depend on what else is installed).
+    K, P, _ = control.lqr(ss.A, ss.B_phi, Q, np.array([[R]]), method="scipy")
+    K = np.asarray(K)
+    n = ss.n_states
+    return LinearController(name, A_c=np.zeros((0, 0)), B_c=np.zeros((0, n)), C_c=np.zeros((1, 0)), D_c=-K,
+                            C_z=np.eye(n), K=K, weights={"Q": np.asarray(Q), "R": float(R), "P": np.asarray(P)})
+
+
+def output_weighting(ss: StateSpace, qy) -> np.ndarray:
+    """Q = C^T Q_y C of the cost on y = [phi_s, phi_s'] (paper Eq. 16)."""
+    return ss.C.T @ np.diag(np.asarray(qy, dtype=float)) @ ss.C
+
+
+def state_weighting(ss: StateSpace, scale: float, modes) -> np.ndarray:
+    """Q_x = scale * diag(omega_i^2 for i in ``modes`` (1-based), 0 elsewhere), paper Section 4 (after Eq. 18)."""
+    r = ss.omega.size
+    d = np.zeros(2 * r)
+    for i in modes:
+        if not 1 <= i <= r:
+            raise InputError(f"weighted mode {i} is not among the model's modes 1..{r}")
+        d[i - 1] = scale * ss.omega[i - 1] ** 2
+    return np.diag(d)
+
+
+def kalman(ss: StateSpace, plant_noise: float, sensor_noise: float):
+    """Steady-state Kalman-Bucy gain measuring phi_s only (Eqs. 23-27): B_w = B_u, E[w w^T] = plant_noise [N^2],
+    E[v v^T] = sensor_noise [V^2].  Returns (L, M) with M the error covariance."""
+    import control
+
+    if not plant_noise > 0 or not sensor_noise > 0:
+        raise InputError("noise intensities must be > 0")
+    Cm = ss.C[0:1]
+    # Pass W = B_w q B_w^T itself (G = I): python-control forms G QN G^T, whose rounding is not exactly
+    # symmetric for large q, and then refuses it.
+    W = plant_noise * (ss.B_u @ ss.B_u.T)
+    W = 0.5 * (W + W.T)
+    n = ss.n_states
+    L, M, _ = control.lqe(ss.A, np.eye(n), Cm, W, np.array([[sensor_noise]]), method="scipy")  # as lqr above
+    return np.asarray(L), np.asarray(M)
+
+
+def lqg(ss: StateSpace, reg: LinearController, plant_noise: float, sensor_noise: float, name: str) -> LinearController:
+    """LQG, paper Eq. (28): the regulator ``reg``'s gain with the Kalman-Bucy estimator of phi_s."""
+    L, Mcov = kalman(ss, plant_noise, sensor_noise)
+    K = reg.K
+    Cm = ss.C[0:1]
+    Ac = ss.A - ss.B_phi @ K - L @ Cm
+    w = dict(reg.weights)
+    w.update({"W": plant_noise * (ss.B_u @ ss.B_u.T), "q": plant_noise, "V": sensor_noise, "M": Mcov})
+    return LinearController(name, A_c=Ac, B_c=L, C_c=-K, D_c=np.zeros((1, 1)), C_z=Cm, K=K, L=L, weights=w)
+
+
+def cavf(ss: StateSpace, amplitude: float, t_on: float, t_off: float, filter: str = "ideal",
+         bandpass_damping: float = 0.2) -> CAVFDesign:
+    """Constant-amplitude velocity feedback, paper Eq. (14), on the first mode's part of phi_s'.
+
+    ``filter="ideal"`` is the paper's perfect band-pass (v = c_1 eta_1'); ``"bandpass"`` a realisable
+    second-order band-pass on phi_s', H(s) = 2 z w1 s / (s^2 + 2 z w1 s + w1^2) with z = ``bandpass_damping``:
+    unit gain and zero phase at w1, so v equals the ideal signal for a pure first-mode motion.
+    """
+    if not amplitude > 0:
+        raise InputError(f"CAVF amplitude must be > 0, got {amplitude!r}")
+    if not t_off > t_on:
+        raise InputError(f"CAVF window must have t_off > t_on, got [{t_on}, {t_off}]")
+    r = ss.omega.size
+    s = actuation_sign(ss)
+    C_v = np.zeros((1, 2 * r))
+    C_v[0, r] = ss.C[1, r]
+    bp = None
+    if filter == "bandpass":
+        w1, z = ss.omega[0], bandpass_damping
+        bp = (np.array([[0.0, 1.0], [-w1 ** 2, -2 * z * w1]]), np.array([[0.0], [1.0]]), np.array([[0.0, 2 * z * w1]]))
+    elif filter != "ideal":
+        raise InputError(f"CAVF filter {filter!r}: allowed 'ideal', 'bandpass'")
+    return CAVFDesign("CAVF", amplitude=float(amplitude), t_on=float(t_on), t_off=float(t_off), sign=s,
+                      filter=filter, C_v=C_v, bandpass=bp)
+
+
+def design_scenario(ss: StateSpace, params: dict, cfg) -> dict:
+    """The six controllers of one scenario, by name, from its parameters (``StudyConfig.designs[scenario]``);
+    ``cfg`` gives the Kalman design's noise intensities (``plant_noise``, ``sensor_noise``)."""
+    p = params
+    lqr_y = lqr(ss, output_weighting(ss, p["LQR-y"]["qy"]), p["LQR-y"]["R"], "LQR-y")
+    lqr_x = lqr(ss, state_weighting(ss, p["LQR-x"]["scale"], p["LQR-x"]["modes"]), p["LQR-x"]["R"], "LQR-x")
+    c = p["CAVF"]
+    return {
+        "CGVF": cgvf(ss, p["CGVF"]["gain"]),
+        "CAVF": cavf(ss, c["amplitude"], c["on"], c["off"], c["filter"], c["bandpass_damping"]),
+        "LQR-y": lqr_y,
+        "LQG-y": lqg(ss, lqr_y, cfg.plant_noise, cfg.sensor_noise, "LQG-y"),
+        "LQR-x": lqr_x,
+        "LQG-x": lqg(ss, lqr_x, cfg.plant_noise, cfg.sensor_noise, "LQG-x"),
+    }

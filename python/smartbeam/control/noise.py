@@ -1,0 +1,50 @@
+"""The white-noise generator shared by the Python study and the firmware (firmware/GENERATED_HEADERS.md).
+
+Counter-based splitmix64, so that sample i of seed s is one pure function of (s, i) and a vectorised numpy
+version draws exactly the numbers of the C++ loop; standard normals by Box-Muller's cosine branch from two
+consecutive uniforms.  numpy's own generators are not used because the firmware could not reproduce them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+def uniforms(seed: int, start: int, count: int) -> np.ndarray:
+    """u_i for i in [start, start + count), each in (0, 1)."""
+    if not 0 <= int(seed) < 2 ** 64:
+        raise InputError(f"seed {seed!r} must be an integer in [0, 2^64)")
+    i = np.arange(start, start + count, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        z = np.uint64(seed) + (i + np.uint64(1)) * _GOLDEN
+        z = (z ^ (z >> np.uint64(30))) * _M1
+        z = (z ^ (z >> np.uint64(27))) * _M2
+        z = z ^ (z >> np.uint64(31))
+    return ((z >> np.uint64(11)).astype(np.float64) + 0.5) * 2.0 ** -53
+
+
+def normals(seed: int, count: int) -> np.ndarray:
+    """g_0 .. g_{count-1}: standard normal samples of ``seed``.
+
+    log and cos are the C library's (Python's ``math``), as the firmware's: numpy's vectorised log differs from
+    it by one ulp in a few draws in a thousand, and the two loops should draw the same bits."""
+    u = uniforms(seed, 0, 2 * count)
+    log, cos, twopi = math.log, math.cos, 2.0 * math.pi
+    a, b = u[0::2].tolist(), u[1::2].tolist()
+    return np.array([math.sqrt(-2.0 * log(x)) * cos(twopi * y) for x, y in zip(a, b)])
+
+
+def held_force(seed: int, n_steps: int, hold_steps: int, std: float) -> np.ndarray:
+    """The tip force at every step: std * g_{floor(k / hold_steps)} for k < n_steps."""
+    if hold_steps < 1:
+        raise InputError("hold_steps must be >= 1")
+    g = normals(seed, -(-n_steps // hold_steps))
+    return std * np.repeat(g, hold_steps)[:n_steps]

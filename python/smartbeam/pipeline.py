@@ -1,0 +1,198 @@
+"""The discrete set in one call: both plants, every discrete design, their checks and gate results.
+
+Designs on the design plant (:mod:`smartbeam.discrete.paper`, :mod:`smartbeam.discrete.robust`), judged on the
+truth plant (:mod:`smartbeam.analysis.gate`); ``enforce`` refuses a set below the gate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .analysis.gate import gate
+from .analysis.stability import check, continuous_truth_growth
+from .control.designs import actuation_sign, design_scenario
+from .control.studyconfig import StudyConfig
+from .discrete.contract import DiscretePlant, Options
+from .discrete.paper import discrete_cavf, discrete_cgvf, discrete_lqg
+from .discrete.plants import (
+    discrete_plant,
+    sensor_range,
+    truth_model,
+    with_residual_damping,
+)
+from .discrete.robust import (
+    DETUNE_LADDER,
+    corrected_lqr_gain,
+    estimator_cgvf_row,
+    robust_cavf,
+    robust_controller,
+)
+from .errors import CaseError, OptionError
+from .ids import CONTROLLER_IDS, ID_PARTS
+from .model.modal import ModalModel
+
+
+@dataclass(frozen=True)
+class DiscreteSet:
+    options: Options
+    design: DiscretePlant
+    truth: DiscretePlant
+    controllers: dict            # id -> DiscreteController (CONTROLLER_IDS order)
+    checks: dict                 # id -> (design check, truth check)
+    x0_truth: np.ndarray         # initial field on the truth modes, interleaved
+    x0_design: np.ndarray        # initial field on the design modes, interleaved
+    initial_tip_m: float         # C_tip x0_truth
+    noise_std_n: float
+    noise_hold_steps: int
+    sensor_range: dict           # how Y_MAX was chosen
+    continuous_truth: dict = field(default_factory=dict)   # id -> max Re s of the continuous design with the
+                                                           # continuous truth plant [1/s] (linear designs only)
+    initial_force_n: float = 0.0  # the tip force that holds the initial field, released at t = 0 [N]
+    truth_modal: ModalModel | None = None                  # the truth plant's modal model (re-damping, reports)
+    gates: dict = field(default_factory=dict)              # id -> margins.GateResult on the truth plant
+    paper: dict = field(default_factory=dict)              # id -> the paper's design discretised (robust sets)
+
+    def truth_at(self, zeta: float) -> DiscretePlant:
+        """The truth plant with residual damping ``zeta`` (the design modes keep theirs)."""
+        return with_residual_damping(self.truth, self.truth_modal, zeta)
+
+
+
+def _paper_controller(bm, c, name, design, cfg, opts, cid, scenario, y_max):
+    if name.startswith("LQG"):
+        return discrete_lqg(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+    if name == "CGVF":
+        return discrete_cgvf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+    return discrete_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+
+
+
+def _robust_controller(bm, c, name, design, cfg, opts, cid, scenario, y_max, params, detune):
+    if name.startswith("LQG"):
+        K, linfo = corrected_lqr_gain(bm.ss, c, design, params)
+        return robust_controller(bm.ss, name, -K[0], design, cfg, opts, cid, scenario, y_max, detune,
+                                 info={**linfo, "K_continuous": np.asarray(c.K)})
+    if name == "CGVF":
+        gain = float(c.weights["G"])
+        return robust_controller(
+            bm.ss, "CGVF", estimator_cgvf_row(bm.ss, gain), design, cfg, opts, cid, scenario, y_max, detune,
+            extra_desc=(f"CGVF on the estimated sensor velocity: u = -s G c' eta^', G = {gain:g} V/(V/s), "
+                        f"s = {actuation_sign(bm.ss):+g} (the paper's differentiated sensor is unstable on the real "
+                        "beam: its 3297 Hz extensional mode is anti-collocated).",),
+            info={"gain": gain, "velocity_source": "estimator"})
+    if c.filter != "ideal":
+        # a band-pass on the sensor: no estimator to correct; the paper's discretisation
+        return discrete_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max)
+    return robust_cavf(bm.ss, c, design, cfg, opts, cid, scenario, y_max, detune)
+
+
+
+def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> DiscreteSet:
+    """Every discrete design of ``ids`` (controller ids), both plants, their checks and their gate results.
+
+    ``opts.designs == "robust"`` (default): the shipped designs on the statically corrected model, each
+    estimator at the smallest sensor-noise factor of :data:`DETUNE_LADDER` whose loop passes the margin gate on
+    the truth plant (or at ``opts.kalman_detune``); the paper's designs, discretised, are kept beside them in
+    ``paper`` for the reports.  ``"paper"``: the paper's designs only (lqrd/kalmd of the continuous ones, CGVF on
+    the differentiated sensor)."""
+    from .model.statics import static_correction, static_tip_force_shape
+
+    opts = opts.validate()
+    if not bm.case.residual_damping > 0:
+        raise CaseError("modal.residual_damping", bm.case.residual_damping,
+                        "must be > 0 for the truth plant: undamped residual modes have no stationary response and "
+                        "every loop would be marginal on them")
+    hold = cfg.noise_hold * opts.rate_hz
+    if abs(hold - round(hold)) > 1e-6 or round(hold) < 1:
+        raise OptionError("--rate", opts.rate_hz,
+                          f"must make the noise hold study.noise_hold = {cfg.noise_hold:g} s a whole number of steps")
+    unknown = [i for i in ids if i not in CONTROLLER_IDS]
+    if unknown:
+        raise OptionError("--controllers", ",".join(unknown), f"unknown; allowed: {', '.join(CONTROLLER_IDS)}")
+    # The design plant is the model the designs are made on: the statically corrected one for the robust designs,
+    # the paper's own (uncorrected) 4-mode model for the paper's designs.
+    design = discrete_plant(bm.modal, opts.rate_hz, "design",
+                            D=static_correction(bm.fe, bm.modal) if opts.designs == "robust" else None)
+    tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
+    truth = discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=static_correction(bm.fe, tmm))
+    q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)
+    Mq = bm.fe.M @ q
+    x0t = np.zeros(truth.nx)
+    x0t[0::2] = tmm.shapes.T @ Mq
+    x0t[2 * np.flatnonzero(index >= 0)] = bm.modal.shapes.T @ Mq    # design modes: exactly the study's projection
+    x0d = np.zeros(design.nx)
+    x0d[0::2] = bm.modal.shapes.T @ Mq
+    rng = sensor_range(truth, x0t, cfg, f0)
+    y_max = rng["y_max_v"]
+
+    from .model.statespace import state_space
+
+    ss_truth = state_space(tmm)
+    plants = {}
+
+    def truth_at(z):
+        if z not in plants:
+            plants[z] = with_residual_damping(truth, tmm, z)
+        return plants[z]
+
+    paper_design = discrete_plant(bm.modal, opts.rate_hz, "design")
+    zeta_case = float(bm.case.residual_damping)
+    ctrls, checks, cont, gates, paper = {}, {}, {}, {}, {}
+    designs = {}
+    for cid in CONTROLLER_IDS:
+        if cid not in ids:
+            continue
+        name, scenario = ID_PARTS[cid]
+        if scenario not in designs:
+            designs[scenario] = design_scenario(bm.ss, cfg.designs[scenario], cfg)
+        c = designs[scenario][name]
+        pc = _paper_controller(bm, c, name, design if opts.designs == "paper" else paper_design, cfg, opts, cid,
+                               scenario, y_max)
+        if opts.designs == "paper":
+            dc = pc
+            g = gate(truth_at, dc, zeta_case, delay_samples=opts.delay_samples)
+        else:
+            paper[cid] = pc
+            ladder = DETUNE_LADDER if opts.kalman_detune is None else (float(opts.kalman_detune),)
+            for detune in ladder:
+                dc = _robust_controller(bm, c, name, design, cfg, opts, cid, scenario, y_max,
+                                        cfg.designs[scenario], detune)
+                g = gate(truth_at, dc, zeta_case, delay_samples=opts.delay_samples)
+                if g.passed:
+                    break
+        ctrls[cid] = dc
+        gates[cid] = g
+        checks[cid] = (check(design, dc), check(truth, dc, opts.delay_samples))
+        gc = continuous_truth_growth(ss_truth, c, float(truth.D[0, 0]))
+        if gc is not None:
+            cont[cid] = gc
+    return DiscreteSet(options=opts, design=design, truth=truth, controllers=ctrls, checks=checks, x0_truth=x0t,
+                       x0_design=x0d, initial_tip_m=float(truth.C[1] @ x0t + truth.D[1, 1] * f0),
+                       noise_std_n=math.sqrt(cfg.noise_variance), noise_hold_steps=int(round(hold)),
+                       sensor_range=rng, continuous_truth=cont, initial_force_n=float(f0), truth_modal=tmm,
+                       gates=gates, paper=paper)
+
+
+
+def enforce(dset: DiscreteSet, override_gate: bool = False) -> None:
+    """Raise :class:`~smartbeam.errors.StabilityError` for a loop unstable with the design plant (always) or
+    below the margin gate on the truth plant (unless ``override_gate``), naming the margin that fails, by how
+    much and where."""
+    from .errors import StabilityError
+
+    bad_design = [d for d, _ in dset.checks.values() if not d.stable]
+    if bad_design:
+        raise StabilityError(f"refused: unstable with the design plant (the {dset.design.n_modes}-mode model):\n" +
+                             "\n".join("  - " + c.verdict() for c in bad_design), bad_design)
+    bad = [g for g in dset.gates.values() if not g.passed]
+    if bad and not override_gate:
+        raise StabilityError(
+            "refused: below the margin gate on the truth plant (every FE mode below "
+            f"{dset.options.truth_cutoff_hz:g} Hz, statically corrected; gate: disk margin alpha >= "
+            f"{bad[0].spec.min_disk_alpha:g}, delay margin >= {bad[0].spec.min_delay_samples:g} samples, stable for "
+            f"residual damping {min(bad[0].spec.damping):g} to {max(bad[0].spec.damping):g}); pass --override-gate "
+            "to generate anyway (the headers then say so):\n" +
+            "\n".join(f"  - {g.controller}: " + "; ".join(g.failures) for g in bad), bad)
