@@ -3,10 +3,15 @@ session (the set's detune ladder runs the margin gate some thirty times: seconds
 
 from __future__ import annotations
 
-import pytest
-from threadpoolctl import threadpool_limits
-from smartbeam.discrete.contract import Options
-from smartbeam.pipeline import discretise
+from smartbeam.blas import pin_kernel
+
+pin_kernel()  # before numpy loads (smartbeam.blas): the generated headers' bytes are the Haswell kernel's
+
+import pytest  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from smartbeam.discrete.contract import Options  # noqa: E402
+from smartbeam.pipeline import discretise  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -24,6 +24,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 
+from smartbeam.blas import pin_kernel  # noqa: E402  (before numpy loads: the committed bytes are the Haswell kernel's)
+
+pin_kernel()
+
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -10,6 +10,7 @@ work is done by the modules they call (smartbeam.model.build, smartbeam.control.
 
 from __future__ import annotations
 
+from .blas import single_thread
 from .control.studyconfig import StudyConfig, study_config
 from .discrete.contract import Options
 from .errors import InputError
@@ -81,13 +82,11 @@ def discrete_set(bm: BeamModel, rate_hz: float = Options.rate_hz, truth_cutoff_h
         ``.gates[id]`` (:class:`~smartbeam.analysis.gate.GateResult`: margins on the truth plant); every plant and
         controller has ``to_control()``.  No loop is refused here (``smartbeam codegen`` refuses).
     """
-    from threadpoolctl import threadpool_limits
-
     from .codegen.command import parse_controllers
 
     cfg = study_config(bm.case) if cfg is None else cfg
     opts = Options(rate_hz=rate_hz, truth_cutoff_hz=truth_cutoff_hz, predictor=predictor,
                    cgvf_corner_hz=cgvf_corner_hz, designs=designs)
     ids = CONTROLLER_IDS if controllers is None else parse_controllers(controllers)
-    with threadpool_limits(limits=1):  # the same numbers as codegen (deterministic BLAS)
+    with single_thread():  # the same numbers as codegen (deterministic BLAS)
         return discretise(bm, cfg, opts, ids)

@@ -280,6 +280,9 @@ def main(argv=None) -> int:
     """Exit codes: 0 done; 2 bad input (one line naming the field or option); 3 a generated loop refused
     (codegen); 70 an internal error (a bug: the traceback is saved for the report); 130 interrupted, 143
     terminated."""
+    from ..blas import pin_kernel
+
+    pin_kernel()  # before numpy loads: the same BLAS kernel, the same header bytes, on every x86-64 machine
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
+from ..blas import single_thread
 from ..discrete.contract import DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ, Options
 from ..errors import InputError, OptionError, RefusedError
 from ..ids import CONTROLLER_IDS, CONTROLLER_NAMES, ID_PARTS, LAW_SIGN
@@ -150,14 +151,12 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
              bm=None, c_step: bool = False) -> Generation:
     """Design, discretise, check and write the text of every header (nothing is written to disk); with
     ``c_step`` also each controller's C99 step function (smartbeam.codegen.cstep, ``smartbeam_<id>_step.h``)."""
-    from threadpoolctl import threadpool_limits
-
     from ..control.studyconfig import study_config
 
     opts = opts.validate()
     ids = parse_controllers(ids)
     data, shown = case_bytes(case_path)
-    with threadpool_limits(limits=1):
+    with single_thread():
         if bm is None:
             bm = build(_case_from_bytes(data, shown if case_path is not None else None))
         cfg = study_config(bm.case)

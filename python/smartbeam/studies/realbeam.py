@@ -36,6 +36,7 @@ from ..analysis.loops import (
 )
 from ..analysis.margins import loop_margins
 from ..analysis.stability import check, continuous_truth_growth, is_stable
+from ..blas import single_thread
 from ..control.metrics import settling_time
 from ..discrete.contract import Options
 from ..discrete.plants import static_gains, truth_plant
@@ -311,11 +312,9 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
 def real_beam(bm, cfg, study_metrics: dict | None = None, progress=None) -> dict:
     """:func:`evaluate` of the case's default (robust) designs at the default rate and cut-off: the study
     report's section on the real beam.  BLAS is limited to one thread (small dense problems)."""
-    from threadpoolctl import threadpool_limits
-
     from ..pipeline import discretise
 
-    with threadpool_limits(limits=1):
+    with single_thread():
         dset = discretise(bm, cfg, Options())
         if progress:
             progress("real beam: shipped designs discretised and gated")

@@ -92,6 +92,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.gate import GATE_MIN_DELAY_SAMPLES, GATE_MIN_DISK_ALPHA
+from ..blas import single_thread
 from ..errors import CaseError, InputError, OptionError
 from ..model.case import Case
 
@@ -451,20 +452,9 @@ def evaluate(payload: Payload, index: int) -> dict:
     return rec
 
 
-def one_blas_thread():
-    """``threadpool_limits(1)`` over every BLAS a run uses.  numpy and scipy load separate OpenBLAS libraries and
-    threadpoolctl limits only those already loaded, so scipy's linear algebra is imported first.  On this shared
-    machine an unpinned 4x4 ``expm`` took 21 ms instead of 13 us (two BLAS threads spinning against the load)."""
-    import scipy.linalg  # noqa: F401
-    import scipy.sparse.linalg  # noqa: F401
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1)
-
-
 def _pin_blas() -> None:
     """Worker initializer: one BLAS thread per worker process (J workers on J cores, not J x BLAS threads)."""
-    one_blas_thread()
+    single_thread()
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -509,7 +499,7 @@ def run_samples(payload: Payload, indices, jobs: int, progress=None, executor=No
             progress(f"beams {done}/{len(indices)}{label} ({rate:.1f}/s, about {left:.0f} s left)")
 
     if jobs == 1 and executor is None:
-        with one_blas_thread():
+        with single_thread():
             for k, i in enumerate(indices):
                 out[k] = evaluate(payload, i)
                 tick()
@@ -551,7 +541,7 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
     samples, seed, jobs = check_arguments(samples, seed, jobs)
     scatter = scatter.validate()
     t0 = time.perf_counter()
-    with one_blas_thread():
+    with single_thread():
         bm, dset = nominal if nominal is not None else nominal_set(case)
     if progress:
         progress(f"nominal design: {len(dset.controllers)} controllers at {dset.options.rate_hz:g} Hz, truth plant "
@@ -563,7 +553,7 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
                  f"{mc_elements(bm.case, scatter)}-element mesh")
     recs = run_samples(payload, [-1, *range(samples)], jobs, progress, executor)
     ref, recs = recs[0], recs[1:]
-    with one_blas_thread():
+    with single_thread():
         design_mesh = close_loops(dset.truth, dset.controllers)    # the nominal truth plant, codegen's
     settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed,
                 "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements,
