@@ -478,7 +478,7 @@ def test_codegen_refuses_a_folder_of_other_files(tmp_path, capsys):
     d.mkdir()
     (d / "main.c").write_text("int main(void) { return 0; }\n")
     assert codegen.main(["--out", str(d), "--controllers", "lqg_x"]) == 2
-    assert "no set of generated headers" in capsys.readouterr().err
+    assert "files this command did not write (main.c)" in capsys.readouterr().err
     assert [p.name for p in d.iterdir()] == ["main.c"]
 
 

@@ -11,9 +11,10 @@ Order of work: load and validate every input, design and discretise, check every
 is unstable with the design plant always, and a linear loop below the margin gate of smartbeam.analysis.margins on the
 truth plant unless --override-gate: disk margin, delay margin, stability over the residual damping), generate
 every header's text, read the text back and compare it with the numbers it came from, and only then write.
-Each file is written atomically (smartbeam.fileio); if one write fails, the files already replaced in this run
-are put back, so a failed generation leaves the old set of headers as it was.  Unchanged files are not
-rewritten (their modification time stays, so a build that depends on them is not redone).
+The folder is replaced as a whole (smartbeam.fileio.write_folder: made beside it, swapped in with one rename,
+under an advisory lock), so a failed or killed generation leaves the old set of headers as it was, and a second
+codegen into the same folder at the same time is refused.  Unchanged files keep their modification time (a
+build that depends on them is not redone).
 
 The input hash is the sha256 of the case file's bytes (the built-in case's packaged file when no --case is
 given) and of the design options in canonical JSON; the numbers are deterministic (fixed Lanczos start, BLAS
@@ -25,7 +26,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -252,58 +252,43 @@ def validate(gen: Generation) -> None:
                 raise InputError(f"{fname}: {name} = {mac.get(name)!r}, expected {v!r}")
 
 
+def owned_headers(folder: Path, entries) -> set:
+    """The files of ``folder`` an earlier codegen wrote: the members its set header includes, the set header, and
+    any other smartbeam_*.h that carries the generated banner (the C step headers).  The rest is the user's."""
+    from .headers import set_members
+
+    own = set()
+    umbrella = folder / UMBRELLA_FILE
+    if umbrella.is_file():
+        own |= {UMBRELLA_FILE, *set_members(umbrella.read_text(encoding="utf-8", errors="replace"))}
+    for name in entries:
+        p = folder / name
+        if name.startswith("smartbeam_") and name.endswith(".h") and p.is_file() and not p.is_symlink():
+            with open(p, "rb") as fh:
+                if b"GENERATED FILE, DO NOT EDIT." in fh.read(256):
+                    own.add(name)
+    return own
+
+
+def check_out(out_dir) -> Path:
+    """``--out`` checked before any work: a new or empty folder, or the folder of an earlier set (fileio's
+    manifest rule with owned_headers)."""
+    from ..fileio import check_folder
+
+    return check_folder(out_dir, owned_headers, "--out", manifest=None)
+
+
 def write(gen: Generation, out_dir) -> dict:
     """Write the headers into ``out_dir`` as one set: {file name: "written" | "unchanged" | "removed"}.
 
-    A set is one generation: the members of the set already in ``out_dir`` (those its set header,
-    smartbeam_generated.h, includes) that this generation does not write are removed, so that no header of
-    another case or other options is left beside the new ones.  The set header is written last.  All or
-    nothing: if a write fails, every file this call changed gets its old bytes back (new ones are removed)."""
-    from ..fileio import atomic_write_bytes, atomic_write_text
-    from .headers import set_members
+    A set is one generation: the folder is replaced as a whole (smartbeam.fileio.write_folder: the new set is
+    made in a sibling folder and swapped in with one rename, under the folder's lock), so that a kill at any
+    instant leaves the old set or the new one, and no header of another case or other options is left beside
+    the new ones.  A folder holding files that no codegen wrote is refused (owned_headers).  Unchanged files
+    keep their modification time (a build that depends on them is not redone)."""
+    from ..fileio import write_folder
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    umbrella = out / UMBRELLA_FILE
-    try:
-        previous_set = set_members(umbrella.read_text(encoding="utf-8", errors="replace")) if umbrella.is_file() else []
-    except OSError:
-        previous_set = []
-    stale = [f for f in previous_set if f not in gen.files and (out / f).is_file()]
-    order = [f for f in gen.files if f != UMBRELLA_FILE] + [UMBRELLA_FILE]
-    old = {}
-    status = {}
-    done = []
-    try:
-        for fname in order:
-            text = gen.files[fname]
-            path = out / fname
-            prev = path.read_bytes() if path.exists() else None
-            if prev == text.encode("utf-8"):
-                status[fname] = "unchanged"
-                continue
-            old[fname] = prev
-            atomic_write_text(path, text)
-            done.append(fname)
-            status[fname] = "written"
-        for fname in stale:
-            path = out / fname
-            old[fname] = path.read_bytes()
-            os.unlink(path)
-            done.append(fname)
-            status[fname] = "removed"
-    except BaseException:
-        for fname in reversed(done):
-            path = out / fname
-            try:
-                if old[fname] is None:
-                    os.unlink(path)
-                else:
-                    atomic_write_bytes(path, old[fname])
-            except OSError:
-                pass
-        raise
-    return status
+    return write_folder(out_dir, gen.files, owned_headers, "--out", manifest=None)
 
 
 def text_differences(gen: Generation, out_dir) -> list:
@@ -459,13 +444,7 @@ def options_from_args(args) -> Options:
 def run(args) -> int:
     """Run the command; 0 on success, 2 for bad input, 3 when a loop is refused."""
     try:
-        out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise OptionError("--out", args.out, "is a file, not a folder")
-        if out.is_dir() and not (out / UMBRELLA_FILE).is_file() and any(out.iterdir()):
-            # Headers go into a folder of their own: a new or empty one, or the folder of an earlier set.
-            raise OptionError("--out", args.out, f"holds other files and no set of generated headers "
-                              f"({UMBRELLA_FILE}); choose a new or empty folder, or one of an earlier generation")
+        check_out(args.out)  # before the work: a folder holding a user's files is refused
         opts = options_from_args(args)
         gen = generate(args.case, opts, parse_controllers(args.controllers), bool(args.override_gate),
                        c_step=bool(args.c_step))

@@ -1,8 +1,8 @@
 """The study's report folder: figures in the manner of the paper's Figs. 3-9, report.md with every figure of
 case-study.md beside the paper's, and results.json with every number.
 
-Written atomically file by file into a temporary folder that replaces ``out`` at the end, so an interrupted run
-never leaves a half-written report.
+Written into a temporary folder that replaces ``out`` as a whole at the end (smartbeam.fileio: the manifest
+rule, the folder lock, one swap), so an interrupted or killed run never leaves a half-written report.
 """
 
 from __future__ import annotations
@@ -19,7 +19,14 @@ import numpy as np
 
 from ..control.studyconfig import LOOPS
 from ..errors import InputError
-from ..fileio import atomic_savefig, atomic_write_text
+from ..fileio import (
+    TMP_TAG,
+    atomic_savefig,
+    atomic_write_text,
+    check_folder,
+    read_manifest,
+)
+from ..fileio import replace_folder as fileio_replace_folder
 from ..studies.study import PAPER, StudyResult
 
 LABELS = {
@@ -469,72 +476,43 @@ LEGACY_FILES = frozenset({
     "fig9_receptance_state_weighting.png"})
 
 
-def _manifest_names(folder: Path):
-    """The names the manifest in ``folder`` lists, or None when there is no manifest."""
-    path = folder / MANIFEST
-    if not path.is_file():
-        return None
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--out {folder}: its report manifest {MANIFEST} cannot be read ({exc})") from None
-    return {ln for ln in text.splitlines() if ln and not ln.startswith("#")} | {MANIFEST}
+def _owned(folder: Path, entries) -> set:
+    """The files of ``folder`` an earlier report wrote: its manifest's, or for a report without manifest only the
+    known report files, and only when it holds results.json and report.md."""
+    own = read_manifest(folder, entries, MANIFEST)
+    if own is None:
+        own = LEGACY_FILES if {MARKER, "report.md"} <= set(entries) else set()
+    return own
 
 
 def check_output_folder(out) -> Path:
-    """The report folder ``out``, resolved, if it may be written: absent, empty, or a previous report holding
-    only the files that report wrote (its manifest's, or for a report without manifest only the known report
-    files).  Anything else is refused before any work is done: the report replaces the folder as a whole and
-    must never delete a user's files."""
-    out = Path(out).resolve()
-    if out.exists():
-        if not out.is_dir():
-            raise InputError(f"--out {out}: is a file, not a folder")
-        entries = {p.name for p in out.iterdir()}
-        if entries:
-            own = _manifest_names(out)
-            if own is None:
-                own = LEGACY_FILES if {MARKER, "report.md"} <= entries else set()
-            foreign = sorted(entries - own)
-            if foreign:
-                shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-                raise InputError(f"--out {out}: the folder exists and is not a smartbeam report: it holds files no report wrote "
-                                 f"({shown}); choose a new or empty folder")
+    """The report folder ``out``, absolute, if it may be written: absent, empty, or a previous report holding
+    only the files that report wrote (smartbeam.fileio.check_folder with the report's manifest).  Anything else
+    is refused before any work is done: the report replaces the folder as a whole and must never delete a
+    user's files."""
+    out = check_folder(out, _owned, "--out", MANIFEST)
     try:  # the report is assembled beside its destination: probe that this works at all
         out.parent.mkdir(parents=True, exist_ok=True)
-        shutil.rmtree(tempfile.mkdtemp(prefix=f".{out.name}.probe.", dir=out.parent))
+        shutil.rmtree(tempfile.mkdtemp(prefix=f".{out.name}.{TMP_TAG}.{os.getpid()}.", dir=out.parent))
     except OSError as exc:
         raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
     return out
 
 
 def replace_folder(tmp: Path, out: Path) -> None:
-    """Put the finished report folder ``tmp`` in place of ``out`` (check_output_folder's rules, checked again
-    here: files may have appeared while the study ran).  The old report is moved to a fresh, uniquely named
-    sibling and deleted only after the new one is in place; nothing else beside ``out`` is touched."""
-    out = check_output_folder(out)
-    if not out.exists():
-        os.replace(tmp, out)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))  # empty: rename may replace it
-    os.replace(out, old)
-    try:
-        os.replace(tmp, out)
-    except BaseException:
-        os.replace(old, out)
-        raise
-    shutil.rmtree(old)
+    """Put the files of the finished folder ``tmp`` in place of ``out`` as a whole (smartbeam.fileio's rules:
+    checked and locked, swapped in with one rename); ``tmp`` is removed."""
+    with fileio_replace_folder(out, _owned, "--out", MANIFEST, _MANIFEST_HEAD) as new:
+        for p in Path(tmp).iterdir():
+            os.replace(p, new / p.name)
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
-    """Write the report into ``out`` (check_output_folder's rules), replaced as a whole at the end."""
+    """Write the report into ``out`` (check_output_folder's rules), replaced as a whole at the end (made in a
+    sibling folder under the folder's lock, swapped in with one rename: smartbeam.fileio.replace_folder)."""
     out = check_output_folder(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 -> the mode of an ordinary new folder
+    with fileio_replace_folder(out, _owned, "--out", MANIFEST, _MANIFEST_HEAD) as tmp:
         _plots(res, tmp, progress)
         if extra.get("real_beam"):
             from .realbeam import FIGURE
@@ -546,10 +524,4 @@ def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
             extra["total_s"] = time.perf_counter() - extra.pop("t0")
         atomic_write_text(tmp / "report.md", _markdown(res, extra))
         atomic_write_text(tmp / MARKER, json.dumps(_clean(results_json(res, extra)), indent=1, allow_nan=False) + "\n")
-        names = sorted(p.name for p in tmp.iterdir()) + [MANIFEST]
-        atomic_write_text(tmp / MANIFEST, "\n".join([_MANIFEST_HEAD, *sorted(set(names))]) + "\n")
-        replace_folder(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out

@@ -759,55 +759,37 @@ def plot_png(res: RunResult) -> bytes:
     return buf.getvalue()
 
 
-def check_out(out) -> Path:
-    """``--out``, refused before any work when it is a file or cannot be written (nothing is created here: the
-    folder is made when the results are written)."""
-    import tempfile
+OUT_FILES = ("robustness.json", "robustness.md", "robustness.png")
 
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise RobustnessError("--out", str(out), "is a file, not a folder")
-    if out.is_dir():
-        try:
-            fd, probe = tempfile.mkstemp(dir=out, prefix=".probe.")
-            os.close(fd)
-            os.unlink(probe)
-        except OSError as exc:
-            raise RobustnessError("--out", str(out), f"cannot be written ({exc.strerror or exc})") from None
-        return out
-    parent = out.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise RobustnessError("--out", str(out), f"cannot be created ({parent} is not a writable folder)")
-    return out
+
+def _owned(folder: Path, entries) -> set:
+    """What an earlier run wrote in ``folder``: its manifest's names, or (a run before the manifest) the three
+    result files when the folder holds robustness.json."""
+    from ..fileio import read_manifest
+
+    own = read_manifest(folder, entries)
+    if own is None:
+        own = set(OUT_FILES) if "robustness.json" in entries else set()
+    return own
+
+
+def check_out(out) -> Path:
+    """``--out``, refused before any work (smartbeam.fileio's manifest rule: a new or empty folder, or one an
+    earlier run wrote)."""
+    from ..fileio import check_folder
+
+    return check_folder(out, _owned, "--out")
 
 
 def write(res: RunResult, out) -> list:
-    """Write robustness.md, .json, .png into ``out``: every file atomically, and if one write fails the ones
-    already replaced in this call are put back, so the folder holds either the old set or the new one."""
-    from ..fileio import atomic_write_bytes
+    """Write robustness.md, .json, .png (and the manifest) into ``out``, replaced as a whole under its lock
+    (smartbeam.fileio.write_folder): the folder holds the old set or the new one, never a user's file lost."""
+    from ..fileio import write_folder
 
-    out = Path(out)
     files = {"robustness.json": result_json(res).encode("utf-8"), "robustness.md": markdown(res).encode("utf-8"),
              "robustness.png": plot_png(res)}
-    old = {name: ((out / name).read_bytes() if (out / name).exists() else None) for name in files}
-    written = []
-    try:
-        for name, data in files.items():
-            atomic_write_bytes(out / name, data)
-            written.append(name)
-    except BaseException:
-        for name in written:
-            try:
-                if old[name] is None:
-                    (out / name).unlink()
-                else:
-                    atomic_write_bytes(out / name, old[name])
-            except OSError:
-                pass
-        raise
-    return [out / n for n in files]
+    write_folder(out, files, _owned, "--out")
+    return [Path(out) / n for n in files]
 
 
 # --------------------------------------------------------------------------------------------------------------
