@@ -23,7 +23,7 @@ import smartbeam
 from smartbeam.discrete.reference import run_loop, run_scenario
 from smartbeam.ids import CONTROLLER_IDS, LAW_LINEAR
 from smartbeam.analysis.loops import closed_loop
-from smartbeam.control.metrics import settling_time
+from smartbeam.control.metrics import settling_time, slowest_period_s
 from smartbeam.control.noise import held_force
 
 N = 2000  # 0.2 s at 10 kHz: long enough for CGVF's truth-plant divergence and CAVF's switching to show
@@ -139,8 +139,9 @@ def test_lqg_x_settling_in_python_control_is_the_package_figure(bm):
     r = control.forced_response(smartbeam.closed_loop(dset.design, c), T, np.zeros(n),
                                 X0=_x0(dset, dset.design, c, True))
     ref = run_scenario(dset, "lqg_x_initial", "initial", n, plant="design")
-    ts_pc = settling_time(T, r.outputs[0], 0.05)
-    assert ts_pc == settling_time(ref.t, ref.tip, 0.05)
+    quiet = slowest_period_s(dset.design.freq_hz * 2 * np.pi)
+    ts_pc = settling_time(T, r.outputs[0], 0.05, quiet_s=quiet)
+    assert ts_pc == settling_time(ref.t, ref.tip, 0.05, quiet_s=quiet)
     assert ts_pc == pytest.approx(0.304, abs=0.0015)
 
 

@@ -276,30 +276,56 @@ def test_settling_time_of_a_damped_cosine(a, w, frac):
     dt = 1e-5                      # 1e4 samples per period of the slowest case
     t = np.arange(0, 4 * np.log(1 / frac) / a, dt)
     y = np.exp(-a * t) * np.cos(w * t)
-    ts = settling_time(t, y, frac)
+    ts = settling_time(t, y, frac, quiet_s=2 * np.pi / w)
     # |y| <= exp(-a t), equal to it at the crests: the last crossing of frac lies within one half-period before
     # the envelope's crossing ln(1/frac)/a (the crests of |cos| recur every pi/w), never after it.  Plus one sample.
     te = np.log(1 / frac) / a
     assert te - np.pi / w - dt <= ts <= te + dt
     # The same with an explicit reference and a scaled signal.
-    assert settling_time(t, 3.0 * y, frac, reference=3.0) == ts
-    assert settling_time(t, -y, frac) == ts
+    assert settling_time(t, 3.0 * y, frac, reference=3.0, quiet_s=2 * np.pi / w) == ts
+    assert settling_time(t, -y, frac, quiet_s=2 * np.pi / w) == ts
 
 
 def test_settling_time_edge_cases():
     t = np.linspace(0, 1, 1001)
     # Never exceeds the fraction (a spike at t = 0 then small): 0 when the reference is larger than the signal.
     y = np.full_like(t, 0.01)
-    assert settling_time(t, y, 0.05, reference=1.0) == 0.0
+    assert settling_time(t, y, 0.05, reference=1.0, quiet_s=0.1) == 0.0
     # Still exceeding at the end of the record: inf.
-    assert settling_time(t, np.exp(-0.1 * t), 0.05) == math.inf
+    assert settling_time(t, np.exp(-0.1 * t), 0.05, quiet_s=0.1) == math.inf
     # A growing signal exceeds at the end: inf.
-    assert settling_time(t, np.exp(t), 0.5) == math.inf
+    assert settling_time(t, np.exp(t), 0.5, quiet_s=0.1) == math.inf
     # A step down inside the record: the last sample above is returned.
     y = np.where(t < 0.3, 1.0, 0.0)
-    assert settling_time(t, y, 0.5) == t[t < 0.3][-1]
+    assert settling_time(t, y, 0.5, quiet_s=0.1) == t[t < 0.3][-1]
     # Zero initial value: no reference to take a fraction of.
     with pytest.raises(ValueError):
-        settling_time(t, np.sin(t), 0.05)
+        settling_time(t, np.sin(t), 0.05, quiet_s=0.1)
     with pytest.raises(ValueError):
-        settling_time(t, np.ones_like(t), 0.05, reference=0.0)
+        settling_time(t, np.ones_like(t), 0.05, reference=0.0, quiet_s=0.1)
+
+
+def test_settling_needs_a_quiet_period_of_the_slowest_mode():
+    """Issue 14 item 4: a record ending near a zero crossing of an undecayed oscillation read as settled at about
+    its own length (the open loop over 0.365 s said 0.364 s; its true 5 % settling is 2.36 s).  The paper's
+    first mode, f1 = 8.2 Hz with zeta such that exp(-zeta w t) = 5 % at 2.36 s; a record ending 1 ms after a
+    zero crossing: the old rule (only the last sample judged) gave the last crest's time."""
+    f1, ts_true = 8.2, 2.36
+    w = 2 * np.pi * f1
+    a = np.log(20.0) / ts_true
+    dt = 1e-4
+    t_end = (np.floor(0.365 * f1 * 2) + 0.5) / (2 * f1) + 1e-3  # 1 ms past a zero crossing of cos
+    t = np.arange(0.0, t_end, dt)
+    y = np.exp(-a * t) * np.cos(w * t)
+    assert abs(y[-1]) < 0.05 * y[0]  # the case of the issue: the last sample is inside the band
+    assert settling_time(t, y, 0.05, quiet_s=1 / f1) == math.inf
+    # A record long enough shows the decay: the time is the envelope's crossing, within half a period.
+    t = np.arange(0.0, 4.0, dt)
+    y = np.exp(-a * t) * np.cos(w * t)
+    assert ts_true - 0.5 / f1 - dt <= settling_time(t, y, 0.05, quiet_s=1 / f1) <= ts_true + dt
+    # Inside the band, but for less than a period at the end of the record: not shown.
+    t = np.arange(0.0, ts_true + 0.5 / f1, dt)
+    y = np.exp(-a * t) * np.cos(w * t)
+    assert settling_time(t, y, 0.05, quiet_s=1 / f1) == math.inf
+    with pytest.raises(ValueError, match="quiet_s"):
+        settling_time(t, y, 0.05, quiet_s=math.nan)

@@ -9,18 +9,35 @@ from ..errors import InputError
 from .closedloop import LinearLoop
 
 
-def settling_time(t: np.ndarray, y: np.ndarray, fraction: float, reference: float | None = None) -> float:
-    """The last time |y| exceeds ``fraction`` of |reference| (default |y[0]|); 0 if it never does, and
-    ``inf`` when it still exceeds it in the last sample (the record is too short to tell)."""
+def slowest_period_s(omega_rad_s) -> float:
+    """The period [s] of the slowest mode (``omega_rad_s``: the natural frequencies [rad/s]): settling_time's
+    quiet time."""
+    w = np.asarray(omega_rad_s, dtype=float).ravel()
+    w = w[np.isfinite(w) & (w > 0)]
+    if w.size == 0:
+        raise InputError("settling time: the model has no mode with a positive natural frequency")
+    return float(2.0 * np.pi / w.min())
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, fraction: float, reference: float | None = None, *,
+                  quiet_s: float) -> float:
+    """The last time |y| exceeds ``fraction`` of |reference| (default |y[0]|); 0 if it never does.
+
+    Settled only when |y| then stays inside the band for at least ``quiet_s`` up to the end of the record: the
+    slowest mode's period (slowest_period_s), so that the response's envelope, not a zero crossing of its
+    oscillation near the record's end, is what is inside the band.  Otherwise ``inf`` ("> record": the record
+    is too short to tell).  A record ending at a zero crossing of an undecayed oscillation used to give about
+    its own length."""
     ref = abs(y[0]) if reference is None else abs(reference)
     if not ref > 0:
         raise InputError("settling time needs a non-zero initial value")
+    if not (np.isfinite(quiet_s) and quiet_s >= 0):
+        raise InputError(f"settling time: quiet_s = {quiet_s!r} must be a finite time >= 0 [s]")
     over = np.flatnonzero(np.abs(y) > fraction * ref)
-    if over.size == 0:
-        return 0.0
-    if over[-1] == y.size - 1:
+    last = t[over[-1]] if over.size else t[0]
+    if over.size and over[-1] == y.size - 1 or t[-1] - last < quiet_s:
         return float("inf")
-    return float(t[over[-1]])
+    return float(last) if over.size else 0.0
 
 
 def analytic_receptance(loop: LinearLoop, f_hz: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ from ..analysis.loops import (
 from ..analysis.margins import loop_margins
 from ..analysis.stability import check, continuous_truth_growth, is_stable
 from ..blas import single_thread
-from ..control.metrics import settling_time
+from ..control.metrics import settling_time, slowest_period_s
 from ..discrete.contract import Options
 from ..discrete.plants import static_gains, truth_plant
 from ..ids import CONTROLLER_IDS, ID_PARTS, LAW_LINEAR
@@ -132,6 +132,11 @@ def sign_law_records(plant, ctrl, n_steps: int, x0=None, f0: float = 0.0, force=
     return tip, u_rec
 
 
+def _quiet(plant) -> float:
+    """settling_time's quiet time: the period of the plant's slowest mode."""
+    return slowest_period_s(2.0 * np.pi * np.asarray(plant.freq_hz))
+
+
 def _sign_law_perf(plant, ctrl, x0, f0, dset: DiscreteSet, scenario: str, noise: bool = True) -> dict:
     """The sign law's figures of its own scenario (no Lyapunov equation for it): the initial field's 5 % settling
     and peak voltage over SIGN_LAW_SETTLING_S, or the stationary tip std from the white-noise records."""
@@ -140,7 +145,8 @@ def _sign_law_perf(plant, ctrl, x0, f0, dset: DiscreteSet, scenario: str, noise:
     if scenario == "initial":
         n = int(round(SIGN_LAW_SETTLING_S * plant.rate_hz))
         tip, u = sign_law_records(plant, ctrl, n, x0=x0, f0=f0)
-        return {"stable": True, "settling_5pct_s": settling_time(np.arange(n) * plant.ts_s, tip[0], 0.05),
+        return {"stable": True, "settling_5pct_s": settling_time(np.arange(n) * plant.ts_s, tip[0], 0.05,
+                                                                  quiet_s=_quiet(plant)),
                 "peak_voltage_v": float(np.max(np.abs(u)))}
     if not noise:
         return {"stable": True}
@@ -160,7 +166,8 @@ def _perf(plant, ctrl, x0, f0, dset: DiscreteSet, cfg, n_settle: int) -> dict:
     t = np.arange(n_settle) * plant.ts_s
     tip, u = initial_response(plant, ctrl, x0, f0, n_settle)
     s_tip, s_u, _ = stationary_std(plant, ctrl, dset.noise_hold_steps, cfg.noise_variance)
-    return {"stable": True, "settling_5pct_s": settling_time(t, tip, 0.05), "peak_voltage_v": float(np.max(np.abs(u))),
+    return {"stable": True, "settling_5pct_s": settling_time(t, tip, 0.05, quiet_s=_quiet(plant)),
+            "peak_voltage_v": float(np.max(np.abs(u))),
             "tip_std_mm": s_tip * 1e3, "voltage_std_v": s_u}
 
 

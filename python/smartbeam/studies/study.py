@@ -20,7 +20,13 @@ from ..control.closedloop import (
     saturated_loop,
 )
 from ..control.designs import design_scenario
-from ..control.metrics import analytic_receptance, h1_estimate, peak_db, settling_time
+from ..control.metrics import (
+    analytic_receptance,
+    h1_estimate,
+    peak_db,
+    settling_time,
+    slowest_period_s,
+)
 from ..control.noise import held_force
 from ..control.simulate import simulate_linear, simulate_switched, stationary_covariance
 from ..control.studyconfig import LOOPS, StudyConfig
@@ -171,13 +177,14 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
     # --- Scenario 1: initial displacement field -------------------------------------------------------------
     n_set = cfg.steps(max(cfg.settling_record, cfg.duration))
     n_plot = cfg.steps(cfg.duration)
+    quiet = slowest_period_s(ss.omega)  # settled: inside the band for a whole period of the slowest mode
     for name, loop in loops["initial"].items():
         rec = _run(loop, cfg, n_set, x0=x0)
         tip, u = rec.tip[0], rec.voltage[0]
         res.initial[name] = {"t": rec.t[:n_plot], "tip": tip[:n_plot], "voltage": u[:n_plot]}
         res.metrics.setdefault(name, {}).update({
-            "settling_5pct_s": settling_time(rec.t, tip, 0.05),
-            "settling_10pct_s": settling_time(rec.t, tip, 0.10),
+            "settling_5pct_s": settling_time(rec.t, tip, 0.05, quiet_s=quiet),
+            "settling_10pct_s": settling_time(rec.t, tip, 0.10, quiet_s=quiet),
             "peak_voltage_v": float(np.max(np.abs(u[:n_plot]))),
         })
     progress(f"initial field: {len(loops['initial'])} loops over {n_set * cfg.dt:.1f} s")
@@ -264,6 +271,7 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
 def ambiguity_readings(bm: BeamModel, cfg: StudyConfig, x0) -> dict:
     """The paper's ambiguous values read several ways, each scored by the figures it produces."""
     ss = bm.ss
+    quiet = slowest_period_s(ss.omega)
     out = {}
     # 1. Decimal points: R = 15 / 1.5 (output weighting) and R = 30 / 3.0 (state weighting), initial field.
     n_set = cfg.steps(max(cfg.settling_record, cfg.duration))
@@ -276,7 +284,7 @@ def ambiguity_readings(bm: BeamModel, cfg: StudyConfig, x0) -> dict:
         for name in ("LQR-y", "LQG-y", "LQR-x", "LQG-x"):
             loop = linear_loop(ss, ctrls[name])
             rec = _run(loop, cfg, n_set, x0=x0)
-            row[name] = {"settling_5pct_s": settling_time(rec.t, rec.tip[0], 0.05),
+            row[name] = {"settling_5pct_s": settling_time(rec.t, rec.tip[0], 0.05, quiet_s=quiet),
                          "peak_voltage_v": float(np.max(np.abs(rec.voltage[0])))}
         rows.append(row)
     out["initial_R"] = rows
@@ -352,8 +360,9 @@ def reduction_sensitivity(bm_case: BeamModel, cfg: StudyConfig) -> list:
         wl = linear_loop(ss, D.cgvf(ss, cfg.designs["white-noise"]["CGVF"]["gain"]))
         P = stationary_covariance(wl, cfg.dt, cfg.hold_steps, cfg.noise_variance)
         rows.append({"reduction": red, "f1_hz": float(bm.modal.frequencies_hz[0]),
-                     "settling_5pct_s": settling_time(rec.t, rec.tip[0], 0.05),
-                     "settling_10pct_s": settling_time(rec.t, rec.tip[0], 0.10),
+                     "settling_5pct_s": settling_time(rec.t, rec.tip[0], 0.05, quiet_s=slowest_period_s(ss.omega)),
+                     "settling_10pct_s": settling_time(rec.t, rec.tip[0], 0.10,
+                                                       quiet_s=slowest_period_s(ss.omega)),
                      "peak_voltage_v": float(np.max(np.abs(rec.voltage[0]))),
                      "tip_std_mm": float(math.sqrt(P[0, 0]) * 1e3), "voltage_std_v": float(math.sqrt(P[1, 1]))})
     return rows
