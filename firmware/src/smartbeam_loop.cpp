@@ -10,15 +10,23 @@
 // NOISE_STD_N * g_{floor(k / HOLD)} for the seed. The rig's effects (rig.hpp, all off by default): a computation
 // delay of N samples, an ADC on the sensor and a DAC on the actuator (bits; range default Y_MAX / U_MAX). With --out, writes the
 // record as CSV (t_s,tip_m,sensor_v,control_v,fault; %.17g), to a temporary file renamed into place at the end,
-// so a failed run never leaves a half file.
+// so a failed run never leaves a half file. The temporary is .<name>.tmp.<pid>.XXXXXX beside the target, made by
+// mkstemp (O_CREAT|O_EXCL: a name nobody can predict, never through a link). The target must be a regular file
+// or absent: a link, a device, a FIFO or a folder is refused (it would be replaced by a regular file); --out -
+// writes the CSV to stdout (the summary then goes to stderr). Temporaries of this naming (and the older
+// <name>.tmp.<pid>) whose process no longer runs are removed at the next run into the same folder.
 //
 // Summary: tip_std_mm and voltage_std_v are population standard deviations (ddof = 0) over the whole record for
 // the initial field and over the record after its first tenth (k >= floor(n / 10)) for white noise;
 // peak_voltage_v is max |u| over the whole record; settling_5pct_s (initial field only) is the last time at which
-// |tip| > 5 % of |tip(0)|, 0 if never, and null with settling_5pct_reason when it cannot be read off the record
-// (|tip| still above 5 % at the record's last sample: the record is too short; or tip(0) = 0).
-// Exit codes: 0 ok, 1 run/I/O failure (a record that will not fit on its file system is refused before the run),
-// 2 bad arguments, 128 + N when ended by signal N (SIGINT, SIGTERM, SIGHUP: the partial CSV is removed first).
+// |tip| > 5 % of |tip(0)|, 0 if never, and null with settling_5pct_reason when it cannot be read off the record:
+// |tip| has not stayed inside the band for a whole period of the plant's slowest mode (1 / min sb_plant_freq_hz)
+// before the record's end (the record is too short: a record ending near a zero crossing of an undecayed
+// oscillation is not "settled"), as the study's smartbeam.control.metrics.settling_time; or tip(0) = 0.
+// Exit codes: 0 ok, 1 run/I/O failure (a record that will not fit on its file system is refused before the run; a
+// full disk or the file-size limit is one line), 2 bad arguments, 128 + N when ended by signal N (every signal
+// whose default ends the process and that can be caught: INT, TERM, HUP, QUIT, USR1, USR2, ALRM, VTALRM, PROF,
+// PIPE, XCPU; the partial CSV is removed first); SIGXFSZ (the file-size limit) is exit 1 with its message.
 //
 // The loop runs in blocks into fixed buffers; the CSV and the statistics are done between blocks, never inside
 // the control path.
@@ -33,6 +41,9 @@
 
 #include <csignal>
 
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
 
@@ -54,12 +65,72 @@ constexpr double kMaxRowBytes = 4 * 23 + 4 + 1 + 1;
 volatile std::sig_atomic_t g_signal = 0;
 extern "C" void on_signal(int sig) { g_signal = sig; }
 
+// Every signal whose default action ends the process and that can be caught (SIGKILL and SIGSTOP cannot; the
+// next run sweeps what a SIGKILL leaves). The fault signals (SEGV, BUS, FPE, ILL) are not handled: after them
+// nothing can be trusted, and the sweep removes their leftovers too.
+constexpr int kCaught[] = {SIGINT,  SIGTERM,   SIGHUP,  SIGQUIT, SIGUSR1, SIGUSR2,
+                           SIGALRM, SIGVTALRM, SIGPROF, SIGPIPE, SIGXCPU, SIGXFSZ};
+
 void install_signal_handlers() {
   struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = 0;  // no SA_RESTART: a blocked write returns, and the block loop sees the flag
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
+  for (int sig : kCaught) sigaction(sig, &sa, nullptr);
+}
+
+// The file name of a path (after its last slash).
+std::string base_of(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+bool pid_gone(const std::string& digits) {
+  if (digits.empty() || digits.size() > 9) return false;
+  for (char c : digits)
+    if (c < '0' || c > '9') return false;
+  const long pid = std::strtol(digits.c_str(), nullptr, 10);
+  if (pid <= 0 || pid == static_cast<long>(getpid())) return false;
+  return kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+}
+
+// Remove the temporaries of earlier runs onto the same target whose process is gone (a kill -9 leaves one):
+// .<name>.tmp.<pid>.XXXXXX (this version) and <name>.tmp.<pid> (earlier versions); regular files only.
+void sweep_stale(const std::string& dir, const std::string& name) {
+  DIR* d = opendir(dir.c_str());
+  if (!d) return;
+  const std::string now = "." + name + ".tmp.", old = name + ".tmp.";
+  while (const dirent* e = readdir(d)) {
+    const std::string f = e->d_name;
+    std::string digits;
+    if (f.compare(0, now.size(), now) == 0) {
+      const std::string rest = f.substr(now.size());
+      const std::size_t dot = rest.find('.');
+      if (dot == std::string::npos || rest.size() - dot - 1 != 6) continue;
+      digits = rest.substr(0, dot);
+    } else if (f.compare(0, old.size(), old) == 0) {
+      digits = f.substr(old.size());
+    } else {
+      continue;
+    }
+    if (!pid_gone(digits)) continue;
+    const std::string p = dir + "/" + f;
+    struct stat st {};
+    if (lstat(p.c_str(), &st) == 0 && S_ISREG(st.st_mode)) unlink(p.c_str());
+  }
+  closedir(d);
+}
+
+// Why ``path`` may not be replaced by the record, or nullptr: absent or a regular file only.
+const char* refuse_target(const std::string& path) {
+  struct stat st {};
+  if (lstat(path.c_str(), &st) != 0) return errno == ENOENT ? nullptr : std::strerror(errno);
+  if (S_ISLNK(st.st_mode)) return "is a symbolic link (give the file it names, or --out - for stdout)";
+  if (S_ISDIR(st.st_mode)) return "is a folder";
+  if (!S_ISREG(st.st_mode))
+    return "is not a regular file (a device, a FIFO or a socket would be replaced by a regular file; --out - "
+           "writes the record to stdout)";
+  return nullptr;
 }
 
 // The folder of a path ("." for a bare file name), for the free-space check.
@@ -167,6 +238,8 @@ int parse(int argc, char** argv, Options* o) {
       o->duration_s = d;
     } else if (key == "--out") {
       if (value.empty()) return bad("--out needs a file name%s%s", "");
+      if (value != "-" && (value.back() == '/' || base_of(value) == "." || base_of(value) == ".."))
+        return bad("--out '%s' names a folder, not a file%s", v);
       o->out = value;
     } else if (key == "--delay-samples" || key == "--adc-bits" || key == "--dac-bits") {
       std::uint64_t n = 0;
@@ -256,7 +329,17 @@ int run(const Options& o) {
 
   std::FILE* csv = nullptr;
   std::string tmp;
-  if (!o.out.empty()) {
+  const bool to_stdout = o.out == "-";
+  std::FILE* summary_to = to_stdout ? stderr : stdout;
+  if (to_stdout) {
+    csv = stdout;
+    std::setvbuf(csv, nullptr, _IOFBF, 1 << 16);
+    std::fputs("t_s,tip_m,sensor_v,control_v,fault\n", csv);
+  } else if (!o.out.empty()) {
+    if (const char* why = refuse_target(o.out)) {
+      std::fprintf(stderr, "smartbeam-loop: error: --out %s %s\n", o.out.c_str(), why);
+      return kBad;
+    }
     // Refuse, before the run, a record its file system cannot hold (the bound is the longest row's size).
     const double need = 64.0 + kMaxRowBytes * static_cast<double>(n);
     struct statvfs fs {};
@@ -271,10 +354,22 @@ int run(const Options& o) {
         return 1;
       }
     }
-    tmp = o.out + ".tmp." + std::to_string(static_cast<long>(getpid()));
-    csv = std::fopen(tmp.c_str(), "w");
+    sweep_stale(dir, base_of(o.out));
+    tmp = (dir == "." && o.out.find('/') == std::string::npos ? std::string() : dir + "/") + "." + base_of(o.out) +
+          ".tmp." + std::to_string(static_cast<long>(getpid())) + ".XXXXXX";
+    const int fd = mkstemp(&tmp[0]);  // O_CREAT|O_EXCL, mode 0600: never an existing file, never a link
+    if (fd < 0) {
+      std::fprintf(stderr, "smartbeam-loop: error: cannot write %s: %s\n", o.out.c_str(), std::strerror(errno));
+      return 1;
+    }
+    const mode_t mask = umask(0);
+    umask(mask);
+    fchmod(fd, 0666 & ~mask);  // the mode an ordinary new file would have
+    csv = fdopen(fd, "w");
     if (!csv) {
-      std::fprintf(stderr, "smartbeam-loop: error: cannot write %s: %s\n", tmp.c_str(), std::strerror(errno));
+      std::fprintf(stderr, "smartbeam-loop: error: cannot write %s: %s\n", o.out.c_str(), std::strerror(errno));
+      close(fd);
+      unlink(tmp.c_str());
       return 1;
     }
     std::setvbuf(csv, nullptr, _IOFBF, 1 << 16);
@@ -293,8 +388,8 @@ int run(const Options& o) {
   b.fault = fault;
 
   Stat tip_stat, u_stat;
-  double peak_u = 0, tip0 = 0, settling = 0;
-  bool over_at_end = false;  // |tip| > 5 % of |tip(0)| at the last sample: not settled within the record
+  double peak_u = 0, tip0 = 0, settling = 0, t_end = 0;
+  bool ever_over = false;  // |tip| > 5 % of |tip(0)| at some sample; settling is the last such time
   int last_fault = 0;
   sb::StepIndex k0 = 0;
   bool io_ok = true;
@@ -306,8 +401,11 @@ int run(const Options& o) {
         const sb::StepIndex k = k0 + i;
         const double tp = static_cast<double>(tip[i]), uv = static_cast<double>(u[i]);
         if (k == 0) tip0 = tp;
-        over_at_end = std::abs(tp) > 0.05 * std::abs(tip0);
-        if (over_at_end) settling = t[i];
+        if (std::abs(tp) > 0.05 * std::abs(tip0)) {
+          settling = t[i];
+          ever_over = true;
+        }
+        t_end = t[i];
         if (k >= k_stats) {
           tip_stat.add(tp);
           u_stat.add(uv);
@@ -322,22 +420,38 @@ int run(const Options& o) {
     }
   });
   if (g_signal != 0) {
-    if (csv) {
+    const bool removed = csv && !to_stdout;
+    if (removed) {
       std::fclose(csv);
       std::remove(tmp.c_str());
     }
+    if (g_signal == SIGXFSZ) {  // the file-size limit (ulimit -f): an I/O failure, said as such
+      std::fprintf(stderr, "smartbeam-loop: error: writing %s failed: the file-size limit (ulimit -f) was reached "
+                   "at step %lld of %lld%s\n", o.out.c_str(), static_cast<long long>(k0), static_cast<long long>(n),
+                   removed ? "; the partial record was removed" : "");
+      return 1;
+    }
     std::fprintf(stderr, "smartbeam-loop: ended by signal %d at step %lld of %lld%s\n", static_cast<int>(g_signal),
-                 static_cast<long long>(k0), static_cast<long long>(n), csv ? "; the partial record was removed" : "");
+                 static_cast<long long>(k0), static_cast<long long>(n), removed ? "; the partial record was removed" : "");
     return 128 + static_cast<int>(g_signal);
   }
 
   if (csv) {
-    io_ok = (std::fflush(csv) == 0) && io_ok && !std::ferror(csv);
-    io_ok = (std::fclose(csv) == 0) && io_ok;
-    if (io_ok && std::rename(tmp.c_str(), o.out.c_str()) != 0) io_ok = false;
-    if (!io_ok) {
-      std::fprintf(stderr, "smartbeam-loop: error: writing %s failed: %s\n", o.out.c_str(), std::strerror(errno));
-      std::remove(tmp.c_str());
+    int err = 0;
+    if (std::fflush(csv) != 0 || std::ferror(csv) || !io_ok) err = errno ? errno : EIO;
+    if (!to_stdout) {
+      if (std::fclose(csv) != 0 && !err) err = errno ? errno : EIO;
+      // Checked again: the target may have been replaced by a link or a device while the loop ran.
+      const char* why = err ? nullptr : refuse_target(o.out);
+      if (!err && !why && std::rename(tmp.c_str(), o.out.c_str()) != 0) err = errno;
+      if (err || why) {
+        std::fprintf(stderr, "smartbeam-loop: error: writing %s failed: %s\n", o.out.c_str(),
+                     why ? why : std::strerror(err));
+        std::remove(tmp.c_str());
+        return 1;
+      }
+    } else if (err) {
+      std::fprintf(stderr, "smartbeam-loop: error: writing the record to stdout failed: %s\n", std::strerror(err));
       return 1;
     }
   }
@@ -360,12 +474,19 @@ int run(const Options& o) {
   json_number(&s, "voltage_std_v", u_stat.std_pop());
   json_number(&s, "peak_voltage_v", peak_u);
   if (!white) {
-    // As the study's settling time: a record that ends above the threshold has not shown when it settles.
+    // As the study's settling time: settled only when |tip| has stayed inside the band for a whole period of
+    // the slowest mode before the record's end (its envelope, not a zero crossing, is inside).
+    double f_min = 0;
+    for (int i = 0; i < ps.n_modes; ++i)
+      if (ps.freq_hz[i] > 0 && (f_min == 0 || ps.freq_hz[i] < f_min)) f_min = ps.freq_hz[i];
+    const double quiet_s = f_min > 0 ? 1.0 / f_min : 0.0;
+    const double last = ever_over ? settling : 0.0;
     const char* reason = nullptr;
     if (tip0 == 0.0) {
       reason = "no initial tip displacement: a fraction of it is no threshold";
-    } else if (over_at_end) {
-      reason = "not settled within the record: |tip| is above 5 % of its initial value at the last sample";
+    } else if (t_end - last < quiet_s || (ever_over && settling >= t_end)) {
+      reason = "not settled within the record: |tip| has not stayed below 5 % of its initial value for a period of "
+               "the slowest mode before the record's end";
     }
     if (reason) {
       s += ",\"settling_5pct_s\":null,\"settling_5pct_reason\":\"";
@@ -377,7 +498,7 @@ int run(const Options& o) {
   }
   s += ",\"fault\":" + std::to_string(last_fault);
   s += "}\n";
-  std::fputs(s.c_str(), stdout);
+  std::fputs(s.c_str(), summary_to);
   return 0;
 }
 
