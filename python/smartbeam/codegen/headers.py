@@ -55,14 +55,23 @@ def c_string(s: str) -> str:
     return f'"{s}"'
 
 
+def comment_safe(text: str) -> str:
+    """``text`` as plain ASCII that cannot end or nest a C comment: a non-ASCII or control character as its
+    Python escape (a case path 'c\u00e4se.toml' stays readable and the header stays ASCII), '*/' and '/*' broken
+    by a backslash (-Wcomment; a backslash-newline splice inside a block comment is harmless)."""
+    out = "".join(ch if " " <= ch <= "~" else ch.encode("ascii", "backslashreplace").decode("ascii")
+                  if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+    out = out.replace("*/", "*\\/").replace("/*", "/\\*")
+    return out
+
+
 def _comment_lines(lines, width=112) -> list:
     out = []
     for para in lines:
         if para == "":
             out.append(" *")
             continue
-        if "*/" in para or not para.isascii():
-            raise InputError(f"comment text {para!r} would break the C comment or is not ASCII")
+        para = comment_safe(para)
         indent = len(para) - len(para.lstrip(" "))
         for ln in textwrap.wrap(para.strip(), width=width - 3 - indent, break_long_words=False,
                                 break_on_hyphens=False) or [""]:

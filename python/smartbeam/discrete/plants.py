@@ -128,6 +128,22 @@ def design_matrices(plant: DiscretePlant):
 
 
 
+# The truth plant's size budget: every FE mode up to the cutoff is one 2x2 block of the firmware's plant; the
+# shipped one has 14. Estimated before the eigen solve from the first mode (a 100 m beam at 5 kHz: ~3000 modes,
+# an eigen solve of many minutes).
+MAX_TRUTH_MODES = 200
+_BETA1_L = 1.8751040687119611  # the clamped-free beam's first root of 1 + cos(bL) cosh(bL) = 0
+
+
+def expected_modes(f1_hz: float, cutoff_hz: float) -> float:
+    """About how many flexural modes of a clamped-free beam with first mode ``f1_hz`` lie below ``cutoff_hz``:
+    Euler-Bernoulli's f_n / f_1 = (beta_n L / beta_1 L)^2 with beta_n L ~ (2n - 1) pi / 2 (exact to 0.02 % from
+    n = 3; shear and rotary inertia lower the high modes, so the count is rather more)."""
+    if not (f1_hz > 0 and math.isfinite(f1_hz)):
+        return math.inf
+    return 0.5 * (2 * _BETA1_L / math.pi * math.sqrt(max(cutoff_hz, 0.0) / f1_hz) + 1.0)
+
+
 def truth_model(case: Case, fe, design_modes: Modes, design_mm: ModalModel, cutoff_hz: float):
     """(ModalModel of every FE mode with f <= cutoff, design_index per mode).  The design modes are matched by
     frequency and shape and substituted bit for bit; every other mode gets ``case.residual_damping``."""
@@ -135,6 +151,13 @@ def truth_model(case: Case, fe, design_modes: Modes, design_mm: ModalModel, cuto
     if cutoff_hz < top:
         raise OptionError("--truth-cutoff", cutoff_hz,
                           f"must be >= the highest design mode ({top:.2f} Hz): the truth plant contains the design modes")
+    f1 = float(design_modes.frequencies_hz.min())
+    n_est = expected_modes(f1, cutoff_hz)
+    if n_est > MAX_TRUTH_MODES:
+        fc = f1 * ((2 * MAX_TRUTH_MODES - 1) / (2 * _BETA1_L / math.pi)) ** 2
+        raise OptionError("--truth-cutoff", cutoff_hz, f"the truth plant would hold about {n_est:.0f} modes below "
+                          f"it (first mode {f1:.3g} Hz), above the budget of {MAX_TRUTH_MODES} (the eigen solve and "
+                          f"the firmware's fixed-size plant grow with them); at most about {fc:.3g} Hz here")
     modes = solve_modes(fe, count=design_modes.omega.size, f_max=cutoff_hz)
     omega = modes.omega.copy()
     shapes = modes.shapes.copy()
@@ -168,6 +191,11 @@ def truth_model(case: Case, fe, design_modes: Modes, design_mm: ModalModel, cuto
 
 
 
+# The actuator reversal is stepped in Python over one period of mode 1 (about 10 us a step): a budget of
+# 2e5 steps (about 2 s) covers f1 >= 0.05 Hz at 10 kHz; a slower first mode is refused, not stepped for hours.
+MAX_REVERSAL_STEPS = 200_000
+
+
 def _round_up_125(x: float) -> float:
     e = math.floor(math.log10(x))
     for m in (1.0, 2.0, 5.0, 10.0):
@@ -192,7 +220,13 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, i
     hold = int(round(cfg.noise_hold * truth.rate_hz))
     X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
     s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
-    n = int(math.ceil(truth.rate_hz / truth.freq_hz[0]))
+    n = truth.rate_hz / truth.freq_hz[0]
+    if not n <= MAX_REVERSAL_STEPS:
+        raise OptionError("--rate", truth.rate_hz, f"the first mode ({truth.freq_hz[0]:.3g} Hz) is too slow for this "
+                          f"sample rate: its period is {n:.3g} samples, above the budget of {MAX_REVERSAL_STEPS:g} "
+                          f"(the sensor range's reversal response is stepped over one period); a fixed-rate "
+                          f"controller needs f1 >= rate / {MAX_REVERSAL_STEPS:g}")
+    n = int(math.ceil(n))
     A, B = truth.blocks_A, truth.blocks_B[:, :, 0] * (2.0 * cfg.voltage_limit)
     q = np.zeros((truth.n_modes, 2))
     peak = 0.0
@@ -201,5 +235,9 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, i
         peak = max(peak, abs(float(truth.C[0, 0::2] @ q[:, 0] + truth.C[0, 1::2] @ q[:, 1]) + (du if k else 0.0)))
         q = np.einsum("mij,mj->mi", A, q) + B
     worst = max(y0, 4.0 * s_open, peak)
+    if not (math.isfinite(worst) and worst > 0):
+        raise InputError(f"the sensor patch sees {worst:g} V in every open-loop scenario (initial field, white "
+                         "noise, actuator reversal): no sensor range can be set; check its material (d31) and its "
+                         "position")
     return {"initial_field_v": y0, "white_noise_open_4std_v": 4.0 * s_open, "reversal_peak_v": peak,
             "largest_v": worst, "y_max_v": _round_up_125(10.0 * worst)}

@@ -63,6 +63,9 @@ _EDGE_RTOL = 1e-9
 
 
 MAX_ELEMENTS = 1_000_000
+# Timoshenko's shear correction factor: 5/6 for a rectangle, about 0.5 for thin-walled sections; far below that
+# the shear stiffness vanishes against the bending one (1e-300 gave modes at 1e-146 Hz).
+MIN_SHEAR_CORRECTION = 0.1
 
 # Physical ranges (lo, hi, unit, why) of the dimensions and material constants.  Far outside them the model's
 # matrices span more decades than double precision resolves (E = 1e300 or a 1e-9 m core give negative
@@ -144,12 +147,31 @@ MAX_CASE_BYTES = 1 << 20  # a case file is a few kB; this bounds what a wrong pa
 
 
 def read_case_bytes(path) -> bytes:
-    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file, or an endless one, is refused)."""
+    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file is refused).  Only a regular file: a FIFO
+    would block for ever and a device (/dev/zero) never ends, so the file is opened without blocking and
+    refused unless fstat says it is regular."""
+    import os
+    import stat
+
     try:
-        with open(path, "rb") as fh:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except OSError as exc:
+        raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            what = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                    else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket")
+            raise CaseError("<file>", str(path), f"is {what}, not a regular file: a case is a TOML file")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb") as fh:
+            fd = -1
             data = fh.read(MAX_CASE_BYTES + 1)
     except OSError as exc:
         raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
     if len(data) > MAX_CASE_BYTES:
         raise CaseError("<file>", str(path), f"is larger than {MAX_CASE_BYTES} bytes: not a case file")
     return data
@@ -224,8 +246,10 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
     width = _positive(beam, "beam.width", RANGES["width"])
     boundary = _choice(beam, "beam.boundary", ("clamped-free",), default="clamped-free")
     ks = _number(beam, "beam.shear_correction", default=5.0 / 6.0)
-    if not 0.0 < ks <= 1.0:
-        raise CaseError("beam.shear_correction", ks, "must lie in (0, 1]")
+    if not MIN_SHEAR_CORRECTION <= ks <= 1.0:
+        raise CaseError("beam.shear_correction", ks, f"must lie in [{MIN_SHEAR_CORRECTION:g}, 1] (Timoshenko's "
+                        "factor, 5/6 for a rectangle; near 0 the shear stiffness vanishes and every mode falls to "
+                        "0 Hz)")
     core = _table(beam, "beam.core")
     core_material = _material_ref(core, "beam.core.material", library)
     core_thickness = _positive(core, "beam.core.thickness", RANGES["thickness"])
@@ -247,6 +271,12 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         mat = _material_ref(pd, f"{where}.material", library)
         if not isinstance(mat, Piezo):
             raise CaseError(f"{where}.material", mat.name, "a patch needs a piezoelectric material (kind = \"piezo\")")
+        if mat.d[2, 0] == 0.0:
+            # The beam bends the patch along x: it acts and senses through d31 alone (narrow) or d31 with d32
+            # (wide); without d31 the actuator has no authority and the sensor sees nothing.
+            raise CaseError(f"{where}.material", mat.name, f"has d31 = 0 (d33 = {mat.d[2, 2]:g}, d15 = "
+                            f"{mat.d[0, 4]:g} m/V): a patch on a beam in bending acts and senses through d31; it "
+                            "needs d31 != 0")
         poling = _choice(pd, f"{where}.poling", POLINGS, default="up")
         electrode = _choice(pd, f"{where}.electrode", ELECTRODES, default="element-average")
         if role == "actuator" and "electrode" in pd:
