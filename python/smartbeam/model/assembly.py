@@ -102,8 +102,54 @@ def _layers_of_elements(case: Case, x_mid: np.ndarray):
     return top, bot
 
 
+# The model's memory, estimated from the mesh before anything is assembled (measured peak RSS of build(): 171 MB
+# at 2e4 elements and 596 MB at 1e5 with the paper's two patches, 5.3 kB an element above the interpreter's
+# ~70 MB; 468 MB at 4000 elements with 1600 one-element patches: each patch keeps two dense vectors of n_dof
+# doubles, 16 B x n_dof). The bound is the smaller of MAX_MODEL_BYTES and the machine's available memory.
+MODEL_BASE_BYTES = 100e6
+MODEL_BYTES_PER_ELEMENT = 6.0e3
+MAX_MODEL_BYTES = 16e9
+
+
+def model_memory_bytes(case: Case) -> float:
+    """An upper estimate of the memory [B] that building ``case``'s model takes (the constants above)."""
+    ne = case.elements
+    le = case.length / ne
+    covered = sum(int(round(p.length / le)) + 1 for p in case.patches)
+    n_dof = 3.0 * ne + 2.0 * min(covered, 2 * (ne + 1))  # u0, w0, theta per node; a face rotation where patched
+    return MODEL_BASE_BYTES + MODEL_BYTES_PER_ELEMENT * ne + 16.0 * n_dof * len(case.patches)
+
+
+def available_memory_bytes() -> float:
+    """MemAvailable of /proc/meminfo [B], or inf where there is none (not Linux)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return float("inf")
+
+
+def check_memory(case: Case) -> float:
+    """The estimate of model_memory_bytes, or InputError naming the mesh when it is above the bound."""
+    need = model_memory_bytes(case)
+    avail = available_memory_bytes()
+    bound = min(MAX_MODEL_BYTES, avail)
+    if need > bound:
+        why = (f"the bound of {MAX_MODEL_BYTES / 1e9:g} GB" if bound == MAX_MODEL_BYTES
+               else f"the {avail / 1e9:.3g} GB this machine has available")
+        raise InputError(f"case field 'mesh.elements' = {case.elements} with {len(case.patches)} patches: the model "
+                         f"would take about {need / 1e9:.3g} GB ({MODEL_BYTES_PER_ELEMENT / 1e3:g} kB an element, "
+                         f"16 B per degree of freedom and patch), above {why}; use fewer elements or patches")
+    return need
+
+
 def assemble(case: Case) -> FEModel:
-    """Assemble the FE model of ``case`` (sparse; cost linear in the number of elements)."""
+    """Assemble the FE model of ``case`` (sparse; cost linear in the number of elements).  Refused before any
+    work when its memory estimate (check_memory) is above the bound."""
+    check_memory(case)
     ne = case.elements
     x = np.linspace(0.0, case.length, ne + 1)
     le = case.length / ne

@@ -346,13 +346,23 @@ def _check_geometry(case: Case) -> None:
                                 f"patch '{p.name}' {edge_name} = {edge:g} m is not on a node of the "
                                 f"{case.elements}-element mesh (spacing {h:g} m; nearest nodes "
                                 f"{math.floor(edge / h) * h:g} and {math.ceil(edge / h) * h:g} m)")
-    for i, p in enumerate(case.patches):
-        for j in range(i):
-            q = case.patches[j]
-            if p.face == q.face and min(p.end, q.end) - max(p.start, q.start) > tol:
-                raise CaseError(f"patches[{i}].start", p.start, f"patch '{p.name}' overlaps patch "
-                                f"'{q.name}' (patches[{j}]) on the {p.face} face "
-                                f"([{p.start:g}, {p.end:g}] and [{q.start:g}, {q.end:g}] m)")
+    # Overlaps face by face in start order (n log n: a case of 8000 patches took a minute pair by pair): a patch
+    # overlaps an earlier one iff it starts before the largest end so far.
+    for face in FACES:
+        order = sorted((p.start, i) for i, p in enumerate(case.patches) if p.face == face)
+        far = None
+        for _, i in order:
+            p = case.patches[i]
+            if far is not None:
+                q = case.patches[far]
+                if min(p.end, q.end) - max(p.start, q.start) > tol:
+                    a, b = max(i, far), min(i, far)
+                    pa, pb = case.patches[a], case.patches[b]
+                    raise CaseError(f"patches[{a}].start", pa.start, f"patch '{pa.name}' overlaps patch "
+                                    f"'{pb.name}' (patches[{b}]) on the {face} face "
+                                    f"([{pa.start:g}, {pa.end:g}] and [{pb.start:g}, {pb.end:g}] m)")
+            if far is None or p.end > case.patches[far].end:
+                far = i
 
 
 def _is_number(v) -> bool:
