@@ -34,6 +34,9 @@ target_include_directories(smartbeam_generated INTERFACE
 set(SMARTBEAM_HAVE_GENERATED OFF)
 if(EXISTS "${SMARTBEAM_GENERATED_DIR}/smartbeam_plant.h")
   set(SMARTBEAM_HAVE_GENERATED ON)
+  # Each member against the sha256 its set header pins (an edited header stops the configure).
+  include("${PROJECT_SOURCE_DIR}/cmake/smartbeamFunctions.cmake")
+  smartbeam_check_header_set("${SMARTBEAM_GENERATED_DIR}")
 endif()
 # Re-run the configure step when the generator lands (or removes) the plant header.
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${SMARTBEAM_GENERATED_DIR}")

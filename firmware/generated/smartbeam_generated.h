@@ -11,8 +11,9 @@
  * shape in the comment. Plain C99, usable from C and C++.
  *
  * The set header: one generation. Includes every header of this generation and checks at compile time that each
- * carries this generation's input hash (a header of another case or other options is an #error). Include this
- * header, not the members one by one:
+ * carries this generation's input hash (a header of another case or other options is an #error); pins each
+ * member's sha256, which smartbeam_add_header_set (CMake) checks. Include this header, not the members one by
+ * one:
  *   smartbeam_plant.h
  *   smartbeam_lqg_x_initial.h
  *   smartbeam_lqg_x_white_noise.h
@@ -30,6 +31,16 @@
 #define SB_GENERATED_INPUT_HASH "sha256:8c6e8a058d360c4ae108169a6b619efa33b893c31ca23181f7935e19ea5fee77"
 #define SB_GENERATED_INPUT_ID 0x8c6e8a058d360c4LL  /* the input hash's first 60 bits */
 #define SB_GENERATED_MEMBERS 9  /* headers in this set */
+
+#define SB_PLANT_FILE_SHA256 "fccc6b26324421fb4a34aecee724a5640d049563a3c031f34da9e182ee2c5a6d"  /* sha256 of smartbeam_plant.h */
+#define SB_LQG_X_INITIAL_FILE_SHA256 "7d67894cdcae13c4625953376ae7a84badd96c78941304af2e5699ce640be1bd"  /* sha256 of smartbeam_lqg_x_initial.h */
+#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "658aba90a33a2de27346451318d0a139e4fa1590d84194741e158b19d5379cc4"  /* sha256 of smartbeam_lqg_x_white_noise.h */
+#define SB_LQG_Y_INITIAL_FILE_SHA256 "a4f0c4d3a3b7ca147d9103d244811fee5a40022c35b70c1a81d207857c8fe4cc"  /* sha256 of smartbeam_lqg_y_initial.h */
+#define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "561ab3d0279ba66e8fc495636f145146836a35b21ca49f25c77482e37d020d8b"  /* sha256 of smartbeam_lqg_y_white_noise.h */
+#define SB_CGVF_INITIAL_FILE_SHA256 "15232444c989e481602f3c40db46c62653035fe0d81c9880369a76b3f8a6b5ab"  /* sha256 of smartbeam_cgvf_initial.h */
+#define SB_CGVF_WHITE_NOISE_FILE_SHA256 "d13773b1301aee5011536549cc21e97485474df93fbaf0911a45ed72c1c8a06c"  /* sha256 of smartbeam_cgvf_white_noise.h */
+#define SB_CAVF_INITIAL_FILE_SHA256 "9bffe41fd97f59b7f2832fd8716f53865c9b8d7111a999e203e5147292c8a4f3"  /* sha256 of smartbeam_cavf_initial.h */
+#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "e7100c0f9d139001ad4c43e567d944fa8d99b3748b9af219dae374e44c112ba4"  /* sha256 of smartbeam_cavf_white_noise.h */
 
 #include "smartbeam_plant.h"
 #include "smartbeam_lqg_x_initial.h"

@@ -199,7 +199,8 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
              f"Actuator limit U_MAX = study.voltage_limit = {cfg.voltage_limit:g} V; {y_note}")
     files[PLANT_FILE] = plant_header(dset.truth, meta, dset.x0_truth, dset.initial_tip_m, dset.noise_std_n,
                                      dset.noise_hold_steps, notes=notes, initial_force_n=dset.initial_force_n)
-    files[UMBRELLA_FILE] = umbrella_header([PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids], meta)
+    members = [PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids]
+    files[UMBRELLA_FILE] = umbrella_header(members, meta, texts=files)
     if c_step:
         from .cstep import step_file, step_header
 

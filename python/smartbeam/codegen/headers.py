@@ -11,6 +11,7 @@ plain (``long`` ones with an ``L`` suffix); no timestamps, so the same inputs gi
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 import textwrap
@@ -374,19 +375,27 @@ def member_prefix(fname: str) -> str:
     return "SB_" + fname[len("smartbeam_"):-len(".h")].upper()
 
 
-def umbrella_header(files, meta: HeaderMeta) -> str:
+def umbrella_header(files, meta: HeaderMeta, texts=None) -> str:
     """``smartbeam_generated.h``, the set header: includes every header of this generation and pins each one's
-    input hash, so that a header of another generation in the set is a compile-time #error, in C and C++."""
+    input hash, so that a header of another generation in the set is a compile-time #error, in C and C++; and
+    pins each member's sha256 (``texts``: {file name: text}), which smartbeam_add_header_set checks when the
+    build is configured (and again whenever a member changes), so that an edited member (a gain's sign flipped)
+    does not build."""
     fname = "smartbeam_generated.h"
     body = ["The set header: one generation. Includes every header of this generation and checks at compile time "
             "that each carries this generation's input hash (a header of another case or other options is an "
-            "#error). Include this header, not the members one by one:"] + [f"  {f}" for f in files]
+            "#error); pins each member's sha256, which smartbeam_add_header_set (CMake) checks. Include this "
+            "header, not the members one by one:"] + [f"  {f}" for f in files]
     gid = input_id(meta.input_hash)
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n",
            _define("SB_GENERATED_GENERATOR_VERSION", c_string(meta.version)),
            _define("SB_GENERATED_INPUT_HASH", c_string(meta.input_hash)),
            _define("SB_GENERATED_INPUT_ID", gid, "the input hash's first 60 bits"),
            _define("SB_GENERATED_MEMBERS", str(len(files)), "headers in this set"), "\n"]
+    if texts is not None:
+        txt += [_define(f"{member_prefix(f)}_FILE_SHA256", c_string(member_digest(texts[f])), f"sha256 of {f}")
+                for f in files]
+        txt.append("\n")
     txt += [f'#include "{f}"\n' for f in files]
     txt.append("\n/* Every member must be of this generation. */\n")
     for f in files:
@@ -396,6 +405,17 @@ def umbrella_header(files, meta: HeaderMeta) -> str:
                    f'regenerate the whole set"\n#endif\n')
     txt.append(f"\n#endif /* {_guard(fname)} */\n")
     return "".join(txt)
+
+
+def member_digest(text: str) -> str:
+    """The sha256 (hex) of a member header's bytes as written (UTF-8, which for a header is ASCII)."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def member_digests(text: str) -> dict:
+    """{member file name: pinned sha256} of a set header's text."""
+    return dict((f, h) for h, f in re.findall(r'^#define SB_[A-Z0-9_]+_FILE_SHA256 "([0-9a-f]{64})"  /\* sha256 of '
+                                               r'(smartbeam_[a-z0-9_]+\.h) \*/$', text, re.M))
 
 
 def set_members(text: str) -> list:
