@@ -230,23 +230,24 @@ def test_write_is_atomic_and_all_or_nothing(gen, tmp_path, monkeypatch):
     old = {f: (out / f).read_bytes() for f in ALL_FILES}
     new = codegen.generate(None, Options(predictor=True))
     assert any(new.files[f] != gen.files[f] for f in ALL_FILES)
-    import smartbeam.fileio as fileio
-
-    real = fileio.atomic_write_text
+    # The third file's write fails (a full disk): the folder is replaced as a whole (smartbeam.fileio), so the
+    # old set stays untouched and the half-made new one is removed.
+    real = os.fsync
     calls = []
 
-    def failing(path, text):
-        calls.append(path)
+    def failing(fd):
+        calls.append(fd)
         if len(calls) == 3:
             raise OSError(28, "No space left on device (simulated)")
-        real(path, text)
+        real(fd)
 
-    monkeypatch.setattr(fileio, "atomic_write_text", failing)
+    monkeypatch.setattr(os, "fsync", failing)
     with pytest.raises(OSError, match="simulated"):
         codegen.write(new, out)
     assert len(calls) == 3
-    assert {f: (out / f).read_bytes() for f in ALL_FILES} == old          # the two replaced ones restored
+    assert {f: (out / f).read_bytes() for f in ALL_FILES} == old          # the old set, whole
     assert sorted(p.name for p in out.iterdir()) == sorted(ALL_FILES)     # no temporary files left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]          # nor beside the folder
 
 
 def test_failed_generation_writes_nothing(tmp_path, monkeypatch):

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
 import os
@@ -247,7 +248,23 @@ def _is_bad_input(exc: BaseException) -> bool:
 
     if isinstance(exc, InputError):
         return True
+    if isinstance(exc, OSError) and exc.errno in _FULL:
+        return True  # a full disk or the file-size limit: the machine's state, not a bug
     return isinstance(exc, OSError) and getattr(exc, "filename", None) is not None
+
+
+_FULL = {errno.ENOSPC: "the file system is full", errno.EFBIG: "the file-size limit (ulimit -f) was reached",
+         errno.EDQUOT: "the disk quota is used up"}
+
+
+def _os_message(exc: OSError) -> str:
+    """One line for an OSError: the file (when known), what failed, and for a full disk or a file-size limit,
+    that nothing was half-written (every writer writes beside its target and renames at the end)."""
+    where = f"{exc.filename}: " if exc.filename is not None else ""
+    if exc.errno in _FULL:
+        return (f"writing failed: {where}{exc.strerror} ({_FULL[exc.errno]}); nothing was replaced: the old "
+                "output, if any, is as it was")
+    return f"{where}{exc.strerror}"
 
 
 def _internal_error(exc: BaseException) -> int:
@@ -308,7 +325,7 @@ def main(argv=None) -> int:
         if _is_bad_input(exc):
             msg = str(exc)
             if isinstance(exc, OSError) and exc.strerror:
-                msg = f"{exc.filename}: {exc.strerror}"
+                msg = _os_message(exc)
             print(f"smartbeam: error: {msg}", file=sys.stderr)
             return EXIT_BAD_INPUT
         return _internal_error(exc)

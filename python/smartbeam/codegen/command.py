@@ -24,6 +24,7 @@ limited to one thread), so the same inputs give the same bytes.
 from __future__ import annotations
 
 import argparse
+import errno
 import hashlib
 import json
 import sys
@@ -457,7 +458,10 @@ def run(args) -> int:
         print(f"smartbeam codegen: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"smartbeam codegen: error: cannot write {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        full = {errno.ENOSPC: "the file system is full", errno.EFBIG: "the file-size limit (ulimit -f) was reached",
+                errno.EDQUOT: "the disk quota is used up"}.get(exc.errno)
+        print(f"smartbeam codegen: error: cannot write {args.out}: {exc.strerror or exc}"
+              + (f" ({full}); the old headers, if any, are as they were" if full else ""), file=sys.stderr)
         return 2
     _print_summary(gen, status, args.out)
     return 0
