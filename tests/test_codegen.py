@@ -253,7 +253,7 @@ def test_failed_generation_writes_nothing(tmp_path, monkeypatch):
     out = tmp_path / "out"
     # A writer bug that loses digits: the read-back validation catches it before anything is written.
     monkeypatch.setattr(headers, "c_double", lambda x: "%.6e" % x)
-    with pytest.raises(ValueError, match="does not read back"):
+    with pytest.raises(RuntimeError, match="does not read back"):  # the writer's bug, not bad input
         codegen.main(["--out", str(out), "--controllers", "lqg_x_initial"])
     assert not out.exists()
 

@@ -48,7 +48,7 @@ def test_library_example_runs_and_prints_what_it_says():
 def _help_options(argv) -> set:
     from smartbeam.cli.app import build_parser
 
-    p = build_parser()
+    p = build_parser(full=True)
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
         p.parse_args([*argv, "--help"])

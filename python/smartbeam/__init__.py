@@ -30,6 +30,7 @@ _EXPORTS = {
     "loop_margins": "analysis.margins", "LoopMargins": "analysis.margins", "gate": "analysis.gate",
     "run_loop": "discrete.reference", "run_scenario": "discrete.reference", "ReferenceController": "discrete.reference",
     "closed_loop": "interop", "plant_state": "interop",
+    "held_force": "control.noise", "controller_id": "ids", "parse_controllers": "ids",
 }
 __all__ = ["__version__", *_EXPORTS]
 
@@ -45,6 +46,8 @@ if TYPE_CHECKING:
     from .analysis.stability import StabilityCheck
     from .analysis.gate import gate
     from .interop import closed_loop, plant_state
+    from .control.noise import held_force
+    from .ids import controller_id, parse_controllers
     from .model.build import BeamModel, build
     from .studies.study import StudyResult, run_study
     from .control.studyconfig import StudyConfig, study_config

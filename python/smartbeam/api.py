@@ -14,7 +14,7 @@ from .blas import single_thread
 from .control.studyconfig import StudyConfig, study_config
 from .discrete.contract import Options
 from .errors import InputError
-from .ids import CONTROLLER_IDS
+from .ids import CONTROLLER_IDS, parse_controllers
 from .model.build import BeamModel
 from .pipeline import DiscreteSet, discretise
 
@@ -82,8 +82,6 @@ def discrete_set(bm: BeamModel, rate_hz: float = Options.rate_hz, truth_cutoff_h
         ``.gates[id]`` (:class:`~smartbeam.analysis.gate.GateResult`: margins on the truth plant); every plant and
         controller has ``to_control()``.  No loop is refused here (``smartbeam codegen`` refuses).
     """
-    from .codegen.command import parse_controllers
-
     cfg = study_config(bm.case) if cfg is None else cfg
     opts = Options(rate_hz=rate_hz, truth_cutoff_hz=truth_cutoff_hz, predictor=predictor,
                    cgvf_corner_hz=cgvf_corner_hz, designs=designs)

@@ -143,29 +143,22 @@ def controller_to_control(ctrl, nonlinear: bool | None = None):
         return control.ss(A, B, C, D, dt=ctrl.ts_s, inputs=[SENSOR], outputs=[ACTUATOR], states=states,
                           name=ctrl.id)
 
-    from .discrete.reference import ReferenceController, _sign
+    from .discrete.reference import ReferenceController
 
-    ref = ReferenceController(ctrl)  # the contract's arithmetic, one implementation
+    ref = ReferenceController(ctrl)  # the contract's step, one implementation (its pure parts)
     ts = ctrl.ts_s
 
     def law(t, x, u):
-        """(zc, u_sat) of the step at time t = k ts from the state x and the sensor sample u[0]."""
+        """(zc, y, u_sat) of the step at time t = k ts from the state x and the sensor sample u[0]."""
         k = int(round(t / ts))
         y = float(u[0])
         z = ref.Z0 * y if k == 0 else np.asarray(x, dtype=float)
-        zc = ref.F @ z + ref.G * y
-        v = float(ref.H @ zc) + ref.J * y
-        if not ref.in_window(k):
-            w = 0.0
-        elif ref.law == LAW_LINEAR:
-            w = v
-        else:
-            w = ref.amplitude * _sign(v)
+        zc, w = ref.law_output(k, z, y)
         return zc, y, min(max(w, -ref.u_max), ref.u_max)
 
     def update(t, x, u, params):
         zc, y, u_sat = law(t, x, u)
-        return ref.P @ zc + ref.Q * u_sat + ref.S * y
+        return ref.next_state(zc, u_sat, y)
 
     def output(t, x, u, params):
         return np.array([law(t, x, u)[2]])
@@ -204,6 +197,41 @@ def linear_controller_to_control(ctrl, ss=None):
                       name=ctrl.name)
 
 
+def cavf_to_control(design, ss=None):
+    """The continuous CAVF design (paper Eq. 14) as a python-control ``NonlinearIOSystem``.
+
+    Parameters
+    ----------
+    design : smartbeam.control.designs.CAVFDesign
+        The design: u = A sign(-s v) for t in [t_on, t_off), else 0, with v the first mode's velocity signal.
+    ss : smartbeam.model.statespace.StateSpace, optional
+        Not needed; accepted so that the call reads the same for every design.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Continuous; output ``phi_a`` [V].  The ideal filter (the paper's perfect modal filter, v = c_1 eta_1')
+        is static, with the modal states ``eta<i>, deta<i>`` as inputs (close it with
+        ``StateSpace.to_control(full_state=True)``); the band-pass filter has two states ``xf1, xf2`` and the
+        input ``dphi_s`` [V/s].  The law is the study's (:func:`smartbeam.control.closedloop.cavf_loop`).
+    """
+    control = _control()
+    amp, t_on, t_off, s = float(design.amplitude), float(design.t_on), float(design.t_off), float(design.sign)
+
+    def law(t, v):
+        return amp * float(np.sign(-s * v)) if t_on <= t < t_off else 0.0
+
+    if design.filter == "ideal":
+        Cv = np.asarray(design.C_v, dtype=float)[0]
+        inputs = modal_state_names(Cv.size // 2, interleaved=False)
+        return control.nlsys(None, lambda t, x, u, params: np.array([law(t, float(Cv @ u))]), inputs=inputs,
+                             outputs=[ACTUATOR], name=design.name)
+    Af, Bf, Cf = (np.asarray(a, dtype=float) for a in design.bandpass)
+    return control.nlsys(lambda t, x, u, params: Af @ x + Bf[:, 0] * float(u[0]),
+                         lambda t, x, u, params: np.array([law(t, float(Cf[0] @ x))]),
+                         inputs=[RATE], outputs=[ACTUATOR], states=["xf1", "xf2"], name=design.name)
+
+
 def closed_loop(plant, ctrl, nonlinear: bool | None = None):
     """A discrete controller closed around a discrete plant in python-control (connected by signal name).
 
@@ -227,4 +255,5 @@ def closed_loop(plant, ctrl, nonlinear: bool | None = None):
     if abs(plant.rate_hz - ctrl.rate_hz) > 1e-9 * plant.rate_hz:
         raise InputError(f"{ctrl.id} runs at {ctrl.rate_hz:g} Hz, the plant at {plant.rate_hz:g} Hz")
     return control.interconnect([plant_to_control(plant), controller_to_control(ctrl, nonlinear)],
-                                inplist=[FORCE], outlist=[TIP, ACTUATOR, SENSOR], name=f"{ctrl.id}_loop")
+                                inplist=[FORCE], outlist=[TIP, ACTUATOR, SENSOR], inputs=[FORCE],
+                                outputs=[TIP, ACTUATOR, SENSOR], name=f"{ctrl.id}_loop")

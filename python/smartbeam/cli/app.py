@@ -8,15 +8,17 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
 import signal
 import sys
 
-import numpy as np
-
 from ..errors import InputError
+
+
+MODES_SCHEMA_VERSION = 1   # `smartbeam modes --json`: bump when a key changes meaning or unit
 
 
 def _modes_report(case_path, electrode=None):
@@ -35,7 +37,13 @@ def _modes_report(case_path, electrode=None):
     fe_st = fe_statics(bm.fe)
     md_st = modal_statics(bm.modal)
     lowest = solve_modes(bm.fe, count=max(2 * bm.case.modes, 8))
+    from .. import provenance
+    from ..model.case import case_source
+
+    data, _ = case_source(case_path)
+    ih = provenance.input_hash("smartbeam-modes-inputs-v1", data, "options", {"electrode": electrode})
     return bm, {
+        **provenance.stamp(MODES_SCHEMA_VERSION, ih),
         "case": bm.case.name,
         "source": bm.case.source,
         "reduction": bm.case.reduction,
@@ -81,6 +89,7 @@ def _print_modes(rep):
 
 def _plot_modes(bm, path):
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -167,10 +176,10 @@ def cmd_study(args) -> int:
 
     extra["real_beam"] = real_beam(bm, cfg, res.metrics, progress)
     extra["t0"] = t0  # the report states the run time with its figures
-    from ..codegen.command import case_bytes
+    from ..model.case import case_source
     from ..report.study import study_input_hash
 
-    extra["input_hash"] = study_input_hash(case_bytes(args.case)[0], cfg)
+    extra["input_hash"] = study_input_hash(case_source(args.case)[0], cfg)
     out = write_report(res, args.out, extra, progress)
     _print_study_table(res.metrics)
     print(f"report written to {out / 'report.md'} (results.json, figures beside it) in "
@@ -196,30 +205,90 @@ def _print_study_table(m: dict) -> None:
         print("(* from long records: a switching loop has no Lyapunov equation; CAVF's reduction is estimated only)")
 
 
-def _add_study_args(p):
-    p.add_argument("--case", metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")
-    p.add_argument("--out", metavar="DIR", default="smartbeam-report", help="report folder (default ./smartbeam-report)")
-    p.add_argument("--duration", type=float, metavar="S", help="length of the white-noise records [s] (default 2)")
-    p.add_argument("--seeds", type=int, metavar="N", help="number of white-noise records (default 20)")
-    p.add_argument("--saturate", action="store_true", help="clip every loop at the voltage limit (300 V)")
-    p.add_argument("--lqg-sensor-noise", action="store_true",
-                   help="add the Kalman design's sensor noise to the LQG loops' measurement")
+_STUDY_OPTIONS = (  # (flag, dest, argparse keywords): the study's options, also accepted before a subcommand
+    ("--case", "case", dict(metavar="FILE", help="case file (TOML); default: the built-in case (the paper's beam)")),
+    ("--out", "out", dict(metavar="DIR", default="smartbeam-report", help="report folder (default ./smartbeam-report)")),
+    ("--duration", "duration", dict(type=float, metavar="S", help="length of the white-noise records [s] (default 2)")),
+    ("--seeds", "seeds", dict(type=int, metavar="N", help="number of white-noise records (default 20)")),
+    ("--saturate", "saturate", dict(action="store_true", help="clip every loop at the voltage limit (300 V)")),
+    ("--lqg-sensor-noise", "lqg_sensor_noise",
+     dict(action="store_true", help="add the Kalman design's sensor noise to the LQG loops' measurement")),
+)
+_LEADING = "leading_"   # dest prefix of an option given before the subcommand
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _add_study_args(p, leading: bool = False):
+    for flag, dest, kw in _STUDY_OPTIONS:
+        if leading:  # kept apart from the subcommand's own (argparse lets a subcommand's defaults overwrite them)
+            kw = {**kw, "dest": _LEADING + dest, "default": argparse.SUPPRESS}
+        p.add_argument(flag, **kw)
+
+
+def _apply_leading_options(parser, sub, args) -> None:
+    """An option given before the subcommand (``smartbeam --case mine.toml codegen``) is applied to the
+    subcommand when it has that option and was not given it again differently; otherwise it is refused (exit 2),
+    never silently dropped."""
+    leading = {k[len(_LEADING):]: v for k, v in vars(args).items() if k.startswith(_LEADING)}
+    for k in leading:
+        delattr(args, _LEADING + k)
+    flags = {dest: flag for flag, dest, _ in _STUDY_OPTIONS}
+    cmd = args.command
+    for dest, value in leading.items():
+        if cmd is None:
+            setattr(args, dest, value)
+            continue
+        subparser = sub.choices[cmd]
+        if not any(a.dest == dest for a in subparser._actions):
+            parser.error(f"{flags[dest]} is not an option of 'smartbeam {cmd}' (it is the study's)")
+        current = getattr(args, dest)
+        if current != subparser.get_default(dest) and current != value:
+            parser.error(f"{flags[dest]} given twice, before and after '{cmd}', with different values")
+        setattr(args, dest, value)
+
+
+# Commands whose parser lives with their code: (module, the one-line summary `smartbeam --help` shows; the same
+# words as the module's own add_parser, checked by tests/test_cli_traps.py).
+COMMAND_MODULES = {
+    "codegen": ("..codegen.command", "discretise the controllers at a fixed rate and write the firmware's C headers"),
+    "robustness": ("..studies.robustness", "Monte Carlo over as-built beams: every default controller on perturbed beams"),
+}
+_ALL = object()
+_VALUED = {flag for flag, _, kw in _STUDY_OPTIONS if kw.get("action") != "store_true"}
+
+
+def _chosen_command(argv):
+    """The subcommand named on the command line (skipping the leading options' values), or None."""
+    skip = False
+    for tok in argv:
+        if skip:
+            skip = False
+        elif tok in _VALUED:
+            skip = True
+        elif not tok.startswith("-"):
+            return tok
+    return None
+
+
+def build_parser(argv=None, full: bool = False) -> argparse.ArgumentParser:
+    """The command's parser; the subcommand named in ``argv`` (or every one, ``full``) with all its options,
+    the others by name only, so that ``smartbeam --help`` and ``smartbeam modes`` load no command they do not run."""
+    if full:
+        argv = _ALL
     from .._version import __version__
 
     p = argparse.ArgumentParser(prog="smartbeam", description="Active vibration control of smart piezoelectric beams.")
     p.add_argument("--version", action="version", version=f"smartbeam {__version__}")
-    _add_study_args(p)
-    p.set_defaults(func=cmd_study)
+    _add_study_args(p, leading=True)
+    p.set_defaults(func=cmd_study, **{dest: kw.get("default", False if kw.get("action") == "store_true" else None)
+                                      for _, dest, kw in _STUDY_OPTIONS})
     sub = p.add_subparsers(dest="command")
-    from ..codegen import command as codegen
-
-    codegen.add_parser(sub)
-    from ..studies import robustness
-
-    robustness.add_parser(sub)
+    p._smartbeam_sub = sub  # type: ignore[attr-defined]  (for _apply_leading_options)
+    chosen = _ALL if argv is _ALL else _chosen_command(sys.argv[1:] if argv is None else argv)
+    for name, (module, summary) in COMMAND_MODULES.items():
+        if name == chosen or chosen == _ALL:
+            importlib.import_module(module, __package__).add_parser(sub)
+        else:  # only named in the list: its module (numpy, scipy, python-control) loads when it runs
+            sub.add_parser(name, help=summary, add_help=False)
     st = sub.add_parser("study", help="run the control study and write the report (the default command)")
     _add_study_args(st)
     st.set_defaults(func=cmd_study)
@@ -237,6 +306,7 @@ EXIT_BAD_INPUT = 2
 EXIT_REFUSED = 3    # a result refused by a check (the margin gate): RefusedError
 EXIT_INTERNAL = 70  # sysexits' EX_SOFTWARE: a bug of smartbeam, not the user's input
 EXIT_TERMINATED = 128 + signal.SIGTERM
+EXIT_BROKEN_PIPE = 128 + 13  # SIGPIPE's status: the output's reader closed it
 
 
 def _is_bad_input(exc: BaseException) -> bool:
@@ -277,14 +347,16 @@ def _on_sigterm(signum, frame):
 
 
 def main(argv=None) -> int:
-    """Exit codes: 0 done; 2 bad input (one line naming the field or option); 3 a generated loop refused
-    (codegen); 70 an internal error (a bug: the traceback is saved for the report); 130 interrupted, 143
+    """Exit codes: 0 done; 2 bad input (one line naming the field or option); 3 a result refused
+    (:class:`~smartbeam.errors.RefusedError`: a loop below the gate); 70 an internal error (a bug: the traceback
+    is saved for the report); 130 interrupted, 141 the output's reader closed the pipe (quietly), 143
     terminated."""
     from ..blas import pin_kernel
 
     pin_kernel()  # before numpy loads: the same BLAS kernel, the same header bytes, on every x86-64 machine
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
+    _apply_leading_options(parser, parser._smartbeam_sub, args)
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:  # not the main thread (an embedding application): its own signal handling stands
@@ -294,6 +366,15 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("smartbeam: interrupted", file=sys.stderr)
         return 128 + signal.SIGINT
+    except BrokenPipeError:
+        # The reader went away (`smartbeam modes | head -1`): stop quietly, as a SIGPIPE'd program does; stdout
+        # points at /dev/null so that the interpreter's final flush does not raise again.
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return EXIT_BROKEN_PIPE
     except MemoryError:
         print("smartbeam: error: out of memory: the input asks for more than this machine has", file=sys.stderr)
         return EXIT_BAD_INPUT

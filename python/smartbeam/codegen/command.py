@@ -23,8 +23,6 @@ limited to one thread), so the same inputs give the same bytes.
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import os
 import sys
 from dataclasses import dataclass
@@ -33,12 +31,12 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
+from .. import provenance
 from ..blas import single_thread
 from ..discrete.contract import DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ, Options
 from ..errors import InputError, OptionError, RefusedError
-from ..ids import CONTROLLER_IDS, CONTROLLER_NAMES, ID_PARTS, LAW_SIGN
+from ..ids import CONTROLLER_IDS, ID_PARTS, LAW_SIGN, parse_controllers
 from ..model.build import build
-from ..model.case import builtin_case_path
 from ..pipeline import discretise, enforce
 from .headers import (
     HeaderMeta,
@@ -54,44 +52,11 @@ UMBRELLA_FILE = "smartbeam_generated.h"
 DEFAULT_OUT = "smartbeam-headers"
 
 
-def parse_controllers(spec) -> tuple:
-    """Controller ids from a comma-separated list of ids (``lqg_x_initial``), names (``lqg_x``, ``LQG-x``: both
-    scenarios) or ``all``; in the canonical order."""
-    if spec is None:
-        return CONTROLLER_IDS
-    if isinstance(spec, str):
-        tokens = [t.strip() for t in spec.split(",")]
-    else:
-        tokens = [str(t).strip() for t in spec]
-    chosen = set()
-    names = {n for n, _ in CONTROLLER_NAMES}
-    for tok in tokens:
-        t = tok.lower().replace("-", "_")
-        if t == "all":
-            chosen.update(CONTROLLER_IDS)
-        elif t in CONTROLLER_IDS:
-            chosen.add(t)
-        elif t in names:
-            chosen.update(i for i in CONTROLLER_IDS if ID_PARTS[i][0].lower().replace("-", "_") == t)
-        elif t in ("lqr_x", "lqr_y") or t.startswith(("lqr_x_", "lqr_y_")):
-            raise OptionError("--controllers", tok, "full-state LQR needs the whole modal state measured; the "
-                              "firmware runs its output-feedback form, lqg_x / lqg_y")
-        else:
-            raise OptionError("--controllers", tok, "unknown; allowed: all, " + ", ".join(n for _, n in CONTROLLER_NAMES)
-                              + " (or " + ", ".join(n for n, _ in CONTROLLER_NAMES) + "), or "
-                              "an id: " + ", ".join(CONTROLLER_IDS))
-    if not chosen:
-        raise OptionError("--controllers", spec, "names no controller")
-    return tuple(i for i in CONTROLLER_IDS if i in chosen)
-
-
 def case_bytes(case_path) -> tuple:
-    """(bytes of the case file, its display name); the built-in case's packaged file for None."""
-    from ..model.case import read_case_bytes
+    """(bytes of the case file, its display name): :func:`smartbeam.model.case.case_source`."""
+    from ..model.case import case_source
 
-    if case_path is None:
-        return builtin_case_path().read_bytes(), "<built-in paper.toml>"
-    return read_case_bytes(case_path), Path(case_path).name
+    return case_source(case_path)
 
 
 def _case_from_bytes(data: bytes, path):
@@ -103,13 +68,8 @@ def _case_from_bytes(data: bytes, path):
 
 
 def input_hash(data: bytes, opts: Options) -> str:
-    h = hashlib.sha256()
-    h.update(b"smartbeam-codegen-inputs-v1\0case\0")
-    h.update(len(data).to_bytes(8, "little"))
-    h.update(data)
-    h.update(b"\0options\0")
-    h.update(json.dumps(opts.as_dict(), sort_keys=True, separators=(",", ":")).encode("ascii"))
-    return "sha256:" + h.hexdigest()
+    """The header set's input hash (:func:`smartbeam.provenance.input_hash`): the case's bytes and the options."""
+    return provenance.input_hash("smartbeam-codegen-inputs-v1", data, "options", opts.as_dict())
 
 
 def canonical_command(case_name, opts: Options, ids, override_gate: bool, c_step: bool = False) -> str:
@@ -211,11 +171,12 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
 
 
 def validate(gen: Generation) -> None:
-    """Read every header back and compare it with the numbers it came from (exactly: %.17g round-trips)."""
+    """Read every header back and compare it with the numbers it came from (exactly: %.17g round-trips).  A
+    mismatch is a bug of the writer, not of the input: RuntimeError (the command's exit 70)."""
     ds = gen.dset
     for fname, text in gen.files.items():
         if not text.isascii():
-            raise InputError(f"{fname}: not ASCII")
+            raise RuntimeError(f"{fname}: not ASCII")
         if fname.endswith("_step.h"):  # code over the controller header's arrays, no numbers of its own
             continue
         parsed = parse_header(text)
@@ -223,7 +184,7 @@ def validate(gen: Generation) -> None:
         sizes = array_sizes(text)
         for name, a in arr.items():
             if a.size != sizes[name]:
-                raise InputError(f"{fname}: {name} has {a.size} numbers, its declared size is {sizes[name]}")
+                raise RuntimeError(f"{fname}: {name} has {a.size} numbers, its declared size is {sizes[name]}")
         if fname == UMBRELLA_FILE:
             continue
         if fname == PLANT_FILE:
@@ -246,10 +207,10 @@ def validate(gen: Generation) -> None:
         for name, v in want.items():
             got = arr.get(name)
             if got is None or not np.array_equal(got, np.asarray(v, dtype=float).ravel()):
-                raise InputError(f"{fname}: {name} does not read back to the generated numbers")
+                raise RuntimeError(f"{fname}: {name} does not read back to the generated numbers")
         for name, v in scal.items():
             if mac.get(name) != v:
-                raise InputError(f"{fname}: {name} = {mac.get(name)!r}, expected {v!r}")
+                raise RuntimeError(f"{fname}: {name} = {mac.get(name)!r}, expected {v!r}")
 
 
 def write(gen: Generation, out_dir) -> dict:

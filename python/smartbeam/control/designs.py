@@ -70,6 +70,13 @@ class CAVFDesign:
     C_v: np.ndarray              # ideal filter: v = C_v x
     bandpass: tuple | None = None  # (A_f, B_f, C_f): realisable filter on phi_s', v = C_f x_f
 
+    def to_control(self):
+        """This design as a continuous python-control ``NonlinearIOSystem`` to ``phi_a`` [V]; see
+        :func:`smartbeam.interop.cavf_to_control`."""
+        from ..interop import cavf_to_control
+
+        return cavf_to_control(self)
+
 
 def actuation_sign(ss: StateSpace) -> float:
     """s of the module docstring: the sign of the first mode's actuator-to-sensor gain."""

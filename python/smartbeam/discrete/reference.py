@@ -37,7 +37,7 @@ import numpy as np
 
 from ..control.noise import held_force
 from ..errors import InputError
-from ..ids import LAW_LINEAR, LAW_SIGN
+from ..ids import LAW_LINEAR, LAW_SIGN, controller_id
 from .contract import DiscreteController, DiscretePlant
 
 MAX_DELAY_SAMPLES = 16        # the firmware's delay line capacity (rig.hpp kMaxDelaySamples)
@@ -116,6 +116,22 @@ class ReferenceController(_InputCheck):
     def in_window(self, k: int) -> bool:
         return k >= self.start and (self.stop == -1 or k < self.stop)
 
+    def law_output(self, k: int, z: np.ndarray, y: float):
+        """The contract's step before saturation, as a pure function of the step index ``k``, the state ``z``
+        and the sample ``y`` [V]: (zc, u) with zc = F z + G y and u the law's voltage [V] (0 outside the
+        on-window).  :meth:`step` and :func:`smartbeam.interop.controller_to_control` both use it."""
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is fault 3 in step, as in the firmware
+            zc = self.F @ z + self.G * y
+            v = float(self.H @ zc) + self.J * y
+        if not self.in_window(k):
+            return zc, 0.0
+        return zc, (v if self.law == LAW_LINEAR else self.amplitude * _sign(v))
+
+    def next_state(self, zc: np.ndarray, u_sat: float, y: float) -> np.ndarray:
+        """z+ = P zc + Q u_sat + S y, the contract's update (the applied, saturated voltage fed back)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self.P @ zc + self.Q * u_sat + self.S * y
+
     def step(self, y: float) -> float:
         """One sample: sensor voltage y [V] in, applied voltage [V] out."""
         y = float(y)
@@ -123,13 +139,7 @@ class ReferenceController(_InputCheck):
             return 0.0
         if self.k == 0:  # the first accepted sample after a reset starts the state (Z0 = 0: from zero)
             self.z = self.Z0 * y
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is fault 3 below, as in the firmware
-            zc = self.F @ self.z + self.G * y
-            v = float(self.H @ zc) + self.J * y
-        if self.in_window(self.k):
-            u = v if self.law == LAW_LINEAR else self.amplitude * _sign(v)
-        else:
-            u = 0.0
+        zc, u = self.law_output(self.k, self.z, y)
         if not math.isfinite(u):
             self.fault = FAULT_NON_FINITE_STATE
             return 0.0
@@ -139,8 +149,7 @@ class ReferenceController(_InputCheck):
         if self.watchdog > 0 and self.saturated >= self.watchdog:
             self.fault = FAULT_SATURATED
             return 0.0
-        with np.errstate(over="ignore", invalid="ignore"):
-            self.z = self.P @ zc + self.Q * u_sat + self.S * y
+        self.z = self.next_state(zc, u_sat, y)
         self.k += 1
         return u_sat
 
@@ -332,10 +341,11 @@ def run_scenario(dset, cid: str | None, scenario: str, n_steps: int, seed: int =
                  dac_range_v=None) -> LoopRecord:
     """A scenario of the native executable on a DiscreteSet: "initial" (from the initial field, no force,
     w_{-1} = [0, dset.initial_force_n]) or "white-noise" (from rest, the held noise of ``seed``); ``cid`` None
-    is the open loop.  The rig's effects as :func:`run_loop` and :func:`converters`."""
+    is the open loop; a controller by id (``"lqg_x_initial"``) or by name (``"LQG-x"``, the scenario's design).
+    The rig's effects as :func:`run_loop` and :func:`converters`."""
     pl = dset.truth if plant == "truth" else dset.design
     x0 = dset.x0_truth if plant == "truth" else dset.x0_design
-    ctrl = None if cid is None else dset.controllers[cid]
+    ctrl = None if cid is None else dset.controllers[controller_id(cid, scenario)]
     adc, dac = converters(ctrl, adc_bits, adc_range_v, dac_bits, dac_range_v)
     fx = dict(delay_samples=delay_samples, adc=adc, dac=dac)
     if scenario == "initial":

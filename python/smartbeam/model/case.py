@@ -171,6 +171,14 @@ def parse_case_bytes(data: bytes, source: str) -> dict:
         raise CaseError("<file>", source, "nests its tables or arrays too deeply to be a case file") from None
 
 
+def case_source(path) -> tuple:
+    """(bytes of the case file, its display name): the built-in case's packaged file for None.  These bytes are
+    what every input hash covers (:mod:`smartbeam.provenance`)."""
+    if path is None:
+        return builtin_case_path().read_bytes(), "<built-in paper.toml>"
+    return read_case_bytes(path), Path(path).name
+
+
 def load_case(path=None) -> Case:
     """Read and validate a case file.
 

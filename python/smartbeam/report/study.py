@@ -132,18 +132,11 @@ SCHEMA_VERSION = 1
 
 
 def study_input_hash(case_data: bytes, cfg) -> str:
-    """``sha256:`` of what a study's numbers depend on: the case file's bytes and the effective study
-    configuration (after the command-line overrides) in canonical JSON."""
-    import hashlib
+    """``sha256:`` of what a study's numbers depend on (:func:`smartbeam.provenance.input_hash`): the case file's
+    bytes and the effective study configuration (after the command-line overrides)."""
+    from .. import provenance
 
-    h = hashlib.sha256()
-    h.update(b"smartbeam-study-inputs-v1\0case\0")
-    h.update(len(case_data).to_bytes(8, "little"))
-    h.update(case_data)
-    h.update(b"\0config\0")
-    conf = _clean({k: v for k, v in cfg.__dict__.items()})
-    h.update(json.dumps(conf, sort_keys=True, separators=(",", ":")).encode("ascii"))
-    return "sha256:" + h.hexdigest()
+    return provenance.input_hash("smartbeam-study-inputs-v1", case_data, "config", _clean(dict(cfg.__dict__)))
 
 
 def results_json(res: StudyResult, extra: dict) -> dict:
