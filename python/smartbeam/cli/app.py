@@ -144,7 +144,8 @@ def cmd_study(args) -> int:
     from ..control.studyconfig import study_config
     from ..model.build import build
     from ..report.study import check_output_folder, write_report
-    from ..studies.study import Progress, reduction_sensitivity, run_study
+    from ..progress import Progress
+    from ..studies.study import reduction_sensitivity, run_study
 
     t0 = time.perf_counter()
     check_output_folder(args.out)  # refuse a bad --out before minutes of work, not after

@@ -27,6 +27,7 @@ from ..control.studyconfig import LOOPS, StudyConfig
 from ..errors import InputError
 from ..model.build import BeamModel
 from ..model.statics import static_tip_force_shape
+from ..progress import Progress  # noqa: F401  (re-exported: the study's progress lines)
 
 # The paper's figures (case-study.md), for the side-by-side table.
 PAPER = {
@@ -46,18 +47,6 @@ PAPER = {
 STATIONARY_RECORD_S = 8.0
 STATIONARY_SKIP_S = 2.0
 STATIONARY_RECORDS = 10
-
-
-class Progress:
-    """Progress lines on stderr-like ``stream`` (None: silent)."""
-
-    def __init__(self, stream=None):
-        self.stream = stream
-        self.t0 = time.perf_counter()
-
-    def __call__(self, msg: str):
-        if self.stream is not None:
-            print(f"[{time.perf_counter() - self.t0:6.2f} s] {msg}", file=self.stream, flush=True)
 
 
 def loops_of(ss, ctrls: dict, cfg: StudyConfig) -> dict:
