@@ -31,7 +31,7 @@ MAX_RATE_HZ = 1e6
 
 
 
-MAX_DELAY_SAMPLES = 16
+MAX_DELAY_SAMPLES = 16   # the firmware's delay line capacity (rig.hpp kMaxDelaySamples); one definition
 
 
 

@@ -38,9 +38,8 @@ import numpy as np
 from ..control.noise import held_force
 from ..errors import InputError
 from ..ids import LAW_LINEAR, LAW_SIGN, controller_id
-from .contract import DiscreteController, DiscretePlant
+from .contract import MAX_DELAY_SAMPLES, DiscreteController, DiscretePlant  # noqa: F401  (re-exported)
 
-MAX_DELAY_SAMPLES = 16        # the firmware's delay line capacity (rig.hpp kMaxDelaySamples)
 CONVERTER_BITS = (2, 24)      # rig.hpp kMinConverterBits, kMaxConverterBits
 
 FAULT_NONE = 0
