@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from smartbeam.blas import single_thread
 from smartbeam.studies import robustness as R
 from smartbeam.model.case import load_case
 from smartbeam.cli.app import main
@@ -15,7 +16,7 @@ from smartbeam.analysis.margins import loop_margins
 
 @pytest.fixture(scope="module")
 def nominal():
-    with R.one_blas_thread():
+    with single_thread():
         return R.nominal_set()
 
 
@@ -33,7 +34,7 @@ def test_deterministic_for_a_seed_independent_of_jobs(nominal):
     # Any concurrent.futures executor (how a run goes past one machine): a thread pool stands in for a cluster's.
     from concurrent.futures import ThreadPoolExecutor
 
-    with R.one_blas_thread(), ThreadPoolExecutor(max_workers=2) as ex:
+    with single_thread(), ThreadPoolExecutor(max_workers=2) as ex:
         foreign = R.run(samples=3, seed=7, jobs=2, nominal=nominal, executor=ex)
     assert _loops_json(foreign) == _loops_json(serial)
     other = R.run(samples=3, seed=8, jobs=1, nominal=nominal)
@@ -48,7 +49,7 @@ def test_sample_does_not_depend_on_the_other_samples(nominal):
     res = R.run(samples=3, seed=7, jobs=1, nominal=nominal)
     payload = R.Payload(case=nominal[0].case, scatter=R.Scatter(), seed=7, opts=nominal[1].options,
                         controllers=nominal[1].controllers)
-    with R.one_blas_thread():
+    with single_thread():
         alone = R.evaluate(payload, 2)
     assert json.dumps(alone, sort_keys=True) == json.dumps(res.samples[2], sort_keys=True)
 
@@ -89,7 +90,7 @@ def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
 
     bm, dset = nominal
     b, mine = _perturbed_plant(nominal)
-    with R.one_blas_thread():
+    with single_thread():
         nominal_zeta = truth_plant(b, dset.options).zeta
         ref = truth_plant(b, dset.options, damping=mine.zeta)
         plain = R.perturbed_truth_plant(b, dset.options)

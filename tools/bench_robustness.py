@@ -47,7 +47,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default="build/bench/bench_robustness.json", help="where to write the figures")
     args = ap.parse_args(argv)
 
-    R.one_blas_thread()   # numpy's and scipy's OpenBLAS both (threadpoolctl limits only the loaded ones)
+    from smartbeam.blas import single_thread
+
+    single_thread()   # numpy's and scipy's OpenBLAS both (threadpoolctl limits only the loaded ones)
     load0 = os.getloadavg()
     cpu = {}
 
