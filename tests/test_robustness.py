@@ -276,18 +276,18 @@ def test_failed_write_leaves_the_old_set(nominal, tmp_path, monkeypatch):
     R.write(res, out)
     before = {n: (out / n).read_bytes() for n in R.FILES}
     res2 = R.run(samples=1, seed=3, jobs=1, nominal=nominal)
-    import smartbeam.fileio as fio
+    import os
 
-    real = fio.atomic_write_bytes
+    real = os.fsync
     calls = []
 
-    def flaky(path, data):
-        calls.append(path)
+    def flaky(fd):  # the second file of the new set fails (a full disk): the folder is replaced whole or not
+        calls.append(fd)
         if len(calls) == 2:
             raise OSError(28, "No space left on device")
-        real(path, data)
+        real(fd)
 
-    monkeypatch.setattr(fio, "atomic_write_bytes", flaky)
+    monkeypatch.setattr(os, "fsync", flaky)
     with pytest.raises(OSError):
         R.write(res2, out)
     assert {n: (out / n).read_bytes() for n in R.FILES} == before

@@ -759,18 +759,10 @@ def plot_png(res: RunResult) -> bytes:
     return buf.getvalue()
 
 
-OUT_FILES = ("robustness.json", "robustness.md", "robustness.png")
-
-
 def _owned(folder: Path, entries) -> set:
-    """What an earlier run wrote in ``folder``: its manifest's names, or (a run before the manifest) the three
-    result files when the folder holds robustness.json."""
-    from ..fileio import read_manifest
-
-    own = read_manifest(folder, entries)
-    if own is None:
-        own = set(OUT_FILES) if "robustness.json" in entries else set()
-    return own
+    """What an earlier run wrote in ``folder``: the three result files, recognised by robustness.json among them
+    (a user's own robustness.md alone is refused, never replaced)."""
+    return set(FILES) if "robustness.json" in entries else set()
 
 
 def check_out(out) -> Path:
@@ -778,17 +770,17 @@ def check_out(out) -> Path:
     earlier run wrote)."""
     from ..fileio import check_folder
 
-    return check_folder(out, _owned, "--out")
+    return check_folder(out, _owned, "--out", manifest=None)
 
 
 def write(res: RunResult, out) -> list:
-    """Write robustness.md, .json, .png (and the manifest) into ``out``, replaced as a whole under its lock
+    """Write robustness.md, .json, .png into ``out``, replaced as a whole under its lock
     (smartbeam.fileio.write_folder): the folder holds the old set or the new one, never a user's file lost."""
     from ..fileio import write_folder
 
     files = {"robustness.json": result_json(res).encode("utf-8"), "robustness.md": markdown(res).encode("utf-8"),
              "robustness.png": plot_png(res)}
-    write_folder(out, files, _owned, "--out")
+    write_folder(out, files, _owned, "--out", manifest=None)
     return [Path(out) / n for n in files]
 
 
