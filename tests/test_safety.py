@@ -195,7 +195,7 @@ def test_case_file_errors_name_the_file(tmp_path, capsys):
     deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
     bad = tmp_path / "latin1.toml"
     bad.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
-    for p, text in ((deep, "too deeply"), (bad, "not UTF-8"), ("/dev/zero", "larger than")):
+    for p, text in ((deep, "too deeply"), (bad, "not UTF-8"), ("/dev/zero", "is a device, not a regular file")):
         rc, out, err = _main(["modes", "--case", p], capsys)
         assert rc == 2 and str(p) in err and text in err and err.count("\n") == 1, err
 

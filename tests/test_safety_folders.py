@@ -163,18 +163,36 @@ def test_robustness_refuses_a_folder_holding_the_users_robustness_md(tmp_path):
 
 @pytest.mark.parametrize("out", ["", ".", "..", "./"])
 def test_out_empty_or_the_working_directory_is_refused(tmp_path, out, capsys):
-    # Issue 14, unclear messages: `--out ""` was taken as the current folder, `--out .` renamed over it.
+    # Issue 14, unclear messages: `--out ""` was taken as the current folder (an empty one got the headers), and
+    # `--out .` renamed the report over the working directory.
     work = tmp_path / "work"
     work.mkdir()
-    (work / "keep.txt").write_text("k")
     cwd = os.getcwd()
     os.chdir(work)
     try:
+        assert codegen.main(["--out", out, "--controllers", "lqg_x"]) == 2
         with pytest.raises(fileio.FileInputError, match="empty name|working directory"):
             fileio.check_folder(out)
-        assert codegen.main(["--out", out, "--controllers", "lqg_x"]) == 2
     finally:
         os.chdir(cwd)
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--out" in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"] and (work / "keep.txt").read_text() == "k"
+    assert err.count("\n") == 1 and "--out" in err and ("empty name" in err or "working directory" in err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"] and list(work.iterdir()) == []
+
+
+@pytest.mark.parametrize("sig", ["SIGUSR1", "SIGHUP"])
+def test_a_command_ended_by_a_catchable_signal_unwinds_and_leaves_nothing(tmp_path, sig):
+    # Item 8: only SIGINT and SIGTERM unwound (the clean-up of temporaries ran); SIGUSR1, SIGHUP... ended Python
+    # at once. Now each exits 128 + N after the clean-up.
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "codegen", "--out", str(tmp_path / "h")],
+                            env=ENV, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)  # past the imports: the handlers are installed (the design takes some 10 s more)
+    assert proc.poll() is None
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + getattr(signal, sig), err
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []

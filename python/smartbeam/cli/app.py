@@ -360,8 +360,16 @@ def _internal_error(exc: BaseException) -> int:
 
 def _on_sigterm(signum, frame):
     # As SIGINT does: unwind, so that every "except BaseException" clean-up (temporary report folders,
-    # half-written headers) runs before the process ends.
-    raise SystemExit(EXIT_TERMINATED)
+    # half-written headers) runs before the process ends, with the exit status the signal would have given.
+    raise SystemExit(128 + signum)
+
+
+# Every signal whose default ends the process and that Python lets a handler catch (SIGINT is KeyboardInterrupt;
+# SIGPIPE and SIGXFSZ Python ignores, so a write fails with an OSError instead). A kill -9 cannot be caught: the
+# next writer removes what it left (smartbeam.fileio.sweep_stale).
+_CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2",
+                                                      "SIGALRM", "SIGVTALRM", "SIGPROF", "SIGXCPU")
+                         if hasattr(signal, n))
 
 
 def main(argv=None) -> int:
@@ -375,10 +383,12 @@ def main(argv=None) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     _apply_leading_options(parser, parser._smartbeam_sub, args)
+    previous = {}
     try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        for sig in _CLEANUP_SIGNALS:
+            previous[sig] = signal.signal(sig, _on_sigterm)
     except ValueError:  # not the main thread (an embedding application): its own signal handling stands
-        previous = None
+        pass
     try:
         return args.func(args)
     except KeyboardInterrupt:
@@ -412,8 +422,8 @@ def main(argv=None) -> int:
             return EXIT_BAD_INPUT
         return _internal_error(exc)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":
