@@ -152,3 +152,25 @@ def test_a_file_size_limit_is_one_line_and_nothing_is_left(tmp_path):
     r = _cli("codegen", "--out", tmp_path / "h", "--controllers", "lqg_x", cwd=tmp_path, preexec_fn=limit)
     _one_line_error(r, "File too large", "file-size limit")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_study_with_a_short_settling_record_says_not_settled():
+    # Item 4: a study with settling_record = 0.365 printed open 0.364 s and CGVF 0.359 s (true 2.36 s and about
+    # 0.5 s): the last sample happened to be inside the band. Now "> record" (inf) for both.
+    import copy
+    import math
+    from dataclasses import replace
+
+    from smartbeam.control.studyconfig import study_config
+    from smartbeam.model.build import build
+    from smartbeam.model.case import case_from_dict, tomllib
+    from smartbeam.studies.study import run_study
+
+    raw = tomllib.loads(builtin_case_path().read_text(encoding="utf-8"))
+    d = copy.deepcopy(raw)
+    d["study"]["settling_record"] = 0.365
+    bm = build(case_from_dict(d))
+    cfg = replace(study_config(bm.case), duration=0.2, seeds=2)
+    res = run_study(bm, cfg, ambiguities=False)
+    for name in ("open", "CGVF"):
+        assert res.metrics[name]["settling_5pct_s"] == math.inf, (name, res.metrics[name]["settling_5pct_s"])

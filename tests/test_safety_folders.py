@@ -189,7 +189,19 @@ def test_a_command_ended_by_a_catchable_signal_unwinds_and_leaves_nothing(tmp_pa
 
     proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "codegen", "--out", str(tmp_path / "h")],
                             env=ENV, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)  # past the imports: the handlers are installed (the design takes some 10 s more)
+    bit = 1 << (getattr(signal, sig) - 1)
+
+    def caught():  # the handler is installed: the signal's bit in /proc/<pid>/status SigCgt
+        try:
+            text = Path(f"/proc/{proc.pid}/status").read_text()
+        except OSError:
+            return False
+        return bool(int(text.split("SigCgt:")[1].split()[0], 16) & bit)
+
+    t_end = time.monotonic() + 60
+    while time.monotonic() < t_end and proc.poll() is None and not caught():
+        time.sleep(0.05)
+    time.sleep(0.5)  # into the work (the design takes some 10 s)
     assert proc.poll() is None
     proc.send_signal(getattr(signal, sig))
     _, err = proc.communicate(timeout=60)

@@ -201,7 +201,9 @@ def _print_study_table(m: dict) -> None:
         est = "*" if "stationary_estimate" in r else " "
         exact = r.get("first_mode_reduction_db") if r.get("first_mode_reduction_method") == "exact" else None
         red_e = r.get("first_mode_reduction_db_estimated")
-        print(f"{name:7s}  {r['settling_5pct_s']:13.3f}  {r['tip_std_mm']:11.3f}{est}  {r['voltage_std_v']:14.1f}{est}  "
+        ts = r["settling_5pct_s"]
+        ts = f"{ts:13.3f}" if math.isfinite(ts) else f"{'> record':>13s}"  # not settled within the record
+        print(f"{name:7s}  {ts}  {r['tip_std_mm']:11.3f}{est}  {r['voltage_std_v']:14.1f}{est}  "
               f"{'' if exact is None else f'{exact:14.1f}':>14s}  {'' if red_e is None else f'{red_e:14.1f}':>14s}")
     if any("stationary_estimate" in r for r in m.values()):
         print("(* from long records: a switching loop has no Lyapunov equation; CAVF's reduction is estimated only)")
