@@ -4,6 +4,8 @@ sha256 and the CMake function checks them when the build is configured."""
 
 from __future__ import annotations
 
+import hashlib
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -11,6 +13,9 @@ from pathlib import Path
 import pytest
 
 from smartbeam.codegen import headers
+
+PIN = re.compile(r'^#define SB_[A-Z0-9_]+_FILE_SHA256 "([0-9a-f]{64})"  /\* sha256 of (smartbeam_[a-z0-9_]+\.h) \*/$',
+                 re.M)
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "firmware" / "generated"
@@ -44,10 +49,10 @@ def _flip_gain_sign(path: Path) -> None:
 
 def test_the_committed_set_pins_every_member_and_configures(tmp_path):
     umbrella = (COMMITTED / "smartbeam_generated.h").read_text()
-    pins = headers.member_digests(umbrella)
+    pins = {f: h for h, f in PIN.findall(umbrella)}
     assert sorted(pins) == sorted(headers.set_members(umbrella))
     for f, h in pins.items():
-        assert headers.member_digest((COMMITTED / f).read_text()) == h
+        assert hashlib.sha256((COMMITTED / f).read_bytes()).hexdigest() == h
     r = _configure(tmp_path, COMMITTED)
     assert r.returncode == 0, r.stderr
 

@@ -57,13 +57,11 @@ def c_string(s: str) -> str:
 
 
 def comment_safe(text: str) -> str:
-    """``text`` as plain ASCII that cannot end or nest a C comment: a non-ASCII or control character as its
-    Python escape (a case path 'c\u00e4se.toml' stays readable and the header stays ASCII), '*/' and '/*' broken
-    by a backslash (-Wcomment; a backslash-newline splice inside a block comment is harmless)."""
+    """``text`` as ASCII that cannot end or nest a C comment: other characters as Python escapes (a case path
+    'c\\xe4se.toml' stays readable), '*/' and '/*' broken by a backslash (-Wcomment)."""
     out = "".join(ch if " " <= ch <= "~" else ch.encode("ascii", "backslashreplace").decode("ascii")
                   if ch.isprintable() else repr(ch)[1:-1] for ch in text)
-    out = out.replace("*/", "*\\/").replace("/*", "/\\*")
-    return out
+    return out.replace("*/", "*\\/").replace("/*", "/\\*")
 
 
 def _comment_lines(lines, width=112) -> list:
@@ -375,12 +373,9 @@ def member_prefix(fname: str) -> str:
     return "SB_" + fname[len("smartbeam_"):-len(".h")].upper()
 
 
-def umbrella_header(files, meta: HeaderMeta, texts=None) -> str:
-    """``smartbeam_generated.h``, the set header: includes every header of this generation and pins each one's
-    input hash, so that a header of another generation in the set is a compile-time #error, in C and C++; and
-    pins each member's sha256 (``texts``: {file name: text}), which smartbeam_add_header_set checks when the
-    build is configured (and again whenever a member changes), so that an edited member (a gain's sign flipped)
-    does not build."""
+def umbrella_header(files, meta: HeaderMeta, texts: dict) -> str:
+    """``smartbeam_generated.h``, the set header: pins each member's input hash (another generation's is a C #error)
+    and sha256 (``texts``: {name: text}; smartbeam_add_header_set checks them: an edited member does not build)."""
     fname = "smartbeam_generated.h"
     body = ["The set header: one generation. Includes every header of this generation and checks at compile time "
             "that each carries this generation's input hash (a header of another case or other options is an "
@@ -392,10 +387,8 @@ def umbrella_header(files, meta: HeaderMeta, texts=None) -> str:
            _define("SB_GENERATED_INPUT_HASH", c_string(meta.input_hash)),
            _define("SB_GENERATED_INPUT_ID", gid, "the input hash's first 60 bits"),
            _define("SB_GENERATED_MEMBERS", str(len(files)), "headers in this set"), "\n"]
-    if texts is not None:
-        txt += [_define(f"{member_prefix(f)}_FILE_SHA256", c_string(member_digest(texts[f])), f"sha256 of {f}")
-                for f in files]
-        txt.append("\n")
+    txt += [_define(f"{member_prefix(f)}_FILE_SHA256", c_string(hashlib.sha256(texts[f].encode()).hexdigest()),
+                    f"sha256 of {f}") for f in files] + ["\n"]
     txt += [f'#include "{f}"\n' for f in files]
     txt.append("\n/* Every member must be of this generation. */\n")
     for f in files:
@@ -405,17 +398,6 @@ def umbrella_header(files, meta: HeaderMeta, texts=None) -> str:
                    f'regenerate the whole set"\n#endif\n')
     txt.append(f"\n#endif /* {_guard(fname)} */\n")
     return "".join(txt)
-
-
-def member_digest(text: str) -> str:
-    """The sha256 (hex) of a member header's bytes as written (UTF-8, which for a header is ASCII)."""
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def member_digests(text: str) -> dict:
-    """{member file name: pinned sha256} of a set header's text."""
-    return dict((f, h) for h, f in re.findall(r'^#define SB_[A-Z0-9_]+_FILE_SHA256 "([0-9a-f]{64})"  /\* sha256 of '
-                                               r'(smartbeam_[a-z0-9_]+\.h) \*/$', text, re.M))
 
 
 def set_members(text: str) -> list:
