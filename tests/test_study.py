@@ -131,7 +131,7 @@ def test_cli_refuses_an_out_folder_that_is_not_a_report(tmp_path):
     (user / "chapter1.tex").write_text("irreplaceable")
     p = subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(user)], capture_output=True,
                        text=True, timeout=120, cwd=tmp_path)
-    assert p.returncode == 2 and "not a smartbeam report" in p.stderr and "Traceback" not in p.stderr
+    assert p.returncode == 2 and "files this command did not write (chapter1.tex)" in p.stderr and "Traceback" not in p.stderr
     assert sorted(q.name for q in user.iterdir()) == ["chapter1.tex"]
     assert (user / "chapter1.tex").read_text() == "irreplaceable"
     p = subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--seeds", "1", "--out", str(tmp_path / "r")],
