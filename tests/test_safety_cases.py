@@ -99,12 +99,22 @@ def test_a_non_ascii_case_path_is_escaped_in_the_header_comment(tmp_path):
 
 def test_a_100_m_beam_is_refused_quickly_naming_the_budget(tmp_path):
     # Item 10: a 100 m beam (f1 = 1.6e-4 Hz) hung codegen for minutes (sensor_range stepped rate/f1 times; the
-    # truth plant asked for ~3300 modes). Now each stage states its budget and refuses above it.
-    p = _case(tmp_path, ("length = 0.400", "elements = 160"), ("length = 100.0", "elements = 20000"))
+    # truth plant asked for ~3300 modes). Now each stage states its budget and refuses above it. (Patches of
+    # 5 cm on 5 cm elements: the mesh stays small.)
+    p = _case(tmp_path, ("length = 0.400", "elements = 160", "start = 0.005", "length = 0.030"),
+              ("length = 100.0", "elements = 2000", "start = 0.05", "length = 0.05"))
     r = _cli("codegen", "--case", p, "--out", tmp_path / "h", cwd=tmp_path, timeout=120)
     _one_line_error(r, "--truth-cutoff", "budget of 200")
-    r = _cli("codegen", "--case", p, "--out", tmp_path / "h", "--truth-cutoff", "15", cwd=tmp_path, timeout=120)
-    _one_line_error(r, "--rate", "budget of 200000")
+    assert not (tmp_path / "h").exists()
+    # The reversal response's budget, checked before any of its work (rate / f1 = 6e7 steps).
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from smartbeam.discrete.plants import MAX_REVERSAL_STEPS, sensor_range
+
+    with pytest.raises(ValueError, match=f"budget of {MAX_REVERSAL_STEPS:g}"):
+        sensor_range(SimpleNamespace(rate_hz=1e4, freq_hz=np.array([1.64e-4])), None, None)
 
 
 def test_the_model_memory_is_estimated_before_assembling(tmp_path, monkeypatch):

@@ -216,10 +216,6 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, i
 
     The margin of ten leaves room for the closed loops' own transients (a sign law pumping the residual modes)
     while a diverging loop or a broken sensor line still trips the range check."""
-    y0 = abs(float(truth.C[0] @ x0_truth + truth.D[0, 1] * initial_force_n))
-    hold = int(round(cfg.noise_hold * truth.rate_hz))
-    X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
-    s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
     n = truth.rate_hz / truth.freq_hz[0]
     if not n <= MAX_REVERSAL_STEPS:
         raise OptionError("--rate", truth.rate_hz, f"the first mode ({truth.freq_hz[0]:.3g} Hz) is too slow for this "
@@ -227,6 +223,10 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, i
                           f"(the sensor range's reversal response is stepped over one period); a fixed-rate "
                           f"controller needs f1 >= rate / {MAX_REVERSAL_STEPS:g}")
     n = int(math.ceil(n))
+    y0 = abs(float(truth.C[0] @ x0_truth + truth.D[0, 1] * initial_force_n))
+    hold = int(round(cfg.noise_hold * truth.rate_hz))
+    X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
+    s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
     A, B = truth.blocks_A, truth.blocks_B[:, :, 0] * (2.0 * cfg.voltage_limit)
     q = np.zeros((truth.n_modes, 2))
     peak = 0.0
