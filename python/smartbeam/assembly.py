@@ -22,14 +22,14 @@ face rotation with no face on either side of the node; ``dof_index[n, j]`` gives
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
 
 from .case import Case
 from .element import NDOF_NODE, TH_BOT, TH_TOP, W0, Layer, element_matrices
-from .materials import reduce_to_beam
+from .materials import LayerConstants, reduce_to_beam
 
 
 @dataclass(frozen=True)
@@ -101,6 +101,12 @@ def _layers_of_elements(case: Case, x_mid: np.ndarray):
     return top, bot
 
 
+def _scaled(layer: LayerConstants, scale: float) -> LayerConstants:
+    """A patch's constants with its coupling scale on e31 and e15 (stiffness and permittivity kept): the
+    case's ``coupling_scale``, 1 for the data sheet's patch."""
+    return layer if scale == 1.0 else replace(layer, e31=layer.e31 * scale, e15=layer.e15 * scale)
+
+
 def assemble(case: Case) -> FEModel:
     """Assemble the FE model of ``case`` (sparse; cost linear in the number of elements)."""
     ne = case.elements
@@ -110,7 +116,8 @@ def assemble(case: Case) -> FEModel:
     top_of, bot_of = _layers_of_elements(case, x_mid)
 
     core = Layer(reduce_to_beam(case.core_material, case.reduction), case.core_thickness)
-    patch_layers = [Layer(reduce_to_beam(p.material, case.reduction), p.thickness, 1.0 if p.poling == "up" else -1.0)
+    patch_layers = [Layer(_scaled(reduce_to_beam(p.material, case.reduction), p.coupling_scale), p.thickness,
+                          1.0 if p.poling == "up" else -1.0)
                     for p in case.patches]
 
     # Elements differ only by which patches they carry: compute each kind once (a few kinds, any mesh size).
@@ -148,6 +155,9 @@ def assemble(case: Case) -> FEModel:
     # them, so that K_short has the same pattern as K (and the factorisation the same fill-reducing ordering).
     K.eliminate_zeros()
     M.eliminate_zeros()
+    if case.tip_mass > 0.0:  # a point mass on the tip's transverse DoF (its rotary inertia neglected)
+        tip = dof_index[-1, W0]
+        M = (M + sp.csc_matrix(([case.tip_mass], ([tip], [tip])), shape=(n, n))).tocsc()
     K_short = K.copy()
 
     electrodes = []

@@ -8,11 +8,14 @@ Schema (SI units; x from the clamp, z up, the top face is the paper's layer b an
     length, width                    # m, > 0
     boundary = "clamped-free"        # the only boundary supported
     shear_correction                 # (0, 1], default 5/6
+    tip_mass                         # kg, a point mass on the free tip (an accelerometer, a bond lump), >= 0, default 0
     core = { material = NAME | {inline}, thickness = m }
     [[patches]]                      # one table per piezoelectric patch
     name, role = "actuator" | "sensor", face = "top" | "bottom", start, length, thickness (m),
     material = NAME | {inline}, poling = "up" | "down" (default "up", along +z),
-    electrode = "element-average" | "equipotential"   (sensors only; default "element-average")
+    electrode = "element-average" | "equipotential"   (sensors only; default "element-average"),
+    coupling_scale                   # factor on the patch's beam-reduced e31 and e15 (a bond's or poling's loss
+                                     # of coupling, fitted by `smartbeam identify`), in [0.1, 10], default 1
     [mesh]
     elements                         # equal elements; every patch edge must fall on a node
     [modal]
@@ -70,6 +73,8 @@ RANGES = {
     "density": (10.0, 1e5, "kg/m^3", "from foams to above osmium"),
     "piezo_d": (0.0, 1e-6, "m/V", "the strongest piezoelectrics are near 1e-9"),
     "permittivity": (1.0, 1e6, "relative", "vacuum is 1, relaxors reach 1e5"),
+    "coupling_scale": (0.1, 10.0, "", "a measured patch couples within a factor of ten of its data sheet"),
+    "tip_mass": (0.0, 1e3, "kg", "up to a tonne on the tip"),
 }
 
 
@@ -96,6 +101,7 @@ class Patch:
     material: object
     poling: str = "up"
     electrode: str = "element-average"
+    coupling_scale: float = 1.0
 
     @property
     def end(self) -> float:
@@ -119,6 +125,7 @@ class Case:
     damping: tuple
     residual_damping: float = 0.005
     boundary: str = "clamped-free"
+    tip_mass: float = 0.0
     source: str = "<built-in>"
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -229,6 +236,10 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
     ks = _number(beam, "beam.shear_correction", default=5.0 / 6.0)
     if not 0.0 < ks <= 1.0:
         raise CaseError("beam.shear_correction", ks, "must lie in (0, 1]")
+    tip_mass = _number(beam, "beam.tip_mass", default=0.0)
+    if tip_mass < 0.0:
+        raise CaseError("beam.tip_mass", tip_mass, "must be >= 0")
+    _within("beam.tip_mass", tip_mass, RANGES["tip_mass"])
     core = _table(beam, "beam.core")
     core_material = _material_ref(core, "beam.core.material", library)
     core_thickness = _positive(core, "beam.core.thickness", RANGES["thickness"])
@@ -255,9 +266,13 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         if role == "actuator" and "electrode" in pd:
             raise CaseError(f"{where}.electrode", pd["electrode"], "applies to sensors only: an actuator's "
                             "electrode is driven at one voltage")
+        scale = _number(pd, f"{where}.coupling_scale", default=1.0)
+        _within(f"{where}.coupling_scale", scale, RANGES["coupling_scale"])
+        if scale < 0:
+            raise CaseError(f"{where}.coupling_scale", scale, "must be > 0 (reverse the poling instead)")
         _unknown(pd, where, {"name", "role", "face", "start", "length", "thickness", "material", "poling",
-                             "electrode"})
-        patches.append(Patch(name, role, face, start, plen, thick, mat, poling, electrode))
+                             "electrode", "coupling_scale"})
+        patches.append(Patch(name, role, face, start, plen, thick, mat, poling, electrode, scale))
     names = [p.name for p in patches]
     for n in names:
         if names.count(n) > 1:
@@ -281,7 +296,7 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
     residual = _number(modal, "modal.residual_damping", default=0.005)
     if not 0.0 <= residual < 1.0:
         raise CaseError("modal.residual_damping", residual, "a damping ratio must lie in [0, 1)")
-    _unknown(beam, "beam", {"length", "width", "boundary", "shear_correction", "core"})
+    _unknown(beam, "beam", {"length", "width", "boundary", "shear_correction", "core", "tip_mass"})
     _unknown(core, "beam.core", {"material", "thickness"})
     _unknown(mesh, "mesh", {"elements"})
     _unknown(modal, "modal", {"modes", "damping", "residual_damping"})
@@ -290,7 +305,7 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         name=str(data.get("name", "unnamed case")), reduction=reduction, length=length, width=width,
         core_material=core_material, core_thickness=core_thickness, shear_correction=ks,
         patches=tuple(patches), elements=elements, modes=modes, damping=tuple(float(z) for z in damping),
-        residual_damping=residual, boundary=boundary, source=source, extra=extra,
+        residual_damping=residual, boundary=boundary, tip_mass=tip_mass, source=source, extra=extra,
     )
     _check_geometry(case)
     return case
