@@ -1,0 +1,38 @@
+"""The frequency responses of a case's FE model, in the channels of :mod:`smartbeam.measured.frf`.
+
+Every FE mode below ``f_max`` (default 10 kHz, well above any measured band) with its damping (the case's ratios
+for its first flexural modes, ``residual_damping`` for the others), plus the static correction of the modes above
+(:func:`smartbeam.statics.static_correction`): the model's "truth" seen through a measurement's channels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..assembly import assemble
+from ..case import Case
+from ..modal import modal_model, solve_modes
+from ..statics import static_correction
+
+F_MAX = 10_000.0
+
+
+def case_frf(case: Case, f_hz, f_max: float = F_MAX) -> dict:
+    """{channel: complex response at f_hz} of ``case`` (module docstring)."""
+    fe = assemble(case)
+    modes = solve_modes(fe, count=case.modes + 4, f_max=f_max)
+    zeta, j = [], 0
+    for flex in modes.flexural:
+        if flex and j < len(case.damping):
+            zeta.append(case.damping[j])
+            j += 1
+        else:
+            zeta.append(case.residual_damping)
+    mm = modal_model(case, fe, modes, damping=zeta)
+    D = static_correction(fe, mm)
+    s = 2j * np.pi * np.asarray(f_hz, dtype=float)[:, None]
+    den = s * s + 2 * mm.zeta * mm.omega * s + mm.omega ** 2
+    out = {"phi_s/phi_a": ((mm.c_sens * -mm.b_act) / den).sum(axis=1) + D[0, 0],
+           "w_tip/F": ((mm.t_tip * mm.f_tip) / den).sum(axis=1) + D[1, 1],
+           "phi_s/F": ((mm.c_sens * mm.f_tip) / den).sum(axis=1) + D[0, 1]}
+    return out
