@@ -3,6 +3,7 @@
     smartbeam [study] [--case FILE] [--out DIR] [--duration S] [--seeds N] [--saturate] [--lqg-sensor-noise]
     smartbeam modes [--case FILE] [--json] [--plot FILE.png] [--electrode element-average|equipotential]
     smartbeam robustness [--case FILE] [--samples N] [--seed S] [--out DIR] [--jobs J]   (smartbeam.robustness)
+    smartbeam identify FILE [--case FILE] [--out DIR]                                    (smartbeam.measured)
 """
 
 from __future__ import annotations
@@ -221,6 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
     from . import robustness
 
     robustness.add_parser(sub)
+    from .measured import command as identify_command
+
+    identify_command.add_parser(sub)
     st = sub.add_parser("study", help="run the control study and write the report (the default command)")
     _add_study_args(st)
     st.set_defaults(func=cmd_study)

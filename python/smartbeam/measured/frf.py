@@ -371,3 +371,16 @@ def read_measurement(path, loop_seed: int | None = None) -> FRF:
     if first is not None and "t_s" in first:
         return read_time_csv(path, loop_seed)
     return read_frf_csv(path)
+
+
+def write_frf_csv(path, frf: FRF) -> None:
+    """``frf`` as the FRF CSV (module docstring), with its header row; 17 significant digits."""
+    from ..fileio import atomic_write_text
+
+    names = [c for c in CHANNELS if c in frf.channels]
+    cols = ["f_hz"] + [f"{c} {p}" for c in names for p in ("re", "im")]
+    rows = [",".join(cols)]
+    for i, f in enumerate(frf.f_hz):
+        vals = [f] + [v for c in names for v in (frf.channels[c][i].real, frf.channels[c][i].imag)]
+        rows.append(",".join(f"{v:.17g}" for v in vals))
+    atomic_write_text(path, "\n".join(rows) + "\n")

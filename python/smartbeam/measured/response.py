@@ -36,3 +36,21 @@ def case_frf(case: Case, f_hz, f_max: float = F_MAX) -> dict:
            "w_tip/F": ((mm.t_tip * mm.f_tip) / den).sum(axis=1) + D[1, 1],
            "phi_s/F": ((mm.c_sens * mm.f_tip) / den).sum(axis=1) + D[0, 1]}
     return out
+
+
+def check_scale(frf, case: Case, factor: float = 10.0) -> None:
+    """Refuse a channel whose level is ``factor`` or more away from the case model's (median over the band of
+    |H_measured| / |H_model|): a channel in the wrong unit (mm/N for m/N, mV for V) would otherwise be "fitted"
+    by absurd parameters.  The message names the channel, the ratio and the unit expected."""
+    from .frf import CHANNELS, MeasurementError
+
+    H = case_frf(case, frf.f_hz)
+    for c, h in frf.channels.items():
+        ratio = float(np.median(np.abs(h) / np.abs(H[c])))
+        if not 1.0 / factor < ratio < factor:
+            guess = {1e3: "milli-units (mm, mV)", 1e6: "micro-units (um, uV)", 1e-3: "kilo-units (kN, kV)"}
+            near = min(guess, key=lambda g: abs(np.log10(ratio / g)))
+            hint = f"; is it in {guess[near]}?" if abs(np.log10(ratio / near)) < 0.5 else ""
+            raise MeasurementError(f"{frf.source}: channel {c}: its level is {ratio:.3g} times the case model's "
+                                   f"(median over {frf.f_hz[0]:g}-{frf.f_hz[-1]:g} Hz); the channel's unit is "
+                                   f"{CHANNELS[c]}{hint}")
