@@ -3,13 +3,16 @@ residual terms by least squares on the rational form, refined by nonlinear least
 
 Each channel c of an :class:`~smartbeam.measured.frf.FRF` is fitted in the band by (s = j 2 pi f)::
 
-    H_c(s) = sum_i (a_ci + b_ci s) / (s^2 + 2 zeta_i omega_i s + omega_i^2) + D_c + U_c s^2 + L_c / s
+    H_c(s) = sum_i (a_ci + b_ci s) / (s^2 + 2 zeta_i omega_i s + omega_i^2) + D_c
+             + R_c (w_R^2 / (s^2 + w_R^2) - 1) + L_c / s
 
 * ``a_ci`` is the modal constant of mode i [channel unit * (rad/s)^2]: the model's c_i (-b_i) for phi_s/phi_a and
   t_i f_i for w_tip/F (:mod:`smartbeam.modal`'s signs).  ``b_ci`` is the quadrature part a real, proportionally
   damped beam does not have: it takes up the phase of the sensor's high-pass, a delay, an amplifier.
 * ``D_c`` is the residual (feedthrough) of the modes above the band, the model's static correction
-  (:func:`smartbeam.statics.static_correction`); ``U_c s^2`` their inertia across the band; ``L_c / s`` the
+  (:func:`smartbeam.statics.static_correction`); ``R_c`` an undamped pseudo-mode above the band (w_R fitted, shared
+  by the channels, zero at s = 0) their dynamics across it: a mode just above the band is far from a constant
+  plus s^2 there (the paper beam's fifth mode at 594 Hz is 1.3 times a 450 Hz band's top); ``L_c / s`` the
   low-frequency residual of a high-pass (a charge amplifier's s/(s + w_h) adds -w_h/s times the response).
 
 The poles are LSCF's (Verboven 2002; sdypy-ema ``Model.get_poles('lscf')``), on a uniform grid (a non-uniform
@@ -56,7 +59,7 @@ class Mode:
 
 @dataclass(frozen=True)
 class Identification:
-    """The identified modes (ascending), the residual terms per channel (``residuals[c] = {"D", "U", "L"}``), the
+    """The identified modes (ascending), the residual terms per channel (``residuals[c] = {"D", "sigma_D", "R", "f_R_hz", "L"}``), the
     stabilisation diagram (``stabilisation``: rows of order, frequency [Hz], damping, stable flag), the fit's
     figures, and the band [Hz]."""
 
@@ -75,7 +78,8 @@ class Identification:
             w = 2 * np.pi * m.frequency_hz
             h += (m.a[channel] + m.b[channel] * s) / (s * s + 2 * m.damping * w * s + w * w)
         r = self.residuals[channel]
-        return h + r["D"] + r["U"] * s * s + r["L"] / s
+        wr = 2 * np.pi * r["f_R_hz"]
+        return h + r["D"] + r["R"] * (wr * wr / (s * s + wr * wr) - 1.0) + r["L"] / s
 
     def static(self, channel: str) -> float:
         """The identified static gain: the modes' a/omega^2 and the feedthrough D (the high-pass's L excluded)."""
@@ -152,24 +156,25 @@ def pick_modes(stab: np.ndarray, n_orders: int) -> list:
     return out
 
 
-def _basis(s, w, z):
-    """Columns of one channel's design matrix: (1, s)/den_i per mode, then 1, s^2, 1/s."""
+def _basis(s, w, z, wr):
+    """Columns of one channel's design matrix: (1, s)/den_i per mode, then 1, the upper pseudo-mode
+    1/(s^2 + wr^2) - 1/wr^2 (zero at s = 0: D stays the static residual), 1/s."""
     cols = []
     for wi, zi in zip(w, z):
         den = s * s + 2 * zi * wi * s + wi * wi
         cols += [1.0 / den, s / den]
-    cols += [np.ones_like(s), s * s, 1.0 / s]
+    cols += [np.ones_like(s), wr * wr / (s * s + wr * wr) - 1.0, 1.0 / s]
     return np.column_stack(cols)
 
 
-def _linear(frf: FRF, w, z, want_cov=False):
+def _linear(frf: FRF, w, z, wr, want_cov=False):
     """The residual vector (weighted, re and im stacked) of the linear least squares at poles (w, z), and the
     linear parameters (per channel) with their covariance (unit weights; scaled by the caller)."""
     s = 2j * np.pi * frf.f_hz
     res, params = [], {}
     for c, h in frf.channels.items():
         wt = 1.0 / np.abs(h)
-        A = _basis(s, w, z) * wt[:, None]
+        A = _basis(s, w, z, wr) * wt[:, None]
         Ar = np.vstack([A.real, A.imag])
         y = np.concatenate([(h * wt).real, (h * wt).imag])
         scale = np.linalg.norm(Ar, axis=0)
@@ -199,21 +204,23 @@ def identify(frf: FRF, order_high: int = ORDER_HIGH, refine: bool = True) -> Ide
                                "(the stabilisation diagram has no stable cluster): is there a resonance in it?")
     w0 = np.array([2 * np.pi * f for f, _ in picked])
     z0 = np.array([z for _, z in picked])
-    r0, _ = _linear(frf, w0, z0)
+    wr0 = 2 * np.pi * band[1] * 1.5
+    r0, _ = _linear(frf, w0, z0, wr0)
     m = r0.size
     n_lin = sum(2 * w0.size + 3 for _ in frf.channels)
     rms_lsfd = float(np.sqrt(np.mean(r0 ** 2) * 2))
     fit = {"method": "LSCF poles (sdypy-ema) + LSFD residues", "lines": int(frf.n_lines),
            "channels": list(frf.channels), "rms_relative_misfit_lsfd": rms_lsfd}
 
-    def fun(x):
-        k = w0.size
-        return _linear(frf, np.exp(x[:k]), x[k:])[0]
+    k = w0.size
 
-    x0 = np.concatenate([np.log(w0), z0])
+    def fun(x):
+        return _linear(frf, np.exp(x[:k]), x[k:2 * k], np.exp(x[-1]))[0]
+
+    x0 = np.concatenate([np.log(w0), z0, [np.log(wr0)]])
     if refine:
-        lo = np.concatenate([np.log(w0) - 0.05, np.zeros_like(z0)])
-        hi = np.concatenate([np.log(w0) + 0.05, np.full_like(z0, MAX_DAMPING)])
+        lo = np.concatenate([np.log(w0) - 0.05, np.zeros_like(z0), [np.log(2 * np.pi * band[1] * 1.05)]])
+        hi = np.concatenate([np.log(w0) + 0.05, np.full_like(z0, MAX_DAMPING), [np.log(2 * np.pi * band[1] * 20)]])
         sol = least_squares(fun, np.clip(x0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi), x_scale="jac",
                             method="trf", xtol=1e-12, ftol=1e-12)
         x, J = sol.x, sol.jac
@@ -222,14 +229,13 @@ def identify(frf: FRF, order_high: int = ORDER_HIGH, refine: bool = True) -> Ide
         x = x0
         eps = 1e-7
         J = np.column_stack([(fun(x0 + eps * e) - r0) / eps for e in np.eye(x0.size)])
-    r, lin = _linear(frf, np.exp(x[:w0.size]), x[w0.size:], want_cov=True)
+    r, lin = _linear(frf, np.exp(x[:k]), x[k:2 * k], np.exp(x[-1]), want_cov=True)
     dof = max(m - n_lin - x.size, 1)
     s2 = float(r @ r) / dof
     fit["rms_relative_misfit"] = float(np.sqrt(np.mean(r ** 2) * 2))
     fit["noise_estimate_relative"] = float(np.sqrt(2 * s2))
     cov_nl = np.linalg.pinv(J.T @ J) * s2
-    k = w0.size
-    w, z = np.exp(x[:k]), x[k:]
+    w, z, wr = np.exp(x[:k]), x[k:2 * k], float(np.exp(x[-1]))
     order = np.argsort(w)
     modes = []
     for i in order:
@@ -243,7 +249,7 @@ def identify(frf: FRF, order_high: int = ORDER_HIGH, refine: bool = True) -> Ide
     for c in frf.channels:
         p, cv = lin[c]
         n = 2 * k
-        residuals[c] = {"D": float(p[n]), "U": float(p[n + 1]), "L": float(p[n + 2]),
+        residuals[c] = {"D": float(p[n]), "R": float(p[n + 1]), "f_R_hz": wr / (2 * np.pi), "L": float(p[n + 2]),
                         "sigma_D": float(np.sqrt(max(cv[n, n] * s2, 0.0)))}
     if len(modes) == 1:
         warnings.warn(MeasurementWarning(f"{frf.source}: one mode only in {band[0]:g}-{band[1]:g} Hz: the update "

@@ -35,7 +35,8 @@ def results(frf: FRF, idn: Identification, upd: Update, provenance: dict, update
         "updated_case": updated_name,
         "fit": {"identification": idn.fit, "residual_terms": idn.residuals, "band_hz": list(idn.band),
                 "update": upd.fit, "per_mode": list(upd.per_mode)},
-        "residue_convention": "H(s) = sum_i (a_i + b_i s)/(s^2 + 2 zeta_i omega_i s + omega_i^2) + D + U s^2 + L/s; "
+        "residue_convention": "H(s) = sum_i (a_i + b_i s)/(s^2 + 2 zeta_i omega_i s + omega_i^2) + D "
+                              "+ R (w_R^2/(s^2 + w_R^2) - 1) + L/s; "
                               "residue = a_i [channel unit (rad/s)^2], quadrature = b_i",
         "notes": list(frf.notes) + list(upd.notes),
         "provenance": provenance,
@@ -133,9 +134,10 @@ def markdown(frf: FRF, idn: Identification, upd: Update, res: dict, command: str
         L.append(f"| {j + 1} | {m.frequency_hz:.4f} | {m.sigma_frequency_hz:.2g} | {m.damping:.5f} | "
                  f"{m.sigma_damping:.2g} | " + " | ".join(f"{m.a[c]:.5g} +- {m.sigma_a[c]:.2g}" for c in idn.channels)
                  + " |")
-    L += ["", "Residual terms per channel (D feedthrough, U s^2 the modes above, L/s a high-pass):", ""]
+    L += ["", "Residual terms per channel (D feedthrough, R a pseudo-mode at f_R above the band, L/s a high-pass):", ""]
     for c, r in idn.residuals.items():
-        L.append(f"* {c}: D = {r['D']:.5g} +- {r['sigma_D']:.2g}, U = {r['U']:.4g}, L = {r['L']:.4g}")
+        L.append(f"* {c}: D = {r['D']:.5g} +- {r['sigma_D']:.2g}, R = {r['R']:.4g} at f_R = {r['f_R_hz']:.4g} Hz, "
+                 f"L = {r['L']:.4g}")
     L += ["", f"![stabilisation diagram]({STAB_FIGURE})", "", "## Model updating", "",
           "| parameter | original | updated | sigma | status |", "|---|---:|---:|---:|---|"]
     for p in upd.parameters:

@@ -295,21 +295,20 @@ def dump_toml(data: dict, header: str = "") -> str:
 
     def table(d: dict, path: list):
         scal = {k: v for k, v in d.items() if not isinstance(v, dict) and not _is_aot(v)}
-        subs = {k: v for k, v in d.items() if isinstance(v, dict)}
-        aots = {k: v for k, v in d.items() if _is_aot(v)}
-        if path and (scal or not (subs or aots)):
+        if path and (scal or not d):  # a table of sub-tables only needs no header of its own
             lines.append("")
             lines.append("[" + ".".join(map(_key, path)) + "]")
         for k, v in scal.items():
             lines.append(f"{_key(k)} = {_value(v)}")
-        for k, v in subs.items():
-            table(v, path + [k])
-        for k, v in aots.items():
-            for item in v:
-                lines.append("")
-                lines.append("[[" + ".".join(map(_key, path + [k])) + "]]")
-                for kk, vv in item.items():
-                    lines.append(f"{_key(kk)} = {_value(vv)}")
+        for k, v in d.items():  # sub-tables and arrays of tables in the file's own order
+            if isinstance(v, dict):
+                table(v, path + [k])
+            elif _is_aot(v):
+                for item in v:
+                    lines.append("")
+                    lines.append("[[" + ".".join(map(_key, path + [k])) + "]]")
+                    for kk, vv in item.items():
+                        lines.append(f"{_key(kk)} = {_value(vv)}")
 
     table(data, [])
     return "\n".join(lines).lstrip("\n") + "\n"
