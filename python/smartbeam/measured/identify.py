@@ -100,12 +100,13 @@ def _uniform(frf: FRF):
 def lscf_poles(frf: FRF, order_high: int = ORDER_HIGH) -> list:
     """LSCF's poles [rad/s, complex] at each order 2, 4, .., 2 * order_high (sdypy-ema), each channel scaled to
     unit median magnitude so that no channel's unit dominates."""
-    from sdypy.EMA import Model
-
     f, H = _uniform(frf)
     H = H / np.median(np.abs(H), axis=1, keepdims=True)
     with warnings.catch_warnings():
+        # sdypy-ema's own log/sqrt warnings on the poles it rejects, and tqdm's at import: not the user's.
         warnings.simplefilter("ignore")
+        from sdypy.EMA import Model
+
         m = Model(frf=H, freq=f, lower=float(f[0]), upper=float(f[-1]), pol_order_high=order_high,
                   frf_form="receptance")
         m.get_poles(method="lscf", show_progress=False)

@@ -206,7 +206,13 @@ def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=Non
     tm_note = None
     if tip_mass != "no" and "w_tip/F" in idn.channels and len(names) + 1 < n_data:
         nm2 = names + ["tip_mass"]
-        x2, sig2, chi22, corr2, nfev2 = run(nm2, dict(zip(names, x)))
+        # Start from the mass the first mode's tip constant asks for: a point mass m on the tip adds m t_1^2 to
+        # the unit modal mass, so a_1 = t_1^2 / (1 + m t_1^2) to first order.  From the fit without it, the
+        # trial would start in the minimum that a wrong modulus made of the missing mass.
+        _, const0, _, _ = prob.predict(case)
+        t2, a1 = float(const0["w_tip/F"][0]), float(idn.modes[0].a["w_tip/F"])
+        m0 = float(np.clip((t2 / a1 - 1.0) / t2, 0.0, bound["tip_mass"][1])) if a1 > 0 else 0.0
+        x2, sig2, chi22, corr2, nfev2 = run(nm2, {**start, "tip_mass": case.tip_mass + m0})
         asks = chi2 - chi22 > TIP_MASS_DCHI2 and x2[-1] > 3 * sig2[-1]
         nfev += nfev2
         if tip_mass == "fit" or asks:

@@ -1,0 +1,99 @@
+"""Identification and updating on a measurement the package did not make the easy way (issue 13): the FRFs of a
+perturbed FE beam (core E -4 %, the actuator's coupling +8 %, damping 0.2-0.6 %) with 1 % complex noise, a 0.5 Hz
+sensor high-pass and a 2000-line grid that falls on no mode (2.0011 Hz + k * 0.2241 Hz).
+
+Tolerances (the issue's): frequencies 0.3 %, damping 15 %, the perturbed parameters 1 %.  The noise is seeded, so
+the numbers are fixed; the margins they keep are printed in the failure messages."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from smartbeam.case import load_case
+from smartbeam.measured.identify import identify
+from smartbeam.measured.synthetic import measure
+from smartbeam.measured.update import update
+from smartbeam.model import build
+
+DAMPING = (0.006, 0.004, 0.002, 0.003)
+
+
+def perturbed(case, core_e=0.96, actuator=1.08, sensor=1.0, tip_mass=0.0, damping=DAMPING):
+    scale = {"actuator": actuator, "sensor": sensor}
+    return case.with_changes(core_material=replace(case.core_material, E=case.core_material.E * core_e),
+                             patches=tuple(replace(p, coupling_scale=scale[p.role]) for p in case.patches),
+                             tip_mass=tip_mass, damping=damping)
+
+
+@pytest.fixture(scope="module")
+def run():
+    c0 = load_case()
+    truth = perturbed(c0)
+    frf = measure(truth, 2.0011, 450.0013, 2000, noise=0.01, highpass_hz=0.5, seed=13)
+    idn = identify(frf)
+    return c0, truth, frf, idn, update(c0, idn)
+
+
+def test_frequencies_and_damping_recovered(run):
+    c0, truth, frf, idn, _ = run
+    bm = build(truth)
+    assert len(idn.modes) == 4
+    for m, f, z in zip(idn.modes, bm.modal.frequencies_hz, DAMPING):
+        assert abs(m.frequency_hz / f - 1) < 0.003, (m.frequency_hz, f)
+        assert abs(m.damping / z - 1) < 0.15, (m.damping, z)
+        # The standard deviations are honest within a factor of a few: the error is not 10 sigma.
+        assert abs(m.frequency_hz - f) < 5 * m.sigma_frequency_hz + 1e-6 * f
+
+
+def test_perturbed_parameters_recovered(run):
+    c0, truth, frf, idn, upd = run
+    p = {q.name: q for q in upd.parameters}
+    assert abs(p["core_E"].value / truth.core_material.E - 1) < 0.01, p["core_E"]
+    assert abs(p["coupling_scale.actuator"].value / 1.08 - 1) < 0.01, p["coupling_scale.actuator"]
+    # The sensor's scale is not separable from the actuator's with these two channels: held, and said so.
+    assert p["coupling_scale.sensor"].status == "held" and p["coupling_scale.sensor"].value == 1.0
+    assert any("not separable" in n for n in upd.notes)
+    # No tip mass in the truth: the data do not ask for one.
+    assert p["tip_mass"].status == "held"
+    for z_true, q in zip(DAMPING, [p[f"damping[{j}]"] for j in range(4)]):
+        assert abs(q.value / z_true - 1) < 0.15
+
+
+def test_updated_model_matches_the_measurement(run):
+    """Issue 13's done-when: the updated case's four frequencies within 0.5 % of the measured, its static
+    actuator-to-sensor coupling within 3 %."""
+    c0, truth, frf, idn, upd = run
+    for r in upd.per_mode:
+        assert abs(r["frequency_error_pct"]) < 0.5, r
+        # The original case misses by 2 %: the test could fail.
+        assert abs(r["original_hz"] / r["measured_hz"] - 1) > 0.015
+    s = upd.fit["static"]["phi_s/phi_a"]
+    assert abs(s["updated_error_pct"]) < 3.0
+    assert abs(s["original"] / s["measured"] - 1) > 0.03
+
+
+def test_refinement_is_measurably_better_than_lscf_lsfd(run):
+    """The variable-projection refinement lowers the misfit to the noise level and the pole errors below LSCF's."""
+    c0, truth, frf, idn, _ = run
+    raw = identify(frf, refine=False)
+    f_true = build(truth).modal.frequencies_hz
+    err_raw = np.abs([m.frequency_hz for m in raw.modes] / f_true - 1)
+    err_ref = np.abs([m.frequency_hz for m in idn.modes] / f_true - 1)
+    z_raw = np.abs(np.array([m.damping for m in raw.modes]) / DAMPING - 1)
+    z_ref = np.abs(np.array([m.damping for m in idn.modes]) / DAMPING - 1)
+    assert idn.fit["rms_relative_misfit"] < raw.fit["rms_relative_misfit"]
+    assert idn.fit["rms_relative_misfit"] < 1.05 * idn.fit["noise_estimate_relative"]
+    assert err_ref.max() <= err_raw.max() and z_ref.max() < z_raw.max(), (err_raw, err_ref, z_raw, z_ref)
+
+
+def test_a_tip_mass_is_found_when_the_data_ask_for_it():
+    c0 = load_case()
+    truth = perturbed(c0, tip_mass=0.002)  # 2 g, 3 % of the beam's mass
+    idn = identify(measure(truth, 2.0011, 450.0013, 2000, noise=0.01, highpass_hz=0.5, seed=5))
+    p = {q.name: q for q in update(c0, idn).parameters}
+    assert p["tip_mass"].status == "fitted"
+    assert abs(p["tip_mass"].value - 0.002) < 0.0002, p["tip_mass"]
+    assert abs(p["core_E"].value / truth.core_material.E - 1) < 0.01
