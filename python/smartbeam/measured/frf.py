@@ -164,8 +164,8 @@ def read_frf_csv(path) -> FRF:
         for j, c in enumerate(cols):
             if c not in known:
                 if c in ("t_s", "tip_m", "sensor_v", "F_n", "phi_a_v"):
-                    raise MeasurementError(f"{path}: line {line}: column '{c}' is a time record's: read it as one "
-                                           "(--time-record) or give the FRF columns")
+                    raise MeasurementError(f"{path}: line {line}: column '{c}' is a time record's, and a time "
+                                           "record needs a t_s column")
                 raise MeasurementError(f"{path}: line {line}: column {j + 1} '{c}': unknown; known: "
                                        f"{', '.join(sorted(known))}")
         if "f_hz" not in cols:
@@ -249,7 +249,9 @@ def read_uff(path) -> FRF:
 
 
 def write_uff(path, frf: FRF) -> None:
-    """``frf`` as UFF dataset-58 records (one per channel, ``id1`` its name), written by ``pyuff``."""
+    """``frf`` as ASCII UFF dataset-58 records (one per channel, ``id1`` its name), written by ``pyuff``.  The
+    format gives the abscissae six digits (E13.5) and the values twelve (E20.11).  (pyuff 2.5's binary 58b
+    writer keeps one record of several and leaves its files open: not used.)"""
     import pyuff
 
     from ..fileio import atomic_write_bytes
