@@ -297,8 +297,11 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
     hline, cols = rows[0][0], rows[0][1]
     if "t_s" not in cols:
         raise MeasurementError(f"{path}: line {hline}: field t_s: no time column")
-    try:
-        data = np.array([[float(c) for c in cells] for _, cells in rows[1:]], dtype=float)
+    try:  # numpy's C parser: a 10 kHz record of minutes is millions of numbers
+        data = np.loadtxt([ln for ln in lines[hline:] if ln.strip() and not ln.lstrip().startswith("#")],
+                          delimiter=",", dtype=float, ndmin=2)
+        if data.shape[1] != len(cols):
+            raise ValueError
     except ValueError:
         for line, cells in rows[1:]:
             if len(cells) != len(cols):
@@ -360,7 +363,9 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
         channels[name], coh[name] = H, c
     if not channels:
         raise MeasurementError(f"{path}: no output column (outputs: {', '.join(TIME_OUTPUTS)})")
-    return clean(f, channels, str(path), coh, notes)
+    keep = f > 0  # an H1 has a 0 Hz line (the records' means): no response is identified there
+    return clean(f[keep], {k: v[keep] for k, v in channels.items()}, str(path), {k: v[keep] for k, v in coh.items()},
+                 notes)
 
 
 def read_measurement(path, loop_seed: int | None = None) -> FRF:
