@@ -146,8 +146,8 @@ def _fit(prob: _Problem, names, x0, lo, hi):
         return prob.residual(_apply(prob.case, names, u * scale))
 
     u0 = x0 / scale
-    sol = least_squares(fun, u0, bounds=(lo / scale, hi / scale), method="trf", diff_step=1e-6, xtol=1e-9,
-                        ftol=1e-9, gtol=1e-9)
+    sol = least_squares(fun, u0, bounds=(lo / scale, hi / scale), method="trf", diff_step=1e-6, xtol=1e-8,
+                        ftol=1e-8, gtol=1e-8)
     r = sol.fun
     dof = max(r.size - len(names), 1)
     chi2 = float(r @ r)
@@ -155,7 +155,7 @@ def _fit(prob: _Problem, names, x0, lo, hi):
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0)) * scale
     sd = np.sqrt(np.maximum(np.diag(cov), 1e-300))
     corr = cov / np.outer(sd, sd)
-    return sol.x * scale, sig, chi2, corr, int(sol.nfev)
+    return sol.x * scale, sig, chi2, corr, int(sol.nfev), r, sol.jac
 
 
 def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=None) -> Update:
@@ -183,44 +183,66 @@ def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=Non
         hi = np.array([bound[n][1] for n in nm])
         return _fit(prob, nm, np.clip(x0, lo, hi), lo, hi)
 
+    # The Jacobian at the case's values (relative steps): for the identifiability of the sensor's scale, which is
+    # the design's, not the residual's (its standard deviation with the identification's uncertainties and the
+    # floors), and for one Gauss-Newton step that starts the fit near its minimum (E -4 % is a step of
+    # several of its standard deviations: from the case's values the trust region walks there in many).
+    x0 = np.array([start[n] for n in names])
+    sc = np.maximum(np.abs(x0), 1e-3)
+    r0 = prob.residual(_apply(case, names, x0))
+    J = np.column_stack([(prob.residual(_apply(case, names, x0 + 1e-6 * sc * e)) - r0) / 1e-6 for e in
+                         np.eye(len(names))])
+    nfev0 = 1 + len(names)
     sname = f"coupling_scale.{sens.name}"
     if sname in names and "phi_s/F" not in idn.channels:
-        # Identifiability is the design's, not the residual's: the sensor's standard deviation from the Jacobian
-        # at the case's values, with the identification's uncertainties and the floors.
-        x0 = np.array([start[n] for n in names])
-        sc = np.maximum(np.abs(x0), 1e-3)
-        r0 = prob.residual(_apply(case, names, x0))
-        J = np.column_stack([(prob.residual(_apply(case, names, x0 + 1e-6 * sc * e)) - r0) / 1e-6 for e in
-                             np.eye(len(names))])
         k = names.index(sname)
         sd = float(np.sqrt(max(np.linalg.pinv(J.T @ J)[k, k], 0.0)))
         if sd > MAX_SIGMA:
             names.remove(sname)
+            J, x0, sc = np.delete(J, k, axis=1), np.delete(x0, k), np.delete(sc, k)
             notes.append(f"the sensor's coupling scale is not separable from the actuator's with these channels (its "
                          f"standard deviation would be {100 * sd:.2g} %): held at the case's value {start[sname]:g}, "
                          "the product fitted as the actuator's (a phi_s/F channel would split it)")
     while len(names) >= n_data:
         dropped = names.pop()
+        J, x0, sc = J[:, :-1], x0[:-1], sc[:-1]
         notes.append(f"{dropped} held at the case's value: {n_data} data for {len(names) + 1} parameters")
-    x, sig, chi2, corr, nfev = run(names)
+    step = np.linalg.lstsq(J, -r0, rcond=None)[0] * sc
+    x, sig, chi2, corr, nfev, rb, Jb = run(names, dict(zip(names, x0 + step)))
+    nfev += nfev0
     tm_note = None
     if tip_mass != "no" and "w_tip/F" in idn.channels and len(names) + 1 < n_data:
         nm2 = names + ["tip_mass"]
-        # Start from the mass the first mode's tip constant asks for: a point mass m on the tip adds m t_1^2 to
-        # the unit modal mass, so a_1 = t_1^2 / (1 + m t_1^2) to first order.  From the fit without it, the
-        # trial would start in the minimum that a wrong modulus made of the missing mass.
-        _, const0, _, _ = prob.predict(case)
-        t2, a1 = float(const0["w_tip/F"][0]), float(idn.modes[0].a["w_tip/F"])
-        m0 = float(np.clip((t2 / a1 - 1.0) / t2, 0.0, bound["tip_mass"][1])) if a1 > 0 else 0.0
-        x2, sig2, chi22, corr2, nfev2 = run(nm2, {**start, "tip_mass": case.tip_mass + m0})
-        asks = chi2 - chi22 > TIP_MASS_DCHI2 and x2[-1] > 3 * sig2[-1]
-        nfev += nfev2
-        if tip_mass == "fit" or asks:
-            names, x, sig, chi2, corr = nm2, x2, sig2, chi22, corr2
-            tm_note = f"tip mass fitted: {x2[-1] * 1e3:.3g} +- {sig2[-1] * 1e3:.2g} g"
+        # Start from the fit without it and the mass the first mode's tip constant asks for: a point mass m on
+        # the tip adds m t_1^2 to the unit modal mass, so a_1 = t_1^2 / (1 + m t_1^2) to first order (t_1^2
+        # hardly depends on the modulus).  From m = 0 the trial stays in the minimum where a wrong modulus
+        # stands in for the missing mass.
+        # First the score test: the chi^2 a small positive tip mass would remove, from the base fit's Jacobian and
+        # one more evaluation; the full fit only when that is worth it (most beams carry no mass).
+        h = 1e-4 * _beam_mass(case)
+        jm = (prob.residual(_apply(case, nm2, np.append(x, case.tip_mass + h))) - rb) / h
+        nfev += 1
+        jp = jm - Jb @ np.linalg.lstsq(Jb, jm, rcond=None)[0]
+        dm = float(-(jp @ rb) / (jp @ jp)) if jp @ jp > 0 else 0.0
+        predicted = float((jp @ rb) ** 2 / (jp @ jp)) if dm > 0 and jp @ jp > 0 else 0.0
+        if tip_mass == "fit" or predicted > 0.5 * TIP_MASS_DCHI2:
+            base = dict(zip(names, x))
+            _, const0, _, _ = prob.predict(_apply(case, names, x))
+            t2, a1 = float(const0["w_tip/F"][0]), float(idn.modes[0].a["w_tip/F"])
+            m0 = float(np.clip((t2 / a1 - 1.0) / t2, 0.0, bound["tip_mass"][1])) if a1 > 0 else 0.0
+            x2, sig2, chi22, corr2, nfev2, _, _ = run(nm2, {**base, "tip_mass": case.tip_mass + max(m0, dm, 0.0)})
+            asks = chi2 - chi22 > TIP_MASS_DCHI2 and x2[-1] > 3 * sig2[-1]
+            nfev += nfev2
+            if tip_mass == "fit" or asks:
+                names, x, sig, chi2, corr = nm2, x2, sig2, chi22, corr2
+                tm_note = f"tip mass fitted: {x2[-1] * 1e3:.3g} +- {sig2[-1] * 1e3:.2g} g"
+            else:
+                tm_note = (f"tip mass not asked for by the data: it would be {x2[-1] * 1e3:.3g} +- "
+                           f"{sig2[-1] * 1e3:.2g} g and lower chi^2 by {chi2 - chi22:.3g} (< {TIP_MASS_DCHI2:g} "
+                           "or within 3 sigma)")
         else:
-            tm_note = (f"tip mass not asked for by the data: it would be {x2[-1] * 1e3:.3g} +- {sig2[-1] * 1e3:.2g} g "
-                       f"and lower chi^2 by {chi2 - chi22:.3g} (< {TIP_MASS_DCHI2:g} or within 3 sigma)")
+            tm_note = (f"tip mass not asked for by the data: a positive one would lower chi^2 by {predicted:.2g} at "
+                       f"most (score test; < {0.5 * TIP_MASS_DCHI2:g})")
     if tm_note:
         notes.append(tm_note)
     new = _apply(case, names, x)

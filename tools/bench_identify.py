@@ -1,0 +1,156 @@
+#!/usr/bin/env python3
+"""Benchmark of `smartbeam identify`'s numerics: identification and updating of the built-in case's four modes
+from 2000 frequency lines (issue 13: under 5 s), against scipy's plain least squares on the same data.
+
+Command (from the repository root; BLAS pinned to one thread here with threadpoolctl, and said so in the output)::
+
+    python3 tools/bench_identify.py                    # table on stdout, JSON in bench_identify.json
+    python3 tools/bench_identify.py --repeats 5 --out FILE.json
+
+The measurement: tools/make_measurement.py's perturbed beam (core E -4 %, actuator coupling +8 %, damping
+0.2-0.6 %, 1 % complex noise, 0.5 Hz sensor high-pass, 2000 lines from 2.0011 to 450.0013 Hz).
+
+* ``ours``: ``smartbeam.measured.identify.identify`` (LSCF poles by sdypy-ema, the stabilisation diagram, the
+  residues by linear least squares and the poles refined by variable projection), then
+  ``smartbeam.measured.update.update`` (the FE parameters by bounded least squares);
+* ``plain``: ``scipy.optimize.least_squares`` on the same rational form and the same weighting (every line over
+  |H|), every parameter at once (poles, residues, residual terms: 34), from peak picking
+  (``scipy.signal.find_peaks`` on the channels' summed magnitude, damping 1 %): the obvious alternative;
+  then the same update.
+
+Each time is the median of ``--repeats`` runs; the errors are against the perturbed beam's exact modes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import scipy
+from scipy.optimize import least_squares
+from scipy.signal import find_peaks
+from threadpoolctl import threadpool_limits
+
+from benchutil import median_time, write_json  # tools/benchutil.py beside this script
+from smartbeam.case import load_case
+from smartbeam.measured.identify import Identification, Mode, identify
+from smartbeam.measured.synthetic import measure
+from smartbeam.measured.update import update
+from smartbeam.model import build
+
+DAMPING = (0.006, 0.004, 0.002, 0.003)
+
+
+def plain_identify(frf, n_modes: int = 4) -> Identification:
+    """All parameters of the rational form by one scipy least_squares from peak picking (module docstring)."""
+    f = frf.f_hz
+    s = 2j * np.pi * f
+    chans = list(frf.channels)
+    total = sum(np.abs(h) / np.median(np.abs(h)) for h in frf.channels.values())
+    pk, prop = find_peaks(np.log(total), prominence=0.5)
+    pk = np.sort(pk[np.argsort(prop["prominences"])[::-1][:n_modes]])
+    w0 = 2 * np.pi * f[pk]
+    k, nc = w0.size, len(chans)
+    wr = 2 * np.pi * f[-1] * 1.5
+
+    def unpack(x):
+        w, z = np.exp(x[:k]), x[k:2 * k]
+        lin = x[2 * k:].reshape(nc, 2 * k + 3)
+        return w, z, lin
+
+    def model(x):
+        w, z, lin = unpack(x)
+        out = []
+        for c in range(nc):
+            h = np.zeros(f.size, complex)
+            for i in range(k):
+                den = s * s + 2 * z[i] * w[i] * s + w[i] ** 2
+                h += (lin[c, 2 * i] + lin[c, 2 * i + 1] * s) / den
+            h += lin[c, 2 * k] + lin[c, 2 * k + 1] * (wr * wr / (s * s + wr * wr) - 1) + lin[c, 2 * k + 2] / s
+            out.append(h)
+        return out
+
+    def fun(x):
+        r = []
+        for h, hm in zip(model(x), frf.channels.values()):
+            e = (h - hm) / np.abs(hm)
+            r += [e.real, e.imag]
+        return np.concatenate(r)
+
+    x0 = np.concatenate([np.log(w0), np.full(k, 0.01), np.zeros(nc * (2 * k + 3))])
+    sol = least_squares(fun, x0, method="trf", x_scale="jac")
+    w, z, lin = unpack(sol.x)
+    modes = tuple(Mode(float(w[i] / (2 * np.pi)), float(z[i]), 0.0, 0.0,
+                       {c: float(lin[j, 2 * i]) for j, c in enumerate(chans)},
+                       {c: float(lin[j, 2 * i + 1]) for j, c in enumerate(chans)},
+                       {c: 0.0 for c in chans}) for i in np.argsort(w))
+    res = {c: {"D": float(lin[j, 2 * k]), "sigma_D": 0.0, "R": float(lin[j, 2 * k + 1]), "f_R_hz": wr / (2 * np.pi),
+               "L": float(lin[j, 2 * k + 2])} for j, c in enumerate(chans)}
+    r = sol.fun
+    return Identification(modes, res, np.zeros((0, 4)), {"rms_relative_misfit": float(np.sqrt(np.mean(r ** 2) * 2)),
+                                                         "nfev": int(sol.nfev)}, (float(f[0]), float(f[-1])),
+                          tuple(chans))
+
+
+def errors(idn, f_true):
+    fe = [abs(m.frequency_hz / f - 1) for m, f in zip(idn.modes, f_true)]
+    ze = [abs(m.damping / z - 1) for m, z in zip(idn.modes, DAMPING)]
+    return max(fe) if len(fe) == 4 else float("nan"), max(ze) if len(ze) == 4 else float("nan")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--out", default="bench_identify.json")
+    a = p.parse_args(argv)
+    c0 = load_case()
+    truth = c0.with_changes(core_material=replace(c0.core_material, E=c0.core_material.E * 0.96),
+                            patches=tuple(replace(q, coupling_scale=1.08 if q.role == "actuator" else 1.0)
+                                          for q in c0.patches), damping=DAMPING)
+    frf = measure(truth, 2.0011, 450.0013, 2000, noise=0.01, highpass_hz=0.5, seed=13)
+    f_true = build(truth).modal.frequencies_hz
+    warnings.simplefilter("ignore")
+    with threadpool_limits(limits=1):
+        identify(frf)  # imports and first-call costs out of the timings
+        t_id, idn = median_time(lambda: identify(frf), a.repeats)
+        t_up, upd = median_time(lambda: update(c0, idn), a.repeats)
+        t_plain, pidn = median_time(lambda: plain_identify(frf), a.repeats)
+        try:
+            t_pup, pupd = median_time(lambda: update(c0, pidn), a.repeats)
+        except Exception as exc:  # noqa: BLE001 - the plain fit may not give four modes to pair
+            t_pup, pupd = float("nan"), exc
+    fe, ze = errors(idn, f_true)
+    pfe, pze = errors(pidn, f_true)
+    par = {q.name: q.value for q in upd.parameters}
+    rows = {
+        "ours": {"identify_s": t_id, "update_s": t_up, "total_s": t_id + t_up, "max_frequency_error": fe,
+                 "max_damping_error": ze, "misfit": idn.fit["rms_relative_misfit"],
+                 "core_E_error": par["core_E"] / truth.core_material.E - 1,
+                 "actuator_error": par["coupling_scale.actuator"] / 1.08 - 1},
+        "plain": {"identify_s": t_plain, "update_s": t_pup, "total_s": t_plain + t_pup, "max_frequency_error": pfe,
+                  "max_damping_error": pze, "misfit": pidn.fit["rms_relative_misfit"], "nfev": pidn.fit["nfev"]},
+    }
+    rows["ratio_identify_plain_over_ours"] = t_plain / t_id
+    print(f"BLAS pinned to one thread (threadpoolctl); median of {a.repeats}; {frf.n_lines} lines, "
+          f"{len(frf.channels)} channels, 4 modes; python {platform.python_version()}, numpy {np.__version__}, "
+          f"scipy {scipy.__version__}, {os.cpu_count()} cpus")
+    print("method  identify [s]  update [s]  total [s]  max |df/f|  max |dzeta/zeta|  misfit")
+    for k in ("ours", "plain"):
+        r = rows[k]
+        print(f"{k:6s}  {r['identify_s']:12.3f}  {r['update_s']:10.3f}  {r['total_s']:9.3f}  "
+              f"{r['max_frequency_error']:10.2e}  {r['max_damping_error']:16.2e}  {r['misfit']:.4f}")
+    print(f"plain / ours (identification time): {rows['ratio_identify_plain_over_ours']:.2f}; "
+          f"ours: core E error {rows['ours']['core_E_error']:+.2e}, actuator coupling error "
+          f"{rows['ours']['actuator_error']:+.2e}; budget 5 s: {'met' if rows['ours']['total_s'] < 5 else 'MISSED'}")
+    write_json(a.out, {"command": " ".join(["python3", "tools/bench_identify.py", *sys.argv[1:]]),
+                       "blas_threads": 1, "repeats": a.repeats, "lines": int(frf.n_lines), **rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
