@@ -102,3 +102,34 @@ def test_codegen_takes_the_updated_case_and_gates_it(measured, capsys):
     rc = main(["codegen", "--case", str(d / "ident" / "updated.toml"), "--out", str(d / "headers")])
     assert rc == 0, capsys.readouterr().err
     assert (d / "headers" / "smartbeam_plant.h").exists()
+
+
+def test_readme_section_is_in_step_with_the_command(measured, tmp_path):
+    """The README's four-command example: its usage line lists exactly identify's options, and its first command
+    (tools/make_measurement.py with its defaults) is the measurement these tests identify."""
+    import contextlib
+    import io
+    import re
+    import runpy
+    import sys
+    from pathlib import Path
+
+    from smartbeam.cli import build_parser
+
+    root = Path(__file__).resolve().parents[1]
+    sec = re.search(r"^## A measured beam.*?\n(.*?)(?=^## )", (root / "README.md").read_text(), re.S | re.M).group(1)
+    usage = [ln for ln in sec.splitlines() if ln.startswith("`smartbeam identify FILE")][0]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
+        build_parser().parse_args(["identify", "--help"])
+    want = set(re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", out.getvalue())) - {"--help"}
+    assert set(re.findall(r"(--[a-z][a-z0-9-]*)", usage)) == want
+    d, _ = measured
+    sys.path.insert(0, str(root / "tools"))
+    try:
+        mod = runpy.run_path(str(root / "tools" / "make_measurement.py"))
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert mod["main"]([str(tmp_path / "beam.csv")]) == 0
+    finally:
+        sys.path.remove(str(root / "tools"))
+    assert (tmp_path / "beam.csv").read_bytes() == (d / "beam.csv").read_bytes()

@@ -75,10 +75,10 @@ def plot_frf(frf: FRF, original, updated, path) -> None:
                            (H0[c], "original model", dict(color="C0", lw=1, ls="--")),
                            (H1[c], "updated model", dict(color="C3", lw=1))):
             am.semilogx(f, 20 * np.log10(np.abs(h)), label=lab, **st)
-            ap.semilogx(f, np.degrees(np.angle(h)), **st)
+            ap.semilogx(f, np.degrees(np.unwrap(np.angle(h))), **st)
         am.set_title(f"{c} [{CHANNELS[c]}]")
         am.set_ylabel(f"|H| [dB re 1 {CHANNELS[c]}]")
-        ap.set_ylabel("phase [deg]")
+        ap.set_ylabel("phase [deg, unwrapped]")
         ap.set_xlabel("frequency [Hz]")
         for a in (am, ap):
             a.grid(alpha=0.3, which="both")
