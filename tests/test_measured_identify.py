@@ -97,3 +97,17 @@ def test_a_tip_mass_is_found_when_the_data_ask_for_it():
     assert p["tip_mass"].status == "fitted"
     assert abs(p["tip_mass"].value - 0.002) < 0.0002, p["tip_mass"]
     assert abs(p["core_E"].value / truth.core_material.E - 1) < 0.01
+
+
+def test_a_phi_s_f_channel_separates_the_two_patches():
+    """With the hammer's second channel (sensor voltage per tip force) the sensor's scale is determined on its
+    own: the sensor perturbed by +8 % instead of the actuator, both recovered to 1 %."""
+    c0 = load_case()
+    truth = perturbed(c0, actuator=1.0, sensor=1.08)
+    frf = measure(truth, 2.0011, 450.0013, 2000, noise=0.01, highpass_hz=0.5, seed=21,
+                  channels=("phi_s/phi_a", "w_tip/F", "phi_s/F"))
+    p = {q.name: q for q in update(c0, identify(frf)).parameters}
+    assert p["coupling_scale.sensor"].status == "fitted"
+    assert abs(p["coupling_scale.sensor"].value / 1.08 - 1) < 0.01, p["coupling_scale.sensor"]
+    assert abs(p["coupling_scale.actuator"].value - 1) < 0.01, p["coupling_scale.actuator"]
+    assert abs(p["core_E"].value / truth.core_material.E - 1) < 0.01

@@ -29,7 +29,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--case", metavar="CASE", help="case file (TOML) to update; default: the built-in case")
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output folder (default ./{DEFAULT_OUT})")
     p.add_argument("--band", metavar=("LO", "HI"), type=float, nargs=2, help="frequency band to use [Hz]")
-    p.add_argument("--loop-seed", metavar="N", type=int, help="the seed of the smartbeam-loop run that wrote FILE (its tip force is regenerated from it)")
+    p.add_argument("--loop-seed", metavar="N", type=int,
+                   help="the seed of the smartbeam-loop run that wrote FILE (its tip force is regenerated from it)")
     p.add_argument("--tip-mass", choices=("auto", "fit", "no"), default="auto",
                    help="fit a tip mass: when the data ask for it (default), always, never")
     p.set_defaults(func=run)

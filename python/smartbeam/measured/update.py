@@ -165,11 +165,16 @@ def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=Non
     notes = []
     act, sens = case.patch("actuator"), case.patch("sensor")
     names = ["core_E"]
-    has_phi = "phi_s/phi_a" in idn.channels or "phi_s/F" in idn.channels
-    if has_phi:
-        names += [f"coupling_scale.{act.name}", f"coupling_scale.{sens.name}"]
+    # Which channel sees which patch: the actuator's coupling only phi_s/phi_a, the sensor's phi_s/phi_a and
+    # phi_s/F; w_tip/F neither (but for the sensor's open-circuit stiffening, far too small to fit it by).
+    if "phi_s/phi_a" in idn.channels:
+        names.append(f"coupling_scale.{act.name}")
     else:
-        notes.append("no sensor channel: the patches' coupling scales held at the case's values")
+        notes.append("no phi_s/phi_a channel: the actuator's coupling scale held at the case's value")
+    if "phi_s/phi_a" in idn.channels or "phi_s/F" in idn.channels:
+        names.append(f"coupling_scale.{sens.name}")
+    else:
+        notes.append("no sensor channel: the sensor's coupling scale held at the case's value")
     start = {"core_E": case.core_material.E, f"coupling_scale.{act.name}": act.coupling_scale,
              f"coupling_scale.{sens.name}": sens.coupling_scale, "tip_mass": case.tip_mass}
     bound = {"core_E": (0.5 * case.core_material.E, 2.0 * case.core_material.E),
@@ -194,7 +199,7 @@ def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=Non
                          np.eye(len(names))])
     nfev0 = 1 + len(names)
     sname = f"coupling_scale.{sens.name}"
-    if sname in names and "phi_s/F" not in idn.channels:
+    if sname in names and "phi_s/F" not in idn.channels and len(names) > 2:
         k = names.index(sname)
         sd = float(np.sqrt(max(np.linalg.pinv(J.T @ J)[k, k], 0.0)))
         if sd > MAX_SIGMA:
