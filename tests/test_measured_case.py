@@ -7,8 +7,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
-from smartbeam.case import CaseError, builtin_case_path, case_from_dict, load_case, parse_case_bytes
+from smartbeam.case import (
+    CaseError,
+    builtin_case_path,
+    case_from_dict,
+    load_case,
+    parse_case_bytes,
+)
 from smartbeam.model import build
 from smartbeam.statics import fe_statics
 

@@ -10,7 +10,6 @@ import warnings
 from dataclasses import replace
 
 import pytest
-
 from smartbeam.case import load_case
 from smartbeam.cli import main
 from smartbeam.measured.frf import write_frf_csv
@@ -117,7 +116,7 @@ def test_readme_section_is_in_step_with_the_command(measured, tmp_path):
     from smartbeam.cli import build_parser
 
     root = Path(__file__).resolve().parents[1]
-    sec = re.search(r"^## A measured beam.*?\n(.*?)(?=^## )", (root / "README.md").read_text(), re.S | re.M).group(1)
+    sec = re.search(r"^## A measured beam.*?\n(.*?)(?=^## )", (root / "README.md").read_text(), re.DOTALL | re.MULTILINE).group(1)
     usage = [ln for ln in sec.splitlines() if ln.startswith("`smartbeam identify FILE")][0]
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):

@@ -7,10 +7,17 @@ import warnings
 
 import numpy as np
 import pytest
-
 from smartbeam.case import load_case
-from smartbeam.measured.frf import (FRF, MeasurementError, MeasurementWarning, read_frf_csv, read_measurement,
-                                    read_uff, write_frf_csv, write_uff)
+from smartbeam.measured.frf import (
+    FRF,
+    MeasurementError,
+    MeasurementWarning,
+    read_frf_csv,
+    read_measurement,
+    read_uff,
+    write_frf_csv,
+    write_uff,
+)
 from smartbeam.measured.identify import identify
 from smartbeam.measured.response import check_scale
 from smartbeam.measured.synthetic import measure

@@ -11,7 +11,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from smartbeam.case import load_case
 from smartbeam.measured.identify import identify
 from smartbeam.measured.synthetic import measure

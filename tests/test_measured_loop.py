@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from smartbeam.measured.frf import read_time_csv
 from smartbeam.measured.identify import identify
 
@@ -31,7 +30,7 @@ def _loop_exe():
 
 def _header_modes(path: Path):
     """(f [Hz], zeta) of the modes a plant header's comment lists ('   1:     11.644 Hz, zeta 0.0171, ...')."""
-    rows = re.findall(r"^\s*\*\s+\d+:\s+([0-9.]+) Hz, zeta ([0-9.]+), (\S+?)[,\s]", path.read_text(), re.M)
+    rows = re.findall(r"^\s*\*\s+\d+:\s+([0-9.]+) Hz, zeta ([0-9.]+), (\S+?)[,\s]", path.read_text(), re.MULTILINE)
     return [(float(f), float(z)) for f, z, kind in rows if kind.startswith("flexural")]
 
 

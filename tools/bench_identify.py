@@ -32,16 +32,15 @@ from dataclasses import replace
 
 import numpy as np
 import scipy
+from benchutil import median_time, write_json  # tools/benchutil.py beside this script
 from scipy.optimize import least_squares
 from scipy.signal import find_peaks
-from threadpoolctl import threadpool_limits
-
-from benchutil import median_time, write_json  # tools/benchutil.py beside this script
 from smartbeam.case import load_case
 from smartbeam.measured.identify import Identification, Mode, identify
 from smartbeam.measured.synthetic import measure
 from smartbeam.measured.update import update
 from smartbeam.model import build
+from threadpoolctl import threadpool_limits
 
 DAMPING = (0.006, 0.004, 0.002, 0.003)
 
@@ -121,9 +120,9 @@ def main(argv=None) -> int:
         t_up, upd = median_time(lambda: update(c0, idn), a.repeats)
         t_plain, pidn = median_time(lambda: plain_identify(frf), a.repeats)
         try:
-            t_pup, pupd = median_time(lambda: update(c0, pidn), a.repeats)
-        except Exception as exc:  # noqa: BLE001 - the plain fit may not give four modes to pair
-            t_pup, pupd = float("nan"), exc
+            t_pup, _ = median_time(lambda: update(c0, pidn), a.repeats)
+        except Exception:  # noqa: BLE001 - the plain fit may not give four modes to pair
+            t_pup = float("nan")
     fe, ze = errors(idn, f_true)
     pfe, pze = errors(pidn, f_true)
     par = {q.name: q.value for q in upd.parameters}

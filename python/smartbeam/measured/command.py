@@ -53,7 +53,13 @@ def run(args) -> int:
 
 def _run(args) -> int:
     from .. import __version__
-    from ..case import builtin_case_path, case_from_dict, load_case, parse_case_bytes, read_case_bytes
+    from ..case import (
+        builtin_case_path,
+        case_from_dict,
+        load_case,
+        parse_case_bytes,
+        read_case_bytes,
+    )
     from ..fileio import atomic_write_text
     from ..report import MANIFEST, check_output_folder, replace_folder
     from . import report
@@ -86,7 +92,7 @@ def _run(args) -> int:
         _say("modes " + ", ".join(f"{m.frequency_hz:.3f} Hz (zeta {m.damping:.4f})" for m in idn.modes)
              + f" [{time.perf_counter() - t0:.2f} s]")
         upd = update(case, idn, tip_mass=args.tip_mass)
-        _say(f"updated: " + ", ".join(f"{p.name} {p.value:.5g}" for p in upd.parameters if p.status == "fitted")
+        _say("updated: " + ", ".join(f"{p.name} {p.value:.5g}" for p in upd.parameters if p.status == "fitted")
              + f" [{time.perf_counter() - t0:.2f} s]")
     for w in caught:
         print(f"smartbeam: warning: {w.message}", file=sys.stderr)

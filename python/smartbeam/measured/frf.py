@@ -66,7 +66,7 @@ class FRF:
     def n_lines(self) -> int:
         return self.f_hz.size
 
-    def band(self, lo: float, hi: float) -> "FRF":
+    def band(self, lo: float, hi: float) -> FRF:
         sel = (self.f_hz >= lo) & (self.f_hz <= hi)
         return FRF(self.f_hz[sel], {k: v[sel] for k, v in self.channels.items()}, self.source,
                    {k: v[sel] for k, v in self.coherence.items()}, self.notes)
@@ -252,11 +252,12 @@ def write_uff(path, frf: FRF) -> None:
     """``frf`` as ASCII UFF dataset-58 records (one per channel, ``id1`` its name), written by ``pyuff``.  The
     format gives the abscissae six digits (E13.5) and the values twelve (E20.11).  (pyuff 2.5's binary 58b
     writer keeps one record of several and leaves its files open: not used.)"""
+    import os
+    import tempfile
+
     import pyuff
 
     from ..fileio import atomic_write_bytes
-    import os
-    import tempfile
 
     fd, tmp = tempfile.mkstemp(suffix=".uff")
     os.close(fd)
@@ -334,12 +335,18 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
         if np.any(col["control_v"] != 0.0):
             raise MeasurementError(f"{path}: field control_v: not zero: an open-loop record is needed (a closed "
                                    "loop's H1 from the force is the closed loop's response)")
-        from .. import _firmware
         from ..noise import held_force
 
+        try:
+            from .. import _firmware
+        except ImportError:
+            raise MeasurementError(f"{path}: a smartbeam-loop record: its force's amplitude and hold are the "
+                                   "compiled plant's, and the compiled module smartbeam._firmware is not "
+                                   "installed (tools/setup.sh)") from None
         plant = _firmware.plant()
         if abs(plant.ts_s - dt) > 1e-9 * dt:
-            raise MeasurementError(f"{path}: field t_s: sample period {dt:g} s, the compiled plant's is {plant.ts_s:g} s")
+            raise MeasurementError(f"{path}: field t_s: sample period {dt:g} s, the compiled plant's is "
+                                   f"{plant.ts_s:g} s")
         # The force of step k as the loop draws it; whether row k already sees it is a one-sample delay, a
         # phase of omega * dt that moves no pole.
         inputs = {"F_n": held_force(loop_seed, t.size, plant.noise_hold_steps, plant.noise_std_n)}

@@ -255,9 +255,9 @@ def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=Non
     damping = list(new.damping) + [new.residual_damping] * max(0, prob.kept - len(new.damping))
     for m, j in zip(idn.modes, prob.pairs):
         damping[j] = m.damping
-    new = new.with_changes(damping=tuple(damping[:max(len(new.damping), new.modes)]))
-    f, const, D, bm = prob.predict(new)
-    f0, const0, D0, bm0 = prob.predict(case)
+    new = new.with_changes(damping=tuple(damping[:max(len(new.damping), new.modes, prob.kept)]))
+    f, const, _, bm = prob.predict(new)
+    f0, _, _, bm0 = prob.predict(case)
     params = []
     for n in ("core_E", f"coupling_scale.{act.name}", f"coupling_scale.{sens.name}", "tip_mass"):
         unit = "Pa" if n == "core_E" else "kg" if n == "tip_mass" else "-"
