@@ -132,3 +132,13 @@ def test_a_channel_in_the_wrong_unit_is_refused(frf, factor, hint):
                                                rf"in {hint}"):
         check_scale(bad, load_case())
     check_scale(frf, load_case())  # the right unit passes
+
+
+def test_a_channel_with_the_opposite_sign_is_refused(frf):
+    from smartbeam.measured.update import update
+
+    flipped = FRF(frf.f_hz, {**frf.channels, "phi_s/phi_a": -frf.channels["phi_s/phi_a"]}, "flipped.csv")
+    idn, _ = _warned(lambda: identify(flipped))
+    with pytest.raises(MeasurementError, match=r"flipped.csv: channel phi_s/phi_a: its modal constants have the "
+                                               r"opposite sign to the case model's in 4 of 4 modes"):
+        update(load_case(), idn)

@@ -210,7 +210,7 @@ def identify(frf: FRF, order_high: int = ORDER_HIGH, refine: bool = True) -> Ide
     m = r0.size
     n_lin = sum(2 * w0.size + 3 for _ in frf.channels)
     rms_lsfd = float(np.sqrt(np.mean(r0 ** 2) * 2))
-    fit = {"method": "LSCF poles (sdypy-ema) + LSFD residues", "lines": int(frf.n_lines),
+    fit = {"method": "LSCF poles (sdypy-ema) + LSFD residues", "source": frf.source, "lines": int(frf.n_lines),
            "channels": list(frf.channels), "rms_relative_misfit_lsfd": rms_lsfd}
 
     k = w0.size

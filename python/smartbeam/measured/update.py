@@ -109,6 +109,17 @@ class _Problem:
             pairs.append(j)
         self.pairs = tuple(pairs)
         self.kept = max(pairs) + 1  # model modes kept when comparing feedthroughs: those up to the last paired
+        _, _, const = _model_targets(case, n_model, self.channels)
+        for ch in self.channels:
+            agree = [np.sign(m.a[ch]) == np.sign(const[ch][j]) for m, j in zip(idn.modes, pairs)]
+            if sum(agree) < len(agree) / 2:
+                from .frf import MeasurementError
+
+                raise MeasurementError(f"{idn.fit.get('source', 'the measurement')}: channel {ch}: its modal "
+                                       f"constants have the opposite sign to the case model's in "
+                                       f"{len(agree) - sum(agree)} of {len(agree)} modes: a reversed cable, "
+                                       "electrode or poling? (signs: smartbeam.assembly, +z up, phi = upper "
+                                       "minus lower electrode)")
 
     def predict(self, c: Case):
         bm, f, const = _model_targets(c, self.n_model, self.channels)
