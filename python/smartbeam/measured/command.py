@@ -114,7 +114,8 @@ def _run(args) -> int:
             [p.coupling_scale for p in u.patches] and check.modes == u.modes and check.elements == u.elements)
     if not same:
         raise RuntimeError("the updated case file does not read back as the updated case")
-    res = report.clean_json(report.results(frf, idn, upd, provenance, "updated.toml"))
+    res = report.clean_json(report.results(frf, idn, upd, provenance, "updated.toml",
+                                           warned=[str(w.message) for w in caught]))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:

@@ -16,7 +16,8 @@ FRF_FIGURE = "frf.png"
 STAB_FIGURE = "stabilisation.png"
 
 
-def results(frf: FRF, idn: Identification, upd: Update, provenance: dict, updated_name: str) -> dict:
+def results(frf: FRF, idn: Identification, upd: Update, provenance: dict, updated_name: str,
+            warned=()) -> dict:
     """The identification.json object (issue 13's schema, with the standard deviations and the fit's figures)."""
     modes = []
     for m, j in zip(idn.modes, upd.pairs):
@@ -38,7 +39,7 @@ def results(frf: FRF, idn: Identification, upd: Update, provenance: dict, update
         "residue_convention": "H(s) = sum_i (a_i + b_i s)/(s^2 + 2 zeta_i omega_i s + omega_i^2) + D "
                               "+ R (w_R^2/(s^2 + w_R^2) - 1) + L/s; "
                               "residue = a_i [channel unit (rad/s)^2], quadrature = b_i",
-        "notes": list(frf.notes) + list(upd.notes),
+        "notes": list(dict.fromkeys([*warned, *frf.notes, *upd.notes])),  # each once, in the order they arose
         "provenance": provenance,
     }
 

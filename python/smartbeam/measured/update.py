@@ -261,11 +261,14 @@ def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=Non
                        f"most (score test; < {0.5 * TIP_MASS_DCHI2:g})")
     if tm_note:
         notes.append(tm_note)
+    # Written with 6 significant digits (damping 4): far below their standard deviations, and an updated case
+    # that does not change in its last bits with the BLAS's summation order (codegen hashes the file).
+    x = np.array([float(f"{v:.6g}") for v in x])
     new = _apply(case, names, x)
     # The identified damping of each paired model mode; the others keep the case's.
     damping = list(new.damping) + [new.residual_damping] * max(0, prob.kept - len(new.damping))
     for m, j in zip(idn.modes, prob.pairs):
-        damping[j] = m.damping
+        damping[j] = float(f"{m.damping:.4g}")
     new = new.with_changes(damping=tuple(damping[:max(len(new.damping), new.modes, prob.kept)]))
     f, const, _, bm = prob.predict(new)
     f0, _, _, bm0 = prob.predict(case)
