@@ -3,15 +3,22 @@ session (the set's detune ladder runs the margin gate some thirty times: seconds
 
 from __future__ import annotations
 
-import pytest
-from threadpoolctl import threadpool_limits
+from smartbeam.blas import pin_kernel
+
+pin_kernel()  # before numpy loads (smartbeam.blas): the generated headers' bytes are the Haswell kernel's
+
+import pytest  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from smartbeam.discrete.contract import Options  # noqa: E402
+from smartbeam.pipeline import discretise  # noqa: E402
 
 
 @pytest.fixture(scope="session")
 def model():
     """(BeamModel, StudyConfig) of the built-in case."""
-    from smartbeam.model import build
-    from smartbeam.studyconfig import study_config
+    from smartbeam.model.build import build
+    from smartbeam.control.studyconfig import study_config
 
     bm = build(None)
     return bm, study_config(bm.case)
@@ -22,8 +29,7 @@ def shipped(model):
     """The shipped robust designs of the built-in case at the default options (what `smartbeam codegen`
     writes): ``.controllers``, the plants, ``.gates`` and, in ``.paper``, the paper's designs.  BLAS on one
     thread, as codegen builds it (the same numbers)."""
-    from smartbeam import discretise as Dz
 
     bm, cfg = model
     with threadpool_limits(limits=1):
-        return Dz.discretise(bm, cfg, Dz.Options())
+        return discretise(bm, cfg, Options())

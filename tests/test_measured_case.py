@@ -7,15 +7,15 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from smartbeam.case import (
+from smartbeam.model.case import (
     CaseError,
     builtin_case_path,
     case_from_dict,
     load_case,
     parse_case_bytes,
 )
-from smartbeam.model import build
-from smartbeam.statics import fe_statics
+from smartbeam.model.build import build
+from smartbeam.model.statics import fe_statics
 
 
 def _raw():

@@ -10,11 +10,11 @@ import warnings
 from dataclasses import replace
 
 import pytest
-from smartbeam.case import load_case
+from smartbeam.model.case import load_case
 from smartbeam.cli import main
 from smartbeam.measured.frf import write_frf_csv
 from smartbeam.measured.synthetic import measure
-from smartbeam.model import build
+from smartbeam.model.build import build
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,7 @@ def test_updated_case_matches_the_measurement(measured):
     for m, f in zip(res["modes"], bm.modal.frequencies_hz):
         assert abs(f / m["frequency_hz"] - 1) < 0.005
     s = res["fit"]["update"]["static"]["phi_s/phi_a"]
-    from smartbeam.statics import fe_static_gains
+    from smartbeam.model.statics import fe_static_gains
 
     assert abs(fe_static_gains(bm.fe)[0, 0] / s["measured"] - 1) < 0.03
     assert abs(s["updated"] / s["measured"] - 1) < 0.03
@@ -80,8 +80,8 @@ def test_a_failure_writes_nothing(tmp_path, capsys):
 
 
 def _designs_work_here() -> bool:
-    from smartbeam.designs import design_scenario
-    from smartbeam.studyconfig import study_config
+    from smartbeam.control.designs import design_scenario
+    from smartbeam.control.studyconfig import study_config
 
     bm = build(None)
     cfg = study_config(bm.case)
@@ -113,7 +113,7 @@ def test_readme_section_is_in_step_with_the_command(measured, tmp_path):
     import sys
     from pathlib import Path
 
-    from smartbeam.cli import build_parser
+    from smartbeam.cli.app import build_parser
 
     root = Path(__file__).resolve().parents[1]
     sec = re.search(r"^## A measured beam.*?\n(.*?)(?=^## )", (root / "README.md").read_text(), re.DOTALL | re.MULTILINE).group(1)

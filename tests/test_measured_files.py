@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from smartbeam.case import load_case
+from smartbeam.model.case import load_case
 from smartbeam.measured.frf import (
     FRF,
     MeasurementError,

@@ -24,6 +24,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "python"))
 
+from smartbeam.blas import pin_kernel  # noqa: E402  (before numpy loads: the committed bytes are the Haswell kernel's)
+
+pin_kernel()
+
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -31,7 +35,7 @@ def main(argv=None) -> int:
     argv = [a for a in argv if a != "--check"]
     if not any(a == "--out" or a.startswith("--out=") for a in argv):
         argv += ["--out", str(ROOT / "firmware" / "generated")]
-    from smartbeam import codegen
+    from smartbeam.codegen import command as codegen
 
     if not check:
         return codegen.main(argv)

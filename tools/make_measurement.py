@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from smartbeam.case import load_case
+from smartbeam.model.case import load_case
 from smartbeam.measured.frf import write_frf_csv, write_uff
 from smartbeam.measured.synthetic import measure
 

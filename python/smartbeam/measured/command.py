@@ -42,18 +42,9 @@ def _say(msg: str) -> None:
 
 
 def run(args) -> int:
-    from .frf import MeasurementError
-
-    try:
-        return _run(args)
-    except MeasurementError as exc:
-        print(f"smartbeam: error: {exc}", file=sys.stderr)
-        return 2
-
-
-def _run(args) -> int:
-    from .. import __version__
-    from ..case import (
+    """The command; a bad measurement raises MeasurementError (an InputError: the CLI's exit 2)."""
+    from .._version import __version__
+    from ..model.case import (
         builtin_case_path,
         case_from_dict,
         load_case,
@@ -61,7 +52,7 @@ def _run(args) -> int:
         read_case_bytes,
     )
     from ..fileio import atomic_write_text
-    from ..report import MANIFEST, check_output_folder, replace_folder
+    from ..report.study import MANIFEST, check_output_folder, replace_folder
     from . import report
     from .frf import MeasurementError, read_measurement
     from .identify import identify

@@ -32,14 +32,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import FileInputError
+
 CHANNELS = {"phi_s/phi_a": "V/V", "w_tip/F": "m/N", "phi_s/F": "V/N"}
 CSV_COLUMNS = ("f_hz", "phi_s/phi_a re", "phi_s/phi_a im", "w_tip/F re", "w_tip/F im")
 MAX_FILE_BYTES = 1 << 30  # a measurement of 1e6 lines is 100 MB; this bounds what a wrong path makes us read
 MIN_LINES = 16
 
 
-class MeasurementError(ValueError):
-    """A measurement file or record that cannot be used; the message names the file, line/record and field."""
+class MeasurementError(FileInputError):
+    """A measurement file or record that cannot be used; the message names the file, line/record and field
+    (bad input: exit 2 on the command line)."""
 
 
 class MeasurementWarning(UserWarning):
@@ -289,7 +292,7 @@ LOOP_COLUMNS = ("t_s", "tip_m", "sensor_v", "control_v", "fault")
 def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = None) -> FRF:
     """H1 estimates of a time record (module docstring).  ``segment_s`` is the Welch segment (default: an
     eighth of the record, at most 2^16 samples); Hann window, half overlap."""
-    from ..metrics import h1_estimate
+    from ..control.metrics import h1_estimate
 
     lines = _read_text(path)
     rows = list(_rows(path, lines))
@@ -335,15 +338,15 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
         if np.any(col["control_v"] != 0.0):
             raise MeasurementError(f"{path}: field control_v: not zero: an open-loop record is needed (a closed "
                                    "loop's H1 from the force is the closed loop's response)")
-        from ..noise import held_force
+        from ..control.noise import held_force
 
         try:
-            from .. import _firmware
+            from .._firmware import plant as compiled_plant
         except ImportError:
             raise MeasurementError(f"{path}: a smartbeam-loop record: its force's amplitude and hold are the "
                                    "compiled plant's, and the compiled module smartbeam._firmware is not "
                                    "installed (tools/setup.sh)") from None
-        plant = _firmware.plant()
+        plant = compiled_plant()
         if abs(plant.ts_s - dt) > 1e-9 * dt:
             raise MeasurementError(f"{path}: field t_s: sample period {dt:g} s, the compiled plant's is "
                                    f"{plant.ts_s:g} s")

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..assembly import assemble
-from ..case import Case
-from ..modal import modal_model, solve_modes
-from ..statics import static_correction
+from ..model.assembly import assemble
+from ..model.case import Case
+from ..model.modal import modal_model, solve_modes
+from ..model.statics import static_correction
 
 F_MAX = 10_000.0
 

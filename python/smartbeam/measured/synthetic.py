@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..case import Case
+from ..model.case import Case
 from .frf import FRF, clean
 from .response import case_frf
 

@@ -32,9 +32,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..case import Case, CaseError
-from ..model import build
-from ..statics import fe_static_gains, static_correction
+from ..model.case import Case, CaseError
+from ..model.build import build
+from ..model.statics import fe_static_gains, static_correction
 from .identify import Identification
 
 FLOORS = {"frequency": 1e-3, "constant": 1e-2, "feedthrough": 3e-2}
