@@ -58,3 +58,23 @@ def test_loop_record_identifies_the_compiled_plant(record):
     # The force really is the record's: with a wrong seed the coherence collapses.
     wrong = read_time_csv(record, loop_seed=8)
     assert np.nanmedian(wrong.coherence["w_tip/F"]) < 0.1 < np.nanmedian(frf.coherence["w_tip/F"])
+
+
+def test_a_users_time_record_with_its_force_column_gives_the_same_h1(record, tmp_path):
+    """A user's record names its input (F_n) and outputs (tip_m, sensor_v): the same H1 as the loop record with
+    its regenerated force (the same arrays through the same estimator, to the CSV's 17 digits)."""
+    from smartbeam._firmware import plant
+    from smartbeam.control.noise import held_force
+
+    data = np.loadtxt(record, delimiter=",", skiprows=1)
+    p = plant()
+    force = held_force(7, data.shape[0], p.noise_hold_steps, p.noise_std_n)
+    user = tmp_path / "user.csv"
+    rows = ["t_s,F_n,tip_m,sensor_v"] + [f"{t!r},{f!r},{w!r},{v!r}" for t, f, w, v in
+                                         zip(data[:, 0].tolist(), force.tolist(), data[:, 1].tolist(),
+                                             data[:, 2].tolist())]
+    user.write_text("\n".join(rows) + "\n")
+    a, b = read_time_csv(record, loop_seed=7), read_time_csv(user)
+    np.testing.assert_array_equal(a.f_hz, b.f_hz)
+    for c in a.channels:
+        np.testing.assert_allclose(b.channels[c], a.channels[c], rtol=1e-12)
