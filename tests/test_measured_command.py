@@ -132,3 +132,15 @@ def test_readme_section_is_in_step_with_the_command(measured, tmp_path):
     finally:
         sys.path.remove(str(root / "tools"))
     assert (tmp_path / "beam.csv").read_bytes() == (d / "beam.csv").read_bytes()
+
+
+def test_a_channel_in_the_wrong_unit_is_one_error_line(tmp_path, capsys):
+    from smartbeam.measured.frf import FRF
+
+    frf = measure(load_case(), 2.0011, 450.0013, 400, noise=0.01, seed=4)
+    mm = FRF(frf.f_hz, {**frf.channels, "w_tip/F": frf.channels["w_tip/F"] * 1e3})
+    write_frf_csv(tmp_path / "mm.csv", mm)
+    assert main(["identify", str(tmp_path / "mm.csv"), "--out", str(tmp_path / "o")]) == 2
+    last = capsys.readouterr().err.splitlines()[-1]
+    assert last.startswith("smartbeam: error: ") and "channel w_tip/F" in last and "milli-units" in last
+    assert not (tmp_path / "o").exists()
