@@ -74,10 +74,8 @@ def test_a_users_time_record_with_its_force_column_gives_the_same_h1(record, tmp
     p = plant()
     force = held_force(7, data.shape[0], p.noise_hold_steps, p.noise_std_n)
     user = tmp_path / "user.csv"
-    rows = ["t_s,F_n,tip_m,sensor_v"] + [f"{t!r},{f!r},{w!r},{v!r}" for t, f, w, v in
-                                         zip(data[:, 0].tolist(), force.tolist(), data[:, 1].tolist(),
-                                             data[:, 2].tolist())]
-    user.write_text("\n".join(rows) + "\n")
+    np.savetxt(user, np.column_stack([data[:, 0], force, data[:, 1], data[:, 2]]), fmt="%.17g", delimiter=",",
+               header="t_s,F_n,tip_m,sensor_v", comments="")
     a, b = read_time_csv(record, loop_seed=7), read_time_csv(user)
     np.testing.assert_array_equal(a.f_hz, b.f_hz)
     for c in a.channels:

@@ -97,7 +97,7 @@ def run(args) -> int:
     original = parse_case_bytes(case_data, case.source)
     toml = dump_toml(updated_case_dict(original, upd, provenance),
                      header="A smartbeam case updated to a measurement by `smartbeam identify` ([provenance] below).\n"
-                            "SI units; the schema is smartbeam.case's.")
+                            "SI units; the schema is smartbeam.model.case's.")
     check = case_from_dict(parse_case_bytes(toml.encode("utf-8"), "updated.toml"), source="updated.toml")
     u = upd.case
     same = (check.core_material.E == u.core_material.E and check.tip_mass == u.tip_mass

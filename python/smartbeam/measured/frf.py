@@ -1,6 +1,6 @@
 """Measured frequency responses: the data type and its readers (UFF58, the FRF CSV, time records -> H1).
 
-Channels (SI units; the signs are the model's, :mod:`smartbeam.assembly`)::
+Channels (SI units; the signs are the model's, :mod:`smartbeam.model.assembly`)::
 
     "phi_s/phi_a"   sensor voltage per actuator voltage [V/V]
     "w_tip/F"       tip displacement (+z) per tip force (+z) [m/N]
@@ -15,9 +15,9 @@ Formats
       header row naming the columns (any subset of those, plus ``phi_s/F re, phi_s/F im``); ``#`` comments.
       Without a header the five columns are positional and a channel may be left empty on every row.
     * Time-record CSV with a header naming ``t_s`` and input/output columns (``F_n`` tip force, ``phi_a_v``
-      actuator voltage; ``tip_m``, ``sensor_v``): H1 estimates with :func:`smartbeam.metrics.h1_estimate`.  The
+      actuator voltage; ``tip_m``, ``sensor_v``): H1 estimates with :func:`smartbeam.control.metrics.h1_estimate`.  The
       record of ``smartbeam-loop`` (``t_s,tip_m,sensor_v,control_v,fault``) does not hold its tip force: give
-      its ``--seed`` (``loop_seed``) and the force is the contract's white noise (:mod:`smartbeam.noise`).
+      its ``--seed`` (``loop_seed``) and the force is the contract's white noise (:mod:`smartbeam.control.noise`).
 
 Every malformed file raises :class:`MeasurementError`, one line naming the file, the line or record and the field.
 Repairs that keep the data usable (rows with NaN dropped, unsorted lines sorted, duplicated lines averaged) are

@@ -7,10 +7,10 @@ Each channel c of an :class:`~smartbeam.measured.frf.FRF` is fitted in the band 
              + R_c (w_R^2 / (s^2 + w_R^2) - 1) + L_c / s
 
 * ``a_ci`` is the modal constant of mode i [channel unit * (rad/s)^2]: the model's c_i (-b_i) for phi_s/phi_a and
-  t_i f_i for w_tip/F (:mod:`smartbeam.modal`'s signs).  ``b_ci`` is the quadrature part a real, proportionally
+  t_i f_i for w_tip/F (:mod:`smartbeam.model.modal`'s signs).  ``b_ci`` is the quadrature part a real, proportionally
   damped beam does not have: it takes up the phase of the sensor's high-pass, a delay, an amplifier.
 * ``D_c`` is the residual (feedthrough) of the modes above the band, the model's static correction
-  (:func:`smartbeam.statics.static_correction`); ``R_c`` an undamped pseudo-mode above the band (w_R fitted, shared
+  (:func:`smartbeam.model.statics.static_correction`); ``R_c`` an undamped pseudo-mode above the band (w_R fitted, shared
   by the channels, zero at s = 0) their dynamics across it: a mode just above the band is far from a constant
   plus s^2 there (the paper beam's fifth mode at 594 Hz is 1.3 times a 450 Hz band's top); ``L_c / s`` the
   low-frequency residual of a high-pass (a charge amplifier's s/(s + w_h) adds -w_h/s times the response).

@@ -2,7 +2,7 @@
 
 Every FE mode below ``f_max`` (default 10 kHz, well above any measured band) with its damping (the case's ratios
 for its first flexural modes, ``residual_damping`` for the others), plus the static correction of the modes above
-(:func:`smartbeam.statics.static_correction`): the model's "truth" seen through a measurement's channels.
+(:func:`smartbeam.model.statics.static_correction`): the model's "truth" seen through a measurement's channels.
 """
 
 from __future__ import annotations

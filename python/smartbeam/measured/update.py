@@ -12,7 +12,7 @@ Data (each identified mode paired with the nearest model mode): the natural freq
 channel's feedthrough D (the model's static correction of the modes it keeps).  Residuals are relative, each over
 its standard deviation: the identification's, with a floor for what the FE model cannot be expected to match
 (``FLOORS``: 0.1 % in frequency, 1 % in a modal constant, 3 % in a feedthrough).  scipy ``least_squares``
-(trust-region reflective, bounds) on the FE model built by :func:`smartbeam.model.build` for each trial; the
+(trust-region reflective, bounds) on the FE model built by :func:`smartbeam.model.build.build` for each trial; the
 parameters' standard deviations from the Jacobian, (J^T J)^-1 scaled by the reduced chi^2 when it exceeds 1.
 
 What the data decide:
@@ -118,7 +118,7 @@ class _Problem:
                 raise MeasurementError(f"{idn.fit.get('source', 'the measurement')}: channel {ch}: its modal "
                                        f"constants have the opposite sign to the case model's in "
                                        f"{len(agree) - sum(agree)} of {len(agree)} modes: a reversed cable, "
-                                       "electrode or poling? (signs: smartbeam.assembly, +z up, phi = upper "
+                                       "electrode or poling? (signs: smartbeam.model.assembly, +z up, phi = upper "
                                        "minus lower electrode)")
 
     def predict(self, c: Case):
