@@ -142,3 +142,19 @@ def test_a_channel_with_the_opposite_sign_is_refused(frf):
     with pytest.raises(MeasurementError, match=r"flipped.csv: channel phi_s/phi_a: its modal constants have the "
                                                r"opposite sign to the case model's in 4 of 4 modes"):
         update(load_case(), idn)
+
+
+@pytest.mark.parametrize("mutate, match", [
+    (lambda rows: rows.__setitem__(100, "0.0099,1,2,x"), r"line 101: field sensor_v = 'x': not a number"),
+    (lambda rows: rows.__setitem__(100, "0.0099,1,2"), r"line 101: 3 fields, expected 4"),
+    (lambda rows: rows.__setitem__(100, "0.0099,1,nan,2"), r"line 101: field F_n: not finite"),
+    (lambda rows: rows.__setitem__(100, "0.0199,1,2,3"), r"line 101: field t_s: the samples are not equally"),
+])
+def test_malformed_time_record_names_line_and_field(tmp_path, mutate, match):
+    rows = ["t_s,F_n,tip_m,sensor_v"] + [f"{k * 1e-4!r},{float(np.sin(k))!r},{float(np.cos(k))!r},0.5"
+                                         for k in range(1000)]
+    mutate(rows)
+    path = tmp_path / "rec.csv"
+    path.write_text("\n".join(rows) + "\n")
+    with pytest.raises(MeasurementError, match=match):
+        read_measurement(path)

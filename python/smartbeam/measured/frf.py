@@ -295,19 +295,24 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
     from ..control.metrics import h1_estimate
 
     lines = _read_text(path)
-    rows = list(_rows(path, lines))
-    if not rows or not _is_header(rows[0][1]):
+    # Line numbers (1-based) of the header and the data lines; the lines are split into fields only to locate
+    # an error: numpy's C parser reads the numbers (a 10 kHz record of minutes is millions of them).
+    where = [i + 1 for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith("#")]
+    if not where or not _is_header(lines[where[0] - 1].split(",")):
         raise MeasurementError(f"{path}: line 1: a time record needs a header naming its columns (t_s, ...)")
-    hline, cols = rows[0][0], rows[0][1]
+    hline = where[0]
+    cols = [c.strip() for c in lines[hline - 1].split(",")]
+    where = where[1:]
     if "t_s" not in cols:
         raise MeasurementError(f"{path}: line {hline}: field t_s: no time column")
-    try:  # numpy's C parser: a 10 kHz record of minutes is millions of numbers
-        data = np.loadtxt([ln for ln in lines[hline:] if ln.strip() and not ln.lstrip().startswith("#")],
-                          delimiter=",", dtype=float, ndmin=2)
+    try:
+        data = np.loadtxt([lines[i - 1] for i in where], delimiter=",", dtype=float, ndmin=2)
         if data.shape[1] != len(cols):
             raise ValueError
     except ValueError:
-        for line, cells in rows[1:]:
+        for line, cells in _rows(path, lines):
+            if line == hline:
+                continue
             if len(cells) != len(cols):
                 raise MeasurementError(f"{path}: line {line}: {len(cells)} fields, expected {len(cols)}") from None
             for j, c in enumerate(cells):
@@ -320,13 +325,13 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
         raise MeasurementError(f"{path}: {data.shape[0]} samples: a time record needs at least 256")
     if not np.all(np.isfinite(data)):
         r, j = np.argwhere(~np.isfinite(data))[0]
-        raise MeasurementError(f"{path}: line {rows[1 + r][0]}: field {cols[j]}: not finite (a time record cannot "
+        raise MeasurementError(f"{path}: line {where[r]}: field {cols[j]}: not finite (a time record cannot "
                                "skip samples)")
     t = data[:, cols.index("t_s")]
     dt = np.diff(t)
     if not (np.all(dt > 0) and np.ptp(dt) <= 1e-6 * np.mean(dt)):
         k = int(np.argmax(np.abs(dt - np.median(dt))))
-        raise MeasurementError(f"{path}: line {rows[2 + k][0]}: field t_s: the samples are not equally spaced")
+        raise MeasurementError(f"{path}: line {where[k + 1]}: field t_s: the samples are not equally spaced")
     dt = float(np.mean(dt))
     col = {c: data[:, j] for j, c in enumerate(cols)}
     inputs = {k: v for k, v in col.items() if k in TIME_INPUTS}
