@@ -147,7 +147,7 @@ def test_a_channel_with_the_opposite_sign_is_refused(frf):
 @pytest.mark.parametrize("mutate, match", [
     (lambda rows: rows.__setitem__(100, "0.0099,1,2,x"), r"line 101: field sensor_v = 'x': not a number"),
     (lambda rows: rows.__setitem__(100, "0.0099,1,2"), r"line 101: 3 fields, expected 4"),
-    (lambda rows: rows.__setitem__(100, "0.0099,1,nan,2"), r"line 101: field F_n: not finite"),
+    (lambda rows: rows.__setitem__(100, "0.0099,1,nan,2"), r"line 101: field tip_m: not finite"),
     (lambda rows: rows.__setitem__(100, "0.0199,1,2,3"), r"line 101: field t_s: the samples are not equally"),
 ])
 def test_malformed_time_record_names_line_and_field(tmp_path, mutate, match):
