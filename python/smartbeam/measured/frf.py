@@ -330,7 +330,8 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
     t = data[:, cols.index("t_s")]
     dt = np.diff(t)
     if not (np.all(dt > 0) and np.ptp(dt) <= 1e-6 * np.mean(dt)):
-        k = int(np.argmax(np.abs(dt - np.median(dt))))
+        med = np.median(dt)
+        k = int(np.flatnonzero(np.abs(dt - med) > 1e-6 * abs(med))[0])  # the first sample off the grid
         raise MeasurementError(f"{path}: line {where[k + 1]}: field t_s: the samples are not equally spaced")
     dt = float(np.mean(dt))
     col = {c: data[:, j] for j, c in enumerate(cols)}
