@@ -331,7 +331,8 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
     dt = np.diff(t)
     if not (np.all(dt > 0) and np.ptp(dt) <= 1e-6 * np.mean(dt)):
         med = np.median(dt)
-        k = int(np.flatnonzero(np.abs(dt - med) > 1e-6 * abs(med))[0])  # the first sample off the grid
+        off = np.flatnonzero(np.abs(dt - med) > 0.5e-6 * abs(med))  # the first sample off the grid
+        k = int(off[0]) if off.size else int(np.argmax(np.abs(dt - med)))
         raise MeasurementError(f"{path}: line {where[k + 1]}: field t_s: the samples are not equally spaced")
     dt = float(np.mean(dt))
     col = {c: data[:, j] for j, c in enumerate(cols)}
