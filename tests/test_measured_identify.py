@@ -110,3 +110,20 @@ def test_a_phi_s_f_channel_separates_the_two_patches():
     assert abs(p["coupling_scale.sensor"].value / 1.08 - 1) < 0.01, p["coupling_scale.sensor"]
     assert abs(p["coupling_scale.actuator"].value - 1) < 0.01, p["coupling_scale.actuator"]
     assert abs(p["core_E"].value / truth.core_material.E - 1) < 0.01
+
+
+def test_a_logarithmic_grid_is_identified_as_well():
+    """LSCF needs equal spacing: a log-spaced measurement is interpolated for the poles only, and the
+    refinement on the measured lines gives the same accuracy (frequencies 0.3 %, damping 15 %)."""
+    from smartbeam.measured.frf import clean
+    from smartbeam.measured.response import case_frf
+
+    truth = perturbed(load_case())
+    f = np.geomspace(2.0011, 450.0013, 2000)
+    H = case_frf(truth, f)
+    rng = np.random.default_rng(1)
+    noisy = {c: H[c] * (1 + 0.01 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2))
+             for c in ("phi_s/phi_a", "w_tip/F")}
+    idn = identify(clean(f, noisy, "log.csv"))
+    for m, ft, z in zip(idn.modes, build(truth).modal.frequencies_hz, DAMPING):
+        assert abs(m.frequency_hz / ft - 1) < 0.003 and abs(m.damping / z - 1) < 0.15
