@@ -120,7 +120,7 @@ def test_readme_section_is_in_step_with_the_command(measured, tmp_path):
     usage = [ln for ln in sec.splitlines() if ln.startswith("`smartbeam identify FILE")][0]
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
-        build_parser().parse_args(["identify", "--help"])
+        build_parser(full=True).parse_args(["identify", "--help"])
     want = set(re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", out.getvalue())) - {"--help"}
     assert set(re.findall(r"(--[a-z][a-z0-9-]*)", usage)) == want
     d, _ = measured
