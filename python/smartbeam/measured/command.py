@@ -37,8 +37,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _say(msg: str) -> None:
-    print(f"smartbeam identify: {msg}", file=sys.stderr, flush=True)
+SCHEMA_VERSION = 1
 
 
 def run(args) -> int:
@@ -59,7 +58,11 @@ def run(args) -> int:
     from .response import check_scale
     from .update import dump_toml, sha256, update, updated_case_dict
 
+    from ..progress import Progress
+    from ..provenance import input_hash, stamp
+
     t0 = time.perf_counter()
+    say = Progress(sys.stderr)
     out = check_output_folder(args.out)  # refuse a bad --out before any work
     case_data = builtin_case_path().read_bytes() if args.case is None else read_case_bytes(args.case)
     case = load_case(args.case)
@@ -77,14 +80,12 @@ def run(args) -> int:
             frf = frf.band(lo, hi)
             if frf.n_lines < 16:
                 raise MeasurementError(f"--band {lo:g} {hi:g}: {frf.n_lines} lines of {args.file} in it")
-        _say(f"read {frf.n_lines} lines, {frf.f_hz[0]:g}-{frf.f_hz[-1]:g} Hz, channels {', '.join(frf.channels)}")
+        say(f"read {frf.n_lines} lines, {frf.f_hz[0]:g}-{frf.f_hz[-1]:g} Hz, channels {', '.join(frf.channels)}")
         check_scale(frf, case)
         idn = identify(frf)
-        _say("modes " + ", ".join(f"{m.frequency_hz:.3f} Hz (zeta {m.damping:.4f})" for m in idn.modes)
-             + f" [{time.perf_counter() - t0:.2f} s]")
+        say("modes " + ", ".join(f"{m.frequency_hz:.3f} Hz (zeta {m.damping:.4f})" for m in idn.modes))
         upd = update(case, idn, tip_mass=args.tip_mass)
-        _say("updated: " + ", ".join(f"{p.name} {p.value:.5g}" for p in upd.parameters if p.status == "fitted")
-             + f" [{time.perf_counter() - t0:.2f} s]")
+        say("updated: " + ", ".join(f"{p.name} {p.value:.5g}" for p in upd.parameters if p.status == "fitted"))
     for w in caught:
         print(f"smartbeam: warning: {w.message}", file=sys.stderr)
     command = "smartbeam identify " + " ".join(sys.argv[2:] if len(sys.argv) > 2 and sys.argv[1] == "identify"
@@ -105,8 +106,12 @@ def run(args) -> int:
             [p.coupling_scale for p in u.patches] and check.modes == u.modes and check.elements == u.elements)
     if not same:
         raise RuntimeError("the updated case file does not read back as the updated case")
-    res = report.clean_json(report.results(frf, idn, upd, provenance, "updated.toml",
-                                           warned=[str(w.message) for w in caught]))
+    # The inputs of the numbers: the case's bytes, the measurement's hash and the options that change them.
+    config = {"measurement_sha256": provenance["measurement_sha256"], "band": args.band, "loop_seed": args.loop_seed,
+              "tip_mass": args.tip_mass}
+    res = {**stamp(SCHEMA_VERSION, input_hash("smartbeam-identify-inputs-v1", case_data, "identify", config)),
+           **report.clean_json(report.results(frf, idn, upd, provenance, "updated.toml",
+                                              warned=[str(w.message) for w in caught]))}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
