@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from smartbeam.model.build import build
 from smartbeam.model.case import (
     CaseError,
     builtin_case_path,
@@ -14,7 +15,6 @@ from smartbeam.model.case import (
     load_case,
     parse_case_bytes,
 )
-from smartbeam.model.build import build
 from smartbeam.model.statics import fe_statics
 
 

@@ -10,11 +10,11 @@ import warnings
 from dataclasses import replace
 
 import pytest
-from smartbeam.model.case import load_case
 from smartbeam.cli import main
 from smartbeam.measured.frf import write_frf_csv
 from smartbeam.measured.synthetic import measure
 from smartbeam.model.build import build
+from smartbeam.model.case import load_case
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,6 @@ import warnings
 
 import numpy as np
 import pytest
-from smartbeam.model.case import load_case
 from smartbeam.measured.frf import (
     FRF,
     MeasurementError,
@@ -21,6 +20,7 @@ from smartbeam.measured.frf import (
 from smartbeam.measured.identify import identify
 from smartbeam.measured.response import check_scale
 from smartbeam.measured.synthetic import measure
+from smartbeam.model.case import load_case
 
 
 @pytest.fixture(scope="module")

@@ -11,11 +11,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from smartbeam.model.case import load_case
 from smartbeam.measured.identify import identify
 from smartbeam.measured.synthetic import measure
 from smartbeam.measured.update import update
 from smartbeam.model.build import build
+from smartbeam.model.case import load_case
 
 DAMPING = (0.006, 0.004, 0.002, 0.003)
 

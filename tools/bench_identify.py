@@ -35,11 +35,11 @@ import scipy
 from benchutil import median_time, write_json  # tools/benchutil.py beside this script
 from scipy.optimize import least_squares
 from scipy.signal import find_peaks
-from smartbeam.model.case import load_case
 from smartbeam.measured.identify import Identification, Mode, identify
 from smartbeam.measured.synthetic import measure
 from smartbeam.measured.update import update
 from smartbeam.model.build import build
+from smartbeam.model.case import load_case
 from threadpoolctl import threadpool_limits
 
 DAMPING = (0.006, 0.004, 0.002, 0.003)

@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-from smartbeam.model.case import load_case
 from smartbeam.measured.frf import write_frf_csv, write_uff
 from smartbeam.measured.synthetic import measure
+from smartbeam.model.case import load_case
 
 
 def main(argv=None) -> int:

@@ -43,6 +43,7 @@ SCHEMA_VERSION = 1
 def run(args) -> int:
     """The command; a bad measurement raises MeasurementError (an InputError: the CLI's exit 2)."""
     from .._version import __version__
+    from ..fileio import atomic_write_text
     from ..model.case import (
         builtin_case_path,
         case_from_dict,
@@ -50,16 +51,14 @@ def run(args) -> int:
         parse_case_bytes,
         read_case_bytes,
     )
-    from ..fileio import atomic_write_text
+    from ..progress import Progress
+    from ..provenance import input_hash, stamp
     from ..report.study import MANIFEST, check_output_folder, replace_folder
     from . import report
     from .frf import MeasurementError, read_measurement
     from .identify import identify
     from .response import check_scale
     from .update import dump_toml, sha256, update, updated_case_dict
-
-    from ..progress import Progress
-    from ..provenance import input_hash, stamp
 
     t0 = time.perf_counter()
     say = Progress(sys.stderr)

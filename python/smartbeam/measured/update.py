@@ -32,8 +32,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..model.case import Case, CaseError
 from ..model.build import build
+from ..model.case import Case, CaseError
 from ..model.statics import fe_static_gains, static_correction
 from .identify import Identification
 
