@@ -127,3 +127,26 @@ def test_a_logarithmic_grid_is_identified_as_well():
     idn = identify(clean(f, noisy, "log.csv"))
     for m, ft, z in zip(idn.modes, build(truth).modal.frequencies_hz, DAMPING):
         assert abs(m.frequency_hz / ft - 1) < 0.003 and abs(m.damping / z - 1) < 0.15
+
+
+def test_the_residues_are_measurably_better_than_sdypy_ema_lsfd(run):
+    """sdypy-ema's own LSFD at the same LSCF poles (complex residues, a constant upper residual, lines unweighted)
+    against ours (the pseudo-mode above the band, the high-pass's 1/s, lines over |H|, poles refined): the modal
+    constants' largest error, per channel, at least halved.  (Measured: phi_s/phi_a 0.73 % against 0.29 %, where
+    the high-pass's second-order term is left in both; w_tip/F 8.6 % against 0.07 %, mode 4 next to the fifth
+    mode above the band that a constant upper residual cannot follow.)"""
+    from sdypy.EMA.EMA import LSFD
+
+    c0, truth, frf, idn, _ = run
+    mm = build(truth).modal
+    true = {"phi_s/phi_a": mm.c_sens * -mm.b_act, "w_tip/F": mm.t_tip * mm.f_tip}
+    raw = identify(frf, refine=False)
+    poles = np.array([2 * np.pi * m.frequency_hz * (-m.damping + 1j * np.sqrt(1 - m.damping ** 2))
+                      for m in raw.modes])
+    H = np.vstack([frf.channels[c] for c in frf.channels])
+    A = np.asarray(LSFD(poles, H, frf.f_hz, True, True, 0, frf.f_hz.size, "receptance")[0])
+    for k, c in enumerate(frf.channels):
+        # r/(s - p) + conj: numerator 2 Re(r) s - 2 Re(r conj(p)), so a = -2 Re(r conj(p)).
+        err_sdypy = np.max(np.abs(-2 * np.real(A[k] * np.conj(poles)) / true[c] - 1))
+        err_ours = np.max(np.abs(np.array([m.a[c] for m in idn.modes]) / true[c] - 1))
+        assert err_ours < err_sdypy / 2, (c, err_ours, err_sdypy)

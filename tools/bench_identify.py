@@ -13,6 +13,9 @@ The measurement: tools/make_measurement.py's perturbed beam (core E -4 %, actuat
 * ``ours``: ``smartbeam.measured.identify.identify`` (LSCF poles by sdypy-ema, the stabilisation diagram, the
   residues by linear least squares and the poles refined by variable projection), then
   ``smartbeam.measured.update.update`` (the FE parameters by bounded least squares);
+* ``sdypy``: sdypy-ema's LSCF poles (the same stabilisation diagram) and its own LSFD
+  (``sdypy.EMA.EMA.LSFD``: complex residues, a constant upper and a 1/omega^2 lower residual, lines unweighted),
+  no refinement, no update (its residues are what the comparison is about);
 * ``plain``: ``scipy.optimize.least_squares`` on the same rational form and the same weighting (every line over
   |H|), every parameter at once (poles, residues, residual terms: 34), from peak picking
   (``scipy.signal.find_peaks`` on the channels' summed magnitude, damping 1 %): the obvious alternative;
@@ -24,6 +27,7 @@ Each time is the median of ``--repeats`` runs; the errors are against the pertur
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -102,6 +106,23 @@ def errors(idn, f_true):
     return max(fe) if len(fe) == 4 else float("nan"), max(ze) if len(ze) == 4 else float("nan")
 
 
+def constant_error(a: dict, true: dict) -> float:
+    """The largest relative error of the modal constants over channels and modes."""
+    return float(max(np.max(np.abs(np.asarray(a[c]) / true[c] - 1)) for c in true))
+
+
+def sdypy_lsfd(frf):
+    """sdypy-ema's LSFD at LSCF's poles: the modal constants a = -2 Re(r conj(p)) of its complex residues r."""
+    from sdypy.EMA.EMA import LSFD
+
+    raw = identify(frf, refine=False)
+    poles = np.array([2 * np.pi * m.frequency_hz * (-m.damping + 1j * np.sqrt(1 - m.damping ** 2))
+                      for m in raw.modes])
+    H = np.vstack([frf.channels[c] for c in frf.channels])
+    A = np.asarray(LSFD(poles, H, frf.f_hz, True, True, 0, frf.f_hz.size, "receptance")[0])
+    return raw, {c: -2 * np.real(A[k] * np.conj(poles)) for k, c in enumerate(frf.channels)}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=3)
@@ -112,12 +133,15 @@ def main(argv=None) -> int:
                             patches=tuple(replace(q, coupling_scale=1.08 if q.role == "actuator" else 1.0)
                                           for q in c0.patches), damping=DAMPING)
     frf = measure(truth, 2.0011, 450.0013, 2000, noise=0.01, highpass_hz=0.5, seed=13)
-    f_true = build(truth).modal.frequencies_hz
+    mm = build(truth).modal
+    f_true = mm.frequencies_hz
+    true = {"phi_s/phi_a": mm.c_sens * -mm.b_act, "w_tip/F": mm.t_tip * mm.f_tip}
     warnings.simplefilter("ignore")
     with threadpool_limits(limits=1):
         identify(frf)  # imports and first-call costs out of the timings
         t_id, idn = median_time(lambda: identify(frf), a.repeats)
         t_up, upd = median_time(lambda: update(c0, idn), a.repeats)
+        t_sd, (sraw, sconst) = median_time(lambda: sdypy_lsfd(frf), a.repeats)
         t_plain, pidn = median_time(lambda: plain_identify(frf), a.repeats)
         try:
             t_pup, _ = median_time(lambda: update(c0, pidn), a.repeats)
@@ -125,27 +149,37 @@ def main(argv=None) -> int:
             t_pup = float("nan")
     fe, ze = errors(idn, f_true)
     pfe, pze = errors(pidn, f_true)
+    sfe, sze = errors(sraw, f_true)
+
+    def consts(i):
+        return {c: [m.a[c] for m in i.modes] for c in true}
     par = {q.name: q.value for q in upd.parameters}
     rows = {
         "ours": {"identify_s": t_id, "update_s": t_up, "total_s": t_id + t_up, "max_frequency_error": fe,
                  "max_damping_error": ze, "misfit": idn.fit["rms_relative_misfit"],
+                 "max_constant_error": constant_error(consts(idn), true),
                  "core_E_error": par["core_E"] / truth.core_material.E - 1,
                  "actuator_error": par["coupling_scale.actuator"] / 1.08 - 1},
+        "sdypy": {"identify_s": t_sd, "update_s": float("nan"), "total_s": float("nan"), "max_frequency_error": sfe,
+                  "max_damping_error": sze, "misfit": float("nan"), "max_constant_error": constant_error(sconst, true)},
         "plain": {"identify_s": t_plain, "update_s": t_pup, "total_s": t_plain + t_pup, "max_frequency_error": pfe,
-                  "max_damping_error": pze, "misfit": pidn.fit["rms_relative_misfit"], "nfev": pidn.fit["nfev"]},
+                  "max_damping_error": pze, "misfit": pidn.fit["rms_relative_misfit"], "nfev": pidn.fit["nfev"],
+                  "max_constant_error": constant_error(consts(pidn), true)},
     }
     rows["ratio_identify_plain_over_ours"] = t_plain / t_id
     print(f"BLAS pinned to one thread (threadpoolctl); median of {a.repeats}; {frf.n_lines} lines, "
           f"{len(frf.channels)} channels, 4 modes; python {platform.python_version()}, numpy {np.__version__}, "
           f"scipy {scipy.__version__}, {os.cpu_count()} cpus")
-    print("method  identify [s]  update [s]  total [s]  max |df/f|  max |dzeta/zeta|  misfit")
-    for k in ("ours", "plain"):
+    print("method  identify [s]  update [s]  total [s]  max |df/f|  max |dzeta/zeta|  max |da/a|  misfit")
+    for k in ("ours", "sdypy", "plain"):
         r = rows[k]
         print(f"{k:6s}  {r['identify_s']:12.3f}  {r['update_s']:10.3f}  {r['total_s']:9.3f}  "
-              f"{r['max_frequency_error']:10.2e}  {r['max_damping_error']:16.2e}  {r['misfit']:.4f}")
+              f"{r['max_frequency_error']:10.2e}  {r['max_damping_error']:16.2e}  {r['max_constant_error']:10.2e}  "
+              f"{r['misfit']:.4f}")
     print(f"plain / ours (identification time): {rows['ratio_identify_plain_over_ours']:.2f}; "
           f"ours: core E error {rows['ours']['core_E_error']:+.2e}, actuator coupling error "
           f"{rows['ours']['actuator_error']:+.2e}; budget 5 s: {'met' if rows['ours']['total_s'] < 5 else 'MISSED'}")
+    rows = json.loads(json.dumps(rows), parse_constant=lambda c: None)  # NaN -> null: JSON has no NaN
     write_json(a.out, {"command": " ".join(["python3", "tools/bench_identify.py", *sys.argv[1:]]),
                        "blas_threads": 1, "repeats": a.repeats, "lines": int(frf.n_lines), **rows})
     return 0
