@@ -254,6 +254,7 @@ def identify(frf: FRF, order_high: int = ORDER_HIGH, refine: bool = True) -> Ide
                         "sigma_D": float(np.sqrt(max(cv[n, n] * s2, 0.0)))}
     if len(modes) == 1:
         warnings.warn(MeasurementWarning(f"{frf.source}: one mode only in {band[0]:g}-{band[1]:g} Hz: the update "
-                                         "fits what one mode determines and holds the rest"), stacklevel=2)
+                                         "fits by one frequency, its modal constants and the feedthroughs, and "
+                                         "holds what they cannot determine (the notes say which)"), stacklevel=2)
     return Identification(modes=tuple(modes), residuals=residuals, stabilisation=stab, fit=fit, band=band,
                           channels=tuple(frf.channels))
