@@ -55,10 +55,10 @@ def test_loop_record_identifies_the_compiled_plant(record):
     assert len(plant) == 4 and len(idn.modes) == 4
     for m, (f, z) in zip(idn.modes, plant):
         assert abs(m.frequency_hz / f - 1) < 0.005, (m.frequency_hz, f)
-    # The README's damping figures: the H1 of 3.3 s Hann segments (0.3 Hz lines) widens mode 1's 0.4 Hz
-    # half-power band by leakage (28 % high); the others within 5 %.
+    # The README's damping figures: the H1 of 6.6 s Hann segments (0.15 Hz lines) widens mode 1's 0.4 Hz
+    # half-power band by leakage (9 % high); the others within 3 %.  The issue's 15 % holds for all four.
     z_err = [m.damping / z - 1 for m, (f, z) in zip(idn.modes, plant)]
-    assert 0.15 < z_err[0] < 0.35 and max(abs(e) for e in z_err[1:]) < 0.05, z_err
+    assert 0.0 < z_err[0] < 0.15 and max(abs(e) for e in z_err[1:]) < 0.03, z_err
     # The force really is the record's: with a wrong seed the coherence collapses.
     wrong = read_time_csv(record, loop_seed=8)
     assert np.nanmedian(wrong.coherence["w_tip/F"]) < 0.1 < np.nanmedian(frf.coherence["w_tip/F"])

@@ -290,8 +290,8 @@ LOOP_COLUMNS = ("t_s", "tip_m", "sensor_v", "control_v", "fault")
 
 
 def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = None) -> FRF:
-    """H1 estimates of a time record (module docstring).  ``segment_s`` is the Welch segment (default: an
-    eighth of the record, at most 2^16 samples); Hann window, half overlap."""
+    """H1 estimates of a time record (module docstring).  ``segment_s`` is the Welch segment (default: the longest
+    power of two within a quarter of the record, at most 2^17 samples); Hann window, half overlap."""
     from ..control.metrics import h1_estimate
 
     lines = _read_text(path)
@@ -368,7 +368,10 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
                                f"(inputs: {', '.join(TIME_INPUTS)}): give one record per driven input")
     (iname, u), = active.items()
     n = u.size
-    nper = int(round(segment_s / dt)) if segment_s else min(1 << 16, 1 << int(math.log2(max(n // 8, 256))))
+    # Default segments: the longest power of two within a quarter of the record (7 half-overlapping averages), at
+    # most 2^17 samples: the window's leakage widens a lightly damped peak (the 30 s loop record's first mode,
+    # 0.4 Hz wide: damping 28 % high with eighths, 9 % with quarters), more averages buy less than that costs.
+    nper = int(round(segment_s / dt)) if segment_s else min(1 << 17, 1 << int(math.log2(max(n // 4, 256))))
     channels, coh = {}, {}
     for oname, label in TIME_OUTPUTS.items():
         if oname not in col:
