@@ -2,7 +2,8 @@
 """Benchmark of `smartbeam identify`'s numerics: identification and updating of the built-in case's four modes
 from 2000 frequency lines (issue 13: under 5 s), against scipy's plain least squares on the same data.
 
-Command (from the repository root; BLAS pinned to one thread here with threadpoolctl, and said so in the output)::
+Command (from the repository root; BLAS pinned to one thread here with smartbeam.blas.single_thread, and said so in
+the output)::
 
     python3 tools/bench_identify.py                    # table on stdout, JSON in bench_identify.json
     python3 tools/bench_identify.py --repeats 5 --out FILE.json
@@ -43,8 +44,8 @@ from smartbeam.measured.identify import Identification, Mode, identify
 from smartbeam.measured.synthetic import measure
 from smartbeam.measured.update import update
 from smartbeam.model.build import build
+from smartbeam.blas import single_thread
 from smartbeam.model.case import load_case
-from threadpoolctl import threadpool_limits
 
 DAMPING = (0.006, 0.004, 0.002, 0.003)
 
@@ -137,7 +138,7 @@ def main(argv=None) -> int:
     f_true = mm.frequencies_hz
     true = {"phi_s/phi_a": mm.c_sens * -mm.b_act, "w_tip/F": mm.t_tip * mm.f_tip}
     warnings.simplefilter("ignore")
-    with threadpool_limits(limits=1):
+    with single_thread():  # numpy's and scipy's OpenBLAS both (smartbeam.blas)
         identify(frf)  # imports and first-call costs out of the timings
         t_id, idn = median_time(lambda: identify(frf), a.repeats)
         t_up, upd = median_time(lambda: update(c0, idn), a.repeats)
@@ -167,9 +168,10 @@ def main(argv=None) -> int:
                   "max_constant_error": constant_error(consts(pidn), true)},
     }
     rows["ratio_identify_plain_over_ours"] = t_plain / t_id
-    print(f"BLAS pinned to one thread (threadpoolctl); median of {a.repeats}; {frf.n_lines} lines, "
-          f"{len(frf.channels)} channels, 4 modes; python {platform.python_version()}, numpy {np.__version__}, "
-          f"scipy {scipy.__version__}, {os.cpu_count()} cpus")
+    load = os.getloadavg()
+    print(f"BLAS pinned to one thread (smartbeam.blas.single_thread, threadpoolctl); median of {a.repeats}; "
+          f"{frf.n_lines} lines, {len(frf.channels)} channels, 4 modes; python {platform.python_version()}, numpy "
+          f"{np.__version__}, scipy {scipy.__version__}, {os.cpu_count()} cpus, load average {load[0]:.1f}")
     print("method  identify [s]  update [s]  total [s]  max |df/f|  max |dzeta/zeta|  max |da/a|  misfit")
     for k in ("ours", "sdypy", "plain"):
         r = rows[k]
@@ -181,7 +183,7 @@ def main(argv=None) -> int:
           f"{rows['ours']['actuator_error']:+.2e}; budget 5 s: {'met' if rows['ours']['total_s'] < 5 else 'MISSED'}")
     rows = json.loads(json.dumps(rows), parse_constant=lambda c: None)  # NaN -> null: JSON has no NaN
     write_json(a.out, {"command": " ".join(["python3", "tools/bench_identify.py", *sys.argv[1:]]),
-                       "blas_threads": 1, "repeats": a.repeats, "lines": int(frf.n_lines), **rows})
+                       "blas_threads": 1, "load_average_1min": load[0], "repeats": a.repeats, "lines": int(frf.n_lines), **rows})
     return 0
 
 
