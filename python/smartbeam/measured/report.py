@@ -135,7 +135,10 @@ def markdown(frf: FRF, idn: Identification, upd: Update, res: dict, command: str
         L.append(f"| {j + 1} | {m.frequency_hz:.4f} | {m.sigma_frequency_hz:.2g} | {m.damping:.5f} | "
                  f"{m.sigma_damping:.2g} | " + " | ".join(f"{m.a[c]:.5g} +- {m.sigma_a[c]:.2g}" for c in idn.channels)
                  + " |")
-    L += ["", "Residual terms per channel (D feedthrough, R a pseudo-mode at f_R above the band, L/s a high-pass):", ""]
+    L += ["", "a: modal constant, H(s) = sum a / (s^2 + 2 zeta omega s + omega^2) + ... [channel unit (rad/s)^2]. The "
+          "standard deviations are the noise's (the fit's Jacobian); what the rational form leaves out (a high-pass's "
+          "second-order term, a mode just outside the band) is not in them.", "",
+          "Residual terms per channel (D feedthrough, R a pseudo-mode at f_R above the band, L/s a high-pass):", ""]
     for c, r in idn.residuals.items():
         L.append(f"* {c}: D = {r['D']:.5g} +- {r['sigma_D']:.2g}, R = {r['R']:.4g} at f_R = {r['f_R_hz']:.4g} Hz, "
                  f"L = {r['L']:.4g}")
