@@ -47,6 +47,34 @@ def _umask() -> int:
     return umask
 
 
+class NotRegularFileError(FileInputError):
+    """A path to read that is not a regular file (``what``: a FIFO, a device, a folder, a socket)."""
+
+    def __init__(self, path, what: str):
+        self.what = what
+        super().__init__(f"{path}: is {what}, not a regular file")
+
+
+def read_regular(path, limit: int) -> bytes:
+    """At most ``limit`` bytes of the regular file ``path``.  Opened without blocking (a FIFO would block the
+    open for ever) and refused unless fstat says it is regular (NotRegularFileError); OSError as the system's."""
+    import stat
+
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise NotRegularFileError(path, "a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
+                                      else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb") as fh:
+            fd = -1
+            return fh.read(limit)
+    finally:
+        if fd >= 0:
+            os.close(fd)
+
+
 def atomic_write_bytes(path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

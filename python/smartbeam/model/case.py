@@ -7,12 +7,15 @@ Schema (SI units; x from the clamp, z up, the top face is the paper's layer b an
     [beam]
     length, width                    # m, > 0
     boundary = "clamped-free"        # the only boundary supported
-    shear_correction                 # (0, 1], default 5/6
+    shear_correction                 # [0.1, 1], default 5/6
+    tip_mass                         # kg, a point mass on the free tip (an accelerometer, a bond lump), >= 0, default 0
     core = { material = NAME | {inline}, thickness = m }
     [[patches]]                      # one table per piezoelectric patch
     name, role = "actuator" | "sensor", face = "top" | "bottom", start, length, thickness (m),
     material = NAME | {inline}, poling = "up" | "down" (default "up", along +z),
-    electrode = "element-average" | "equipotential"   (sensors only; default "element-average")
+    electrode = "element-average" | "equipotential"   (sensors only; default "element-average"),
+    coupling_scale                   # factor on the patch's beam-reduced e31 and e15 (a bond's or poling's loss
+                                     # of coupling, fitted by `smartbeam identify`), in [0.1, 10], default 1
     [mesh]
     elements                         # equal elements; every patch edge must fall on a node
     [modal]
@@ -63,9 +66,7 @@ _EDGE_RTOL = 1e-9
 
 
 MAX_ELEMENTS = 1_000_000
-# Timoshenko's shear correction factor: 5/6 for a rectangle, about 0.5 for thin-walled sections; far below that
-# the shear stiffness vanishes against the bending one (1e-300 gave modes at 1e-146 Hz).
-MIN_SHEAR_CORRECTION = 0.1
+MIN_SHEAR_CORRECTION = 0.1  # Timoshenko's factor: 5/6 for a rectangle; 1e-300 gave modes at 1e-146 Hz
 
 # Physical ranges (lo, hi, unit, why) of the dimensions and material constants.  Far outside them the model's
 # matrices span more decades than double precision resolves (E = 1e300 or a 1e-9 m core give negative
@@ -80,6 +81,8 @@ RANGES = {
     "density": (10.0, 1e5, "kg/m^3", "from foams to above osmium"),
     "piezo_d": (0.0, 1e-6, "m/V", "the strongest piezoelectrics are near 1e-9"),
     "permittivity": (1.0, 1e6, "relative", "vacuum is 1, relaxors reach 1e5"),
+    "coupling_scale": (0.1, 10.0, "", "a measured patch couples within a factor of ten of its data sheet"),
+    "tip_mass": (0.0, 1e3, "kg", "up to a tonne on the tip"),
 }
 
 
@@ -96,6 +99,7 @@ class Patch:
     material: object
     poling: str = "up"
     electrode: str = "element-average"
+    coupling_scale: float = 1.0
 
     @property
     def end(self) -> float:
@@ -119,6 +123,7 @@ class Case:
     damping: tuple
     residual_damping: float = 0.005
     boundary: str = "clamped-free"
+    tip_mass: float = 0.0
     source: str = "<built-in>"
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -147,31 +152,16 @@ MAX_CASE_BYTES = 1 << 20  # a case file is a few kB; this bounds what a wrong pa
 
 
 def read_case_bytes(path) -> bytes:
-    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file is refused).  Only a regular file: a FIFO
-    would block for ever and a device (/dev/zero) never ends, so the file is opened without blocking and
-    refused unless fstat says it is regular."""
-    import os
-    import stat
+    """The bytes of a case file, at most MAX_CASE_BYTES, from a regular file only (smartbeam.fileio.read_regular:
+    a FIFO would block for ever, a device such as /dev/zero never ends)."""
+    from ..fileio import NotRegularFileError, read_regular
 
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+        data = read_regular(path, MAX_CASE_BYTES + 1)
+    except NotRegularFileError as exc:
+        raise CaseError("<file>", str(path), f"is {exc.what}, not a regular file: a case is a TOML file") from None
     except OSError as exc:
         raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
-    try:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            what = ("a folder" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode)
-                    else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a socket")
-            raise CaseError("<file>", str(path), f"is {what}, not a regular file: a case is a TOML file")
-        os.set_blocking(fd, True)
-        with os.fdopen(fd, "rb") as fh:
-            fd = -1
-            data = fh.read(MAX_CASE_BYTES + 1)
-    except OSError as exc:
-        raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
-    finally:
-        if fd >= 0:
-            os.close(fd)
     if len(data) > MAX_CASE_BYTES:
         raise CaseError("<file>", str(path), f"is larger than {MAX_CASE_BYTES} bytes: not a case file")
     return data
@@ -258,6 +248,10 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         raise CaseError("beam.shear_correction", ks, f"must lie in [{MIN_SHEAR_CORRECTION:g}, 1] (Timoshenko's "
                         "factor, 5/6 for a rectangle; near 0 the shear stiffness vanishes and every mode falls to "
                         "0 Hz)")
+    tip_mass = _number(beam, "beam.tip_mass", default=0.0)
+    if tip_mass < 0.0:
+        raise CaseError("beam.tip_mass", tip_mass, "must be >= 0")
+    _within("beam.tip_mass", tip_mass, RANGES["tip_mass"])
     core = _table(beam, "beam.core")
     core_material = _material_ref(core, "beam.core.material", library)
     core_thickness = _positive(core, "beam.core.thickness", RANGES["thickness"])
@@ -280,8 +274,7 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         if not isinstance(mat, Piezo):
             raise CaseError(f"{where}.material", mat.name, "a patch needs a piezoelectric material (kind = \"piezo\")")
         if mat.d[2, 0] == 0.0:
-            # The beam bends the patch along x: it acts and senses through d31 alone (narrow) or d31 with d32
-            # (wide); without d31 the actuator has no authority and the sensor sees nothing.
+            # Bending strains the patch along x: without d31 it neither acts nor senses (d33, d15 do not enter).
             raise CaseError(f"{where}.material", mat.name, f"has d31 = 0 (d33 = {mat.d[2, 2]:g}, d15 = "
                             f"{mat.d[0, 4]:g} m/V): a patch on a beam in bending acts and senses through d31; it "
                             "needs d31 != 0")
@@ -290,9 +283,13 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         if role == "actuator" and "electrode" in pd:
             raise CaseError(f"{where}.electrode", pd["electrode"], "applies to sensors only: an actuator's "
                             "electrode is driven at one voltage")
+        scale = _number(pd, f"{where}.coupling_scale", default=1.0)
+        _within(f"{where}.coupling_scale", scale, RANGES["coupling_scale"])
+        if scale < 0:
+            raise CaseError(f"{where}.coupling_scale", scale, "must be > 0 (reverse the poling instead)")
         _unknown(pd, where, {"name", "role", "face", "start", "length", "thickness", "material", "poling",
-                             "electrode"})
-        patches.append(Patch(name, role, face, start, plen, thick, mat, poling, electrode))
+                             "electrode", "coupling_scale"})
+        patches.append(Patch(name, role, face, start, plen, thick, mat, poling, electrode, scale))
     names = [p.name for p in patches]
     for n in names:
         if names.count(n) > 1:
@@ -316,7 +313,7 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
     residual = _number(modal, "modal.residual_damping", default=0.005)
     if not 0.0 <= residual < 1.0:
         raise CaseError("modal.residual_damping", residual, "a damping ratio must lie in [0, 1)")
-    _unknown(beam, "beam", {"length", "width", "boundary", "shear_correction", "core"})
+    _unknown(beam, "beam", {"length", "width", "boundary", "shear_correction", "core", "tip_mass"})
     _unknown(core, "beam.core", {"material", "thickness"})
     _unknown(mesh, "mesh", {"elements"})
     _unknown(modal, "modal", {"modes", "damping", "residual_damping"})
@@ -325,7 +322,7 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         name=str(data.get("name", "unnamed case")), reduction=reduction, length=length, width=width,
         core_material=core_material, core_thickness=core_thickness, shear_correction=ks,
         patches=tuple(patches), elements=elements, modes=modes, damping=tuple(float(z) for z in damping),
-        residual_damping=residual, boundary=boundary, source=source, extra=extra,
+        residual_damping=residual, boundary=boundary, tip_mass=tip_mass, source=source, extra=extra,
     )
     _check_geometry(case)
     return case
