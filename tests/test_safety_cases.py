@@ -12,7 +12,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from smartbeam.model.case import builtin_case_path, load_case
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,7 +109,6 @@ def test_a_100_m_beam_is_refused_quickly_naming_the_budget(tmp_path):
     from types import SimpleNamespace
 
     import numpy as np
-
     from smartbeam.discrete.plants import MAX_REVERSAL_STEPS, sensor_range
 
     with pytest.raises(ValueError, match=f"budget of {MAX_REVERSAL_STEPS:g}"):

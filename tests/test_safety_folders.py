@@ -12,7 +12,6 @@ import textwrap
 from pathlib import Path
 
 import pytest
-
 from smartbeam import fileio
 from smartbeam.codegen import command as codegen
 

@@ -11,7 +11,6 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
 from smartbeam.codegen import headers
 
 PIN = re.compile(r'^#define SB_[A-Z0-9_]+_FILE_SHA256 "([0-9a-f]{64})"  /\* sha256 of (smartbeam_[a-z0-9_]+\.h) \*/$',
