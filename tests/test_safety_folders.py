@@ -197,9 +197,10 @@ def test_a_command_ended_by_a_catchable_signal_unwinds_and_leaves_nothing(tmp_pa
             return False
         return bool(int(text.split("SigCgt:")[1].split()[0], 16) & bit)
 
-    t_end = time.monotonic() + 60
+    t_end = time.monotonic() + 120
     while time.monotonic() < t_end and proc.poll() is None and not caught():
         time.sleep(0.05)
+    assert caught(), "the command never installed its handler"
     time.sleep(0.5)  # into the work (the design takes some 10 s)
     assert proc.poll() is None
     proc.send_signal(getattr(signal, sig))
