@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal as sig
 
 from ..errors import InputError
 from .closedloop import LinearLoop
@@ -36,20 +35,48 @@ def analytic_receptance(loop: LinearLoop, f_hz: np.ndarray) -> np.ndarray:
     return ((cv * b)[None, :] / (s - lam[None, :])).sum(axis=1) if n else np.zeros(len(f_hz), complex)
 
 
+def _window(name: str, n: int) -> np.ndarray:
+    """The periodic (DFT-even) window of scipy.signal.get_window: numpy for the two the study uses, scipy
+    (imported only then: it costs half a second) for any other."""
+    if name == "boxcar":
+        return np.ones(n)
+    if name == "hann":
+        return 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    import scipy.signal as sig
+
+    return sig.get_window(name, n)
+
+
 def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, window: str = "hann",
                 noverlap: int | None = None):
-    """H1 = S_Fx / S_FF, cross and auto spectra averaged over the segments of every record (rows).
+    """H1 = S_Fx / S_FF: the cross and auto spectra summed over the segments of every record (rows), then
+    divided (the ratio of averaged spectra, not the average of per-record ratios).
+
+    Segments of ``nperseg`` samples overlapping by ``noverlap`` (default nperseg // 2), each multiplied by the
+    periodic ``window``, no detrending: the segmentation of scipy.signal.csd / welch, whose density scaling
+    cancels in both ratios.  Computed with one real FFT of every segment of every record at once.
 
     Returns (f [Hz], H1 [m/N], coherence)."""
-    fs = 1.0 / dt
-    Pxy = Pxx = Pyy = 0.0
-    for F, x in zip(np.atleast_2d(force), np.atleast_2d(tip)):
-        f, pxy = sig.csd(F, x, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)
-        _, pxx = sig.welch(F, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)
-        _, pyy = sig.welch(x, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)
-        Pxy, Pxx, Pyy = Pxy + pxy, Pxx + pxx, Pyy + pyy
-    # A force held over dt_hold has no power at multiples of 1/dt_hold: H1 is undefined there (NaN).
-    ok = Pxx > 0
+    F2, X2 = np.atleast_2d(np.asarray(force, dtype=float)), np.atleast_2d(np.asarray(tip, dtype=float))
+    n = F2.shape[1]
+    if not 0 < nperseg <= n:
+        raise InputError(f"nperseg = {nperseg} must be in [1, {n}] (the record length)")
+    noverlap = nperseg // 2 if noverlap is None else noverlap
+    step = nperseg - noverlap
+    if step < 1:
+        raise InputError(f"noverlap = {noverlap} must be smaller than nperseg = {nperseg}")
+    starts = np.arange(0, n - nperseg + 1, step)
+    idx = starts[:, None] + np.arange(nperseg)[None, :]
+    w = _window(window, nperseg)
+    Fk = np.fft.rfft(F2[:, idx] * w, axis=-1)     # (records, segments, bins)
+    Xk = np.fft.rfft(X2[:, idx] * w, axis=-1)
+    Pxy = (np.conj(Fk) * Xk).sum(axis=(0, 1))
+    Pxx = (np.abs(Fk) ** 2).sum(axis=(0, 1))
+    Pyy = (np.abs(Xk) ** 2).sum(axis=(0, 1))
+    f = np.fft.rfftfreq(nperseg, dt)
+    # A force held over dt_hold has no power at multiples of 1/dt_hold: H1 is undefined there (NaN).  The
+    # threshold stands for scipy's exact zeros: a held force's FFT there is a sum that cancels to rounding.
+    ok = Pxx > 1e-20 * Pxx.max()
     H = np.full(Pxy.shape, np.nan, dtype=complex)
     coh = np.full(Pxx.shape, np.nan)
     H[ok] = Pxy[ok] / Pxx[ok]

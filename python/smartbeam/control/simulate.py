@@ -22,6 +22,11 @@ from .closedloop import LinearLoop, SwitchedLoop
 from .lti import held_noise_output_covariance, held_noise_state_covariance, zoh
 
 
+# Steps per lifted block of an unforced record (simulate_linear): 50 sub-step maps of an (n, n) loop are a few
+# kB, and a 3 s record at 0.1 ms takes 600 Python iterations instead of 30 000.
+FREE_BLOCK = 50
+
+
 @dataclass(frozen=True)
 class Records:
     """Time records of S runs: arrays of shape (S, n_steps); t of shape (n_steps,)."""
@@ -38,9 +43,17 @@ def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=No
     """Run ``loop`` from x0 (default rest) with ``force`` (S, n_steps) held constant over blocks of ``hold`` steps
     (default zero force, one run) and optional ``sensor_noise`` (S, n_steps), held alike."""
     n = loop.A.shape[0]
+    free = force is None and sensor_noise is None and hold == 1
     if force is None:
         force = np.zeros((1 if x0 is None or np.ndim(x0) == 1 else np.shape(x0)[0], n_steps))
     force = np.atleast_2d(force)
+    if free:
+        # No input: the lifted recursion is exact with any block length; FREE_BLOCK steps per Python iteration
+        # (a record padded to whole blocks, then cut) instead of one.
+        n_out = n_steps
+        hold = FREE_BLOCK
+        n_steps = -(-n_out // hold) * hold
+        force = np.zeros((force.shape[0], n_steps))
     S = force.shape[0]
     if n_steps % hold:
         raise InputError(f"n_steps = {n_steps} is not a multiple of the hold = {hold} steps")
@@ -73,6 +86,8 @@ def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=No
     Y = np.einsum("jpn,bns->sbjp", O, X) + np.einsum("jpk,skb->sbjp", Psi, Wb)
     Y = Y.reshape(S, n_steps, 3)
     Y[:, :, 1] += loop.D_v[1, 0] * v
+    if free:
+        Y, force, n_steps = Y[:, :n_out], force[:, :n_out], n_out
     t = np.arange(n_steps) * dt
     return Records(t=t, tip=Y[:, :, 0], voltage=Y[:, :, 1], sensor=Y[:, :, 2], force=force)
 
@@ -92,23 +107,35 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
     if x0 is not None:
         x0 = np.asarray(x0, dtype=float)
         x[: x0.shape[-1]] = (x0[:, None] if x0.ndim == 1 else x0.T)
-    Cl = loop.C_law[0]
     tip = np.empty((S, n_steps))
     sens = np.empty((S, n_steps))
     u_rec = np.empty((S, n_steps))
     k_on = int(np.ceil(loop.t_on / dt - 1e-9))
     k_off = n_steps if not np.isfinite(loop.t_off) else int(np.ceil(loop.t_off / dt - 1e-9))
     lim = loop.limit
-    for k in range(n_steps):
-        y = loop.C_out @ x
-        tip[:, k], sens[:, k] = y[0], y[1]
-        s = Cl @ x + loop.D_lv * v[:, k]
-        if loop.law == "sign":
-            u = loop.amplitude * np.sign(s) if k_on <= k < k_off else np.zeros(S)
-        else:
-            u = np.clip(s, -lim, lim)
-        u_rec[:, k] = u
-        x = Phi @ x + Gu * u + GF * force[:, k] + Gv * v[:, k]
+    # One product per step gives the outputs, the law's signal and the free state update (rows of M); the
+    # force and sensor-noise terms are formed for a chunk of steps at once.  The per-step Python overhead, not
+    # the arithmetic, is the cost of this loop.
+    M = np.vstack([loop.C_out[:2], loop.C_law[:1], Phi])
+    sign = loop.law == "sign"
+    noisy = loop.D_lv != 0.0 and np.any(v != 0.0)
+    has_v = np.any(v != 0.0)
+    chunk = 2000
+    for c0 in range(0, n_steps, chunk):
+        c1 = min(n_steps, c0 + chunk)
+        W = GF[None] * force[:, c0:c1].T[:, None, :]                  # (steps, n, S)
+        if has_v:
+            W = W + Gv[None, :, :] * v[:, c0:c1].T[:, None, :]
+        dv = loop.D_lv * v[:, c0:c1].T if noisy else None
+        for k in range(c0, c1):
+            y = M @ x
+            s = y[2] + dv[k - c0] if noisy else y[2]
+            if sign:
+                u = loop.amplitude * np.sign(s) if k_on <= k < k_off else np.zeros(S)
+            else:
+                u = np.clip(s, -lim, lim)
+            tip[:, k], sens[:, k], u_rec[:, k] = y[0], y[1], u
+            x = y[3:] + Gu * u + W[k - c0]
     return Records(t=np.arange(n_steps) * dt, tip=tip, voltage=u_rec, sensor=sens, force=force)
 
 

@@ -156,7 +156,7 @@ def plot(rb: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from ..fileio import atomic_savefig
+    from . import figstyle as fs
 
     lg = rb["loop_gain"]
     f = np.asarray(lg["f_hz"])
@@ -178,12 +178,11 @@ def plot(rb: dict, path: Path) -> None:
         bot.set_xlabel("frequency [Hz]")
         top.set_ylabel("|L| [1]")
         bot.set_ylabel("alpha(f) [1]")
-        top.grid(True, which="both", lw=0.3)
-        bot.grid(True, which="both", lw=0.3)
+        for ax in (top, bot):  # no minor ticks: on log axes they cost most of the figure's time (report.figstyle)
+            fs.finish_axes(ax)
         top.legend(fontsize=8, loc="lower left")
         bot.legend(fontsize=8, loc="upper left")
     fig.suptitle(f"The controllers on the real beam: truth plant up to {rb['truth_cutoff_hz']:g} Hz, "
                  f"{rb['rate_hz']:g} Hz loop (red lines: extensional/other modes)")
-    fig.tight_layout()
-    atomic_savefig(fig, path, dpi=110)
-    plt.close(fig)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.08, top=0.9, hspace=0.3, wspace=0.25)
+    fs.save(fig, path)

@@ -49,9 +49,17 @@ QUANT_BITS = 12
 SETTLING_RECORD_S = 5.0
 
 
+# Steps per lifted block of the unforced initial-field record (initial_response): the powers A^0..A^(B-1) of the
+# closed loop applied at once, one Python iteration per block instead of per step.
+RESPONSE_BLOCK = 50
+
+
 def initial_response(plant, ctrl, x0: np.ndarray, f0: float, n_steps: int):
     """(tip [m], voltage [V]) of the unsaturated linear loop released from the initial field: plant state x0,
-    held input w_{-1} = [0, f0] (smartbeam.pipeline's sampling order), controller state Z0 y_0."""
+    held input w_{-1} = [0, f0] (smartbeam.pipeline's sampling order), controller state Z0 y_0.
+
+    The loop is unforced, so x_{bB+j} = A^j x_{bB}: the record is computed per block of RESPONSE_BLOCK steps
+    (the same numbers as the step-by-step recursion to rounding, ~1e-14 of the record's largest value)."""
     A, _, C = closed_loop(plant, ctrl)
     n_p = A.shape[0] - ctrl.nz
     xs = np.zeros(A.shape[0])
@@ -60,11 +68,19 @@ def initial_response(plant, ctrl, x0: np.ndarray, f0: float, n_steps: int):
         xs[plant.nx + 1] = f0
     y0 = float(plant.C[0] @ x0 + plant.D[0, 1] * f0)
     xs[n_p:] = ctrl.z0 * y0
-    out = np.empty((n_steps, 2))
+    B = RESPONSE_BLOCK
+    O = np.empty((B, 2, A.shape[0]))   # C A^j, j < B
     Ct = C[:2]
-    for k in range(n_steps):
-        out[k] = Ct @ xs
-        xs = A @ xs
+    for j in range(B):
+        O[j] = Ct
+        Ct = Ct @ A
+    AB = np.linalg.matrix_power(A, B)
+    nb = -(-n_steps // B)
+    X = np.empty((nb, A.shape[0]))
+    for b in range(nb):
+        X[b] = xs
+        xs = AB @ xs
+    out = np.einsum("jpn,bn->bjp", O, X).reshape(nb * B, 2)[:n_steps]
     return out[:, 0], out[:, 1]
 
 
@@ -98,9 +114,41 @@ SIGN_LAW_SKIP_S = 2.0
 
 def sign_law_records(plant, ctrl, n_steps: int, x0=None, f0: float = 0.0, force=None):
     """(tip [m], applied voltage [V]) records, shape (R, n_steps), of the contract's step (any law, saturated, no
-    faults: the records stay in range) closed around ``plant`` in the sampling order of smartbeam.pipeline,
-    vectorised over R records: R = 1 from the initial field (``x0``, held force ``f0``), or one per row of
-    ``force`` (R, n_steps) from rest."""
+    faults: the records stay in range) closed around ``plant`` in the sampling order of smartbeam.pipeline:
+    R = 1 from the initial field (``x0``, held force ``f0``), or one per row of ``force`` (R, n_steps) from rest.
+
+    Run by the compiled firmware loop (smartbeam._firmware.user_closed_loop: the contract's arrays, the
+    firmware's own step, ~300x faster than a Python step loop) when the module is there and no record
+    faults; otherwise by :func:`sign_law_records_python`, the same loop in numpy.  The two agree to
+    rounding (tests/test_simulate.py: identical voltages, tips within 1e-12 of the largest)."""
+    try:
+        from .. import _firmware as fw
+    except ImportError:
+        fw = None
+    if fw is None or ctrl.nz < 1 or plant.n_modes < 1:
+        return sign_law_records_python(plant, ctrl, n_steps, x0=x0, f0=f0, force=force)
+    k = fw.user_controller(ctrl.F, ctrl.G, ctrl.H, ctrl.J, ctrl.P, ctrl.Q, ctrl.S, ctrl.z0, u_max_v=ctrl.u_max_v,
+                           y_max_v=ctrl.y_max_v, rate_hz=ctrl.rate_hz, law=ctrl.law,
+                           amplitude_v=ctrl.amplitude_v, on_start_step=ctrl.on_start_step,
+                           on_stop_step=ctrl.on_stop_step)
+    p = fw.user_plant(plant.blocks_A, plant.blocks_B, plant.C, plant.D, rate_hz=plant.rate_hz)
+    rows = [None] if force is None else list(np.asarray(force, dtype=float))
+    tip = np.empty((len(rows), n_steps))
+    u_rec = np.empty((len(rows), n_steps))
+    for r, fr in enumerate(rows):
+        k.reset()
+        if x0 is not None:
+            p.reset(np.asarray(x0, dtype=float), held_f=f0)
+        else:
+            p.reset()
+        _, tip[r], _, u_rec[r], fault = fw.user_closed_loop(k, p, n_steps, forces=fr)
+        if np.any(fault):   # out of range: the firmware stops the law; the Python loop is the contract's numbers
+            return sign_law_records_python(plant, ctrl, n_steps, x0=x0, f0=f0, force=force)
+    return tip, u_rec
+
+
+def sign_law_records_python(plant, ctrl, n_steps: int, x0=None, f0: float = 0.0, force=None):
+    """:func:`sign_law_records` in numpy, one Python iteration per step, vectorised over the R records."""
     Ap, Bp, Cp = plant_matrices(plant)
     R = 1 if force is None else force.shape[0]
     x = np.zeros((R, Ap.shape[0]))

@@ -1,0 +1,89 @@
+"""How the report draws: one figure style, fixed margins, and line data thinned to what a pixel can show.
+
+A report figure is drawn once, straight into a PNG.  What makes matplotlib slow there is not the curves but the
+layout machinery: ``tight_layout`` draws the figure once more to measure its texts, a log axis creates a tick
+object for every minor tick, and an automatically placed title measures the axis below it.  So the report's
+figures use fixed margins (:func:`figure`), major ticks only on log axes and titles at a fixed height
+(:func:`finish_axes`), and records of 20 000 samples are reduced to their min/max envelope per pixel column
+(:func:`envelope`), which draws the same picture.  A figure costs ~0.15 s instead of ~0.8 s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+DPI = 100
+# PNG compression level 3 of 9: a tenth of the encoding time of the default 6 for files ~15 % larger.
+PNG_KWARGS = {"compress_level": 3}
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display is ever needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure(nrows: int, ncols: int, figsize, *, left=0.07, right=0.985, bottom=0.08, top=0.9, wspace=0.2,
+           hspace=0.25, **kw):
+    """(fig, axes) with fixed margins (fractions of the figure): no layout engine, no extra draw."""
+    plt = pyplot()
+    fig, axes = plt.subplots(nrows, ncols, figsize=figsize, squeeze=False, **kw)
+    fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace)
+    return fig, axes
+
+
+def finish_axes(ax, title=None, *, fontsize=10, legend_loc=None, legend_fontsize=8):
+    """Major grid; no minor ticks on a log axis; the title at a fixed height; a legend at a fixed place."""
+    from matplotlib.ticker import NullLocator
+
+    for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+        if scale == "log":
+            axis.set_minor_locator(NullLocator())
+    ax.grid(alpha=0.3)
+    if title is not None:
+        ax.set_title(title, fontsize=fontsize, y=1.0, pad=4)
+    if legend_loc is not None:
+        ax.legend(fontsize=legend_fontsize, loc=legend_loc)
+
+
+def save(fig, path) -> None:
+    """Write ``fig`` as a PNG (atomically) and free it."""
+    from ..fileio import atomic_savefig
+
+    atomic_savefig(fig, path, dpi=DPI, pil_kwargs=PNG_KWARGS)
+    pyplot().close(fig)
+
+
+def envelope(x: np.ndarray, y: np.ndarray, log: bool = False, bins: int = 1200):
+    """(x, y) thinned to the min and the max of y in each of ``bins`` equal columns of the axis (logarithmic
+    when ``log``), drawn at the column's first and middle sample: the line covers the same pixel columns and
+    rows as the full record's (a column is narrower than a pixel).  x must be increasing; short records are
+    returned as they are."""
+    x, y = np.asarray(x), np.asarray(y)
+    if x.size <= 4 * bins:
+        return x, y
+    u = np.log(x) if log else x
+    starts = np.unique(np.concatenate([[0], np.searchsorted(u, np.linspace(u[0], u[-1], bins + 1)[1:-1])]))
+    ends = np.append(starts[1:], x.size)
+    lo, hi = np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)
+    # which of the two comes first in its column, so that a monotonic stretch stays monotonic
+    first_is_min = np.array([np.argmin(y[a:b]) <= np.argmax(y[a:b]) for a, b in zip(starts, ends)]) \
+        if starts.size < 64 else _first_is_min(y, starts, ends, lo)
+    xs = np.stack([x[starts], x[(starts + ends - 1) // 2]], axis=1).ravel()
+    ys = np.where(first_is_min[:, None], np.stack([lo, hi], axis=1), np.stack([hi, lo], axis=1)).ravel()
+    return xs, ys
+
+
+def _first_is_min(y, starts, ends, lo):
+    """Per column: whether its minimum comes before its maximum (vectorised over columns)."""
+    col = np.repeat(np.arange(starts.size), ends - starts)
+    idx = np.arange(y.size)
+    big = y.size + 1
+    i_min = np.minimum.reduceat(np.where(y == lo[col], idx, big), starts)
+    hi = np.maximum.reduceat(y, starts)
+    i_max = np.minimum.reduceat(np.where(y == hi[col], idx, big), starts)
+    return i_min <= i_max
