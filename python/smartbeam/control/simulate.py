@@ -93,8 +93,13 @@ def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=No
 
 
 def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, force=None,
-                      sensor_noise=None) -> Records:
-    """Run the sampled-data loop ``loop`` (module docstring); arrays as in :func:`simulate_linear`."""
+                      sensor_noise=None, compiled: bool = True) -> Records:
+    """Run the sampled-data loop ``loop`` (module docstring); arrays as in :func:`simulate_linear`.
+
+    A sign law on a modal (block-diagonal) plant without sensor noise is switched by the compiled firmware loop
+    (:func:`_compiled_sign_law`) and its outputs computed from the voltages it applied (:func:`lifted_response`)
+    unless ``compiled`` is False; everything else, and that case without the compiled module, by the numpy
+    step loop below.  The two give the same voltages and outputs to rounding (tests/test_simulate.py)."""
     n = loop.A.shape[0]
     if force is None:
         force = np.zeros((1, n_steps))
@@ -107,6 +112,11 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
     if x0 is not None:
         x0 = np.asarray(x0, dtype=float)
         x[: x0.shape[-1]] = (x0[:, None] if x0.ndim == 1 else x0.T)
+    if compiled and loop.law == "sign" and not np.any(v):
+        u = _compiled_sign_law(loop, Phi, Gam[:, :2], x, force, n_steps, dt)
+        if u is not None:
+            Y = lifted_response(Phi, Gam[:, :2], loop.C_out[:2], x, np.stack([u, force], axis=-1))
+            return Records(t=np.arange(n_steps) * dt, tip=Y[:, :, 0], voltage=u, sensor=Y[:, :, 1], force=force)
     tip = np.empty((S, n_steps))
     sens = np.empty((S, n_steps))
     u_rec = np.empty((S, n_steps))
@@ -149,3 +159,82 @@ def stationary_covariance(loop: LinearLoop, dt: float, hold: int, force_variance
     # The voltage's direct term in the sensor noise v is held with it.
     D = np.hstack([np.zeros((3, 1)), loop.D_v])
     return held_noise_output_covariance(X, subs, loop.C_out, D, W)
+
+
+def _compiled_sign_law(loop: SwitchedLoop, Phi, Gam, x, force, n_steps: int, dt: float):
+    """The voltages (S, n_steps) of the sign law u_k = amplitude sign(C_law x_k) in its on-window, switched by the
+    firmware's own loop (smartbeam._firmware.user_closed_loop, ~30 ns a step against ~7 us for a numpy step):
+    the plant's ZOH (Phi, Gam[:, (u, F)]) as the firmware's per-mode blocks, the law's signal C_law x as the
+    "sensor" the controller reads, the controller the identity J = 1 (no state) under the sign law.  None when
+    the compiled module is missing, the loop is not block-diagonal in the modal (eta_i, eta_i') pairs, or a
+    record faults (a non-finite state): the caller then runs the numpy loop."""
+    try:
+        from .. import _firmware as fw
+    except ImportError:
+        return None
+    n = Phi.shape[0]
+    r = n // 2
+    if n != 2 * r or r < 1 or r > 16:
+        return None
+    perm = np.ravel(np.column_stack([np.arange(r), np.arange(r) + r]))   # [eta_1, eta_1', eta_2, ...]
+    P = Phi[np.ix_(perm, perm)]
+    if np.any(P[np.kron(np.eye(r), np.ones((2, 2))) == 0.0]):
+        return None
+    blocks_A = np.stack([P[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(r)])
+    G = Gam[perm]
+    blocks_B = np.stack([G[2 * i:2 * i + 2] for i in range(r)])
+    C = np.vstack([loop.C_law[:1], loop.C_out[:1]])[:, perm]
+    k_on = int(np.ceil(loop.t_on / dt - 1e-9))
+    k_off = -1 if not np.isfinite(loop.t_off) else int(np.ceil(loop.t_off / dt - 1e-9))
+    zero = np.zeros(1)
+    ctrl = fw.user_controller(np.zeros((1, 1)), zero, zero, 1.0, np.zeros((1, 1)), zero, zero, u_max_v=loop.amplitude,
+                              y_max_v=np.inf, rate_hz=1.0 / dt, law=1, amplitude_v=loop.amplitude,
+                              on_start_step=k_on, on_stop_step=max(k_off, k_on) if k_off >= 0 else -1)
+    plant = fw.user_plant(blocks_A, blocks_B, C, rate_hz=1.0 / dt)
+    u = np.empty((x.shape[1], n_steps))
+    for s_ in range(x.shape[1]):
+        ctrl.reset()
+        plant.reset(np.ascontiguousarray(x[perm, s_]))
+        _, _, _, u[s_], fault = fw.user_closed_loop(ctrl, plant, n_steps, forces=np.ascontiguousarray(force[s_]))
+        if np.any(fault):
+            return None
+    return u
+
+
+def lifted_response(Phi: np.ndarray, Gam: np.ndarray, C: np.ndarray, x0: np.ndarray, W: np.ndarray,
+                    block: int = FREE_BLOCK) -> np.ndarray:
+    """Outputs y_k = C x_k (S, N, p) of x_{k+1} = Phi x_k + Gam w_k from x0 (n, S) with inputs W (S, N, m) that
+    change every step: the recursion once per block of ``block`` steps,
+
+        x_{(b+1)B} = Phi^B x_bB + sum_i Phi^(B-1-i) Gam w_{bB+i},
+        y_{bB+j}  = C Phi^j x_bB + sum_{i<j} C Phi^(j-1-i) Gam w_{bB+i},
+
+    the in-block sums as one matrix product over all blocks and records."""
+    n, m = Gam.shape
+    p = C.shape[0]
+    S, N, _ = W.shape
+    B = block
+    nb = -(-N // B)
+    Wp = np.zeros((S, nb * B, m))
+    Wp[:, :N] = W
+    Wr = Wp.reshape(S, nb, B, m)
+    Pj = np.empty((B + 1, n, n))
+    Pj[0] = np.eye(n)
+    for j in range(B):
+        Pj[j + 1] = Phi @ Pj[j]
+    K = np.einsum("inm,mk->ink", Pj[B - 1::-1], Gam)             # Phi^(B-1-i) Gam, i = 0..B-1
+    Wf = Wr.reshape(S * nb, B * m)
+    D = (Wf @ K.transpose(0, 2, 1).reshape(B * m, n)).reshape(S, nb, n).transpose(1, 2, 0)
+    X = np.empty((nb, n, S))
+    x = np.array(x0, dtype=float)
+    for b in range(nb):
+        X[b] = x
+        x = Pj[B] @ x + D[b]
+    O = np.einsum("pn,jnm->jpm", C, Pj[:B])                      # C Phi^j
+    CG = np.einsum("jpn,nk->jpk", O, Gam)                          # C Phi^j Gam
+    T = np.zeros((B, B, p, m))                                     # T[j, i] = C Phi^(j-1-i) Gam, i < j
+    for j in range(1, B):
+        T[j, :j] = CG[j - 1::-1]
+    Y = (O.reshape(B * p, n) @ X).reshape(nb, B, p, S).transpose(3, 0, 1, 2)
+    Y = Y + (Wf @ T.transpose(1, 3, 0, 2).reshape(B * m, B * p)).reshape(S, nb, B, p)
+    return Y.reshape(S, nb * B, p)[:, :N]

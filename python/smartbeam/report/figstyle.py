@@ -37,12 +37,15 @@ def figure(nrows: int, ncols: int, figsize, *, left=0.07, right=0.985, bottom=0.
 
 
 def finish_axes(ax, title=None, *, fontsize=10, legend_loc=None, legend_fontsize=8):
-    """Major grid; no minor ticks on a log axis; the title at a fixed height; a legend at a fixed place."""
-    from matplotlib.ticker import NullLocator
+    """Major grid; no minor ticks and plain labels on a log axis; the title at a fixed height; a legend at a
+    fixed place (``loc="best"`` searches the data of every line)."""
+    from matplotlib.ticker import FuncFormatter, NullLocator
 
     for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
         if scale == "log":
             axis.set_minor_locator(NullLocator())
+            # plain numbers (0.01, 1, 100): the default 10^n labels go through mathtext's parser at every draw
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.grid(alpha=0.3)
     if title is not None:
         ax.set_title(title, fontsize=fontsize, y=1.0, pad=4)

@@ -57,7 +57,9 @@ class Progress:
 
     def __call__(self, msg: str):
         if self.stream is not None:
-            print(f"[{time.perf_counter() - self.t0:6.2f} s] {msg}", file=self.stream, flush=True)
+            # CPU time of the process beside the wall clock: on a shared machine the wall clock says little.
+            print(f"[{time.perf_counter() - self.t0:6.2f} s, CPU {time.process_time():6.2f} s] {msg}",
+                  file=self.stream, flush=True)
 
 
 def loops_of(ss, ctrls: dict, cfg: StudyConfig) -> dict:
