@@ -9,6 +9,9 @@ import numpy as np
 from ..control.studyconfig import LOOPS
 from ..studies.study import PAPER, StudyResult
 from .figures import LABELS, PAPER_FIGURES
+from .modelfigs import BODE_FIGURE, CAVF_FIGURE, MODEL_FIGURE
+from .reasons import reasons, record_s, reduction_reason
+from .sections import model_section, readings_sections
 
 
 def _fmt(v, nd=3):
@@ -20,64 +23,20 @@ def _fmt(v, nd=3):
 
 
 def _record_s(cfg) -> float:
-    """The white-noise records' length: cfg.duration rounded up to whole hold intervals, as the study runs them."""
-    return cfg.steps(cfg.duration) * cfg.dt
+    return record_s(cfg)
 
 
 def _labels(cfg) -> dict:
-    """LABELS with the record length of this run in the reduction's label."""
+    """LABELS with the record length of this run in the reduction's label ("as the paper" only for its 2 s)."""
     out = dict(LABELS)
-    out["first_mode_reduction_db"] = (f"first-resonance reduction (estimated from {_record_s(cfg):g} s FFTs, as the "
-                                      "paper)", "dB")
+    rs = _record_s(cfg)
+    out["first_mode_reduction_db"] = (f"first-resonance reduction (estimated from {rs:g} s FFTs"
+                                      + (", as the paper)" if abs(rs - 2.0) < 1e-9 else ")"), "dB")
     return out
 
 
-def _nearest_hold(res: StudyResult, mm: float):
-    """The noise-hold reading whose open-loop tip std is nearest ``mm`` (None without the readings)."""
-    rows = (res.ambiguities or {}).get("noise_hold") or []
-    return min(rows, key=lambda r: abs(r["open_tip_std_mm"] - mm)) if rows else None
-
-
 def _reasons(res: StudyResult, extra: dict) -> dict:
-    """Why a figure of ours differs from the paper's by more than ~15 %, per (figure, loop).  Each reason points to
-    evidence the report itself prints (the sensitivity tables below the comparison), and every number in it is
-    this run's.  They explain our model of the paper's beam against the paper: another beam gets none."""
-    if not extra.get("builtin", True):
-        return {}
-    cfg = res.cfg
-    ini = cfg.designs["initial"]
-    off = ini["CAVF"]["off"]
-    zeta1 = extra.get("damping", [math.nan])[0]
-    g = cfg.designs["white-noise"]["CGVF"]["gain"]
-    r = {
-        ("settling_5pct_s", "CGVF"): "coupling: the narrow-beam constants give a weaker actuator/sensor pair than the "
-                                     "paper's model; the wide-beam reading (table 'Beam reduction') settles faster",
-        ("settling_10pct_s", "CGVF"): "as the 5 % figure: coupling strength (see 'Beam reduction')",
-        ("settling_5pct_s", "LQG-y"): f"our Kalman filter (q = {cfg.plant_noise:g} N^2, V = {cfg.sensor_noise:g} V^2) "
-                                      "converges within a few cycles, so LQG-y follows LQR-y; the paper's slower LQG-y "
-                                      "suggests a slower estimator (unstated initial estimate or noise scaling)",
-        ("settling_5pct_s", "LQR-x"): "within the spread of the R readings; see 'R in the initial-field case'",
-        ("settling_5pct_s", "LQG-x"): "within the spread of the R readings; see 'R in the initial-field case'",
-        ("voltage_std_v", "CGVF"): f"coupling: a weaker sensor reads a smaller voltage rate, so G = {g:g} commands less",
-        ("voltage_std_v", "LQG-y"): "the estimator: our LQG-y uses less voltage than LQR-y, the paper's more"
-                                    if res.metrics["LQG-y"]["voltage_std_v"] < res.metrics["LQR-y"]["voltage_std_v"]
-                                    else "the estimator: our LQG-y's voltage against LQR-y's differs from the paper's",
-    }
-    if math.isfinite(off):
-        r[("settling_5pct_s", "CAVF")] = (f"CAVF acts only for {off:g} s: after that the free first mode decays at "
-                                          f"{zeta1 * 100:.3g} %, so the settling time is set by the amplitude left at "
-                                          f"{off:g} s, i.e. by the coupling")
-        r[("settling_10pct_s", "CAVF")] = f"as the 5 % figure: the amplitude left when CAVF switches off at {off:g} s"
-    paper_open = PAPER["tip_std_mm"]["open"]
-    near = _nearest_hold(res, paper_open)
-    hold_note = (f" ({near['hold_s'] * 1e3:g} ms would give {near['open_tip_std_mm']:.3f} mm)"
-                 if near is not None and abs(near["hold_s"] - cfg.noise_hold) > 1e-12 else "")
-    r[("tip_std_mm", "open")] = (f"the paper's {paper_open:g} mm is one 2 s record (which scatters: our "
-                                 f"{cfg.duration:g} s records spread over {_fmt(res.metrics['open']['tip_std_mm_mc_p5'])}-"
-                                 f"{_fmt(res.metrics['open']['tip_std_mm_mc_p95'])} mm, 5-95 %); ours is the exact "
-                                 f"stationary value for {cfg.noise_hold * 1e3:g} ms noise samples, whose interval the "
-                                 f"paper does not give{hold_note}; compare the ratios to the open loop")
-    return r
+    return reasons(res, extra)
 
 
 def _closest(rows, pairs, what) -> str:
@@ -89,29 +48,6 @@ def _closest(rows, pairs, what) -> str:
     best = int(np.argmin(scores))
     others = ", ".join(f"{r['reading']}: {sc * 100:.0f} %" for r, sc in zip(rows, scores))
     return (f"Nearest the paper's {what}: **{rows[best]['reading']}** (mean difference from the paper; {others}).")
-
-
-def _reduction_reason(m: dict, paper: float, cfg, f1_hz: float, zeta1: float) -> str:
-    """Why a first-resonance reduction differs: the estimate's resolution, with our two values as evidence."""
-    ex, est = m.get("first_mode_reduction_db"), m.get("first_mode_reduction_db_estimated")
-    if est is None or ex is None:
-        return m.get("first_mode_reduction_estimate_note", "no estimate")
-    where = ("lies between them" if min(ex, est) <= paper <= max(ex, est) else
-             "is below both: our loop damps the first mode more than the paper's, or its estimate smoothed the "
-             "peaks more" if paper < min(ex, est) else "is above both")
-    bin_hz, band = 1.0 / _record_s(cfg), 2.0 * zeta1 * f1_hz
-    cmp = "wider than" if bin_hz > band else "narrower than"
-    return (f"the way of estimating moves this figure: exact (analytic receptance) {ex:.1f} dB, estimated as the "
-            f"paper did (plain {_record_s(cfg):g} s FFTs, {bin_hz:.3g} Hz bins {cmp} the first mode's {band:.2g} Hz "
-            f"half-power band) {est:.1f} dB; the paper's figure {where}")
-
-
-def _fmt(v, nd=3):
-    if v is None:
-        return "-"
-    if isinstance(v, float) and math.isinf(v):
-        return "> record"
-    return f"{v:.{nd}g}" if abs(v) < 1000 else f"{v:.0f}"
 
 
 def _markdown(res: StudyResult, extra: dict) -> str:
@@ -128,12 +64,13 @@ def _markdown(res: StudyResult, extra: dict) -> str:
     for i, f in enumerate(res.frequencies_hz):
         L.append(f"| {i + 1} | {f:.3f} | {extra['damping'][i]:.4f} |")
     L.append("\nThe paper does not print its frequencies.\n")
+    L.extend(model_section(res, extra))
     L.append("## Our figures beside the paper's\n")
     if not extra.get("builtin", True):
         L.append("*This is not the paper's beam: the paper's figures are shown for orientation only.*\n")
     L.append("![comparison](comparison_with_paper.png)\n")
     L.append("| figure | loop | paper | smartbeam | difference | why, where above 15 % |\n| --- | --- | --- | --- | --- | --- |")
-    reasons = _reasons(res, extra)
+    reasons_ = _reasons(res, extra)
     f1, zeta1 = res.frequencies_hz[0], extra.get("damping", [math.nan])[0]
     for key, (lab, unit) in _labels(cfg).items():
         for name in LOOPS:
@@ -151,25 +88,27 @@ def _markdown(res: StudyResult, extra: dict) -> str:
                 diff = f"{rel * 100:+.0f} %"
                 why = ""
                 if abs(rel) > 0.15:
-                    why = (_reduction_reason(res.metrics[name], p, cfg, f1, zeta1) if key == "first_mode_reduction_db"
-                           else reasons.get((key, name), ""))
+                    why = (reduction_reason(res.metrics[name], p, cfg, f1, zeta1) if key == "first_mode_reduction_db"
+                           else reasons_.get((key, name), ""))
             L.append(f"| {lab} [{unit}] | {name} | {p:g} | {_fmt(ours)} | {diff} | {why} |")
-    L.append("\nRatios to the open loop (white noise, tip std): " + ", ".join(
-        f"{n} {res.metrics[n]['tip_std_mm'] / res.metrics['open']['tip_std_mm']:.2f} (paper "
-        f"{PAPER['tip_std_mm'][n] / PAPER['tip_std_mm']['open']:.2f})" for n in LOOPS[1:]) + ".\n")
-    L.append("## Every loop\n")
-    L.append(f"| loop | settling 5 % [s] | settling 10 % [s] | peak V, initial | tip std exact [mm] | tip std "
-             f"{cfg.duration:g} s records [mm] (5-95 %) | voltage std [V] | peak V, white noise | reduction exact [dB] | "
-             f"reduction {cfg.duration:g} s FFT [dB] | > limit |")
-    L.append("| --- " * 11 + "|")
+    for name in LOOPS[1:]:
+        mm = res.metrics[name]
+        p = PAPER["tip_std_mm"][name] / PAPER["tip_std_mm"]["open"]
+        r = mm["tip_std_ratio"]
+        L.append(f"| tip std / open loop, white noise [1] | {name} | {p:.2f} | {r:.2f} ({mm['tip_std_ratio_mc_p5']:.2f}-"
+                 f"{mm['tip_std_ratio_mc_p95']:.2f}) | {(r - p) / p * 100:+.0f} % | "
+                 f"{reasons_.get(('tip_std_mm', name), '') if abs(r - p) / p > 0.15 else ''} |")
+    L.append(f"\nThe tip-std ratios are the exact stationary ratios (CAVF: from its long records); in brackets the 5-95 % "
+             f"range of the ratio record by record over the {cfg.seeds} records of {_record_s(cfg):g} s (the same "
+             f"force in both loops), the spread of a single-record figure such as the paper's.  The absolute stds "
+             f"depend on the noise's sample interval, which the paper does not give; the ratios do not.\n")
+    L.append("### Beyond the paper's figures\n")
+    L.append("| loop | peak V, initial | peak V, white noise | reduction exact [dB] | > limit |\n| --- | --- | --- | --- | --- |")
     for n in LOOPS:
-        m = res.metrics[n]
-        L.append(f"| {n} | {_fmt(m['settling_5pct_s'])} | {_fmt(m['settling_10pct_s'])} | {_fmt(m['peak_voltage_v'])} | "
-                 f"{_fmt(m['tip_std_mm'])} | {_fmt(m['tip_std_mm_mc'])} ({_fmt(m['tip_std_mm_mc_p5'])}-"
-                 f"{_fmt(m['tip_std_mm_mc_p95'])}) | {_fmt(m['voltage_std_v'])} | "
-                 f"{_fmt(m.get('peak_voltage_white_noise_v'))} | "
-                 f"{_fmt(m.get('first_mode_reduction_db') if m.get('first_mode_reduction_method') == 'exact' else None)} | "
-                 f"{_fmt(m.get('first_mode_reduction_db_estimated'))} | {'**yes**' if m['over_voltage_limit'] else 'no'} |")
+        mm = res.metrics[n]
+        L.append(f"| {n} | {_fmt(mm['peak_voltage_v'])} | {_fmt(mm.get('peak_voltage_white_noise_v'))} | "
+                 f"{_fmt(mm.get('first_mode_reduction_db') if mm.get('first_mode_reduction_method') == 'exact' else None)} | "
+                 f"{'**yes**' if mm['over_voltage_limit'] else 'no'} |")
     est = next((res.metrics[n]["stationary_estimate"] for n in LOOPS if "stationary_estimate" in res.metrics[n]), None)
     if est is not None:
         L.append(f"\nCAVF is not linear: its std is estimated from {est['records']} records of {est['record_s']:g} s "
@@ -184,24 +123,28 @@ def _markdown(res: StudyResult, extra: dict) -> str:
              f"model; its projection on the {len(res.frequencies_hz)} modes gives {res.x0_tip * 1e3:.4f} mm at the tip "
              f"(the truncated modes carry the rest of the static shape).\n")
     L.append("## Figures\n")
-    for f, cap in (("fig3_initial_velocity_feedback.png", "Fig. 3: initial field, CGVF and CAVF"),
-                   ("fig4_initial_optimal.png", "Fig. 4: initial field, LQR and LQG"),
-                   ("fig5_white_noise_velocity_feedback.png", "Fig. 5: white noise, CGVF and CAVF"),
-                   ("fig6_white_noise_optimal.png", "Fig. 6: white noise, LQR and LQG"),
-                   ("fig7_receptance_velocity_feedback.png", "Fig. 7: receptance, CGVF and CAVF"),
-                   ("fig8_receptance_output_weighting.png", "Fig. 8: receptance, output weighting"),
-                   ("fig9_receptance_state_weighting.png", "Fig. 9: receptance, state weighting")):
+    for f, cap in PAPER_FIGURES:
         L.append(f"### {cap}\n\n![{cap}]({f})\n")
+    L.append(f"Figs. 3-6 on the paper's axes (+-1.5 mm, +-500 V); Figs. 3-4 with the 5 % and 10 % settling bands of "
+             f"the initial tip ({res.x0_tip * 1e3:.3g} mm) and CAVF's switch-off.\n")
+    L.append(f"![Frequency responses]({BODE_FIGURE})\n")
     L.append("Receptances: H1 = S_Fx/S_FF from the white-noise records, one plain (rectangular-window) FFT per record "
-             f"({1 / _record_s(cfg):.3g} Hz bins), averaged over the {cfg.seeds} records; the analytic receptance of each "
-             "linear loop is overlaid.\n")
+             f"({1 / _record_s(cfg):.3g} Hz bins); the cross and auto spectra are summed over the {cfg.seeds} records "
+             "and then divided (the ratio of averaged spectra, not the mean of per-record ratios: table 'The FFT "
+             "estimate'); the analytic receptance of each linear loop is overlaid.\n")
     L.append("## Closed-loop poles\n")
-    for sc in ("initial", "white-noise"):
-        L.append(f"### {sc}\n")
-        L.append("| loop | poles: frequency [Hz] / damping ratio |\n| --- | --- |")
-        for n, rows in res.poles[sc].items():
-            L.append(f"| {n} | " + "; ".join(f"{r['frequency_hz']:.2f} / {r['damping']:.4f}" for r in rows) + " |")
-        L.append("")
+    L.append("| loop | scenario | poles: frequency [Hz] / damping ratio |\n| --- | --- | --- |")
+    for n in LOOPS:
+        ri, rw = res.poles["initial"].get(n), res.poles["white-noise"].get(n)
+        fmt = lambda rows: "; ".join(f"{r['frequency_hz']:.2f} / {r['damping']:.4f}" for r in rows)  # noqa: E731
+        if ri is not None and rw is not None and fmt(ri) == fmt(rw):
+            L.append(f"| {n} | both | {fmt(ri)} |")
+            continue
+        for sc, rows in (("initial", ri), ("white noise", rw)):
+            if rows is not None:
+                L.append(f"| {n} | {sc} | {fmt(rows)} |")
+    L.append("")
+    L.extend(readings_sections(res, extra))
     a = res.ambiguities
     if a:
         L.append("## The paper's ambiguities: the readings and the evidence\n")

@@ -21,6 +21,7 @@ from ..control.studyconfig import LOOPS
 from ..fileio import atomic_write_text
 from ..studies.study import PAPER, StudyResult
 from .figures import LABELS, comparison_figure, paper_figures  # noqa: F401  (the report's public names)
+from .modelfigs import extra_figures
 from .folder import MANIFEST, MARKER, _MANIFEST_HEAD, check_output_folder, replace_folder  # noqa: F401
 from .markdown import _fmt, _markdown, _reasons  # noqa: F401
 
@@ -68,6 +69,7 @@ def results_json(res: StudyResult, extra: dict) -> dict:
                           "requested_tip_m": res.cfg.initial_tip},
         "closed_loop_poles": res.poles,
         "ambiguities": res.ambiguities,
+        "model": res.model,
         "config": {k: v for k, v in res.cfg.__dict__.items() if k != "designs"} | {"designs": res.cfg.designs},
         **extra,
     }
@@ -98,6 +100,7 @@ def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 -> the mode of an ordinary new folder
         paper_figures(res, tmp)
+        extra_figures(res, tmp)
         progress("figures written")
         if extra.get("real_beam"):
             from .realbeam import FIGURE

@@ -27,6 +27,8 @@ from ..control.studyconfig import LOOPS, StudyConfig
 from ..errors import InputError
 from ..model.build import BeamModel
 from ..model.statics import static_tip_force_shape
+from .modelfacts import frequency_responses, model_facts
+from .sensitivity import cavf_amplitude_sweep, fft_estimator_sensitivity, lqg_sensor_noise_reading
 
 # The paper's figures (case-study.md), for the side-by-side table.
 PAPER = {
@@ -125,6 +127,8 @@ class StudyResult:
     metrics: dict = field(default_factory=dict)
     ambiguities: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    model: dict = field(default_factory=dict)
+    responses: dict = field(default_factory=dict)
 
 
 def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool = True) -> StudyResult:
@@ -195,13 +199,21 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
     band1 = (0.0, 0.5 * (bm.modal.frequencies_hz[0] + bm.modal.frequencies_hz[1]))
     # The paper's way: one plain FFT (no window) of each 2 s record, 0.5 Hz bins, averaged over the records.
     nseg_paper = n_wn
+    open_rec, fft_cache = None, {}
     for name, loop in loops["white-noise"].items():
         noise = vnoise if (_is_lqg(name) and cfg.lqg_sensor_noise) else None
         rec = _run(loop, cfg, n_wn, force=force, noise=noise)
         m = res.metrics.setdefault(name, {})
         tip_std = rec.tip.std(axis=1) * 1e3
         u_std = rec.voltage.std(axis=1)
+        if name == "open":
+            open_rec, open_std = rec, tip_std
+        # The ratio to the open loop record by record (the same force in both): independent of the noise's
+        # unstated scale, and its spread over the records is the spread of a single-record figure as the paper's.
+        ratio = tip_std / open_std
         m.update({
+            "tip_std_ratio_mc": float(ratio.mean()), "tip_std_ratio_mc_p5": float(np.percentile(ratio, 5)),
+            "tip_std_ratio_mc_p95": float(np.percentile(ratio, 95)),
             "tip_std_mm_mc": float(tip_std.mean()), "tip_std_mm_mc_p5": float(np.percentile(tip_std, 5)),
             "tip_std_mm_mc_p95": float(np.percentile(tip_std, 95)),
             "voltage_std_v_mc": float(u_std.mean()),
@@ -232,6 +244,10 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
             entry["f"] = f_grid
             entry["H"] = analytic_receptance(loop, f_grid)
         res.receptance[name] = entry
+        if name != "open" and not estimate_too_short(cfg, float(bm.modal.frequencies_hz[0])):
+            m["first_mode_reduction_fft"] = fft_estimator_sensitivity(rec.force, rec.tip, open_rec.force, open_rec.tip,
+                                                                      cfg, band1, float(bm.modal.frequencies_hz[0]),
+                                                                      fft_cache)
     progress(f"white noise: {len(loops['white-noise'])} loops x {cfg.seeds} records of {cfg.duration:g} s")
 
     # First-resonance reduction, exact (analytic, linear loops) and as the paper estimated it (2 s FFTs).
@@ -250,6 +266,8 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
         m["first_mode_reduction_db"] = (float(open_exact - peak_db(f_grid, e["H"], band1)[0]) if exact
                                         else m["first_mode_reduction_db_estimated"])
         m["first_mode_reduction_method"] = "exact" if exact else "estimated"
+    for name in LOOPS:
+        res.metrics[name]["tip_std_ratio"] = res.metrics[name]["tip_std_mm"] / res.metrics["open"]["tip_std_mm"]
     res.metrics["open"]["voltage_std_v"] = 0.0
     res.metrics["open"]["peak_voltage_v"] = 0.0
     for name in LOOPS:
@@ -258,7 +276,12 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
                                        > cfg.voltage_limit)
     if ambiguities:
         res.ambiguities = ambiguity_readings(bm, cfg, x0)
-        progress("ambiguity readings: R scales, R in the white-noise case, noise sample interval")
+        res.ambiguities["lqg_sensor_noise"] = lqg_sensor_noise_reading(ss, ctrls["white-noise"], cfg)
+        res.ambiguities["cavf_amplitude"] = cavf_amplitude_sweep(ss, ctrls["initial"]["CAVF"], cfg, x0)
+        progress("ambiguity readings: R scales, R in the white-noise case, noise sample interval, sensor noise, "
+                 "CAVF's amplitude")
+    res.model = model_facts(bm)
+    res.responses = frequency_responses(ss, ctrls["white-noise"], np.geomspace(1.0, 1000.0, 500))
     res.timings["study_s"] = time.perf_counter() - t_start
     return res
 
