@@ -87,7 +87,7 @@ def _markdown(res: StudyResult, extra: dict) -> str:
                 rel = (ours - p) / p
                 diff = f"{rel * 100:+.0f} %"
                 why = ""
-                if abs(rel) > 0.15:
+                if abs(rel) > 0.15 and extra.get("builtin", True):   # another beam: no explanations
                     why = (reduction_reason(res.metrics[name], p, cfg, f1, zeta1) if key == "first_mode_reduction_db"
                            else reasons_.get((key, name), ""))
             L.append(f"| {lab} [{unit}] | {name} | {p:g} | {_fmt(ours)} | {diff} | {why} |")

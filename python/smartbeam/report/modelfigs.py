@@ -102,7 +102,8 @@ def cavf_figure(res: StudyResult, path: Path) -> None:
     b.set_xlabel("amplitude A [V]")
     b.set_ylabel("tip [mm]")
     fs.finish_axes(b, "What is left when the law switches off", legend_loc="upper left")
-    fig.suptitle("CAVF's settling time is ill-conditioned: it follows the tip left inside the chatter band")
+    lo, hi = sw["settling_5pct_range_s"] or (math.nan, math.nan)
+    fig.suptitle(f"CAVF's 5 % settling over A: {lo:.3g}-{hi:.3g} s; it follows the tip left at switch-off")
     fs.save(fig, path)
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from ..studies.study import PAPER, StudyResult
+from .sections import ILL_CONDITIONED
 
 
 def _fmt(v, nd=3):
@@ -59,8 +60,9 @@ def reasons(res: StudyResult, extra: dict) -> dict:
                 continue
             lo, hi = sweep[rng]
             A = [r["amplitude_v"] for r in sweep["rows"]]
+            ill = (hi - lo) / hi > ILL_CONDITIONED
             out[(key, "CAVF")] = (
-                f"ill-conditioned: CAVF switches off at {sweep['t_off_s']:g} s with the tip anywhere inside its chatter "
+                f"{'ill-conditioned' if ill else 'amplitude'}: CAVF switches off at {sweep['t_off_s']:g} s with the tip anywhere inside its chatter "
                 f"band, so over A = {min(A):g}-{max(A):g} V this figure ranges {_fmt(lo)}-{_fmt(hi)} s "
                 f"({'bracketing' if lo <= PAPER[key]['CAVF'] <= hi else 'not bracketing'} the paper's "
                 f"{PAPER[key]['CAVF']:g} s; table 'CAVF's amplitude')")

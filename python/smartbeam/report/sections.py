@@ -10,6 +10,11 @@ from ..studies.study import PAPER, StudyResult
 from .modelfigs import CAVF_FIGURE, MODEL_FIGURE
 
 
+# CAVF's settling time is called ill-conditioned when it moves by more than this fraction of its largest value
+# over the amplitude sweep (a 20 % change of A on either side of the paper's 250 V).
+ILL_CONDITIONED = 0.25
+
+
 def _g(v, nd=4):
     return "-" if v is None else f"{v:.{nd}g}"
 
@@ -98,7 +103,7 @@ def readings_sections(res: StudyResult, extra: dict) -> list:
         L.append(f"\nRecord lengths: {', '.join(lens)} s.\n")
     sw = a.get("cavf_amplitude")
     if sw:
-        L.append("## CAVF's amplitude: an ill-conditioned settling time\n")
+        L.append("## CAVF's amplitude and its settling time\n")
         if math.isfinite(sw["t_off_s"]):
             L.append(f"![CAVF settling against amplitude]({CAVF_FIGURE})\n")
         L.append("| A [V] | 5 % [s] | 10 % [s] | tip at switch-off [mm] | chatter band [mm] |\n| --- | --- | --- | --- | --- |")
@@ -108,19 +113,23 @@ def readings_sections(res: StudyResult, extra: dict) -> list:
         fine = sw["fine_step"]
         rng5, rng10 = sw["settling_5pct_range_s"], sw["settling_10pct_range_s"]
         base = next((r for r in sw["rows"] if r["amplitude_v"] == sw["design_amplitude_v"]), None)
-        L.append(f"\nThe chatter band is A times the static tip deflection per volt ({sw['static_tip_per_volt_m'] * 1e6:.3g} "
-                 f"um/V): inside it the sign law switches every step instead of driving the tip to zero.  ")
-        if math.isfinite(sw["t_off_s"]):
+        L.append(f"\nThe chatter band is the static tip deflection under +-A ({sw['static_tip_per_volt_m'] * 1e6:.3g} "
+                 f"um/V times A).  ")
+        if math.isfinite(sw["t_off_s"]) and rng5:
             inside = sum(1 for r in sw["rows"] if r["tip_at_off_mm"] is not None and r["tip_at_off_mm"] <= r["band_mm"])
+            spread = (rng5[1] - rng5[0]) / rng5[1]
             L.append(f"When CAVF switches off at {sw['t_off_s']:g} s the tip lies inside the band in {inside} of the "
-                     f"{len(sw['rows'])} runs, at a place that jumps with A; the free first mode then decays from "
-                     f"there, so the settling time ranges {_g(rng5[0], 3)}-{_g(rng5[1], 3)} s (5 %) and "
-                     f"{_g(rng10[0], 3)}-{_g(rng10[1], 3)} s (10 %) over A = {sw['rows'][0]['amplitude_v']:g}-"
-                     f"{sw['rows'][-1]['amplitude_v']:g} V.  Report it as this range, not one number: the figure is "
-                     f"ill-conditioned.  At A = {fine['amplitude_v']:g} V and dt = {fine['dt_s']:g} s the 5 % settling "
-                     f"is {_g(fine['settling_5pct_s'], 3)} s"
-                     + (f" against {_g(base['settling_5pct_s'], 3)} s at dt = {cfg.dt:g} s: the jumps are not a "
-                        f"discretisation artefact." if base else ".") + "\n")
+                     f"{len(sw['rows'])} runs; the free first mode then decays from there, and the 5 % settling time "
+                     f"ranges {_g(rng5[0], 3)}-{_g(rng5[1], 3)} s (10 %: {_g(rng10[0], 3)}-{_g(rng10[1], 3)} s) over "
+                     f"A = {sw['rows'][0]['amplitude_v']:g}-{sw['rows'][-1]['amplitude_v']:g} V.  "
+                     + (f"It moves by {spread * 100:.0f} % of its largest value: the figure is ill-conditioned, and this "
+                        f"range, not one number, is the result." if spread > ILL_CONDITIONED else
+                        f"It moves by {spread * 100:.0f} % of its largest value only.")
+                     + f"  At A = {fine['amplitude_v']:g} V and dt = {fine['dt_s']:g} s the 5 % settling is "
+                     f"{_g(fine['settling_5pct_s'], 3)} s"
+                     + (f" against {_g(base['settling_5pct_s'], 3)} s at dt = {cfg.dt:g} s." if base else ".") + "\n")
+        else:
+            L.append("\n")
     sn = a.get("lqg_sensor_noise")
     if sn:
         L.append("## Sensor noise (the paper's Eq. 23)\n")

@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import CaseError
 from ..model.materials import Isotropic, Piezo, reduce_to_beam
 
-MESH_ELEMENTS = (80, 160, 320, 640)
+# The mesh-convergence table: the case's element count times these (a mesh whose nodes miss a patch edge is
+# left out: the case refuses it).
+MESH_FACTORS = (0.5, 1, 2, 4)
 # Table 1's raw digits of PXE-5 and how they are read (case-study.md): one order of magnitude too small for a
 # PZT as printed; cE66 = (cE11 - cE12) / 2 = 25.6 GPa confirms the reading.
 PXE5_READINGS = (("cE12", "7.984e9", 79.84e9), ("cE13", "8.439e9", 84.39e9), ("cE33", "12.31e9", 123.1e9),
@@ -47,9 +50,15 @@ def model_facts(bm) -> dict:
                             "eps11_f_per_m": lc.eps11})
     mesh = []
     r = min(case.modes, 4)
-    for ne in MESH_ELEMENTS:
-        f = (bm.modal.frequencies_hz[:r] if ne == case.elements
-             else flexural_modes(assemble(case.with_changes(elements=ne)), r).frequencies_hz)
+    for fac in MESH_FACTORS:
+        ne = int(round(fac * case.elements))
+        if ne == case.elements:
+            f = bm.modal.frequencies_hz[:r]
+        else:
+            try:
+                f = flexural_modes(assemble(case.with_changes(elements=ne)), r).frequencies_hz
+            except CaseError:
+                continue
         mesh.append({"elements": ne, "frequencies_hz": [float(v) for v in f]})
     fe_st, md_st = fe_statics(bm.fe), modal_statics(bm.modal)
     idx = bm.fe.dof_index[:, W0]
