@@ -9,7 +9,15 @@ pinned to one thread with threadpoolctl for everything in this process, and thro
 OMP_NUM_THREADS / MKL_NUM_THREADS for the ``smartbeam study`` subprocess; every figure is the median of the
 repeats (wall-clock time.perf_counter).
 
+    python3 tools/bench_study.py --baseline-ref main [--cli-repeats 3]   (the whole report against an older build)
+
 What is timed
+* ``smartbeam`` (the whole report: the study, the real beam, every figure) as a fresh subprocess, its CPU
+  seconds (user + sys of the child, resource.getrusage: on a machine shared with other jobs the wall clock
+  says little) and wall seconds, median of --cli-repeats.  With ``--baseline-ref REF`` the same command of the
+  sources of the git revision REF (``git archive REF python``, the compiled firmware module copied beside them)
+  runs alternately with the current one, so both see the same load; the ratio current / baseline is reported.
+  Target: under 5 CPU-s for the built-in case.
 * ``run_study``: smartbeam.studies.study.run_study on the built-in case (both scenarios, every loop, ambiguity readings),
   the model built once beforehand.
 * ``smartbeam study`` (figures and report included): in-process (smartbeam.cli.app, imports warm) and as a
@@ -52,7 +60,15 @@ def main(argv=None) -> int:
                     help="span [s] of the discrete-time input_output_response run of CAVF (scaled to 1 s)")
     ap.add_argument("--skip-cli", action="store_true", help="do not time the full 'smartbeam study'")
     ap.add_argument("--json", default="build/bench/bench_study.json", help="where to write the figures")
+    ap.add_argument("--baseline-ref", help="git revision whose `smartbeam` to time beside the current one")
+    ap.add_argument("--cli-repeats", type=int, default=3, help="repeats of the whole-report subprocess timings")
+    ap.add_argument("--only-cli", action="store_true", help="time the whole report only (skip the rest)")
     args = ap.parse_args(argv)
+    whole = whole_report(args.baseline_ref, args.cli_repeats)
+    if args.only_cli:
+        out = write_json(args.json, {"whole_report": whole})
+        print(f"\nfigures written to {out}")
+        return 0
 
     from threadpoolctl import threadpool_info, threadpool_limits
 
@@ -66,7 +82,7 @@ def main(argv=None) -> int:
     from smartbeam.studies.study import design_scenario, loops_of, run_study
     from smartbeam.control.studyconfig import study_config
 
-    result = {"machine": {"python": sys.version.split()[0], "platform": platform.platform(),
+    result = {"whole_report": whole, "machine": {"python": sys.version.split()[0], "platform": platform.platform(),
                           "cpus": os.cpu_count(), "numpy": np.__version__, "control": control.__version__},
               "blas_threads": 1, "repeats": args.repeats, "study_repeats": args.study_repeats}
 
@@ -201,6 +217,61 @@ def main(argv=None) -> int:
     out = write_json(args.json, result)
     print(f"\nfigures written to {out}")
     return 0
+
+
+def _child_cpu(cmd, env) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of one run of ``cmd``: user + sys of the finished child (getrusage)."""
+    import resource
+    import time
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), wall
+
+
+def whole_report(baseline_ref, repeats: int) -> dict:
+    """CPU and wall seconds of `smartbeam --out DIR` (the whole report of the built-in case), current sources
+    and optionally those of ``baseline_ref``, alternately; BLAS pinned to one thread in the children."""
+    import shutil
+    import statistics
+
+    import smartbeam
+
+    here = Path(smartbeam.__file__).resolve().parent
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    runs = {"current": [], "baseline": []}
+    with tempfile.TemporaryDirectory() as d:
+        paths = {"current": str(here.parent)}
+        if baseline_ref:
+            root = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"], check=True,
+                                  capture_output=True, text=True).stdout.strip()
+            tar = subprocess.run(["git", "-C", root, "archive", baseline_ref, "python"], check=True,
+                                 capture_output=True).stdout
+            subprocess.run(["tar", "-x", "-C", d], input=tar, check=True)
+            for so in here.glob("_firmware*.so"):
+                shutil.copy(so, Path(d) / "python" / "smartbeam" / so.name)
+            paths["baseline"] = str(Path(d) / "python")
+        for i in range(repeats):
+            for name, pp in paths.items():
+                e = dict(env, PYTHONPATH=pp)
+                runs[name].append(_child_cpu([sys.executable, "-m", "smartbeam.cli", "--out", str(Path(d) / f"r{i}{name}")],
+                                             e))
+    out = {"command": "smartbeam --out DIR (built-in case, BLAS 1 thread)", "repeats": repeats, "target_cpu_s": 5.0}
+    for name, rr in runs.items():
+        if rr:
+            out[name] = {"cpu_s": statistics.median(c for c, _ in rr), "wall_s": statistics.median(w for _, w in rr),
+                         "runs": [{"cpu_s": c, "wall_s": w} for c, w in rr]}
+            print(f"smartbeam (whole report), {name:8s}: CPU {out[name]['cpu_s']:6.2f} s, wall {out[name]['wall_s']:6.2f} s"
+                  f" (median of {repeats})")
+    if runs["baseline"]:
+        out["baseline_ref"] = baseline_ref
+        out["cpu_ratio_current_to_baseline"] = out["current"]["cpu_s"] / out["baseline"]["cpu_s"]
+        print(f"CPU ratio current / {baseline_ref}: {out['cpu_ratio_current_to_baseline']:.3f}")
+    out["target_met"] = bool(out["current"]["cpu_s"] < 5.0)
+    return out
 
 
 if __name__ == "__main__":

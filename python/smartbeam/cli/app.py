@@ -206,7 +206,16 @@ def _add_study_args(p):
                    help="add the Kalman design's sensor noise to the LQG loops' measurement")
 
 
-def build_parser() -> argparse.ArgumentParser:
+# The subcommands whose modules load scipy (codegen: the discretisation; robustness: the margins).  Their parsers
+# are built only when the command line names them; otherwise a stub carries the name and the help line, so that
+# `smartbeam --help` and the study start without importing them (0.3 s of imports, scipy among them).
+_HEAVY = {"codegen": "discretise the controllers at a fixed rate and write the firmware's C headers",
+          "robustness": "Monte Carlo over as-built beams: every default controller on perturbed beams"}
+
+
+def build_parser(argv=None) -> argparse.ArgumentParser:
+    """The command line's parser; ``argv`` (default: every subcommand's full parser) decides which of the
+    _HEAVY subcommands get their real parser."""
     from .._version import __version__
 
     p = argparse.ArgumentParser(prog="smartbeam", description="Active vibration control of smart piezoelectric beams.")
@@ -214,12 +223,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study_args(p)
     p.set_defaults(func=cmd_study)
     sub = p.add_subparsers(dest="command")
-    from ..codegen import command as codegen
+    full = argv is None or any(a in _HEAVY for a in argv)
+    if full:
+        from ..codegen import command as codegen
 
-    codegen.add_parser(sub)
-    from ..studies import robustness
+        codegen.add_parser(sub)
+        from ..studies import robustness
 
-    robustness.add_parser(sub)
+        robustness.add_parser(sub)
+    else:
+        for name, text in _HEAVY.items():
+            sub.add_parser(name, help=text)
     st = sub.add_parser("study", help="run the control study and write the report (the default command)")
     _add_study_args(st)
     st.set_defaults(func=cmd_study)
@@ -283,7 +297,8 @@ def main(argv=None) -> int:
     from ..blas import pin_kernel
 
     pin_kernel()  # before numpy loads: the same BLAS kernel, the same header bytes, on every x86-64 machine
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)

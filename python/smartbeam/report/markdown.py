@@ -95,10 +95,10 @@ def _markdown(res: StudyResult, extra: dict) -> str:
         mm = res.metrics[name]
         p = PAPER["tip_std_mm"][name] / PAPER["tip_std_mm"]["open"]
         r = mm["tip_std_ratio"]
-        L.append(f"| tip std / open loop, white noise [1] | {name} | {p:.2f} | {r:.2f} ({mm['tip_std_ratio_mc_p5']:.2f}-"
-                 f"{mm['tip_std_ratio_mc_p95']:.2f}) | {(r - p) / p * 100:+.0f} % | "
+        L.append(f"| tip std / open loop, white noise [1] | {name} | {p:.2f} | {r:.2f} [{mm['tip_std_ratio_mc_p5']:.2f}, "
+                 f"{mm['tip_std_ratio_mc_p95']:.2f}] | {(r - p) / p * 100:+.0f} % | "
                  f"{reasons_.get(('tip_std_mm', name), '') if abs(r - p) / p > 0.15 else ''} |")
-    L.append(f"\nThe tip-std ratios are the exact stationary ratios (CAVF: from its long records); in brackets the 5-95 % "
+    L.append(f"\nThe tip-std ratios are the exact stationary ratios (CAVF: from its long records); in square brackets the 5-95 % "
              f"range of the ratio record by record over the {cfg.seeds} records of {_record_s(cfg):g} s (the same "
              f"force in both loops), the spread of a single-record figure such as the paper's.  The absolute stds "
              f"depend on the noise's sample interval, which the paper does not give; the ratios do not.\n")
