@@ -168,9 +168,10 @@ def _compiled_sign_law(loop: SwitchedLoop, Phi, Gam, x, force, n_steps: int, dt:
     "sensor" the controller reads, the controller the identity J = 1 (no state) under the sign law.  None when
     the compiled module is missing, the loop is not block-diagonal in the modal (eta_i, eta_i') pairs, or a
     record faults (a non-finite state): the caller then runs the numpy loop."""
-    try:
-        from .. import _firmware as fw
-    except ImportError:
+    from ..compiled import firmware
+
+    fw = firmware()
+    if fw is None:
         return None
     n = Phi.shape[0]
     r = n // 2

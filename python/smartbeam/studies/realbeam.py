@@ -121,10 +121,9 @@ def sign_law_records(plant, ctrl, n_steps: int, x0=None, f0: float = 0.0, force=
     firmware's own step, ~300x faster than a Python step loop) when the module is there and no record
     faults; otherwise by :func:`sign_law_records_python`, the same loop in numpy.  The two agree to
     rounding (tests/test_simulate.py: identical voltages, tips within 1e-12 of the largest)."""
-    try:
-        from .. import _firmware as fw
-    except ImportError:
-        fw = None
+    from ..compiled import firmware
+
+    fw = firmware()
     if fw is None or ctrl.nz < 1 or plant.n_modes < 1:
         return sign_law_records_python(plant, ctrl, n_steps, x0=x0, f0=f0, force=force)
     k = fw.user_controller(ctrl.F, ctrl.G, ctrl.H, ctrl.J, ctrl.P, ctrl.Q, ctrl.S, ctrl.z0, u_max_v=ctrl.u_max_v,
