@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 DPI = 100
-# PNG compression level 3 of 9: a tenth of the encoding time of the default 6 for files ~15 % larger.
-PNG_KWARGS = {"compress_level": 3}
+# PNG compression level 1 of 9: a fraction of the encoding time of the default 6 for files ~20 % larger.
+PNG_KWARGS = {"compress_level": 1}
 
 
 def pyplot():
