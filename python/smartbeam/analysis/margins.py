@@ -16,6 +16,13 @@ u -> y as P(z), the return ratio is L(z) = -K(z) P(z) (negative-feedback convent
 
 A margin is meaningful only for a stable loop; an unstable one has alpha = 0, an empty gain interval and a delay
 margin of 0.
+
+Two forms: :func:`loop_margins` (one loop, every margin above; the gate's) and :func:`batch_margins` (many
+linear loops on one plant, the disk and delay margins only; the as-built Monte Carlo and the design sweep, which
+close a handful of controllers around thousands of plants).  The batch form shares the plant's response on one
+grid (the union of every loop's resonances) instead of evaluating it afresh per loop, and refines peaks and
+crossings by three rounds of 64-point local grids (2/63 of the bracket per round) on all candidates at once;
+tests/test_robustness.py pins it to :func:`loop_margins` (alpha to 1e-7, the delay margin to 1e-8).
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ import numpy as np
 from ..discrete.contract import DiscreteController, DiscretePlant
 from ..errors import InputError
 from ..ids import LAW_LINEAR
-from .loops import _Response, closed_loop, grid
+from .loops import _Response, closed_loop, controller_fr, grid, plant_fr
 
 
 @dataclass(frozen=True)
@@ -170,3 +177,98 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
     return LoopMargins(ctrl.id, plant.name, int(delay_samples), True, float(alpha), t_dm * hz, (lo, hi),
                        (lo_t * hz, hi_t * hz), float(dmin), d_t * hz,
                        float(math.degrees(2.0 * math.atan(alpha / 2.0))), rmax)
+
+
+# The batch form (module docstring): rounds of local grids on all candidate brackets at once.
+_REFINE_POINTS = 64
+_REFINE_ROUNDS = 3
+_REFINE_TOP = 6             # local maxima of |S - T| refined
+
+
+@dataclass(frozen=True)
+class BatchMargins:
+    """The disk and delay margins of one linear loop from :func:`batch_margins`: ``disk_freq_hz`` nan and
+    ``delay_margin_samples`` 0 for an unstable loop (alpha 0), ``delay_margin_samples`` inf without a gain
+    crossover (|L| < 1 everywhere)."""
+
+    stable: bool
+    max_radius: float
+    disk_alpha: float
+    disk_freq_hz: float
+    delay_margin_samples: float
+
+
+def _refine(fun, lo, hi, pick):
+    """Shrink the brackets [lo, hi] (arrays) by rounds of local grids: ``pick(t, v)`` returns, per bracket row of
+    the (brackets, points) grid t and values v, the index of the sub-interval [t_i, t_(i+1)] to keep."""
+    for _ in range(_REFINE_ROUNDS):
+        t = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, _REFINE_POINTS)[None, :]
+        v = fun(t.ravel()).reshape(t.shape)
+        i = pick(t, v)
+        rows = np.arange(t.shape[0])
+        lo, hi = t[rows, i], t[rows, np.minimum(i + 1, _REFINE_POINTS - 1)]
+    return lo, hi
+
+
+def _first_change(t, v):
+    s = np.sign(v)
+    ch = s[:, :-1] * s[:, 1:] <= 0
+    return np.argmax(ch, axis=1)
+
+
+def batch_margins(plant: DiscretePlant, controllers: dict) -> dict:
+    """id -> :class:`BatchMargins` of every controller of ``controllers`` (id -> DiscreteController, linear law)
+    closed around ``plant`` at the actuator input, no computation delay (module docstring: the batch form)."""
+    ctrls = dict(controllers)
+    bad = [cid for cid, c in ctrls.items() if c.law != LAW_LINEAR]
+    if bad:
+        raise InputError(f"{', '.join(bad)}: margins are defined for a linear law only (the sign law is not linear)")
+    theta = grid(plant, ctrls.values())
+    Pf = plant_fr(plant)
+    P = Pf(theta)
+    hz = plant.rate_hz / (2.0 * math.pi)
+    out = {}
+    for cid, ctrl in ctrls.items():
+        rmax = float(np.max(np.abs(np.linalg.eigvals(closed_loop(plant, ctrl)[0]))))
+        if not rmax < 1.0:
+            out[cid] = BatchMargins(False, rmax, 0.0, math.nan, 0.0)
+            continue
+
+        K = controller_fr(ctrl)
+
+        def L(t, K=K):
+            return -K(t) * Pf(t)
+
+        Lg = -K(theta) * P
+        st = np.abs((1.0 - Lg) / (1.0 + Lg))
+        # the largest local maxima of |S - T| on the grid, each refined between its neighbours
+        interior = np.r_[True, st[1:-1] >= np.maximum(st[:-2], st[2:]), True]
+        cand = np.flatnonzero(interior)
+        cand = cand[np.argsort(st[cand])[::-1][:_REFINE_TOP]]
+        lo = theta[np.maximum(cand - 1, 0)]
+        hi = theta[np.minimum(cand + 1, theta.size - 1)]
+
+        def f(t, L=L):
+            v = L(t)
+            return np.abs((1.0 - v) / (1.0 + v))
+
+        lo, hi = _refine(f, lo, hi, lambda t, v: np.clip(np.argmax(v, axis=1) - 1, 0, _REFINE_POINTS - 2))
+        tt = np.concatenate([theta[cand], lo, hi])
+        vv = np.concatenate([st[cand], f(lo), f(hi)])
+        k = int(np.argmax(vv))
+        alpha, f_disk, delay = float(2.0 / vv[k]), float(tt[k] * hz), math.inf
+        # gain crossovers |L| = 1: the phase lag that takes L onto -1, in samples (lag / theta)
+        g = np.abs(Lg) - 1.0
+        i = np.flatnonzero(np.sign(g[:-1]) * np.sign(g[1:]) < 0)
+        if i.size:
+            def gm(t, L=L):
+                return np.abs(L(t)) - 1.0
+
+            lo, hi = _refine(gm, theta[i], theta[i + 1], _first_change)
+            glo, ghi = gm(lo), gm(hi)
+            w = np.where(ghi != glo, glo / (glo - ghi), 0.5)
+            tg = lo + w * (hi - lo)
+            lag = (np.angle(L(tg)) - math.pi) % (2.0 * math.pi)
+            delay = float(np.min(lag / tg))
+        out[cid] = BatchMargins(True, rmax, alpha, f_disk, delay)
+    return out

@@ -85,13 +85,15 @@ def static_gains(plant: DiscretePlant) -> np.ndarray:
 
 
 def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
-                cutoff_hz: float | None = None) -> DiscretePlant:
+                cutoff_hz: float | None = None, damping_factors=None) -> DiscretePlant:
     """The discrete truth plant of the BeamModel ``bm`` at ``opts``' rate and cut-off: every FE mode up to the
     cut-off (:func:`truth_model`), statically corrected for the modes above it (``with_correction``).
     ``damping`` replaces the damping ratios of its modes (one per truth mode; None: the design modes' ratios
     and ``case.residual_damping`` for the others).  ``cutoff_hz`` overrides ``opts.truth_cutoff_hz`` without
     the command line's Nyquist rule (the ZOH of a mode above the Nyquist frequency is still exact: the report
-    compares cut-offs up to 20 kHz at 10 kHz)."""
+    compares cut-offs up to 20 kHz at 10 kHz).  ``damping_factors(n)`` (a callable) instead multiplies the n truth
+    modes' ratios by the n factors it returns: the number of truth modes is known only after the modal solve,
+    so an as-built beam's scattered damping is applied here in the one solve (smartbeam.studies.robustness)."""
     from ..model.statics import static_correction
 
     opts = opts.validate()
@@ -102,6 +104,10 @@ def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
         if z.shape != tmm.zeta.shape:
             raise InputError(f"damping has shape {z.shape}, the truth plant has {tmm.zeta.size} modes")
         tmm = replace(tmm, zeta=z.copy())
+    if damping_factors is not None:
+        if damping is not None:
+            raise InputError("truth_plant: give damping or damping_factors, not both")
+        tmm = replace(tmm, zeta=np.asarray(tmm.zeta, dtype=float) * damping_factors(tmm.n_modes))
     D = static_correction(bm.fe, tmm) if with_correction else None
     return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=D)
 
