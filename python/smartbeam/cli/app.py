@@ -220,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     from ..studies import robustness
 
     robustness.add_parser(sub)
+    from ..studies import sweep
+
+    sweep.add_parser(sub)
     st = sub.add_parser("study", help="run the control study and write the report (the default command)")
     _add_study_args(st)
     st.set_defaults(func=cmd_study)

@@ -149,6 +149,18 @@ class ChunkStore:
             pass
 
 
+def remove_chunks(folder) -> None:
+    """Delete a finished run's chunk folder (its chunk files and manifest only)."""
+    folder = Path(folder)
+    if folder.is_dir():
+        for f in [*folder.glob("chunk-*.jsonl"), folder / "manifest.json"]:
+            f.unlink(missing_ok=True)
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
+
+
 class Records:
     """The records of a run in item order, from memory or read back chunk by chunk from a :class:`ChunkStore`
     (so that a large run's records are never all in the driver's memory at once).  ``skip`` leading records

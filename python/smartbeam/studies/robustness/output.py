@@ -1,7 +1,6 @@
 """The robustness folder: ``--out`` checked before any work, and robustness.json / .md / .png written as one set
-(each staged to a temporary file beside its target, then all renamed in; if a step fails the files already
-replaced are put back, so the folder holds the old set or the new one, never a mixture or a half-written file).
-robustness.json is streamed to its temporary file record by record (a 1e5-beam run's text is never in memory)."""
+(smartbeam.studies.fileset: the old set or the new one, never a mixture); robustness.json is streamed record by
+record (a 1e5-beam run's text is never in memory)."""
 
 from __future__ import annotations
 
@@ -9,6 +8,7 @@ import os
 import tempfile
 from pathlib import Path
 
+from ..fileset import write_set
 from .report import markdown, plot_png, result_json_parts
 from .settings import RobustnessError
 
@@ -35,52 +35,8 @@ def check_out(out) -> Path:
     return out
 
 
-def _stage(folder: Path, name: str, parts) -> Path:
-    """``parts`` (bytes) into a new temporary file in ``folder`` (mode as an ordinary open() gives), synced."""
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    with os.fdopen(fd, "wb") as fh:
-        for p in parts:
-            fh.write(p)
-        fh.flush()
-        os.fsync(fh.fileno())
-    return Path(tmp)
-
-
 def write(res, out) -> list:
-    """Write robustness.json, .md, .png into ``out`` as one set (module docstring); their paths."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    makers = {"robustness.json": lambda: (p.encode("utf-8") for p in result_json_parts(res)),
-              "robustness.md": lambda: [markdown(res).encode("utf-8")],
-              "robustness.png": lambda: [plot_png(res)]}
-    staged, backups, placed = {}, {}, []
-    try:
-        for name, make in makers.items():
-            staged[name] = _stage(out, name, make())
-        for name, tmp in staged.items():
-            target = out / name
-            if target.exists():
-                backups[name] = out / f".{name}.old"
-                os.replace(target, backups[name])
-            placed.append(name)
-            os.replace(tmp, target)
-    except BaseException:
-        for name in placed:                   # put the old set back
-            try:
-                if name in backups:
-                    os.replace(backups.pop(name), out / name)
-                else:
-                    (out / name).unlink(missing_ok=True)
-            except OSError:
-                pass
-        raise
-    finally:
-        for p in [*staged.values(), *backups.values()]:
-            try:
-                p.unlink(missing_ok=True)
-            except OSError:
-                pass
-    return [out / n for n in makers]
+    """Write robustness.json, .md, .png into ``out`` as one set (smartbeam.studies.fileset); their paths."""
+    return write_set(out, {"robustness.json": lambda: (p.encode("utf-8") for p in result_json_parts(res)),
+                           "robustness.md": lambda: [markdown(res).encode("utf-8")],
+                           "robustness.png": lambda: [plot_png(res)]})
