@@ -10,12 +10,13 @@ import pytest
 from smartbeam.studies import robustness as R
 from smartbeam.model.case import load_case
 from smartbeam.cli.app import main
-from smartbeam.analysis.margins import loop_margins
+from smartbeam.blas import single_thread
+from smartbeam.analysis.margins import batch_margins, loop_margins
 
 
 @pytest.fixture(scope="module")
 def nominal():
-    with R.one_blas_thread():
+    with single_thread():
         return R.nominal_set()
 
 
@@ -33,7 +34,7 @@ def test_deterministic_for_a_seed_independent_of_jobs(nominal):
     # Any concurrent.futures executor (how a run goes past one machine): a thread pool stands in for a cluster's.
     from concurrent.futures import ThreadPoolExecutor
 
-    with R.one_blas_thread(), ThreadPoolExecutor(max_workers=2) as ex:
+    with single_thread(), ThreadPoolExecutor(max_workers=2) as ex:
         foreign = R.run(samples=3, seed=7, jobs=2, nominal=nominal, executor=ex)
     assert _loops_json(foreign) == _loops_json(serial)
     other = R.run(samples=3, seed=8, jobs=1, nominal=nominal)
@@ -48,7 +49,7 @@ def test_sample_does_not_depend_on_the_other_samples(nominal):
     res = R.run(samples=3, seed=7, jobs=1, nominal=nominal)
     payload = R.Payload(case=nominal[0].case, scatter=R.Scatter(), seed=7, opts=nominal[1].options,
                         controllers=nominal[1].controllers)
-    with R.one_blas_thread():
+    with single_thread():
         alone = R.evaluate(payload, 2)
     assert json.dumps(alone, sort_keys=True) == json.dumps(res.samples[2], sort_keys=True)
 
@@ -89,7 +90,7 @@ def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
 
     bm, dset = nominal
     b, mine = _perturbed_plant(nominal)
-    with R.one_blas_thread():
+    with single_thread():
         nominal_zeta = truth_plant(b, dset.options).zeta
         ref = truth_plant(b, dset.options, damping=mine.zeta)
         plain = R.perturbed_truth_plant(b, dset.options)
@@ -126,7 +127,7 @@ def test_frequency_responses_are_the_state_space_ones(nominal):
 
 
 def test_margins_agree_with_the_gate_s_loop_margins(nominal):
-    """robustness.loop_margins (one shared plant response, local-grid refinement) against margins.loop_margins
+    """margins.batch_margins (one shared plant response, local-grid refinement) against margins.loop_margins
     (the gate's: its own grid, golden-section and bisection refinement) on the nominal and a perturbed truth
     plant, and on the paper's designs (unstable there)."""
     from smartbeam.ids import LAW_SIGN
@@ -137,10 +138,12 @@ def test_margins_agree_with_the_gate_s_loop_margins(nominal):
     seen_unstable = False
     for plant, ctrls in cases:
         lin = {k: c for k, c in ctrls.items() if c.law != LAW_SIGN}
-        mine = R.loop_margins(plant, lin)
+        mine = R.close_loops(plant, lin)        # the records: batch_margins on the beam's linear loops together
+        batch = batch_margins(plant, lin)
         for cid, c in lin.items():
             ref = loop_margins(plant, c)
             m = mine[cid]
+            assert m["disk_alpha"] == batch[cid].disk_alpha and m["stable"] == batch[cid].stable
             assert m["stable"] == ref.stable, cid
             if not ref.stable:
                 seen_unstable = True
@@ -260,7 +263,7 @@ def test_command_writes_table_and_files(capsys, tmp_path):
     rc = main(["robustness", "--samples", "2", "--seed", "5", "--jobs", "1", "--out", str(out)])
     o = capsys.readouterr().out
     assert rc == 0
-    assert {p.name for p in out.iterdir()} == set(R.FILES)
+    assert {p.name for p in out.iterdir()} == set(R.FILES)       # the chunk folder removed once written
     data = json.loads((out / "robustness.json").read_text())
     assert data["settings"]["samples"] == 2 and len(data["samples"]) == 2
     assert list(data["summary"]) == [line.split()[0] for line in o.splitlines()[1:9]]
@@ -275,19 +278,44 @@ def test_failed_write_leaves_the_old_set(nominal, tmp_path, monkeypatch):
     R.write(res, out)
     before = {n: (out / n).read_bytes() for n in R.FILES}
     res2 = R.run(samples=1, seed=3, jobs=1, nominal=nominal)
-    import smartbeam.fileio as fio
+    import smartbeam.studies.fileset as fs
 
-    real = fio.atomic_write_bytes
+    real = fs.os.replace
     calls = []
 
-    def flaky(path, data):
-        calls.append(path)
-        if len(calls) == 2:
+    def flaky(src, dst):
+        # the set's renames: old json -> backup, new json in, old md -> backup, then the md fails
+        calls.append(dst)
+        if len(calls) == 4:
             raise OSError(28, "No space left on device")
-        real(path, data)
+        real(src, dst)
 
-    monkeypatch.setattr(fio, "atomic_write_bytes", flaky)
+    monkeypatch.setattr(fs.os, "replace", flaky)
     with pytest.raises(OSError):
         R.write(res2, out)
+    monkeypatch.setattr(fs.os, "replace", real)
     assert {n: (out / n).read_bytes() for n in R.FILES} == before
     assert sorted(p.name for p in out.iterdir()) == sorted(R.FILES)   # no temporary left behind
+
+
+def test_streamed_json_is_the_whole_document_s_dump(nominal):
+    """robustness.json, streamed record by record, is byte for byte json.dumps(indent=1) of the whole."""
+    res = R.run(samples=2, seed=4, jobs=1, nominal=nominal)
+    data = {"settings": res.settings, "nominal": res.nominal, "summary": res.summary, "samples": list(res.samples),
+            "run": {"elapsed_s": res.elapsed_s, "jobs": res.jobs}}
+    assert R.result_json(res) == json.dumps(data, indent=1, allow_nan=False) + "\n"
+
+
+def test_chunks_and_work_folder_change_no_record(nominal, tmp_path):
+    """Chunk sizes 1 and 3, in memory and through the chunk files, give the same records; a second run on the
+    same folder computes nothing (every chunk resumed) and reads the same records back."""
+    a = R.run(samples=3, seed=9, jobs=1, nominal=nominal, chunk=1)
+    b = R.run(samples=3, seed=9, jobs=1, nominal=nominal, chunk=3, workdir=tmp_path / "w")
+    assert _loops_json(a) == _loops_json(b)
+    assert b.chunks == {"total": 2, "resumed": 0, "computed": 2, "size": 3}
+    c = R.run(samples=3, seed=9, jobs=1, nominal=nominal, chunk=3, workdir=tmp_path / "w")
+    assert c.chunks["resumed"] == 2 and c.chunks["computed"] == 0
+    assert _loops_json(c) == _loops_json(a) and c.summary == a.summary
+    # another seed on the same folder is another run: its chunks are not taken for this one's
+    d = R.run(samples=3, seed=10, jobs=1, nominal=nominal, chunk=3, workdir=tmp_path / "w")
+    assert d.chunks["resumed"] == 0 and _loops_json(d) != _loops_json(a)

@@ -352,7 +352,7 @@ def _execute_dask(task, payload, todo, scheduler: Scheduler, keep) -> None:
     if scheduler.kind == "local":
         # single-threaded worker processes: one BLAS thread each (run_chunk pins it) on one core each
         cluster = LocalCluster(n_workers=scheduler.workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     else:
         try:

@@ -33,7 +33,6 @@ Seeds, chunks and where they run
     not scale is the nominal design (once, about 3 CPU seconds), which the workers receive rather than redo.
 """
 
-from ...blas import single_thread as one_blas_thread  # noqa: F401  (the tests' and benchmarks' name)
 from .beam import Payload, close_loops, evaluate, evaluate_chunk, nominal_set, perturbed_truth_plant  # noqa: F401
 from .cli import add_parser, cmd_robustness  # noqa: F401
 from .output import check_out, write  # noqa: F401
