@@ -2,7 +2,6 @@
 processes give the same records as one process; completion order changes nothing; a run killed with SIGKILL
 resumes from its finished chunks.  Small runs (a few beams) and every subprocess bounded in time."""
 
-import io
 import json
 import os
 import signal
@@ -67,14 +66,6 @@ def test_scheduler_parsing():
     for bad in ("local:0", "local:x", "nohost"):
         with pytest.raises(ValueError, match="--scheduler"):
             E.parse_scheduler(bad, None)
-
-
-def test_progress_bar_counts_and_estimates():
-    s = io.StringIO()
-    bar = E.ProgressBar(10, "beams", s, every_s=0.0, resumed=4)
-    bar.update(3)
-    line = s.getvalue().strip()
-    assert line.startswith("beams 7/10 [") and "70 %" in line and "left" in line
 
 
 def test_local_dask_cluster_gives_the_pool_s_records(nominal, serial):

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from smartbeam.blas import single_thread
 from smartbeam.studies import robustness as R
 from smartbeam.model.case import load_case
 from smartbeam.cli.app import main
-from smartbeam.blas import single_thread
 from smartbeam.analysis.margins import batch_margins, loop_margins
 
 

@@ -30,10 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -210,44 +207,6 @@ class Records:
         return out
 
 
-class ProgressBar:
-    """done / total, rate and time left on ``stream``: one line redrawn in place on a terminal, a line every
-    ``every_s`` seconds otherwise (a log file).  Items already done by a resumed run count as done but not in
-    the rate."""
-
-    def __init__(self, total: int, unit: str, stream=None, every_s: float = 5.0, resumed: int = 0):
-        self.total, self.unit, self.stream = total, unit, stream
-        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
-        self.every = 0.2 if self.tty else every_s
-        self.t0 = time.perf_counter()
-        self.last = -math.inf
-        self.base = self.done = resumed
-
-    def update(self, n: int) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if self.stream is not None and (now - self.last >= self.every or self.done >= self.total):
-            self.last = now
-            self.stream.write(("\r" if self.tty else "") + self.line(now) + ("" if self.tty else "\n"))
-            self.stream.flush()
-
-    def line(self, now: float | None = None) -> str:
-        now = time.perf_counter() if now is None else now
-        el = max(now - self.t0, 1e-9)
-        rate = (self.done - self.base) / el
-        left = (self.total - self.done) / rate if rate > 0 else math.inf
-        w = 24
-        fill = int(w * self.done / max(self.total, 1))
-        eta = "--:--" if not math.isfinite(left) else f"{int(left) // 60:d}:{int(left) % 60:02d}"
-        return (f"{self.unit} {self.done}/{self.total} [{'#' * fill}{'.' * (w - fill)}] "
-                f"{100 * self.done / max(self.total, 1):3.0f} %  {rate:.2f}/s  {eta} left")
-
-    def close(self) -> None:
-        if self.stream is not None and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 # The payload of the pool's workers: set once per worker process by its initializer (the pool's way of sending
 # it once), read by every chunk that worker runs.  Process-local, never set in the driver.
 _WORKER_PAYLOAD: dict = {}
@@ -292,7 +251,7 @@ def _run_bounded(submit, todo, limit, wait_any):
 
 
 def execute(task, payload, chunks: list, scheduler: Scheduler, store: ChunkStore | None = None,
-            progress: ProgressBar | None = None, executor=None) -> list | None:
+            progress=None, executor=None) -> list | None:
     """Run ``task`` on every chunk not yet in ``store`` (module docstring).  Without a store: the records per
     chunk (a list in chunk order); with one: None (the records are in the store's files).  ``executor``: any
     ``concurrent.futures`` executor instead of the scheduler (the payload then goes with every chunk)."""

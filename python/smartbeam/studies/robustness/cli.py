@@ -38,7 +38,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_robustness(args) -> int:
-    from ..study import Progress
+    from ...progress import Progress
     from .output import check_out, write
     from .report import table_lines
     from .run import run

@@ -7,7 +7,8 @@ from dataclasses import asdict, dataclass
 
 from ..._version import __version__
 from ...blas import single_thread
-from ..executor import ChunkStore, ProgressBar, Records, Scheduler, execute, fingerprint, plan_chunks
+from ...progress import ProgressBar
+from ..executor import ChunkStore, Records, Scheduler, execute, fingerprint, plan_chunks
 from .beam import Payload, close_loops, evaluate_chunk, nominal_set
 from .scatter import Scatter, mc_elements
 from .settings import (DEFAULT_CHUNK, DEFAULT_SAMPLES, DEFAULT_SEED, GATE_ALPHA, GATE_DELAY_SAMPLES,
@@ -62,7 +63,7 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
         progress(f"{samples} beams on {scheduler.describe() if executor is None else 'the given executor'}, "
                  f"{n_el}-element mesh, {len(chunks)} chunks of {chunk}"
                  + (f", {len(done)} already done (resumed)" if done else ""))
-    bar = ProgressBar(samples + 1, "beams", bar_stream, resumed=sum(len(chunks[k]) for k in done))
+    bar = ProgressBar(samples + 1, label="beams", stream=bar_stream, start=sum(len(chunks[k]) for k in done))
     per_chunk = execute(evaluate_chunk, payload, chunks, scheduler, store, bar, executor)
     recs = (Records(chunks=per_chunk, skip=1) if store is None else
             Records(store=store, sizes=[len(c) for c in chunks], skip=1))

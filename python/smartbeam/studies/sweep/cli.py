@@ -44,7 +44,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def cmd_sweep(args) -> int:
     from ..robustness.output import check_out
-    from ..study import Progress
+    from ...progress import Progress
     from .run import run_sweep, write_sweep
 
     _, seed, jobs = check_arguments(1, args.seed, args.jobs)

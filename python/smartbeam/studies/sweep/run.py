@@ -9,7 +9,8 @@ from pathlib import Path
 from ..._version import __version__
 from ...discrete.contract import Options
 from ...model.case import builtin_case_path, load_case
-from ..executor import ChunkStore, ProgressBar, Records, Scheduler, execute, fingerprint, plan_chunks
+from ...progress import ProgressBar
+from ..executor import ChunkStore, Records, Scheduler, execute, fingerprint, plan_chunks
 from ..fileset import write_set
 from ..robustness.scatter import Scatter
 from .grid import grid_points, list_points
@@ -52,7 +53,7 @@ def run_sweep(case=None, starts=(), lengths=(), points_file=None, controllers=("
         progress(f"{len(pts)} design points x {len(controllers)} controllers"
                  + (f", {beams} as-built beams each" if beams else "") + f" on {scheduler.describe()}, "
                  f"{len(chunks)} chunks of {chunk}" + (f", {len(done)} already done (resumed)" if done else ""))
-    bar = ProgressBar(len(pts), "points", bar_stream, resumed=sum(len(chunks[k]) for k in done))
+    bar = ProgressBar(len(pts), label="points", stream=bar_stream, start=sum(len(chunks[k]) for k in done))
     per_chunk = execute(evaluate_points, payload, chunks, scheduler, store, bar)
     recs = Records(chunks=per_chunk) if store is None else Records(store=store, sizes=[len(c) for c in chunks])
     records = list(recs)
