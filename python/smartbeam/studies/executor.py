@@ -300,6 +300,7 @@ def execute(task, payload, chunks: list, scheduler: Scheduler, store: ChunkStore
 
 def _execute_dask(task, payload, todo, scheduler: Scheduler, keep) -> None:
     try:
+        import dask
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         raise OptionError("--scheduler", scheduler.address or "local", "needs dask.distributed: pip install "
@@ -310,8 +311,11 @@ def _execute_dask(task, payload, todo, scheduler: Scheduler, keep) -> None:
     cluster = None
     if scheduler.kind == "local":
         # single-threaded worker processes: one BLAS thread each (run_chunk pins it) on one core each
-        cluster = LocalCluster(n_workers=scheduler.workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=logging.ERROR)
+        # the workers' statistical profiler off: it samples the task's stack every 10 ms, which cost ~15 % of a
+        # beam's CPU here (tools/bench_sweep.py); nobody reads its profiles in a batch run
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=scheduler.workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
         client = Client(cluster)
     else:
         try:
