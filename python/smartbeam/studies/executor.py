@@ -23,7 +23,9 @@ in this process, on a local cluster or on a remote one.
 Schedulers (``--scheduler``): none (default) the process pool (``--jobs`` workers; 1: in this process);
 ``local`` / ``local:N`` a ``distributed.LocalCluster`` of N single-threaded worker processes (default: the cores);
 anything else the address of a running ``dask scheduler`` (``tcp://host:8786``; its workers must import this
-package: the same version on the same Python).
+package: the same version on the same Python, and for the same last digits the same BLAS kernel: start them with
+``OPENBLAS_CORETYPE=Haswell`` as the command line pins it for itself, smartbeam.blas; a local cluster's workers
+inherit it).
 """
 
 from __future__ import annotations
