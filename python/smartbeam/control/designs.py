@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg as sla
 
 from ..errors import InputError
 from ..model.statespace import StateSpace
@@ -97,15 +98,19 @@ def cgvf(ss: StateSpace, gain: float) -> LinearController:
 
 
 def lqr(ss: StateSpace, Q: np.ndarray, R: float, name: str) -> LinearController:
-    """Steady-state LQR, paper Eq. (21), by python-control's ``lqr`` (continuous ARE)."""
-    import control
+    """Steady-state LQR, paper Eq. (21): P from the continuous ARE A'P + PA - PBR^-1B'P + Q = 0, K = R^-1 B'P.
 
+    scipy's ``solve_continuous_are``, called as python-control's ``lqr(..., method="scipy")`` calls it (the same
+    arrays, the same bits): python-control's import (1.2 s, matplotlib and scipy.signal with it) is then not on
+    the study's path, and the result does not depend on whether slycot is installed (its SB02MD gives other
+    last digits, and raised SlycotArithmeticError on LQR-y)."""
     if not R > 0:
         raise InputError(f"{name}: R must be > 0, got {R!r}")
-    # method='scipy': the same solver with or without slycot installed (slycot's sb02md gives other last digits,
-    # and the shipped headers must not depend on what else is installed).
-    K, P, _ = control.lqr(ss.A, ss.B_phi, Q, np.array([[R]]), method="scipy")
-    K = np.asarray(K)
+    A = np.array(ss.A, ndmin=2, dtype=float)
+    B = np.array(ss.B_phi, ndmin=2, dtype=float)
+    Rm = np.array([[R]], dtype=float)
+    P = sla.solve_continuous_are(A, B, np.array(Q, ndmin=2, dtype=float), Rm)
+    K = np.linalg.solve(Rm, B.T @ P)
     n = ss.n_states
     return LinearController(name, A_c=np.zeros((0, 0)), B_c=np.zeros((0, n)), C_c=np.zeros((1, 0)), D_c=-K,
                             C_z=np.eye(n), K=K, weights={"Q": np.asarray(Q), "R": float(R), "P": np.asarray(P)})
@@ -130,8 +135,6 @@ def state_weighting(ss: StateSpace, scale: float, modes) -> np.ndarray:
 def kalman(ss: StateSpace, plant_noise: float, sensor_noise: float):
     """Steady-state Kalman-Bucy gain measuring phi_s only (Eqs. 23-27): B_w = B_u, E[w w^T] = plant_noise [N^2],
     E[v v^T] = sensor_noise [V^2].  Returns (L, M) with M the error covariance."""
-    import control
-
     if not plant_noise > 0 or not sensor_noise > 0:
         raise InputError("noise intensities must be > 0")
     Cm = ss.C[0:1]
@@ -139,8 +142,13 @@ def kalman(ss: StateSpace, plant_noise: float, sensor_noise: float):
     # symmetric for large q, and then refuses it.
     W = plant_noise * (ss.B_u @ ss.B_u.T)
     W = 0.5 * (W + W.T)
-    n = ss.n_states
-    L, M, _ = control.lqe(ss.A, np.eye(n), Cm, W, np.array([[sensor_noise]]), method="scipy")  # as lqr above
+    # python-control's lqe(A, I, C, W, V, method="scipy") written out as it computes it (see lqr above):
+    # M from the filter's ARE, L = M C' V^-1.
+    A = np.array(ss.A, ndmin=2, dtype=float)
+    Bt = np.array(np.array(Cm, ndmin=2, dtype=float).T, ndmin=2, dtype=float)
+    V = np.array([[sensor_noise]], dtype=float)
+    M = sla.solve_continuous_are(A.T, Bt, W, V)
+    L = np.linalg.solve(V, Bt.T @ M).T
     return np.asarray(L), np.asarray(M)
 
 

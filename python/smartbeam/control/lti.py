@@ -8,14 +8,18 @@ import scipy.linalg as sla
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float):
-    """Exact zero-order-hold discretisation (Phi, Gamma) of x' = A x + B u over dt (via python-control)."""
-    import control
-
+    """Exact zero-order-hold discretisation (Phi, Gamma) of x' = A x + B u over dt: the matrix exponential of
+    [[A, B], [0, 0]] dt (Van Loan).  Written out here rather than through python-control's ``sample_system``
+    (which calls scipy.signal.cont2discrete, which does exactly this, bit for bit): the study and the
+    discretisation then do not import python-control and scipy.signal, 1.2 s of every run's start."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
     n, m = A.shape[0], B.shape[1]
     if n == 0:
         return np.zeros((0, 0)), np.zeros((0, m))
-    d = control.sample_system(control.ss(A, B, np.zeros((1, n)), np.zeros((1, m))), dt, method="zoh")
-    return np.asarray(d.A), np.asarray(d.B)
+    em = np.vstack((np.hstack((A, B)), np.hstack((np.zeros((m, n)), np.zeros((m, m))))))
+    ms = sla.expm(dt * em)[:n, :]
+    return ms[:, :n].copy(), ms[:, n:].copy()
 
 
 def held_noise_state_covariance(Phi: np.ndarray, Gam: np.ndarray, hold: int, W: np.ndarray):
