@@ -22,7 +22,18 @@ endif()
 option(SMARTBEAM_INSTALL "install() rules of the CMake package (headers, smartbeam-loop, config files)"
        ${_smartbeam_install_default})
 
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# Eigen is headers only: its CMake package where there is one; under a cross-compiling parent (whose toolchain
+# file confines find_package to the target's sysroot, where Eigen has no package) the build machine's headers.
+find_package(Eigen3 3.3 NO_MODULE QUIET)
+if(NOT TARGET Eigen3::Eigen)
+  find_path(SMARTBEAM_EIGEN3_INCLUDE_DIR Eigen/Core PATHS /usr/include/eigen3 /usr/local/include/eigen3
+            NO_CMAKE_FIND_ROOT_PATH)
+  if(NOT SMARTBEAM_EIGEN3_INCLUDE_DIR)
+    message(FATAL_ERROR "smartbeam: Eigen 3 not found (Debian: libeigen3-dev)")
+  endif()
+  add_library(Eigen3::Eigen INTERFACE IMPORTED)
+  set_target_properties(Eigen3::Eigen PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${SMARTBEAM_EIGEN3_INCLUDE_DIR}")
+endif()
 
 if(SMARTBEAM_BUILD_TESTS)
   enable_testing()
@@ -30,7 +41,7 @@ endif()
 
 add_subdirectory(firmware)
 
-if(NOT SKBUILD)
+if(NOT SKBUILD AND PROJECT_IS_TOP_LEVEL)
   find_package(Python3 COMPONENTS Interpreter)
   if(Python3_Interpreter_FOUND)
     # The committed headers of the built-in case come from the generator, never from an editor:
@@ -51,8 +62,13 @@ endif()
 if(SKBUILD)
   set(PYBIND11_FINDPYTHON ON)
   find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_firmware MODULE python/bindings/firmware_module.cpp)
+  # The bindings in a few files by what they bind (python/bindings/common.hpp says which).
+  pybind11_add_module(_firmware MODULE python/bindings/module.cpp python/bindings/noise.cpp
+                      python/bindings/controllers.cpp python/bindings/user.cpp python/bindings/builtin.cpp)
   target_link_libraries(_firmware PRIVATE smartbeam_firmware smartbeam_generated)
+  # The bindings validate the firmware against the Python reference, the C step and the MCU: the MCU's
+  # evaluation order (arithmetic.hpp), not the desktop's vectorised one.
+  target_compile_definitions(_firmware PRIVATE SMARTBEAM_EXACT_ORDER=1)
   install(TARGETS _firmware DESTINATION smartbeam)
 endif()
 

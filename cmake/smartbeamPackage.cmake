@@ -9,7 +9,7 @@ include("${CMAKE_CURRENT_LIST_DIR}/smartbeamFunctions.cmake")
 set(SMARTBEAM_INSTALL_CMAKEDIR "${CMAKE_INSTALL_DATADIR}/cmake/smartbeam")
 
 if(SMARTBEAM_INSTALL)
-  install(TARGETS smartbeam_firmware smartbeam_generated EXPORT smartbeamTargets)
+  install(TARGETS smartbeam_firmware smartbeam_firmware_mcu smartbeam_generated EXPORT smartbeamTargets)
   install(DIRECTORY "${PROJECT_SOURCE_DIR}/firmware/include/smartbeam"
           DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}" FILES_MATCHING PATTERN "*.hpp")
   install(DIRECTORY "${SMARTBEAM_GENERATED_DIR}/" DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/smartbeam/generated"

@@ -5,9 +5,15 @@
 #   smartbeam::firmware  (smartbeam_firmware)  INTERFACE: the hand-written headers + Eigen, C++17
 #   smartbeam::generated (smartbeam_generated) INTERFACE: the generated headers of the built-in case (C99,
 #                        no Eigen: a C-only project links this one alone)
+#   smartbeam::firmware_mcu (smartbeam_firmware_mcu) INTERFACE: smartbeam::firmware with the settings a
+#                        microcontroller build must have (cmake/smartbeamMcu.cmake: -DNDEBUG, -fno-exceptions,
+#                        -fno-rtti, -ffp-contract=off, the MCU's evaluation order, -Wdouble-promotion); link this
+#                        one from a firmware project, with the part's own -mcpu/-mfpu/-mfloat-abi in its toolchain
 #   smartbeam_add_header_set(<name> DIRECTORY <dir>)  a user's own generated set (cmake/smartbeamFunctions.cmake)
-#   smartbeam-loop       native closed-loop executable         } only when the generated headers exist
-#   smartbeam-bench-loop timing program (built, not run by ctest) }
+#   smartbeam-loop       native closed-loop executable         } only when the generated headers exist and
+#   smartbeam-bench-loop timing program (built, not run by ctest) } smartbeam is the top-level project, not
+#                                                                   cross-compiling (a parent's firmware build
+#                                                                   gets the firmware targets only)
 #   test_* (ctest)       unit tests on hand-written fixtures (always), plus built-in checks when generated
 include(GNUInstallDirs)
 set(SMARTBEAM_GENERATED_DIR "${CMAKE_CURRENT_SOURCE_DIR}/generated" CACHE PATH
@@ -21,6 +27,14 @@ target_include_directories(smartbeam_firmware INTERFACE
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(smartbeam_firmware INTERFACE Eigen3::Eigen)
 target_compile_features(smartbeam_firmware INTERFACE cxx_std_17)
+
+include("${PROJECT_SOURCE_DIR}/cmake/smartbeamMcu.cmake")
+add_library(smartbeam_firmware_mcu INTERFACE)
+add_library(smartbeam::firmware_mcu ALIAS smartbeam_firmware_mcu)
+set_target_properties(smartbeam_firmware_mcu PROPERTIES EXPORT_NAME firmware_mcu)
+target_link_libraries(smartbeam_firmware_mcu INTERFACE smartbeam_firmware)
+target_compile_definitions(smartbeam_firmware_mcu INTERFACE ${SMARTBEAM_MCU_DEFINITIONS})
+target_compile_options(smartbeam_firmware_mcu INTERFACE ${SMARTBEAM_MCU_OPTIONS})
 
 # The built-in case's header set; installed under include/smartbeam/generated so that its plain names
 # (smartbeam_plant.h) do not land in a shared include/ folder.
@@ -52,7 +66,9 @@ function(smartbeam_program target)
   endif()
 endfunction()
 
-if(SMARTBEAM_HAVE_GENERATED)
+# The host programs: only for smartbeam's own build (a parent that adds us, above all a cross-compiling firmware
+# build, must not get a desktop executable in its default target).
+if(SMARTBEAM_HAVE_GENERATED AND PROJECT_IS_TOP_LEVEL AND NOT CMAKE_CROSSCOMPILING)
   add_executable(smartbeam-loop src/smartbeam_loop.cpp)
   smartbeam_program(smartbeam-loop)
   if(NOT SKBUILD)  # the wheel needs the executable only

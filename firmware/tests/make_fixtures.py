@@ -77,8 +77,9 @@ class Ctrl:
             self.fault = 3
             return 0.0
         us = min(max(u, -d["u_max"]), d["u_max"])
-        # The saturation watchdog: SAT_WATCHDOG_STEPS clipped steps in a row are fault 4.
-        self.sat = self.sat + 1 if us != u else 0
+        # The saturation watchdog, a leaky count: +1 per clipped step, -LEAK per other step (not below 0); fault 4
+        # when it reaches SAT_WATCHDOG_STEPS.
+        self.sat = self.sat + 1 if us != u else max(self.sat - d.get("leak", 1), 0)
         if self.sat >= d.get("watchdog", NO_WATCHDOG):
             self.fault = 4
             return 0.0
@@ -195,7 +196,8 @@ def controller_header(d):
     s += "#define %s_LAW %d\n#define %s_AMPLITUDE_V %s\n" % (P, d["law"], P, fmt(d["amp"]))
     s += "#define %s_ON_START_STEP %dL\n#define %s_ON_STOP_STEP (%dL)\n" % (P, d["start"], P, d["stop"])
     s += "#define %s_U_MAX_V %s\n#define %s_Y_MAX_V %s\n" % (P, fmt(d["u_max"]), P, fmt(d["y_max"]))
-    s += "#define %s_SAT_WATCHDOG_STEPS %dL\n#define %s_INPUT_ID 0x0LL\n\n" % (P, d.get("watchdog", NO_WATCHDOG), P)
+    s += "#define %s_SAT_WATCHDOG_STEPS %dL\n" % (P, d.get("watchdog", NO_WATCHDOG))
+    s += "#define %s_SAT_WATCHDOG_LEAK %dL\n#define %s_INPUT_ID 0x0LL\n\n" % (P, d.get("leak", 1), P)
     s += arr(p + "_F", flat(d["F"]), "[NZ*NZ]") + arr(p + "_G", d["G"], "[NZ]") + arr(p + "_H", d["H"], "[NZ]")
     s += arr(p + "_J", [d["J"]], "[1]") + arr(p + "_P", flat(d["P"]), "[NZ*NZ]")
     s += arr(p + "_Q", d["Q"], "[NZ]") + arr(p + "_S", d["S"], "[NZ]")

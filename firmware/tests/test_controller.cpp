@@ -140,7 +140,7 @@ void fault_latch_and_reset() {
 void fault_non_finite_state() {
   const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {1.0}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0}, Z0[1] = {0.0};
   const double J_huge[1] = {1e308};
-  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J_huge, P, Q, S, Z0, 0};
+  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J_huge, P, Q, S, Z0, 0, 0};
   Controller<double, 1> c(s);
   CHECK(c.step(1.0) == 300.0);  // 1e308: finite, clamped
   CHECK(c.step(5.0) == 0.0);    // 5e308 = inf
@@ -158,7 +158,7 @@ void fault_non_finite_state() {
   // overflows to inf (G = 1e300, P = 2: doubling each step), and v = 0 * inf is NaN (a NaN in the spec itself is refused
   // at construction, fault 5).
   const double G_big[1] = {1e300}, H0[1] = {0.0}, J0[1] = {0.0}, P2[1] = {2.0};
-  ControllerSpec t{"t", "v", "h", 1, 1000.0, 1e-3, 1, 250.0, 0, -1, 300.0, 10.0, F, G_big, H0, J0, P2, Q, S, Z0, 0};
+  ControllerSpec t{"t", "v", "h", 1, 1000.0, 1e-3, 1, 250.0, 0, -1, 300.0, 10.0, F, G_big, H0, J0, P2, Q, S, Z0, 0, 0};
   Controller<double, 1> sg(t);
   for (int k = 0; k < 100 && sg.fault() == Fault::none; ++k) CHECK(sg.step(1.0) == 0.0);
   CHECK(sg.fault() == Fault::non_finite_state);
@@ -234,7 +234,7 @@ void spec_copy() {
 void refused_specs() {
   const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {1.0}, J[1] = {0.5}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0},
                Z0[1] = {0.0};
-  const ControllerSpec ok{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J, P, Q, S, Z0, 0};
+  const ControllerSpec ok{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J, P, Q, S, Z0, 0, 0};
   CHECK(spec_problem(ok, 1) == nullptr);
   Controller<double, 1> good(ok);
   CHECK(good.spec_error() == nullptr && good.step(1.0) == 0.5 && good.fault() == Fault::none);
@@ -251,7 +251,11 @@ void refused_specs() {
     ControllerSpec spec;
   };
   ControllerSpec law2 = ok, nan_ymax = ok, zero_umax = ok, bad_start = ok, bad_stop = ok, bad_dog = ok, bad_ts = ok,
-                 null_f = ok, nan_j = ok;
+                 null_f = ok, nan_j = ok, bad_leak = ok, bad_window = ok, sign_no_amp = ok;
+  bad_leak.sat_watchdog_leak = -1;
+  bad_window.on_start_step = 10;
+  bad_window.on_stop_step = 5;
+  sign_no_amp.law = 1;
   law2.law = 2;
   nan_ymax.y_max_v = kNaN;
   zero_umax.u_max_v = 0.0;
@@ -264,7 +268,8 @@ void refused_specs() {
   nan_j.J = J_nan;
   for (const Bad& b : {Bad{"law 2", law2}, Bad{"NaN y_max", nan_ymax}, Bad{"u_max 0", zero_umax},
                        Bad{"start -1", bad_start}, Bad{"stop -2", bad_stop}, Bad{"watchdog -1", bad_dog},
-                       Bad{"ts not 1/rate", bad_ts}, Bad{"null F", null_f}, Bad{"NaN J", nan_j}}) {
+                       Bad{"ts not 1/rate", bad_ts}, Bad{"null F", null_f}, Bad{"NaN J", nan_j},
+                       Bad{"leak -1", bad_leak}, Bad{"stop < start", bad_window}, Bad{"sign law, A = 0", sign_no_amp}}) {
     Controller<float, 1> c(b.spec);
     if (!CHECK(c.fault() == Fault::invalid_spec)) std::fprintf(stderr, "  not refused: %s\n", b.what);
     CHECK(c.step(1.0f) == 0.0f);
@@ -282,31 +287,46 @@ void refused_specs() {
   CHECK(hold1.valid() && std::isfinite(hold1(0)));
 }
 
-// The saturation watchdog: fault 4 at the N-th consecutive clipped step (0 V, state not updated, latched until
-// reset); a step inside the limits restarts the count; N = 0 is no watchdog.
+// The saturation watchdog, a leaky count: +1 per clipped step, -LEAK per step inside the limits (not below 0),
+// fault 4 when it reaches N (0 V, state not updated, latched until reset); N = 0 is no watchdog. A limit cycle
+// whose clipped runs are shorter than N (2 of every 3 steps clipped) faults; half the steps clipped does not.
 template <class Scalar>
 void saturation_watchdog() {
   const double F[1] = {1.0}, G[1] = {0.0}, H[1] = {0.0}, J[1] = {100.0}, P[1] = {1.0}, Q[1] = {0.0}, S[1] = {0.0},
                Z0[1] = {0.0};
-  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J, P, Q, S, Z0, 4};
+  ControllerSpec s{"t", "v", "h", 1, 1000.0, 1e-3, 0, 0.0, 0, -1, 300.0, 10.0, F, G, H, J, P, Q, S, Z0, 4, 1};
   Controller<Scalar, 1> c(s);  // u = 100 y: clipped for abs(y) > 3
-  CHECK(c.sat_watchdog_steps() == 4);
+  CHECK(c.sat_watchdog_steps() == 4 && c.sat_watchdog_leak() == 1);
   CHECK(c.step(Scalar(5)) == Scalar(300) && c.step(Scalar(-5)) == Scalar(-300) && c.step(Scalar(5)) == Scalar(300));
   CHECK(c.saturated_steps() == 3 && c.fault() == Fault::none);
-  CHECK(c.step(Scalar(1)) == Scalar(100) && c.saturated_steps() == 0);  // inside the limits: count restarts
-  for (int k = 0; k < 3; ++k) CHECK(c.step(Scalar(4)) == Scalar(300));
-  CHECK(c.fault() == Fault::none);
-  CHECK(c.step(Scalar(4)) == Scalar(0));  // the 4th in a row
-  CHECK(c.fault() == Fault::saturated && c.fault_code() == 4 && c.steps() == 7);
+  CHECK(c.step(Scalar(1)) == Scalar(100) && c.saturated_steps() == 2);  // inside the limits: the count leaks 1
+  CHECK(c.step(Scalar(4)) == Scalar(300) && c.fault() == Fault::none);
+  CHECK(c.step(Scalar(4)) == Scalar(0));  // the count reaches 4
+  CHECK(c.fault() == Fault::saturated && c.fault_code() == 4 && c.steps() == 5);
   CHECK(c.step(Scalar(0)) == Scalar(0) && c.fault() == Fault::saturated);  // latched
   c.reset();
   CHECK(c.fault() == Fault::none && c.saturated_steps() == 0 && c.step(Scalar(4)) == Scalar(300));
   // Exactly at the limit is not clipped: u = 300 for y = 3 never trips.
+  c.reset();
   for (int k = 0; k < 10; ++k) CHECK(c.step(Scalar(3)) == Scalar(300));
-  CHECK(c.fault() == Fault::none);
+  CHECK(c.fault() == Fault::none && c.saturated_steps() == 0);
+  // A limit cycle: clipped, clipped, inside; runs of 2 < N, but +1 net per cycle: fault 4 in the 4th cycle.
+  c.reset();
+  int k = 0;
+  for (; k < 30 && !c.faulted(); ++k) c.step(Scalar(k % 3 == 2 ? 1 : 4));
+  CHECK(c.fault() == Fault::saturated && k == 8);  // counts 1 2 1 | 2 3 2 | 3 4: at the 8th step
+  // Half the steps clipped (one in, one out): the count stays at 0 / 1, never a fault.
+  c.reset();
+  for (k = 0; k < 100; ++k) c.step(Scalar(k % 2 ? 1 : 4));
+  CHECK(c.fault() == Fault::none && c.saturated_steps() <= 1);
+  // LEAK = 0: every clipped step since the reset counts.
+  s.sat_watchdog_leak = 0;
+  Controller<Scalar, 1> no_leak(s);
+  for (k = 0; k < 100 && !no_leak.faulted(); ++k) no_leak.step(Scalar(k % 2 ? 1 : 4));
+  CHECK(no_leak.fault() == Fault::saturated && k == 7);
   s.sat_watchdog_steps = 0;
   Controller<Scalar, 1> off(s);
-  for (int k = 0; k < 100; ++k) off.step(Scalar(5));
+  for (k = 0; k < 100; ++k) off.step(Scalar(5));
   CHECK(off.fault() == Fault::none);
 }
 

@@ -276,6 +276,34 @@ void runner_forms() {
   CHECK(f5(n) == 0.0 && f5(-1) == 0.0);
 }
 
+// The plant's spec checks run in every build type (not an assert): a spec of another number of modes (here the
+// 3-mode fixture on a 4-mode and a 1-mode plant, which would read past its arrays or leave modes unset), or with a
+// non-finite number, gives a plant that refuses it (spec_error) and stays at rest, without reading the arrays.
+void plant_spec_checks() {
+  const PlantSpec s = fixture::Plant::spec();
+  CHECK(plant_spec_problem(s, 3) == nullptr);
+  BlockPlant<double, 4> wide(s);
+  BlockPlant<float, 1> narrow(s);
+  DensePlant<double, 4> dense(s);
+  CHECK(wide.spec_error() != nullptr && narrow.spec_error() != nullptr && dense.spec_error() != nullptr);
+  wide.reset(sb_fixture_plant_x0_initial, 1.0, 1.0);
+  dense.reset(sb_fixture_plant_x0_initial, 1.0, 1.0);
+  for (int k = 0; k < 10; ++k) {
+    CHECK(wide.step(1.0, 1.0).sensor_v == 0.0 && dense.step(1.0, 1.0).tip_m == 0.0);
+    CHECK(narrow.step(1.0f, 1.0f).tip_m == 0.0f);
+  }
+  CHECK(wide.state().isZero(0) && dense.state().isZero(0));
+  PlantSpec bad = s;
+  double ad[12];
+  for (int i = 0; i < 12; ++i) ad[i] = s.Ad[i];
+  ad[5] = std::numeric_limits<double>::quiet_NaN();
+  bad.Ad = ad;
+  CHECK(plant_spec_problem(bad, 3) != nullptr && BlockPlant<double, 3>(bad).spec_error() != nullptr);
+  bad = s;
+  bad.ts_s = 2.0 / bad.rate_hz;
+  CHECK(plant_spec_problem(bad, 3) != nullptr);
+}
+
 }  // namespace
 
 int main() {
@@ -288,5 +316,6 @@ int main() {
   loop_reference<float>(Run::noise, 1e-4);
   rig_parts();
   runner_forms();
+  plant_spec_checks();
   return smartbeam_test::report("test_plant");
 }

@@ -235,7 +235,7 @@ def validate(gen: Generation) -> None:
             scal = {f"{P}_NZ": c.nz, f"{P}_RATE_HZ": c.rate_hz, f"{P}_LAW": c.law, f"{P}_AMPLITUDE_V": c.amplitude_v,
                     f"{P}_ON_START_STEP": c.on_start_step, f"{P}_ON_STOP_STEP": c.on_stop_step,
                     f"{P}_U_MAX_V": c.u_max_v, f"{P}_Y_MAX_V": c.y_max_v, f"{P}_INPUT_HASH": gen.meta.input_hash,
-                    f"{P}_SAT_WATCHDOG_STEPS": c.watchdog_steps}
+                    f"{P}_SAT_WATCHDOG_STEPS": c.watchdog_steps, f"{P}_SAT_WATCHDOG_LEAK": c.watchdog_leak}
         for name, v in want.items():
             got = arr.get(name)
             if got is None or not np.array_equal(got, np.asarray(v, dtype=float).ravel()):

@@ -1,26 +1,42 @@
 """The optional C99 step function of a controller header: ``smartbeam_<id>_step.h`` (``smartbeam codegen --c-step``).
 
-For a C-only MCU project: the contract's step algorithm (firmware/GENERATED_HEADERS.md, "One step") in plain
-C99 over the arrays of ``smartbeam_<id>.h``, no Eigen and no C++, no heap, no libm call (``isfinite`` is the
-<math.h> macro), fixed loops of NZ.  Per controller ``<p>`` (e.g. ``sb_lqg_x_initial``)::
+For a C-only MCU project: the contract's step (firmware/GENERATED_HEADERS.md, "One step") in plain C99 over the
+arrays of ``smartbeam_<id>.h``, no Eigen and no C++, no heap, no libm call, fixed loops of NZ.  It is the firmware's
+step, not a sketch of it: the same spec checks (a refused spec is fault 5, kept through a reset), the same input
+checks, window and law, the saturation watchdog (the leaky count of SAT_WATCHDOG_STEPS and SAT_WATCHDOG_LEAK), the
+same fault codes (1-5), a 64-bit step counter, and the same arithmetic in the same order as the C++ controller's
+exact-order kernels (firmware/include/smartbeam/arithmetic.hpp, SMARTBEAM_EXACT_ORDER = 1):
 
-    <p>_state s;  <p>_reset(&s);           /* z = 0, k = 0, fault = 0 */
-    double u = <p>_step(&s, y);            /* sensor sample y [V] -> applied voltage [V] */
-    s.fault, s.k                           /* latched fault code (1, 2, 3), completed steps */
+* ``-DSB_STEP_FLOAT=1`` (a single-precision FPU): the folded form over the header's float arrays ``<p>_PF_f``,
+  ``<p>_PGS_f``, ``<p>_HF_f``, ``<p>_HGJ_f``, ``<p>_Q_f``, ``<p>_Z0_f`` (the numbers the C++ float controller
+  copies), every operation in float, multiply-adds fused by ``fmaf`` where ``SB_STEP_FMA`` (default: the target has
+  a float FMA, ``__ARM_FEATURE_FMA``; GCC inlines it as VFMA.F32); nothing of the double arrays is read, so no
+  soft-double routine is linked.  Bit-identical with ``Controller<float, NZ>`` (folded) built with the same
+  SMARTBEAM_FMA.
+* default: the literal form in double over the header's double arrays, bit-identical with
+  ``Controller<double, NZ, Form::literal>`` in exact order.
 
-The arithmetic type is ``SB_STEP_REAL`` (default double; ``-DSB_STEP_REAL=float`` on a single-precision FPU);
-the header's double arrays are converted to it when they are read.  The algorithm is the contract's literal
-form (zc = F z + G y; v = H zc + J y; z = P zc + Q u_sat + S y), with the sums in index order; the tests
-compare it sample by sample with the C++ firmware (smartbeam._firmware, literal form).
+Per controller ``<p>`` (e.g. ``sb_lqg_x_initial``)::
+
+    <p>_state s;  <p>_reset(&s);           /* checks the spec; z = 0, k = 0, fault = 0 (or 5: refused) */
+    <p>_real u = <p>_step(&s, y);          /* sensor sample y [V] -> applied voltage [V] */
+    s.fault, s.k, s.sat                    /* latched fault code, completed steps, the watchdog's count */
+    <p>_spec_problem()                     /* why the spec is refused, or NULL (the firmware's messages) */
 
 The numbers stay in ``smartbeam_<id>.h``; the step file carries the generator version and the input hash of the
 generation it was written with, and refuses (``#error``) to build beside a controller header of another
-generation (the contract's set check on ``<P>_INPUT_ID``).
+generation (the contract's set check on ``<P>_INPUT_ID``).  Compile it as ISO C (``-std=c99``: GCC does not
+contract ``a * b + c`` into an FMA there; ``-ffp-contract=off`` in a GNU mode), never with ``-ffast-math`` or
+``-ffinite-math-only`` (refused: the fault checks need NaN).
 """
 
 from __future__ import annotations
 
 from .headers import HeaderMeta, _banner, _guard, input_id
+
+# The fault codes of the contract (GENERATED_HEADERS.md; firmware/include/smartbeam/types.hpp, enum Fault).
+FAULTS = (("NONE", 0), ("NON_FINITE_INPUT", 1), ("INPUT_OUT_OF_RANGE", 2), ("NON_FINITE_STATE", 3),
+          ("SATURATED", 4), ("INVALID_SPEC", 5))
 
 
 def step_file(cid: str) -> str:
@@ -35,18 +51,24 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
     P, p = "SB_" + cid.upper(), "sb_" + cid
     guard = _guard(fname)
     banner = _banner(fname, meta, [
-        f"The contract's step algorithm for {data} in plain C99 (no Eigen, no C++, no heap, no libm call).",
+        f"The contract's step for {data} in plain C99 (no Eigen, no C++, no heap, no libm call): the firmware's "
+        "step, with its spec checks, saturation watchdog, fault codes and arithmetic order.",
         f"  {p}_state s; {p}_reset(&s); u = {p}_step(&s, y);   y: sensor sample [V], u: applied voltage [V]",
-        "  s.fault: 0 none, 1 non-finite input, 2 input out of range, 3 non-finite state (latched until reset);",
-        "  s.k: completed steps since the reset (the on/off window's k).",
-        "SB_STEP_REAL: the arithmetic type (default double; define it as float for a single-precision FPU).",
+        "  s.fault: 0 none, 1 non-finite input, 2 input out of range, 3 non-finite state, 4 saturated too long",
+        "  (the watchdog), 5 invalid spec (latched until reset; 5 for good); s.k: completed steps since the reset.",
+        "-DSB_STEP_FLOAT=1: float, the folded form over the header's float arrays (a single-precision FPU);",
+        "default: double, the literal form over its double arrays.",
     ])
-    R = "SB_STEP_REAL"
+    faults = "\n".join(f"#define {P}_FAULT_{n} {v}" for n, v in FAULTS)
+    R = f"{p}_real"
     return f"""{banner}
 #ifndef {guard}
 #define {guard}
 
+#include <float.h>
 #include <math.h>
+#include <stddef.h>
+#include <stdint.h>
 
 #include "{data}"
 
@@ -54,66 +76,170 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
 #if !defined({P}_INPUT_ID) || {P}_INPUT_ID != {input_id(meta.input_hash)}
 #error "{fname} was written for another generation than {data}: regenerate both with smartbeam codegen --c-step"
 #endif
-
-#ifndef {R}
-#define {R} double
+#ifdef SB_STEP_REAL
+#error "SB_STEP_REAL is not used: -DSB_STEP_FLOAT=1 selects the float step (over the header's float arrays)"
+#endif
+#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__)
+#error "the fault checks need IEEE NaN/inf semantics: no -ffast-math, -ffinite-math-only or -Ofast"
 #endif
 
-#define {P}_FAULT_NONE 0
-#define {P}_FAULT_NON_FINITE_INPUT 1
-#define {P}_FAULT_INPUT_OUT_OF_RANGE 2
-#define {P}_FAULT_NON_FINITE_STATE 3
+{faults}
+
+#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
+typedef float {R};
+#define {P}_STEP_ABS_MAX FLT_MAX
+#ifndef SB_STEP_FMA
+#if defined(__ARM_FEATURE_FMA) && defined(__ARM_FP) && (__ARM_FP & 4)
+#define SB_STEP_FMA 1
+#else
+#define SB_STEP_FMA 0
+#endif
+#endif
+#else
+typedef double {R};
+#define {P}_STEP_ABS_MAX DBL_MAX
+#endif
 
 typedef struct {{
     {R} z[{P}_NZ];  /* controller state (for the LQG: x[k+1|k]) */
-    long k;  /* completed steps since the reset */
+    int64_t k;  /* completed steps since the reset (64 bits: no wrap in 29 million years at 10 kHz) */
+    int32_t sat;  /* the saturation watchdog's count */
     int fault;  /* latched fault code, 0: none */
 }} {p}_state;
 
-/* Zero the state and the step counter, clear the fault (the only way out of a fault). */
+/* A range of +inf means every finite value: the largest finite number (so that the single compares of the step
+   still catch an infinite sample or output); a constant expression, folded by the compiler. */
+#define {P}_STEP_RANGE(x) ((x) < {P}_STEP_ABS_MAX ? ({R})(x) : ({R}){P}_STEP_ABS_MAX)
+
+static inline int {p}_all_finite(const {R} *a, int n) {{
+    int i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(a[i])) return 0;
+    return 1;
+}}
+
+/* Why the spec is refused (the firmware's spec_problem() messages), or NULL. */
+static inline const char *{p}_spec_problem(void) {{
+    const int nz = {P}_NZ;
+    if (nz < 1) return "nz is not the compiled NZ";
+    if ({P}_LAW != 0 && {P}_LAW != 1) return "law is not 0 or 1";
+    if (!(isfinite(({R}){P}_U_MAX_V) && ({R}){P}_U_MAX_V > 0)) return "u_max_v is not finite > 0";
+    if (!(({R}){P}_Y_MAX_V > 0)) return "y_max_v is not > 0";
+    if (!(isfinite(({R}){P}_AMPLITUDE_V) && ({R}){P}_AMPLITUDE_V >= 0)) return "amplitude_v is not finite >= 0";
+    if ({P}_ON_START_STEP < 0) return "on_start_step < 0";
+    if ({P}_ON_STOP_STEP < -1) return "on_stop_step < -1";
+    if ({P}_ON_STOP_STEP != -1 && {P}_ON_STOP_STEP < {P}_ON_START_STEP)
+        return "on window: on_stop_step is neither -1 nor >= on_start_step";
+    if ({P}_LAW == 1 && !(({R}){P}_AMPLITUDE_V > 0)) return "the sign law needs amplitude_v > 0";
+    if ({P}_SAT_WATCHDOG_STEPS < 0) return "sat_watchdog_steps < 0";
+    if ({P}_SAT_WATCHDOG_LEAK < 0) return "sat_watchdog_leak < 0";
+#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
+    if (!{p}_all_finite({p}_PF_f, nz * nz) || !{p}_all_finite({p}_PGS_f, nz) || !{p}_all_finite({p}_HF_f, nz) ||
+        !{p}_all_finite({p}_Q_f, nz) || !{p}_all_finite({p}_Z0_f, nz) || !{p}_all_finite({p}_HGJ_f, 1))
+        return "a non-finite number";
+#else
+    if (!(isfinite({P}_RATE_HZ) && {P}_RATE_HZ > 0)) return "rate_hz must be finite and > 0";
+    if (!(isfinite({P}_TS_S) && {P}_TS_S > 0) || fabs({P}_TS_S * {P}_RATE_HZ - 1.0) > 1e-6)
+        return "ts_s must be 1 / rate_hz";
+    if (!{p}_all_finite({p}_F, nz * nz) || !{p}_all_finite({p}_P, nz * nz) || !{p}_all_finite({p}_G, nz) ||
+        !{p}_all_finite({p}_H, nz) || !{p}_all_finite({p}_Q, nz) || !{p}_all_finite({p}_S, nz) ||
+        !{p}_all_finite({p}_Z0, nz) || !{p}_all_finite({p}_J, 1))
+        return "a non-finite number";
+#endif
+    return NULL;
+}}
+
+/* Zero the state, the step counter and the watchdog's count, clear the fault (the only way out of a fault);
+   a refused spec stays refused (fault 5). */
 static inline void {p}_reset({p}_state *s) {{
     int i;
     for (i = 0; i < {P}_NZ; ++i) s->z[i] = ({R})0;
     s->k = 0;
-    s->fault = {P}_FAULT_NONE;
+    s->sat = 0;
+    s->fault = {p}_spec_problem() == NULL ? {P}_FAULT_NONE : {P}_FAULT_INVALID_SPEC;
 }}
 
-/* One sample, the contract's order: checks, start state, correction, law, window, non-finite check,
-   saturation, update with the applied voltage. */
+#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT && SB_STEP_FMA
+#define {P}_MADD(a, b, c) fmaf((a), (b), (c))  /* one rounding; VFMA.F32 on a Cortex-M4F */
+#else
+#define {P}_MADD(a, b, c) ((a) * (b) + (c))
+#endif
+
+/* One sample, the contract's order: checks, start state, law input, window and law, non-finite check,
+   saturation and watchdog, update with the applied voltage. */
 static inline {R} {p}_step({p}_state *s, {R} y) {{
-    {R} zc[{P}_NZ];
+    const {R} y_max = {P}_STEP_RANGE({P}_Y_MAX_V), u_max = {P}_STEP_RANGE({P}_U_MAX_V);
+    const int32_t sat_limit = {P}_SAT_WATCHDOG_STEPS >= 1 && {P}_SAT_WATCHDOG_STEPS < INT32_MAX
+                                  ? (int32_t){P}_SAT_WATCHDOG_STEPS : INT32_MAX;
+    const int32_t sat_leak = (int32_t){P}_SAT_WATCHDOG_LEAK;
+    {R} z[{P}_NZ], zn[{P}_NZ];
     {R} v, u, u_sat;
-    const {R} u_max = ({R}){P}_U_MAX_V;
     int i, j;
-    if (s->fault != {P}_FAULT_NONE) return ({R})0;
-    if (!isfinite(y)) {{ s->fault = {P}_FAULT_NON_FINITE_INPUT; return ({R})0; }}
-    if (y > ({R}){P}_Y_MAX_V || y < -({R}){P}_Y_MAX_V) {{ s->fault = {P}_FAULT_INPUT_OUT_OF_RANGE; return ({R})0; }}
-    if (s->k == 0) {{  /* the first accepted sample after a reset starts the state */
-        for (i = 0; i < {P}_NZ; ++i) s->z[i] = ({R}){p}_Z0[i] * y;
+    if (s->fault != {P}_FAULT_NONE) return ({R})0;  /* latched until reset */
+    if (!(y <= y_max && y >= -y_max)) {{  /* false for a NaN and an infinity too */
+        s->fault = isfinite(y) ? {P}_FAULT_INPUT_OUT_OF_RANGE : {P}_FAULT_NON_FINITE_INPUT;
+        return ({R})0;
     }}
-    for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
-        {R} acc = ({R})0;
-        for (j = 0; j < {P}_NZ; ++j) acc += ({R}){p}_F[i * {P}_NZ + j] * s->z[j];
-        zc[i] = acc + ({R}){p}_G[i] * y;
+    for (i = 0; i < {P}_NZ; ++i)  /* the first accepted sample after a reset starts the state */
+#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
+        z[i] = s->k == 0 ? {p}_Z0_f[i] * y : s->z[i];
+    v = {p}_HGJ_f[0] * y;  /* v = (H F) z + (H G + J) y, term by term */
+    for (j = 0; j < {P}_NZ; ++j) v = {P}_MADD({p}_HF_f[j], z[j], v);
+#else
+        z[i] = s->k == 0 ? ({R}){p}_Z0[i] * y : s->z[i];
+    {{
+        {R} zc[{P}_NZ];
+        for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
+            {R} acc = ({R})0;
+            for (j = 0; j < {P}_NZ; ++j) acc += {p}_F[i * {P}_NZ + j] * z[j];
+            zc[i] = acc + {p}_G[i] * y;
+        }}
+        v = ({R})0;  /* v = H zc + J y */
+        for (i = 0; i < {P}_NZ; ++i) v += {p}_H[i] * zc[i];
+        v += {p}_J[0] * y;
+        for (i = 0; i < {P}_NZ; ++i) {{  /* P zc (the update's product, before the voltage is known) */
+            {R} acc = ({R})0;
+            for (j = 0; j < {P}_NZ; ++j) acc += {p}_P[i * {P}_NZ + j] * zc[j];
+            zn[i] = acc;
+        }}
     }}
-    v = ({R})0;  /* v = H zc + J y */
-    for (i = 0; i < {P}_NZ; ++i) v += ({R}){p}_H[i] * zc[i];
-    v += ({R}){p}_J[0] * y;
+#endif
     u = ({R})0;  /* outside the window the law is silent; the state still updates */
     if (s->k >= {P}_ON_START_STEP && ({P}_ON_STOP_STEP == -1 || s->k < {P}_ON_STOP_STEP)) {{
         if ({P}_LAW == 0) {{
             u = v;
         }} else {{  /* sign law, sign(0) = 0; a NaN stays NaN (then fault 3) */
-            u = v > ({R})0 ? ({R}){P}_AMPLITUDE_V : (v < ({R})0 ? -({R}){P}_AMPLITUDE_V : v * ({R}){P}_AMPLITUDE_V);
+            const {R} sg = v > ({R})0 ? ({R})1 : (v < ({R})0 ? ({R})-1 : v);
+            u = ({R}){P}_AMPLITUDE_V * sg;
         }}
     }}
-    if (!isfinite(u)) {{ s->fault = {P}_FAULT_NON_FINITE_STATE; return ({R})0; }}
-    u_sat = u > u_max ? u_max : (u < -u_max ? -u_max : u);
-    for (i = 0; i < {P}_NZ; ++i) {{  /* z = P zc + Q u_sat + S y */
-        {R} acc = ({R})0;
-        for (j = 0; j < {P}_NZ; ++j) acc += ({R}){p}_P[i * {P}_NZ + j] * zc[j];
-        s->z[i] = acc + ({R}){p}_Q[i] * u_sat + ({R}){p}_S[i] * y;
+    u_sat = u;
+    if (!(u <= u_max && u >= -u_max)) {{
+        if (!isfinite(u)) {{  /* fault 3; the state is left at the one the step started from */
+            for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
+            s->fault = {P}_FAULT_NON_FINITE_STATE;
+            return ({R})0;
+        }}
+        u_sat = u > ({R})0 ? u_max : -u_max;
+        /* The saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at
+           SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling. */
+        if (++s->sat >= sat_limit) {{
+            for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
+            s->fault = {P}_FAULT_SATURATED;
+            return ({R})0;
+        }}
+    }} else {{
+        s->sat = s->sat > sat_leak ? s->sat - sat_leak : 0;
     }}
+#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
+    /* z = (P F) z + (P G + S) y + Q u_sat, column by column of P F (row-major in the header) */
+    for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PGS_f[i], y, {p}_Q_f[i] * u_sat);
+    for (j = 0; j < {P}_NZ; ++j)
+        for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PF_f[i * {P}_NZ + j], z[j], zn[i]);
+#else
+    for (i = 0; i < {P}_NZ; ++i) zn[i] = zn[i] + {p}_Q[i] * u_sat + {p}_S[i] * y;  /* z = P zc + Q u_sat + S y */
+#endif
+    for (i = 0; i < {P}_NZ; ++i) s->z[i] = zn[i];
     ++s->k;
     return u_sat;
 }}

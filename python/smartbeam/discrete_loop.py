@@ -4,7 +4,8 @@ It reads the same arrays the generated headers carry, from the dataclasses of sm
 parsing C), so that tests can compare the C++ firmware with it sample by sample:
 
 * :class:`ReferenceController` is the contract's step algorithm line by line: latched faults (1 non-finite
-  input, 2 input out of range, 3 non-finite state/output, 4 SAT_WATCHDOG_STEPS clipped steps in a row), correction ``zc = F z + G y``, law input
+  input, 2 input out of range, 3 non-finite state/output, 4 the saturation watchdog's leaky count reaching
+  SAT_WATCHDOG_STEPS), correction ``zc = F z + G y``, law input
   ``v = H zc + J y``, the on-window, the linear or sign law (sign(0) = 0, NaN stays NaN), saturation, and the
   update ``z = P zc + Q u_sat + S y`` with the *applied* voltage.  A faulted step returns 0 V and neither
   updates the state nor advances the step counter; ``reset()`` zeroes z and k and clears the fault.
@@ -94,6 +95,7 @@ class ReferenceController(_InputCheck):
         self.u_max = float(ctrl.u_max_v)
         self.y_max = float(ctrl.y_max_v)
         self.watchdog = int(ctrl.watchdog_steps)
+        self.leak = int(ctrl.watchdog_leak)
         n = self.F.shape[0]
         # The firmware refuses these specs where it constructs them (fault 5); the reference refuses them too.
         shapes = {"F": (n, n), "G": (n,), "H": (n,), "P": (n, n), "Q": (n,), "S": (n,), "Z0": (n,)}
@@ -101,15 +103,19 @@ class ReferenceController(_InputCheck):
             if getattr(self, nm).shape != shape:
                 raise ValueError(f"{ctrl.id}: {nm} has shape {getattr(self, nm).shape}, expected {shape}")
         # (u_max_v = inf is the reference's unsaturated loop: allowed here, never in a header.)
-        if not self.u_max > 0 or not self.y_max > 0 or self.watchdog < 0:
-            raise ValueError(f"{ctrl.id}: u_max_v and y_max_v must be > 0 (not NaN), the watchdog >= 0")
+        if not self.u_max > 0 or not self.y_max > 0 or self.watchdog < 0 or self.leak < 0:
+            raise ValueError(f"{ctrl.id}: u_max_v and y_max_v must be > 0 (not NaN), the watchdog and its leak >= 0")
+        if self.start < 0 or (self.stop != -1 and self.stop < self.start):
+            raise ValueError(f"{ctrl.id}: on window: on_start_step >= 0, on_stop_step -1 or >= on_start_step")
+        if self.law == LAW_SIGN and not self.amplitude > 0:
+            raise ValueError(f"{ctrl.id}: the sign law needs amplitude_v > 0")
         self.reset()
 
     def reset(self) -> None:
         self.z = np.zeros(self.F.shape[0])
         self.k = 0
         self.fault = FAULT_NONE
-        self.saturated = 0  # consecutive clipped steps (the watchdog's count)
+        self.saturated = 0  # the watchdog's count
 
     def in_window(self, k: int) -> bool:
         return k >= self.start and (self.stop == -1 or k < self.stop)
@@ -132,8 +138,9 @@ class ReferenceController(_InputCheck):
             self.fault = FAULT_NON_FINITE_STATE
             return 0.0
         u_sat = min(max(u, -self.u_max), self.u_max)
-        # The saturation watchdog: this many clipped steps in a row are fault 4 (0 V, latched; 0: no watchdog).
-        self.saturated = self.saturated + 1 if u_sat != u else 0
+        # The saturation watchdog, a leaky count: +1 per clipped step, -leak per other step (not below 0); at
+        # SAT_WATCHDOG_STEPS it is fault 4 (0 V, latched; 0: no watchdog).
+        self.saturated = self.saturated + 1 if u_sat != u else max(self.saturated - self.leak, 0)
         if self.watchdog > 0 and self.saturated >= self.watchdog:
             self.fault = FAULT_SATURATED
             return 0.0

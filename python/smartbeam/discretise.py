@@ -249,6 +249,12 @@ class DiscretePlant:
 # LQG-y's slow drift on the truth plant (218 steps), and under one period of the first mode (86 ms), so CGVF's
 # limit cycle at Nyquist on the truth plant (clipped at every step) is caught within 500 steps.
 SAT_WATCHDOG_S = 0.05
+# The watchdog's leak (the header's SAT_WATCHDOG_LEAK): its count is a leaky bucket, +1 for a clipped step, -LEAK
+# (not below 0) for a step inside the limits, fault 4 at SAT_WATCHDOG_STEPS.  So a loop clipped at every step
+# faults after SAT_WATCHDOG_STEPS steps, and one clipped in more than LEAK / (LEAK + 1) of its steps (a half)
+# faults however its clipped runs are broken up: the limit cycle of the paper's CGVF on the truth plant, clipped in
+# 74-99 % of its samples in runs of 217-433 steps, which a count of consecutive steps never caught.
+SAT_WATCHDOG_LEAK = 1
 
 
 @dataclass(frozen=True)
@@ -277,7 +283,8 @@ class DiscreteController:
     description: tuple = ()
     info: dict = field(default_factory=dict, compare=False)
     Z0: np.ndarray | None = None   # start state per volt of the first sample (None: zeros), see start_state()
-    sat_watchdog_steps: int | None = None  # fault 4 after this many clipped steps in a row (None: SAT_WATCHDOG_S)
+    sat_watchdog_steps: int | None = None  # the watchdog's count of fault 4 (None: SAT_WATCHDOG_S at the rate)
+    sat_watchdog_leak: int | None = None   # what an unclipped step takes off the count (None: SAT_WATCHDOG_LEAK)
 
     @property
     def watchdog_steps(self) -> int:
@@ -285,6 +292,11 @@ class DiscreteController:
         if self.sat_watchdog_steps is not None:
             return int(self.sat_watchdog_steps)
         return max(1, int(round(SAT_WATCHDOG_S * self.rate_hz)))
+
+    @property
+    def watchdog_leak(self) -> int:
+        """SAT_WATCHDOG_LEAK of the header: ``sat_watchdog_leak``, by default SAT_WATCHDOG_LEAK."""
+        return SAT_WATCHDOG_LEAK if self.sat_watchdog_leak is None else int(self.sat_watchdog_leak)
 
     @property
     def nz(self) -> int:

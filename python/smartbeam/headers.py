@@ -167,9 +167,9 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
         body += [f"  {ln}" for ln in plant_notes]
         body.append("")
     body += ["Signals: y = sensor voltage phi_s [V] (input of step), u = applied actuator voltage phi_a [V] (output, "
-             "clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault, and so are "
-             f"SAT_WATCHDOG_STEPS = {ctrl.watchdog_steps} consecutive steps with abs(u) > U_MAX_V (the saturation "
-             "watchdog).",
+             "clamped to +/-U_MAX_V); a sample with abs(y) > Y_MAX_V is a latched fault, and so "
+             f"is the saturation watchdog's count reaching SAT_WATCHDOG_STEPS = {ctrl.watchdog_steps} (+1 per step "
+             f"with abs(u) > U_MAX_V, -SAT_WATCHDOG_LEAK = -{ctrl.watchdog_leak} per other step, not below 0).",
              "One step (contract): (first step after a reset: z = Z0 y); zc = F z + G y; v = H zc + J y; "
              "u = window ? (LAW == 0 ? v : A sign(v)) : 0; u_sat = clamp(u); z = P zc + Q u_sat + S y."]
     law = "linear, u = v" if ctrl.law == LAW_LINEAR else "sign law, u = A sign(v), sign(0) = 0"
@@ -187,7 +187,9 @@ def controller_header(ctrl: DiscreteController, meta: HeaderMeta, checks=(), pla
            _define(f"{P}_U_MAX_V", c_double(ctrl.u_max_v), "saturation of the applied voltage [V]"),
            _define(f"{P}_Y_MAX_V", c_double(ctrl.y_max_v), "sensor range [V]: abs(y) > Y_MAX is a fault"),
            _define(f"{P}_SAT_WATCHDOG_STEPS", _long(ctrl.watchdog_steps),
-                   "fault 4 after this many consecutive clipped steps"),
+                   "fault 4 when the watchdog's count reaches this (+1 per clipped step)"),
+           _define(f"{P}_SAT_WATCHDOG_LEAK", _long(ctrl.watchdog_leak),
+                   "taken off the count per unclipped step (not below 0)"),
            "\n"]
     n2 = f"{P}_NZ * {P}_NZ"
     arrays = (("F", n2, f"correction F, shape ({nz}, {nz}), row-major [1]"),
@@ -437,7 +439,7 @@ def controller_from_header(text: str, cid: str, name: str, scenario: str) -> Dis
         on_stop_step=m[f"{P}_ON_STOP_STEP"], u_max_v=m[f"{P}_U_MAX_V"], y_max_v=m[f"{P}_Y_MAX_V"],
         F=a[f"{p}_F"].reshape(nz, nz), G=a[f"{p}_G"], H=a[f"{p}_H"], J=a[f"{p}_J"],
         P=a[f"{p}_P"].reshape(nz, nz), Q=a[f"{p}_Q"], S=a[f"{p}_S"], Z0=a[f"{p}_Z0"],
-        sat_watchdog_steps=m.get(f"{P}_SAT_WATCHDOG_STEPS"))
+        sat_watchdog_steps=m.get(f"{P}_SAT_WATCHDOG_STEPS"), sat_watchdog_leak=m.get(f"{P}_SAT_WATCHDOG_LEAK"))
 
 
 def plant_from_header(text: str) -> DiscretePlant:

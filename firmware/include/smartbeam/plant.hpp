@@ -17,7 +17,7 @@
 // still sees). Control path (output, advance, step): no heap, no exceptions, no I/O.
 #pragma once
 
-#include <cassert>
+#include <cmath>
 
 #include "smartbeam/types.hpp"
 
@@ -45,6 +45,30 @@ struct PlantSpec {
   const double* zeta;             // [N_MODES]
 };
 
+// Why a plant spec is refused (nullptr: accepted), checked by both plants' constructors in every build type (not
+// an assert: a 1-mode spec on a 4-mode plant would otherwise be read past its arrays in a release build). A
+// refused plant keeps every coefficient zero (its state and outputs stay 0) and reports the reason in
+// spec_error(). `n_modes` is the plant's compiled number of modes.
+#if defined(__GNUC__)
+__attribute__((noinline, cold))
+#endif
+inline const char* plant_spec_problem(const PlantSpec& s, int n_modes) noexcept {
+  if (s.n_modes != n_modes) return "n_modes is not the compiled N_MODES";
+  if (s.nx != 2 * n_modes) return "nx is not 2 * n_modes";
+  if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
+  if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-6)
+    return "ts_s must be 1 / rate_hz";
+  if (!s.Ad || !s.Bd || !s.C || !s.D) return "a null array";
+  const int n4 = 4 * n_modes, nc = 4 * n_modes;
+  for (int i = 0; i < n4; ++i)
+    if (!std::isfinite(s.Ad[i]) || !std::isfinite(s.Bd[i])) return "a non-finite number";
+  for (int i = 0; i < nc; ++i)
+    if (!std::isfinite(s.C[i])) return "a non-finite number";
+  for (int i = 0; i < 4; ++i)
+    if (!std::isfinite(s.D[i])) return "a non-finite number";
+  return nullptr;
+}
+
 // The two outputs of the plant at one step.
 template <class Scalar>
 struct PlantOutput {
@@ -66,11 +90,14 @@ class BlockPlant {
   using Coefficients = ModalArray<Scalar, padded_modes>;
   using StateVector = Vector<Scalar, nx>;
 
-  explicit BlockPlant(const PlantSpec& s) noexcept : symbol_(s.symbol), rate_hz_(s.rate_hz), ts_s_(s.ts_s) {
-    assert(s.n_modes == N_MODES && s.nx == nx && "plant header dimension does not match the template");
+  explicit BlockPlant(const PlantSpec& s) noexcept
+      : problem_(plant_spec_problem(s, N_MODES)), symbol_(s.symbol), rate_hz_(s.rate_hz), ts_s_(s.ts_s) {
     Coefficients* all[] = {&a11_, &a12_, &a21_, &a22_, &b1u_, &b1f_, &b2u_, &b2f_,
                            &cs1_, &cs2_, &ct1_, &ct2_, &q1_,  &q2_};
     for (Coefficients* c : all) c->setZero();  // the padding modes: zero coefficients, zero state, forever
+    dsu_ = dsf_ = dtu_ = dtf_ = Scalar(0);
+    y_ = {Scalar(0), Scalar(0)};
+    if (problem_ != nullptr) return;  // refused: all zero, never reads the arrays
     for (int i = 0; i < N_MODES; ++i) {
       a11_(i) = static_cast<Scalar>(s.Ad[4 * i + 0]);
       a12_(i) = static_cast<Scalar>(s.Ad[4 * i + 1]);
@@ -132,7 +159,8 @@ class BlockPlant {
   void reset(const T* x0, Scalar held_u = Scalar(0), Scalar held_f = Scalar(0)) noexcept {
     q1_.setZero();
     q2_.setZero();
-    for (int i = 0; i < N_MODES; ++i) {
+    if (problem_ != nullptr) held_u = held_f = Scalar(0);  // a refused plant stays at rest
+    for (int i = 0; i < N_MODES && problem_ == nullptr; ++i) {
       q1_(i) = static_cast<Scalar>(x0[2 * i]);
       q2_(i) = static_cast<Scalar>(x0[2 * i + 1]);
     }
@@ -158,6 +186,8 @@ class BlockPlant {
   double rate_hz() const noexcept { return rate_hz_; }
   double ts_s() const noexcept { return ts_s_; }
   bool velocity_output() const noexcept { return velocity_output_; }
+  // Why the spec was refused (nullptr: accepted); see plant_spec_problem().
+  const char* spec_error() const noexcept { return problem_; }
 
  private:
   // C x, then + (D_u u + D_F F) of the held input: the order of the Python reference's output.
@@ -181,6 +211,7 @@ class BlockPlant {
   Scalar held_u_ = Scalar(0), held_f_ = Scalar(0);  // w_{k-1}
   bool velocity_output_ = true;         // C has a non-zero eta' column (else those products are skipped)
   PlantOutput<Scalar> y_;               // C x of the current state
+  const char* problem_;
   const char* symbol_;
   double rate_hz_, ts_s_;
 };
@@ -195,9 +226,15 @@ class DensePlant {
   static constexpr int nx = 2 * N_MODES;
   using StateVector = Vector<Scalar, nx>;
 
-  explicit DensePlant(const PlantSpec& s) noexcept : symbol_(s.symbol), rate_hz_(s.rate_hz), ts_s_(s.ts_s) {
-    assert(s.n_modes == N_MODES && s.nx == nx && "plant header dimension does not match the template");
+  explicit DensePlant(const PlantSpec& s) noexcept
+      : problem_(plant_spec_problem(s, N_MODES)), symbol_(s.symbol), rate_hz_(s.rate_hz), ts_s_(s.ts_s) {
     Ad_.setZero();
+    Bd_.setZero();
+    C_.setZero();
+    D_.setZero();
+    x_.setZero();
+    w_.setZero();
+    if (problem_ != nullptr) return;  // refused: all zero, never reads the arrays
     for (int i = 0; i < N_MODES; ++i) {
       for (int r = 0; r < 2; ++r) {
         for (int c = 0; c < 2; ++c) {
@@ -237,6 +274,7 @@ class DensePlant {
   }
   template <class T>
   void reset(const T* x0, Scalar held_u = Scalar(0), Scalar held_f = Scalar(0)) noexcept {
+    if (problem_ != nullptr) return reset();  // a refused plant stays at rest
     for (int j = 0; j < nx; ++j) x_(j) = static_cast<Scalar>(x0[j]);
     w_ << held_u, held_f;
   }
@@ -247,6 +285,7 @@ class DensePlant {
   const char* symbol() const noexcept { return symbol_; }
   double rate_hz() const noexcept { return rate_hz_; }
   double ts_s() const noexcept { return ts_s_; }
+  const char* spec_error() const noexcept { return problem_; }
 
  private:
   Matrix<Scalar, nx, nx> Ad_;
@@ -255,6 +294,7 @@ class DensePlant {
   Matrix<Scalar, 2, 2> D_;
   StateVector x_;
   Vector<Scalar, 2> w_;  // the held input w_{k-1}
+  const char* problem_;
   const char* symbol_;
   double rate_hz_, ts_s_;
 };

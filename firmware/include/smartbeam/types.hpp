@@ -8,6 +8,14 @@
 
 #include <Eigen/Core>
 
+// The fault checks (a NaN or infinite sample, state or coefficient) need IEEE NaN/inf semantics: -ffast-math
+// (__FAST_MATH__) and -ffinite-math-only (__FINITE_MATH_ONLY__, which -ffast-math implies but which also comes
+// alone, e.g. from -Ofast or a vendor's "fast" preset) let the compiler delete every isfinite() and NaN compare,
+// so that step(NaN) returns NaN with fault 0. Refused here, where every firmware header comes through.
+#if defined(__FAST_MATH__) || (defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__)
+#error "smartbeam: the fault checks need IEEE NaN/inf semantics; do not build the firmware with -ffast-math, -ffinite-math-only or -Ofast"
+#endif
+
 // The per-sample functions (controller step, plant advance, loop step) are small and called once per sample:
 // everything they call is inlined into them. Eigen's fixed-size kernels are otherwise left out of line at -O2
 // (GCC's inlining limits), which costs about a quarter of a plant step in calls and spills.
@@ -48,8 +56,9 @@ using ModalArray = Eigen::Array<Scalar, N, 1>;
 // dependent additions is half as long. Eigen's own product sends an 8 x 8 matrix-vector product to its run-time
 // sized GEMV kernel, and its lazyProduct re-broadcasts x_j for every row packet; this is faster than either at
 // these sizes. y must not alias x.
-template <class Scalar, int R, int C>
-SMARTBEAM_HOT inline void small_matvec(const Eigen::Matrix<Scalar, R, C>& A, const Eigen::Matrix<Scalar, C, 1>& x,
+template <class Scalar, int R, int C, int OPT>
+SMARTBEAM_HOT inline void small_matvec(const Eigen::Matrix<Scalar, R, C, OPT>& A,
+                                       const Eigen::Matrix<Scalar, C, 1>& x,
                                        Eigen::Matrix<Scalar, R, 1>& y) noexcept {
   if (C == 1) {
     y.noalias() = A.col(0) * x(0);
