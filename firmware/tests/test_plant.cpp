@@ -298,7 +298,8 @@ void plant_spec_checks() {
   for (int i = 0; i < 12; ++i) ad[i] = s.Ad[i];
   ad[5] = std::numeric_limits<double>::quiet_NaN();
   bad.Ad = ad;
-  CHECK(plant_spec_problem(bad, 3) != nullptr && BlockPlant<double, 3>(bad).spec_error() != nullptr);
+  using Plant3 = BlockPlant<double, 3>;
+  CHECK(plant_spec_problem(bad, 3) != nullptr && Plant3(bad).spec_error() != nullptr);
   bad = s;
   bad.ts_s = 2.0 / bad.rate_hz;
   CHECK(plant_spec_problem(bad, 3) != nullptr);
