@@ -367,7 +367,7 @@ def test_white_noise_force_is_the_contracts(dset):
 def test_scenario_runs_of_the_reference(dset):
     """The paper's designs on the corrected truth plant: CAVF stays in range and fault-free; CGVF's spillover
     shows as a limit cycle at the voltage limit rather than as divergence, and the saturation watchdog stops it
-    (fault 4 after SAT_WATCHDOG_STEPS clipped steps in a row, 0 V from then on)."""
+    (fault 4 when its leaky count reaches SAT_WATCHDOG_STEPS, 0 V from then on)."""
     from smartbeam.discrete_loop import FAULT_SATURATED
 
     r = run_scenario(dset, "cavf_white_noise", "white-noise", 5000, seed=1)
@@ -379,7 +379,8 @@ def test_scenario_runs_of_the_reference(dset):
     k = int(np.argmax(r.fault != 0))
     w = c.watchdog_steps
     assert r.fault[k] == FAULT_SATURATED and k >= w - 1 and np.all(r.fault[k:] == FAULT_SATURATED)
-    assert np.all(np.abs(r.u[k - w + 1:k]) == c.u_max_v) and not r.u[k:].any()
+    clipped = np.abs(r.u[:k]) == c.u_max_v
+    assert clipped.sum() >= w and clipped[-w:].mean() > 0.5 and not r.u[k:].any()
 
 
 # ------------------------------------------------------------------------------------------------ bad options

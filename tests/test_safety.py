@@ -509,8 +509,9 @@ def paper_cgvf():
 
 
 def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(paper_cgvf):
-    """The paper's CGVF on the truth plant sits at the voltage limit: fault 4 once SAT_WATCHDOG_STEPS steps in a
-    row are clipped, 0 V from then on; without the watchdog the same loop goes on at the limit.  A clipped
+    """The paper's CGVF on the truth plant sits at the voltage limit: fault 4 once the watchdog's leaky count
+    reaches SAT_WATCHDOG_STEPS (at least that many clipped steps, most of the steps before it clipped), 0 V from
+    then on; without the watchdog the same loop goes on at the limit.  A clipped
     transient shorter than the watchdog (the shipped LQG-x white-noise design, 313 V unsaturated on the truth
     plant) runs on."""
     from dataclasses import replace
@@ -522,8 +523,9 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
     r = run_scenario(ds, "cgvf_initial", "initial", 2000)
     k = int(np.argmax(r.fault != 0))
     assert r.fault[k] == FAULT_SATURATED and np.all(r.fault[k:] == FAULT_SATURATED)
-    clipped = np.abs(r.u[k - c.watchdog_steps + 1:k]) == c.u_max_v
-    assert clipped.all() and r.u[k] == 0.0 and np.all(r.u[k:] == 0.0)
+    clipped = np.abs(r.u[:k]) == c.u_max_v
+    assert clipped.sum() >= c.watchdog_steps and clipped[-c.watchdog_steps:].mean() > 0.5
+    assert r.u[k] == 0.0 and np.all(r.u[k:] == 0.0)
     free = run_loop(ds.truth, ReferenceController(replace(c, sat_watchdog_steps=0)), 2000, x0=ds.x0_truth,
                     held_force_n=ds.initial_force_n)
     assert not free.fault.any() and np.mean(np.abs(free.u[k:]) == c.u_max_v) > 0.9
@@ -553,7 +555,8 @@ def test_firmware_watchdog_matches_the_reference(paper_cgvf):
     c = ds.controllers["cgvf_initial"]
     for scenario, kw in (("initial", {}), ("white-noise", {"seed": 3})):
         k = fw.user_controller(c.F, c.G, c.H, c.J, c.P, c.Q, c.S, c.z0, u_max_v=c.u_max_v, y_max_v=c.y_max_v,
-                               rate_hz=c.rate_hz, sat_watchdog_steps=c.watchdog_steps)
+                               rate_hz=c.rate_hz, sat_watchdog_steps=c.watchdog_steps,
+                               sat_watchdog_leak=c.watchdog_leak)
         p = fw.user_plant(ds.truth.blocks_A, ds.truth.blocks_B, ds.truth.C, ds.truth.D, rate_hz=ds.truth.rate_hz)
         ref = run_scenario(ds, "cgvf_initial", scenario, 3000, **kw)
         if scenario == "initial":

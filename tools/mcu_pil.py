@@ -344,6 +344,42 @@ def compare(target: dict, host: dict) -> dict:
     return {"samples": n, "bit_identical": same, "max_rel_diff": worst, "missing": missing}
 
 
+TB_EXEC = re.compile(rb"^Trace \d+: \S+ \[[0-9a-f]+/([0-9a-f]+)/")
+TB_INSN = re.compile(rb"^0x([0-9a-f]+):")
+
+
+def executed_instructions(lines):
+    """The address of every instruction executed, in order, from QEMU's translation-block log
+    (``-d in_asm,exec,nochain``): ``in_asm`` lists a block's instructions when it is translated ("IN:", then one
+    "0x<addr>:" line per instruction), ``exec`` logs each execution of a block by its start address ("Trace N:
+    ... [cs_base/pc/flags/cflags]"), and ``nochain`` makes QEMU log every execution (no direct jumps between
+    blocks).  A block runs from its first instruction to its last (QEMU ends one at every branch; under
+    -icount an exit inside a block comes only from an I/O access or an interrupt, which a controller step has
+    neither), so each execution is its listed instructions: the count of the per-instruction -singlestep
+    trace (removed in QEMU 9) at a tenth of the time."""
+    blocks = {}
+    cur = None
+    for line in lines:
+        m = TB_INSN.match(line)
+        if m:
+            a = int(m.group(1), 16)
+            if cur is None:
+                cur = [a]
+                blocks[a] = cur
+            else:
+                cur.append(a)
+            continue
+        cur = None
+        m = TB_EXEC.match(line)
+        if m:
+            pc = int(m.group(1), 16)
+            block = blocks.get(pc)
+            if block is None:
+                yield pc  # an execution of a block that was never listed: count its first instruction
+                continue
+            yield from block
+
+
 def profile_trace(elf: Path, steps: int, dis: Disassembly, wrappers: dict, timeout_s: float) -> dict:
     """Runs ``elf`` with "profile <steps>" under QEMU's per-instruction trace (streamed through a FIFO) and
     counts, for every call of every step wrapper, the instructions from its entry to its return to the caller,
@@ -354,11 +390,10 @@ def profile_trace(elf: Path, steps: int, dis: Disassembly, wrappers: dict, timeo
         for r in dis.call_sites(name):
             returns[r] = key
     res = {key: {"insn": [], "cycles": [], "mix": {}} for key in wrappers}
-    pc_re = re.compile(rb"\[[0-9a-f]+/([0-9a-f]+)/")
     with tempfile.TemporaryDirectory() as td:
         fifo = os.path.join(td, "trace")
         os.mkfifo(fifo)
-        cmd = qemu_cmd(elf, "-singlestep", "-d", "exec,nochain", "-D", fifo, "-append", f"profile {steps}")
+        cmd = qemu_cmd(elf, "-d", "in_asm,exec,nochain", "-D", fifo, "-append", f"profile {steps}")
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
         t0 = time.monotonic()
         cur = None          # the (kind, id) being counted
@@ -367,11 +402,7 @@ def profile_trace(elf: Path, steps: int, dis: Disassembly, wrappers: dict, timeo
         after_ls = False
         mix = None
         with open(fifo, "rb") as fh:
-            for line in fh:
-                m = pc_re.search(line)
-                if not m:
-                    continue
-                pc = int(m.group(1), 16)
+            for pc in executed_instructions(fh):
                 if cur is not None:
                     if prev is not None:  # price the previous instruction, now that we know where it went
                         a, mn, size, ops = prev

@@ -228,7 +228,7 @@ py::object closed_loop_run(bi::Scenario sc, py::object forces, py::object seed, 
   }
   return py::make_tuple(t, tip, sensor, u, fault);
 }
-#endif
+
 }  // namespace
 #endif
 

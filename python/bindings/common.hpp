@@ -18,7 +18,8 @@
 
 #include "smartbeam/smartbeam.hpp"
 
-namespace smartbeam_py {
+// Hidden, as pybind11's own types are (the module exports its init function only).
+namespace smartbeam_py __attribute__((visibility("hidden"))) {
 
 namespace py = pybind11;
 namespace sb = smartbeam;

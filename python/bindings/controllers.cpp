@@ -63,9 +63,19 @@ void bind_handle(py::module_& m, const char* name) {
                py::str(d["scenario"]).cast<std::string>() + " " + py::str(d["form"]).cast<std::string>() + ">";
       });
 }
+
 }  // namespace
 
 void bind_controllers(py::module_& m) {
+  bind_handle<double>(m, "Controller_f64");
+  bind_handle<float>(m, "Controller_f32");
+  auto open_meta = [] {
+    py::dict meta;
+    meta["name"] = "open";
+    meta["scenario"] = "any";
+    meta["form"] = "none";
+    meta["symbol"] = "open";
+    return meta;
   };
   m.def(
       "Open_f64",
@@ -84,7 +94,6 @@ void bind_controllers(py::module_& m) {
       },
       py::arg("y_max_v") = std::numeric_limits<float>::infinity(), "As Open_f64, in float.");
 
-  // A user's own controller, plant and their closed loop (the contract's arrays; shapes checked).
 }
 
 }  // namespace smartbeam_py

@@ -38,15 +38,6 @@ void bind_noise(py::module_& m) {
       },
       py::arg("seed"), py::arg("n_steps"), py::arg("hold_steps"), py::arg("std"),
       "The tip force std * g_{floor(k / hold_steps)} for k < n_steps (as the firmware loop draws it, in double).");
-
-  bind_handle<double>(m, "Controller_f64");
-  bind_handle<float>(m, "Controller_f32");
-  auto open_meta = [] {
-    py::dict meta;
-    meta["name"] = "open";
-    meta["scenario"] = "any";
-    meta["form"] = "none";
-    meta["symbol"] = "open";
 }
 
 }  // namespace smartbeam_py

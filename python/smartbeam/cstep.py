@@ -109,7 +109,7 @@ typedef struct {{
 
 /* A range of +inf means every finite value: the largest finite number (so that the single compares of the step
    still catch an infinite sample or output); a constant expression, folded by the compiler. */
-#define {P}_STEP_RANGE(x) ((x) < {P}_STEP_ABS_MAX ? ({R})(x) : ({R}){P}_STEP_ABS_MAX)
+#define {P}_STEP_RANGE(x) ((x) < (double){P}_STEP_ABS_MAX ? ({R})(x) : ({R}){P}_STEP_ABS_MAX)
 
 static inline int {p}_all_finite(const {R} *a, int n) {{
     int i;
