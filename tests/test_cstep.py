@@ -204,7 +204,7 @@ def test_watchdog_stops_a_positive_feedback_loop_in_c_cpp_and_the_reference(ship
     k = int(np.argmax(run.fault != 0))
     assert run.fault[k] == 4 and np.all(run.fault[k:] == 4), kind
     clipped = np.abs(run.u[:k]) == c.u_max_v
-    assert clipped.sum() >= c.watchdog_steps     # the count reached N: at least N clipped steps
+    assert clipped.sum() >= c.watchdog_steps - 1  # the count reached N: N clipped steps, the faulting one included
     meta = headers.HeaderMeta(version="test", input_hash="sha256:" + "0" * 64, command="test")
     cid = c.id
     (tmp_path / f"smartbeam_{cid}.h").write_text(headers.controller_header(c, meta))

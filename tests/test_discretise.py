@@ -380,7 +380,7 @@ def test_scenario_runs_of_the_reference(dset):
     w = c.watchdog_steps
     assert r.fault[k] == FAULT_SATURATED and k >= w - 1 and np.all(r.fault[k:] == FAULT_SATURATED)
     clipped = np.abs(r.u[:k]) == c.u_max_v
-    assert clipped.sum() >= w and clipped[-w:].mean() > 0.5 and not r.u[k:].any()
+    assert clipped.sum() >= w - 1 and clipped[-w:].mean() > 0.5 and not r.u[k:].any()  # (+ the faulting step)
 
 
 # ------------------------------------------------------------------------------------------------ bad options

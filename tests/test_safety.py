@@ -524,7 +524,7 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
     k = int(np.argmax(r.fault != 0))
     assert r.fault[k] == FAULT_SATURATED and np.all(r.fault[k:] == FAULT_SATURATED)
     clipped = np.abs(r.u[:k]) == c.u_max_v
-    assert clipped.sum() >= c.watchdog_steps and clipped[-c.watchdog_steps:].mean() > 0.5
+    assert clipped.sum() >= c.watchdog_steps - 1 and clipped[-c.watchdog_steps:].mean() > 0.5  # (+ the faulting step)
     assert r.u[k] == 0.0 and np.all(r.u[k:] == 0.0)
     free = run_loop(ds.truth, ReferenceController(replace(c, sat_watchdog_steps=0)), 2000, x0=ds.x0_truth,
                     held_force_n=ds.initial_force_n)

@@ -3,6 +3,7 @@
 its footprint and timing figures (issue 8).  ``bash tools/mcu-pil.sh`` builds and then calls ``run``.
 
     python3 tools/mcu_pil.py forces --steps N --seed S --plant smartbeam_plant.h --out pil_forces.h
+    python3 tools/mcu_pil.py csteps --generated firmware/generated --out DIR   the C step headers of the set
     python3 tools/mcu_pil.py run --target build/mcu/target --host build/mcu/host [--json build/mcu/pil.json]
     python3 tools/mcu_pil.py table [build/mcu/pil.json]      the README's table from a finished run
 
@@ -11,9 +12,13 @@ its footprint and timing figures (issue 8).  ``bash tools/mcu-pil.sh`` builds an
 1. the PIL application (firmware/mcu/pil.cpp) in float and in double under
    ``qemu-system-arm -machine mps2-an386 -icount shift=0`` and natively (the host build of the same file):
    every recorded sample (tip, sensor, applied voltage, fault; 4000 steps per controller) compared bit for bit;
-2. the profile run under QEMU's instruction trace (``-singlestep -d exec,nochain``, filtered to the code a
-   controller step can reach): the exact instruction count of every traced step and its mix, priced against
-   the Cortex-M4 Technical Reference Manual's cycle table (:data:`CYCLES`) for the cycle estimate;
+2. the profile run under QEMU's translation-block log (``-d in_asm,exec,nochain``: every executed block and
+   its instructions, :func:`executed_instructions`), filtered to the code a controller step can reach: the exact
+   instruction count of every traced step (the first after a reset included: ``insn_per_step_max`` is the worst)
+   and its mix, priced by a MODEL of the cycles (:data:`CYCLES`, the Cortex-M4 Technical Reference Manual's
+   table: ``cycles_model``, not a measurement);
+   the C++ step and the generated C step (pil_cstep.c, ``smartbeam codegen --c-step``) of every header, each
+   its own row;
 3. the footprint probes (firmware/mcu/footprint.cpp): flash and RAM of each controller as the difference of
    the sections (arm-none-eabi-size -A) against the empty program; the stack from the PIL run's painting;
 4. ``nm`` for allocator symbols and the call graph of the disassembly for soft-double routines reachable from
@@ -43,12 +48,9 @@ IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise
        "cgvf_white_noise", "cavf_initial", "cavf_white_noise")
 CLOCK_HZ = 168e6        # STM32F4 at full speed
 PERIOD_S = 1e-4         # 10 kHz
-# Targets of issue 8 for the float LQG-x controller; CGVF and CAVF in proportion to their work (below).
-TARGETS = {"insn_per_step": 300, "flash_bytes": 3072, "ram_bytes": 600}
-# The sign law's own instructions on the M4F (targets()), counted in the disassembly of the float
-# Controller<float, 9>::step (arm-none-eabi-objdump -d): after the law test that both laws run (cbz), the sign
-# law adds vcmpe v, #0; vmrs; vldr A; bgt (v > 0: a vmov and a branch back instead); ite; vmulpl; vnegmi: 7.
-SIGN_LAW_INSN = 7
+# Targets of issues 8 and 16 for the float step (targets(): every controller's worst step, LQG-x's mean, the
+# footprint); no credits.
+TARGETS = {"insn_per_step_max": 300, "lqg_x_insn_per_step": 220, "flash_bytes": 3072, "ram_bytes": 600}
 
 
 def fail(msg: str) -> None:
@@ -79,6 +81,26 @@ def write_forces(steps: int, seed: int, plant_header: Path, out: Path) -> None:
     tmp = out.with_suffix(".tmp")
     tmp.write_text("\n".join(lines))
     os.replace(tmp, out)
+
+
+# ---------------------------------------------------------------------------------------- C steps
+
+def write_csteps(generated: Path, out: Path) -> None:
+    """The generated C step header of every controller of the set in ``generated`` (the text ``smartbeam codegen
+    --c-step`` writes, for that set's generation: its version and input hash read from the headers)."""
+    sys.path.insert(0, str(ROOT / "python"))
+    from smartbeam import cstep, headers
+
+    out.mkdir(parents=True, exist_ok=True)
+    for cid in IDS:
+        m = headers.parse_header((generated / f"smartbeam_{cid}.h").read_text())["macros"]
+        P = "SB_" + cid.upper()
+        meta = headers.HeaderMeta(version=m[f"{P}_GENERATOR_VERSION"], input_hash=m[f"{P}_INPUT_HASH"],
+                                  command="tools/mcu_pil.py csteps (the PIL's C steps of the committed set)")
+        dst = out / cstep.step_file(cid)
+        tmp = dst.with_suffix(".tmp")
+        tmp.write_text(cstep.step_header(cid, meta))
+        os.replace(tmp, dst)
 
 
 # ---------------------------------------------------------------------------------------- the ELF files
@@ -199,6 +221,9 @@ def step_functions(dis: Disassembly) -> dict:
     """{(kind, id): mangled name} of the PIL's per-header step wrappers (kind 'ctrl' or 'loop')."""
     dm = demangle(dis.by_name)
     found = {}
+    for name in dis.by_name:
+        if name.startswith("pil_c_step_") and name[len("pil_c_step_"):] in IDS:
+            found[("c", name[len("pil_c_step_"):])] = name
     for mangled, pretty in dm.items():
         for kind, key in (("ctrl", "pil_ctrl_step<smartbeam::builtin::"), ("loop", "pil_loop_step<smartbeam::builtin::")):
             if key in pretty:
@@ -295,7 +320,7 @@ def run_capture(cmd, timeout_s: float, what: str) -> str:
 
 
 def parse_output(text: str) -> dict:
-    out = {"records": {}, "summary": {}, "profile": {}}
+    out = {"records": {}, "summary": {}, "profile": {}, "c_summary": {}, "c_profile": {}}
     for ln in text.splitlines():
         f = ln.split()
         if not f:
@@ -306,6 +331,9 @@ def parse_output(text: str) -> dict:
             keys = ("ctrl_ticks", "ctrl_max", "ctrl_min", "loop_ticks", "loop_max", "stack_bytes", "mismatches",
                     "steps")
             out["summary" if f[0] == "S" else "profile"][f[1]] = dict(zip(keys, map(int, f[2:10])))
+        elif f[0] in ("Q", "PQ"):
+            keys = ("ticks", "max", "min", "stack_bytes", "hash", "mismatches_vs_cpp", "steps")
+            out["c_summary" if f[0] == "Q" else "c_profile"][f[1]] = dict(zip(keys, map(int, f[2:9])))
         elif f[0] == "C":
             out["calibration"] = (int(f[1]), int(f[2]))
         elif f[0] == "O":
@@ -433,7 +461,9 @@ def profile_trace(elf: Path, steps: int, dis: Disassembly, wrappers: dict, timeo
         out, err = proc.communicate(timeout=timeout_s)
         if proc.returncode != 0:
             fail(f"the traced profile run of {elf.name} exited with {proc.returncode}: {err.decode()[-300:]}")
-    res["_systick"] = parse_output(out.decode())["profile"]
+    parsed = parse_output(out.decode())
+    res["_systick"] = parsed["profile"]
+    res["_systick_c"] = parsed["c_profile"]
     return res
 
 
@@ -455,11 +485,48 @@ def header_nz(gen_dir: Path = ROOT / "firmware" / "generated") -> dict:
     return out
 
 
+def qemu_version() -> str:
+    out = subprocess.run([tool("qemu-system-arm"), "--version"], capture_output=True, text=True, check=True).stdout
+    return out.splitlines()[0].strip() if out else "?"
+
+
+def _step_figures(scalar: str, traced: dict, systick: dict, systick_traced: dict, insn_per_tick: float,
+                  ov_per_call: float) -> dict:
+    """Instructions (and the cycle model's figures) of one step function from its traced steps and SysTick.
+    float: the trace is exact and the step has no data-dependent loop, so its traced steps (the first one after a
+    reset, the steady ones) are the figures; soft double: its library routines' time depends on the operands, so
+    the mean is SysTick's over the whole record, priced at the traced steps' cycles per instruction."""
+    ci, cc = stats(traced["insn"]), stats(traced["cycles"])
+    systick_mean = (systick["ticks"] - ov_per_call * systick["steps"]) * insn_per_tick / systick["steps"]
+    systick_tr = (systick_traced["ticks"] - ov_per_call * systick_traced["steps"]) * insn_per_tick / \
+        systick_traced["steps"]
+    mean = ci["mean"] if scalar == "float" else systick_mean
+    cyc = cc["mean"] if scalar == "float" else systick_mean * cc["mean"] / ci["mean"]
+    worst = ci["worst"] if scalar == "float" else max(ci["worst"], (systick["max"] + 1) * insn_per_tick)
+    cyc_worst = cc["worst"] if scalar == "float" else worst * cc["worst"] / ci["worst"]
+    return {
+        "insn_per_step": mean, "insn_per_step_max": round(worst), "insn_best": ci["best"],
+        "insn_first_step": traced["insn"][0],
+        "traced_steps": ci["steps"], "traced_insn_per_step": ci["mean"], "traced_insn_worst": ci["worst"],
+        "cycles_model_per_step": cyc, "cycles_model_worst": round(cyc_worst),
+        "share_of_period_model": cyc / CLOCK_HZ / PERIOD_S,
+        "share_of_period_model_worst": cyc_worst / CLOCK_HZ / PERIOD_S,
+        "mix": dict(sorted(traced["mix"].items(), key=lambda kv: -kv[1])),
+        # SysTick over the whole record (PIL_N_STEPS steps): mean exact to 40/N instructions, the worst step only
+        # to one tick (40 instructions) plus the timing's own cost
+        "systick_insn_per_step": systick_mean, "systick_insn_per_traced_step": systick_tr,
+        "systick_insn_worst_bound": (systick["max"] + 1) * insn_per_tick, "systick_steps": systick["steps"],
+    }
+
+
 def run(target: Path, host: Path, json_path: Path, check: bool, profile_steps_float: int,
         profile_steps_double: int) -> int:
     t_start = time.monotonic()
-    result = {"target": "cortex-m4f"}
+    qv = qemu_version()
+    print(f"mcu-pil: {qv}", file=sys.stderr)
+    result = {"target": "cortex-m4f", "qemu": qv}
     detail = {"float": {}, "double": {}}
+    cdetail = {"float": {}, "double": {}}
     cmp_all = {}
     for scalar in ("float", "double"):
         elf = target / f"pil_{scalar}.elf"
@@ -473,13 +540,16 @@ def run(target: Path, host: Path, json_path: Path, check: bool, profile_steps_fl
         tq = time.monotonic() - tq
         hout = parse_output(run_capture([str(hexe)], 600, hexe.name))
         c = compare(tout["records"], hout["records"])
+        c["c_step_hash_mismatch"] = sorted(cid for cid in IDS if tout["c_summary"].get(cid, {}).get("hash") !=
+                                           hout["c_summary"].get(cid, {}).get("hash", -1))
         cmp_all[scalar] = c
         print(f"mcu-pil: {scalar}: {c['bit_identical']} of {c['samples']} recorded values bit-identical with the "
-              f"host, largest relative difference {c['max_rel_diff']:.3g} (QEMU {tq:.1f} s)", file=sys.stderr)
+              f"host, largest relative difference {c['max_rel_diff']:.3g}; C step records equal to the host's: "
+              f"{len(IDS) - len(c['c_step_hash_mismatch'])} of {len(IDS)} (QEMU {tq:.1f} s)", file=sys.stderr)
         dis = Disassembly(elf)
         wrappers = step_functions(dis)
-        if len(wrappers) != 2 * len(IDS):
-            fail(f"{elf.name}: found {len(wrappers)} step wrappers, expected {2 * len(IDS)}")
+        if len(wrappers) != 3 * len(IDS):
+            fail(f"{elf.name}: found {len(wrappers)} step wrappers, expected {3 * len(IDS)}")
         # soft double reachable from each step (direct call graph; indirect branches listed)
         soft, indirect = {}, {}
         for key, name in wrappers.items():
@@ -495,57 +565,53 @@ def run(target: Path, host: Path, json_path: Path, check: bool, profile_steps_fl
         cal_ticks, cal_insn = tout["calibration"]
         insn_per_tick = cal_insn / cal_ticks
         ov_ticks, ov_calls = tout["overhead"]
+        ov = ov_ticks / ov_calls
         empty_fp = footprint(target / "fp_empty.elf")
         for cid in IDS:
             s = tout["summary"][cid]
-            ctrl, loop = prof[("ctrl", cid)], prof[("loop", cid)]
-            if len(ctrl["insn"]) != steps or len(loop["insn"]) != steps:
-                fail(f"trace of {cid}: counted {len(ctrl['insn'])} controller and {len(loop['insn'])} loop steps, "
-                     f"expected {steps}")
+            ctrl, loop, cst = prof[("ctrl", cid)], prof[("loop", cid)], prof[("c", cid)]
+            if len(ctrl["insn"]) != steps or len(loop["insn"]) != steps or len(cst["insn"]) != steps:
+                fail(f"trace of {cid}: counted {len(ctrl['insn'])} controller, {len(loop['insn'])} loop and "
+                     f"{len(cst['insn'])} C steps, expected {steps}")
             fp_elf = target / f"fp_{cid}_{scalar}.elf"
             flash, ram = footprint(fp_elf)
             fp_soft = sorted(x for x in symbols(fp_elf) if SOFT_DOUBLE.match(x))
             fp_heap = sorted(x for x in symbols(fp_elf) if HEAP.match(x))
-            ci, cc = stats(ctrl["insn"]), stats(ctrl["cycles"])
-            systick_mean = (s["ctrl_ticks"] - ov_ticks / ov_calls * s["steps"]) * insn_per_tick / s["steps"]
-            ps = prof["_systick"][cid]  # SysTick over the traced steps themselves
-            systick_traced = (ps["ctrl_ticks"] - ov_ticks / ov_calls * ps["steps"]) * insn_per_tick / ps["steps"]
-            # float: the trace is exact and the step has no data-dependent loop, so its traced steps (the
-            # first one after a reset, the steady ones) are the figures; soft double: its library routines'
-            # time depends on the operands, so the mean is SysTick's over the whole record, priced at the
-            # traced steps' cycles per instruction.
-            mean = ci["mean"] if scalar == "float" else systick_mean
-            cyc = cc["mean"] if scalar == "float" else systick_mean * cc["mean"] / ci["mean"]
-            worst = ci["worst"] if scalar == "float" else max(ci["worst"], (s["ctrl_max"] + 1) * insn_per_tick)
-            cyc_worst = cc["worst"] if scalar == "float" else worst * cc["worst"] / ci["worst"]
-            detail[scalar][cid] = {
-                "insn_per_step": mean, "insn_worst": round(worst), "insn_best": ci["best"],
-                "traced_steps": steps, "traced_insn_per_step": ci["mean"], "traced_insn_worst": ci["worst"],
-                "cycles_per_step_est": cyc, "cycles_worst_est": round(cyc_worst),
-                "share_of_period_est": cyc / CLOCK_HZ / PERIOD_S,
-                "share_of_period_worst_est": cyc_worst / CLOCK_HZ / PERIOD_S,
-                "mix": dict(sorted(ctrl["mix"].items(), key=lambda kv: -kv[1])),
-                # SysTick over the whole record (PIL_N_STEPS steps): mean exact to 40/N instructions, the worst
-                # step only to one tick (40 instructions) plus the timing's own cost
-                "systick_insn_per_step": systick_mean, "systick_insn_per_traced_step": systick_traced,
-                "systick_insn_worst_bound": (s["ctrl_max"] + 1) * insn_per_tick,
-                "systick_steps": s["steps"],
+            st = {"ticks": s["ctrl_ticks"], "max": s["ctrl_max"], "steps": s["steps"]}
+            pst = prof["_systick"][cid]
+            d = _step_figures(scalar, ctrl, st, {"ticks": pst["ctrl_ticks"], "steps": pst["steps"]},
+                              insn_per_tick, ov)
+            d.update({
                 "loop_insn_per_step": stats(loop["insn"])["mean"], "loop_insn_worst": stats(loop["insn"])["worst"],
-                "loop_cycles_per_step_est": stats(loop["cycles"])["mean"],
-                "loop_systick_insn_per_step": (s["loop_ticks"] - ov_ticks / ov_calls * s["steps"]) * insn_per_tick / s["steps"],
+                "loop_cycles_model_per_step": stats(loop["cycles"])["mean"],
+                "loop_systick_insn_per_step": (s["loop_ticks"] - ov * s["steps"]) * insn_per_tick / s["steps"],
                 "flash_bytes": flash - empty_fp[0], "ram_bytes": ram - empty_fp[1],
                 "stack_bytes": s["stack_bytes"], "replay_mismatches": s["mismatches"],
                 "soft_double_reachable": soft[("ctrl", cid)], "loop_soft_double_reachable": soft[("loop", cid)],
                 "indirect_branches_reachable": indirect[("ctrl", cid)] + indirect[("loop", cid)],
                 "footprint_soft_double_symbols": fp_soft, "footprint_heap_symbols": fp_heap,
-            }
+            })
+            detail[scalar][cid] = d
+            q, pq = tout["c_summary"][cid], prof["_systick_c"][cid]
+            cd = _step_figures(scalar, cst, q, pq, insn_per_tick, ov)
+            cd.update({"stack_bytes": q["stack_bytes"], "mismatches_vs_cpp": q["mismatches_vs_cpp"],
+                       "soft_double_reachable": soft[("c", cid)], "indirect_branches_reachable": indirect[("c", cid)]})
+            cdetail[scalar][cid] = cd
         detail[scalar]["_run"] = {"heap_symbols": heap, "insn_per_systick_tick": insn_per_tick,
-                                  "timing_overhead_insn": ov_ticks / ov_calls * insn_per_tick,
+                                  "timing_overhead_insn": ov * insn_per_tick,
                                   "qemu_s": tq, "trace_s": tt, "comparison": c}
-    f = detail["float"]
+    f, cf = detail["float"], cdetail["float"]
     result["controllers"] = {cid: {"insn_per_step": round(f[cid]["insn_per_step"]),
+                                   "insn_per_step_max": f[cid]["insn_per_step_max"],
+                                   "cycles_model": round(f[cid]["cycles_model_per_step"]),
                                    "flash_bytes": f[cid]["flash_bytes"], "ram_bytes": f[cid]["ram_bytes"],
                                    "stack_bytes": f[cid]["stack_bytes"]} for cid in IDS}
+    result["c_step"] = {cid: {"insn_per_step": round(cf[cid]["insn_per_step"]),
+                              "insn_per_step_max": cf[cid]["insn_per_step_max"],
+                              "cycles_model": round(cf[cid]["cycles_model_per_step"]),
+                              "stack_bytes": cf[cid]["stack_bytes"],
+                              "bit_identical_with_cpp": cf[cid]["mismatches_vs_cpp"] == 0} for cid in IDS}
+    result["cycles_model"] = CYCLES_MODEL_LABEL
     result["closed_loop_insn_per_step"] = round(f["lqg_x_initial"]["loop_insn_per_step"])
     result["max_rel_diff_vs_host"] = cmp_all["float"]["max_rel_diff"]
     heap = set(f["_run"]["heap_symbols"])
@@ -554,8 +620,13 @@ def run(target: Path, host: Path, json_path: Path, check: bool, profile_steps_fl
     result["heap_symbols"] = sorted(heap)
     result["soft_double_in_step"] = any(f[cid]["soft_double_reachable"] or f[cid]["loop_soft_double_reachable"]
                                         or f[cid]["footprint_soft_double_symbols"] for cid in IDS)
-    full = {"summary": result, "detail": detail, "targets": targets(header_nz()), "basis": BASIS,
+    result["soft_double_in_c_step"] = any(cf[cid]["soft_double_reachable"] for cid in IDS)
+    result["link_checks"] = link_checks(target)
+    full = {"summary": result, "detail": detail, "c_step": cdetail, "targets": targets(header_nz()),
+            "basis": BASIS, "cycles_model": {"label": CYCLES_MODEL_LABEL, "table": CYCLES, "p_refill": P_REFILL,
+                                             "clock_hz": CLOCK_HZ},
             "wall_s": time.monotonic() - t_start}
+    result["wall_s"] = round(full["wall_s"], 1)
     json_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = json_path.with_suffix(".tmp")
     tmp.write_text(json.dumps(full, indent=1, sort_keys=False) + "\n")
@@ -570,84 +641,121 @@ def run(target: Path, host: Path, json_path: Path, check: bool, profile_steps_fl
     return 1 if (check and problems) else 0
 
 
-BASIS = ("instructions: QEMU's instruction trace of the controller's step as the application calls it (entry to "
-         "return, the call's own instructions included); cycles: that instruction mix priced with the Cortex-M4 "
-         "TRM cycle table (tools/mcu_pil.py CYCLES: zero wait states, taken branches 1 + 3, single loads/stores "
-         "2, or 1 after another, VFMA 3, VLDR/VSTR 2), at 168 MHz, against the 100 us period of 10 kHz")
+LINK_CHECK_FORBIDDEN = re.compile(r"^(__assert_func|_malloc_r|_sbrk|_sbrk_r|malloc|printf|_printf_r|iprintf|"
+                                  r"_vfprintf_r|__aeabi_d\w*|__aeabi_[iul]*2d|__aeabi_f2d)$")
+
+
+def link_checks(target: Path) -> dict:
+    """The link-check images of the build (firmware/mcu/CMakeLists.txt lc_*: float C++ and C steps at -Os and -O2,
+    which the build itself already fails on a forbidden symbol): {image: forbidden symbols linked}; the negative
+    control (-Os without NDEBUG) must show __assert_func."""
+    out = {}
+    for elf in sorted(target.glob("lc_*.elf")):
+        out[elf.stem] = sorted(x for x in symbols(elf) if LINK_CHECK_FORBIDDEN.match(x))
+    return out
+
+
+CYCLES_MODEL_LABEL = ("a MODEL, not a measurement: the traced instruction mix priced with the Cortex-M4 TRM's "
+                      "cycle table (tools/mcu_pil.py CYCLES; zero wait states, taken branch 1 + 3, single "
+                      "loads/stores 2 or 1 after another, VFMA 3, VLDR/VSTR 2); by that table a separate VMUL and "
+                      "VADD (2 cycles) beat one VFMA (3), which real cores need not bear out")
+BASIS = ("instructions: QEMU's translation-block log (-d in_asm,exec,nochain) of the step as the application calls "
+         "it (entry to return, the call's own instructions included), every traced step from reset, so the worst "
+         "(insn_per_step_max) includes the first after a reset; cycles: " + CYCLES_MODEL_LABEL + ", at 168 MHz, "
+         "against the 100 us period of 10 kHz")
 
 
 def targets(nz: dict) -> dict:
-    """Issue 8's targets, for the NZ of each header (``nz``: id -> NZ). LQG-x (and LQG-y) as stated: 300
-    instructions, 3 KB of flash, 600 B of RAM. CGVF and CAVF "in proportion": every step pays the same fixed part
-    (input checks, window, law, saturation, step counter), and each coefficient it reads (NZ^2 + 4 NZ + 1 of
-    them: PF, PGS, HF, Q, Z0, HGJ) adds a load and a multiply-add (2 instructions) and 4 bytes of flash and of
-    RAM, each state 4 bytes of RAM; so a controller's targets are LQG-x's plus or minus those costs of the
-    difference in size (equal NZ: equal targets).  The sign law (CAVF) does more work per step than the linear
-    law: sign(v) and the product A sign(v), SIGN_LAW_INSN instructions counted in the disassembly, which its
-    instruction target is credited; nothing else is."""
+    """The targets of issues 8 and 16 for the float step, per header (``nz``: id -> NZ): every controller's worst
+    step (insn_per_step_max, the first after a reset included) at most 300 instructions, LQG-x's mean at most 220;
+    no credits.  Flash and RAM (issue 8): LQG-x (and LQG-y) 3 KB and 600 B; CGVF and CAVF in proportion to the
+    coefficients they read (NZ^2 + 4 NZ + 1 of them, 4 bytes each, and 4 bytes of RAM per state), so a
+    controller's footprint targets are LQG-x's plus or minus those costs of the difference in size."""
     def n_coef(n):
         return n * n + 4 * n + 1
     ref = nz["lqg_x_initial"]
     t = {}
     for cid in IDS:
         dc, ds = n_coef(nz[cid]) - n_coef(ref), nz[cid] - ref
-        t[cid] = {"insn_per_step": TARGETS["insn_per_step"] + 2 * dc, "flash_bytes": TARGETS["flash_bytes"] + 4 * dc,
-                  "ram_bytes": TARGETS["ram_bytes"] + 4 * (dc + ds)}
-        if cid.startswith("cavf"):
-            t[cid]["insn_per_step"] += SIGN_LAW_INSN
+        t[cid] = {"insn_per_step_max": TARGETS["insn_per_step_max"],
+                  "flash_bytes": TARGETS["flash_bytes"] + 4 * dc, "ram_bytes": TARGETS["ram_bytes"] + 4 * (dc + ds)}
         if cid.startswith("lqg"):
-            t[cid] = dict(TARGETS)
+            t[cid]["flash_bytes"], t[cid]["ram_bytes"] = TARGETS["flash_bytes"], TARGETS["ram_bytes"]
+        if cid.startswith("lqg_x"):
+            t[cid]["insn_per_step"] = TARGETS["lqg_x_insn_per_step"]
     return t
 
 
 def verdict(full: dict) -> list:
-    s, d = full["summary"], full["detail"]
+    s, d, cd = full["summary"], full["detail"], full["c_step"]
     out = []
     for cid, tg in full["targets"].items():
         for k, lim in tg.items():
             v = s["controllers"][cid][k]
             if v > lim:
                 out.append(f"{cid}: {k} {v} > {lim}")
+            if k.startswith("insn") and s["c_step"][cid][k] > lim:
+                out.append(f"{cid}: the C step's {k} {s['c_step'][cid][k]} > {lim}")
     if s["heap_symbols"]:
         out.append(f"allocator symbols linked: {s['heap_symbols']}")
     if s["soft_double_in_step"]:
         out.append("a soft-double routine is reachable from a float step (or linked into a float footprint probe)")
+    if s["soft_double_in_c_step"]:
+        out.append("a soft-double routine is reachable from a float C step")
+    for img, syms in s["link_checks"].items():
+        if img == "lc_negative_control":
+            if "__assert_func" not in syms:
+                out.append("link check negative control: __assert_func not linked, the check would not see it")
+        elif syms:
+            out.append(f"link check {img}: {syms}")
+    if not any(k.startswith("lc_c") for k in s["link_checks"]) or not any(k.startswith("lc_cpp")
+                                                                         for k in s["link_checks"]):
+        out.append("link check images missing (firmware/mcu lc_*)")
     for scalar in ("float", "double"):
         c = d[scalar]["_run"]["comparison"]
         if c["missing"] or c["bit_identical"] != c["samples"] or c["samples"] == 0:
             out.append(f"{scalar}: {c['samples'] - c['bit_identical']} of {c['samples']} recorded values differ from "
                        f"the host (largest relative difference {c['max_rel_diff']:.3g}); missing {c['missing']}")
+        if c["c_step_hash_mismatch"]:
+            out.append(f"{scalar}: the C step's records differ from the host's: {c['c_step_hash_mismatch']}")
         for cid in IDS:
             if d[scalar][cid]["replay_mismatches"]:
                 out.append(f"{scalar} {cid}: the controller replayed alone gave other outputs than in its loop")
-            if d[scalar][cid]["indirect_branches_reachable"]:
-                out.append(f"{scalar} {cid}: indirect branches reachable from the step: the call graph is not closed")
-            # the exact trace and SysTick over the same steps must agree: SysTick counts 40 instructions at a
-            # time (its mean over n steps is good to 40 / n), and around the call the harness loads the argument
-            # the empty call it subtracts does not (a few instructions)
-            a, b = d[scalar][cid]["traced_insn_per_step"], d[scalar][cid]["systick_insn_per_traced_step"]
-            if abs(a - b) > 40.0 / d[scalar][cid]["traced_steps"] + 0.01 * a + 4:
-                out.append(f"{scalar} {cid}: the trace's {a:.1f} and SysTick's {b:.1f} instructions per step disagree")
+            if scalar == "float" and cd[scalar][cid]["mismatches_vs_cpp"]:
+                out.append(f"float {cid}: the C step differs from the C++ step in "
+                           f"{cd[scalar][cid]['mismatches_vs_cpp']} samples")
+            for what, x in (("", d[scalar][cid]), ("C step ", cd[scalar][cid])):
+                if x["indirect_branches_reachable"]:
+                    out.append(f"{scalar} {cid}: indirect branches reachable from the {what}step")
+                # the exact trace and SysTick over the same steps must agree: SysTick counts 40 instructions at a
+                # time (its mean over n steps is good to 40 / n), and around the call the harness loads the
+                # argument the empty call it subtracts does not (a few instructions)
+                a, b = x["traced_insn_per_step"], x["systick_insn_per_traced_step"]
+                if abs(a - b) > 40.0 / x["traced_steps"] + 0.01 * a + 4:
+                    out.append(f"{scalar} {cid}: the {what}trace's {a:.1f} and SysTick's {b:.1f} instructions per "
+                               f"step disagree")
     return out
 
 
 def table(full: dict) -> str:
-    d = full["detail"]
-    rows = ["| controller | Scalar | instructions per step (mean / worst) | est. cycles at 168 MHz (mean / worst) | "
-            "share of 100 us | flash [B] | RAM [B] | stack [B] |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    d, cd = full["detail"], full["c_step"]
+    rows = ["| controller | step | Scalar | instructions per step (mean / max) | cycles, model (mean / max) | "
+            "share of 100 us (model) | flash [B] | RAM [B] | stack [B] |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for cid in IDS:
         for scalar in ("float", "double"):
-            x = d[scalar][cid]
-            rows.append(f"| {cid} | {scalar}{' (soft)' if scalar == 'double' else ''} | "
-                        f"{x['insn_per_step']:.0f} / {x['insn_worst']} | {x['cycles_per_step_est']:.0f} / "
-                        f"{x['cycles_worst_est']} | {100 * x['share_of_period_est']:.2f} % | {x['flash_bytes']} | "
-                        f"{x['ram_bytes']} | {x['stack_bytes']} |")
+            for step, x in (("C++", d[scalar][cid]), ("C", cd[scalar][cid])):
+                fl = f"{x['flash_bytes']} | {x['ram_bytes']}" if step == "C++" else " | "
+                rows.append(f"| {cid} | {step} | {scalar}{' (soft)' if scalar == 'double' else ''} | "
+                            f"{x['insn_per_step']:.0f} / {x['insn_per_step_max']} | "
+                            f"{x['cycles_model_per_step']:.0f} / {x['cycles_model_worst']} | "
+                            f"{100 * x['share_of_period_model']:.2f} % | {fl} | {x['stack_bytes']} |")
     lf, ld = d["float"]["lqg_x_initial"], d["double"]["lqg_x_initial"]
-    rows.append(f"| closed loop LQG-x + 14-mode plant | float / double (soft) | {lf['loop_insn_per_step']:.0f} / "
-                f"{ld['loop_insn_per_step']:.0f} (worst {lf['loop_insn_worst']} / {ld['loop_insn_worst']}) | "
-                f"{lf['loop_cycles_per_step_est']:.0f} / {ld['loop_cycles_per_step_est']:.0f} | "
-                f"{100 * lf['loop_cycles_per_step_est'] / CLOCK_HZ / PERIOD_S:.2f} % / "
-                f"{100 * ld['loop_cycles_per_step_est'] / CLOCK_HZ / PERIOD_S:.2f} % | | | |")
+    rows.append(f"| closed loop LQG-x + 14-mode plant | C++ | float / double (soft) | {lf['loop_insn_per_step']:.0f} / "
+                f"{ld['loop_insn_per_step']:.0f} (max {lf['loop_insn_worst']} / {ld['loop_insn_worst']}) | "
+                f"{lf['loop_cycles_model_per_step']:.0f} / {ld['loop_cycles_model_per_step']:.0f} | "
+                f"{100 * lf['loop_cycles_model_per_step'] / CLOCK_HZ / PERIOD_S:.2f} % / "
+                f"{100 * ld['loop_cycles_model_per_step'] / CLOCK_HZ / PERIOD_S:.2f} % | | | |")
     return "\n".join(rows)
 
 
@@ -666,11 +774,17 @@ def main(argv=None) -> int:
     r.add_argument("--check", action="store_true", help="exit 1 when a target is missed or the records differ")
     r.add_argument("--profile-steps", type=int, default=200, help="traced steps per controller, float")
     r.add_argument("--profile-steps-double", type=int, default=10, help="traced steps per controller, double")
+    cs = sub.add_parser("csteps")
+    cs.add_argument("--generated", type=Path, default=ROOT / "firmware" / "generated")
+    cs.add_argument("--out", type=Path, required=True)
     t = sub.add_parser("table")
     t.add_argument("json", type=Path, nargs="?", default=ROOT / "build" / "mcu" / "pil.json")
     args = ap.parse_args(argv)
     if args.cmd == "forces":
         write_forces(args.steps, args.seed, args.plant, args.out)
+        return 0
+    if args.cmd == "csteps":
+        write_csteps(args.generated, args.out)
         return 0
     if args.cmd == "run":
         return run(args.target, args.host, args.json, args.check, args.profile_steps, args.profile_steps_double)

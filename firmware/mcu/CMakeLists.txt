@@ -42,6 +42,29 @@ add_custom_command(OUTPUT ${PIL_FORCES_H}
   COMMENT "PIL force table")
 add_custom_target(pil_forces DEPENDS ${PIL_FORCES_H})
 
+# The generated C step of every controller header (smartbeam codegen --c-step's text, for the committed headers'
+# generation), for the PIL's C rows and the C link checks.
+set(PIL_IDS lqg_x_initial lqg_x_white_noise lqg_y_initial lqg_y_white_noise cgvf_initial cgvf_white_noise
+            cavf_initial cavf_white_noise)
+set(PIL_CSTEP_DIR "${CMAKE_CURRENT_BINARY_DIR}/csteps")
+set(PIL_CSTEP_HEADERS "")
+set(PIL_CTRL_HEADERS "")
+foreach(id ${PIL_IDS})
+  list(APPEND PIL_CSTEP_HEADERS "${PIL_CSTEP_DIR}/smartbeam_${id}_step.h")
+  list(APPEND PIL_CTRL_HEADERS "${SMARTBEAM_GENERATED_DIR}/smartbeam_${id}.h")
+endforeach()
+add_custom_command(OUTPUT ${PIL_CSTEP_HEADERS}
+  COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${SMARTBEAM_ROOT}/python
+          ${Python3_EXECUTABLE} ${SMARTBEAM_ROOT}/tools/mcu_pil.py csteps --generated ${SMARTBEAM_GENERATED_DIR}
+          --out ${PIL_CSTEP_DIR}
+  DEPENDS ${SMARTBEAM_ROOT}/tools/mcu_pil.py ${SMARTBEAM_ROOT}/python/smartbeam/cstep.py ${PIL_CTRL_HEADERS}
+  COMMENT "PIL C step headers")
+add_custom_target(pil_csteps DEPENDS ${PIL_CSTEP_HEADERS})
+
+# The microcontroller settings of smartbeam::firmware_mcu (-DNDEBUG, -fno-exceptions, -fno-rtti, -ffp-contract=off,
+# the MCU's evaluation order, -Wdouble-promotion): the same lists here.
+include(${SMARTBEAM_ROOT}/cmake/smartbeamMcu.cmake)
+
 set(PIL_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion -Werror)
 set(PIL_DEFS PIL_N_STEPS=${PIL_N_STEPS} PIL_PROFILE_STEPS=${PIL_PROFILE_STEPS} SMARTBEAM_FMA=1)
 # -fno-ipa-icf: keep the per-header step functions apart (identical code would be folded into one symbol).
@@ -53,7 +76,8 @@ function(pil_common target)
   target_include_directories(${target} SYSTEM PRIVATE ${EIGEN3_INCLUDE_DIR})
   target_compile_options(${target} PRIVATE ${PIL_FLAGS} $<$<COMPILE_LANGUAGE:CXX>:${PIL_WARNINGS}>)
   target_compile_definitions(${target} PRIVATE ${PIL_DEFS})
-  add_dependencies(${target} pil_forces)
+  target_include_directories(${target} PRIVATE ${PIL_CSTEP_DIR})
+  add_dependencies(${target} pil_forces pil_csteps)
 endfunction()
 
 if(CMAKE_CROSSCOMPILING)
@@ -71,11 +95,44 @@ if(CMAKE_CROSSCOMPILING)
   endfunction()
 
   foreach(scalar float double)
-    add_executable(pil_${scalar} pil.cpp)
+    add_executable(pil_${scalar} pil.cpp pil_cstep.c)
     pil_common(pil_${scalar})
     target_compile_definitions(pil_${scalar} PRIVATE PIL_SCALAR=${scalar})
+    if(scalar STREQUAL "float")
+      target_compile_definitions(pil_${scalar} PRIVATE SB_STEP_FLOAT=1)
+    endif()
     mcu_executable(pil_${scalar})
   endforeach()
+
+  # Link checks (issue 16): float images of the C++ controller (smartbeam::firmware_mcu's settings) and of the
+  # C step, at -Os and -O2, must link none of __assert_func, the allocator (_malloc_r, _sbrk), printf or a
+  # soft-double routine (__aeabi_d*); check_link.cmake runs nm after the link and fails the build. The negative
+  # control (-Os without NDEBUG) must link __assert_func: it proves the check sees what it looks for.
+  set(LC_CHECK ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_link.cmake)
+  foreach(opt Os O2)
+    foreach(id lqg_x_initial cavf_white_noise)
+      string(TOUPPER ${id} ID)
+      add_executable(lc_cpp_${id}_${opt} footprint.cpp)
+      add_executable(lc_c_${id}_${opt} linkcheck_c.c)
+      foreach(t lc_cpp_${id}_${opt} lc_c_${id}_${opt})
+        pil_common(${t})
+        target_compile_definitions(${t} PRIVATE ${SMARTBEAM_MCU_DEFINITIONS} "FP_HEADER=\"smartbeam_${id}.h\""
+                                   FP_P=SB_${ID} FP_p=sb_${id} FP_SCALAR=float SB_STEP_FLOAT=1
+                                   "LC_STEP_HEADER=\"smartbeam_${id}_step.h\"" LC_p=sb_${id})
+        target_compile_options(${t} PRIVATE ${SMARTBEAM_MCU_OPTIONS} -${opt})
+        mcu_executable(${t})
+        add_custom_command(TARGET ${t} POST_BUILD COMMAND ${LC_CHECK} -DELF=$<TARGET_FILE:${t}> VERBATIM)
+      endforeach()
+    endforeach()
+  endforeach()
+  add_executable(lc_negative_control footprint.cpp)
+  pil_common(lc_negative_control)
+  target_compile_definitions(lc_negative_control PRIVATE "FP_HEADER=\"smartbeam_lqg_x_initial.h\""
+                             FP_P=SB_LQG_X_INITIAL FP_p=sb_lqg_x_initial FP_SCALAR=float)
+  target_compile_options(lc_negative_control PRIVATE -Os -UNDEBUG)
+  mcu_executable(lc_negative_control)
+  add_custom_command(TARGET lc_negative_control POST_BUILD
+                     COMMAND ${LC_CHECK} -DELF=$<TARGET_FILE:lc_negative_control> -DEXPECT=__assert_func VERBATIM)
 
   # Footprint probes: one per generated controller header and Scalar, and the empty program.
   file(GLOB CTRL_HEADERS "${SMARTBEAM_GENERATED_DIR}/smartbeam_*.h")
@@ -101,8 +158,15 @@ if(CMAKE_CROSSCOMPILING)
 else()
   # ------------------------------------------------------------------------------------------------ host
   foreach(scalar float double)
-    add_executable(pil_host_${scalar} pil.cpp bsp_host.c)
+    add_executable(pil_host_${scalar} pil.cpp pil_cstep.c bsp_host.c)
     pil_common(pil_host_${scalar})
-    target_compile_definitions(pil_host_${scalar} PRIVATE PIL_SCALAR=${scalar} EIGEN_DONT_VECTORIZE)
+    # The target's evaluation order and fusions on the host: SMARTBEAM_EXACT_ORDER (the default only on Arm) and
+    # SB_STEP_FMA (the C step's fmaf, as SMARTBEAM_FMA=1 for the C++ one).
+    target_compile_definitions(pil_host_${scalar} PRIVATE PIL_SCALAR=${scalar} EIGEN_DONT_VECTORIZE
+                               SMARTBEAM_EXACT_ORDER=1 SB_STEP_FMA=1)
+    if(scalar STREQUAL "float")
+      target_compile_definitions(pil_host_${scalar} PRIVATE SB_STEP_FLOAT=1)
+    endif()
+    target_link_libraries(pil_host_${scalar} PRIVATE m)
   endforeach()
 endif()

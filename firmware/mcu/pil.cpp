@@ -10,7 +10,10 @@
 //     numbers as the hex of their IEEE bits;
 //  2. the controller alone, from reset, on the loop's recorded sensor samples (the PIL replay): its outputs
 //     must be the loop's to the bit, and each step is timed with SysTick, the stack under it painted;
-//  3. "S <id> <ctrl ticks sum> <max> <min> <loop ticks sum> <max> <stack bytes> <replay mismatches> <steps>".
+//  3. "S <id> <ctrl ticks sum> <max> <min> <loop ticks sum> <max> <stack bytes> <replay mismatches> <steps>";
+//  4. the generated C step of the same header (pil_cstep.c) from reset on the same samples, timed and its stack
+//     painted the same way: "Q <id> <ticks sum> <max> <min> <stack bytes> <hash> <mismatches vs C++> <steps>",
+//     the hash (FNV-1a over the bits of every output and fault code) compared with the host's.
 // First "C <ticks> <instructions>": SysTick against a loop of known length (the calibration), and
 // "O <ticks sum> <calls>": the cost of timing an empty call (subtracted by the analysis).
 // With "profile [N]" on the command line only N (PIL_PROFILE_STEPS) steps per controller run and nothing is
@@ -22,6 +25,7 @@
 #include <string.h>
 
 #include "bsp.h"
+#include "pil_cstep.h"
 #include "pil_forces.h"
 #include "smartbeam/builtin.hpp"
 
@@ -139,6 +143,50 @@ __attribute__((noinline, used)) sb::LoopSample<Scalar> pil_loop_step(Loop& loop)
   return loop.step();
 }
 
+// The C step of each header (pil_cstep.c).
+template <class Tag>
+struct CStep;
+#define PIL_CSTEP(Tag, id)                                              \
+  template <>                                                           \
+  struct CStep<bi::Tag> {                                               \
+    static Scalar step(Scalar y) { return pil_c_step_##id(y); }         \
+    static void reset() { pil_c_reset_##id(); }                         \
+    static int fault() { return pil_c_fault_##id(); }                   \
+  };
+PIL_CSTEP(LqgXInitial, lqg_x_initial)
+PIL_CSTEP(LqgXWhiteNoise, lqg_x_white_noise)
+PIL_CSTEP(LqgYInitial, lqg_y_initial)
+PIL_CSTEP(LqgYWhiteNoise, lqg_y_white_noise)
+PIL_CSTEP(CgvfInitial, cgvf_initial)
+PIL_CSTEP(CgvfWhiteNoise, cgvf_white_noise)
+PIL_CSTEP(CavfInitial, cavf_initial)
+PIL_CSTEP(CavfWhiteNoise, cavf_white_noise)
+static_assert(sizeof(pil_real) == sizeof(Scalar), "pil_cstep.c is built for another Scalar (SB_STEP_FLOAT)");
+
+uint64_t fnv1a(uint64_t h, uint64_t v, int bytes) {
+  for (int i = 0; i < bytes; ++i) {
+    h ^= (v >> (8 * i)) & 0xFFu;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+uint64_t scalar_bits(Scalar x) {
+  uint64_t b = 0;
+  memcpy(&b, &x, sizeof x);
+  return b;
+}
+
+#if defined(__arm__)
+void paint_stack(uint32_t* sp) {
+  for (int i = 1; i <= kPaintWords; ++i) *(volatile uint32_t*)(sp - i) = kPaint;
+}
+uint32_t painted_depth(uint32_t* sp) {
+  for (int i = kPaintWords; i >= 1; --i)
+    if (*(volatile uint32_t*)(sp - i) != kPaint) return static_cast<uint32_t>(4 * i);
+  return 0;
+}
+#endif
+
 Scalar rec_sensor[kSteps];
 Scalar rec_u[kSteps];
 
@@ -216,6 +264,38 @@ void run_controller(const char* id, bool initial, bool profile, int n) {
   put(id);
   for (uint64_t v : {sum, uint64_t(mx), uint64_t(mn), loop_sum, uint64_t(loop_max), uint64_t(stack_bytes),
                      uint64_t(mismatches), uint64_t(n)}) {
+    put(" ");
+    put_u64(v);
+  }
+  put("\n");
+
+  // The C step on the same samples, from reset.
+  CStep<Tag>::reset();
+#if defined(__arm__)
+  paint_stack(sp);
+#endif
+  uint64_t csum = 0, hash = 1469598103934665603ull;
+  uint32_t cmx = 0, cmn = 0xFFFFFFFFu;
+  int cmismatch = 0;
+  for (int k = 0; k < n; ++k) {
+    const uint32_t t0 = bsp_ticks();
+    const Scalar u = CStep<Tag>::step(rec_sensor[k]);
+    const uint32_t t1 = bsp_ticks();
+    const uint32_t d = ticks_between(t0, t1);
+    csum += d;
+    if (d > cmx) cmx = d;
+    if (d < cmn) cmn = d;
+    cmismatch += !same_bits(u, rec_u[k]);
+    hash = fnv1a(fnv1a(hash, scalar_bits(u), static_cast<int>(sizeof(Scalar))),
+                 static_cast<uint64_t>(CStep<Tag>::fault()), 1);
+  }
+  uint32_t cstack = 0;
+#if defined(__arm__)
+  cstack = painted_depth(sp);
+#endif
+  put(profile ? "PQ " : "Q ");
+  put(id);
+  for (uint64_t v : {csum, uint64_t(cmx), uint64_t(cmn), uint64_t(cstack), hash, uint64_t(cmismatch), uint64_t(n)}) {
     put(" ");
     put_u64(v);
   }

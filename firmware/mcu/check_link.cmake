@@ -1,0 +1,27 @@
+# Link check of one image: cmake -DNM=<nm> -DELF=<image> [-DEXPECT=<symbol>] -P check_link.cmake
+# Fails when the image links __assert_func, the allocator (_malloc_r, _sbrk), printf or a soft-double routine
+# (__aeabi_d*, which a float image must not need); with EXPECT (a negative control), fails unless that symbol IS
+# linked.
+execute_process(COMMAND ${NM} ${ELF} OUTPUT_VARIABLE syms RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "link check: ${NM} ${ELF} failed")
+endif()
+string(REGEX MATCHALL "[^\n]+" lines "${syms}")
+set(found "")
+foreach(ln ${lines})
+  string(REGEX REPLACE "^.* " "" s "${ln}")
+  if(s MATCHES "^(__assert_func|_malloc_r|_sbrk|_sbrk_r|malloc|printf|_printf_r|iprintf|_vfprintf_r|__aeabi_d.*|__aeabi_[iul]*2d|__aeabi_f2d)$")
+    list(APPEND found ${s})
+  endif()
+endforeach()
+get_filename_component(name ${ELF} NAME)
+if(EXPECT)
+  if(NOT EXPECT IN_LIST found)
+    message(FATAL_ERROR "link check negative control ${name}: ${EXPECT} is not linked: the check would not see it")
+  endif()
+  message(STATUS "link check negative control ${name}: links ${found} (as it must without NDEBUG)")
+elseif(found)
+  message(FATAL_ERROR "link check ${name}: forbidden symbols linked: ${found}")
+else()
+  message(STATUS "link check ${name}: clean")
+endif()
