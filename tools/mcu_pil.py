@@ -650,8 +650,9 @@ def link_checks(target: Path) -> dict:
     which the build itself already fails on a forbidden symbol): {image: forbidden symbols linked}; the negative
     control (-Os without NDEBUG) must show __assert_func."""
     out = {}
-    for elf in sorted(target.glob("lc_*.elf")):
-        out[elf.stem] = sorted(x for x in symbols(elf) if LINK_CHECK_FORBIDDEN.match(x))
+    for elf in sorted(target.glob("lc_*.elf")) + sorted(target.glob("liblc_negative_control.a")):
+        name = elf.stem.replace("liblc_", "lc_")
+        out[name] = sorted(set(x for x in symbols(elf) if LINK_CHECK_FORBIDDEN.match(x)))
     return out
 
 

@@ -108,7 +108,8 @@ if(CMAKE_CROSSCOMPILING)
   # C step, at -Os and -O2, must link none of __assert_func, the allocator (_malloc_r, _sbrk), printf or a
   # soft-double routine (__aeabi_d*); check_link.cmake runs nm after the link and fails the build. The negative
   # control (-Os without NDEBUG) must link __assert_func: it proves the check sees what it looks for.
-  set(LC_CHECK ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_link.cmake)
+  set(LC_CHECK ${CMAKE_COMMAND} -DNM=${CMAKE_NM})
+  set(LC_SCRIPT -P ${CMAKE_CURRENT_SOURCE_DIR}/check_link.cmake)
   foreach(opt Os O2)
     foreach(id lqg_x_initial cavf_white_noise)
       string(TOUPPER ${id} ID)
@@ -121,18 +122,19 @@ if(CMAKE_CROSSCOMPILING)
                                    "LC_STEP_HEADER=\"smartbeam_${id}_step.h\"" LC_p=sb_${id})
         target_compile_options(${t} PRIVATE ${SMARTBEAM_MCU_OPTIONS} -${opt})
         mcu_executable(${t})
-        add_custom_command(TARGET ${t} POST_BUILD COMMAND ${LC_CHECK} -DELF=$<TARGET_FILE:${t}> VERBATIM)
+        add_custom_command(TARGET ${t} POST_BUILD COMMAND ${LC_CHECK} -DELF=$<TARGET_FILE:${t}> ${LC_SCRIPT} VERBATIM)
       endforeach()
     endforeach()
   endforeach()
-  add_executable(lc_negative_control footprint.cpp)
+  # (An object archive, not an image: without NDEBUG the image does not even link here, __assert_func's printf
+  # wanting _sbrk and a heap the linker script does not have; the archive's undefined __assert_func shows it.)
+  add_library(lc_negative_control STATIC footprint.cpp)
   pil_common(lc_negative_control)
   target_compile_definitions(lc_negative_control PRIVATE "FP_HEADER=\"smartbeam_lqg_x_initial.h\""
                              FP_P=SB_LQG_X_INITIAL FP_p=sb_lqg_x_initial FP_SCALAR=float)
   target_compile_options(lc_negative_control PRIVATE -Os -UNDEBUG)
-  mcu_executable(lc_negative_control)
   add_custom_command(TARGET lc_negative_control POST_BUILD
-                     COMMAND ${LC_CHECK} -DELF=$<TARGET_FILE:lc_negative_control> -DEXPECT=__assert_func VERBATIM)
+                     COMMAND ${LC_CHECK} -DELF=$<TARGET_FILE:lc_negative_control> -DEXPECT=__assert_func ${LC_SCRIPT} VERBATIM)
 
   # Footprint probes: one per generated controller header and Scalar, and the empty program.
   file(GLOB CTRL_HEADERS "${SMARTBEAM_GENERATED_DIR}/smartbeam_*.h")

@@ -170,9 +170,12 @@ class Controller {
     std::memset(static_cast<void*>(&c_), 0, sizeof c_);
     if (spec_problem_ == nullptr) {
       detail::load(spec, c_);
-      // A number finite in double may overflow Scalar (float above 3.4e38), here or in the folded products.
-      if (!(detail::all_finite(c_) && std::isfinite(amplitude_) && std::isfinite(u_max_)))
-        spec_problem_ = "a number overflows the scalar type";
+      // A number finite in double may overflow Scalar (float above 3.4e38), here or in the folded products; the
+      // float arrays are copied as they were checked.
+      if constexpr (std::is_same<Spec, ControllerSpec>::value) {
+        if (!(detail::all_finite(c_) && std::isfinite(amplitude_) && std::isfinite(u_max_)))
+          spec_problem_ = "a number overflows the scalar type";
+      }
     }
     if (spec_problem_ != nullptr) {  // refused: no output range (u_max 0), zero coefficients, fault 5
       std::memset(static_cast<void*>(&c_), 0, sizeof c_);
