@@ -1,4 +1,4 @@
-"""The generated C99 step functions (smartbeam.cstep, ``smartbeam codegen --c-step``) against the C++ firmware and
+"""The generated C99 step functions (smartbeam.codegen.cstep, ``smartbeam codegen --c-step``) against the C++ firmware and
 the Python reference, sample by sample.
 
 Each controller's ``smartbeam_<id>_step.h`` is compiled as strict C99 (warnings as errors, -Wconversion and
@@ -10,7 +10,7 @@ path) into a driver that steps it over a sensor record and prints every output a
   the float C step (``-DSB_STEP_FLOAT=1``, the header's float arrays) with ``Controller<float, NZ>`` (folded, made
   from the same float arrays).  Both evaluate the same operations on the same numbers in the same order; any
   difference is a drift of one from the other.
-* Against the Python reference (smartbeam.discrete_loop.ReferenceController, double, numpy's own sums): the same
+* Against the Python reference (smartbeam.discrete.reference.ReferenceController, double, numpy's own sums): the same
   fault codes at the same samples, voltages within 1e-9 of the record's largest (the reference sums with BLAS in
   another order: a few ulps, through the controllers' stable recursions).
 
@@ -30,9 +30,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smartbeam import codegen, headers
-from smartbeam.cstep import step_file, step_header
-from smartbeam.discretise import CONTROLLER_IDS, ID_PARTS, Options
+from smartbeam.codegen import command as codegen
+from smartbeam.codegen import headers
+from smartbeam.codegen.cstep import step_file, step_header
+from smartbeam.discrete.contract import Options
+from smartbeam.ids import CONTROLLER_IDS, ID_PARTS
 
 fw = pytest.importorskip("smartbeam._firmware")
 CC = shutil.which("cc") or shutil.which("gcc")
@@ -129,7 +131,7 @@ def _records(cid):
 
 
 def _reference(c, y):
-    from smartbeam.discrete_loop import ReferenceController
+    from smartbeam.discrete.reference import ReferenceController
 
     r = ReferenceController(c)
     u = np.array([r.step(v) for v in y])
@@ -177,8 +179,8 @@ def _faulting_loop(kind: str, shipped):
     """The reference's closed loop of LQG-x (white noise) on the truth plant with the actuator's polarity reversed
     (Bd's voltage column and D's negated) or the law's sign flipped (H, J negated): positive feedback, which the
     clamp holds at the voltage limit until the watchdog stops it."""
-    from smartbeam.discrete_loop import ReferenceController, run_loop
-    from smartbeam.noise import held_force
+    from smartbeam.discrete.reference import ReferenceController, run_loop
+    from smartbeam.control.noise import held_force
 
     plant = shipped.truth
     c = shipped.controllers["lqg_x_white_noise"]
@@ -251,3 +253,12 @@ def test_step_headers_are_deterministic_and_carry_their_origin(gen):
         assert "int64_t k;" in text and "SAT_WATCHDOG_LEAK" in text and "_PF_f" in text
     plain = codegen.generate(None, Options(), override_gate=True, ids="lqg_x_initial")
     assert not any(f.endswith("_step.h") for f in plain.files)
+
+
+def test_codegen_command_writes_step_headers(tmp_path):
+    from smartbeam.cli.app import main
+
+    assert main(["codegen", "--controllers", "LQG-x", "--c-step", "--out", str(tmp_path)]) == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert "smartbeam_lqg_x_initial_step.h" in names and "smartbeam_lqg_x_white_noise_step.h" in names
+    assert "smartbeam_cgvf_initial_step.h" not in names

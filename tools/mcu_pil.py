@@ -65,7 +65,8 @@ def write_forces(steps: int, seed: int, plant_header: Path, out: Path) -> None:
     float (numpy's float32 cast rounds to nearest even, as C++'s static_cast<float> does)."""
     sys.path.insert(0, str(ROOT / "python"))
     import numpy as np
-    from smartbeam import headers, noise
+    from smartbeam.codegen import headers
+    from smartbeam.control import noise
 
     m = headers.parse_header(plant_header.read_text())["macros"]
     f = noise.held_force(seed, steps, int(m["SB_PLANT_NOISE_HOLD_STEPS"]), float(m["SB_PLANT_NOISE_STD_N"]))
@@ -89,7 +90,7 @@ def write_csteps(generated: Path, out: Path) -> None:
     """The generated C step header of every controller of the set in ``generated`` (the text ``smartbeam codegen
     --c-step`` writes, for that set's generation: its version and input hash read from the headers)."""
     sys.path.insert(0, str(ROOT / "python"))
-    from smartbeam import cstep, headers
+    from smartbeam.codegen import cstep, headers
 
     out.mkdir(parents=True, exist_ok=True)
     for cid in IDS:

@@ -57,7 +57,7 @@ add_custom_command(OUTPUT ${PIL_CSTEP_HEADERS}
   COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${SMARTBEAM_ROOT}/python
           ${Python3_EXECUTABLE} ${SMARTBEAM_ROOT}/tools/mcu_pil.py csteps --generated ${SMARTBEAM_GENERATED_DIR}
           --out ${PIL_CSTEP_DIR}
-  DEPENDS ${SMARTBEAM_ROOT}/tools/mcu_pil.py ${SMARTBEAM_ROOT}/python/smartbeam/cstep.py ${PIL_CTRL_HEADERS}
+  DEPENDS ${SMARTBEAM_ROOT}/tools/mcu_pil.py ${SMARTBEAM_ROOT}/python/smartbeam/codegen/cstep.py ${PIL_CTRL_HEADERS}
   COMMENT "PIL C step headers")
 add_custom_target(pil_csteps DEPENDS ${PIL_CSTEP_HEADERS})
 

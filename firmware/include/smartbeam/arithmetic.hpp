@@ -93,7 +93,7 @@ struct Coefficients<Scalar, NZ, Form::literal> {
 };
 
 // The coefficients from the header's double arrays, rounded to Scalar once. Folded form: the products are
-// accumulated in double first (the order of smartbeam.headers.folded_float, which writes the same numbers rounded
+// accumulated in double first (the order of smartbeam.codegen.headers.folded_float, which writes the same numbers rounded
 // to float into the header, so that both routes give the same float coefficients).
 template <class Scalar, int NZ, Form FORM>
 SMARTBEAM_COLD void load(const ControllerSpec& spec, Coefficients<Scalar, NZ, FORM>& c) noexcept {
