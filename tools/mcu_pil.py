@@ -373,46 +373,66 @@ def compare(target: dict, host: dict) -> dict:
     return {"samples": n, "bit_identical": same, "max_rel_diff": worst, "missing": missing}
 
 
-TB_EXEC = re.compile(rb"^Trace \d+: \S+ \[[0-9a-f]+/([0-9a-f]+)/")
+TB_EXEC = re.compile(rb"^Trace \d+: \S+ \[([0-9a-f]+)/([0-9a-f]+)/([0-9a-f]+)/([0-9a-f]+)\]")
 TB_INSN = re.compile(rb"^0x([0-9a-f]+):")
+
+
+TB_STOPPED = re.compile(rb"^Stopped execution of TB chain before \S+ \[([0-9a-f]+)\]")
 
 
 def executed_instructions(lines):
     """The address of every instruction executed, in order, from QEMU's translation-block log
     (``-d in_asm,exec,nochain``): ``in_asm`` lists a block's instructions when it is translated ("IN:", then one
-    "0x<addr>:" line per instruction), ``exec`` logs each execution of a block by its start address ("Trace N:
-    ... [cs_base/pc/flags/cflags]"), and ``nochain`` makes QEMU log every execution (no direct jumps between
-    blocks).  A block runs from its first instruction to its last (QEMU ends one at every branch; under
-    -icount an exit inside a block comes only from an I/O access or an interrupt, which a controller step has
-    neither), so each execution is its listed instructions: the count of the per-instruction -singlestep
-    trace (removed in QEMU 9) at a tenth of the time."""
+    "0x<addr>:" line per instruction), ``exec`` logs each execution of a block ("Trace N: ... [cs_base/pc/flags/
+    cflags]"), and ``nochain`` makes QEMU log every execution (no direct jumps between blocks).  A block is
+    translated just before its first execution, so a listing belongs to the next block executed; blocks are told
+    apart by (pc, flags, cflags), because under -icount QEMU also translates shorter blocks at the same address
+    to stop exactly at an instruction budget: then the block logged just before did not run ("Stopped execution
+    of TB chain before ... [pc]") and is not counted.  A block otherwise runs from its first instruction to its
+    last (QEMU ends one at every branch; an early exit comes only from an I/O access or an interrupt, which a
+    controller step has neither), so each execution is its listed instructions: the count of the per-instruction
+    -singlestep trace (removed in QEMU 9) at a tenth of the time."""
     blocks = {}
+    latest = {}
+    pending = None      # a listing not yet matched to its block
     cur = None
+    last = None         # (pc, instructions) of the block logged last, counted once the next line shows it ran
     for line in lines:
         m = TB_INSN.match(line)
         if m:
             a = int(m.group(1), 16)
             if cur is None:
                 cur = [a]
-                blocks[a] = cur
+                pending = cur
             else:
                 cur.append(a)
             continue
         cur = None
         m = TB_EXEC.match(line)
         if m:
-            pc = int(m.group(1), 16)
-            block = blocks.get(pc)
-            if block is None:
-                yield pc  # an execution of a block that was never listed: count its first instruction
-                continue
-            yield from block
+            if last is not None:
+                yield from last[1]
+            pc = int(m.group(2), 16)
+            key = (pc, m.group(3), m.group(4))
+            if pending is not None and pending[0] == pc:
+                blocks[key] = latest[pc] = pending
+            pending = None
+            block = blocks.get(key) or latest.get(pc)
+            last = (pc, block if block is not None else [pc])  # never listed: count its first instruction
+            continue
+        m = TB_STOPPED.match(line)
+        if m and last is not None and last[0] == int(m.group(1), 16):
+            last = None  # it did not run
+    if last is not None:
+        yield from last[1]
 
 
-def profile_trace(elf: Path, steps: int, dis: Disassembly, wrappers: dict, timeout_s: float) -> dict:
+def profile_trace(elf: Path, steps: int, dis: Disassembly, wrappers: dict, timeout_s: float,
+                  singlestep: bool = False) -> dict:
     """Runs ``elf`` with "profile <steps>" under QEMU's per-instruction trace (streamed through a FIFO) and
     counts, for every call of every step wrapper, the instructions from its entry to its return to the caller,
-    and their cycles (:func:`cost`). Returns {(kind, id): {"insn": [...], "cycles": [...], "mix": {...}}}."""
+    and their cycles (:func:`cost`). Returns {(kind, id): {"insn": [...], "cycles": [...], "mix": {...}}}.
+    ``singlestep``: QEMU's per-instruction trace instead (-singlestep, QEMU < 9), the cross-check of --check-trace."""
     entries = {dis.by_name[name]: key for key, name in wrappers.items()}
     returns = {}
     for key, name in wrappers.items():
@@ -422,7 +442,8 @@ def profile_trace(elf: Path, steps: int, dis: Disassembly, wrappers: dict, timeo
     with tempfile.TemporaryDirectory() as td:
         fifo = os.path.join(td, "trace")
         os.mkfifo(fifo)
-        cmd = qemu_cmd(elf, "-d", "in_asm,exec,nochain", "-D", fifo, "-append", f"profile {steps}")
+        log = ["-singlestep", "-d", "exec,nochain"] if singlestep else ["-d", "in_asm,exec,nochain"]
+        cmd = qemu_cmd(elf, *log, "-D", fifo, "-append", f"profile {steps}")
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
         t0 = time.monotonic()
         cur = None          # the (kind, id) being counted
