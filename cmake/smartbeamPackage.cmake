@@ -41,3 +41,13 @@ if(SMARTBEAM_BUILD_TESTS AND SMARTBEAM_INSTALL AND NOT SKBUILD)
     set_tests_properties(cmake_consumer_${mode} PROPERTIES TIMEOUT 300)
   endforeach()
 endif()
+
+# A cross-compiling parent (the Cortex-M4F toolchain file) that adds this source tree: its default target builds
+# the firmware targets only (tests/cmake_consumer_cross). Only where the cross compiler is installed.
+find_program(SMARTBEAM_ARM_GXX arm-none-eabi-g++)
+if(SMARTBEAM_BUILD_TESTS AND SMARTBEAM_ARM_GXX AND NOT SKBUILD)
+  add_test(NAME cmake_consumer_cross
+    COMMAND ${CMAKE_COMMAND} -DSOURCE=${PROJECT_SOURCE_DIR} -DWORK=${PROJECT_BINARY_DIR}/cmake_consumer/cross
+            -DGENERATOR=${CMAKE_GENERATOR} -P ${PROJECT_SOURCE_DIR}/tests/cmake_consumer_cross/run.cmake)
+  set_tests_properties(cmake_consumer_cross PROPERTIES TIMEOUT 300)
+endif()

@@ -14,7 +14,7 @@ The loop everywhere is the same one: LQG-x (white-noise design, 8 states) closed
 discrete truth plant, driven by the contract's white-noise tip force (seed 1), at 10 kHz.
 
 What is timed, ns per step
-* C++ (smartbeam-bench-loop, built Release -O2 without -march, as the firmware's own programs): medians over
+* C++ (smartbeam-bench-loop, built Release -O2 without -march, as the firmware's own programs): the minimum over
   its --reps repetitions of --steps steps, as it prints them: each controller's step alone (folded, LQG-x also
   literal); the closed loop with the firmware's block-diagonal plant (folded, literal), with a dense 28 x 28
   plant; and the reference the firmware must beat, a plain dense Eigen 8-state closed loop (the first 4 modes as
@@ -106,11 +106,14 @@ def load_loop():
 
 
 def plain_numpy_loop(plant, ctrl, force, dtype):
-    """The contract's closed loop with dense numpy matrices, one Python iteration per step: (tip, u)."""
+    """The contract's closed loop with dense numpy matrices, one Python iteration per step: (tip, u), with the
+    plant's feedthrough D on the held input (y_k = C x_k + D w_{k-1}), as the firmware does it."""
     import numpy as np
 
     T = np.dtype(dtype).type
     Ad, Bu, Bf, C = (np.asarray(x, dtype=T) for x in (plant.Ad, plant.Bd[:, 0], plant.Bd[:, 1], plant.C))
+    D = np.asarray(plant.D, dtype=T)  # the feedthrough, on the input held over the previous interval
+    w = np.zeros(2, dtype=T)
     F, G, H, P, Q, S = (np.asarray(x, dtype=T) for x in (ctrl.F, ctrl.G, ctrl.H, ctrl.P, ctrl.Q, ctrl.S))
     J, umax = T(ctrl.J[0]), T(ctrl.u_max_v)
     f = np.asarray(force, dtype=T)
@@ -120,13 +123,14 @@ def plain_numpy_loop(plant, ctrl, force, dtype):
     tip = np.empty(n, dtype=T)
     u_rec = np.empty(n, dtype=T)
     for k in range(n):
-        y = C @ x
+        y = C @ x + D @ w
         ys = y[0]
         zc = F @ z + G * ys
         u = H @ zc + J * ys
         u = min(max(u, -umax), umax)
         z = P @ zc + Q * u + S * ys
         x = Ad @ x + Bu * u + Bf * f[k]
+        w[0], w[1] = u, f[k]
         tip[k] = y[1]
         u_rec[k] = u
     return tip, u_rec
@@ -148,8 +152,9 @@ def lti_numpy_loop(A, B, C, force):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=200000, help="steps per repetition of the C++ bench")
-    ap.add_argument("--reps", type=int, default=7, help="repetitions of the C++ bench (median reported)")
+    ap.add_argument("--steps", type=int, default=20000, help="steps per repetition of the C++ bench (short: a "
+                    "loaded machine leaves a short repetition undisturbed)")
+    ap.add_argument("--reps", type=int, default=15, help="interleaved rounds of the C++ bench (min reported)")
     ap.add_argument("--repeats", type=int, default=5, help="repeats of every Python timing (median reported)")
     ap.add_argument("--py-steps", type=int, default=20000, help="steps of the per-step Python loops")
     ap.add_argument("--bind-steps", type=int, default=1_000_000, help="steps of the pybind11 array runs")
@@ -236,12 +241,16 @@ def main(argv=None) -> int:
                      "numpy_lti": float(np.abs(lti[:, 0] - tip).max() / scale),
                      "control_forced_response": float(np.abs(np.asarray(fr.outputs)[0] - tip).max() / scale)}}
 
-    dense8 = {dt: cxx[dt]["loop_plain_dense8_reference"]["median"] for dt in ("float64", "float32")}
+    # The plain numpy loop is the contract's: it must be the firmware's loop (to rounding), else its time is not
+    # comparable.
+    if agree["tip_rel_diff_vs_firmware_double"]["numpy_plain"] > 1e-9:
+        raise SystemExit(f"bench_firmware: the plain numpy loop is not the firmware's loop: {agree}")
+    dense8 = {dt: cxx[dt]["loop_plain_dense8_reference"]["min"] for dt in ("float64", "float32")}
     rows = []     # (group, label, key, {dtype: ns})
 
     def cxx_row(label, key):
         rows.append(("C++ bench (smartbeam-bench-loop)", label, key,
-                     {dt: cxx[dt][key]["median"] for dt in ("float64", "float32")}))
+                     {dt: cxx[dt][key]["min"] for dt in ("float64", "float32")}))
 
     cxx_row("controller step LQG-x, folded (firmware default)", "controller_lqg_x")
     cxx_row("controller step LQG-x, literal", "controller_lqg_x_literal")
@@ -277,7 +286,7 @@ def main(argv=None) -> int:
         return f"{v:,.1f}" if v < 1000 else f"{v:,.0f}"
 
     width = max(len(r[1]) for r in rows) + 2
-    head = f"{'ns per step (median)':<{width}}{'float64':>11}{'float32':>11}{'x dense8 f64':>14}{'x dense8 f32':>14}"
+    head = f"{'ns per step (C++: min of rounds)':<{width}}{'float64':>11}{'float32':>11}{'x dense8 f64':>14}{'x dense8 f32':>14}"
     lines = [head, "-" * len(head)]
     group = None
     for grp, label, _, vals in rows:
@@ -288,7 +297,7 @@ def main(argv=None) -> int:
         r64 = f"{f64 / dense8['float64']:.2f}" if f64 is not None else "-"
         r32 = f"{f32 / dense8['float32']:.2f}" if f32 is not None else "-"
         lines.append(f"  {label:<{width - 2}}{fmt_ns(f64):>11}{fmt_ns(f32):>11}{r64:>14}{r32:>14}")
-    loop = {dt: cxx[dt]["loop_lqg_x_block"]["median"] for dt in ("float64", "float32")}
+    loop = {dt: cxx[dt]["loop_lqg_x_block"]["min"] for dt in ("float64", "float32")}
     beat = all(loop[dt] < dense8[dt] for dt in loop)
     lines += ["",
               "Goal (beat the plain dense Eigen 8-state loop with the firmware's 28-state block loop): " +

@@ -2,9 +2,13 @@
 // closed-loop step (LQG-x + truth plant) with the block-diagonal plant and with the dense one, float and double,
 // beside a reference: the plain dense Eigen 8-state closed loop (the first 4 modes as a dense 8 x 8 plant, the
 // literal-form LQG, everything with Eigen's operator*), which is what the firmware's structured loop must beat.
-// Prints one JSON object. Method: for each case, a warm-up, then `reps` timed repetitions of `n` steps, the
-// median per-step time reported (the minimum too); inputs depend on the previous output so nothing can be hoisted,
-// and every result goes to a volatile sink so nothing can be dropped.
+// Prints one JSON object. Method: `reps` rounds; in each round every case runs once (a warm-up of n/4 steps,
+// then n timed steps), so the cases are interleaved and a burst of load on a shared machine hits all of them
+// alike; per case the minimum over the rounds is the figure (the median too). Short repetitions (n = 20000 steps,
+// a few hundred microseconds) are what a loaded machine leaves undisturbed: long ones read 4x the time under load.
+// Inputs depend on the previous output so nothing can be hoisted, and every result goes to a volatile sink so
+// nothing can be dropped. The host build evaluates the controller in Eigen's vectorised order
+// (SMARTBEAM_EXACT_ORDER = 0, arithmetic.hpp), not the MCU's bit-exact one.
 //
 //   smartbeam-bench-loop [--steps N] [--reps R]
 #include <algorithm>
@@ -14,6 +18,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "smartbeam/builtin.hpp"
@@ -38,18 +43,16 @@ struct Timing {
   double median_ns, min_ns;
 };
 
+// One repetition of one case: a warm-up (caches, branch predictors, frequency), then n timed steps. (The rounds
+// are main's: every case once per round.)
 template <class Fn>
-Timing time_it(Fn&& body, long n, int reps) {
-  body(n / 4 + 1);  // warm-up (caches, branch predictors, frequency)
-  std::vector<double> per;
-  for (int r = 0; r < reps; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    body(n);
-    const auto t1 = std::chrono::steady_clock::now();
-    per.push_back(std::chrono::duration<double, std::nano>(t1 - t0).count() / static_cast<double>(n));
-  }
-  std::sort(per.begin(), per.end());
-  return {per[per.size() / 2], per.front()};
+Timing time_it(Fn&& body, long n, int /*reps*/) {
+  body(n / 4 + 1);
+  const auto t0 = std::chrono::steady_clock::now();
+  body(n);
+  const auto t1 = std::chrono::steady_clock::now();
+  const double ns = std::chrono::duration<double, std::nano>(t1 - t0).count() / static_cast<double>(n);
+  return {ns, ns};
 }
 
 // A controller alone on a synthetic sensor signal (a triangle wave plus a feedback of its own output, so the
@@ -184,37 +187,56 @@ Timing bench_plain_dense8(long n, int reps) {
       n, reps);
 }
 
-void field(std::string* s, const char* key, Timing t, bool last = false) {
-  char buf[160];
-  std::snprintf(buf, sizeof buf, "\"%s\":{\"median\":%.3f,\"min\":%.3f}%s", key, t.median_ns, t.min_ns,
-                last ? "" : ",");
-  *s += buf;
-}
+using Round = std::vector<std::pair<std::string, double>>;
 
+// One round of every case of one scalar type: (case, ns per step).
 template <class Scalar>
-std::string bench_scalar(long n, int reps) {
+Round bench_scalar(long n, int reps) {
   using Block = sb::BlockPlantFor<bi::PlantData, Scalar>;
   using Dense = sb::DensePlantFor<bi::PlantData, Scalar>;
+  Round r;
+  auto add = [&r](const char* key, Timing t) { r.emplace_back(key, t.min_ns); };
+  add("controller_lqg_x", bench_controller<bi::LqgXWhiteNoise, Scalar>(n, reps));
+  add("controller_lqg_x_literal", bench_controller<bi::LqgXWhiteNoise, Scalar, sb::Form::literal>(n, reps));
+  add("controller_lqg_y", bench_controller<bi::LqgYWhiteNoise, Scalar>(n, reps));
+  add("controller_cgvf", bench_controller<bi::CgvfWhiteNoise, Scalar>(n, reps));
+  add("controller_cavf", bench_controller<bi::CavfWhiteNoise, Scalar>(n, reps));
+  add("plant_block", bench_plant<Block>(n, reps));
+  add("plant_dense", bench_plant<Dense>(n, reps));
+  add("loop_plain_dense8_reference", bench_plain_dense8<Scalar>(n, reps));
+  add("loop_lqg_x_block", bench_loop<bi::LqgXWhiteNoise, Block>(n, reps));
+  add("loop_lqg_x_block_literal", bench_loop<bi::LqgXWhiteNoise, Block, sb::Form::literal>(n, reps));
+  add("loop_lqg_x_dense", bench_loop<bi::LqgXWhiteNoise, Dense>(n, reps));
+  return r;
+}
+
+// The rounds' figures of one scalar type as JSON: per case min and median over the rounds, and the loop's ratio
+// to the plain dense 8-state loop (min over min).
+std::string summarise(const std::vector<Round>& rounds) {
   std::string s = "{";
-  field(&s, "controller_lqg_x", bench_controller<bi::LqgXWhiteNoise, Scalar>(n, reps));
-  field(&s, "controller_lqg_x_literal", bench_controller<bi::LqgXWhiteNoise, Scalar, sb::Form::literal>(n, reps));
-  field(&s, "controller_lqg_y", bench_controller<bi::LqgYWhiteNoise, Scalar>(n, reps));
-  field(&s, "controller_cgvf", bench_controller<bi::CgvfWhiteNoise, Scalar>(n, reps));
-  field(&s, "controller_cavf", bench_controller<bi::CavfWhiteNoise, Scalar>(n, reps));
-  field(&s, "plant_block", bench_plant<Block>(n, reps));
-  field(&s, "plant_dense", bench_plant<Dense>(n, reps));
-  field(&s, "loop_lqg_x_block", bench_loop<bi::LqgXWhiteNoise, Block>(n, reps));
-  field(&s, "loop_lqg_x_block_literal", bench_loop<bi::LqgXWhiteNoise, Block, sb::Form::literal>(n, reps));
-  field(&s, "loop_lqg_x_dense", bench_loop<bi::LqgXWhiteNoise, Dense>(n, reps));
-  field(&s, "loop_plain_dense8_reference", bench_plain_dense8<Scalar>(n, reps), true);
-  return s + "}";
+  double loop_min = 0, dense8_min = 0;
+  for (size_t c = 0; c < rounds.front().size(); ++c) {
+    std::vector<double> v;
+    for (const Round& r : rounds) v.push_back(r[c].second);
+    std::sort(v.begin(), v.end());
+    const std::string& key = rounds.front()[c].first;
+    if (key == "loop_lqg_x_block") loop_min = v.front();
+    if (key == "loop_plain_dense8_reference") dense8_min = v.front();
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "\"%s\":{\"median\":%.3f,\"min\":%.3f},", key.c_str(), v[v.size() / 2],
+                  v.front());
+    s += buf;
+  }
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "\"loop_over_plain_dense8\":%.3f}", dense8_min > 0 ? loop_min / dense8_min : 0.0);
+  return s + buf;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  long n = 200000;
-  int reps = 7;
+  long n = 20000;
+  int reps = 15;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (std::strcmp(argv[i], "--steps") == 0) n = std::max(1000L, std::atol(argv[i + 1]));
     if (std::strcmp(argv[i], "--reps") == 0) reps = std::max(1, std::atoi(argv[i + 1]));
@@ -222,9 +244,16 @@ int main(int argc, char** argv) {
   std::string s = "{\"unit\":\"ns per step\",\"steps\":" + std::to_string(n) + ",\"reps\":" + std::to_string(reps);
   s += ",\"n_modes\":" + std::to_string(bi::PlantData::N_MODES);
   s += ",\"nz_lqg_x\":" + std::to_string(bi::LqgXWhiteNoise::NZ);
-  s += ",\"note\":\"median and min over reps of the mean ns per step; loop_* = LQG-x + plant + white noise\"";
-  s += ",\"float64\":" + bench_scalar<double>(n, reps);
-  s += ",\"float32\":" + bench_scalar<float>(n, reps);
+  s += ",\"note\":\"min and median over reps interleaved rounds of the mean ns per step; loop_* = LQG-x + plant + "
+       "white noise\"";
+  s += ",\"exact_order\":" + std::to_string(SMARTBEAM_EXACT_ORDER);
+  std::vector<Round> d, f;
+  for (int r = 0; r < reps; ++r) {
+    d.push_back(bench_scalar<double>(n, reps));
+    f.push_back(bench_scalar<float>(n, reps));
+  }
+  s += ",\"float64\":" + summarise(d);
+  s += ",\"float32\":" + summarise(f);
   s += "}\n";
   std::fputs(s.c_str(), stdout);
   return g_sink == 12345.678 ? 1 : 0;  // uses the sink; never true in practice

@@ -160,6 +160,14 @@ static inline void {p}_reset({p}_state *s) {{
     s->fault = {p}_spec_problem() == NULL ? {P}_FAULT_NONE : {P}_FAULT_INVALID_SPEC;
 }}
 
+/* The step's loops are over NZ: unrolled (GCC, Clang), so that the coefficients' offsets are constants and the
+   state lives in registers, as the C++ step's are. */
+#if defined(__GNUC__)
+#define {P}_UNROLL _Pragma("GCC unroll 16")
+#else
+#define {P}_UNROLL
+#endif
+
 #if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT && SB_STEP_FMA
 #define {P}_MADD(a, b, c) fmaf((a), (b), (c))  /* one rounding; VFMA.F32 on a Cortex-M4F */
 #else
@@ -181,26 +189,26 @@ static inline {R} {p}_step({p}_state *s, {R} y) {{
         s->fault = isfinite(y) ? {P}_FAULT_INPUT_OUT_OF_RANGE : {P}_FAULT_NON_FINITE_INPUT;
         return ({R})0;
     }}
-    for (i = 0; i < {P}_NZ; ++i)  /* the first accepted sample after a reset starts the state */
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i)  /* the first accepted sample after a reset starts the state */
 #if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
         z[i] = s->k == 0 ? {p}_Z0_f[i] * y : s->z[i];
     v = {p}_HGJ_f[0] * y;  /* v = (H F) z + (H G + J) y, term by term */
-    for (j = 0; j < {P}_NZ; ++j) v = {P}_MADD({p}_HF_f[j], z[j], v);
+    {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) v = {P}_MADD({p}_HF_f[j], z[j], v);
 #else
         z[i] = s->k == 0 ? ({R}){p}_Z0[i] * y : s->z[i];
     {{
         {R} zc[{P}_NZ];
-        for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
+        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
             {R} acc = ({R})0;
-            for (j = 0; j < {P}_NZ; ++j) acc += {p}_F[i * {P}_NZ + j] * z[j];
+            {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_F[i * {P}_NZ + j] * z[j];
             zc[i] = acc + {p}_G[i] * y;
         }}
         v = ({R})0;  /* v = H zc + J y */
-        for (i = 0; i < {P}_NZ; ++i) v += {p}_H[i] * zc[i];
+        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) v += {p}_H[i] * zc[i];
         v += {p}_J[0] * y;
-        for (i = 0; i < {P}_NZ; ++i) {{  /* P zc (the update's product, before the voltage is known) */
+        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* P zc (the update's product, before the voltage is known) */
             {R} acc = ({R})0;
-            for (j = 0; j < {P}_NZ; ++j) acc += {p}_P[i * {P}_NZ + j] * zc[j];
+            {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_P[i * {P}_NZ + j] * zc[j];
             zn[i] = acc;
         }}
     }}
@@ -217,7 +225,7 @@ static inline {R} {p}_step({p}_state *s, {R} y) {{
     u_sat = u;
     if (!(u <= u_max && u >= -u_max)) {{
         if (!isfinite(u)) {{  /* fault 3; the state is left at the one the step started from */
-            for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
+            {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
             s->fault = {P}_FAULT_NON_FINITE_STATE;
             return ({R})0;
         }}
@@ -225,7 +233,7 @@ static inline {R} {p}_step({p}_state *s, {R} y) {{
         /* The saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at
            SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling. */
         if (++s->sat >= sat_limit) {{
-            for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
+            {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
             s->fault = {P}_FAULT_SATURATED;
             return ({R})0;
         }}
@@ -234,13 +242,13 @@ static inline {R} {p}_step({p}_state *s, {R} y) {{
     }}
 #if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
     /* z = (P F) z + (P G + S) y + Q u_sat, column by column of P F (row-major in the header) */
-    for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PGS_f[i], y, {p}_Q_f[i] * u_sat);
-    for (j = 0; j < {P}_NZ; ++j)
-        for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PF_f[i * {P}_NZ + j], z[j], zn[i]);
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PGS_f[i], y, {p}_Q_f[i] * u_sat);
+    {P}_UNROLL for (j = 0; j < {P}_NZ; ++j)
+        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PF_f[i * {P}_NZ + j], z[j], zn[i]);
 #else
-    for (i = 0; i < {P}_NZ; ++i) zn[i] = zn[i] + {p}_Q[i] * u_sat + {p}_S[i] * y;  /* z = P zc + Q u_sat + S y */
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = zn[i] + {p}_Q[i] * u_sat + {p}_S[i] * y;  /* z = P zc + Q u_sat + S y */
 #endif
-    for (i = 0; i < {P}_NZ; ++i) s->z[i] = zn[i];
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = zn[i];
     ++s->k;
     return u_sat;
 }}

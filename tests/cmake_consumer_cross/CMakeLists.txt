@@ -1,0 +1,27 @@
+# A cross-compiling firmware project that adds smartbeam with add_subdirectory (issue 16): configured with the
+# project's Cortex-M4F toolchain file (run.cmake), its default target must build the firmware targets only, no
+# host program (smartbeam-loop, the bench, the tests), and smartbeam::firmware_mcu must carry the MCU settings.
+cmake_minimum_required(VERSION 3.21)
+project(smartbeam_cross_consumer LANGUAGES C CXX)
+if(NOT CMAKE_CROSSCOMPILING)
+  message(FATAL_ERROR "configure this consumer with a cross toolchain file")
+endif()
+add_subdirectory("${SMARTBEAM_SOURCE_DIR}" smartbeam)
+foreach(t smartbeam-loop smartbeam-bench-loop test_controller _firmware)
+  if(TARGET ${t})
+    message(FATAL_ERROR "smartbeam added the host program ${t} to a cross-compiling parent")
+  endif()
+endforeach()
+foreach(t smartbeam::firmware smartbeam::firmware_mcu smartbeam::generated)
+  if(NOT TARGET ${t})
+    message(FATAL_ERROR "target ${t} is missing")
+  endif()
+endforeach()
+get_target_property(defs smartbeam_firmware_mcu INTERFACE_COMPILE_DEFINITIONS)
+if(NOT "NDEBUG" IN_LIST defs)
+  message(FATAL_ERROR "smartbeam::firmware_mcu does not define NDEBUG: ${defs}")
+endif()
+# The firmware in a static library, as a firmware project's application code would be (no board, no link).
+add_library(consumer_mcu STATIC consumer_mcu.cpp consumer_mcu_c.c)
+target_link_libraries(consumer_mcu PRIVATE smartbeam::firmware_mcu smartbeam::generated)
+set_target_properties(consumer_mcu PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
