@@ -58,30 +58,50 @@ def test_cycle_table_is_the_trm_one():
     assert c("adds", "r3, #1", False, False) == 1 and c("vmul.f32", "s14, s0, s13", False, False) == 1
 
 
-def test_targets_in_proportion():
+def test_targets_are_the_worst_step_and_lqg_x_mean_without_credits():
     t = mcu_pil.targets({cid: 9 for cid in mcu_pil.IDS})
-    # the same NZ: the same targets, the sign law credited its own instructions
     for cid, v in t.items():
-        want = dict(mcu_pil.TARGETS)
-        if cid.startswith("cavf"):
-            want["insn_per_step"] += mcu_pil.SIGN_LAW_INSN
-        assert v == want, cid
+        want = {"insn_per_step_max": 300, "flash_bytes": 3072, "ram_bytes": 600}
+        if cid.startswith("lqg_x"):
+            want["insn_per_step"] = 220
+        assert v == want, cid   # the same NZ: the same footprint targets; CAVF no longer credited its sign law
     nz = {cid: 8 for cid in mcu_pil.IDS}
     nz["cgvf_initial"] = 1
     t = mcu_pil.targets(nz)
-    assert t["lqg_x_initial"] == mcu_pil.TARGETS
-    # NZ = 1 reads 6 coefficients against 97: 91 fewer, 2 instructions and 4 bytes each; 7 states fewer
-    assert t["cgvf_initial"] == {"insn_per_step": 300 - 182, "flash_bytes": 3072 - 364, "ram_bytes": 600 - 392}
+    # NZ = 1 reads 6 coefficients against 97: 91 fewer, 4 bytes each; 7 states fewer; the instruction target stays
+    assert t["cgvf_initial"] == {"insn_per_step_max": 300, "flash_bytes": 3072 - 364, "ram_bytes": 600 - 392}
+
+
+def test_translation_block_log_counts_what_ran():
+    """in_asm lists a block when translated, exec logs each run; a block QEMU stopped before it ran (the icount
+    budget: a shorter block at the same address follows) is not counted."""
+    log = [b"----------------", b"IN: f", b"0x00000400:  b580       push     {r7, lr}",
+           b"0x00000402:  af00       add      r7, sp, #0", b"0x00000404:  e7fe       b.n      0x404", b"",
+           b"Trace 0: 0x7f00 [00800400/00000400/00000010/ff020200] f",
+           b"Trace 0: 0x7f00 [00800400/00000400/00000010/ff020200] f",
+           b"Stopped execution of TB chain before 0x7f00 [00000400] f",
+           b"----------------", b"IN: f", b"0x00000400:  b580       push     {r7, lr}", b"",
+           b"Trace 0: 0x7f40 [00800400/00000400/00000010/ff020201] f",
+           b"Trace 0: 0x7f00 [00800400/00000400/00000010/ff020200] f"]
+    assert list(mcu_pil.executed_instructions(log)) == [0x400, 0x402, 0x404, 0x400, 0x400, 0x402, 0x404]
 
 
 def _full(**over):
-    ctrl = {"insn_per_step": 287, "flash_bytes": 2140, "ram_bytes": 576, "stack_bytes": 36}
-    det = {"replay_mismatches": 0, "indirect_branches_reachable": 0, "traced_insn_per_step": 287.1,
-           "systick_insn_per_traced_step": 288.2, "traced_steps": 200}
-    run = {"comparison": {"samples": 10, "bit_identical": 10, "max_rel_diff": 0.0, "missing": []}}
-    full = {"summary": {"controllers": {cid: dict(ctrl) for cid in mcu_pil.IDS}, "heap_symbols": [],
-                        "soft_double_in_step": False},
+    ctrl = {"insn_per_step": 205, "insn_per_step_max": 223, "flash_bytes": 2824, "ram_bytes": 600, "stack_bytes": 68}
+    cst = {"insn_per_step": 258, "insn_per_step_max": 260, "stack_bytes": 24}
+    det = {"replay_mismatches": 0, "indirect_branches_reachable": 0, "traced_insn_per_step": 205.1,
+           "systick_insn_per_traced_step": 206.2, "traced_steps": 200}
+    cdet = {"mismatches_vs_cpp": 0, "indirect_branches_reachable": 0, "traced_insn_per_step": 258.0,
+            "systick_insn_per_traced_step": 256.0, "traced_steps": 200}
+    run = {"comparison": {"samples": 10, "bit_identical": 10, "max_rel_diff": 0.0, "missing": [],
+                          "c_step_hash_mismatch": []}}
+    full = {"summary": {"controllers": {cid: dict(ctrl) for cid in mcu_pil.IDS},
+                        "c_step": {cid: dict(cst) for cid in mcu_pil.IDS}, "heap_symbols": [],
+                        "soft_double_in_step": False, "soft_double_in_c_step": False,
+                        "link_checks": {"lc_cpp_lqg_x_initial_Os": [], "lc_c_lqg_x_initial_Os": [],
+                                        "lc_negative_control": ["__assert_func"]}},
             "detail": {s: {**{cid: dict(det) for cid in mcu_pil.IDS}, "_run": run} for s in ("float", "double")},
+            "c_step": {s: {cid: dict(cdet) for cid in mcu_pil.IDS} for s in ("float", "double")},
             "targets": mcu_pil.targets({cid: 9 for cid in mcu_pil.IDS})}
     for k, v in over.items():
         full["summary"][k] = v
@@ -91,12 +111,20 @@ def _full(**over):
 def test_verdict_names_what_is_missed():
     assert mcu_pil.verdict(_full()) == []
     f = _full(heap_symbols=["malloc"], soft_double_in_step=True)
-    f["summary"]["controllers"]["lqg_x_initial"]["insn_per_step"] = 301
+    f["summary"]["controllers"]["lqg_x_initial"]["insn_per_step"] = 221
+    f["summary"]["controllers"]["cavf_initial"]["insn_per_step_max"] = 301
+    f["summary"]["c_step"]["cgvf_initial"]["insn_per_step_max"] = 320
+    f["summary"]["link_checks"]["lc_c_lqg_x_initial_Os"] = ["__aeabi_d2f"]
+    f["summary"]["link_checks"]["lc_negative_control"] = []
+    f["c_step"]["float"]["lqg_y_initial"]["mismatches_vs_cpp"] = 3
     f["detail"]["float"]["_run"]["comparison"] = {"samples": 10, "bit_identical": 9, "max_rel_diff": 1e-7,
-                                                  "missing": []}
+                                                  "missing": [], "c_step_hash_mismatch": ["cavf_initial"]}
     out = "\n".join(mcu_pil.verdict(f))
-    for want in ("lqg_x_initial: insn_per_step 301 > 300", "malloc", "soft-double", "1 of 10 recorded values differ"):
-        assert want in out
+    for want in ("lqg_x_initial: insn_per_step 221 > 220", "cavf_initial: insn_per_step_max 301 > 300",
+                 "cgvf_initial: the C step's insn_per_step_max 320 > 300", "__aeabi_d2f", "negative control",
+                 "C step differs from the C++ step in 3", "C step's records differ", "malloc", "soft-double",
+                 "1 of 10 recorded values differ"):
+        assert want in out, want
 
 
 def test_script_skips_only_without_the_toolchain(tmp_path):
