@@ -269,7 +269,9 @@ void run_controller(const char* id, bool initial, bool profile, int n) {
   }
   put("\n");
 
-  // The C step on the same samples, from reset.
+  // The C step on the same samples, from reset (in soft double the first quarter only: its literal form takes
+  // 13,000 instructions a step, and the double records are compared by hash with the host's all the same).
+  const int n_c = sizeof(Scalar) == 8 ? (n + 3) / 4 : n;
   CStep<Tag>::reset();
 #if defined(__arm__)
   paint_stack(sp);
@@ -277,7 +279,7 @@ void run_controller(const char* id, bool initial, bool profile, int n) {
   uint64_t csum = 0, hash = 1469598103934665603ull;
   uint32_t cmx = 0, cmn = 0xFFFFFFFFu;
   int cmismatch = 0;
-  for (int k = 0; k < n; ++k) {
+  for (int k = 0; k < n_c; ++k) {
     const uint32_t t0 = bsp_ticks();
     const Scalar u = CStep<Tag>::step(rec_sensor[k]);
     const uint32_t t1 = bsp_ticks();
@@ -295,7 +297,7 @@ void run_controller(const char* id, bool initial, bool profile, int n) {
 #endif
   put(profile ? "PQ " : "Q ");
   put(id);
-  for (uint64_t v : {csum, uint64_t(cmx), uint64_t(cmn), uint64_t(cstack), hash, uint64_t(cmismatch), uint64_t(n)}) {
+  for (uint64_t v : {csum, uint64_t(cmx), uint64_t(cmn), uint64_t(cstack), hash, uint64_t(cmismatch), uint64_t(n_c)}) {
     put(" ");
     put_u64(v);
   }
@@ -333,8 +335,9 @@ int main(int argc, char** argv) {
   }
 
   put(sizeof(Scalar) == 4 ? "# smartbeam PIL float\n" : "# smartbeam PIL double\n");
-  // Calibration: SysTick ticks for a loop of 2 * 100000 + 1 instructions, and the cost of timing a call.
-  {
+  // Calibration: SysTick ticks for a loop of 2 * 100000 + 1 instructions, and the cost of timing a call (not in
+  // the traced profile run, which uses the full run's calibration: 200,000 instructions less to trace).
+  if (!profile) {
     const uint32_t t0 = bsp_ticks();
     known_loop(100000u);
     const uint32_t t1 = bsp_ticks();
