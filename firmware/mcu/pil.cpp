@@ -270,8 +270,8 @@ void run_controller(const char* id, bool initial, bool profile, int n) {
   put("\n");
 
   // The C step on the same samples, from reset (in soft double the first quarter only: its literal form takes
-  // 13,000 instructions a step, and the double records are compared by hash with the host's all the same).
-  const int n_c = sizeof(Scalar) == 8 ? (n + 3) / 4 : n;
+  // 13,000 instructions a step; the traced profile run takes every step).
+  const int n_c = (sizeof(Scalar) == 8 && !profile) ? (n + 3) / 4 : n;
   CStep<Tag>::reset();
 #if defined(__arm__)
   paint_stack(sp);
