@@ -80,8 +80,9 @@ void bind_controllers(py::module_& m) {
   m.def(
       "Open_f64",
       [open_meta](double y_max_v) -> std::unique_ptr<ControllerHandle<double>> {
-        if (!(y_max_v > 0)) throw py::value_error("y_max_v must be > 0 (NaN would disable the range check)");
-        return std::make_unique<Handle<sb::OpenController<double>>>(sb::OpenController<double>(y_max_v), open_meta());
+        const sb::OpenController<double> c(y_max_v);  // its refusal (NaN would disable the range check) as a ValueError
+        if (const char* e = c.spec_error()) throw py::value_error(e);
+        return std::make_unique<Handle<sb::OpenController<double>>>(c, open_meta());
       },
       py::arg("y_max_v") = std::numeric_limits<double>::infinity(),
       "The open loop: always 0 V, with the input checks of every controller (non-finite sample: fault 1; "
@@ -89,8 +90,9 @@ void bind_controllers(py::module_& m) {
   m.def(
       "Open_f32",
       [open_meta](float y_max_v) -> std::unique_ptr<ControllerHandle<float>> {
-        if (!(y_max_v > 0)) throw py::value_error("y_max_v must be > 0 (NaN would disable the range check)");
-        return std::make_unique<Handle<sb::OpenController<float>>>(sb::OpenController<float>(y_max_v), open_meta());
+        const sb::OpenController<float> c(y_max_v);  // its refusal (NaN would disable the range check) as a ValueError
+        if (const char* e = c.spec_error()) throw py::value_error(e);
+        return std::make_unique<Handle<sb::OpenController<float>>>(c, open_meta());
       },
       py::arg("y_max_v") = std::numeric_limits<float>::infinity(), "As Open_f64, in float.");
 
