@@ -22,6 +22,20 @@ add_test(NAME test_nomalloc_negative_control COMMAND test_nomalloc --negative-co
 set_tests_properties(test_nomalloc_negative_control PROPERTIES
   PASS_REGULAR_EXPRESSION "heap allocation is forbidden" TIMEOUT 60)
 
+# The flag sets that delete the NaN checks are refused at compile time (types.hpp): each must fail to compile,
+# with the guard's message (a plain compile of the same file passes: test_controller).
+foreach(flag -ffast-math -ffinite-math-only)
+  string(REPLACE "-" "_" tag "${flag}")
+  add_test(NAME test_refuses${tag}
+           COMMAND ${CMAKE_CXX_COMPILER} -std=c++17 ${flag} -fsyntax-only
+                   -I${PROJECT_SOURCE_DIR}/firmware/include
+                   "-I$<JOIN:$<TARGET_PROPERTY:Eigen3::Eigen,INTERFACE_INCLUDE_DIRECTORIES>,;-I>"
+                   -x c++ ${PROJECT_SOURCE_DIR}/firmware/include/smartbeam/controller.hpp
+           COMMAND_EXPAND_LISTS)
+  set_tests_properties(test_refuses${tag} PROPERTIES
+    PASS_REGULAR_EXPRESSION "the fault checks need IEEE NaN/inf semantics" TIMEOUT 60)
+endforeach()
+
 # The random-input run under AddressSanitizer + UndefinedBehaviorSanitizer, any report fatal.
 set(SAN -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 smartbeam_test(test_fuzz_asan SOURCES test_fuzz.cpp OPTIONS ${SAN} -O1 -g LINK ${SAN})
