@@ -3,6 +3,7 @@
     smartbeam [study] [--case FILE] [--out DIR] [--duration S] [--seeds N] [--saturate] [--lqg-sensor-noise]
     smartbeam modes [--case FILE] [--json] [--plot FILE.png] [--electrode element-average|equipotential]
     smartbeam robustness [--case FILE] [--samples N] [--seed S] [--out DIR] [--jobs J]   (smartbeam.studies.robustness)
+    smartbeam identify FILE [--case FILE] [--out DIR]                                    (smartbeam.measured)
 """
 
 from __future__ import annotations
@@ -252,6 +253,7 @@ def _apply_leading_options(parser, sub, args) -> None:
 COMMAND_MODULES = {
     "codegen": ("..codegen.command", "discretise the controllers at a fixed rate and write the firmware's C headers"),
     "robustness": ("..studies.robustness", "Monte Carlo over as-built beams: every default controller on perturbed beams"),
+    "identify": ("..measured.command", "identify a measured beam's modes and write an updated case"),
 }
 _ALL = object()
 _VALUED = {flag for flag, _, kw in _STUDY_OPTIONS if kw.get("action") != "store_true"}
