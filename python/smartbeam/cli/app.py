@@ -253,6 +253,7 @@ def _apply_leading_options(parser, sub, args) -> None:
 COMMAND_MODULES = {
     "codegen": ("..codegen.command", "discretise the controllers at a fixed rate and write the firmware's C headers"),
     "robustness": ("..studies.robustness", "Monte Carlo over as-built beams: every default controller on perturbed beams"),
+    "sweep": ("..studies.sweep", "design-space sweep: where the patch pair goes and how long it is"),
     "identify": ("..measured.command", "identify a measured beam's modes and write an updated case"),
 }
 _ALL = object()

@@ -22,6 +22,11 @@ from .closedloop import LinearLoop, SwitchedLoop
 from .lti import held_noise_output_covariance, held_noise_state_covariance, zoh
 
 
+# Steps per lifted block of an unforced record (simulate_linear): 50 sub-step maps of an (n, n) loop are a few
+# kB, and a 3 s record at 0.1 ms takes 600 Python iterations instead of 30 000.
+FREE_BLOCK = 50
+
+
 @dataclass(frozen=True)
 class Records:
     """Time records of S runs: arrays of shape (S, n_steps); t of shape (n_steps,)."""
@@ -38,9 +43,17 @@ def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=No
     """Run ``loop`` from x0 (default rest) with ``force`` (S, n_steps) held constant over blocks of ``hold`` steps
     (default zero force, one run) and optional ``sensor_noise`` (S, n_steps), held alike."""
     n = loop.A.shape[0]
+    free = force is None and sensor_noise is None and hold == 1
     if force is None:
         force = np.zeros((1 if x0 is None or np.ndim(x0) == 1 else np.shape(x0)[0], n_steps))
     force = np.atleast_2d(force)
+    if free:
+        # No input: the lifted recursion is exact with any block length; FREE_BLOCK steps per Python iteration
+        # (a record padded to whole blocks, then cut) instead of one.
+        n_out = n_steps
+        hold = FREE_BLOCK
+        n_steps = -(-n_out // hold) * hold
+        force = np.zeros((force.shape[0], n_steps))
     S = force.shape[0]
     if n_steps % hold:
         raise InputError(f"n_steps = {n_steps} is not a multiple of the hold = {hold} steps")
@@ -73,13 +86,20 @@ def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=No
     Y = np.einsum("jpn,bns->sbjp", O, X) + np.einsum("jpk,skb->sbjp", Psi, Wb)
     Y = Y.reshape(S, n_steps, 3)
     Y[:, :, 1] += loop.D_v[1, 0] * v
+    if free:
+        Y, force, n_steps = Y[:, :n_out], force[:, :n_out], n_out
     t = np.arange(n_steps) * dt
     return Records(t=t, tip=Y[:, :, 0], voltage=Y[:, :, 1], sensor=Y[:, :, 2], force=force)
 
 
 def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, force=None,
-                      sensor_noise=None) -> Records:
-    """Run the sampled-data loop ``loop`` (module docstring); arrays as in :func:`simulate_linear`."""
+                      sensor_noise=None, compiled: bool = True) -> Records:
+    """Run the sampled-data loop ``loop`` (module docstring); arrays as in :func:`simulate_linear`.
+
+    A sign law on a modal (block-diagonal) plant without sensor noise is switched by the compiled firmware loop
+    (:func:`_compiled_sign_law`) and its outputs computed from the voltages it applied (:func:`lifted_response`)
+    unless ``compiled`` is False; everything else, and that case without the compiled module, by the numpy
+    step loop below.  The two give the same voltages and outputs to rounding (tests/test_simulate.py)."""
     n = loop.A.shape[0]
     if force is None:
         force = np.zeros((1, n_steps))
@@ -92,23 +112,40 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
     if x0 is not None:
         x0 = np.asarray(x0, dtype=float)
         x[: x0.shape[-1]] = (x0[:, None] if x0.ndim == 1 else x0.T)
-    Cl = loop.C_law[0]
+    if compiled and loop.law == "sign" and not np.any(v):
+        u = _compiled_sign_law(loop, Phi, Gam[:, :2], x, force, n_steps, dt)
+        if u is not None:
+            Y = lifted_response(Phi, Gam[:, :2], loop.C_out[:2], x, np.stack([u, force], axis=-1))
+            return Records(t=np.arange(n_steps) * dt, tip=Y[:, :, 0], voltage=u, sensor=Y[:, :, 1], force=force)
     tip = np.empty((S, n_steps))
     sens = np.empty((S, n_steps))
     u_rec = np.empty((S, n_steps))
     k_on = int(np.ceil(loop.t_on / dt - 1e-9))
     k_off = n_steps if not np.isfinite(loop.t_off) else int(np.ceil(loop.t_off / dt - 1e-9))
     lim = loop.limit
-    for k in range(n_steps):
-        y = loop.C_out @ x
-        tip[:, k], sens[:, k] = y[0], y[1]
-        s = Cl @ x + loop.D_lv * v[:, k]
-        if loop.law == "sign":
-            u = loop.amplitude * np.sign(s) if k_on <= k < k_off else np.zeros(S)
-        else:
-            u = np.clip(s, -lim, lim)
-        u_rec[:, k] = u
-        x = Phi @ x + Gu * u + GF * force[:, k] + Gv * v[:, k]
+    # One product per step gives the outputs, the law's signal and the free state update (rows of M); the
+    # force and sensor-noise terms are formed for a chunk of steps at once.  The per-step Python overhead, not
+    # the arithmetic, is the cost of this loop.
+    M = np.vstack([loop.C_out[:2], loop.C_law[:1], Phi])
+    sign = loop.law == "sign"
+    noisy = loop.D_lv != 0.0 and np.any(v != 0.0)
+    has_v = np.any(v != 0.0)
+    chunk = 2000
+    for c0 in range(0, n_steps, chunk):
+        c1 = min(n_steps, c0 + chunk)
+        W = GF[None] * force[:, c0:c1].T[:, None, :]                  # (steps, n, S)
+        if has_v:
+            W = W + Gv[None, :, :] * v[:, c0:c1].T[:, None, :]
+        dv = loop.D_lv * v[:, c0:c1].T if noisy else None
+        for k in range(c0, c1):
+            y = M @ x
+            s = y[2] + dv[k - c0] if noisy else y[2]
+            if sign:
+                u = loop.amplitude * np.sign(s) if k_on <= k < k_off else np.zeros(S)
+            else:
+                u = np.clip(s, -lim, lim)
+            tip[:, k], sens[:, k], u_rec[:, k] = y[0], y[1], u
+            x = y[3:] + Gu * u + W[k - c0]
     return Records(t=np.arange(n_steps) * dt, tip=tip, voltage=u_rec, sensor=sens, force=force)
 
 
@@ -122,3 +159,83 @@ def stationary_covariance(loop: LinearLoop, dt: float, hold: int, force_variance
     # The voltage's direct term in the sensor noise v is held with it.
     D = np.hstack([np.zeros((3, 1)), loop.D_v])
     return held_noise_output_covariance(X, subs, loop.C_out, D, W)
+
+
+def _compiled_sign_law(loop: SwitchedLoop, Phi, Gam, x, force, n_steps: int, dt: float):
+    """The voltages (S, n_steps) of the sign law u_k = amplitude sign(C_law x_k) in its on-window, switched by the
+    firmware's own loop (smartbeam._firmware.user_closed_loop, ~30 ns a step against ~7 us for a numpy step):
+    the plant's ZOH (Phi, Gam[:, (u, F)]) as the firmware's per-mode blocks, the law's signal C_law x as the
+    "sensor" the controller reads, the controller the identity J = 1 (no state) under the sign law.  None when
+    the compiled module is missing, the loop is not block-diagonal in the modal (eta_i, eta_i') pairs, or a
+    record faults (a non-finite state): the caller then runs the numpy loop."""
+    from ..compiled import firmware
+
+    fw = firmware()
+    if fw is None:
+        return None
+    n = Phi.shape[0]
+    r = n // 2
+    if n != 2 * r or r < 1 or r > 16:
+        return None
+    perm = np.ravel(np.column_stack([np.arange(r), np.arange(r) + r]))   # [eta_1, eta_1', eta_2, ...]
+    P = Phi[np.ix_(perm, perm)]
+    if np.any(P[np.kron(np.eye(r), np.ones((2, 2))) == 0.0]):
+        return None
+    blocks_A = np.stack([P[2 * i:2 * i + 2, 2 * i:2 * i + 2] for i in range(r)])
+    G = Gam[perm]
+    blocks_B = np.stack([G[2 * i:2 * i + 2] for i in range(r)])
+    C = np.vstack([loop.C_law[:1], loop.C_out[:1]])[:, perm]
+    k_on = int(np.ceil(loop.t_on / dt - 1e-9))
+    k_off = -1 if not np.isfinite(loop.t_off) else int(np.ceil(loop.t_off / dt - 1e-9))
+    zero = np.zeros(1)
+    ctrl = fw.user_controller(np.zeros((1, 1)), zero, zero, 1.0, np.zeros((1, 1)), zero, zero, u_max_v=loop.amplitude,
+                              y_max_v=np.inf, rate_hz=1.0 / dt, law=1, amplitude_v=loop.amplitude,
+                              on_start_step=k_on, on_stop_step=max(k_off, k_on) if k_off >= 0 else -1)
+    plant = fw.user_plant(blocks_A, blocks_B, C, rate_hz=1.0 / dt)
+    u = np.empty((x.shape[1], n_steps))
+    for s_ in range(x.shape[1]):
+        ctrl.reset()
+        plant.reset(np.ascontiguousarray(x[perm, s_]))
+        _, _, _, u[s_], fault = fw.user_closed_loop(ctrl, plant, n_steps, forces=np.ascontiguousarray(force[s_]))
+        if np.any(fault):
+            return None
+    return u
+
+
+def lifted_response(Phi: np.ndarray, Gam: np.ndarray, C: np.ndarray, x0: np.ndarray, W: np.ndarray,
+                    block: int = FREE_BLOCK) -> np.ndarray:
+    """Outputs y_k = C x_k (S, N, p) of x_{k+1} = Phi x_k + Gam w_k from x0 (n, S) with inputs W (S, N, m) that
+    change every step: the recursion once per block of ``block`` steps,
+
+        x_{(b+1)B} = Phi^B x_bB + sum_i Phi^(B-1-i) Gam w_{bB+i},
+        y_{bB+j}  = C Phi^j x_bB + sum_{i<j} C Phi^(j-1-i) Gam w_{bB+i},
+
+    the in-block sums as one matrix product over all blocks and records."""
+    n, m = Gam.shape
+    p = C.shape[0]
+    S, N, _ = W.shape
+    B = block
+    nb = -(-N // B)
+    Wp = np.zeros((S, nb * B, m))
+    Wp[:, :N] = W
+    Wr = Wp.reshape(S, nb, B, m)
+    Pj = np.empty((B + 1, n, n))
+    Pj[0] = np.eye(n)
+    for j in range(B):
+        Pj[j + 1] = Phi @ Pj[j]
+    K = np.einsum("inm,mk->ink", Pj[B - 1::-1], Gam)             # Phi^(B-1-i) Gam, i = 0..B-1
+    Wf = Wr.reshape(S * nb, B * m)
+    D = (Wf @ K.transpose(0, 2, 1).reshape(B * m, n)).reshape(S, nb, n).transpose(1, 2, 0)
+    X = np.empty((nb, n, S))
+    x = np.array(x0, dtype=float)
+    for b in range(nb):
+        X[b] = x
+        x = Pj[B] @ x + D[b]
+    O = np.einsum("pn,jnm->jpm", C, Pj[:B])                      # C Phi^j
+    CG = np.einsum("jpn,nk->jpk", O, Gam)                          # C Phi^j Gam
+    T = np.zeros((B, B, p, m))                                     # T[j, i] = C Phi^(j-1-i) Gam, i < j
+    for j in range(1, B):
+        T[j, :j] = CG[j - 1::-1]
+    Y = (O.reshape(B * p, n) @ X).reshape(nb, B, p, S).transpose(3, 0, 1, 2)
+    Y = Y + (Wf @ T.transpose(1, 3, 0, 2).reshape(B * m, B * p)).reshape(S, nb, B, p)
+    return Y.reshape(S, nb * B, p)[:, :N]
