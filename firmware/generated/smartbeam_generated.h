@@ -33,14 +33,14 @@
 #define SB_GENERATED_MEMBERS 9  /* headers in this set */
 
 #define SB_PLANT_FILE_SHA256 "fccc6b26324421fb4a34aecee724a5640d049563a3c031f34da9e182ee2c5a6d"  /* sha256 of smartbeam_plant.h */
-#define SB_LQG_X_INITIAL_FILE_SHA256 "7d67894cdcae13c4625953376ae7a84badd96c78941304af2e5699ce640be1bd"  /* sha256 of smartbeam_lqg_x_initial.h */
-#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "658aba90a33a2de27346451318d0a139e4fa1590d84194741e158b19d5379cc4"  /* sha256 of smartbeam_lqg_x_white_noise.h */
-#define SB_LQG_Y_INITIAL_FILE_SHA256 "a4f0c4d3a3b7ca147d9103d244811fee5a40022c35b70c1a81d207857c8fe4cc"  /* sha256 of smartbeam_lqg_y_initial.h */
-#define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "561ab3d0279ba66e8fc495636f145146836a35b21ca49f25c77482e37d020d8b"  /* sha256 of smartbeam_lqg_y_white_noise.h */
-#define SB_CGVF_INITIAL_FILE_SHA256 "15232444c989e481602f3c40db46c62653035fe0d81c9880369a76b3f8a6b5ab"  /* sha256 of smartbeam_cgvf_initial.h */
-#define SB_CGVF_WHITE_NOISE_FILE_SHA256 "d13773b1301aee5011536549cc21e97485474df93fbaf0911a45ed72c1c8a06c"  /* sha256 of smartbeam_cgvf_white_noise.h */
-#define SB_CAVF_INITIAL_FILE_SHA256 "9bffe41fd97f59b7f2832fd8716f53865c9b8d7111a999e203e5147292c8a4f3"  /* sha256 of smartbeam_cavf_initial.h */
-#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "e7100c0f9d139001ad4c43e567d944fa8d99b3748b9af219dae374e44c112ba4"  /* sha256 of smartbeam_cavf_white_noise.h */
+#define SB_LQG_X_INITIAL_FILE_SHA256 "11cea2c18c87ae6efc14fd1c0cc4653b2692bbcbf478f5fd58b4c515ad57ffed"  /* sha256 of smartbeam_lqg_x_initial.h */
+#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "274a92173f15bd191eb7f31f8fb1666521f82383ef0e1b5d649b6cb1d1f45ad7"  /* sha256 of smartbeam_lqg_x_white_noise.h */
+#define SB_LQG_Y_INITIAL_FILE_SHA256 "706206186822a296c3c371fc4e503dbdb6286bc20cdbba0acc29ee0b70884150"  /* sha256 of smartbeam_lqg_y_initial.h */
+#define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "4c423fc31eab7dfa6b0776a892dae49370f445531e794d8b05c3c8f1c6b30302"  /* sha256 of smartbeam_lqg_y_white_noise.h */
+#define SB_CGVF_INITIAL_FILE_SHA256 "f5c14de432eb73eeb6c5a206ecea1dfd94bd218aca95c4a451c91c488d0a3f93"  /* sha256 of smartbeam_cgvf_initial.h */
+#define SB_CGVF_WHITE_NOISE_FILE_SHA256 "d9ec6e65fbbd069a0e11a523080f46522bd111f199071d0798e2736e62534af6"  /* sha256 of smartbeam_cgvf_white_noise.h */
+#define SB_CAVF_INITIAL_FILE_SHA256 "498d448d4891ad479a7cee619b10af75e30afa9165833369c286903545228c5d"  /* sha256 of smartbeam_cavf_initial.h */
+#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "3be4de3da5c6995cc24a195087829a7a520d12a1b549ab52eb080b997c53ccea"  /* sha256 of smartbeam_cavf_white_noise.h */
 
 #include "smartbeam_plant.h"
 #include "smartbeam_lqg_x_initial.h"

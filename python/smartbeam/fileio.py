@@ -316,7 +316,8 @@ def replace_folder(out, owned=None, label: str = "--out", manifest: str | None =
 
 def write_folder(out, files: dict, owned=None, label: str = "--out", manifest: str | None = MANIFEST_FILE,
                  **kwargs) -> dict:
-    """Replace ``out`` with exactly ``files`` ({name: bytes or str}) by replace_folder's rules.  Returns
+    """Replace ``out`` with exactly ``files`` ({name: bytes, str, or a callable returning an iterable of bytes})
+    by replace_folder's rules.  Returns
     {name: "written" | "unchanged" | "removed"}; an unchanged file is carried over with its modification time
     (a build depending on it is not redone)."""
     status = {}
@@ -325,10 +326,12 @@ def write_folder(out, files: dict, owned=None, label: str = "--out", manifest: s
         for name, data in files.items():
             if "/" in name or name in ("", ".", "..", LOCK_FILE):
                 raise FileInputError(f"{label}: '{name}' is no file name of the folder")
-            data = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+            # A callable gives the file as an iterable of bytes (streamed: a large table is never whole in memory).
+            parts = data() if callable(data) else [data.encode("utf-8") if isinstance(data, str) else bytes(data)]
             old = out / name
             try:
-                same = old.is_file() and not old.is_symlink() and old.read_bytes() == data
+                same = (not callable(data) and old.is_file() and not old.is_symlink()
+                        and old.read_bytes() == parts[0])
             except OSError:
                 same = False
             if same:
@@ -336,7 +339,8 @@ def write_folder(out, files: dict, owned=None, label: str = "--out", manifest: s
                 status[name] = "unchanged"
             else:
                 with open(tmp / name, "wb") as fh:
-                    fh.write(data)
+                    for part in parts:
+                        fh.write(part)
                     fh.flush()
                     os.fsync(fh.fileno())
                 status[name] = "written"
