@@ -316,16 +316,18 @@ def replace_folder(out, owned=None, label: str = "--out", manifest: str | None =
 
 def write_folder(out, files: dict, owned=None, label: str = "--out", manifest: str | None = MANIFEST_FILE,
                  **kwargs) -> dict:
-    """Replace ``out`` with exactly ``files`` ({name: bytes, str, or a callable returning an iterable of bytes})
-    by replace_folder's rules.  Returns
+    """Replace ``out`` with exactly ``files`` ({relative name, '/' for subfolders: bytes, str, or a callable
+    returning an iterable of bytes}) by replace_folder's rules.  Returns
     {name: "written" | "unchanged" | "removed"}; an unchanged file is carried over with its modification time
     (a build depending on it is not redone)."""
     status = {}
     with replace_folder(out, owned, label, manifest, **kwargs) as tmp:
         out = Path(tmp).parent / Path(out).absolute().name
         for name, data in files.items():
-            if "/" in name or name in ("", ".", "..", LOCK_FILE):
+            parts_of = name.split("/")
+            if any(q in ("", ".", "..") for q in parts_of) or name == LOCK_FILE:
                 raise FileInputError(f"{label}: '{name}' is no file name of the folder")
+            (tmp / name).parent.mkdir(parents=True, exist_ok=True)  # a relative name may hold subfolders
             # A callable gives the file as an iterable of bytes (streamed: a large table is never whole in memory).
             parts = data() if callable(data) else [data.encode("utf-8") if isinstance(data, str) else bytes(data)]
             old = out / name
@@ -346,6 +348,6 @@ def write_folder(out, files: dict, owned=None, label: str = "--out", manifest: s
                 status[name] = "written"
         if out.is_dir():
             for p in out.iterdir():
-                if p.name not in files and p.name not in (LOCK_FILE, manifest):
+                if p.name not in {f.split("/")[0] for f in files} and p.name not in (LOCK_FILE, manifest):
                     status[p.name] = "removed"
     return status

@@ -43,9 +43,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def cmd_sweep(args) -> int:
-    from ..robustness.output import check_out
     from ...progress import Progress
-    from .run import run_sweep, write_sweep
+    from .run import check_out, run_sweep, write_sweep
 
     _, seed, jobs = check_arguments(1, args.seed, args.jobs)
     beams = int_arg("--beams", args.beams, 0, 100_000)

@@ -11,7 +11,7 @@ from ...discrete.contract import Options
 from ...model.case import builtin_case_path, load_case
 from ...progress import ProgressBar
 from ..executor import ChunkStore, Records, Scheduler, execute, fingerprint, plan_chunks
-from ..fileset import write_set
+from ...fileio import check_folder, write_folder
 from ..robustness.scatter import Scatter
 from .grid import grid_points, list_points
 from .point import SweepPayload, evaluate_points
@@ -109,4 +109,20 @@ def write_sweep(res: SweepResult, out, best_k: int = 3) -> list:
         for cid in res.settings["controllers"]:
             makers[f"sweep-map-{cid}.png"] = (lambda c=cid: [map_png(recs, c, c)])
     makers.update(files)
-    return write_set(out, makers)
+    write_folder(out, makers, _owned, "--out", manifest=None)
+    return [Path(out) / n for n in makers]
+
+
+def _owned(folder: Path, entries) -> set:
+    """What a sweep wrote in ``folder``: its chunk store, and (recognised by sweep.json) its tables, maps and
+    best/ case files. A user's file is never replaced: anything else is refused."""
+    own = {CHUNKS_DIR}
+    if "sweep.json" in entries:
+        own |= {n for n in entries if n in ("sweep.csv", "sweep.jsonl", "sweep.json", "sweep.md", "best")
+                or (n.startswith("sweep-map-") and n.endswith(".png"))}
+    return own
+
+
+def check_out(out) -> Path:
+    """``--out`` of a sweep, refused before any work (smartbeam.fileio's rule with _owned)."""
+    return check_folder(out, _owned, "--out", manifest=None)
