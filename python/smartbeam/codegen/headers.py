@@ -57,10 +57,8 @@ def c_string(s: str) -> str:
 
 
 def comment_safe(text: str) -> str:
-    """``text`` as ASCII that cannot end or nest a C comment: other characters as Python escapes (a case path
-    'c\\xe4se.toml' stays readable), '*/' and '/*' broken by a backslash (-Wcomment)."""
-    out = "".join(ch if " " <= ch <= "~" else ch.encode("ascii", "backslashreplace").decode("ascii")
-                  if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+    """``text`` as ASCII that cannot end or nest a C comment (other characters as Python escapes: 'c\\xe4se')."""
+    out = "".join(ch if " " <= ch <= "~" else ascii(ch)[1:-1] for ch in text)
     return out.replace("*/", "*\\/").replace("/*", "/\\*")
 
 
