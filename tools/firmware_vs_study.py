@@ -24,7 +24,7 @@ from smartbeam import _firmware
 from smartbeam.discrete.reference import run_scenario
 from smartbeam.discrete.contract import Options
 from smartbeam.pipeline import discretise
-from smartbeam.control.metrics import settling_time
+from smartbeam.control.metrics import settling_time, slowest_period_s
 from smartbeam.model.build import build
 from smartbeam.studies.study import run_study
 from smartbeam.control.studyconfig import study_config
@@ -33,9 +33,10 @@ NAMES = {"LQG-x": "lqg_x", "LQG-y": "lqg_y", "CGVF": "cgvf", "CAVF": "cavf"}
 SCEN = {"initial": "initial", "white-noise": "white_noise"}
 
 
-def figures(t, tip, u, scenario):
+def figures(t, tip, u, scenario, quiet_s):
     if scenario == "initial":
-        return {"settling_5pct_s": settling_time(t, tip, 0.05), "peak_voltage_v": float(np.max(np.abs(u)))}
+        return {"settling_5pct_s": settling_time(t, tip, 0.05, quiet_s=quiet_s),
+                "peak_voltage_v": float(np.max(np.abs(u)))}
     k = tip.size // 10
     return {"tip_std_mm": float(tip[k:].std() * 1e3), "voltage_std_v": float(u[k:].std())}
 
@@ -47,6 +48,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     bm = build(None)
+    quiet = slowest_period_s(bm.ss.omega)  # settled: inside the band for a period of the slowest mode
     cfg = study_config(bm.case)
     study = run_study(bm, cfg, ambiguities=False).metrics
     dset = discretise(bm, cfg, Options().validate())
@@ -59,10 +61,10 @@ def main(argv=None) -> int:
             des, fw = [], []
             for s in seeds:
                 r = run_scenario(dset, cid, sc, n, seed=s, plant="design")
-                des.append(figures(r.t, r.tip, r.u, sc))
+                des.append(figures(r.t, r.tip, r.u, sc, quiet))
                 t, tip, sensor, u, fault = _firmware.closed_loop(name, sc, seed=s if sc != "initial" else None,
                                                                  n_steps=n, dtype="float64")
-                fw.append(figures(np.asarray(t), np.asarray(tip), np.asarray(u), sc))
+                fw.append(figures(np.asarray(t), np.asarray(tip), np.asarray(u), sc, quiet))
             keys = des[0].keys()
             row = {"controller": name, "scenario": sc, "truth_stable": bool(dset.checks[cid][1].stable)}
             for k in keys:

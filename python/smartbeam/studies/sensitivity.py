@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..control.closedloop import cavf_loop, linear_loop
-from ..control.metrics import settling_time
+from ..control.metrics import settling_time, slowest_period_s
 from ..control.simulate import simulate_switched, stationary_covariance
 
 CAVF_AMPLITUDES_V = tuple(float(a) for a in range(200, 310, 10))
@@ -45,6 +45,7 @@ def cavf_amplitude_sweep(ss, design, cfg, x0, amplitudes=CAVF_AMPLITUDES_V) -> d
 
     n = cfg.steps(max(cfg.settling_record, cfg.duration))
     per_v = static_tip_per_volt(ss)
+    quiet = slowest_period_s(ss.omega)  # settled: inside the band for a period of the slowest mode
     rows = []
 
     def run(amp, dt, steps):
@@ -53,8 +54,8 @@ def cavf_amplitude_sweep(ss, design, cfg, x0, amplitudes=CAVF_AMPLITUDES_V) -> d
         tip = rec.tip[0]
         k_off = int(np.ceil(loop.t_off / dt - 1e-9)) if math.isfinite(loop.t_off) else None
         left = float(abs(tip[k_off]) * 1e3) if k_off is not None and k_off < steps else None
-        return {"amplitude_v": amp, "settling_5pct_s": settling_time(rec.t, tip, 0.05),
-                "settling_10pct_s": settling_time(rec.t, tip, 0.10), "tip_at_off_mm": left,
+        return {"amplitude_v": amp, "settling_5pct_s": settling_time(rec.t, tip, 0.05, quiet_s=quiet),
+                "settling_10pct_s": settling_time(rec.t, tip, 0.10, quiet_s=quiet), "tip_at_off_mm": left,
                 "band_mm": abs(per_v) * amp * 1e3}
 
     for a in amplitudes:
