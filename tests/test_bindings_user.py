@@ -113,3 +113,45 @@ def test_user_plant_refuses_bad_arrays(dset):
     with pytest.raises(ValueError, match=r"^x0 has shape"):
         pl.reset(np.zeros(3))
     assert pl.nx == 28 and pl.ts_s == pytest.approx(1e-4)
+
+
+# ---------------------------------------------------------------- issue 14: the bindings' argument traps
+
+
+def _user_pair(shipped, rate_hz=None, F=None):
+    c, p = shipped.controllers["lqg_x_initial"], shipped.truth
+    ctrl = fw.user_controller(c.F if F is None else F, c.G, c.H, c.J, c.P, c.Q, c.S, c.z0, u_max_v=c.u_max_v,
+                              y_max_v=c.y_max_v, rate_hz=c.rate_hz if rate_hz is None else rate_hz, law=c.law)
+    return ctrl, fw.user_plant(p.blocks_A, p.blocks_B, p.C, p.D, rate_hz=p.rate_hz)
+
+
+def test_user_closed_loop_refuses_a_controller_of_another_rate(shipped):
+    ctrl, plant = _user_pair(shipped, rate_hz=100.0)
+    with pytest.raises(ValueError, match="runs at 100.* Hz but the plant at 10000"):
+        fw.user_closed_loop(ctrl, plant, 10)
+    ctrl, plant = _user_pair(shipped)
+    assert len(fw.user_closed_loop(ctrl, plant, 10)[0]) == 10
+
+
+def test_complex_arrays_are_refused_not_truncated(shipped):
+    c = shipped.controllers["lqg_x_initial"]
+    with pytest.raises(ValueError, match="F must be real, not complex"):
+        _user_pair(shipped, F=np.asarray(c.F, complex) + 1e-3j)
+    ctrl, plant = _user_pair(shipped)
+    with pytest.raises(ValueError, match="forces must be real"):
+        fw.user_closed_loop(ctrl, plant, 10, np.ones(10, complex))
+
+
+def test_step_counts_and_seeds_take_numpy_integers_and_refuse_fractions(shipped):
+    ctrl, plant = _user_pair(shipped)
+    assert len(fw.user_closed_loop(ctrl, plant, np.int64(7))[0]) == 7
+    with pytest.raises(ValueError, match="n_steps must be a whole number, got 1.5"):
+        fw.user_closed_loop(ctrl, plant, 1.5)
+    if fw.has_generated:
+        a = fw.closed_loop("LQG-x", "white-noise", seed=np.uint64(5), n_steps=50)
+        b = fw.closed_loop("LQG-x", "white-noise", seed=5, n_steps=50)
+        np.testing.assert_array_equal(a[3], b[3])
+        with pytest.raises(ValueError, match="n_steps must be a whole number"):
+            fw.closed_loop("LQG-x", "initial", n_steps=1.5)
+        with pytest.raises(ValueError, match="seed must be a whole number"):
+            fw.closed_loop("LQG-x", "white-noise", seed=5.0, n_steps=5)

@@ -199,16 +199,17 @@ py::object closed_loop_run(bi::Scenario sc, py::object forces, py::object seed, 
     cfg.n_forces = f.shape(0);
   }
   if (!seed.is_none()) {
-    // The seed is an unsigned 64-bit integer: anything else is a ValueError naming it, not a cast error.
-    const bool is_int = py::isinstance<py::int_>(seed) && !py::isinstance<py::bool_>(seed);
-    if (!is_int || seed < py::int_(0) || seed > py::int_(std::numeric_limits<std::uint64_t>::max()))
+    // The seed is an unsigned 64-bit integer (an int or a numpy integer): anything else is a ValueError naming
+    // it, not a cast error.
+    const py::int_ s = whole_number(seed, "seed");
+    if (s < py::int_(0) || s > py::int_(std::numeric_limits<std::uint64_t>::max()))
       throw py::value_error("seed must be an integer in [0, 2**64 - 1], got " + std::string(py::repr(seed)));
-    cfg.seed = seed.cast<std::uint64_t>();
+    cfg.seed = s.cast<std::uint64_t>();
   }
   const sb::PlantSpec ps = bi::PlantData::spec();
   long long n = 0;
   if (!n_steps_obj.is_none()) {
-    n = n_steps_obj.cast<long long>();
+    n = step_count(n_steps_obj, "n_steps");
   } else {
     n = cfg.forces ? static_cast<long long>(cfg.n_forces) : std::llround(2.0 * ps.rate_hz);  // the executable's 2 s
   }

@@ -60,6 +60,7 @@ struct ControllerHandle {
   virtual void run(const Scalar* y, Scalar* u, std::uint8_t* fault, py::ssize_t n) = 0;
   virtual int fault() const = 0;
   virtual long long steps() const = 0;
+  virtual double ts_s() const = 0;  // the sample period [s]; 0 for the open loop (it runs at any rate)
   virtual bool in_window(long long k) const = 0;
   virtual py::dict info() const = 0;
   virtual py::object state() const = 0;
@@ -82,6 +83,13 @@ struct Handle final : ControllerHandle<typename Ctrl::scalar_type> {
   }
   int fault() const override { return c.fault_code(); }
   long long steps() const override { return c.steps(); }
+  double ts_s() const override {
+    if constexpr (Ctrl::nz == 0) {
+      return 0.0;
+    } else {
+      return c.ts_s();
+    }
+  }
   bool in_window(long long k) const override {
     if constexpr (Ctrl::nz == 0) {
       (void)k;
@@ -198,9 +206,33 @@ inline std::string shape_str(const py::array& a) {
   return s + (a.ndim() == 1 ? ",)" : ")");
 }
 
+// A whole number from Python: an int, a numpy integer, anything with __index__ (not a bool, not a float, which
+// pybind11 would refuse with "Unable to cast"); otherwise a ValueError naming `what`.
+inline py::int_ whole_number(const py::handle& obj, const std::string& what) {
+  if (!py::isinstance<py::bool_>(obj)) {
+    if (PyObject* r = PyNumber_Index(obj.ptr())) return py::reinterpret_steal<py::int_>(r);
+    PyErr_Clear();
+  }
+  throw py::value_error(what + " must be a whole number, got " + std::string(py::repr(obj)));
+}
+
+// A step count: a whole number in [0, 2**62].
+inline long long step_count(const py::handle& obj, const std::string& what) {
+  const py::int_ n = whole_number(obj, what);
+  if (n < py::int_(0) || n > py::int_(1LL << 62)) throw py::value_error(what + " must be >= 0, got " + std::string(py::repr(obj)));
+  return n.cast<long long>();
+}
+
+// Real numbers only: a complex array would lose its imaginary part in the conversion to double, silently.
+inline void refuse_complex(const py::object& obj, const std::string& name) {
+  const py::array a = py::array::ensure(obj);
+  if (a && a.dtype().kind() == 'c') throw py::value_error(name + " must be real, not complex");
+}
+
 // The array `name` as doubles with exactly `n` values, accepted in the shapes `allowed` (each a list of dims).
 inline InArray<double> contract_array(const py::object& obj, const char* name, py::ssize_t n,
                                const std::vector<std::vector<py::ssize_t>>& allowed, const std::string& want) {
+  refuse_complex(obj, name);
   InArray<double> a = InArray<double>::ensure(obj);
   if (!a) throw py::value_error(std::string(name) + " must be an array of numbers");
   bool ok = false;

@@ -145,13 +145,18 @@ void bind_user(py::module_& m) {
       "A firmware block plant from the plant header's arrays: Ad, Bd per-mode 2x2 blocks (N_MODES, 2, 2), C (2, NX) "
       "in the interleaved state order, D (2, 2) on the inputs held over the previous interval (default zeros); N_MODES 1..16. dense: not offered for a "
       "user's plant (ValueError).");
-  auto user_loop = [](auto& ctrl, auto& plant, long long n, py::object forces) {
+  auto user_loop = [](auto& ctrl, auto& plant, py::object n_steps, py::object forces) {
     using Scalar = typename std::remove_reference_t<decltype(plant)>::scalar_type;
-    if (n < 0) throw py::value_error("n_steps must be >= 0");
+    const long long n = step_count(n_steps, "n_steps");
+    // One fixed rate for the loop, as the native loop demands (the open loop runs at any rate).
+    if (ctrl.ts_s() > 0.0 && std::abs(ctrl.ts_s() - plant.ts_s()) > 1e-9 * plant.ts_s())
+      throw py::value_error("the controller runs at " + std::to_string(1.0 / ctrl.ts_s()) + " Hz but the plant at " +
+                            std::to_string(1.0 / plant.ts_s()) + " Hz");
     InArray<Scalar> f;
     const Scalar* fp = nullptr;
     py::ssize_t nf = 0;
     if (!forces.is_none()) {
+      refuse_complex(forces, "forces");
       f = forces.cast<InArray<Scalar>>();
       fp = data_1d(f, "forces");
       nf = f.shape(0);
@@ -175,12 +180,12 @@ void bind_user(py::module_& m) {
     return py::make_tuple(t, tip, sensor, u, fault);
   };
   m.def("user_closed_loop",
-        [user_loop](ControllerHandle<double>& c, PlantHandle<double>& p, long long n, py::object f) { return user_loop(c, p, n, f); },
+        [user_loop](ControllerHandle<double>& c, PlantHandle<double>& p, py::object n, py::object f) { return user_loop(c, p, n, f); },
         py::arg("controller"), py::arg("plant"), py::arg("n_steps"), py::arg("forces") = py::none(),
         "The contract's closed loop of a controller and a plant from their current states (reset them first): "
         "(t, tip, sensor, u, fault) over n_steps; forces: F_k (0 after its end).");
   m.def("user_closed_loop",
-        [user_loop](ControllerHandle<float>& c, PlantHandle<float>& p, long long n, py::object f) { return user_loop(c, p, n, f); },
+        [user_loop](ControllerHandle<float>& c, PlantHandle<float>& p, py::object n, py::object f) { return user_loop(c, p, n, f); },
         py::arg("controller"), py::arg("plant"), py::arg("n_steps"), py::arg("forces") = py::none());
 }
 
