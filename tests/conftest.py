@@ -27,3 +27,14 @@ def shipped(model):
     bm, cfg = model
     with threadpool_limits(limits=1):
         return Dz.discretise(bm, cfg, Dz.Options())
+
+
+@pytest.fixture(scope="session")
+def ladder(model):
+    """The detune-ladder designs (codegen's defaults before issue 15; ``--designs ladder``): the ones rig.md
+    measured."""
+    from smartbeam import discretise as Dz
+
+    bm, cfg = model
+    with threadpool_limits(limits=1):
+        return Dz.discretise(bm, cfg, Dz.Options(designs="robust"))

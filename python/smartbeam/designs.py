@@ -88,13 +88,22 @@ def cgvf(ss: StateSpace, gain: float) -> LinearController:
                             D_c=np.array([[0.0, -s * gain]]), C_z=ss.C.copy(), weights={"G": gain})
 
 
+# The continuous Riccati equations are solved by scipy's solver (python-control's method="scipy"), named so that
+# the result does not depend on whether slycot is installed: python-control prefers slycot's SB02MD when it is,
+# whose Schur method on the unbalanced Hamiltonian of these models (modal coordinates in m sqrt(kg), omega^2 up
+# to 1e7, lightly damped) misclassifies eigenvalues near the imaginary axis and raises SlycotArithmeticError
+# ("less than n stable eigenvalues"); scipy's QZ-based solver returns the stabilising solution (the designs'
+# closed-loop poles are checked in tests/test_designs.py).
+ARE_METHOD = "scipy"
+
+
 def lqr(ss: StateSpace, Q: np.ndarray, R: float, name: str) -> LinearController:
     """Steady-state LQR, paper Eq. (21), by python-control's ``lqr`` (continuous ARE)."""
     import control
 
     if not R > 0:
         raise ValueError(f"{name}: R must be > 0, got {R!r}")
-    K, P, _ = control.lqr(ss.A, ss.B_phi, Q, np.array([[R]]))
+    K, P, _ = control.lqr(ss.A, ss.B_phi, Q, np.array([[R]]), method=ARE_METHOD)
     K = np.asarray(K)
     n = ss.n_states
     return LinearController(name, A_c=np.zeros((0, 0)), B_c=np.zeros((0, n)), C_c=np.zeros((1, 0)), D_c=-K,
@@ -130,7 +139,7 @@ def kalman(ss: StateSpace, plant_noise: float, sensor_noise: float):
     W = plant_noise * (ss.B_u @ ss.B_u.T)
     W = 0.5 * (W + W.T)
     n = ss.n_states
-    L, M, _ = control.lqe(ss.A, np.eye(n), Cm, W, np.array([[sensor_noise]]))
+    L, M, _ = control.lqe(ss.A, np.eye(n), Cm, W, np.array([[sensor_noise]]), method=ARE_METHOD)
     return np.asarray(L), np.asarray(M)
 
 
