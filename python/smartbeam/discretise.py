@@ -118,7 +118,7 @@ class OptionError(ValueError):
 
 MAX_RATE_HZ = 1e6
 MAX_DELAY_SAMPLES = 16
-DESIGN_KINDS = ("robust", "paper")
+DESIGN_KINDS = ("rig", "ladder", "robust", "paper")   # "robust": the ladder's old name
 
 @dataclass(frozen=True)
 class Options:
@@ -128,7 +128,8 @@ class Options:
     truth_cutoff_hz: float = DEFAULT_TRUTH_CUTOFF_HZ
     predictor: bool = False
     cgvf_corner_hz: float | None = None      # None: CGVF_CORNER_FRACTION * rate
-    designs: str = "robust"                  # "robust" (shipped default) or "paper" (the paper's designs)
+    designs: str = "rig"                     # "rig" (shipped default, smartbeam.rigdesigns), "ladder" (the detune
+                                             # ladder, issue 7; "robust" its old name) or "paper"
     kalman_detune: float | None = None       # robust designs: sensor-noise factor; None: the gate's ladder
     delay_samples: int = 0                   # computation delay the margins are judged with
 
@@ -886,9 +887,14 @@ class DiscreteSet:
     truth_modal: ModalModel | None = None                  # the truth plant's modal model (re-damping, reports)
     gates: dict = field(default_factory=dict)              # id -> margins.GateResult on the truth plant
     paper: dict = field(default_factory=dict)              # id -> the paper's design discretised (robust sets)
+    rig: object = None                                     # rig designs: the smartbeam.rig.RigTruth of `truth`
+    firmware_truth: DiscretePlant | None = None            # the compiled plant (None: `truth`)
+    x0_firmware: np.ndarray | None = None                  # the initial field on it
 
     def truth_at(self, zeta: float) -> DiscretePlant:
         """The truth plant with residual damping ``zeta`` (the design modes keep theirs)."""
+        if self.rig is not None:
+            return self.rig.plant(zeta)
         return with_residual_damping(self.truth, self.truth_modal, zeta)
 
 
@@ -1005,10 +1011,14 @@ def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> Discr
     unknown = [i for i in ids if i not in CONTROLLER_IDS]
     if unknown:
         raise OptionError("--controllers", ",".join(unknown), f"unknown; allowed: {', '.join(CONTROLLER_IDS)}")
+    if opts.designs == "rig":
+        from .rigdesigns import discretise_rig
+
+        return discretise_rig(bm, cfg, opts, ids)
     # The design plant is the model the designs are made on: the statically corrected one for the robust designs,
     # the paper's own (uncorrected) 4-mode model for the paper's designs.
     design = discrete_plant(bm.modal, opts.rate_hz, "design",
-                            D=static_correction(bm.fe, bm.modal) if opts.designs == "robust" else None)
+                            D=static_correction(bm.fe, bm.modal) if opts.designs != "paper" else None)
     tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
     truth = discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=static_correction(bm.fe, tmm))
     q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)

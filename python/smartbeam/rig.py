@@ -302,6 +302,11 @@ class RigTruth:
                 x[b[2][0]] = r
         return x
 
+    def initial_block_state(self, x0_modal: np.ndarray, f0: float) -> np.ndarray:
+        """:meth:`initial_state` in the block plant's coordinates (x_aug = T x_blocks)."""
+        _, T = to_blocks(self.augmented(), self.rate_hz)
+        return np.linalg.solve(T, self.initial_state(x0_modal, f0))
+
 
 def sample(aug: Augmented, rate_hz: float, name: str = "rig truth") -> DiscretePlant:
     """The exact ZOH at ``rate_hz`` of the augmented system, in the cascade basis (module docstring), as a

@@ -1,0 +1,159 @@
+"""The rig-grade gate: what a linear controller must meet on the rig truth plant (smartbeam.rig) to ship.
+
+The margins are those of :mod:`smartbeam.margins` (loop broken at the actuator input, balanced disk margin alpha,
+gain interval, delay margin in samples); the requirements (issue 15):
+
+* at the case's residual damping: alpha >= 0.5 (a simultaneous gain range 0.6-1.67 and +-28 deg), stable with
+  the actuator gain x0.5 and x2 (6 dB each way), delay margin >= 3 samples;
+* at every residual damping of the sweep (0.05 % to 2 %): stable, alpha >= 0.3 (0.74-1.35, +-17 deg), stable at
+  x0.5 and x2, delay margin >= 2 samples;
+* every natural frequency x0.95 and x1.05 (temperature, an added mass), at 0.1 % residual damping: stable,
+  alpha >= 0.3.
+
+The actuator gain is checked by the closed loop's eigenvalues with the gain at the break (a real gain k:
+the loop 1 + k L), not read off the gain interval, so a loop that is unstable in between (a gain interval
+that does not contain [0.5, 2]) is caught too.  Each failure names the margin, the point (damping, frequency
+scale), the frequency where the margin is lost ("0 Hz (static)" at DC) and the shortfall.  The Monte Carlo
+part of the gate is :mod:`smartbeam.robustness`'s (piezo constants and amplifier gain in its scatter).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .discretise import LAW_LINEAR, DiscreteController
+from .margins import LoopMargins, closed_loop, loop_margins
+
+RIG_DAMPING = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02)
+STATIC_HZ = 0.01           # a margin lost below this frequency is lost at DC ("0 Hz (static)")
+
+
+@dataclass(frozen=True)
+class RigGateSpec:
+    case_alpha: float = 0.5
+    case_delay_samples: float = 3.0
+    gains: tuple = (0.5, 2.0)
+    damping: tuple = RIG_DAMPING
+    sweep_alpha: float = 0.3
+    sweep_delay_samples: float = 2.0
+    freq_scales: tuple = (0.95, 1.05)
+    freq_damping: float = 0.001
+    freq_alpha: float = 0.3
+
+
+def where_hz(f: float) -> str:
+    """A frequency where a margin is lost, as the gate prints it."""
+    if not math.isfinite(f):
+        return "(no crossing)"
+    return "0 Hz (static)" if f < STATIC_HZ else f"{f:.1f} Hz"
+
+
+@dataclass(frozen=True)
+class GatePoint:
+    """The margins of one plant variant: ``label`` e.g. "residual damping 0.1 %", its requirements, the
+    result."""
+
+    label: str
+    zeta: float
+    freq_scale: float
+    margins: LoopMargins
+    gains_stable: dict                  # gain -> stable
+    min_alpha: float
+    min_delay: float | None             # None: not required at this point
+    failures: tuple = ()
+
+    def line(self) -> str:
+        m = self.margins
+        if not m.stable:
+            return f"{self.label}: UNSTABLE (pole radius {m.max_radius:.6f})"
+        g = ", ".join(f"x{k:g} {'stable' if s else 'UNSTABLE'}" for k, s in self.gains_stable.items())
+        return (f"{self.label}: alpha {m.disk_alpha:.3f} at {where_hz(m.disk_freq_hz)}, gain interval "
+                f"{m.gain_interval[0]:.3f}..{m.gain_interval[1]:.3g}, delay margin {m.delay_margin_samples:.2f} "
+                f"samples at {where_hz(m.delay_freq_hz)}" + (f"; {g}" if g else ""))
+
+
+@dataclass(frozen=True)
+class RigGateResult:
+    controller: str
+    passed: bool
+    points: tuple = ()
+    failures: tuple = ()
+    spec: RigGateSpec = field(default_factory=RigGateSpec)
+
+    @property
+    def nominal(self) -> GatePoint | None:
+        return self.points[0] if self.points else None
+
+    @property
+    def worst(self) -> GatePoint | None:
+        """The damping-sweep point with the smallest disk margin (unstable counts as 0)."""
+        sweep = [p for p in self.points if p.freq_scale == 1.0]
+        return min(sweep, key=lambda p: p.margins.disk_alpha) if sweep else None
+
+    def lines(self) -> list:
+        out = [f"{self.controller}: {'PASS' if self.passed else 'FAIL'}"]
+        out += ["  " + p.line() for p in self.points]
+        out += ["  fails: " + f for f in self.failures]
+        return out
+
+
+def _point(plant, ctrl, label, zeta, scale, min_alpha, min_delay, gains) -> GatePoint:
+    m = loop_margins(plant, ctrl)
+    gs = {}
+    for k in gains:
+        A = closed_loop(plant, ctrl, gain=k)[0]
+        gs[float(k)] = bool(np.max(np.abs(np.linalg.eigvals(A))) < 1.0) if m.stable else False
+    fails = []
+    if not m.stable:
+        fails.append(f"{label}: unstable (pole radius {m.max_radius:.6f})")
+    else:
+        if m.disk_alpha < min_alpha:
+            fails.append(f"{label}: disk margin alpha {m.disk_alpha:.3f} < {min_alpha:g} (short by "
+                         f"{min_alpha - m.disk_alpha:.3f}) at {where_hz(m.disk_freq_hz)}")
+        if min_delay is not None and m.delay_margin_samples < min_delay:
+            fails.append(f"{label}: delay margin {m.delay_margin_samples:.2f} samples < {min_delay:g} (short by "
+                         f"{min_delay - m.delay_margin_samples:.2f}) at the crossover {where_hz(m.delay_freq_hz)}")
+        for k, s in gs.items():
+            if not s:
+                lim = m.gain_interval[0] if k < 1 else m.gain_interval[1]
+                fails.append(f"{label}: unstable at actuator gain x{k:g} (stable gain limit x{lim:.3g})")
+    return GatePoint(label, float(zeta), float(scale), m, gs, float(min_alpha), min_delay, tuple(fails))
+
+
+def rig_gate(plant_at, ctrl: DiscreteController, case_damping: float, spec: RigGateSpec = RigGateSpec()) -> RigGateResult:
+    """Judge ``ctrl`` against ``spec``; ``plant_at(zeta, freq_scale)`` returns the rig truth plant with residual
+    damping zeta and every natural frequency times freq_scale.  A sign law is judged by the stability of its
+    linear parts only (smartbeam.margins.check)."""
+    if ctrl.law != LAW_LINEAR:
+        from .margins import check
+
+        chk = check(plant_at(case_damping, 1.0), ctrl)
+        fails = () if chk.stable else (f"its linear parts are unstable: {chk.unstable[0].describe()}",)
+        return RigGateResult(ctrl.id, chk.stable, (), fails, spec)
+    pts = [_point(plant_at(case_damping, 1.0), ctrl, f"case damping {100 * case_damping:g} %", case_damping, 1.0,
+                  spec.case_alpha, spec.case_delay_samples, spec.gains)]
+    for z in spec.damping:
+        pts.append(_point(plant_at(z, 1.0), ctrl, f"residual damping {100 * z:g} %", z, 1.0, spec.sweep_alpha,
+                          spec.sweep_delay_samples, spec.gains))
+    for s in spec.freq_scales:
+        pts.append(_point(plant_at(spec.freq_damping, s), ctrl,
+                          f"frequencies x{s:g} at {100 * spec.freq_damping:g} %", spec.freq_damping, s,
+                          spec.freq_alpha, None, ()))
+    fails = tuple(f for p in pts for f in p.failures)
+    return RigGateResult(ctrl.id, not fails, tuple(pts), fails, spec)
+
+
+def plant_cache(rt):
+    """``plant_at(zeta, scale)`` over a :class:`smartbeam.rig.RigTruth`, each variant built once."""
+    cache = {}
+
+    def plant_at(z, s=1.0):
+        key = (float(z), float(s))
+        if key not in cache:
+            cache[key] = rt.plant(z, s)
+        return cache[key]
+
+    return plant_at

@@ -1,0 +1,149 @@
+"""Frequency-shaped LQG on a design model that carries the rig's electronics (issue 15's "shaped" designs).
+
+Design model: the case's r design modes, the static residual of every mode above them (so the model's static
+coupling is the FE one), the rig's amplifier, DC block and anti-alias filter (smartbeam.rig's augmented
+system), and in front of the amplifier a roll-off filter R(s) that is part of the controller: the controller
+commands v, the DAC puts out u = R(s) v, with R(s) an n-th order Butterworth low-pass at ``rolloff_hz``
+(discretised with the rest by one exact ZOH, realised as the controller's own states).  The regulator is the
+lqrd of the study's continuous cost (its Q on the modal states, R on v) on that model; because v reaches the
+beam only through R(s), the regulator cannot ask for gain above the roll-off, and the loop gain falls as
+|R(jw)| above it where the residual modes sit.  The estimator is kalmd of the same model (plant noise on the
+tip force, sensor noise intensity x ``detune``).  The sensor path is strictly proper (anti-alias filter), so
+the estimator's innovation is y_k - C x^ with no feedthrough.
+
+Controller form (contract): current estimator x[k|k] of the augmented design state z (the roll-off filter's
+states included, driven by the estimator's own v, so the firmware's saturated-voltage input Q is not used:
+the roll-off's states are the controller's, not the beam's), u = C_R z_R:
+    zc = z + M (y - C z),  v = -K zc,  u = C_R zc_R + D_R v,  z+ = Phi zc + Gamma v.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.signal as sig
+
+from .discretise import LAW_LINEAR, DiscreteController, dare, map_cost, map_noise
+from .rig import Rig, augmented
+
+
+def butter_ss(order: int, f_hz: float):
+    """(A, B, C, D) of an analogue Butterworth low-pass of ``order`` at ``f_hz`` (unit DC gain); order 0: 1."""
+    if order == 0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
+    b, a = sig.butter(order, 2 * math.pi * f_hz, analog=True)
+    A, B, C, D = sig.tf2ss(b, a)
+    return A, B, C, D
+
+
+def shaping_ss(order: int, f_hz: float, washout_hz: float = 0.0):
+    """(A, B, C, D) of the controller's output shaping: a first-order washout s/(s + w_w) (``washout_hz`` > 0;
+    the controller's gain at DC is then zero, no static feedback through the static coupling) in series with
+    the Butterworth roll-off of ``order`` at ``f_hz``."""
+    import control
+
+    sys = control.ss(*butter_ss(order, f_hz)) if order else control.ss([], [], [], [[1.0]])
+    if washout_hz > 0:
+        w = 2 * math.pi * washout_hz
+        sys = control.series(control.ss([[-w]], [[1.0]], [[-w]], [[1.0]]), sys)
+    A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (sys.A, sys.B, sys.C, sys.D))
+    n = sys.nstates
+    return A.reshape(n, n), B.reshape(n, 1), C.reshape(1, n), D.reshape(1, 1)
+
+
+def design_model(bm, rig: Rig, rolloff_order: int, rolloff_hz: float, modes: int | None = None,
+                 washout_hz: float = 0.0):
+    """The continuous design model (A, B_v, B_F, C_y, Qmap, n_roll): state [roll-off (n_roll); rig augmented
+    of the first ``modes`` design modes with the static residual of the rest]; ``Qmap`` (nx, 2r) maps the
+    augmented state to the modal state in the study's stacked order [eta_1..eta_r, eta_1'..eta_r']."""
+    from .statics import static_correction
+
+    mm = bm.modal
+    if modes is not None and modes < mm.n_modes:
+        sel = np.arange(modes)
+        mm = replace(mm, omega=mm.omega[sel], zeta=mm.zeta[sel], kinds=tuple(mm.kinds[:modes]),
+                     b_act=mm.b_act[sel], f_tip=mm.f_tip[sel], c_sens=mm.c_sens[sel], t_tip=mm.t_tip[sel],
+                     shapes=mm.shapes[:, sel])
+    D = static_correction(bm.fe, mm)
+    aug = augmented(mm, D, rig)
+    Ar, Br, Cr, Dr = shaping_ss(rolloff_order, rolloff_hz, washout_hz)
+    nr, na = Ar.shape[0], aug.A.shape[0]
+    n = nr + na
+    A = np.zeros((n, n))
+    A[:nr, :nr] = Ar
+    A[nr:, nr:] = aug.A
+    A[nr:, :nr] = aug.B[:, 0:1] @ Cr
+    Bv = np.zeros((n, 1))
+    Bv[:nr] = Br
+    Bv[nr:] = aug.B[:, 0:1] * Dr[0, 0]
+    BF = np.zeros((n, 1))
+    BF[nr:, 0] = aug.B[:, 1]
+    Cy = np.zeros((1, n))
+    Cy[0, nr:] = aug.C[0]
+    if aug.D[0, 0] != 0.0:
+        raise ValueError("shaped LQG needs a strictly proper sensor path (an amplifier or anti-alias filter)")
+    r = mm.n_modes
+    Qmap = np.zeros((n, 2 * r))
+    for b in aug.blocks:
+        if b[3] >= 0 or b[1].startswith("mode"):
+            k = int(b[1].split()[1]) - 1
+            Qmap[nr + b[2][0], k] = 1.0
+            Qmap[nr + b[2][1], r + k] = 1.0
+    return A, Bv, BF, Cy, Qmap, nr, aug
+
+
+def shaped_lqg(bm, cfg, rig: Rig, rate_hz: float, Q_modal: np.ndarray, R: float, *, rolloff_order: int = 2,
+               rolloff_hz: float = 200.0, detune: float = 1.0, modes: int | None = None, cid: str = "shaped",
+               name: str = "LQG", scenario: str = "", y_max: float = 10.0, plant_noise_extra: float = 0.0, washout_hz: float = 0.0,
+               law_row: np.ndarray | None = None):
+    """The shaped LQG of the module docstring as a :class:`DiscreteController` (``Q_modal``: the study's Q in
+    its stacked order for the design model's modes; ``R`` on v)."""
+    ts = 1.0 / rate_hz
+    A, Bv, BF, Cy, Qmap, nr, aug = design_model(bm, rig, rolloff_order, rolloff_hz, modes, washout_hz)
+    r = Qmap.shape[1] // 2
+    Qm = np.asarray(Q_modal, dtype=float)[np.ix_(np.r_[0:r, Q_modal.shape[0] // 2:Q_modal.shape[0] // 2 + r],
+                                                  np.r_[0:r, Q_modal.shape[0] // 2:Q_modal.shape[0] // 2 + r])]
+    Q = Qmap @ Qm @ Qmap.T
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n:] = A, Bv
+    E = sla.expm(M * ts)
+    Phi, Gam = E[:n, :n], E[:n, n:]
+    Qd, Rd, Nd = map_cost(A, Bv, Q, np.array([[R]]), ts)
+    if law_row is None:
+        X = dare(Phi, Gam, Qd, Rd, Nd)
+        K = np.linalg.solve(Rd + Gam.T @ X @ Gam, Gam.T @ X @ Phi + Nd.T)
+    else:
+        # a given law on the estimated modal state (CGVF: v = -s G c' eta^'), in the study's stacked order
+        lr = np.asarray(law_row, dtype=float)
+        h = lr.size // 2
+        lr = np.concatenate([lr[:r], lr[h:h + r]])
+        K = -(lr @ Qmap.T)[None, :]
+    W = cfg.plant_noise * (BF @ BF.T)
+    if plant_noise_extra:
+        W = W + plant_noise_extra * cfg.plant_noise * (Bv @ Bv.T)
+    Wd = map_noise(A, W, ts)
+    Vd = np.array([[detune * cfg.sensor_noise / ts]])
+    Pp = dare(Phi.T, Cy.T, Wd, Vd)
+    Mk = Pp @ Cy.T @ np.linalg.inv(Cy @ Pp @ Cy.T + Vd)
+    # u = C_R z_R + D_R v with v = -K zc; the roll-off's output of the corrected state
+    _, _, Cr, Dr = shaping_ss(rolloff_order, rolloff_hz, washout_hz)
+    Cu = np.zeros(n)
+    Cu[:nr] = Cr[0]
+    Hrow = Cu - Dr[0, 0] * K[0]
+    # z+ = Phi zc + Gam v = (Phi - Gam K) zc
+    F = np.eye(n) - Mk @ Cy
+    G = Mk[:, 0]
+    P = Phi - Gam @ K
+    info = {"K": K, "M": Mk, "rolloff_hz": rolloff_hz, "rolloff_order": rolloff_order, "detune": detune,
+            "design": "shaped", "modes": r}
+    desc = (f"{name}, scenario {scenario}: frequency-shaped LQG at {rate_hz:g} Hz on a design model with the "
+            f"rig's electronics and a {rolloff_order}-pole Butterworth roll-off at {rolloff_hz:g} Hz in the "
+            f"controller's output, {r} modes and the static residual of the rest; sensor-noise factor {detune:g}.",)
+    return DiscreteController(id=cid, name=name, scenario=scenario, rate_hz=rate_hz, law=LAW_LINEAR,
+                              amplitude_v=0.0, on_start_step=0, on_stop_step=-1, u_max_v=cfg.voltage_limit,
+                              y_max_v=y_max, F=F, G=G, H=Hrow, J=np.zeros(1), P=P, Q=np.zeros(n), S=np.zeros(n),
+                              description=desc, info=info)
