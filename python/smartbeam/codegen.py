@@ -116,7 +116,7 @@ def canonical_command(case_name, opts: Options, ids, override_gate: bool, c_step
         parts.append("--controllers " + ",".join(ids))
     if opts.predictor:
         parts.append("--predictor")
-    if opts.designs != "robust":
+    if opts.designs != "rig":
         parts.append(f"--designs {opts.designs}")
     if opts.kalman_detune is not None:
         parts.append(f"--kalman-detune {opts.kalman_detune:g}")
@@ -190,7 +190,18 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
              f"{dset.noise_std_n:.6g} N, each sample held study.noise_hold = {cfg.noise_hold:g} s = "
              f"{dset.noise_hold_steps} steps.",
              f"Actuator limit U_MAX = study.voltage_limit = {cfg.voltage_limit:g} V; {y_note}")
-    files[PLANT_FILE] = plant_header(dset.truth, meta, dset.x0_truth, dset.initial_tip_m, dset.noise_std_n,
+    fw, fx0 = compiled_plant(dset)
+    if dset.rig is not None:
+        from .rigdesigns import FIRMWARE_TRUTH_HZ
+
+        n_el = sum(1 for k in fw.kinds if k not in ("flexural", "other"))
+        notes = notes + (f"The rig truth plant (smartbeam.rig): the {fw.n_modes - n_el} FE modes up to "
+                         f"{FIRMWARE_TRUTH_HZ:g} Hz with the static residual of the rest and the rig's electronics "
+                         "(amplifier, DC block, anti-alias filter), one exact ZOH in the cascade's block basis; its "
+                         f"last {n_el} blocks are the electronics, not modes. The gate judged the loops on the truth "
+                         f"to {dset.rig.rig.truth_modes_hz:g} Hz; this compiled one gives the same margins within "
+                         "0.01 (tests/test_rig.py).",)
+    files[PLANT_FILE] = plant_header(fw, meta, fx0, dset.initial_tip_m, dset.noise_std_n,
                                      dset.noise_hold_steps, notes=notes, initial_force_n=dset.initial_force_n)
     files[UMBRELLA_FILE] = umbrella_header([PLANT_FILE] + [f"smartbeam_{c}.h" for c in ids], meta)
     if c_step:
@@ -201,6 +212,14 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
     gen = Generation(files=files, dset=dset, meta=meta)
     validate(gen)
     return gen
+
+
+def compiled_plant(dset):
+    """(plant, x0) the plant header carries: the set's compiled plant (rig designs: the rig truth reduced to the
+    FE modes below 5 kHz, smartbeam.rigdesigns) or its truth plant."""
+    if dset.firmware_truth is not None:
+        return dset.firmware_truth, dset.x0_firmware
+    return dset.truth, dset.x0_truth
 
 
 def validate(gen: Generation) -> None:
@@ -220,9 +239,9 @@ def validate(gen: Generation) -> None:
         if fname == UMBRELLA_FILE:
             continue
         if fname == PLANT_FILE:
-            pl = ds.truth
+            pl, fx0 = compiled_plant(ds)
             want = {"sb_plant_Ad": pl.blocks_A, "sb_plant_Bd": pl.blocks_B, "sb_plant_C": pl.C, "sb_plant_D": pl.D,
-                    "sb_plant_x0_initial": ds.x0_truth, "sb_plant_freq_hz": pl.freq_hz, "sb_plant_zeta": pl.zeta}
+                    "sb_plant_x0_initial": fx0, "sb_plant_freq_hz": pl.freq_hz, "sb_plant_zeta": pl.zeta}
             scal = {"SB_PLANT_N_MODES": pl.n_modes, "SB_PLANT_NX": pl.nx, "SB_PLANT_RATE_HZ": pl.rate_hz,
                     "SB_PLANT_NOISE_STD_N": ds.noise_std_n, "SB_PLANT_NOISE_HOLD_STEPS": ds.noise_hold_steps,
                     "SB_PLANT_INITIAL_TIP_M": ds.initial_tip_m, "SB_PLANT_INPUT_HASH": gen.meta.input_hash}
@@ -389,9 +408,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help=f"truth plant: every FE mode up to this frequency [Hz] (default {DEFAULT_TRUTH_CUTOFF_HZ:g}, "
                         "at most rate/2)")
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
-    p.add_argument("--designs", choices=("robust", "paper"), default="robust",
-                   help="robust (default): the shipped designs on the statically corrected model, estimators tuned "
-                        "to pass the margin gate; paper: the paper's designs discretised (they fail the gate)")
+    p.add_argument("--designs", choices=("rig", "ladder", "robust", "paper"), default="rig",
+                   help="rig (default): per controller the best design passing the rig gate on the rig truth plant "
+                        "(frequency-shaped LQG, CGVF on a reduced observer; smartbeam.rigdesigns); ladder (old name "
+                        "robust): the detune-ladder designs of issue 7; paper: the paper's designs discretised (they "
+                        "fail the gate)")
     p.add_argument("--kalman-detune", metavar="X", type=float, default=None,
                    help="robust designs: the Kalman sensor-noise factor (default: the smallest of the ladder that "
                         "passes the gate)")
@@ -415,7 +436,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def _print_summary(gen: Generation, status: dict, out_dir) -> None:
     ds = gen.dset
     o = ds.options
-    print(f"smartbeam codegen: {o.rate_hz:g} Hz, truth plant {ds.truth.n_modes} modes up to {o.truth_cutoff_hz:g} Hz, "
+    truth = (f"rig truth plant to {ds.rig.rig.truth_modes_hz:g} Hz with the electronics ({ds.truth.n_modes} blocks), "
+             f"compiled plant {compiled_plant(ds)[0].n_modes} blocks" if ds.rig is not None else
+             f"truth plant {ds.truth.n_modes} modes up to {o.truth_cutoff_hz:g} Hz")
+    print(f"smartbeam codegen: {o.rate_hz:g} Hz, {truth}, designs {o.designs}, "
           f"Kalman {o.as_dict()['kalman_form']} form, CGVF corner {o.corner_hz:g} Hz")
     for cid, (d, t) in ds.checks.items():
         # A sign law is not decided by eigenvalues: only its linear parts (estimator, plant) are checked.

@@ -1091,9 +1091,10 @@ def enforce(dset: DiscreteSet, override_gate: bool = False) -> None:
                              "\n".join("  - " + c.verdict() for c in bad_design), bad_design)
     bad = [g for g in dset.gates.values() if not g.passed]
     if bad and not override_gate:
+        where = ("the rig truth plant (smartbeam.rig: FE modes, static residual, electronics" if dset.rig is not None
+                 else f"the truth plant (every FE mode below {dset.options.truth_cutoff_hz:g} Hz, statically corrected")
         raise StabilityError(
-            "refused: below the margin gate on the truth plant (every FE mode below "
-            f"{dset.options.truth_cutoff_hz:g} Hz, statically corrected; gate: disk margin alpha >= "
+            f"refused: below the margin gate on {where}; gate: disk margin alpha >= "
             f"{bad[0].spec.min_disk_alpha:g}, delay margin >= {bad[0].spec.min_delay_samples:g} samples, stable for "
             f"residual damping {min(bad[0].spec.damping):g} to {max(bad[0].spec.damping):g}); pass --override-gate "
             "to generate anyway (the headers then say so):\n" +

@@ -133,6 +133,13 @@ def _check_lines(checks) -> list:
 def _gate_lines(gate) -> list:
     """The margin gate's verdict (smartbeam.margins.GateResult) for the banner."""
     sp = gate.spec
+    if hasattr(gate, "lines"):      # the rig gate (smartbeam.rig_gate): every point it judged
+        return ([f"Rig gate on the rig truth plant (broken at the actuator input; at the case's damping alpha >= "
+                 f"{sp.case_alpha:g}, actuator gain x{min(sp.gains):g}/x{max(sp.gains):g} stable, delay >= "
+                 f"{sp.case_delay_samples:g} samples; at residual damping {min(sp.damping):g} to {max(sp.damping):g} "
+                 f"alpha >= {sp.sweep_alpha:g}, gains stable, delay >= {sp.sweep_delay_samples:g}; frequencies "
+                 f"x{min(sp.freq_scales):g}/x{max(sp.freq_scales):g} alpha >= {sp.freq_alpha:g}): "
+                 f"{'PASSED' if gate.passed else 'FAILED'}."] + ["  " + ln for ln in gate.lines()[1:]])
     out = [f"Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= {sp.min_disk_alpha:g}, "
            f"delay margin >= {sp.min_delay_samples:g} samples, stable for residual damping {min(sp.damping):g} to "
            f"{max(sp.damping):g}): {'PASSED' if gate.passed else 'FAILED'}.",
@@ -325,7 +332,8 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
     body += list(notes)
     body += ["", "Modes:"]
     for i in range(n):
-        kind = "flexural" if plant.kinds[i] == "flexural" else "extensional/other"
+        kind = plant.kinds[i] if plant.kinds[i] in ("flexural", "amplifier+highpass", "antialias", "amplifier",
+                                                    "highpass") else "extensional/other"
         dm = f", design mode {plant.design_index[i] + 1}" if plant.design_index[i] >= 0 else ""
         body.append(f"  {i + 1:2d}: {plant.freq_hz[i]:10.3f} Hz, zeta {plant.zeta[i]:.4f}, {kind}{dm}")
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n", _UNUSED_DEF, "\n",

@@ -43,6 +43,15 @@ class RigGateSpec:
     freq_damping: float = 0.001
     freq_alpha: float = 0.3
 
+    # the names smartbeam.margins.GateSpec has (the headers and codegen print them)
+    @property
+    def min_disk_alpha(self) -> float:
+        return self.case_alpha
+
+    @property
+    def min_delay_samples(self) -> float:
+        return self.case_delay_samples
+
 
 def where_hz(f: float) -> str:
     """A frequency where a margin is lost, as the gate prints it."""
@@ -92,6 +101,28 @@ class RigGateResult:
         """The damping-sweep point with the smallest disk margin (unstable counts as 0)."""
         sweep = [p for p in self.points if p.freq_scale == 1.0]
         return min(sweep, key=lambda p: p.margins.disk_alpha) if sweep else None
+
+    @property
+    def margins(self) -> LoopMargins | None:
+        """The margins at the case's residual damping (None for a sign law), as smartbeam.margins.GateResult."""
+        return self.points[0].margins if self.points else None
+
+    def summary(self) -> str:
+        if not self.points:
+            return f"{self.controller}: sign law, linear parts checked only"
+        m = self.margins
+        if not m.stable:
+            return f"{self.controller}: UNSTABLE with the rig truth plant"
+        w = self.worst.margins
+        fs = [p.margins.disk_alpha for p in self.points if p.freq_scale != 1.0]
+        return (f"{self.controller}: disk alpha {m.disk_alpha:.3f} ({m.disk_gain_interval[0]:.3f}..."
+                f"{m.disk_gain_interval[1]:.3f}, +-{m.disk_phase_deg:.1f} deg) at {where_hz(m.disk_freq_hz)}, gain "
+                f"interval {m.gain_interval[0]:.3f}...{m.gain_interval[1]:.3g}, delay margin "
+                f"{m.delay_margin_samples:.2f} samples; worst over residual damping "
+                f"{100 * min(self.spec.damping):g}-{100 * max(self.spec.damping):g} %: alpha {w.disk_alpha:.3f}, "
+                f"delay {min(p.margins.delay_margin_samples for p in self.points if p.freq_scale == 1.0):.2f} "
+                f"samples; frequencies x{min(self.spec.freq_scales):g}/x{max(self.spec.freq_scales):g}: alpha "
+                f"{min(fs) if fs else float('nan'):.3f}")
 
     def lines(self) -> list:
         out = [f"{self.controller}: {'PASS' if self.passed else 'FAIL'}"]

@@ -50,7 +50,8 @@ _CG = dict(law="cgvf")
 CANDIDATES = {
     "lqg_x_initial": (ShapedSpec(1, 60.0, 3.0, 15.0, 1.05), ShapedSpec(1, 60.0, 4.0, 10.0, 1.1),
                       ShapedSpec(1, 60.0, 3.0, 10.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0)),
-    "lqg_x_white_noise": (ShapedSpec(2, 60.0, 3.0, 30.0, 1.5), ShapedSpec(2, 60.0, 6.0, 10.0, 3.0),
+    "lqg_x_white_noise": (ShapedSpec(2, 60.0, 2.0, 30.0, 1.5), ShapedSpec(2, 60.0, 3.0, 30.0, 1.5),
+                          ShapedSpec(2, 60.0, 6.0, 10.0, 3.0),
                           ShapedSpec(1, 60.0, 3.0, 30.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0)),
     "lqg_y_initial": (ShapedSpec(1, 60.0, 3.0, 10.0, 0.6), ShapedSpec(1, 60.0, 3.0, 10.0, 0.8),
                       ShapedSpec(1, 60.0, 3.0, 10.0, 2.0)),
