@@ -187,3 +187,40 @@ def discretise_rig(bm, cfg, opts, ids, progress=None):
 # The compiled plant (smartbeam_plant.h) keeps the FE modes up to this frequency, with the static residual of the
 # rest and the electronics: 14 modes + 2 electronics blocks = 16 blocks, the size of the firmware's plant so far.
 FIRMWARE_TRUTH_HZ = 5_000.0
+
+
+SETTLING_RECORD_S = 5.0
+
+
+def _open_loop(rate_hz: float):
+    from .discretise import LAW_LINEAR, DiscreteController
+
+    z = np.zeros(1)
+    return DiscreteController(id="open", name="open", scenario="", rate_hz=rate_hz, law=LAW_LINEAR, amplitude_v=0.0,
+                              on_start_step=0, on_stop_step=-1, u_max_v=1.0, y_max_v=1.0, F=np.eye(1), G=z, H=z,
+                              J=z, P=np.zeros((1, 1)), Q=z, S=z)
+
+
+def performance(dset, cfg, ctrl, plant=None, x0=None) -> dict:
+    """The figures issue 15 compares with the continuous study, of the linear ``ctrl`` on ``plant`` (default the
+    set's truth, at the case's damping): the 5 % settling time of the tip released from the initial field
+    (unsaturated, as the study), its peak voltage, and the stationary tip std under the white-noise force over
+    the open loop's (exact: the held-noise Lyapunov equation)."""
+    from . import margins as Mg
+    from .discretise import stationary_std
+    from .metrics import settling_time
+    from .realbeam import initial_response
+
+    plant = dset.truth if plant is None else plant
+    x0 = dset.x0_truth if x0 is None else x0
+    if not Mg.is_stable(plant, ctrl):
+        return {"stable": False}
+    n = int(round(SETTLING_RECORD_S * plant.rate_hz))
+    tip, u = initial_response(plant, ctrl, x0, dset.initial_force_n, n)
+    s = stationary_std(plant, ctrl, dset.noise_hold_steps, cfg.noise_variance)
+    s0 = stationary_std(plant, _open_loop(plant.rate_hz), dset.noise_hold_steps, cfg.noise_variance)
+    if not (np.isfinite(s[0]) and np.isfinite(s0[0])):
+        raise FloatingPointError(f"{ctrl.id}: the held-noise Lyapunov equation gave no finite tip std")
+    return {"stable": True, "settling_5pct_s": settling_time(np.arange(n) * plant.ts_s, tip, 0.05),
+            "peak_voltage_v": float(np.max(np.abs(u))), "tip_std_mm": float(s[0] * 1e3),
+            "open_tip_std_mm": float(s0[0] * 1e3), "tip_std_ratio": float(s[0] / s0[0]), "voltage_std_v": float(s[1])}
