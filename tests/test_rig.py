@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from smartbeam import margins as Mg
-from smartbeam import rig as R
-from smartbeam.case import CaseError
+from smartbeam.analysis import loops as Lp
+from smartbeam.analysis import margins as Mg
+from smartbeam.discrete import rig as R
+from smartbeam.errors import CaseError
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +84,7 @@ def test_block_form_is_the_exact_zoh_of_the_whole(rt):
     E = sla.expm(M * 1e-4)
     Ad, Bd = E[:n, :n], E[:n, n:]
     th = np.linspace(0.01, math.pi, 37)
-    got = Mg.plant_response(plant, th)
+    got = Lp.plant_response(plant, th)
     want = np.array([aug.C[0] @ np.linalg.solve(np.exp(1j * t) * np.eye(n) - Ad, Bd[:, 0]) for t in th])
     assert np.max(np.abs(got - want) / np.abs(want)) < 1e-8
     # the sampled sensor has no feedthrough (amplifier and anti-alias filter make it strictly proper)
@@ -91,15 +92,16 @@ def test_block_form_is_the_exact_zoh_of_the_whole(rt):
 
 
 def test_ideal_rig_at_5khz_is_the_old_truth_plant(model):
-    """No electronics, cut-off 5 kHz: the same plant as discretise.truth_plant (bit for bit in its response:
+    """No electronics, cut-off 5 kHz: the same plant as discrete.plants.truth_plant (bit for bit in its response:
     the cascade basis of a block-diagonal system is the identity)."""
-    from smartbeam import discretise as Dz
+    from smartbeam.discrete.contract import Options
+    from smartbeam.discrete.plants import truth_plant
 
     bm, _ = model
-    old = Dz.truth_plant(bm, Dz.Options())
+    old = truth_plant(bm, Options())
     new = R.rig_truth(bm, 1e4, R.Rig.ideal(5000.0)).plant()
     th = np.linspace(1e-3, math.pi, 200)
-    assert np.max(np.abs(Mg.plant_response(old, th) - Mg.plant_response(new, th))) == 0.0
+    assert np.max(np.abs(Lp.plant_response(old, th) - Lp.plant_response(new, th))) == 0.0
 
 
 # rig.md, sections 1 and 3 (the ladder designs, codegen's defaults before issue 15): disk alpha / delay margin

@@ -1,4 +1,4 @@
-"""The rig gate (smartbeam.rig_gate) and the rig designs (smartbeam.rigdesigns, codegen's default) on the rig truth
+"""The rig gate (smartbeam.analysis.gate) and the rig designs (smartbeam.pipeline.discretise_rig, codegen's default) on the rig truth
 plant: the margins against python-control's disk_margins and a complex-gain eigenvalue check, the gate's verdicts,
 the compiled plant's margins, and the designs' performance against the continuous study (issue 15)."""
 
@@ -9,9 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from smartbeam import margins as Mg
-from smartbeam import rig_gate as RG
-from smartbeam.discretise import LAW_LINEAR
+from smartbeam.analysis import gate as RG
+from smartbeam.analysis import loops as Lp
+from smartbeam.analysis import margins as Mg
+from smartbeam.analysis import stability as St
 
 LINEAR = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
           "cgvf_white_noise")
@@ -31,22 +32,22 @@ def test_disk_margin_against_python_control_and_a_complex_gain(shipped, cid):
     P = plant.to_control()[0, 0]
     K = ctrl.to_control()
     L = -K * P
-    th = Mg.grid(plant, [ctrl])
+    th = Lp.grid(plant, [ctrl])
     dm, _, _ = control.disk_margins(L, th / plant.ts_s, skew=0.0, returnall=False)
     assert m.disk_alpha <= dm * (1 + 1e-9)
     assert dm == pytest.approx(m.disk_alpha, rel=5e-3)
     tc = 2 * math.pi * m.disk_freq_hz * plant.ts_s
-    f_star = -1.0 / Mg.loop_response(plant, ctrl, np.array([tc]))[0]
+    f_star = -1.0 / Lp.loop_response(plant, ctrl, np.array([tc]))[0]
     delta = 2 * (f_star - 1) / (m.disk_alpha * (f_star + 1))
     assert abs(abs(delta) - 1.0) < 1e-6
-    lam = np.linalg.eigvals(Mg.closed_loop(plant, ctrl, gain=f_star)[0])
+    lam = np.linalg.eigvals(Lp.closed_loop(plant, ctrl, gain=f_star)[0])
     k = int(np.argmin(np.abs(np.abs(lam) - 1.0)))
     assert abs(abs(lam[k]) - 1.0) < 1e-6
     assert abs(abs(np.angle(lam[k])) - tc) < 1e-6 * max(1.0, tc) + 1e-9
     a = 0.98 * m.disk_alpha
     for d in np.exp(1j * np.linspace(0, 2 * np.pi, 48, endpoint=False)):
         f = (1 + d * a / 2) / (1 - d * a / 2)
-        assert Mg.is_stable(plant, ctrl, gain=f)
+        assert St.is_stable(plant, ctrl, gain=f)
 
 
 @pytest.mark.parametrize("cid", LINEAR)
@@ -67,7 +68,7 @@ def test_every_default_design_passes_the_rig_gate(shipped, cid):
 def test_the_ladder_designs_fail_the_rig_gate_naming_where(model, ladder):
     """The issue's evidence: the detune-ladder designs (the old defaults) fail it, LQG-x white noise unstable at
     0.1 %, every one unstable at actuator gain x2; failures name the point and the frequency."""
-    from smartbeam import rig as R
+    from smartbeam.discrete import rig as R
 
     bm, _ = model
     plant_at = RG.plant_cache(R.rig_truth(bm, 1e4))
@@ -108,7 +109,7 @@ RIG_BOUND = {"lqg_x_initial": 0.39, "lqg_y_initial": 0.44, "cgvf_initial": 0.695
 
 @pytest.mark.parametrize("cid", LINEAR)
 def test_performance_on_the_rig_truth_against_the_study(model, shipped, cid):
-    from smartbeam.rigdesigns import performance
+    from smartbeam.studies.realbeam import performance
 
     bm, cfg = model
     p = performance(shipped, cfg, shipped.controllers[cid])
