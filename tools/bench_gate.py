@@ -9,7 +9,10 @@ Command (from the repository root, the package installed with ``bash tools/setup
 Measured, BLAS pinned to one thread (threadpoolctl: these are 10-40-state problems, where a second BLAS thread
 only costs), each the median of ``--repeats`` runs, on a truth plant and a set designed once beforehand:
 
-* ``gate``: ``margins.gate`` for all eight controllers (six linear: disk margin, gain interval, delay margin at
+* ``rig gate`` (issue 15, codegen's default): ``analysis.gate.rig_gate`` for all eight controllers on the rig truth
+  plant (disk margin, gain interval, delay margin and the actuator gains x0.5/x2 by eigenvalues at the case's
+  damping and at six residual dampings 0.05-2 %, frequencies x0.95/x1.05: nine plants, built once and shared);
+* ``gate``: ``margins.gate`` (issue 7's) for all eight controllers (six linear: disk margin, gain interval, delay margin at
   the case's residual damping and stability over the nine residual dampings of the sweep; two sign laws: their
   linear parts), the plants of the sweep built once and shared, as ``discretise`` shares them;
 * ``margins``: ``margins.loop_margins`` alone for the six linear loops;
@@ -28,7 +31,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from benchutil import median_time, write_json  # tools/benchutil.py beside this script
-from smartbeam.analysis.gate import GATE_DAMPING, gate
+from smartbeam.analysis.gate import GATE_DAMPING, RigGateSpec, gate, plant_cache, rig_gate
 from smartbeam.analysis.loops import controller_matrices, grid, plant_matrices
 from smartbeam.analysis.margins import loop_margins
 from smartbeam.discrete.contract import Options
@@ -65,6 +68,13 @@ def main(argv=None) -> int:
             truth_at(z)
 
         t_gate, gates = median_time(lambda: [gate(truth_at, c, zeta) for c in ctrls], args.repeats)
+        sp = RigGateSpec()
+        rig_at = plant_cache(ds.rig)
+        for z in (zeta, *sp.damping):
+            rig_at(z, 1.0)
+        for f in sp.freq_scales:
+            rig_at(sp.freq_damping, f)
+        t_rig, rgates = median_time(lambda: [rig_gate(rig_at, c, zeta) for c in ctrls], args.repeats)
         t_marg, margins = median_time(lambda: [loop_margins(ds.truth, c) for c in linear], args.repeats)
 
         grids = [grid(ds.truth, [c]) for c in linear]
@@ -82,12 +92,14 @@ def main(argv=None) -> int:
         t_pc, dms = median_time(pc, args.repeats)
     ours = [m.disk_alpha for m in margins]
     agree = max(abs(a - float(np.min(b))) / a for a, b in zip(ours, dms))
-    rows = {"gate_all_eight_s": t_gate, "loop_margins_six_s": t_marg, "python_control_disk_margins_six_s": t_pc,
+    rows = {"rig_gate_all_eight_s": t_rig, "rig_all_passed": all(g.passed for g in rgates),
+            "gate_all_eight_s": t_gate, "loop_margins_six_s": t_marg, "python_control_disk_margins_six_s": t_pc,
             "ratio_python_control_over_ours": t_pc / t_marg, "disk_margin_relative_difference": agree,
             "all_passed": all(g.passed for g in gates), "repeats": args.repeats,
             "grid_points": [int(g.size) for g in grids], "python": sys.version.split()[0],
             "control": control.__version__, "machine": platform.machine(), "blas_threads": 1}
-    print(f"gate, all eight controllers:                {t_gate * 1e3:8.1f} ms (all passed: {rows['all_passed']})")
+    print(f"rig gate, all eight controllers:            {t_rig * 1e3:8.1f} ms (all passed: {rows['rig_all_passed']})")
+    print(f"issue-7 gate, all eight controllers:        {t_gate * 1e3:8.1f} ms (all passed: {rows['all_passed']})")
     print(f"loop_margins, six linear loops:             {t_marg * 1e3:8.1f} ms")
     print(f"python-control disk_margins, same loops:    {t_pc * 1e3:8.1f} ms  "
           f"({t_pc / t_marg:.1f}x ours; disk margins agree to {agree:.1e} relative: ours refine the peak)")

@@ -1,4 +1,4 @@
-"""The report's section "The controllers on the real beam": tables and the loop-gain figure, from the plain data
+"""The report's section "The controllers on a higher-fidelity model": tables and the figures, from the plain data
 of :func:`smartbeam.studies.realbeam.evaluate` (nothing is computed here but formatting)."""
 
 from __future__ import annotations
@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 FIGURE = "real_beam_loop_gain.png"
+BODE_FIGURE = "rig_bode.png"
 NAMES = {"lqg_x": "LQG-x", "lqg_y": "LQG-y", "cgvf": "CGVF", "cavf": "CAVF"}
 
 
@@ -33,9 +34,122 @@ def _verdict(row) -> str:
     return "stable" if t["stable"] else f"**UNSTABLE** (pole radius {t['max_radius']:.6f})"
 
 
+def _where(f) -> str:
+    if f is None:
+        return "-"
+    return "0 Hz (static)" if f < 0.01 else f"{f:.1f} Hz"
+
+
+def rig_markdown(rg: dict) -> list:
+    """The rig designs' subsections (issue 15): the truth plant, the margins' meaning, the gate by damping and
+    frequency, performance against the study, the Bode figure, the limitations."""
+    r = rg["rig"]
+    L = ["### The rig truth plant and what the margins mean\n",
+         f"*Truth plant*: every FE mode up to {r['truth_modes_hz']:g} Hz ({rg['truth_fe_modes']} modes, extensional "
+         f"ones included, 5x the Nyquist frequency so that the aliased band is in it), the static residual of the "
+         f"modes above (D = {rg['static_residual_v_per_v']:.3g} V/V actuator to sensor), and the rig's electronics: "
+         f"a first-order {r['amplifier_hz']:g} Hz amplifier of gain {r['amplifier_gain']:g}, a first-order "
+         f"{r['highpass_hz']:g} Hz DC-blocking high-pass on the sensor (charge amplifier / follower), a 2nd-order "
+         f"Butterworth {r['antialias_hz']:g} Hz anti-alias filter; one exact zero-order hold of the whole augmented "
+         f"system ({rg['truth_blocks']} 2x2 blocks). The plant header carries the same truth with the FE modes to "
+         f"5 kHz ({rg['firmware_blocks']} blocks): the same margins within 0.01 (tests/test_rig_gate.py).",
+         "*Static correction (residual-flexibility feedthrough)*: the modes above the cut-off respond quasi-"
+         "statically in the band; their whole contribution is the constant D = G_FE(0) - the retained modes' static "
+         "sum. Here it reaches the sample only through the amplifier and the filters, so the sampled sensor has no "
+         "direct feedthrough.",
+         "*Balanced disk margin alpha* (loop broken at the actuator input): the loop stays stable for every "
+         "simultaneous gain and phase change inside a disk; alpha = 0.5 is a gain range 0.6-1.67 with +-28 deg, "
+         "alpha = 0.3 is 0.74-1.35 with +-17 deg.",
+         "*Gain interval*: the real actuator gains between which the loop stays stable (x0.5 and x2, 6 dB each way, "
+         "are checked by eigenvalues). *Delay margin*: the extra delay, in samples, that makes the loop marginal.\n",
+         "### The rig gate, by residual damping and frequency\n",
+         "Rig gate: at the case's residual damping alpha >= 0.5, gains x0.5/x2 stable, delay >= 3 samples; at every "
+         "residual damping 0.05-2 % stable, alpha >= 0.3, gains x0.5/x2 stable, delay >= 2 samples; every natural "
+         "frequency x0.95 and x1.05 at 0.1 %: stable, alpha >= 0.3. Disk alpha at (frequency) / delay margin "
+         "[samples] / gain interval:\n"]
+    ids = list(rg["controllers"])
+    labels = [p["label"] for p in rg["controllers"][ids[0]]["points"]] if ids else []
+    L.append("| point | " + " | ".join(ids) + " |\n| --- |" + " --- |" * len(ids))
+    for j, lab in enumerate(labels):
+        cells = []
+        for cid in ids:
+            p = rg["controllers"][cid]["points"][j]
+            if not p["stable"]:
+                cells.append("UNSTABLE")
+                continue
+            gi = p["gain_interval"]
+            cells.append(f"{_f(p['disk_alpha'])} ({_where(p['disk_freq_hz'])}) / {_f(p['delay_margin_samples'], 4)} / "
+                         f"{_f(gi[0], 2)}-{_f(gi[1], 3)}")
+        L.append(f"| {lab} | " + " | ".join(cells) + " |")
+    L.append("\nThe designs are gain-stabilised above the band (roll-off), so their margins hardly move with the "
+             "residual damping: the limit is the mode-1 loop near 7-9 Hz, where the static coupling D sits under the "
+             "mode's own response and an actuator gain x2 is the binding requirement.\n")
+    L.append("### The shipped designs: method and performance on the rig truth against the continuous study\n")
+    L.append("| controller | method | NZ | gate | figure | study | rig truth | change |\n"
+             "| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for cid, c in rg["controllers"].items():
+        p = c["performance"]
+        L.append(f"| {cid} | {c['method']} | {c['nz']} | {'passes' if c['passed'] else 'FAILS'} | {c['study_figure']} | "
+                 f"{_f(c['study_value'])} | {_f(p.get(c['study_figure']))} | {_pct(c['vs_study'])} |")
+    L.append("\nRule: per controller the candidates are ordered by their performance on the built-in case (settling "
+             "time for the initial-field designs, tip std ratio for the white-noise ones); the first that passes the "
+             "rig gate ships. LQG-x initial settles 27 % slower than the continuous study (0.387 s against 0.304 s): "
+             "at the study's mode-1 gain the actuator gain limit drops to x1.9 (short of x2). PPF on mode 1 "
+             "(discrete/resonant.py; g = 12 V/V, w_f = 1.2 w_1, z_f = 0.2, two states) passes the same gate with a "
+             "settling of 0.47 s and a tip std ratio of 0.55, the classical reference.\n")
+    L.append(f"![Actuator-to-sensor response, design and rig truth]({BODE_FIGURE})\n")
+    L.append("The figure: the actuator-to-sensor response of the design model (the design modes, the static residual, "
+             "the electronics) and of the rig truth at the case's damping, up to Nyquist. Visible: the feedthrough "
+             "plateau between the high-pass and mode 1 and between the modes (the static coupling), the interlacing "
+             "of poles and zeros of the collocated pair, the anti-collocated extensional mode at 3297 Hz (a zero pair "
+             "on the wrong side), and the modes above 5 kHz folded into the band by the sampling (the aliased band).\n")
+    L.append("### Known limitations\n")
+    L.append("- The truth plant is the FE model with more modes and the rig's electronics, not a measured beam: its "
+             "damping of the residual modes is a sweep, not data, and the bond layers, the cables and the patch "
+             "capacitance's loading of the amplifier are not in it.\n"
+             "- The sign law (CAVF) is judged by its linear parts only.\n"
+             "- The designs' estimators are driven by their own command (the contract's Q = 0): a saturated step is a "
+             "model error the estimator corrects like a disturbance, not an input it is told.\n"
+             "- The Monte Carlo (piezo constants 5 % per patch, amplifier gain 10 %) is `smartbeam robustness`; its "
+             "fractions are in its own report.\n")
+    return L
+
+
+def bode_plot(rg: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..fileio import atomic_savefig
+
+    b = rg["bode"]
+    f = np.asarray(b["f_hz"])
+    fig, (top, bot) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+    top.loglog(f, b["design_abs"], "--", lw=1.1, label="design model (design modes + residual + electronics)")
+    top.loglog(f, b["truth_abs"], "-", lw=1.0, label="rig truth (modes to 50 kHz + electronics)")
+    bot.semilogx(f, b["design_deg"], "--", lw=1.1)
+    bot.semilogx(f, b["truth_deg"], "-", lw=1.0)
+    for fm, kind in zip(b["truth_modes_hz"], b["truth_kinds"]):
+        if fm < f[-1]:
+            for ax in (top, bot):
+                ax.axvline(fm, color="0.85" if kind == "flexural" else "tab:red", lw=0.7, zorder=0)
+    top.set_ylabel("|P| [V/V]")
+    bot.set_ylabel("phase [deg]")
+    bot.set_xlabel("frequency [Hz]")
+    top.grid(True, which="both", lw=0.3)
+    bot.grid(True, which="both", lw=0.3)
+    top.legend(fontsize=8)
+    fig.suptitle("Actuator to sensor (discrete, at the loop's rate): red lines extensional modes")
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
 def markdown(rb: dict) -> str:
     g = rb["gate"]
-    L = ["## The controllers on the real beam\n",
+    L = ["## The controllers on a higher-fidelity model\n",
          f"The study above is the paper's designs on the paper's {rb['design_modes']}-mode model, in continuous time. Here every "
          f"controller runs as the firmware runs it, at {rb['rate_hz']:g} Hz, closed around the *truth plant*: every "
          f"FE mode up to {rb['truth_cutoff_hz']:g} Hz ({len(rb['truth_modes_hz'])} modes, the extensional ones "
@@ -140,6 +254,8 @@ def markdown(rb: dict) -> str:
         q = r.get("quantisation", {})
         L.append(f"| {r['controller']} | {r['scenario']} | {a} | {d} | {_f(r.get('truth_perf', {}).get('tip_std_mm'))} "
                  f"/ {_f(q.get('tip_std_mm'))} |")
+    if rb.get("rig"):
+        L += rig_markdown(rb["rig"])
     L.append(f"\n![Loop gain at the actuator, paper's and shipped designs]({FIGURE})\n")
     L.append("The figure: the loop gain |L| at the actuator input (top) and the disk margin by frequency, "
              "2/|S - T| (bottom), of the paper's designs (dashed) and the shipped ones (solid), with the truth plant's "
@@ -166,7 +282,10 @@ def plot(rb: dict, path: Path) -> None:
         top, bot = axes[0, j], axes[1, j]
         for kind, style in (("paper", "--"), ("shipped", "-")):
             top.loglog(f, c[kind]["abs_L"], style, lw=1.2, label=f"{kind} design")
-            bot.semilogx(f, c[kind]["disk"], style, lw=1.2, label=f"{kind} design")
+            if c[kind].get("stable", True):      # an unstable loop has no disk margin
+                bot.semilogx(f, c[kind]["disk"], style, lw=1.2, label=f"{kind} design")
+            else:
+                bot.plot([], [], style, label=f"{kind} design: unstable, no disk margin")
         for fm, kind in zip(rb["truth_modes_hz"], rb["truth_kinds"]):
             for ax in (top, bot):
                 ax.axvline(fm, color="0.8" if kind == "flexural" else "tab:red", lw=0.7, zorder=0)
@@ -182,7 +301,7 @@ def plot(rb: dict, path: Path) -> None:
         bot.grid(True, which="both", lw=0.3)
         top.legend(fontsize=8, loc="lower left")
         bot.legend(fontsize=8, loc="upper left")
-    fig.suptitle(f"The controllers on the real beam: truth plant up to {rb['truth_cutoff_hz']:g} Hz, "
+    fig.suptitle(f"The controllers on a higher-fidelity model: truth plant up to {rb['truth_cutoff_hz']:g} Hz, "
                  f"{rb['rate_hz']:g} Hz loop (red lines: extensional/other modes)")
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)

@@ -541,6 +541,10 @@ def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
             from .realbeam import plot as real_beam_plot
 
             real_beam_plot(extra["real_beam"], tmp / FIGURE)
+            if extra["real_beam"].get("rig"):
+                from .realbeam import BODE_FIGURE, bode_plot
+
+                bode_plot(extra["real_beam"]["rig"], tmp / BODE_FIGURE)
         extra = dict(extra)
         if "t0" in extra:
             extra["total_s"] = time.perf_counter() - extra.pop("t0")

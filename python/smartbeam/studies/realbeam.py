@@ -298,7 +298,9 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
         c = {}
         for kind, ctrl in (("paper", dset.paper[cid]), ("shipped", dset.controllers[cid])):
             L = loop_response(dset.truth, ctrl, th)
-            c[kind] = {"abs_L": np.abs(L).tolist(), "disk": (2.0 / np.abs((1 - L) / (1 + L))).tolist()}
+            # an unstable loop has no disk margin: the figure draws |L| only (issue 15)
+            c[kind] = {"abs_L": np.abs(L).tolist(), "stable": bool(is_stable(dset.truth, ctrl)),
+                       "disk": (2.0 / np.abs((1 - L) / (1 + L))).tolist()}
         curves[cid] = c
     return {"rate_hz": opts.rate_hz, "truth_cutoff_hz": opts.truth_cutoff_hz, "design_modes": dset.design.n_modes,
             "residual_damping": float(bm.case.residual_damping), "truth_modes_hz": dset.truth.freq_hz.tolist(),
@@ -306,7 +308,48 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
                                                              "min_delay_samples": GATE_MIN_DELAY_SAMPLES,
                                                              "damping": list(GATE_DAMPING)},
             "rows": rows, "cutoffs": cut, "cgvf": cg, "loop_gain": {"f_hz": f.tolist(), "curves": curves},
-            "static_fe": G_fe.tolist(), "design_D": dset.design.D.tolist(), "truth_D": dset.truth.D.tolist()}
+            "static_fe": G_fe.tolist(), "design_D": dset.design.D.tolist(), "truth_D": dset.truth.D.tolist(),
+            "rig": rig_evaluate(bm, cfg, dset, study_metrics) if dset.rig is not None else None}
+
+
+def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) -> dict:
+    """The rig designs' part of the report (issue 15): the electronics, per linear controller its method, the
+    rig gate's points (margins by residual damping and by frequency scale), its performance on the rig truth
+    against the continuous study, and the actuator-to-sensor response of the design and the truth plants."""
+    from dataclasses import asdict
+
+    from ..analysis.loops import plant_response
+
+    rt = dset.rig
+    fw = dset.firmware_truth
+    out = {"rig": asdict(rt.rig), "truth_blocks": int(dset.truth.n_modes),
+           "truth_fe_modes": int(rt.mm.n_modes), "firmware_blocks": int(fw.n_modes) if fw is not None else None,
+           "static_residual_v_per_v": float(rt.D_static[0, 0]), "controllers": {}}
+    study = {"lqg_x_initial": ("LQG-x", "settling_5pct_s", 0.304), "lqg_y_initial": ("LQG-y", "settling_5pct_s", 0.551),
+             "cgvf_initial": ("CGVF", "settling_5pct_s", 0.683),
+             "lqg_x_white_noise": ("LQG-x", "tip_std_ratio", 0.40), "lqg_y_white_noise": ("LQG-y", "tip_std_ratio", 0.53),
+             "cgvf_white_noise": ("CGVF", "tip_std_ratio", 0.54)}
+    for cid, ctrl in dset.controllers.items():
+        if ctrl.law != LAW_LINEAR:
+            continue
+        g = dset.gates[cid]
+        pts = [{"label": p.label, "zeta": p.zeta, "freq_scale": p.freq_scale, **p.margins.as_dict(),
+                "gains_stable": {str(k): v for k, v in p.gains_stable.items()}} for p in g.points]
+        perf = performance(dset, cfg, ctrl)
+        name, key, ref = study[cid]
+        out["controllers"][cid] = {"method": ctrl.info.get("method"), "nz": ctrl.nz, "passed": g.passed,
+                                   "failures": list(g.failures), "points": pts, "performance": perf,
+                                   "study_figure": key, "study_value": ref,
+                                   "vs_study": perf.get(key, math.nan) / ref - 1.0 if perf.get("stable") else None}
+    f = np.geomspace(0.1, 0.5 * dset.options.rate_hz * 0.999, 1500)
+    th = 2 * np.pi * f * dset.truth.ts_s
+    Pd = plant_response(dset.design, th)
+    Pt = plant_response(dset.truth, th)
+    out["bode"] = {"f_hz": f.tolist(), "design_abs": np.abs(Pd).tolist(), "truth_abs": np.abs(Pt).tolist(),
+                   "design_deg": np.degrees(np.unwrap(np.angle(Pd))).tolist(),
+                   "truth_deg": np.degrees(np.unwrap(np.angle(Pt))).tolist(),
+                   "truth_modes_hz": rt.mm.frequencies_hz.tolist(), "truth_kinds": list(rt.mm.kinds)}
+    return out
 
 
 def real_beam(bm, cfg, study_metrics: dict | None = None, progress=None) -> dict:

@@ -33,6 +33,10 @@ The scatter (class :class:`Scatter`; every draw is independent)
     truth-plant mode             ln(zeta) 0.3 (x/÷ 1.35)                     of a structure (factor 2 spreads)
     each patch's position        uniform on +-0.5 mm, snapped to the         bonding by hand against a mark
                                  refined mesh (below)
+    each patch's piezoelectric   normal, 5 % sd, one factor on its d         data sheets give d31 to +-5..10 %;
+    constants d (so e = cE d)    matrix (issue 15)                           the largest loop-gain uncertainty
+    the rig's amplifier gain     normal, 10 % sd (issue 15; rig designs:     gain setting and calibration of
+                                 on the rig truth's amplifier)               the HV amplifier
     ===========================  ==========================================  ====================================
 
     Each patch (actuator and sensor) is drawn on its own: they are separate plates bonded one at a time, and a
@@ -40,7 +44,7 @@ The scatter (class :class:`Scatter`; every draw is independent)
     deviations (inverse-CDF sampling, so one uniform number per quantity and no rejection loop), the lognormal
     at 3 standard deviations of its logarithm: every factor lies in [1 - 3 sd, 1 + 3 sd] (damping in
     [exp(-0.9), exp(0.9)] = [0.41, 2.46] x nominal, so the residual 0.5 % stays inside the gate's 0.1 .. 2 %),
-    every offset in [-0.5, 0.5] mm (:meth:`Scatter.bounds`).  Not perturbed: the piezoelectric and dielectric
+    every offset in [-0.5, 0.5] mm (:meth:`Scatter.bounds`).  Not perturbed: the dielectric
     constants, the beam's length and width, the bond layers (not in the model), the sample rate.
 
 Patch position and the mesh
@@ -132,14 +136,16 @@ class Scatter:
     damping_log: float = 0.3
     position_m: float = 0.5e-3
     truncation: float = 3.0
+    piezo_d: float = 0.05           # issue 15: the piezoelectric constants d (so e = cE d) of each patch
+    amplifier_gain: float = 0.10    # issue 15: the rig's actuator amplifier gain ([rig] amplifier_gain)
 
     @classmethod
     def zero(cls) -> "Scatter":
         """No scatter at all: every sample is the nominal beam."""
-        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, piezo_d=0.0, amplifier_gain=0.0)
 
     RELATIVE = ("core_modulus", "core_density", "core_thickness", "piezo_modulus", "piezo_density",
-                "piezo_thickness")
+                "piezo_thickness", "piezo_d", "amplifier_gain")
 
     def validate(self) -> "Scatter":
         c = self.truncation
@@ -174,6 +180,8 @@ class Perturbation:
     core: tuple
     patches: tuple          # ((f_cE, f_rho, f_t, offset_m), ...)
     damping_seed: tuple     # (entropy, spawn_key) of the damping stream
+    piezo_d: tuple = ()     # per patch (case order) the factor on its piezoelectric constants d
+    amplifier_gain: float = 1.0   # the factor on the rig's amplifier gain
 
     def damping_factors(self, n: int, scatter: Scatter) -> np.ndarray:
         """n lognormal damping factors, the first n of this sample's damping stream (prefix-stable in n)."""
@@ -195,7 +203,8 @@ def draw(scatter: Scatter, seed: int, index: int, n_patches: int) -> Perturbatio
     """The draws of sample ``index`` of a run seeded with ``seed`` (module docstring: Seeds)."""
     ss = np.random.SeedSequence(seed, spawn_key=(index,))
     layers, damping = ss.spawn(2)
-    u = np.random.default_rng(layers).random(3 + 4 * n_patches)
+    # the issue-15 draws (piezo constants, amplifier gain) after the others: a longer draw keeps the earlier ones
+    u = np.random.default_rng(layers).random(3 + 5 * n_patches + 1)
     c = scatter.truncation
     z = _truncated_normal(u, c)
     core = (1.0 + scatter.core_modulus * z[0], 1.0 + scatter.core_density * z[1], 1.0 + scatter.core_thickness * z[2])
@@ -205,9 +214,12 @@ def draw(scatter: Scatter, seed: int, index: int, n_patches: int) -> Perturbatio
         patches.append((1.0 + scatter.piezo_modulus * z[b], 1.0 + scatter.piezo_density * z[b + 1],
                         1.0 + scatter.piezo_thickness * z[b + 2],
                         scatter.position_m * (2.0 * u[b + 3] - 1.0)))
+    b = 3 + 4 * n_patches
+    piezo_d = tuple(float(1.0 + scatter.piezo_d * z[b + k]) for k in range(n_patches))
     return Perturbation(index=index, core=tuple(float(v) for v in core),
                         patches=tuple(tuple(float(v) for v in p) for p in patches),
-                        damping_seed=(damping.entropy, tuple(damping.spawn_key)))
+                        damping_seed=(damping.entropy, tuple(damping.spawn_key)), piezo_d=piezo_d,
+                        amplifier_gain=float(1.0 + scatter.amplifier_gain * z[b + n_patches]))
 
 
 def mc_elements(case: Case, scatter: Scatter) -> int:
@@ -252,9 +264,10 @@ def apply(case: Case, pert: Perturbation, scatter: Scatter) -> Case:
                         "isotropic core (E, rho)")
     core = replace(core, E=core.E * fE, rho=core.rho * frho)
     patches = []
-    for p, (fc, fr, fth, off) in zip(case.patches, pert.patches):
+    fds = pert.piezo_d or (1.0,) * len(case.patches)
+    for p, (fc, fr, fth, off), fd in zip(case.patches, pert.patches, fds):
         m = p.material
-        mat = Piezo(name=m.name, cE=m.cE * fc, d=m.d, epsT=m.epsT, rho=m.rho * fr)
+        mat = Piezo(name=m.name, cE=m.cE * fc, d=m.d * fd, epsT=m.epsT, rho=m.rho * fr)
         try:
             check_positive_definite(mat)
         except ValueError as exc:
@@ -284,7 +297,7 @@ class Payload:
     controllers: dict
 
 
-def perturbed_truth_plant(bm, opts, factors=None):
+def perturbed_truth_plant(bm, opts, factors=None, amplifier_gain: float = 1.0):
     """The discrete truth plant of ``bm`` (smartbeam.discrete.plants.truth_plant: every FE mode up to ``opts``' cut-off,
     statically corrected, at its rate) with each mode's damping ratio multiplied by ``factors(n_modes)`` (None:
     the case's ratios).  The same steps as ``truth_plant(bm, opts, damping=zeta * factors)``, with one modal
@@ -294,6 +307,16 @@ def perturbed_truth_plant(bm, opts, factors=None):
     from ..model.statics import static_correction
 
     opts = opts.validate()
+    if opts.designs == "rig":
+        # the rig designs are judged on the rig truth (discrete.rig): the beam's modes to 50 kHz, the electronics,
+        # the amplifier gain times ``amplifier_gain``
+        from ..discrete.rig import rig_config, rig_truth
+
+        rig = rig_config(bm.case)
+        rt = rig_truth(bm, opts.rate_hz, replace(rig, amplifier_gain=rig.amplifier_gain * amplifier_gain))
+        if factors is not None:
+            rt = replace(rt, mm=replace(rt.mm, zeta=np.asarray(rt.mm.zeta, dtype=float) * factors(rt.mm.n_modes)))
+        return rt.plant(name="truth")
     tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
     if factors is not None:
         tmm = replace(tmm, zeta=np.asarray(tmm.zeta, dtype=float) * factors(tmm.n_modes))
@@ -439,7 +462,7 @@ def evaluate(payload: Payload, index: int) -> dict:
         drawn.append(f)
         return f
 
-    plant = perturbed_truth_plant(bm, payload.opts, factors)
+    plant = perturbed_truth_plant(bm, payload.opts, factors, 1.0 if pert is None else pert.amplifier_gain)
     factors = drawn[0]
     rec = {"index": index, "elements": pcase.elements, "truth_modes": int(plant.n_modes),
            "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers)}
@@ -448,7 +471,9 @@ def evaluate(payload: Payload, index: int) -> dict:
                        "patches": {p.name: {"cE": d[0], "rho": d[1], "thickness": d[2],
                                             "offset_m": q.start - p.start, "offset_drawn_m": d[3]}
                                    for p, q, d in zip(case.patches, pcase.patches, pert.patches)},
-                       "damping": factors.tolist()}
+                       "damping": factors.tolist(),
+                       "piezo_d": {p.name: f for p, f in zip(case.patches, pert.piezo_d)},
+                       "amplifier_gain": pert.amplifier_gain}
     return rec
 
 
