@@ -45,3 +45,20 @@ def ladder(model):
     bm, cfg = model
     with threadpool_limits(limits=1):
         return discretise(bm, cfg, Options(designs="ladder"))
+
+
+@pytest.fixture(autouse=True, scope="session")
+def python_control_reference_by_solve():
+    """python-control's frequency responses (the tests' independent reference) by its solve per point, as without
+    slycot: with slycot installed (a dependency since issue 15) StateSpace.__call__ goes through SLICOT's TB05AD
+    (Laub's Hessenberg method, unbalanced), which on these controllers (eigenvector condition numbers to 1e10) is
+    1e-6 relative off the solve, above the tests' 1e-9 tolerances.  Its own fallback path is kept."""
+    import control
+
+    def _no_laub(self, x):
+        raise ImportError("tests: python-control's solve path")
+
+    saved = control.StateSpace.slycot_laub
+    control.StateSpace.slycot_laub = _no_laub
+    yield
+    control.StateSpace.slycot_laub = saved

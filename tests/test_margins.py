@@ -25,7 +25,7 @@ Tolerances, each with its reason:
 What the literal phase-rotation check of the brief cannot show (kept here as reasoning, checked in a test):
 a complex gain f = e^{-j phi} at the break of a real loop is a phase *lag* phi at positive frequencies and a
 phase *lead* phi at negative ones (L(e^{-j theta}) = conj L(e^{j theta})), so the rotated loop goes unstable
-at the smallest two-sided phase margin, which is not the delay margin's lag at its crossover.  On the shipped
+at the smallest two-sided phase margin, which is not the delay margin's lag at its crossover.  On the ladder
 designs the rotated loop is already unstable at phi = 0.99999 * delay_margin * theta_c (pole radius
 1.0010 to 1.0043): their smallest two-sided phase margin is a *lead* of 22 to 48 deg at 9 to 11 Hz, while the
 delay margin's lag is 115 to 152 deg.  What is checked
@@ -78,7 +78,7 @@ def _one_blas_thread():
 def detuned(model):
     """LQG-y (white noise) at a Kalman detune of 2: below the gate."""
     bm, cfg = model
-    return discretise(bm, cfg, Options(kalman_detune=2.0), ids=("lqg_y_white_noise",))
+    return discretise(bm, cfg, Options(designs="ladder", kalman_detune=2.0), ids=("lqg_y_white_noise",))
 
 
 # ------------------------------------------------------------------------------- the loop, rebuilt independently
@@ -212,18 +212,18 @@ def own_margins(plant, ctrl, N: int = 0) -> dict:
 
 
 @pytest.fixture(scope="module")
-def truth(shipped):
-    return shipped.truth
+def truth(ladder):
+    return ladder.truth
 
 
 @pytest.fixture(scope="module")
-def reported(shipped):
-    return {c: loop_margins(shipped.truth, shipped.controllers[c]) for c in LINEAR_IDS}
+def reported(ladder):
+    return {c: loop_margins(ladder.truth, ladder.controllers[c]) for c in LINEAR_IDS}
 
 
 @pytest.fixture(scope="module")
-def own(shipped):
-    return {c: own_margins(shipped.truth, shipped.controllers[c]) for c in LINEAR_IDS}
+def own(ladder):
+    return {c: own_margins(ladder.truth, ladder.controllers[c]) for c in LINEAR_IDS}
 
 
 def disk_point(alpha: float, psi: float) -> complex:
@@ -237,11 +237,11 @@ def theta_of(m_hz: float, plant) -> float:
 
 # ---------------------------------------------------------------------------- the rebuilt loop itself (item 4)
 
-def test_controller_ss_is_the_contract_step(shipped):
+def test_controller_ss_is_the_contract_step(ladder):
     rng = np.random.default_rng(7)
     ys = rng.standard_normal(60)
     for cid in LINEAR_IDS:
-        ctrl = shipped.controllers[cid]
+        ctrl = ladder.controllers[cid]
         Ak, Bk, Ck, Dk = controller_ss(ctrl)
         z, u = np.zeros((Ak.shape[0], 1)), []
         for y in ys:
@@ -251,10 +251,10 @@ def test_controller_ss_is_the_contract_step(shipped):
         assert np.max(np.abs(np.array(u) - ref)) <= 1e-12 * np.max(np.abs(ref)), cid
 
 
-def test_controller_matrices_and_response_match_python_control(shipped):
+def test_controller_matrices_and_response_match_python_control(ladder):
     th = np.geomspace(1e-5, math.pi * (1 - 1e-9), 400)
     for cid in LINEAR_IDS:
-        ctrl = shipped.controllers[cid]
+        ctrl = ladder.controllers[cid]
         K = control.ss(*controller_ss(ctrl), ctrl.ts_s)
         ref = K(np.exp(1j * th))
         ref = np.asarray(ref).reshape(-1)
@@ -309,51 +309,51 @@ def test_plant_response_against_python_control(truth, N):
 
 
 @pytest.mark.parametrize("N", [0, 2])
-def test_closed_loop_matches_the_rebuilt_loop(shipped, N):
+def test_closed_loop_matches_the_rebuilt_loop(ladder, N):
     """margins.closed_loop (with a complex gain too) has the spectral radius of the independently built loop."""
     for cid in LINEAR_IDS:
-        ctrl = shipped.controllers[cid]
+        ctrl = ladder.controllers[cid]
         for f in (1.0, 1.2 * np.exp(-0.3j)):
-            A = closed_loop(shipped.truth, ctrl, N, f)[0]
+            A = closed_loop(ladder.truth, ctrl, N, f)[0]
             r_mod = float(np.max(np.abs(np.linalg.eigvals(A))))
-            assert r_mod == pytest.approx(radius(shipped.truth, ctrl, f, N), abs=1e-10), (cid, f)
+            assert r_mod == pytest.approx(radius(ladder.truth, ctrl, f, N), abs=1e-10), (cid, f)
 
 
-def test_own_loop_response_matches_python_control(shipped):
+def test_own_loop_response_matches_python_control(ladder):
     th = np.concatenate([[0.0], np.geomspace(1e-7, math.pi * (1 - 1e-9), 300)])
     for cid in LINEAR_IDS[::2]:
-        ctrl = shipped.controllers[cid]
-        ref = np.asarray(loop_pc(shipped.truth, ctrl)(np.exp(1j * th))).reshape(-1)
-        got = loop_fast(shipped.truth, ctrl, th)
+        ctrl = ladder.controllers[cid]
+        ref = np.asarray(loop_pc(ladder.truth, ctrl)(np.exp(1j * th))).reshape(-1)
+        got = loop_fast(ladder.truth, ctrl, th)
         assert np.max(np.abs(got - ref) / np.abs(ref)) <= 1e-9, cid
-        assert np.max(np.abs(loop_response(shipped.truth, ctrl, th[1:]) - ref[1:]) / np.abs(ref[1:])) <= 1e-9
+        assert np.max(np.abs(loop_response(ladder.truth, ctrl, th[1:]) - ref[1:]) / np.abs(ref[1:])) <= 1e-9
 
 
 # ---------------------------------------------------------------------------------------- disk margin (item 1)
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_disk_margin_value_is_python_controls_at_the_reported_frequency(shipped, reported, cid):
+def test_disk_margin_value_is_python_controls_at_the_reported_frequency(ladder, reported, cid):
     """python-control's disk_margins at the reported frequency gives the reported alpha: the value and its
     frequency belong together."""
     m = reported[cid]
     w = np.array([2.0 * math.pi * m.disk_freq_hz])
-    DM, _, _ = control.disk_margins(loop_pc(shipped.truth, shipped.controllers[cid]), w, skew=0.0, returnall=True)
+    DM, _, _ = control.disk_margins(loop_pc(ladder.truth, ladder.controllers[cid]), w, skew=0.0, returnall=True)
     assert float(DM[0]) == pytest.approx(m.disk_alpha, rel=1e-8)
     assert m.disk_phase_deg == pytest.approx(math.degrees(2.0 * math.atan(m.disk_alpha / 2.0)), rel=1e-12)
 
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_disk_margin_is_the_minimum_of_python_controls_on_a_dense_grid(shipped, reported, own, cid):
+def test_disk_margin_is_the_minimum_of_python_controls_on_a_dense_grid(ladder, reported, own, cid):
     """No frequency of a dense grid (z = 1, 2500 log-spaced points, 200 points around our own worst frequency
     and the reported one) has a smaller disk margin than the reported alpha (the grid minimum is an upper bound
     of the true one; 1e-9: rounding only)."""
     m, o = reported[cid], own[cid]
-    T = shipped.truth.ts_s
+    T = ladder.truth.ts_s
     th = np.concatenate([[0.0], np.geomspace(1e-7, math.pi * (1 - 1e-9), 2500)] +
                         [t * (1.0 + np.linspace(-1e-2, 1e-2, 100)) for t in (o["theta_alpha"],
-                                                                           theta_of(m.disk_freq_hz, shipped.truth))])
+                                                                           theta_of(m.disk_freq_hz, ladder.truth))])
     th = np.unique(th[(th >= 0) & (th < math.pi)])
-    DM, _, _ = control.disk_margins(loop_pc(shipped.truth, shipped.controllers[cid]), th / T, skew=0.0,
+    DM, _, _ = control.disk_margins(loop_pc(ladder.truth, ladder.controllers[cid]), th / T, skew=0.0,
                                     returnall=True)
     j = int(np.argmin(DM))
     assert DM[j] >= m.disk_alpha * (1.0 - 1e-9), (
@@ -366,11 +366,11 @@ def test_disk_margin_is_the_minimum_of_python_controls_on_a_dense_grid(shipped, 
 
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_disk_margin_stable_for_every_gain_on_the_disk_just_inside(shipped, reported, own, cid):
+def test_disk_margin_stable_for_every_gain_on_the_disk_just_inside(ladder, reported, own, cid):
     """Complex gains f on the boundary of D(alpha (1 - EPS)) (240 angles, the real axis and the worst angle of
     our own grid): every loop stable."""
     m, o = reported[cid], own[cid]
-    ctrl, tr = shipped.controllers[cid], shipped.truth
+    ctrl, tr = ladder.controllers[cid], ladder.truth
     a = m.disk_alpha * (1.0 - EPS)
     worst = 0.0
     for psi in np.concatenate([np.linspace(-math.pi, math.pi, 240, endpoint=False), [o["psi"], 0.0, math.pi]]):
@@ -379,11 +379,11 @@ def test_disk_margin_stable_for_every_gain_on_the_disk_just_inside(shipped, repo
 
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_disk_margin_unstable_for_a_gain_on_the_disk_just_outside(shipped, reported, own, cid):
+def test_disk_margin_unstable_for_a_gain_on_the_disk_just_outside(ladder, reported, own, cid):
     """On the boundary of D(alpha (1 + EPS)) some complex gain destabilises the loop: at the reported
     frequency's angle psi (from our own L there) the closed loop has a pole outside the unit circle."""
     m = reported[cid]
-    ctrl, tr = shipped.controllers[cid], shipped.truth
+    ctrl, tr = ladder.controllers[cid], ladder.truth
     Lr = loop_fast(tr, ctrl, [theta_of(m.disk_freq_hz, tr)])[0]
     psi = float(np.angle((1.0 + Lr) / (1.0 - Lr)))
     f = disk_point(m.disk_alpha * (1.0 + EPS), psi)
@@ -397,9 +397,9 @@ def test_disk_margin_unstable_for_a_gain_on_the_disk_just_outside(shipped, repor
 # --------------------------------------------------------------------------------------- gain interval (item 2)
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_gain_interval_by_eigenvalue_scan(shipped, reported, own, cid):
+def test_gain_interval_by_eigenvalue_scan(ladder, reported, own, cid):
     m, o = reported[cid], own[cid]
-    ctrl, tr = shipped.controllers[cid], shipped.truth
+    ctrl, tr = ladder.controllers[cid], ladder.truth
     lo, hi = m.gain_interval
     assert lo == pytest.approx(o["gain"][0], abs=1e-9) and hi == pytest.approx(o["gain"][1], rel=1e-8)
     top = hi if math.isfinite(hi) else 1e3
@@ -427,9 +427,9 @@ def test_disk_gain_interval_lies_inside_the_gain_interval(reported, cid):
 # -------------------------------------------------------------------------------------- delay margin (item 3)
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_delay_margin_against_own_grid_and_integer_delays(shipped, reported, own, cid):
+def test_delay_margin_against_own_grid_and_integer_delays(ladder, reported, own, cid):
     m, o = reported[cid], own[cid]
-    ctrl, tr = shipped.controllers[cid], shipped.truth
+    ctrl, tr = ladder.controllers[cid], ladder.truth
     assert m.delay_margin_samples == pytest.approx(o["delay"], rel=1e-8)
     assert theta_of(m.delay_freq_hz, tr) == pytest.approx(o["theta_c"], rel=1e-8)
     n_max = int(math.ceil(m.delay_margin_samples)) - 1
@@ -440,12 +440,12 @@ def test_delay_margin_against_own_grid_and_integer_delays(shipped, reported, own
 
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_delay_margin_is_the_lag_at_the_crossover(shipped, reported, cid):
+def test_delay_margin_is_the_lag_at_the_crossover(ladder, reported, cid):
     """f = e^{-j phi}, phi = delay_margin * theta_c: a closed-loop pole sits on the unit circle at
     e^{j theta_c}; it is inside for phi (1 - EPS) and outside for phi (1 + EPS) (module docstring: only this
     pole, the rotated loop as a whole is not stable below)."""
     m = reported[cid]
-    ctrl, tr = shipped.controllers[cid], shipped.truth
+    ctrl, tr = ladder.controllers[cid], ladder.truth
     tc = theta_of(m.delay_freq_hz, tr)
     phi = m.delay_margin_samples * tc
     zc = np.exp(1j * tc)
@@ -462,11 +462,11 @@ def test_delay_margin_is_the_lag_at_the_crossover(shipped, reported, cid):
 
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_phase_rotation_margin_is_the_two_sided_phase_margin(shipped, reported, own, cid):
+def test_phase_rotation_margin_is_the_two_sided_phase_margin(ladder, reported, own, cid):
     """The rotation e^{-j phi} at the break is tolerated up to the two-sided phase margin (own grid), which is
     at most the delay margin's lag and at least the disk margin's phase."""
     m, o = reported[cid], own[cid]
-    ctrl, tr = shipped.controllers[cid], shipped.truth
+    ctrl, tr = ladder.controllers[cid], ladder.truth
     pm = o["pm"]
     assert pm <= m.delay_margin_samples * theta_of(m.delay_freq_hz, tr) * (1 + 1e-9)
     assert 2.0 * math.atan(o["alpha"] / 2.0) <= pm * (1 + 1e-9)
@@ -477,32 +477,32 @@ def test_phase_rotation_margin_is_the_two_sided_phase_margin(shipped, reported, 
 # ------------------------------------------------------------------------------ unstable loops, sign law, gate
 
 @pytest.mark.parametrize("cid", LINEAR_IDS)
-def test_unstable_loop_reports_no_margin(shipped, cid):
+def test_unstable_loop_reports_no_margin(ladder, cid):
     """The paper's designs are unstable on the truth plant (independent eigenvalues): no margin."""
-    ctrl = shipped.paper[cid]
-    r = radius(shipped.truth, ctrl)
+    ctrl = ladder.paper[cid]
+    r = radius(ladder.truth, ctrl)
     assert r > 1.0
-    m = loop_margins(shipped.truth, ctrl)
+    m = loop_margins(ladder.truth, ctrl)
     assert m.stable is False and m.disk_alpha == 0.0 and m.gain_interval == (1.0, 1.0)
     assert m.delay_margin_samples == 0.0
     assert m.max_radius == pytest.approx(r, abs=1e-10)
 
 
 @pytest.mark.parametrize("cid", SIGN_IDS)
-def test_sign_law_has_no_margins(shipped, cid):
-    ctrl = shipped.controllers[cid]
+def test_sign_law_has_no_margins(ladder, cid):
+    ctrl = ladder.controllers[cid]
     assert ctrl.law == LAW_SIGN
     with pytest.raises(ValueError, match="linear law only"):
-        loop_margins(shipped.truth, ctrl)
+        loop_margins(ladder.truth, ctrl)
 
 
-def test_shipped_designs_pass_the_gate_by_independent_margins(shipped, own):
+def test_shipped_designs_pass_the_gate_by_independent_margins(ladder, own):
     for cid in LINEAR_IDS:
-        g = shipped.gates[cid]
+        g = ladder.gates[cid]
         assert g.passed and not g.failures, cid
         assert own[cid]["alpha"] >= GATE_MIN_DISK_ALPHA and own[cid]["delay"] >= GATE_MIN_DELAY_SAMPLES, cid
         for z in GATE_DAMPING:
-            assert radius(shipped.truth_at(z), shipped.controllers[cid]) < 1.0, (cid, z)
+            assert radius(ladder.truth_at(z), ladder.controllers[cid]) < 1.0, (cid, z)
 
 
 def test_gate_failure_names_margin_shortfall_and_frequency(detuned):

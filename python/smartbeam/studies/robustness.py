@@ -33,8 +33,9 @@ The scatter (class :class:`Scatter`; every draw is independent)
     truth-plant mode             ln(zeta) 0.3 (x/÷ 1.35)                     of a structure (factor 2 spreads)
     each patch's position        uniform on +-0.5 mm, snapped to the         bonding by hand against a mark
                                  refined mesh (below)
-    each patch's piezoelectric   normal, 5 % sd, one factor on its d         data sheets give d31 to +-5..10 %;
-    constants d (so e = cE d)    matrix (issue 15)                           the largest loop-gain uncertainty
+    each patch's piezoelectric   normal, 5 % sd, one factor on its d31 =     data sheets give d31 to +-5..10 %;
+    constant d31 (so e31)        d32 (issue 15; d33, d15 kept: PXE-5's k33   the largest loop-gain uncertainty
+                                 is near 1, scaled it leaves the material)
     the rig's amplifier gain     normal, 10 % sd (issue 15; rig designs:     gain setting and calibration of
                                  on the rig truth's amplifier)               the HV amplifier
     ===========================  ==========================================  ====================================
@@ -136,7 +137,7 @@ class Scatter:
     damping_log: float = 0.3
     position_m: float = 0.5e-3
     truncation: float = 3.0
-    piezo_d: float = 0.05           # issue 15: the piezoelectric constants d (so e = cE d) of each patch
+    piezo_d: float = 0.05           # issue 15: the piezoelectric constant d31 = d32 (so e31) of each patch
     amplifier_gain: float = 0.10    # issue 15: the rig's actuator amplifier gain ([rig] amplifier_gain)
 
     @classmethod
@@ -180,7 +181,7 @@ class Perturbation:
     core: tuple
     patches: tuple          # ((f_cE, f_rho, f_t, offset_m), ...)
     damping_seed: tuple     # (entropy, spawn_key) of the damping stream
-    piezo_d: tuple = ()     # per patch (case order) the factor on its piezoelectric constants d
+    piezo_d: tuple = ()     # per patch (case order) the factor on its piezoelectric constant d31 = d32
     amplifier_gain: float = 1.0   # the factor on the rig's amplifier gain
 
     def damping_factors(self, n: int, scatter: Scatter) -> np.ndarray:
@@ -267,7 +268,9 @@ def apply(case: Case, pert: Perturbation, scatter: Scatter) -> Case:
     fds = pert.piezo_d or (1.0,) * len(case.patches)
     for p, (fc, fr, fth, off), fd in zip(case.patches, pert.patches, fds):
         m = p.material
-        mat = Piezo(name=m.name, cE=m.cE * fc, d=m.d * fd, epsT=m.epsT, rho=m.rho * fr)
+        d = np.array(m.d, dtype=float)
+        d[2, 0:2] *= fd          # d31 = d32, the constants the beam's bending uses (so e31 = d31/s11)
+        mat = Piezo(name=m.name, cE=m.cE * fc, d=d, epsT=m.epsT, rho=m.rho * fr)
         try:
             check_positive_definite(mat)
         except ValueError as exc:
