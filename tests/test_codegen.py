@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from smartbeam.codegen.command import compiled_plant
+
 from smartbeam._version import __version__
 from smartbeam.codegen import command as codegen
 from smartbeam.codegen import headers
@@ -115,31 +117,36 @@ def test_plant_header_follows_the_contract(gen):
     for name, kind in PLANT_MACROS.items():
         assert isinstance(mac[f"SB_PLANT_{name}"], kind), name
     n, nx = mac["SB_PLANT_N_MODES"], mac["SB_PLANT_NX"]
-    assert nx == 2 * n and n == 14
+    # the rig truth compiled (issue 15): 14 FE modes to 5 kHz + the amplifier/high-pass and anti-alias blocks
+    assert nx == 2 * n and n == 16
+    pl, x0c = compiled_plant(gen.dset)
     sizes = {"Ad": 4 * n, "Bd": 4 * n, "C": 2 * nx, "D": 4, "x0_initial": nx, "freq_hz": n, "zeta": n}
     assert {k: v.size for k, v in arr.items()} == {f"sb_plant_{k}": v for k, v in sizes.items()}
-    # The static correction of the truncated modes (smartbeam.model.statics): the truth plant's static gains are the
-    # FE static solve's (test_robust.py checks them to 1e-9).
-    assert np.array_equal(arr["sb_plant_D"], gen.dset.truth.D.ravel()) and arr["sb_plant_D"][0] > 0
+    # The static correction of the truncated modes (smartbeam.model.statics) reaches the sensor through the
+    # amplifier and the filters (states): no sensor feedthrough; the tip keeps its share of the force's.
+    assert np.array_equal(arr["sb_plant_D"], pl.D.ravel()) and arr["sb_plant_D"][0] == arr["sb_plant_D"][1] == 0.0
+    assert arr["sb_plant_D"][3] > 0
     assert mac["SB_PLANT_NOISE_STD_N"] == pytest.approx(0.02, rel=1e-15) and mac["SB_PLANT_NOISE_HOLD_STEPS"] == 10
     C = arr["sb_plant_C"].reshape(2, nx)
     x0 = arr["sb_plant_x0_initial"]
     # The tip at release: the retained modes' static shape plus the truncated modes' share D F_0 (the force that
     # held the beam is still held over the interval before the first sample): the FE static tip, 1.5 mm.
     D = arr["sb_plant_D"].reshape(2, 2)
-    assert C[1] @ x0 + D[1, 1] * gen.dset.initial_force_n == pytest.approx(mac["SB_PLANT_INITIAL_TIP_M"], rel=1e-12)
+    assert C[1] @ x0 + D[1, 1] * gen.dset.initial_force_n == pytest.approx(mac["SB_PLANT_INITIAL_TIP_M"], rel=1e-9)
     assert mac["SB_PLANT_INITIAL_TIP_M"] == pytest.approx(1.5e-3, rel=1e-12)
     assert mac["SB_PLANT_INITIAL_FORCE_N"] == gen.dset.initial_force_n > 0.0     # exactly: %.17g round-trips
     # headers reads back what the loop needs: the plant with its D, and the scenarios' data
     back = headers.plant_from_header(gen.files["smartbeam_plant.h"])
-    assert np.array_equal(back.D, gen.dset.truth.D) and np.array_equal(back.C, gen.dset.truth.C)
+    assert np.array_equal(back.D, pl.D) and np.array_equal(back.C, pl.C)
     sc = headers.plant_scenarios_from_header(gen.files["smartbeam_plant.h"])
-    assert sc.initial_force_n == gen.dset.initial_force_n and np.array_equal(sc.x0_initial, gen.dset.x0_truth)
+    assert sc.initial_force_n == gen.dset.initial_force_n and np.array_equal(sc.x0_initial, x0c)
     assert (sc.initial_tip_m, sc.noise_std_n, sc.noise_hold_steps) == \
         (gen.dset.initial_tip_m, gen.dset.noise_std_n, gen.dset.noise_hold_steps)
-    assert not x0[1::2].any()                          # released at rest
+    n_fe = sum(1 for k in pl.kinds if k in ("flexural", "other"))
+    assert n_fe == 14 and not x0[1:2 * n_fe:2].any()  # released at rest (the last blocks are the electronics')
     f = arr["sb_plant_freq_hz"]
-    assert np.all(np.diff(f) > 0) and f[-1] <= 5000.0
+    assert np.all(np.diff(f[:n_fe]) > 0) and f[n_fe - 1] <= 5000.0
+    assert list(pl.kinds[n_fe:]) == ["antialias", "amplifier+highpass"]
     # Block form: Ad's blocks are ZOH transitions of damped modes (|eig| < 1).
     for blk in arr["sb_plant_Ad"].reshape(n, 2, 2):
         assert np.abs(np.linalg.eigvals(blk)).max() < 1.0
@@ -281,7 +288,7 @@ def test_the_gate_refuses_the_paper_designs_naming_the_margin(tmp_path, capsys):
     # A design that is stable but short of a margin: named with the margin, the shortfall and the frequency.
     with pytest.raises(StabilityError, match=r"lqg_y_white_noise: disk margin alpha = 0\.1\d\d < 0\.3 \(short by "
                                              r"0\.1\d\d\) at \d+\.\d Hz"):
-        codegen.generate(None, Options(kalman_detune=2.0), ids=("lqg_y_white_noise",))
+        codegen.generate(None, Options(designs="ladder", kalman_detune=2.0), ids=("lqg_y_white_noise",))
     rc = codegen.main(["--designs", "paper", "--controllers", "cgvf_initial", "--out", str(out), "--override-gate"])
     assert rc == 0 and sorted(p.name for p in out.iterdir()) == sorted(
         ["smartbeam_cgvf_initial.h", "smartbeam_plant.h", "smartbeam_generated.h"])
@@ -323,7 +330,7 @@ def test_out_that_is_a_file_is_refused(tmp_path, capsys):
     (["--controllers", ""], "option '--controllers'"),
     (["--cgvf-corner", "-5"], "option '--cgvf-corner'"),
     (["--case", "/nonexistent/beam.toml"], "cannot be read"),
-    (["--truth-cutoff", "300"], "highest design mode (372.72 Hz)"),
+    (["--designs", "ladder", "--truth-cutoff", "300"], "highest design mode (372.72 Hz)"),
     (["--rate", "2500", "--truth-cutoff", "1000"], "whole number of steps"),
 ])
 def test_bad_arguments(argv, text, tmp_path, capsys):

@@ -85,6 +85,9 @@ class Options:
         if k is not None and (isinstance(k, bool) or not isinstance(k, (int, float)) or not math.isfinite(k)
                               or not 1e-3 <= k <= 1e6):
             raise OptionError("--kalman-detune", k, "must be a number in [1e-3, 1e6] (1: the case's sensor noise)")
+        if self.designs == "rig" and k is not None:
+            raise OptionError("--kalman-detune", k, "applies to --designs ladder only (each rig design carries its "
+                              "own estimator tuning, discrete.shaped.CANDIDATES)")
         d = self.delay_samples
         if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d <= MAX_DELAY_SAMPLES:
             raise OptionError("--delay-samples", d, f"must be a whole number of samples in [0, {MAX_DELAY_SAMPLES}]")

@@ -211,8 +211,9 @@ def augmented(mm: ModalModel, D_static: np.ndarray, rig: Rig, design_index=None)
 
 
 def cascade_basis(aug: Augmented):
-    """(T, groups): real basis of the invariant subspaces of the cascade ``aug.A``, each block's own coordinates
-    the identity (module docstring), and per group of T's columns (2 each) the block(s) it holds.  The real
+    """(columns, groups, own): real basis of the invariant subspaces of the cascade ``aug.A``, each block's own coordinates
+    the identity (module docstring), per group of T's columns (2 each) the block(s) it holds, and per group
+    the augmented state index each column is the identity on (-1: a dead twin).  The real
     one-state blocks (amplifier, high-pass) are paired two by two; an odd one out gets a dead twin (a second
     column equal to zero in B and C, the same pole).
 
@@ -220,11 +221,17 @@ def cascade_basis(aug: Augmented):
     (lam I - A_OO) v_O = A_OI w (exactly zero upstream)."""
     A = aug.A
     N = A.shape[0]
-    cols, groups = [], []
+    cols, groups, owns = [], [], []
     singles = []
+    stage = {"amplifier": 0, "highpass": 2, "antialias": 3}        # the modes are stage 1, in parallel
+    st = np.empty(N, dtype=int)
+    for b in aug.blocks:
+        st[b[2]] = stage.get(b[0], 1)
     for b in aug.blocks:
         I = b[2]
-        O = np.setdiff1d(np.arange(N), I)
+        # the eigenvector lives on the block and downstream of it: exactly zero elsewhere (upstream, and the
+        # other modes, which are in parallel), so only the downstream rows are solved for
+        O = np.flatnonzero(st > stage.get(b[0], 1))
         if I.size == 1:
             lam = A[I[0], I[0]]
             v = np.zeros(N)
@@ -247,15 +254,18 @@ def cascade_basis(aug: Augmented):
         W[I] = np.eye(2)
         cols.append(W)
         groups.append((b,))
+        owns.append(I.copy())
     for j in range(0, len(singles), 2):
         pair = singles[j:j + 2]
         if len(pair) == 2:
             cols.append(np.column_stack([pair[0][0], pair[1][0]]))
             groups.append((pair[0][1], pair[1][1]))
+            owns.append(np.array([pair[0][1][2][0], pair[1][1][2][0]]))
         else:
             cols.append(np.column_stack([pair[0][0], np.zeros(N)]))
             groups.append((pair[0][1], None))
-    return cols, groups
+            owns.append(np.array([pair[0][1][2][0], -1]))
+    return cols, groups, owns
 
 
 @dataclass(frozen=True)
@@ -305,9 +315,22 @@ class RigTruth:
         return x
 
     def initial_block_state(self, x0_modal: np.ndarray, f0: float) -> np.ndarray:
-        """:meth:`initial_state` in the block plant's coordinates (x_aug = T x_blocks)."""
-        _, T = to_blocks(self.augmented(), self.rate_hz)
-        return np.linalg.solve(T, self.initial_state(x0_modal, f0))
+        """:meth:`initial_state` in the block plant's coordinates (x_aug = T x_blocks), by forward substitution
+        in the cascade's order: T is the identity on every block's own coordinates and couples a block only to
+        those upstream of it, so a mode's block state is its [eta, eta'] exactly (released at rest: eta' = 0, not
+        a rounding of it)."""
+        x = self.initial_state(x0_modal, f0)
+        cols, _, owns = cascade_basis(self.augmented())
+        T = np.column_stack(cols)
+        own = np.concatenate(owns)
+        xb = np.zeros(T.shape[1])
+        col_of = {int(o): c for c, o in enumerate(own) if o >= 0}
+        for i in range(T.shape[0]):          # the augmented state's order is the cascade's
+            c = col_of[i]
+            up = [k for k in range(T.shape[1]) if k != c and T[i, k] != 0.0]
+            assert all(own[k] < i for k in up), "the cascade basis couples a block to one downstream of it"
+            xb[c] = x[i] - sum(T[i, k] * xb[k] for k in up)
+        return xb
 
 
 def sample(aug: Augmented, rate_hz: float, name: str = "rig truth") -> DiscretePlant:
@@ -319,7 +342,7 @@ def sample(aug: Augmented, rate_hz: float, name: str = "rig truth") -> DiscreteP
 def to_blocks(aug: Augmented, rate_hz: float, name: str = "rig truth"):
     """(DiscretePlant, T) with T the cascade basis (x_aug = T x_blocks)."""
     ts = 1.0 / rate_hz
-    cols, groups = cascade_basis(aug)
+    cols, groups, _ = cascade_basis(aug)
     T = np.column_stack(cols)
     Ti = np.linalg.inv(T)
     Ab = Ti @ aug.A @ T
