@@ -406,7 +406,7 @@ def test_bad_options(kw, option, text):
 def test_bad_options_needing_the_model(model):
     bm, cfg = model
     with pytest.raises(OptionError, match="highest design mode"):
-        discretise(bm, cfg, Options(truth_cutoff_hz=300.0))
+        discretise(bm, cfg, Options(designs="ladder", truth_cutoff_hz=300.0))
     with pytest.raises(OptionError, match="whole number of steps"):
         discretise(bm, cfg, Options(rate_hz=2500.0, truth_cutoff_hz=1000.0))
     with pytest.raises(OptionError, match="unknown"):

@@ -60,8 +60,9 @@ def test_named_signals_and_sample_period(dset):
     pl = dset.truth.to_control()
     assert pl.dt == pytest.approx(1e-4) and pl.input_labels == ["phi_a", "F"]
     assert pl.output_labels == ["phi_s", "w_tip"] and pl.state_labels[:4] == ["eta1", "deta1", "eta2", "deta2"]
-    # 14 modes, then the inputs held over the previous interval (the static correction D acts on them)
-    assert pl.nstates == dset.truth.nx + 2 == 30 and pl.state_labels[-2:] == ["phi_a_prev", "F_prev"]
+    # the rig truth's 51 blocks (49 FE modes to 50 kHz, the electronics), then the inputs held over the previous
+    # interval (the tip's static correction acts on the force's)
+    assert pl.nstates == dset.truth.nx + 2 == 104 and pl.state_labels[-2:] == ["phi_a_prev", "F_prev"]
     for cid, c in dset.controllers.items():
         k = c.to_control()
         assert k.dt == pytest.approx(1e-4) and k.input_labels == ["phi_s"] and k.output_labels == ["phi_a"]
@@ -78,7 +79,10 @@ def test_lti_plant_is_the_package_plant(dset):
     X0 = np.concatenate([x0, np.zeros(pl.nstates - x0.size)])
     r = control.forced_response(pl, np.arange(3) * pl.dt, np.array([[0.0] * 3, [0.1, 0.0, 0.2]]), X0=X0)
     assert np.allclose(r.outputs[1], ref.tip, rtol=0, atol=1e-12 * np.max(np.abs(ref.tip)))
-    assert np.allclose(r.outputs[0], ref.sensor, rtol=0, atol=1e-12 * np.max(np.abs(ref.sensor)))
+    # the sensor sample of the rig truth is a difference of large terms (the DC block's state holds the initial
+    # field's static voltage, ~19 V, against a sample of ~1e-7 V): 1e-12 of the largest term
+    big = np.max(np.abs(dset.truth.C[0] * x0))
+    assert np.allclose(r.outputs[0], ref.sensor, rtol=0, atol=1e-12 * big)
 
 
 @pytest.mark.parametrize("cid", CONTROLLER_IDS)
