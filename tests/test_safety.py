@@ -514,8 +514,8 @@ def paper_cgvf():
 def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(paper_cgvf):
     """The paper's CGVF on the truth plant sits at the voltage limit: fault 4 once SAT_WATCHDOG_STEPS steps in a
     row are clipped, 0 V from then on; without the watchdog the same loop goes on at the limit.  A clipped
-    transient shorter than the watchdog (the shipped LQG-x white-noise design, 313 V unsaturated on the truth
-    plant) runs on."""
+    transient shorter than the watchdog (the shipped LQG-x white-noise design released from 1.5 times the initial
+    field: 433 V unsaturated on the compiled truth plant, clipped for 259 steps in a row) runs on."""
     from dataclasses import replace
 
     from smartbeam.discrete.reference import FAULT_SATURATED, ReferenceController, run_loop, run_scenario
@@ -535,7 +535,8 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
     shipped = _committed_controller("lqg_x_white_noise")
     h = parse_header((COMMITTED / "smartbeam_plant.h").read_text())
     run = run_loop(plant_from_header_committed(), ReferenceController(shipped), 20000,
-                   x0=h["arrays"]["sb_plant_x0_initial"], held_force_n=h["macros"]["SB_PLANT_INITIAL_FORCE_N"])
+                   x0=1.5 * h["arrays"]["sb_plant_x0_initial"],
+                   held_force_n=1.5 * h["macros"]["SB_PLANT_INITIAL_FORCE_N"])
     n_clipped = int(np.sum(np.abs(run.u) == shipped.u_max_v))
     assert not run.fault.any() and 0 < n_clipped < shipped.watchdog_steps    # clipped for a while, runs on
 
