@@ -27,7 +27,7 @@ def test_disk_margin_against_python_control_and_a_complex_gain(shipped, cid):
     with the disk shrunk to 0.98 alpha every gain on its boundary leaves the loop stable."""
     import control
 
-    plant, ctrl = shipped.truth, shipped.controllers[cid]
+    plant, ctrl = shipped.gate_truth, shipped.controllers[cid]
     m = Mg.loop_margins(plant, ctrl)
     P = plant.to_control()[0, 0]
     K = ctrl.to_control()
@@ -90,9 +90,9 @@ def test_compiled_plant_gives_the_same_margins(shipped, cid):
     """The plant header's 16-block plant (FE modes to 5 kHz + static residual + electronics) against the rig
     truth to 50 kHz: disk alpha within 0.01 (issue 15) and delay margin within 1 %."""
     ctrl = shipped.controllers[cid]
-    a = Mg.loop_margins(shipped.truth, ctrl)
-    b = Mg.loop_margins(shipped.firmware_truth, ctrl)
-    assert shipped.firmware_truth.n_modes == 16
+    a = Mg.loop_margins(shipped.gate_truth, ctrl)
+    b = Mg.loop_margins(shipped.truth, ctrl)
+    assert shipped.truth.n_modes == 16 and shipped.gate_truth.n_modes == 51
     assert abs(a.disk_alpha - b.disk_alpha) < 0.01
     assert b.delay_margin_samples == pytest.approx(a.delay_margin_samples, rel=1e-2)
 

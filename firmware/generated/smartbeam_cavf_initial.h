@@ -18,12 +18,14 @@
  * Stability checks at 10000 Hz:
  *   cavf_initial with the design plant: stable (sign law: linear parts only (controller's own recursion P F and
  *   the open-loop plant); max pole radius 0.999875)
- *   cavf_initial with the rig truth plant: stable (sign law: linear parts only (controller's own recursion P F
- *   and the open-loop plant); max pole radius 0.999875)
+ *   cavf_initial with the truth plant: stable (sign law: linear parts only (controller's own recursion P F and
+ *   the open-loop plant); max pole radius 0.999875)
  *   Rig gate on the rig truth plant (broken at the actuator input; at the case's damping alpha >= 0.5, actuator
  *   gain x0.5/x2 stable, delay >= 3 samples; at residual damping 0.0005 to 0.02 alpha >= 0.3, gains stable,
  *   delay >= 2; frequencies x0.95/x1.05 alpha >= 0.3): PASSED.
- *   design plant: the 6 design modes; truth plant: 51 FE modes below 5000 Hz, residual damping 0.005.
+ *   design plant: the 4 design modes, the static residual of the rest and the rig's electronics (6 blocks);
+ *   truth plant: the rig truth (FE modes to 50000 Hz for the gate, compiled to 16 blocks), residual damping
+ *   0.005.
  *   Y_MAX_V = 500 V: 10 x the largest sensor voltage of the open-loop scenarios and of a full actuator reversal
  *   on the truth plant (21.038 V; initial field 0.000 V, 4 std of the white-noise open loop 10.367 V, -U_MAX ->
  *   +U_MAX step 21.038 V), rounded up to 1-2-5.

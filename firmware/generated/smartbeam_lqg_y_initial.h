@@ -16,7 +16,7 @@
  *
  * Stability checks at 10000 Hz:
  *   lqg_y_initial with the design plant: stable (closed loop, unsaturated; max pole radius 0.999724)
- *   lqg_y_initial with the rig truth plant: stable (closed loop, unsaturated; max pole radius 0.999724)
+ *   lqg_y_initial with the truth plant: stable (closed loop, unsaturated; max pole radius 0.999724)
  *   Rig gate on the rig truth plant (broken at the actuator input; at the case's damping alpha >= 0.5, actuator
  *   gain x0.5/x2 stable, delay >= 3 samples; at residual damping 0.0005 to 0.02 alpha >= 0.3, gains stable,
  *   delay >= 2; frequencies x0.95/x1.05 alpha >= 0.3): PASSED.
@@ -38,7 +38,9 @@
  *       samples at 19.8 Hz
  *       frequencies x1.05 at 0.1 %: alpha 0.631 at 9.8 Hz, gain interval 0.000..2.3, delay margin 322.61
  *       samples at 18.2 Hz
- *   design plant: the 6 design modes; truth plant: 51 FE modes below 5000 Hz, residual damping 0.005.
+ *   design plant: the 4 design modes, the static residual of the rest and the rig's electronics (6 blocks);
+ *   truth plant: the rig truth (FE modes to 50000 Hz for the gate, compiled to 16 blocks), residual damping
+ *   0.005.
  *   Y_MAX_V = 500 V: 10 x the largest sensor voltage of the open-loop scenarios and of a full actuator reversal
  *   on the truth plant (21.038 V; initial field 0.000 V, 4 std of the white-noise open loop 10.367 V, -U_MAX ->
  *   +U_MAX step 21.038 V), rounded up to 1-2-5.

@@ -70,7 +70,7 @@
 #define SB_PLANT_TS_S 0.0001  /* sample period [s] */
 #define SB_PLANT_NOISE_STD_N 0.02  /* std of the white-noise tip force [N] */
 #define SB_PLANT_NOISE_HOLD_STEPS 10  /* each noise sample held this many steps */
-#define SB_PLANT_INITIAL_TIP_M 0.0015000000000014667  /* tip displacement of the initial field [m] */
+#define SB_PLANT_INITIAL_TIP_M 0.0015000000000014598  /* tip displacement of the initial field [m] */
 #define SB_PLANT_INITIAL_FORCE_N 0.059668804030562697  /* tip force that held the initial field, released at t = 0 [N] */
 
 /* per mode its 2x2 block of Ad, row-major, shape (16, 2, 2) [1, s, 1/s, 1] */

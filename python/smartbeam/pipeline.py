@@ -55,8 +55,8 @@ class DiscreteSet:
     gates: dict = field(default_factory=dict)              # id -> margins.GateResult on the truth plant
     paper: dict = field(default_factory=dict)              # id -> the paper's design discretised (robust sets)
     rig: object = None                                     # rig designs: the discrete.rig.RigTruth of `truth`
-    firmware_truth: DiscretePlant | None = None            # the compiled plant of the headers (None: `truth`)
-    x0_firmware: np.ndarray | None = None                  # the initial field on it
+    gate_truth: DiscretePlant | None = None                # rig designs: the full rig truth the gate judged on
+    x0_gate_truth: np.ndarray | None = None                # (FE modes to [rig] truth_modes_hz), its initial field
 
     def truth_at(self, zeta: float) -> DiscretePlant:
         """The truth plant with residual damping ``zeta`` (the design modes keep theirs)."""
@@ -245,11 +245,13 @@ def initial_field(bm, cfg, rt):
 
 
 def discretise_rig(bm, cfg, opts, ids, progress=None):
-    """The DiscreteSet of the rig designs (module docstring): truth = the rig truth plant (smartbeam.rig),
-    design = the rig design plant (the design modes, the static residual of the rest, the electronics),
-    the compiled plant for the headers (``firmware_truth``: the rig truth with the FE modes to 5 kHz and the
-    static residual of the rest, checked to give the same margins within 0.01 in tests/test_rig.py), each
-    id's first candidate passing the gate, the paper's designs beside them."""
+    """The DiscreteSet of the rig designs: ``gate_truth`` = the rig truth plant (discrete.rig: the FE modes to the
+    [rig] table's truth_modes_hz, the static residual, the electronics) at the case's damping, which the gate
+    judges (``rig.plant(zeta)`` at other dampings); ``truth`` = the plant the headers, the firmware and the
+    reference loop carry: the same rig truth with the FE modes to FIRMWARE_TRUTH_HZ and the static residual of
+    the rest (16 blocks; the same margins within 0.01, tests/test_rig_gate.py); ``design`` = the rig design plant
+    (the design modes, the static residual of the rest, the electronics); each id's first candidate passing
+    the gate (:func:`pick`), the paper's designs beside them."""
     import math
 
     from .analysis.gate import plant_cache, rig_gate
@@ -261,18 +263,18 @@ def discretise_rig(bm, cfg, opts, ids, progress=None):
     rig = rig_config(bm.case)
     rt = rig_truth(bm, opts.rate_hz, rig)
     plant_at = plant_cache(rt)
-    truth = plant_at(float(bm.case.residual_damping))
+    full = plant_at(float(bm.case.residual_damping))
     dm = RigTruth(mm=bm.modal, D_static=static_correction(bm.fe, bm.modal), design_index=np.arange(bm.modal.n_modes),
                   rig=rig, rate_hz=float(opts.rate_hz), zeta_case=float(bm.case.residual_damping))
     design = dm.plant(name="design")
     from dataclasses import replace as _replace
     fw_rig = _replace(rig, truth_modes_hz=min(rig.truth_modes_hz, FIRMWARE_TRUTH_HZ))
     fw = rig_truth(bm, opts.rate_hz, fw_rig)
-    firmware_truth = fw.plant(name="truth")
-    x0t, f0 = initial_field(bm, cfg, rt)
+    truth = fw.plant(name="truth")
+    x0g, f0 = initial_field(bm, cfg, rt)
     x0d, _ = initial_field(bm, cfg, dm)
-    x0f, _ = initial_field(bm, cfg, fw)
-    rng = sensor_range(truth, x0t, cfg, f0)
+    x0t, _ = initial_field(bm, cfg, fw)
+    rng = sensor_range(full, x0g, cfg, f0)
     y_max = rng["y_max_v"]
     paper_design = discrete_plant(bm.modal, opts.rate_hz, "design")
     ladder_design = discrete_plant(bm.modal, opts.rate_hz, "design", D=static_correction(bm.fe, bm.modal))
@@ -303,7 +305,7 @@ def discretise_rig(bm, cfg, opts, ids, progress=None):
                        x0_design=x0d, initial_tip_m=float(truth.C[1] @ x0t + truth.D[1, 1] * f0),
                        noise_std_n=math.sqrt(cfg.noise_variance), noise_hold_steps=int(round(hold)),
                        sensor_range=rng, continuous_truth={}, initial_force_n=float(f0), truth_modal=rt.mm,
-                       gates=gates, paper=paper, rig=rt, firmware_truth=firmware_truth, x0_firmware=x0f)
+                       gates=gates, paper=paper, rig=rt, gate_truth=full, x0_gate_truth=x0g)
 
 
 # The compiled plant (smartbeam_plant.h) keeps the FE modes up to this frequency, with the static residual of the

@@ -187,7 +187,12 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
             f"{'stable' if g < 0 else 'UNSTABLE'}, largest real part of its poles {g:+.4g} 1/s.",)
         files[f"smartbeam_{cid}.h"] = controller_header(
             ctrl, meta, checks=dset.checks[cid], gate=dset.gates.get(cid),
-            plant_notes=cont + (f"design plant: the {dset.design.n_modes} design modes; truth plant: {dset.truth.n_modes} "
+            plant_notes=cont + ((f"design plant: the {bm.modal.n_modes} design modes, the static residual of the rest "
+                          f"and the rig's electronics ({dset.design.n_modes} blocks); truth plant: the rig truth "
+                          f"(FE modes to {dset.rig.rig.truth_modes_hz:g} Hz for the gate, compiled to "
+                          f"{dset.truth.n_modes} blocks), residual damping {bm.case.residual_damping:g}.")
+                         if dset.rig is not None else
+                         f"design plant: the {dset.design.n_modes} design modes; truth plant: {dset.truth.n_modes} "
                          f"FE modes below {opts.truth_cutoff_hz:g} Hz, residual damping "
                          f"{bm.case.residual_damping:g}.", y_note))
     notes = (f"Initial field: the static shape under the tip force that gives {cfg.initial_tip:g} m at the tip "
@@ -224,8 +229,6 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
 def compiled_plant(dset):
     """(plant, x0) the plant header carries: the set's compiled plant (rig designs: the rig truth reduced to the
     FE modes below 5 kHz, smartbeam.rigdesigns) or its truth plant."""
-    if dset.firmware_truth is not None:
-        return dset.firmware_truth, dset.x0_firmware
     return dset.truth, dset.x0_truth
 
 
@@ -443,7 +446,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def _print_summary(gen: Generation, status: dict, out_dir) -> None:
     ds = gen.dset
     o = ds.options
-    truth = (f"rig truth plant to {ds.rig.rig.truth_modes_hz:g} Hz with the electronics ({ds.truth.n_modes} blocks), "
+    truth = (f"rig truth plant to {ds.rig.rig.truth_modes_hz:g} Hz with the electronics ({ds.gate_truth.n_modes} blocks), "
              f"compiled plant {compiled_plant(ds)[0].n_modes} blocks" if ds.rig is not None else
              f"truth plant {ds.truth.n_modes} modes up to {o.truth_cutoff_hz:g} Hz")
     print(f"smartbeam codegen: {o.rate_hz:g} Hz, {truth}, designs {o.designs}, "

@@ -321,8 +321,8 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
     from ..analysis.loops import plant_response
 
     rt = dset.rig
-    fw = dset.firmware_truth
-    out = {"rig": asdict(rt.rig), "truth_blocks": int(dset.truth.n_modes),
+    fw = dset.truth
+    out = {"rig": asdict(rt.rig), "truth_blocks": int(dset.gate_truth.n_modes),
            "truth_fe_modes": int(rt.mm.n_modes), "firmware_blocks": int(fw.n_modes) if fw is not None else None,
            "static_residual_v_per_v": float(rt.D_static[0, 0]), "controllers": {}}
     study = {"lqg_x_initial": ("LQG-x", "settling_5pct_s", 0.304), "lqg_y_initial": ("LQG-y", "settling_5pct_s", 0.551),
@@ -344,7 +344,7 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
     f = np.geomspace(0.1, 0.5 * dset.options.rate_hz * 0.999, 1500)
     th = 2 * np.pi * f * dset.truth.ts_s
     Pd = plant_response(dset.design, th)
-    Pt = plant_response(dset.truth, th)
+    Pt = plant_response(dset.gate_truth, th)
     out["bode"] = {"f_hz": f.tolist(), "design_abs": np.abs(Pd).tolist(), "truth_abs": np.abs(Pt).tolist(),
                    "design_deg": np.degrees(np.unwrap(np.angle(Pd))).tolist(),
                    "truth_deg": np.degrees(np.unwrap(np.angle(Pt))).tolist(),
@@ -389,8 +389,8 @@ def performance(dset, cfg, ctrl, plant=None, x0=None) -> dict:
     from ..analysis.loops import stationary_std
     from ..analysis.stability import is_stable
 
-    plant = dset.truth if plant is None else plant
-    x0 = dset.x0_truth if x0 is None else x0
+    if plant is None:       # the rig truth the gate judged (rig designs), else the set's truth
+        plant, x0 = (dset.gate_truth, dset.x0_gate_truth) if dset.gate_truth is not None else (dset.truth, dset.x0_truth)
     if not is_stable(plant, ctrl):
         return {"stable": False}
     n = int(round(RIG_SETTLING_RECORD_S * plant.rate_hz))

@@ -701,7 +701,9 @@ def markdown(res: RunResult) -> str:
                                  ("core thickness", "core_thickness"),
                                  ("each patch's stiffness cE (one factor on the matrix)", "piezo_modulus"),
                                  ("each patch's density", "piezo_density"),
-                                 ("each patch's thickness", "piezo_thickness"))],
+                                 ("each patch's thickness", "piezo_thickness"),
+                                 ("each patch's piezoelectric constant d31 = d32", "piezo_d"),
+                                 ("the rig's amplifier gain", "amplifier_gain"))],
             f"| each truth mode's damping ratio | lognormal, median nominal, sd of ln {sc['damping_log']:g}, truncated "
             f"at {sc['truncation']:g} sd | "
             f"x [{b['damping_factor'][0]:.3f}, {b['damping_factor'][1]:.3f}] |",
