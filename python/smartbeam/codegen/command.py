@@ -1,7 +1,7 @@
 """``smartbeam codegen``: discretise the controllers at a fixed rate and write the C headers of the firmware.
 
     smartbeam codegen [--case FILE] [--rate HZ] [--controllers NAMES] [--truth-cutoff HZ] [--out DIR]
-                      [--designs robust|paper] [--kalman-detune X] [--delay-samples N] [--override-gate]
+                      [--designs rig|ladder|paper] [--kalman-detune X] [--delay-samples N] [--override-gate]
                       [--predictor] [--cgvf-corner HZ] [--c-step]
 
 Writes ``smartbeam_<id>.h`` per controller and scenario, ``smartbeam_plant.h`` (the discrete truth plant) and
