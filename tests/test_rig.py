@@ -133,3 +133,47 @@ def test_rig_md_margins_of_the_ladder_designs(model, ladder, cid):
     assert abs(m.disk_alpha - RIG_MD_ELECTRONICS[cid]) < 0.003
     if cid == "lqg_x_white_noise":     # rig.md: unstable at 0.1 % with the electronics
         assert not Mg.loop_margins(rig.plant(0.001), ctrl).stable
+
+
+def test_the_study_runs_with_slycot_installed(model):
+    """slycot is a dependency (issue 15: python-control's H-infinity and balanced truncation need it).  With it
+    installed python-control's lqe would pick SLICOT's SB02MD, which refuses this model's Kalman-Bucy Riccati
+    equation (SlycotArithmeticError, the study's old exit 70); the designs name scipy's solver, and the study
+    runs (a short record: every design path, the metrics finite)."""
+    import control
+    from dataclasses import replace
+
+    slycot = pytest.importorskip("slycot")
+    from smartbeam.studies.study import run_study
+
+    bm, cfg = model
+    ss = bm.ss
+    W = cfg.plant_noise * (ss.B_u @ ss.B_u.T)
+    with pytest.raises(slycot.exceptions.SlycotArithmeticError):
+        control.lqe(ss.A, np.eye(ss.n_states), ss.C[0:1], 0.5 * (W + W.T), np.array([[cfg.sensor_noise]]),
+                    method="slycot")
+    res = run_study(bm, replace(cfg.with_duration(0.3), seeds=1), ambiguities=False)
+    for name, m in res.metrics.items():
+        assert math.isfinite(m["tip_std_mm"]) and m["tip_std_mm"] > 0, name
+
+
+def test_robustness_scatters_the_piezo_constant_and_the_amplifier_gain(model):
+    """The two issue-15 draws: per patch a factor on d31 = d32 (5 % sd), one on the amplifier gain (10 % sd), both
+    truncated at 3 sd; drawn after the others, so the earlier draws of a sample are the same numbers; the
+    perturbed case carries the factor on d31 and d32 only (d33, d15 as built); the zero scatter draws 1."""
+    from smartbeam.studies import robustness as Rb
+
+    bm, _ = model
+    sc = Rb.Scatter()
+    p = Rb.draw(sc, 1, 7, 2)
+    assert len(p.piezo_d) == 2 and all(abs(f - 1) <= 0.15 for f in p.piezo_d) and abs(p.amplifier_gain - 1) <= 0.3
+    assert len({*p.piezo_d, p.amplifier_gain}) == 3
+    z = Rb.draw(Rb.Scatter.zero(), 1, 7, 2)
+    assert z.piezo_d == (1.0, 1.0) and z.amplifier_gain == 1.0
+    # the layers' draws are the first numbers of the same stream: unchanged by the longer draw
+    u = np.random.default_rng(np.random.SeedSequence(1, spawn_key=(7,)).spawn(2)[0]).random(3)
+    assert p.core[0] == 1.0 + sc.core_modulus * Rb._truncated_normal(u, sc.truncation)[0]
+    case = Rb.apply(bm.case, p, Rb.Scatter(position_m=0.0))
+    for q, q0, f in zip(case.patches, bm.case.patches, p.piezo_d):
+        d, d0 = q.material.d, q0.material.d
+        assert np.allclose(d[2, :2], f * d0[2, :2], rtol=1e-15) and d[2, 2] == d0[2, 2] and d[0, 4] == d0[0, 4]

@@ -219,12 +219,17 @@ class RigGateResult:
         return out
 
 
-def _point(plant, ctrl, label, zeta, scale, min_alpha, min_delay, gains) -> GatePoint:
-    m = loop_margins(plant, ctrl)
-    gs = {}
-    for k in gains:
-        A = closed_loop(plant, ctrl, gain=k)[0]
-        gs[float(k)] = bool(np.max(np.abs(np.linalg.eigvals(A))) < 1.0) if m.stable else False
+def _point(plant, ctrl, label, zeta, scale, min_alpha, min_delay, gains, same=None) -> GatePoint:
+    """One point of the gate; ``same``: a point already judged on the same plant (its margins and gain checks
+    reused, the requirements this point's)."""
+    if same is not None:
+        m, gs = same.margins, {k: same.gains_stable[k] for k in map(float, gains)}
+    else:
+        m = loop_margins(plant, ctrl)
+        gs = {}
+        for k in gains:
+            A = closed_loop(plant, ctrl, gain=k)[0]
+            gs[float(k)] = bool(np.max(np.abs(np.linalg.eigvals(A))) < 1.0) if m.stable else False
     fails = []
     if not m.stable:
         fails.append(f"{label}: unstable (pole radius {m.max_radius:.6f})")
@@ -253,8 +258,9 @@ def rig_gate(plant_at, ctrl: DiscreteController, case_damping: float, spec: RigG
     pts = [_point(plant_at(case_damping, 1.0), ctrl, f"case damping {100 * case_damping:g} %", case_damping, 1.0,
                   spec.case_alpha, spec.case_delay_samples, spec.gains)]
     for z in spec.damping:
+        same = pts[0] if float(z) == float(case_damping) and set(spec.gains) <= set(pts[0].gains_stable) else None
         pts.append(_point(plant_at(z, 1.0), ctrl, f"residual damping {100 * z:g} %", z, 1.0, spec.sweep_alpha,
-                          spec.sweep_delay_samples, spec.gains))
+                          spec.sweep_delay_samples, spec.gains, same))
     for s in spec.freq_scales:
         pts.append(_point(plant_at(spec.freq_damping, s), ctrl,
                           f"frequencies x{s:g} at {100 * spec.freq_damping:g} %", spec.freq_damping, s,
