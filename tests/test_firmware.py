@@ -597,7 +597,7 @@ def test_fault_latch_and_reset(hdr, name, dtype):
 @pytest.mark.parametrize("dtype", DTYPES)
 @pytest.mark.parametrize("name", ("LQG-x", "LQG-y", "CGVF"))
 def test_saturation_clamps_and_feeds_back_the_applied_voltage(hdr, name, dtype):
-    """A 50 V sensor oscillation at mode 1 (within Y_MAX) drives the law to |v| > 2 U_MAX: that step returns
+    """A 100 V sensor oscillation at mode 1 (within Y_MAX) drives the law to |v| > 2 U_MAX: that step returns
     exactly +-U_MAX, and the state update uses the applied (clamped) voltage, as the reference does, not the
     requested one; the controller goes on as the reference, in and out of saturation."""
     T = NP_TYPE[dtype]
@@ -606,7 +606,8 @@ def test_saturation_clamps_and_feeds_back_the_applied_voltage(hdr, name, dtype):
     r = _Recording(ctrl)
     n = 600
     k = np.arange(n)
-    y = (50.0 * np.sin(2 * np.pi * hdr.plant.freq_hz[0] * hdr.plant.ts_s * k)).astype(T).astype(float)
+    # 100 V: the rig designs' washout and roll-off (issue 15) take 312 steps to pass 2 U_MAX at 50 V
+    y = (100.0 * np.sin(2 * np.pi * hdr.plant.freq_hz[0] * hdr.plant.ts_s * k)).astype(T).astype(float)
     assert np.abs(y).max() < ctrl.y_max_v
     rho = float(np.abs(ctrl.own_poles()).max())
     tol = tolerance(dtype, Gain(rho, n, geometric(rho, n), "own recursion"))
@@ -675,7 +676,9 @@ def test_plant_alone_matches_the_reference_plant(hdr, cls):
     assert p.rate_hz == hdr.plant.rate_hz and p.ts_s == hdr.macros["plant"]["SB_PLANT_TS_S"]
     assert p.noise_std_n == hdr.noise_std_n and p.noise_hold_steps == hdr.noise_hold_steps
     assert p.initial_tip_m == hdr.macros["plant"]["SB_PLANT_INITIAL_TIP_M"] and np.array_equal(p.x0_initial, hdr.x0)
-    assert p.initial_force_n == hdr.initial_force_n and np.array_equal(p.D, hdr.plant.D) and hdr.plant.D.all()
+    # the rig truth (issue 15): the static residual reaches the sensor through the filters, the tip keeps its D
+    assert p.initial_force_n == hdr.initial_force_n and np.array_equal(p.D, hdr.plant.D) and hdr.plant.D[1, 1] != 0.0
+    assert not hdr.plant.D[0].any()
     p.reset_initial()
     assert np.array_equal(p.state, hdr.x0.astype(T)) and p.held == (0.0, T(hdr.initial_force_n))
     rp = ReferencePlant(hdr.plant)
@@ -1020,7 +1023,7 @@ def test_bad_arguments_raise_clear_errors():
     with pytest.raises(AttributeError):
         c.no_such_parameter
     p = fw.Plant_f64()
-    with pytest.raises(ValueError, match=r"x0 must be a 1-D array of NX = 28 values"):
+    with pytest.raises(ValueError, match=r"x0 must be a 1-D array of NX = 32 values"):
         p.reset(np.zeros(3))
     with pytest.raises(ValueError, match=r"u and F must have the same length"):
         p.run(np.zeros(3), np.zeros(4))
