@@ -112,4 +112,4 @@ def test_user_plant_refuses_bad_arrays(dset):
     pl = fw.user_plant(p.blocks_A, p.blocks_B, p.C, rate_hz=1e4)
     with pytest.raises(ValueError, match=r"^x0 has shape"):
         pl.reset(np.zeros(3))
-    assert pl.nx == 28 and pl.ts_s == pytest.approx(1e-4)
+    assert pl.nx == 32 and pl.ts_s == pytest.approx(1e-4)
