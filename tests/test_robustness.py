@@ -55,16 +55,21 @@ def test_sample_does_not_depend_on_the_other_samples(nominal):
 
 
 def test_zero_perturbation_reproduces_the_nominal_verdicts(nominal):
+    from smartbeam.analysis.stability import check
+
     bm, dset = nominal
+    # the rig designs' samples are judged on the full rig truth (the gate's), not on the compiled plant
+    truth = dset.gate_truth if dset.gate_truth is not None else dset.truth
     res = R.run(samples=2, seed=3, jobs=1, scatter=R.Scatter.zero(), nominal=nominal)
     assert res.settings["run_elements"] == bm.case.elements     # no position scatter: the case's own mesh
     for rec in res.samples:
-        assert rec["truth_modes"] == dset.truth.n_modes
+        assert rec["truth_modes"] == truth.n_modes
         d = rec["draw"]
         assert d["core"] == {"E": 1.0, "rho": 1.0, "thickness": 1.0}
         assert all(p["offset_m"] == 0.0 for p in d["patches"].values())
-        assert d["damping"] == [1.0] * dset.truth.n_modes
-        for cid, (_, truth_check) in dset.checks.items():
+        assert d["damping"] == [1.0] * (truth.n_modes - 2 if dset.gate_truth is not None else truth.n_modes)
+        for cid, ctrl in dset.controllers.items():
+            truth_check = check(truth, ctrl)
             loop = rec["loops"][cid]
             assert loop["stable"] == truth_check.stable, cid
             # The same case rebuilt from scratch: the same FE model and plant, so the same poles (to rounding).
@@ -88,17 +93,25 @@ def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
     """The one-solve truth plant of a perturbed beam is smartbeam.discrete.plants.truth_plant's, array for array."""
     from smartbeam.discrete.plants import truth_plant
 
+    from dataclasses import replace
+
     bm, dset = nominal
-    b, mine = _perturbed_plant(nominal)
+    opts = replace(dset.options, designs="ladder")       # the ladder's truth plant (the rig's: test_rig.py)
+    sc = R.Scatter()
+    pert = R.draw(sc, 1, 3, len(bm.case.patches))
+    from smartbeam.model.build import build
+
+    b = build(R.apply(bm.case, pert, sc))
+    mine = R.perturbed_truth_plant(b, opts, lambda n: pert.damping_factors(n, sc))
     with single_thread():
-        nominal_zeta = truth_plant(b, dset.options).zeta
-        ref = truth_plant(b, dset.options, damping=mine.zeta)
-        plain = R.perturbed_truth_plant(b, dset.options)
+        nominal_zeta = truth_plant(b, opts).zeta
+        ref = truth_plant(b, opts, damping=mine.zeta)
+        plain = R.perturbed_truth_plant(b, opts)
     assert not np.array_equal(mine.zeta, nominal_zeta)          # the damping really was perturbed
     for name in ("blocks_A", "blocks_B", "C", "D", "freq_hz", "zeta", "design_index", "omega"):
         assert np.array_equal(getattr(mine, name), getattr(ref, name)), name
     assert np.array_equal(plain.zeta, nominal_zeta)
-    assert np.array_equal(R.perturbed_truth_plant(bm, dset.options).blocks_A, dset.truth.blocks_A)
+    assert np.array_equal(R.perturbed_truth_plant(bm, dset.options).blocks_A, dset.gate_truth.blocks_A)
 
 
 def test_frequency_responses_are_the_state_space_ones(nominal):
@@ -119,11 +132,20 @@ def test_frequency_responses_are_the_state_space_ones(nominal):
         M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
         ref = (C[0][None, None, :] @ np.linalg.solve(M, np.broadcast_to(B[:, 0:1].astype(complex),
                                                                         (z.size, A.shape[0], 1))))[:, 0, 0]
-        assert np.max(np.abs(plant_fr(plant)(theta) - ref) / np.abs(ref)) < 1e-11
+        # the rig truth's DC block puts a zero at z = 1: at theta = 1e-9 its response is 1e-7 of the band's and
+        # both evaluations lose digits to that cancellation; relative to 1e-6 of the largest value there. And 1e-10
+        # (measured 1.6e-11): the cascade basis folds the filters' states into every mode's block, so both
+        # evaluations sum terms larger than the response (the old block-diagonal truth: 1e-11)
+        assert np.max(np.abs(plant_fr(plant)(theta) - ref) / (np.abs(ref) + 1e-6 * np.max(np.abs(ref)))) < 1e-10
     for cid, ctrl in dset.controllers.items():
         ref = controller_response(ctrl, theta)
-        err = np.max(np.abs(controller_fr(ctrl)(theta) - ref) / np.abs(ref))
-        assert err < 1e-9, (cid, err)
+        # relative to 1e-6 of the largest value too: the rig designs' washout is a zero of K at z = 1
+        err = np.max(np.abs(controller_fr(ctrl)(theta) - ref) / (np.abs(ref) + 1e-6 * np.max(np.abs(ref))))
+        # 1e-6 (observed 4.8e-7, LQG-x initial): the rig designs' states mix modal coordinates (1e-5 m sqrt(kg)),
+        # the electronics' volts and the shaping filter's, so (zI - A) is worse conditioned than the ladder's (8e-11);
+        # the margins they give are checked against python-control and a complex-gain eigenvalue check to 1e-6
+        # (tests/test_rig_gate.py)
+        assert err < 1e-6, (cid, err)
 
 
 def test_margins_agree_with_the_gate_s_loop_margins(nominal):
@@ -150,8 +172,9 @@ def test_margins_agree_with_the_gate_s_loop_margins(nominal):
             # alpha is 2 / a supremum over frequency: the shared grid holds margins' grid for this controller (and
             # the other controllers' poles), so it is never above the gate's value, and equal to it to the
             # refinement's accuracy (a local grid to 3e-5 of a grid step against 30 golden-section steps).
-            assert m["disk_alpha"] <= ref.disk_alpha * (1 + 1e-7), cid
-            assert m["disk_alpha"] == pytest.approx(ref.disk_alpha, rel=1e-7), cid
+            # (3e-7: the rig designs' peaks near 9 Hz are broad, observed 1.006e-7)
+            assert m["disk_alpha"] <= ref.disk_alpha * (1 + 3e-7), cid
+            assert m["disk_alpha"] == pytest.approx(ref.disk_alpha, rel=3e-7), cid
             if ref.disk_freq_hz > 1e-3:
                 # where a flat peak lies is ill-determined (a 1e-7 change of the value moves it by ~1e-3): 1 %
                 assert m["disk_freq_hz"] == pytest.approx(ref.disk_freq_hz, rel=1e-2), cid

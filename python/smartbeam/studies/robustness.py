@@ -582,7 +582,8 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
     recs = run_samples(payload, [-1, *range(samples)], jobs, progress, executor)
     ref, recs = recs[0], recs[1:]
     with single_thread():
-        design_mesh = close_loops(dset.truth, dset.controllers)    # the nominal truth plant, codegen's
+        # the nominal truth plant codegen's gate judged (rig designs: the full rig truth)
+        design_mesh = close_loops(dset.gate_truth if dset.gate_truth is not None else dset.truth, dset.controllers)
     settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed,
                 "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements,
                 "length_m": bm.case.length, "run_elements": mc_elements(bm.case, scatter),
