@@ -139,9 +139,10 @@ def test_frequency_responses_are_the_state_space_ones(nominal):
         assert np.max(np.abs(plant_fr(plant)(theta) - ref) / (np.abs(ref) + 1e-6 * np.max(np.abs(ref)))) < 1e-10
     for cid, ctrl in dset.controllers.items():
         ref = controller_response(ctrl, theta)
-        # relative to 1e-6 of the largest value too: the rig designs' washout is a zero of K at z = 1
-        err = np.max(np.abs(controller_fr(ctrl)(theta) - ref) / (np.abs(ref) + 1e-6 * np.max(np.abs(ref))))
-        # 1e-6 (observed 4.8e-7, LQG-x initial): the rig designs' states mix modal coordinates (1e-5 m sqrt(kg)),
+        # relative to 1e-4 of the largest value too: the rig designs' washout is a zero of K at z = 1, where |K|
+        # is 4e-7 of its peak and the Schur back substitution is 1.5e-9 V/V (2e-11 of the peak) off a solve
+        err = np.max(np.abs(controller_fr(ctrl)(theta) - ref) / (np.abs(ref) + 1e-4 * np.max(np.abs(ref))))
+        # 1e-6 (observed 4.8e-7 in the band, LQG-x initial): the rig designs' states mix modal coordinates (1e-5 m sqrt(kg)),
         # the electronics' volts and the shaping filter's, so (zI - A) is worse conditioned than the ladder's (8e-11);
         # the margins they give are checked against python-control and a complex-gain eigenvalue check to 1e-6
         # (tests/test_rig_gate.py)
