@@ -144,7 +144,8 @@ def test_patches_on_opposite_faces_or_abutting_are_accepted():
 def test_other_stages_tables_are_kept():
     d = _variant(_set(("study",), {"controller": "CGVF", "gain": 0.4}))
     case = case_from_dict(d)
-    assert case.extra == {"study": {"controller": "CGVF", "gain": 0.4}}
+    # the built-in case's [rig] table (discrete.rig validates it) is kept beside the replaced [study]
+    assert case.extra["study"] == {"controller": "CGVF", "gain": 0.4} and set(case.extra) == {"study", "rig"}
 
 
 def test_builtin_case_loads_with_the_papers_data():
