@@ -29,8 +29,24 @@ def held_noise_state_covariance(Phi: np.ndarray, Gam: np.ndarray, hold: int, W: 
     for _ in range(hold):
         subs.append((P, G))
         P, G = Phi @ P, Phi @ G + Gam
-    X = sla.solve_discrete_lyapunov(P, G @ W @ G.T, method="bilinear")
-    return X, subs
+    Q = G @ W @ G.T
+    # Smith's doubling, X = sum_k P^k Q P^k', the sum doubled at every step (X += P_k X P_k', P_k = P_k^2): it
+    # converges for a stable hold map at a rate set by its spectral radius (a 0.997 map: 15 steps) and, unlike
+    # scipy's bilinear solve, does not lose the small components of X when the state mixes scales: on the rig truth
+    # (modal coordinates of 1e-6 beside the electronics' volts, 115 states) the bilinear solution put the tip std
+    # 10 % off with a relative residual of 1e-6; this sum agrees with the 16-block compiled plant's to 1e-5.
+    X, Pk = Q.copy(), P.copy()
+    scale = max(float(np.max(np.abs(P))), 1.0)
+    for _ in range(64):
+        X = X + Pk @ X @ Pk.T
+        Pk = Pk @ Pk
+        m = float(np.max(np.abs(Pk)))
+        if not np.isfinite(m):
+            break
+        if m <= 1e-17 * scale:
+            return 0.5 * (X + X.T), subs
+    raise FloatingPointError("held-noise covariance: the hold map is unstable or too close to |z| = 1 for the doubling "
+                             "to converge in 64 steps")
 
 
 def held_noise_output_covariance(X: np.ndarray, subs, C: np.ndarray, D: np.ndarray, W: np.ndarray) -> np.ndarray:

@@ -149,6 +149,18 @@ def bode_plot(rg: dict, path: Path) -> None:
 
 def markdown(rb: dict) -> str:
     g = rb["gate"]
+    if rb.get("rig"):       # the rig designs (issue 15): the plant and the gate are described in their subsections
+        r = rb["rig"]
+        L = ["## The controllers on a higher-fidelity model\n",
+             f"The study above is the paper's designs on the paper's model, in continuous time. Here every controller "
+             f"runs as the firmware runs it, at {rb['rate_hz']:g} Hz, closed around the *rig truth plant*: the FE "
+             f"model with every mode up to {r['rig']['truth_modes_hz']:g} Hz and the rig's electronics (below), not a "
+             "measured beam. The shipped designs are what `smartbeam codegen` writes by default (`--designs rig`); "
+             "the paper's designs are its continuous designs discretised (`--designs paper`). The first tables below "
+             "(static coupling by cut-off, the paper's designs) are on plants without the electronics or, where "
+             "named, on the compiled 16-block rig truth.\n"]
+        L += _body(rb)
+        return "\n".join(L)
     L = ["## The controllers on a higher-fidelity model\n",
          f"The study above is the paper's designs on the paper's {rb['design_modes']}-mode model, in continuous time. Here every "
          f"controller runs as the firmware runs it, at {rb['rate_hz']:g} Hz, closed around the *truth plant*: every "
@@ -161,7 +173,12 @@ def markdown(rb: dict) -> str:
          f"{g['min_disk_alpha']:g}, delay margin >= {g['min_delay_samples']:g} samples, stable for residual damping "
          f"{min(g['damping']):g} to {max(g['damping']):g}. CAVF's sign law is not linear: only its linear parts are "
          "checked.\n"]
+    L += _body(rb)
+    return "\n".join(L)
 
+
+def _body(rb: dict) -> list:
+    L = []
     L.append("### Static actuator-to-sensor coupling by truth cut-off\n")
     L.append("| cut-off [Hz] | modes | modal sum [V/V] | with the static correction [V/V] | FE static solve [V/V] |\n"
              "| --- | --- | --- | --- | --- |")
@@ -262,7 +279,7 @@ def markdown(rb: dict) -> str:
              "modes marked (grey flexural, red extensional/other). The paper's designs are unstable on the truth "
              "plant (their disk margin is not defined): their curves show where their loop gain is: LQG's low-"
              "frequency gain against the full static coupling, CGVF's differentiator gain at the extensional mode.\n")
-    return "\n".join(L)
+    return L
 
 
 def plot(rb: dict, path: Path) -> None:
