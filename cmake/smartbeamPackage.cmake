@@ -9,7 +9,7 @@ include("${CMAKE_CURRENT_LIST_DIR}/smartbeamFunctions.cmake")
 set(SMARTBEAM_INSTALL_CMAKEDIR "${CMAKE_INSTALL_DATADIR}/cmake/smartbeam")
 
 if(SMARTBEAM_INSTALL)
-  install(TARGETS smartbeam_firmware smartbeam_generated EXPORT smartbeamTargets)
+  install(TARGETS smartbeam_firmware smartbeam_firmware_mcu smartbeam_generated EXPORT smartbeamTargets)
   install(DIRECTORY "${PROJECT_SOURCE_DIR}/firmware/include/smartbeam"
           DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}" FILES_MATCHING PATTERN "*.hpp")
   install(DIRECTORY "${SMARTBEAM_GENERATED_DIR}/" DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/smartbeam/generated"
@@ -40,4 +40,14 @@ if(SMARTBEAM_BUILD_TESTS AND SMARTBEAM_INSTALL AND NOT SKBUILD)
               -P ${PROJECT_SOURCE_DIR}/tests/cmake_consumer/run.cmake)
     set_tests_properties(cmake_consumer_${mode} PROPERTIES TIMEOUT 300)
   endforeach()
+endif()
+
+# A cross-compiling parent (the Cortex-M4F toolchain file) that adds this source tree: its default target builds
+# the firmware targets only (tests/cmake_consumer_cross). Only where the cross compiler is installed.
+find_program(SMARTBEAM_ARM_GXX arm-none-eabi-g++)
+if(SMARTBEAM_BUILD_TESTS AND SMARTBEAM_ARM_GXX AND NOT SKBUILD)
+  add_test(NAME cmake_consumer_cross
+    COMMAND ${CMAKE_COMMAND} -DSOURCE=${PROJECT_SOURCE_DIR} -DWORK=${PROJECT_BINARY_DIR}/cmake_consumer/cross
+            -DGENERATOR=${CMAKE_GENERATOR} -P ${PROJECT_SOURCE_DIR}/tests/cmake_consumer_cross/run.cmake)
+  set_tests_properties(cmake_consumer_cross PROPERTIES TIMEOUT 300)
 endif()

@@ -162,6 +162,7 @@ def test_robustness_scatters_the_piezo_constant_and_the_amplifier_gain(model):
     truncated at 3 sd; drawn after the others, so the earlier draws of a sample are the same numbers; the
     perturbed case carries the factor on d31 and d32 only (d33, d15 as built); the zero scatter draws 1."""
     from smartbeam.studies import robustness as Rb
+    from smartbeam.studies.robustness.scatter import _truncated_normal as _tn
 
     bm, _ = model
     sc = Rb.Scatter()
@@ -172,7 +173,7 @@ def test_robustness_scatters_the_piezo_constant_and_the_amplifier_gain(model):
     assert z.piezo_d == (1.0, 1.0) and z.amplifier_gain == 1.0
     # the layers' draws are the first numbers of the same stream: unchanged by the longer draw
     u = np.random.default_rng(np.random.SeedSequence(1, spawn_key=(7,)).spawn(2)[0]).random(3)
-    assert p.core[0] == 1.0 + sc.core_modulus * Rb._truncated_normal(u, sc.truncation)[0]
+    assert p.core[0] == 1.0 + sc.core_modulus * _tn(u, sc.truncation)[0]
     case = Rb.apply(bm.case, p, Rb.Scatter(position_m=0.0))
     for q, q0, f in zip(case.patches, bm.case.patches, p.piezo_d):
         d, d0 = q.material.d, q0.material.d
