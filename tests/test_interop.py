@@ -60,9 +60,9 @@ def test_named_signals_and_sample_period(dset):
     pl = dset.truth.to_control()
     assert pl.dt == pytest.approx(1e-4) and pl.input_labels == ["phi_a", "F"]
     assert pl.output_labels == ["phi_s", "w_tip"] and pl.state_labels[:4] == ["eta1", "deta1", "eta2", "deta2"]
-    # the rig truth's 51 blocks (49 FE modes to 50 kHz, the electronics), then the inputs held over the previous
-    # interval (the tip's static correction acts on the force's)
-    assert pl.nstates == dset.truth.nx + 2 == 104 and pl.state_labels[-2:] == ["phi_a_prev", "F_prev"]
+    # the compiled rig truth's 16 blocks (14 FE modes to 5 kHz, the electronics), then the inputs held over the
+    # previous interval (the tip's static correction acts on the force's)
+    assert pl.nstates == dset.truth.nx + 2 == 34 and pl.state_labels[-2:] == ["phi_a_prev", "F_prev"]
     for cid, c in dset.controllers.items():
         k = c.to_control()
         assert k.dt == pytest.approx(1e-4) and k.input_labels == ["phi_s"] and k.output_labels == ["phi_a"]
