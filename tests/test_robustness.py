@@ -302,22 +302,21 @@ def test_failed_write_leaves_the_old_set(nominal, tmp_path, monkeypatch):
     R.write(res, out)
     before = {n: (out / n).read_bytes() for n in R.FILES}
     res2 = R.run(samples=1, seed=3, jobs=1, nominal=nominal)
-    import smartbeam.studies.fileset as fs
+    import os
 
-    real = fs.os.replace
+    real = os.fsync
     calls = []
 
-    def flaky(src, dst):
-        # the set's renames: old json -> backup, new json in, old md -> backup, then the md fails
-        calls.append(dst)
-        if len(calls) == 4:
+    def flaky(fd):  # the second file of the new set fails (a full disk): the folder is replaced whole or not
+        calls.append(fd)
+        if len(calls) == 2:
             raise OSError(28, "No space left on device")
-        real(src, dst)
+        real(fd)
 
-    monkeypatch.setattr(fs.os, "replace", flaky)
+    monkeypatch.setattr(os, "fsync", flaky)
     with pytest.raises(OSError):
         R.write(res2, out)
-    monkeypatch.setattr(fs.os, "replace", real)
+    monkeypatch.setattr(os, "fsync", real)
     assert {n: (out / n).read_bytes() for n in R.FILES} == before
     assert sorted(p.name for p in out.iterdir()) == sorted(R.FILES)   # no temporary left behind
 

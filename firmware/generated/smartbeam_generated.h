@@ -11,8 +11,9 @@
  * shape in the comment. Plain C99, usable from C and C++.
  *
  * The set header: one generation. Includes every header of this generation and checks at compile time that each
- * carries this generation's input hash (a header of another case or other options is an #error). Include this
- * header, not the members one by one:
+ * carries this generation's input hash (a header of another case or other options is an #error); pins each
+ * member's sha256, which smartbeam_add_header_set (CMake) checks. Include this header, not the members one by
+ * one:
  *   smartbeam_plant.h
  *   smartbeam_lqg_x_initial.h
  *   smartbeam_lqg_x_white_noise.h
@@ -30,6 +31,16 @@
 #define SB_GENERATED_INPUT_HASH "sha256:6ac94ac56924a1bb51eb797f278d3c9339a96938961542c0630f9fbd98c8c537"
 #define SB_GENERATED_INPUT_ID 0x6ac94ac56924a1bLL  /* the input hash's first 60 bits */
 #define SB_GENERATED_MEMBERS 9  /* headers in this set */
+
+#define SB_PLANT_FILE_SHA256 "fccc6b26324421fb4a34aecee724a5640d049563a3c031f34da9e182ee2c5a6d"  /* sha256 of smartbeam_plant.h */
+#define SB_LQG_X_INITIAL_FILE_SHA256 "11cea2c18c87ae6efc14fd1c0cc4653b2692bbcbf478f5fd58b4c515ad57ffed"  /* sha256 of smartbeam_lqg_x_initial.h */
+#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "274a92173f15bd191eb7f31f8fb1666521f82383ef0e1b5d649b6cb1d1f45ad7"  /* sha256 of smartbeam_lqg_x_white_noise.h */
+#define SB_LQG_Y_INITIAL_FILE_SHA256 "706206186822a296c3c371fc4e503dbdb6286bc20cdbba0acc29ee0b70884150"  /* sha256 of smartbeam_lqg_y_initial.h */
+#define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "4c423fc31eab7dfa6b0776a892dae49370f445531e794d8b05c3c8f1c6b30302"  /* sha256 of smartbeam_lqg_y_white_noise.h */
+#define SB_CGVF_INITIAL_FILE_SHA256 "f5c14de432eb73eeb6c5a206ecea1dfd94bd218aca95c4a451c91c488d0a3f93"  /* sha256 of smartbeam_cgvf_initial.h */
+#define SB_CGVF_WHITE_NOISE_FILE_SHA256 "d9ec6e65fbbd069a0e11a523080f46522bd111f199071d0798e2736e62534af6"  /* sha256 of smartbeam_cgvf_white_noise.h */
+#define SB_CAVF_INITIAL_FILE_SHA256 "498d448d4891ad479a7cee619b10af75e30afa9165833369c286903545228c5d"  /* sha256 of smartbeam_cavf_initial.h */
+#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "3be4de3da5c6995cc24a195087829a7a520d12a1b549ab52eb080b997c53ccea"  /* sha256 of smartbeam_cavf_white_noise.h */
 
 #include "smartbeam_plant.h"
 #include "smartbeam_lqg_x_initial.h"

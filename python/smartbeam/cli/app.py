@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import json
 import math
@@ -201,7 +202,9 @@ def _print_study_table(m: dict) -> None:
         est = "*" if "stationary_estimate" in r else " "
         exact = r.get("first_mode_reduction_db") if r.get("first_mode_reduction_method") == "exact" else None
         red_e = r.get("first_mode_reduction_db_estimated")
-        print(f"{name:7s}  {r['settling_5pct_s']:13.3f}  {r['tip_std_mm']:11.3f}{est}  {r['voltage_std_v']:14.1f}{est}  "
+        ts = r["settling_5pct_s"]
+        ts = f"{ts:13.3f}" if math.isfinite(ts) else f"{'> record':>13s}"  # not settled within the record
+        print(f"{name:7s}  {ts}  {r['tip_std_mm']:11.3f}{est}  {r['voltage_std_v']:14.1f}{est}  "
               f"{'' if exact is None else f'{exact:14.1f}':>14s}  {'' if red_e is None else f'{red_e:14.1f}':>14s}")
     if any("stationary_estimate" in r for r in m.values()):
         print("(* from long records: a switching loop has no Lyapunov equation; CAVF's reduction is estimated only)")
@@ -321,7 +324,23 @@ def _is_bad_input(exc: BaseException) -> bool:
 
     if isinstance(exc, InputError):
         return True
+    if isinstance(exc, OSError) and exc.errno in _FULL:
+        return True  # a full disk or the file-size limit: the machine's state, not a bug
     return isinstance(exc, OSError) and getattr(exc, "filename", None) is not None
+
+
+_FULL = {errno.ENOSPC: "the file system is full", errno.EFBIG: "the file-size limit (ulimit -f) was reached",
+         errno.EDQUOT: "the disk quota is used up"}
+
+
+def _os_message(exc: OSError) -> str:
+    """One line for an OSError: the file (when known), what failed, and for a full disk or a file-size limit,
+    that nothing was half-written (every writer writes beside its target and renames at the end)."""
+    where = f"{exc.filename}: " if exc.filename is not None else ""
+    if exc.errno in _FULL:
+        return (f"writing failed: {where}{exc.strerror} ({_FULL[exc.errno]}); nothing was replaced: the old "
+                "output, if any, is as it was")
+    return f"{where}{exc.strerror}"
 
 
 def _internal_error(exc: BaseException) -> int:
@@ -346,8 +365,16 @@ def _internal_error(exc: BaseException) -> int:
 
 def _on_sigterm(signum, frame):
     # As SIGINT does: unwind, so that every "except BaseException" clean-up (temporary report folders,
-    # half-written headers) runs before the process ends.
-    raise SystemExit(EXIT_TERMINATED)
+    # half-written headers) runs before the process ends, with the exit status the signal would have given.
+    raise SystemExit(128 + signum)
+
+
+# Every signal whose default ends the process and that Python lets a handler catch (SIGINT is KeyboardInterrupt;
+# SIGPIPE and SIGXFSZ Python ignores, so a write fails with an OSError instead). A kill -9 cannot be caught: the
+# next writer removes what it left (smartbeam.fileio.sweep_stale).
+_CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2",
+                                                      "SIGALRM", "SIGVTALRM", "SIGPROF", "SIGXCPU")
+                         if hasattr(signal, n))
 
 
 def main(argv=None) -> int:
@@ -361,10 +388,12 @@ def main(argv=None) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     _apply_leading_options(parser, parser._smartbeam_sub, args)
+    previous = {}
     try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        for sig in _CLEANUP_SIGNALS:
+            previous[sig] = signal.signal(sig, _on_sigterm)
     except ValueError:  # not the main thread (an embedding application): its own signal handling stands
-        previous = None
+        pass
     try:
         return args.func(args)
     except KeyboardInterrupt:
@@ -393,13 +422,13 @@ def main(argv=None) -> int:
         if _is_bad_input(exc):
             msg = str(exc)
             if isinstance(exc, OSError) and exc.strerror:
-                msg = f"{exc.filename}: {exc.strerror}"
+                msg = _os_message(exc)
             print(f"smartbeam: error: {msg}", file=sys.stderr)
             return EXIT_BAD_INPUT
         return _internal_error(exc)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ plain (``long`` ones with an ``L`` suffix); no timestamps, so the same inputs gi
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 import textwrap
@@ -55,14 +56,19 @@ def c_string(s: str) -> str:
     return f'"{s}"'
 
 
+def comment_safe(text: str) -> str:
+    """``text`` as ASCII that cannot end or nest a C comment (other characters as Python escapes: 'c\\xe4se')."""
+    out = "".join(ch if " " <= ch <= "~" else ascii(ch)[1:-1] for ch in text)
+    return out.replace("*/", "*\\/").replace("/*", "/\\*")
+
+
 def _comment_lines(lines, width=112) -> list:
     out = []
     for para in lines:
         if para == "":
             out.append(" *")
             continue
-        if "*/" in para or not para.isascii():
-            raise InputError(f"comment text {para!r} would break the C comment or is not ASCII")
+        para = comment_safe(para)
         indent = len(para) - len(para.lstrip(" "))
         for ln in textwrap.wrap(para.strip(), width=width - 3 - indent, break_long_words=False,
                                 break_on_hyphens=False) or [""]:
@@ -375,19 +381,22 @@ def member_prefix(fname: str) -> str:
     return "SB_" + fname[len("smartbeam_"):-len(".h")].upper()
 
 
-def umbrella_header(files, meta: HeaderMeta) -> str:
-    """``smartbeam_generated.h``, the set header: includes every header of this generation and pins each one's
-    input hash, so that a header of another generation in the set is a compile-time #error, in C and C++."""
+def umbrella_header(files, meta: HeaderMeta, texts: dict) -> str:
+    """``smartbeam_generated.h``, the set header: pins each member's input hash (another generation's is a C #error)
+    and sha256 (``texts``: {name: text}; smartbeam_add_header_set checks them: an edited member does not build)."""
     fname = "smartbeam_generated.h"
     body = ["The set header: one generation. Includes every header of this generation and checks at compile time "
             "that each carries this generation's input hash (a header of another case or other options is an "
-            "#error). Include this header, not the members one by one:"] + [f"  {f}" for f in files]
+            "#error); pins each member's sha256, which smartbeam_add_header_set (CMake) checks. Include this "
+            "header, not the members one by one:"] + [f"  {f}" for f in files]
     gid = input_id(meta.input_hash)
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n",
            _define("SB_GENERATED_GENERATOR_VERSION", c_string(meta.version)),
            _define("SB_GENERATED_INPUT_HASH", c_string(meta.input_hash)),
            _define("SB_GENERATED_INPUT_ID", gid, "the input hash's first 60 bits"),
            _define("SB_GENERATED_MEMBERS", str(len(files)), "headers in this set"), "\n"]
+    txt += [_define(f"{member_prefix(f)}_FILE_SHA256", c_string(hashlib.sha256(texts[f].encode()).hexdigest()),
+                    f"sha256 of {f}") for f in files] + ["\n"]
     txt += [f'#include "{f}"\n' for f in files]
     txt.append("\n/* Every member must be of this generation. */\n")
     for f in files:

@@ -7,7 +7,7 @@ Schema (SI units; x from the clamp, z up, the top face is the paper's layer b an
     [beam]
     length, width                    # m, > 0
     boundary = "clamped-free"        # the only boundary supported
-    shear_correction                 # (0, 1], default 5/6
+    shear_correction                 # [0.1, 1], default 5/6
     tip_mass                         # kg, a point mass on the free tip (an accelerometer, a bond lump), >= 0, default 0
     core = { material = NAME | {inline}, thickness = m }
     [[patches]]                      # one table per piezoelectric patch
@@ -66,6 +66,7 @@ _EDGE_RTOL = 1e-9
 
 
 MAX_ELEMENTS = 1_000_000
+MIN_SHEAR_CORRECTION = 0.1  # Timoshenko's factor: 5/6 for a rectangle; 1e-300 gave modes at 1e-146 Hz
 
 # Physical ranges (lo, hi, unit, why) of the dimensions and material constants.  Far outside them the model's
 # matrices span more decades than double precision resolves (E = 1e300 or a 1e-9 m core give negative
@@ -151,10 +152,14 @@ MAX_CASE_BYTES = 1 << 20  # a case file is a few kB; this bounds what a wrong pa
 
 
 def read_case_bytes(path) -> bytes:
-    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file, or an endless one, is refused)."""
+    """The bytes of a case file, at most MAX_CASE_BYTES, from a regular file only (smartbeam.fileio.read_regular:
+    a FIFO would block for ever, a device such as /dev/zero never ends)."""
+    from ..fileio import NotRegularFileError, read_regular
+
     try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_CASE_BYTES + 1)
+        data = read_regular(path, MAX_CASE_BYTES + 1)
+    except NotRegularFileError as exc:
+        raise CaseError("<file>", str(path), f"is {exc.what}, not a regular file: a case is a TOML file") from None
     except OSError as exc:
         raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
     if len(data) > MAX_CASE_BYTES:
@@ -239,8 +244,10 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
     width = _positive(beam, "beam.width", RANGES["width"])
     boundary = _choice(beam, "beam.boundary", ("clamped-free",), default="clamped-free")
     ks = _number(beam, "beam.shear_correction", default=5.0 / 6.0)
-    if not 0.0 < ks <= 1.0:
-        raise CaseError("beam.shear_correction", ks, "must lie in (0, 1]")
+    if not MIN_SHEAR_CORRECTION <= ks <= 1.0:
+        raise CaseError("beam.shear_correction", ks, f"must lie in [{MIN_SHEAR_CORRECTION:g}, 1] (Timoshenko's "
+                        "factor, 5/6 for a rectangle; near 0 the shear stiffness vanishes and every mode falls to "
+                        "0 Hz)")
     tip_mass = _number(beam, "beam.tip_mass", default=0.0)
     if tip_mass < 0.0:
         raise CaseError("beam.tip_mass", tip_mass, "must be >= 0")
@@ -266,6 +273,11 @@ def case_from_dict(data: dict, source: str = "<dict>") -> Case:
         mat = _material_ref(pd, f"{where}.material", library)
         if not isinstance(mat, Piezo):
             raise CaseError(f"{where}.material", mat.name, "a patch needs a piezoelectric material (kind = \"piezo\")")
+        if mat.d[2, 0] == 0.0:
+            # Bending strains the patch along x: without d31 it neither acts nor senses (d33, d15 do not enter).
+            raise CaseError(f"{where}.material", mat.name, f"has d31 = 0 (d33 = {mat.d[2, 2]:g}, d15 = "
+                            f"{mat.d[0, 4]:g} m/V): a patch on a beam in bending acts and senses through d31; it "
+                            "needs d31 != 0")
         poling = _choice(pd, f"{where}.poling", POLINGS, default="up")
         electrode = _choice(pd, f"{where}.electrode", ELECTRODES, default="element-average")
         if role == "actuator" and "electrode" in pd:
@@ -339,13 +351,23 @@ def _check_geometry(case: Case) -> None:
                                 f"patch '{p.name}' {edge_name} = {edge:g} m is not on a node of the "
                                 f"{case.elements}-element mesh (spacing {h:g} m; nearest nodes "
                                 f"{math.floor(edge / h) * h:g} and {math.ceil(edge / h) * h:g} m)")
-    for i, p in enumerate(case.patches):
-        for j in range(i):
-            q = case.patches[j]
-            if p.face == q.face and min(p.end, q.end) - max(p.start, q.start) > tol:
-                raise CaseError(f"patches[{i}].start", p.start, f"patch '{p.name}' overlaps patch "
-                                f"'{q.name}' (patches[{j}]) on the {p.face} face "
-                                f"([{p.start:g}, {p.end:g}] and [{q.start:g}, {q.end:g}] m)")
+    # Overlaps face by face in start order (n log n: a case of 8000 patches took a minute pair by pair): a patch
+    # overlaps an earlier one iff it starts before the largest end so far.
+    for face in FACES:
+        order = sorted((p.start, i) for i, p in enumerate(case.patches) if p.face == face)
+        far = None
+        for _, i in order:
+            p = case.patches[i]
+            if far is not None:
+                q = case.patches[far]
+                if min(p.end, q.end) - max(p.start, q.start) > tol:
+                    a, b = max(i, far), min(i, far)
+                    pa, pb = case.patches[a], case.patches[b]
+                    raise CaseError(f"patches[{a}].start", pa.start, f"patch '{pa.name}' overlaps patch "
+                                    f"'{pb.name}' (patches[{b}]) on the {face} face "
+                                    f"([{pa.start:g}, {pa.end:g}] and [{pb.start:g}, {pb.end:g}] m)")
+            if far is None or p.end > case.patches[far].end:
+                far = i
 
 
 def _is_number(v) -> bool:

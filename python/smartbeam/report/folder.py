@@ -1,5 +1,6 @@
 """The report folder: refused unless it is new, empty or a previous report (its manifest), and replaced as a
-whole at the end, so that an interrupted run never leaves a half-written report and no user's file is deleted."""
+whole at the end (smartbeam.fileio: the manifest rule, the folder's lock, one swap), so that an interrupted or
+killed run never leaves a half-written report and no user's file is deleted."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import tempfile
 from pathlib import Path
 
 from ..errors import InputError
+from ..fileio import TMP_TAG, check_folder, read_manifest
+from ..fileio import replace_folder as fileio_replace_folder
 
 MARKER = "results.json"
 # The report's own list of the files it wrote, one name a line: a later report into the same folder replaces
@@ -24,60 +27,39 @@ LEGACY_FILES = frozenset({
     "fig9_receptance_state_weighting.png"})
 
 
-def _manifest_names(folder: Path):
-    """The names the manifest in ``folder`` lists, or None when there is no manifest."""
-    path = folder / MANIFEST
-    if not path.is_file():
-        return None
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--out {folder}: its report manifest {MANIFEST} cannot be read ({exc})") from None
-    return {ln for ln in text.splitlines() if ln and not ln.startswith("#")} | {MANIFEST}
+def _owned(folder: Path, entries) -> set:
+    """The files of ``folder`` an earlier report wrote: its manifest's, or for a report without manifest only the
+    known report files, and only when it holds results.json and report.md."""
+    own = read_manifest(folder, entries, MANIFEST)
+    if own is None:
+        own = LEGACY_FILES if {MARKER, "report.md"} <= set(entries) else set()
+    return own
 
 
 def check_output_folder(out) -> Path:
-    """The report folder ``out``, resolved, if it may be written: absent, empty, or a previous report holding
-    only the files that report wrote (its manifest's, or for a report without manifest only the known report
-    files).  Anything else is refused before any work is done: the report replaces the folder as a whole and
-    must never delete a user's files."""
-    out = Path(out).resolve()
-    if out.exists():
-        if not out.is_dir():
-            raise InputError(f"--out {out}: is a file, not a folder")
-        entries = {p.name for p in out.iterdir()}
-        if entries:
-            own = _manifest_names(out)
-            if own is None:
-                own = LEGACY_FILES if {MARKER, "report.md"} <= entries else set()
-            foreign = sorted(entries - own)
-            if foreign:
-                shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
-                raise InputError(f"--out {out}: the folder exists and is not a smartbeam report: it holds files no report wrote "
-                                 f"({shown}); choose a new or empty folder")
+    """The report folder ``out``, absolute, if it may be written: absent, empty, or a previous report holding
+    only the files that report wrote (smartbeam.fileio.check_folder with the report's manifest).  Anything else
+    is refused before any work is done: the report replaces the folder as a whole and must never delete a
+    user's files."""
+    out = check_folder(out, _owned, "--out", MANIFEST)
     try:  # the report is assembled beside its destination: probe that this works at all
         out.parent.mkdir(parents=True, exist_ok=True)
-        shutil.rmtree(tempfile.mkdtemp(prefix=f".{out.name}.probe.", dir=out.parent))
+        shutil.rmtree(tempfile.mkdtemp(prefix=f".{out.name}.{TMP_TAG}.{os.getpid()}.", dir=out.parent))
     except OSError as exc:
         raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
     return out
 
 
+def new_report_folder(out):
+    """The context in which a report is made: yields the temporary folder that replaces ``out`` as a whole on a
+    clean exit (smartbeam.fileio.replace_folder: checked and locked, the manifest added, one swap)."""
+    return fileio_replace_folder(out, _owned, "--out", MANIFEST, _MANIFEST_HEAD)
+
+
 def replace_folder(tmp: Path, out: Path) -> None:
-    """Put the finished report folder ``tmp`` in place of ``out`` (check_output_folder's rules, checked again
-    here: files may have appeared while the study ran).  The old report is moved to a fresh, uniquely named
-    sibling and deleted only after the new one is in place; nothing else beside ``out`` is touched."""
-    out = check_output_folder(out)
-    if not out.exists():
-        os.replace(tmp, out)
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))  # empty: rename may replace it
-    os.replace(out, old)
-    try:
-        os.replace(tmp, out)
-    except BaseException:
-        os.replace(old, out)
-        raise
-    shutil.rmtree(old)
-
-
+    """Put the files of the finished folder ``tmp`` in place of ``out`` as a whole (new_report_folder's rules);
+    ``tmp`` is removed."""
+    with new_report_folder(out) as new:
+        for p in Path(tmp).iterdir():
+            os.replace(p, new / p.name)
+    shutil.rmtree(tmp, ignore_errors=True)

@@ -1,7 +1,7 @@
 """The study's report folder: figures in the manner of the paper's Figs. 3-9, report.md with every figure of
 case-study.md beside the paper's, and results.json with every number.
 
-Written atomically file by file into a temporary folder that replaces ``out`` at the end, so an interrupted run
+Written into a temporary folder that replaces ``out`` as a whole at the end (smartbeam.fileio), so an interrupted run
 never leaves a half-written report.
 """
 
@@ -9,9 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
@@ -22,7 +19,7 @@ from ..fileio import atomic_write_text
 from ..studies.study import PAPER, StudyResult
 from .figures import LABELS, comparison_figure, paper_figures  # noqa: F401  (the report's public names)
 from .modelfigs import extra_figures
-from .folder import MANIFEST, MARKER, _MANIFEST_HEAD, check_output_folder, replace_folder  # noqa: F401
+from .folder import MANIFEST, MARKER, _MANIFEST_HEAD, check_output_folder, new_report_folder, replace_folder  # noqa: F401
 from .markdown import _fmt, _markdown, _reasons  # noqa: F401
 
 # results.json: SCHEMA_VERSION counts incompatible changes of its layout (a key renamed, moved or given another
@@ -84,14 +81,10 @@ def _clean(o):
 
 
 def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
-    """Write the report into ``out`` (check_output_folder's rules), replaced as a whole at the end."""
+    """Write the report into ``out`` (check_output_folder's rules), replaced as a whole at the end (made in a
+    sibling folder under the folder's lock, swapped in with one rename: smartbeam.fileio.replace_folder)."""
     out = check_output_folder(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's 0700 -> the mode of an ordinary new folder
+    with new_report_folder(out) as tmp:
         paper_figures(res, tmp)
         extra_figures(res, tmp)
         progress("figures written")
@@ -109,10 +102,4 @@ def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
             extra["total_s"] = time.perf_counter() - extra.pop("t0")
         atomic_write_text(tmp / "report.md", _markdown(res, extra))
         atomic_write_text(tmp / MARKER, json.dumps(_clean(results_json(res, extra)), indent=1, allow_nan=False) + "\n")
-        names = sorted(p.name for p in tmp.iterdir()) + [MANIFEST]
-        atomic_write_text(tmp / MANIFEST, "\n".join([_MANIFEST_HEAD, *sorted(set(names))]) + "\n")
-        replace_folder(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out
