@@ -32,15 +32,15 @@
 #define SB_GENERATED_INPUT_ID 0x6ac94ac56924a1bLL  /* the input hash's first 60 bits */
 #define SB_GENERATED_MEMBERS 9  /* headers in this set */
 
-#define SB_PLANT_FILE_SHA256 "fccc6b26324421fb4a34aecee724a5640d049563a3c031f34da9e182ee2c5a6d"  /* sha256 of smartbeam_plant.h */
-#define SB_LQG_X_INITIAL_FILE_SHA256 "11cea2c18c87ae6efc14fd1c0cc4653b2692bbcbf478f5fd58b4c515ad57ffed"  /* sha256 of smartbeam_lqg_x_initial.h */
-#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "274a92173f15bd191eb7f31f8fb1666521f82383ef0e1b5d649b6cb1d1f45ad7"  /* sha256 of smartbeam_lqg_x_white_noise.h */
-#define SB_LQG_Y_INITIAL_FILE_SHA256 "706206186822a296c3c371fc4e503dbdb6286bc20cdbba0acc29ee0b70884150"  /* sha256 of smartbeam_lqg_y_initial.h */
-#define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "4c423fc31eab7dfa6b0776a892dae49370f445531e794d8b05c3c8f1c6b30302"  /* sha256 of smartbeam_lqg_y_white_noise.h */
-#define SB_CGVF_INITIAL_FILE_SHA256 "f5c14de432eb73eeb6c5a206ecea1dfd94bd218aca95c4a451c91c488d0a3f93"  /* sha256 of smartbeam_cgvf_initial.h */
-#define SB_CGVF_WHITE_NOISE_FILE_SHA256 "d9ec6e65fbbd069a0e11a523080f46522bd111f199071d0798e2736e62534af6"  /* sha256 of smartbeam_cgvf_white_noise.h */
-#define SB_CAVF_INITIAL_FILE_SHA256 "498d448d4891ad479a7cee619b10af75e30afa9165833369c286903545228c5d"  /* sha256 of smartbeam_cavf_initial.h */
-#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "3be4de3da5c6995cc24a195087829a7a520d12a1b549ab52eb080b997c53ccea"  /* sha256 of smartbeam_cavf_white_noise.h */
+#define SB_PLANT_FILE_SHA256 "94171b9031c75270608f16b18eaba60dc046dd6b2694eb112ef8ca622d3fab12"  /* sha256 of smartbeam_plant.h */
+#define SB_LQG_X_INITIAL_FILE_SHA256 "c3679c6f6373b2e3584b0543033348b69e9770b93bb29d087a88bd2d2ba37a69"  /* sha256 of smartbeam_lqg_x_initial.h */
+#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "b251e09e04e3a58f2beb10491f7ce41ff054db6abaf0f07055d342571da66f47"  /* sha256 of smartbeam_lqg_x_white_noise.h */
+#define SB_LQG_Y_INITIAL_FILE_SHA256 "b74c354d4bdd4bb6226cd6d874f4031f70a8ab589ebed13381614a58183252e4"  /* sha256 of smartbeam_lqg_y_initial.h */
+#define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "99c62cb7c69ef46cbcbd8f390a4c89366c084739215faacb6a33ab67d365798b"  /* sha256 of smartbeam_lqg_y_white_noise.h */
+#define SB_CGVF_INITIAL_FILE_SHA256 "93c27bc23ab0e86e238f32e2286beaa40c9a07866f04cd454173077c34e1b214"  /* sha256 of smartbeam_cgvf_initial.h */
+#define SB_CGVF_WHITE_NOISE_FILE_SHA256 "802c66041d1f2822fbadc21722b80538d5cb59eba3d0e531168026113b7254b1"  /* sha256 of smartbeam_cgvf_white_noise.h */
+#define SB_CAVF_INITIAL_FILE_SHA256 "32d94701eb6c11e4eb70e8b959e41f454dab5dbe9cb4c9a9c12a5a030cbf51a7"  /* sha256 of smartbeam_cavf_initial.h */
+#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "49e67cf6b4ffbb8d929c799eb85e1967ddb55518cd65486eca689cce01775b14"  /* sha256 of smartbeam_cavf_white_noise.h */
 
 #include "smartbeam_plant.h"
 #include "smartbeam_lqg_x_initial.h"

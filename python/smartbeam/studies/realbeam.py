@@ -453,6 +453,7 @@ def performance(dset, cfg, ctrl, plant=None, x0=None) -> dict:
     s0 = stationary_std(plant, _open_loop(plant.rate_hz), dset.noise_hold_steps, cfg.noise_variance)
     if not (np.isfinite(s[0]) and np.isfinite(s0[0])):
         raise FloatingPointError(f"{ctrl.id}: the held-noise Lyapunov equation gave no finite tip std")
-    return {"stable": True, "settling_5pct_s": settling_time(np.arange(n) * plant.ts_s, tip, 0.05),
+    settle = settling_time(np.arange(n) * plant.ts_s, tip, 0.05, quiet_s=_quiet(plant))
+    return {"stable": True, "settling_5pct_s": settle,
             "peak_voltage_v": float(np.max(np.abs(u))), "tip_std_mm": float(s[0] * 1e3),
             "open_tip_std_mm": float(s0[0] * 1e3), "tip_std_ratio": float(s[0] / s0[0]), "voltage_std_v": float(s[1])}
