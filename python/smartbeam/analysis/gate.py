@@ -212,6 +212,16 @@ class RigGateResult:
                 f"samples; frequencies x{min(self.spec.freq_scales):g}/x{max(self.spec.freq_scales):g}: alpha "
                 f"{min(fs) if fs else float('nan'):.3f}")
 
+    def banner_lines(self) -> list:
+        """The verdict as a generated header's banner prints it (smartbeam.codegen.headers)."""
+        sp = self.spec
+        return ([f"Rig gate on the rig truth plant (broken at the actuator input; at the case's damping alpha >= "
+                 f"{sp.case_alpha:g}, actuator gain x{min(sp.gains):g}/x{max(sp.gains):g} stable, delay >= "
+                 f"{sp.case_delay_samples:g} samples; at residual damping {min(sp.damping):g} to {max(sp.damping):g} "
+                 f"alpha >= {sp.sweep_alpha:g}, gains stable, delay >= {sp.sweep_delay_samples:g}; frequencies "
+                 f"x{min(sp.freq_scales):g}/x{max(sp.freq_scales):g} alpha >= {sp.freq_alpha:g}): "
+                 f"{'PASSED' if self.passed else 'FAILED'}."] + ["  " + ln for ln in self.lines()[1:]])
+
     def lines(self) -> list:
         out = [f"{self.controller}: {'PASS' if self.passed else 'FAIL'}"]
         out += ["  " + p.line() for p in self.points]

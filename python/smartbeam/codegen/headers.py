@@ -139,15 +139,10 @@ def _check_lines(checks) -> list:
 
 
 def _gate_lines(gate) -> list:
-    """The margin gate's verdict (smartbeam.analysis.gate.GateResult) for the banner."""
+    """The margin gate's verdict (analysis.gate.GateResult; a RigGateResult prints its own) for the banner."""
+    if hasattr(gate, "banner_lines"):
+        return gate.banner_lines()
     sp = gate.spec
-    if hasattr(gate, "lines"):      # the rig gate (smartbeam.rig_gate): every point it judged
-        return ([f"Rig gate on the rig truth plant (broken at the actuator input; at the case's damping alpha >= "
-                 f"{sp.case_alpha:g}, actuator gain x{min(sp.gains):g}/x{max(sp.gains):g} stable, delay >= "
-                 f"{sp.case_delay_samples:g} samples; at residual damping {min(sp.damping):g} to {max(sp.damping):g} "
-                 f"alpha >= {sp.sweep_alpha:g}, gains stable, delay >= {sp.sweep_delay_samples:g}; frequencies "
-                 f"x{min(sp.freq_scales):g}/x{max(sp.freq_scales):g} alpha >= {sp.freq_alpha:g}): "
-                 f"{'PASSED' if gate.passed else 'FAILED'}."] + ["  " + ln for ln in gate.lines()[1:]])
     out = [f"Margin gate on the truth plant (broken at the actuator input; disk margin alpha >= {sp.min_disk_alpha:g}, "
            f"delay margin >= {sp.min_delay_samples:g} samples, stable for residual damping {min(sp.damping):g} to "
            f"{max(sp.damping):g}): {'PASSED' if gate.passed else 'FAILED'}.",
@@ -339,11 +334,9 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
             "previous interval (the sensor is sampled before u_k is computed); u_k = controller.step(y_k[0]); "
             "x_{k+1} = Ad x_k + Bd [u_k, F_k]. Initial field: w_{-1} = [0, INITIAL_FORCE_N] (the holding force, "
             "released at t = 0); from rest: w_{-1} = 0.", ""]
-    body += list(notes)
-    body += ["", "Modes:"]
+    body += list(notes) + ["", "Modes:"]
     for i in range(n):
-        kind = plant.kinds[i] if plant.kinds[i] in ("flexural", "amplifier+highpass", "antialias", "amplifier",
-                                                    "highpass") else "extensional/other"
+        kind = plant.kinds[i] if plant.kinds[i] != "other" else "extensional/other"
         dm = f", design mode {plant.design_index[i] + 1}" if plant.design_index[i] >= 0 else ""
         body.append(f"  {i + 1:2d}: {plant.freq_hz[i]:10.3f} Hz, zeta {plant.zeta[i]:.4f}, {kind}{dm}")
     txt = [_banner(fname, meta, body), f"#ifndef {_guard(fname)}\n#define {_guard(fname)}\n\n", _UNUSED_DEF, "\n",
@@ -370,8 +363,7 @@ def plant_header(plant: DiscretePlant, meta: HeaderMeta, x0, initial_tip_m: floa
               ("freq_hz", f"{P}_N_MODES", plant.freq_hz, f"natural frequencies [Hz], shape ({n},) (information)"),
               ("zeta", f"{P}_N_MODES", plant.zeta, f"modal damping ratios [1], shape ({n},) (information)"))
     for nm, size, vals, com in arrays:
-        txt.append(_array(f"{p}_{nm}", size, vals, com))
-        txt.append("\n")
+        txt += [_array(f"{p}_{nm}", size, vals, com), "\n"]
     txt.append(f"#endif /* {_guard(fname)} */\n")
     return "".join(txt)
 
