@@ -49,7 +49,7 @@ def design(bm: BeamModel, scenario: str = "initial", cfg: StudyConfig | None = N
 
 def discrete_set(bm: BeamModel, rate_hz: float = Options.rate_hz, truth_cutoff_hz: float = Options.truth_cutoff_hz,
                  predictor: bool = False, cgvf_corner_hz: float | None = None, controllers=None,
-                 cfg: StudyConfig | None = None, designs: str = "robust") -> DiscreteSet:
+                 cfg: StudyConfig | None = None, designs: str = "rig") -> DiscreteSet:
     """The fixed-rate plants and controllers that ``smartbeam codegen`` writes, with their stability checks.
 
     Parameters
@@ -69,9 +69,10 @@ def discrete_set(bm: BeamModel, rate_hz: float = Options.rate_hz, truth_cutoff_h
         both scenarios); default all.
     cfg : StudyConfig, optional
         The study configuration; default ``study_config(bm.case)``.
-    designs : {"robust", "paper"}
-        The shipped robust designs (default: statically corrected model, estimators tuned to pass the margin
-        gate) or the paper's designs discretised.
+    designs : {"rig", "ladder", "paper"}
+        "rig" (default): per controller the first of its candidates (frequency-shaped LQG, CGVF on a reduced
+        observer) that passes the rig gate on the rig truth plant; "ladder": the detune-ladder designs of
+        issue 7; "paper": the paper's designs discretised.
 
     Returns
     -------

@@ -54,9 +54,14 @@ class DiscreteSet:
     truth_modal: ModalModel | None = None                  # the truth plant's modal model (re-damping, reports)
     gates: dict = field(default_factory=dict)              # id -> margins.GateResult on the truth plant
     paper: dict = field(default_factory=dict)              # id -> the paper's design discretised (robust sets)
+    rig: object = None                                     # rig designs: the discrete.rig.RigTruth of `truth`
+    gate_truth: DiscretePlant | None = None                # rig designs: the full rig truth the gate judged on
+    x0_gate_truth: np.ndarray | None = None                # (FE modes to [rig] truth_modes_hz), its initial field
 
     def truth_at(self, zeta: float) -> DiscretePlant:
         """The truth plant with residual damping ``zeta`` (the design modes keep theirs)."""
+        if self.rig is not None:
+            return self.rig.plant(zeta)
         return with_residual_damping(self.truth, self.truth_modal, zeta)
 
 
@@ -112,10 +117,12 @@ def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> Discr
     unknown = [i for i in ids if i not in CONTROLLER_IDS]
     if unknown:
         raise OptionError("--controllers", ",".join(unknown), f"unknown; allowed: {', '.join(CONTROLLER_IDS)}")
+    if opts.designs == "rig":
+        return discretise_rig(bm, cfg, opts, ids)
     # The design plant is the model the designs are made on: the statically corrected one for the robust designs,
     # the paper's own (uncorrected) 4-mode model for the paper's designs.
     design = discrete_plant(bm.modal, opts.rate_hz, "design",
-                            D=static_correction(bm.fe, bm.modal) if opts.designs == "robust" else None)
+                            D=static_correction(bm.fe, bm.modal) if opts.designs != "paper" else None)
     tmm, index = truth_model(bm.case, bm.fe, bm.modes, bm.modal, opts.truth_cutoff_hz)
     truth = discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=static_correction(bm.fe, tmm))
     q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)
@@ -189,10 +196,120 @@ def enforce(dset: DiscreteSet, override_gate: bool = False) -> None:
                              "\n".join("  - " + c.verdict() for c in bad_design), bad_design)
     bad = [g for g in dset.gates.values() if not g.passed]
     if bad and not override_gate:
+        where = ("the rig truth plant (discrete.rig: FE modes, static residual, electronics" if dset.rig is not None
+                 else f"the truth plant (every FE mode below {dset.options.truth_cutoff_hz:g} Hz, statically corrected")
         raise StabilityError(
-            "refused: below the margin gate on the truth plant (every FE mode below "
-            f"{dset.options.truth_cutoff_hz:g} Hz, statically corrected; gate: disk margin alpha >= "
+            f"refused: below the margin gate on {where}; gate: disk margin alpha >= "
             f"{bad[0].spec.min_disk_alpha:g}, delay margin >= {bad[0].spec.min_delay_samples:g} samples, stable for "
             f"residual damping {min(bad[0].spec.damping):g} to {max(bad[0].spec.damping):g}); pass --override-gate "
             "to generate anyway (the headers then say so):\n" +
             "\n".join(f"  - {g.controller}: " + "; ".join(g.failures) for g in bad), bad)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The rig designs (issue 15): the first candidate of each id passing the rig gate
+# --------------------------------------------------------------------------------------------------------------
+
+def pick(bm, cfg, rig, rate_hz: float, cid: str, continuous, y_max: float, plant_at, case_damping: float,
+         candidates=None):
+    """(controller, gate result, tried) for ``cid``: the first candidate passing the rig gate, else the last one
+    tried with its failing gate (codegen then refuses it); ``tried``: [(spec, passed)]."""
+    from .analysis.gate import rig_gate
+    from .discrete.shaped import CANDIDATES, build
+
+    tried = []
+    ctrl = g = None
+    for spec in (candidates or CANDIDATES[cid]):
+        ctrl = build(bm, cfg, rig, rate_hz, cid, spec, continuous, y_max)
+        g = rig_gate(plant_at, ctrl, case_damping)
+        tried.append((spec, g.passed))
+        if g.passed:
+            break
+    ctrl.info["candidates_tried"] = tuple(tried)
+    return ctrl, g, tuple(tried)
+
+
+def initial_field(bm, cfg, rt):
+    """(x0 in the block plant's coordinates of ``rt`` (a RigTruth), f0 [N]): the beam held by the tip force
+    f0 that gives the case's initial tip displacement, released at t = 0 (smartbeam.discretise's initial
+    field), the electronics at rest on it (the sensor's DC block has blocked the static voltage)."""
+    from .model.statics import static_tip_force_shape
+
+    q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)
+    Mq = bm.fe.M @ q
+    x0 = np.zeros(2 * rt.mm.n_modes)
+    x0[0::2] = rt.mm.shapes.T @ Mq
+    sel = np.flatnonzero(rt.design_index >= 0)
+    x0[2 * sel] = bm.modal.shapes[:, rt.design_index[sel]].T @ Mq    # the design modes: the study's projection
+    return rt.initial_block_state(x0, f0), float(f0)
+
+
+def discretise_rig(bm, cfg, opts, ids, progress=None):
+    """The DiscreteSet of the rig designs: ``gate_truth`` = the rig truth plant (discrete.rig: the FE modes to the
+    [rig] table's truth_modes_hz, the static residual, the electronics) at the case's damping, which the gate
+    judges (``rig.plant(zeta)`` at other dampings); ``truth`` = the plant the headers, the firmware and the
+    reference loop carry: the same rig truth with the FE modes to FIRMWARE_TRUTH_HZ and the static residual of
+    the rest (16 blocks; the same margins within 0.01, tests/test_rig_gate.py); ``design`` = the rig design plant
+    (the design modes, the static residual of the rest, the electronics); each id's first candidate passing
+    the gate (:func:`pick`), the paper's designs beside them."""
+    import math
+
+    from .analysis.gate import plant_cache, rig_gate
+    from .discrete.plants import discrete_plant, sensor_range
+    from .discrete.rig import RigTruth, rig_config, rig_truth
+    from .discrete.shaped import CANDIDATES
+    from .model.statics import static_correction
+
+    rig = rig_config(bm.case)
+    rt = rig_truth(bm, opts.rate_hz, rig)
+    plant_at = plant_cache(rt)
+    full = plant_at(float(bm.case.residual_damping))
+    dm = RigTruth(mm=bm.modal, D_static=static_correction(bm.fe, bm.modal), design_index=np.arange(bm.modal.n_modes),
+                  rig=rig, rate_hz=float(opts.rate_hz), zeta_case=float(bm.case.residual_damping))
+    design = dm.plant(name="design")
+    from dataclasses import replace as _replace
+    fw_rig = _replace(rig, truth_modes_hz=min(rig.truth_modes_hz, FIRMWARE_TRUTH_HZ))
+    fw = rig_truth(bm, opts.rate_hz, fw_rig)
+    truth = fw.plant(name="truth")
+    x0g, f0 = initial_field(bm, cfg, rt)
+    x0d, _ = initial_field(bm, cfg, dm)
+    x0t, _ = initial_field(bm, cfg, fw)
+    rng = sensor_range(full, x0g, cfg, f0)
+    y_max = rng["y_max_v"]
+    paper_design = discrete_plant(bm.modal, opts.rate_hz, "design")
+    ladder_design = discrete_plant(bm.modal, opts.rate_hz, "design", D=static_correction(bm.fe, bm.modal))
+    zc = float(bm.case.residual_damping)
+    ctrls, checks, gates, paper = {}, {}, {}, {}
+    designs = {}
+    for cid in CONTROLLER_IDS:
+        if cid not in ids:
+            continue
+        name, scenario = ID_PARTS[cid]
+        if scenario not in designs:
+            designs[scenario] = design_scenario(bm.ss, cfg.designs[scenario], cfg)
+        c = designs[scenario][name]
+        paper[cid] = _paper_controller(bm, c, name, paper_design, cfg, opts, cid, scenario, y_max)
+        if cid in CANDIDATES:
+            dc, g, _ = pick(bm, cfg, rig, opts.rate_hz, cid, c, y_max, plant_at, zc)
+        else:   # CAVF: the ladder's estimator, the sign law
+            dc = _robust_controller(bm, c, name, ladder_design, cfg, opts, cid, scenario, y_max,
+                                    cfg.designs[scenario], 1.0)
+            g = rig_gate(plant_at, dc, zc)
+        ctrls[cid] = dc
+        gates[cid] = g
+        checks[cid] = (check(design, dc), check(truth, dc, opts.delay_samples))
+        if progress:
+            progress(f"rig designs: {cid} {'passes' if g.passed else 'FAILS'} the gate")
+    hold = cfg.noise_hold * opts.rate_hz
+    return DiscreteSet(options=opts, design=design, truth=truth, controllers=ctrls, checks=checks, x0_truth=x0t,
+                       x0_design=x0d, initial_tip_m=float(truth.C[1] @ x0t + truth.D[1, 1] * f0),
+                       noise_std_n=math.sqrt(cfg.noise_variance), noise_hold_steps=int(round(hold)),
+                       sensor_range=rng, continuous_truth={}, initial_force_n=float(f0), truth_modal=rt.mm,
+                       gates=gates, paper=paper, rig=rt, gate_truth=full, x0_gate_truth=x0g)
+
+
+# The compiled plant (smartbeam_plant.h) keeps the FE modes up to this frequency, with the static residual of the
+# rest and the electronics: 14 modes + 2 electronics blocks = 16 blocks, the size of the firmware's plant so far.
+FIRMWARE_TRUTH_HZ = 5_000.0
+
+

@@ -35,7 +35,7 @@ MAX_DELAY_SAMPLES = 16   # the firmware's delay line capacity (rig.hpp kMaxDelay
 
 
 
-DESIGN_KINDS = ("robust", "paper")
+DESIGN_KINDS = ("rig", "ladder", "robust", "paper")   # "robust": the ladder's old name
 
 
 
@@ -47,7 +47,8 @@ class Options:
     truth_cutoff_hz: float = DEFAULT_TRUTH_CUTOFF_HZ
     predictor: bool = False
     cgvf_corner_hz: float | None = None      # None: CGVF_CORNER_FRACTION * rate
-    designs: str = "robust"                  # "robust" (shipped default) or "paper" (the paper's designs)
+    designs: str = "rig"                     # "rig" (shipped default: pipeline.discretise_rig), "ladder" (the
+                                             # detune ladder of issue 7; "robust" its old name) or "paper"
     kalman_detune: float | None = None       # robust designs: sensor-noise factor; None: the gate's ladder
     delay_samples: int = 0                   # computation delay the margins are judged with
 
@@ -84,6 +85,9 @@ class Options:
         if k is not None and (isinstance(k, bool) or not isinstance(k, (int, float)) or not math.isfinite(k)
                               or not 1e-3 <= k <= 1e6):
             raise OptionError("--kalman-detune", k, "must be a number in [1e-3, 1e6] (1: the case's sensor noise)")
+        if self.designs == "rig" and k is not None:
+            raise OptionError("--kalman-detune", k, "applies to --designs ladder only (each rig design carries its "
+                              "own estimator tuning, discrete.shaped.CANDIDATES)")
         d = self.delay_samples
         if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d <= MAX_DELAY_SAMPLES:
             raise OptionError("--delay-samples", d, f"must be a whole number of samples in [0, {MAX_DELAY_SAMPLES}]")

@@ -27,10 +27,22 @@ class Payload:
     controllers: dict
 
 
-def perturbed_truth_plant(bm, opts, factors=None):
+def perturbed_truth_plant(bm, opts, factors=None, amplifier_gain: float = 1.0):
     """The discrete truth plant of ``bm`` (:func:`smartbeam.discrete.plants.truth_plant`: every FE mode up to
     ``opts``' cut-off, statically corrected, at its rate) with each mode's damping ratio multiplied by
-    ``factors(n_modes)`` (None: the case's ratios), in one modal solve."""
+    ``factors(n_modes)`` (None: the case's ratios), in one modal solve.  For the rig designs (``opts.designs ==
+    "rig"``) the rig truth (:mod:`smartbeam.discrete.rig`: the FE modes to the [rig] table's cut-off, the
+    electronics) with the amplifier gain times ``amplifier_gain``, as the gate judges it."""
+    if opts.designs == "rig":
+        from dataclasses import replace
+
+        from ...discrete.rig import rig_config, rig_truth
+
+        rig = rig_config(bm.case)
+        rt = rig_truth(bm, opts.rate_hz, replace(rig, amplifier_gain=rig.amplifier_gain * amplifier_gain))
+        if factors is not None:
+            rt = replace(rt, mm=replace(rt.mm, zeta=np.asarray(rt.mm.zeta, dtype=float) * factors(rt.mm.n_modes)))
+        return rt.plant(name="truth")
     return truth_plant(bm, opts, damping_factors=factors)
 
 
@@ -85,7 +97,7 @@ def evaluate(payload: Payload, index: int) -> dict:
         drawn.append(f)
         return f
 
-    plant = perturbed_truth_plant(bm, payload.opts, factors)
+    plant = perturbed_truth_plant(bm, payload.opts, factors, 1.0 if pert is None else pert.amplifier_gain)
     rec = {"index": index, "elements": pcase.elements, "truth_modes": int(plant.n_modes),
            "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers)}
     if pert is not None:
@@ -93,7 +105,9 @@ def evaluate(payload: Payload, index: int) -> dict:
                        "patches": {p.name: {"cE": d[0], "rho": d[1], "thickness": d[2],
                                             "offset_m": q.start - p.start, "offset_drawn_m": d[3]}
                                    for p, q, d in zip(case.patches, pcase.patches, pert.patches)},
-                       "damping": drawn[0].tolist()}
+                       "damping": drawn[0].tolist(),
+                       "piezo_d": {p.name: f for p, f in zip(case.patches, pert.piezo_d)},
+                       "amplifier_gain": pert.amplifier_gain}
     return rec
 
 

@@ -15,6 +15,11 @@ The scatter (class :class:`Scatter`; every draw is independent)
     truth-plant mode             ln(zeta) 0.3 (x/÷ 1.35)                     of a structure (factor 2 spreads)
     each patch's position        uniform on +-0.5 mm, snapped to the         bonding by hand against a mark
                                  refined mesh (below)
+    each patch's piezoelectric   normal, 5 % sd, one factor on its d31 =     data sheets give d31 to +-5..10 %;
+    constant d31 (so e31)        d32 (issue 15; d33, d15 kept: PXE-5's k33   the largest loop-gain uncertainty
+                                 is near 1, scaled it leaves the material)
+    the rig's amplifier gain     normal, 10 % sd (issue 15; rig designs:     gain setting and calibration of
+                                 on the rig truth's amplifier)               the HV amplifier
     ===========================  ==========================================  ====================================
 
     Each patch (actuator and sensor) is drawn on its own: they are separate plates bonded one at a time, and a
@@ -22,7 +27,7 @@ The scatter (class :class:`Scatter`; every draw is independent)
     deviations (inverse-CDF sampling, so one uniform number per quantity and no rejection loop), the lognormal
     at 3 standard deviations of its logarithm: every factor lies in [1 - 3 sd, 1 + 3 sd] (damping in
     [exp(-0.9), exp(0.9)] = [0.41, 2.46] x nominal, so the residual 0.5 % stays inside the gate's 0.1 .. 2 %),
-    every offset in [-0.5, 0.5] mm (:meth:`Scatter.bounds`).  Not perturbed: the piezoelectric and dielectric
+    every offset in [-0.5, 0.5] mm (:meth:`Scatter.bounds`).  Not perturbed: the dielectric
     constants, the beam's length and width, the bond layers (not in the model), the sample rate.
 
 Patch position and the mesh
@@ -69,14 +74,16 @@ class Scatter:
     damping_log: float = 0.3     # 0.3      sd of ln(zeta) of each truth mode (lognormal)
     position_m: float = 0.5e-3   # 0.5 mm   half-width of each patch's uniform offset [m]
     truncation: float = 3.0      # 3 sd     every normal (and ln zeta) truncated here
+    piezo_d: float = 0.05        # 5 %      issue 15: normal factor on each patch's d31 = d32 (so e31)
+    amplifier_gain: float = 0.10  # 10 %    issue 15: normal factor on the rig's amplifier gain
 
     @classmethod
     def zero(cls) -> "Scatter":
         """No scatter at all: every sample is the nominal beam."""
-        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, piezo_d=0.0, amplifier_gain=0.0)
 
     RELATIVE = ("core_modulus", "core_density", "core_thickness", "piezo_modulus", "piezo_density",
-                "piezo_thickness")
+                "piezo_thickness", "piezo_d", "amplifier_gain")
 
     def validate(self) -> "Scatter":
         c = self.truncation
@@ -111,6 +118,8 @@ class Perturbation:
     core: tuple
     patches: tuple          # ((f_cE, f_rho, f_t, offset_m), ...)
     damping_seed: tuple     # (entropy, spawn_key) of the damping stream
+    piezo_d: tuple = ()     # per patch (case order) the factor on its piezoelectric constant d31 = d32
+    amplifier_gain: float = 1.0   # the factor on the rig's amplifier gain
 
     def damping_factors(self, n: int, scatter: Scatter) -> np.ndarray:
         """n lognormal damping factors, the first n of this sample's damping stream (prefix-stable in n)."""
@@ -132,7 +141,8 @@ def draw(scatter: Scatter, seed: int, index: int, n_patches: int) -> Perturbatio
     """The draws of sample ``index`` of a run seeded with ``seed`` (module docstring: Seeds)."""
     ss = np.random.SeedSequence(seed, spawn_key=(index,))
     layers, damping = ss.spawn(2)
-    u = np.random.default_rng(layers).random(3 + 4 * n_patches)
+    # the issue-15 draws (piezo constant, amplifier gain) after the others: a longer draw keeps the earlier ones
+    u = np.random.default_rng(layers).random(3 + 5 * n_patches + 1)
     c = scatter.truncation
     z = _truncated_normal(u, c)
     core = (1.0 + scatter.core_modulus * z[0], 1.0 + scatter.core_density * z[1], 1.0 + scatter.core_thickness * z[2])
@@ -142,9 +152,12 @@ def draw(scatter: Scatter, seed: int, index: int, n_patches: int) -> Perturbatio
         patches.append((1.0 + scatter.piezo_modulus * z[b], 1.0 + scatter.piezo_density * z[b + 1],
                         1.0 + scatter.piezo_thickness * z[b + 2],
                         scatter.position_m * (2.0 * u[b + 3] - 1.0)))
+    b = 3 + 4 * n_patches
+    piezo_d = tuple(float(1.0 + scatter.piezo_d * z[b + k]) for k in range(n_patches))
     return Perturbation(index=index, core=tuple(float(v) for v in core),
                         patches=tuple(tuple(float(v) for v in p) for p in patches),
-                        damping_seed=(damping.entropy, tuple(damping.spawn_key)))
+                        damping_seed=(damping.entropy, tuple(damping.spawn_key)), piezo_d=piezo_d,
+                        amplifier_gain=float(1.0 + scatter.amplifier_gain * z[b + n_patches]))
 
 
 def mc_elements(case: Case, scatter: Scatter) -> int:
@@ -189,9 +202,12 @@ def apply(case: Case, pert: Perturbation, scatter: Scatter) -> Case:
                         "isotropic core (E, rho)")
     core = replace(core, E=core.E * fE, rho=core.rho * frho)
     patches = []
-    for p, (fc, fr, fth, off) in zip(case.patches, pert.patches):
+    fds = pert.piezo_d or (1.0,) * len(case.patches)
+    for p, (fc, fr, fth, off), fd in zip(case.patches, pert.patches, fds):
         m = p.material
-        mat = Piezo(name=m.name, cE=m.cE * fc, d=m.d, epsT=m.epsT, rho=m.rho * fr)
+        d = np.array(m.d, dtype=float)
+        d[2, 0:2] *= fd          # d31 = d32, the constants the beam's bending uses (so e31 = d31/s11)
+        mat = Piezo(name=m.name, cE=m.cE * fc, d=d, epsT=m.epsT, rho=m.rho * fr)
         try:
             check_positive_definite(mat)
         except ValueError as exc:
