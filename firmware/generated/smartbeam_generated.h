@@ -39,7 +39,7 @@
 #define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "99c62cb7c69ef46cbcbd8f390a4c89366c084739215faacb6a33ab67d365798b"  /* sha256 of smartbeam_lqg_y_white_noise.h */
 #define SB_CGVF_INITIAL_FILE_SHA256 "93c27bc23ab0e86e238f32e2286beaa40c9a07866f04cd454173077c34e1b214"  /* sha256 of smartbeam_cgvf_initial.h */
 #define SB_CGVF_WHITE_NOISE_FILE_SHA256 "802c66041d1f2822fbadc21722b80538d5cb59eba3d0e531168026113b7254b1"  /* sha256 of smartbeam_cgvf_white_noise.h */
-#define SB_CAVF_INITIAL_FILE_SHA256 "32d94701eb6c11e4eb70e8b959e41f454dab5dbe9cb4c9a9c12a5a030cbf51a7"  /* sha256 of smartbeam_cavf_initial.h */
+#define SB_CAVF_INITIAL_FILE_SHA256 "cb816a8330f73e5df33d1d5ad92dcfa17a6ec0f5ff11ec6e46f7e7e7484d0785"  /* sha256 of smartbeam_cavf_initial.h */
 #define SB_CAVF_WHITE_NOISE_FILE_SHA256 "49e67cf6b4ffbb8d929c799eb85e1967ddb55518cd65486eca689cce01775b14"  /* sha256 of smartbeam_cavf_white_noise.h */
 
 #include "smartbeam_plant.h"

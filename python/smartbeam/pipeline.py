@@ -7,7 +7,7 @@ truth plant (:mod:`smartbeam.analysis.gate`); ``enforce`` refuses a set below th
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from .discrete.robust import (
     robust_controller,
 )
 from .errors import CaseError, OptionError
-from .ids import CONTROLLER_IDS, ID_PARTS
+from .ids import CONTROLLER_IDS, ID_PARTS, LAW_SIGN
 from .model.modal import ModalModel
 
 
@@ -294,6 +294,13 @@ def discretise_rig(bm, cfg, opts, ids, progress=None):
         else:   # CAVF: the ladder's estimator, the sign law
             dc = _robust_controller(bm, c, name, ladder_design, cfg, opts, cid, scenario, y_max,
                                     cfg.designs[scenario], 1.0)
+            if rig.highpass_hz > 0 and dc.law == LAW_SIGN and dc.on_start_step == 0 and scenario == "initial":
+                # A DC-blocked sensor reads 0 V in the held initial field (the high-pass has settled on it), so the
+                # sign law has nothing to act on at step 0: in exact arithmetic v_0 = 0 and u_0 = 0.  In floating
+                # point v_0 is a rounding residue (1e-15 V of +-19 V terms) whose sign, and so a full +-A step,
+                # depends on the summation order.  The window opens at the first sample that carries the motion.
+                dc = replace(dc, on_start_step=1, description=dc.description + (
+                    "On from step 1: the DC-blocked sensor's first sample of the held initial field is 0 V.",))
             g = rig_gate(plant_at, dc, zc)
         ctrls[cid] = dc
         gates[cid] = g
