@@ -4,27 +4,10 @@ comparison chart's titles fit their panels without overlapping."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-
-import pytest
+from types import SimpleNamespace
 
 
-def _study(out, *extra):
-    p = subprocess.run([sys.executable, "-m", "smartbeam", "study", "--out", str(out), "--duration", "0.3",
-                        "--seeds", "2", *extra], capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
-    return p.stdout, json.loads((out / "results.json").read_text())
-
-
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    d = tmp_path_factory.mktemp("study")
-    return _study(d / "a"), d
-
-
-def test_results_json_says_what_made_it(runs):
+def test_results_json_says_what_made_it(study_run):
     from smartbeam._version import __version__
     from smartbeam.report.study import SCHEMA_VERSION
 
@@ -34,7 +17,8 @@ def test_results_json_says_what_made_it(runs):
     from smartbeam.codegen.command import case_bytes
     from smartbeam.report.study import study_input_hash
 
-    (_, a), _ = runs
+    a = study_run.results
+    assert study_run.args[:5] == ("study", "--duration", "0.3", "--seeds", "2")  # the inputs hashed below
     assert a["schema_version"] == SCHEMA_VERSION == 1
     assert a["generator"] == "smartbeam" and a["generator_version"] == __version__
     assert a["input_hash"].startswith("sha256:") and len(a["input_hash"]) == 7 + 64
@@ -46,8 +30,8 @@ def test_results_json_says_what_made_it(runs):
     assert study_input_hash(data + b"\n# comment", cfg) != a["input_hash"]           # so does the case file
 
 
-def test_console_table_labels_exact_and_estimated(runs):
-    (out, res), _ = runs
+def test_console_table_labels_exact_and_estimated(study_run):
+    out, res = study_run.stdout, study_run.results
     lines = out.splitlines()
     assert "reduction [dB]" in lines[0] and "exact" in lines[1] and "estimated" in lines[1]
     rows = {l.split()[0]: l for l in lines[2:] if l.split() and l.split()[0] in res["loops"]}
@@ -64,28 +48,26 @@ def test_console_table_labels_exact_and_estimated(runs):
             assert "*" in row and "estimated only" in out
 
 
-def test_comparison_chart_titles_fit_and_do_not_overlap(runs):
+def test_comparison_chart_titles_fit_and_do_not_overlap(study_run, tmp_path, monkeypatch):
+    """The chart of the study's own metrics (the shared run's results.json), drawn as the report draws it: every
+    title, unit and tick label inside the figure, no two titles overlapping.  The figure is taken at
+    ``plt.close`` (monkeypatched, so restored whatever happens); the metrics go in as a plain namespace, the one
+    attribute comparison_figure reads, so the test does not depend on how a StudyResult is built."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from smartbeam.report import study as report
-    from smartbeam.studies.study import StudyResult
 
-    _, d = runs
-    res = json.loads((d / "a" / "results.json").read_text())
-    fake = StudyResult.__new__(StudyResult)
-    object.__setattr__(fake, "metrics", {n: {k: (float("nan") if v is None else v) for k, v in m.items()}
-                                         for n, m in res["loops"].items()})
-    captured = {}
+    metrics = {n: {k: (float("nan") if v is None else v) for k, v in m.items()}
+               for n, m in study_run.results["loops"].items()}
+    captured = []
     real_close = plt.close
-    plt.close = lambda fig: captured.setdefault("fig", fig)
-    try:
-        report.comparison_figure(fake, d / "chart.png")
-    finally:
-        plt.close = real_close
-    fig = captured["fig"]
+    monkeypatch.setattr(plt, "close", captured.append)
+    report.comparison_figure(SimpleNamespace(metrics=metrics), tmp_path / "chart.png")
+    assert len(captured) == 1 and (tmp_path / "chart.png").is_file()
+    fig = captured[0]
     fig.canvas.draw()
     r = fig.canvas.get_renderer()
     W, H = fig.bbox.width, fig.bbox.height
@@ -97,10 +79,13 @@ def test_comparison_chart_titles_fit_and_do_not_overlap(runs):
             if not t.get_text():
                 continue
             bb = t.get_window_extent(r)
-            assert bb.x0 >= 0 and bb.y0 >= 0 and bb.x1 <= W and bb.y1 <= H, f"cut off: {t.get_text()!r}"
+            # inside the figure; half a pixel for the rounding of the text's extent
+            assert bb.x0 >= -0.5 and bb.y0 >= -0.5 and bb.x1 <= W + 0.5 and bb.y1 <= H + 0.5, \
+                f"cut off: {t.get_text()!r}"
         if ax.title.get_text():
             boxes.append((ax.title.get_text(), ax.title.get_window_extent(r)))
         assert ax.yaxis.label.get_text().startswith("[")   # the unit
+    assert len(boxes) == len(report.LABELS)
     for i, (ta, a) in enumerate(boxes):
         for tb, b in boxes[i + 1:]:
             assert not a.overlaps(b), f"titles overlap: {ta!r} / {tb!r}"

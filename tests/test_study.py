@@ -268,15 +268,13 @@ def test_run_study_metrics(bm):
     assert metrics["CGVF"]["tip_std_mm"] == pytest.approx(math.sqrt(P[0, 0]) * 1e3, rel=1e-12)  # same computation
 
 
-def test_study_command_writes_results_json(tmp_path):
-    out = tmp_path / "report"
-    p = subprocess.run([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(out), "--duration", "0.3",
-                        "--seeds", "2"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    assert p.returncode == 0, p.stderr
-    data = json.loads((out / "results.json").read_text())
+def test_study_command_writes_results_json(study_run):
+    """`smartbeam study --out DIR` (the shared run, tests/conftest.py) writes results.json with every loop's
+    metrics and the report beside it, and prints where."""
+    data, out = study_run.results, study_run.out
     assert "frequencies_hz" in data and "loops" in data
     f = data["frequencies_hz"]
     assert len(f) == 4 and all(isinstance(x, float) for x in f) and f == sorted(f)
     _check_loop_metrics(data["loops"])
     assert "report.md" in {q.name for q in out.iterdir()}
-    assert str(out / "report.md") in p.stdout
+    assert str(out / "report.md") in study_run.stdout

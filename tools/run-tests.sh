@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Every test, in the environment tools/setup.sh made (SMARTBEAM_VENV, default <checkout>/.venv): the pytest
-# suites against the installed package, then the C++ tests under ctest (with that environment's cmake, ninja
-# and Python).
+# Every test, in the environment tools/setup.sh made (SMARTBEAM_VENV, default <checkout>/.venv): the layers, mypy,
+# the pytest suites against the installed package on two workers, then the C++ tests under ctest (with that
+# environment's cmake, ninja and Python).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv=${SMARTBEAM_VENV:-$(pwd)/.venv}
@@ -14,7 +14,10 @@ else
 fi
 # The layers of the package (pyproject.toml [tool.importlinter]): dependencies point down only, no cycles.
 "$(dirname "$py")/lint-imports" --no-cache
-"$py" -m pytest -q
+# Static types of the package at mypy's default strictness ([tool.mypy] in pyproject.toml).
+"$py" -m mypy
+# Both cores (pytest-xdist); the expensive shared fixtures are built once per run (tests/conftest.py).
+"$py" -m pytest -q -n 2
 cmake -S . -B build/ctest -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMARTBEAM_BUILD_TESTS=ON "-DPython3_EXECUTABLE=$py" >/dev/null
 cmake --build build/ctest -j 2
 ctest --test-dir build/ctest --output-on-failure

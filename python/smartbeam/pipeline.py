@@ -57,6 +57,7 @@ class DiscreteSet:
 
     def truth_at(self, zeta: float) -> DiscretePlant:
         """The truth plant with residual damping ``zeta`` (the design modes keep theirs)."""
+        assert self.truth_modal is not None, "discretise() keeps the truth plant's modal model in every set"
         return with_residual_damping(self.truth, self.truth_modal, zeta)
 
 

@@ -65,10 +65,10 @@ def gate(truth_at, ctrl: DiscreteController, case_damping: float, spec: GateSpec
     (the design modes keep theirs).  The sign law (CAVF) passes on its linear parts' stability alone."""
     if ctrl.law != LAW_LINEAR:
         chk = check(truth_at(case_damping), ctrl)
-        fails = () if chk.stable else (f"its linear parts are unstable: {chk.unstable[0].describe()}",)
-        return GateResult(ctrl.id, chk.stable, None, ((case_damping, chk.stable, chk.max_radius),), fails, spec)
+        why = () if chk.stable else (f"its linear parts are unstable: {chk.unstable[0].describe()}",)
+        return GateResult(ctrl.id, chk.stable, None, ((case_damping, chk.stable, chk.max_radius),), why, spec)
     m = loop_margins(truth_at(case_damping), ctrl, delay_samples)
-    fails = []
+    fails: list[str] = []
     if not m.stable:
         chk = check(truth_at(case_damping), ctrl, delay_samples)
         fails.append(f"unstable with the truth plant at residual damping {case_damping:g}: {chk.unstable[0].describe()}")

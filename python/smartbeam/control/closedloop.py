@@ -112,6 +112,7 @@ def cavf_loop(ss: StateSpace, d: CAVFDesign) -> SwitchedLoop:
         C_law = -d.sign * d.C_v
         C_out = np.vstack([ss.C_tip, ss.C[0:1]])
     else:
+        assert d.bandpass is not None, "cavf_design sets the filter of a 'bandpass' design"
         Af, Bf, Cf = d.bandpass
         nf = Af.shape[0]
         A = np.block([[ss.A, np.zeros((n, nf))], [Bf @ ss.C[1:2], Af]])

@@ -141,6 +141,7 @@ def lqg(ss: StateSpace, reg: LinearController, plant_noise: float, sensor_noise:
     """LQG, paper Eq. (28): the regulator ``reg``'s gain with the Kalman-Bucy estimator of phi_s."""
     L, Mcov = kalman(ss, plant_noise, sensor_noise)
     K = reg.K
+    assert K is not None, "an LQR design (lqr_y, lqr_x) holds its gain"
     Cm = ss.C[0:1]
     Ac = ss.A - ss.B_phi @ K - L @ Cm
     w = dict(reg.weights)

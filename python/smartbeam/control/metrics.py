@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import scipy.signal as sig
 
@@ -42,7 +44,10 @@ def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, win
 
     Returns (f [Hz], H1 [m/N], coherence)."""
     fs = 1.0 / dt
-    Pxy = Pxx = Pyy = 0.0
+    # sums of the records' spectra: 0.0, then arrays from the first record on
+    Pxy: Any = 0.0
+    Pxx: Any = 0.0
+    Pyy: Any = 0.0
     for F, x in zip(np.atleast_2d(force), np.atleast_2d(tip)):
         f, pxy = sig.csd(F, x, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)
         _, pxx = sig.welch(F, fs=fs, window=window, nperseg=nperseg, noverlap=noverlap, detrend=False)

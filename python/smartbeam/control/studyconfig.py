@@ -205,7 +205,7 @@ def study_config(case: Case) -> StudyConfig:
         raise CaseError("study.noise_hold", cfg.noise_hold, f"must be a whole multiple of study.dt = {cfg.dt:g} s")
     if cfg.dt > 1.0 / (20.0 * max(1.0, 400.0)):
         raise CaseError("study.dt", cfg.dt, "must be <= 1/(20 * 400 Hz) = 1.25e-4 s to resolve the 4th mode")
-    designs = {}
+    designs: dict[str, dict[str, dict]] = {}
     for sc in SCENARIOS:
         tab = raw.get(sc)
         if not isinstance(tab, dict):

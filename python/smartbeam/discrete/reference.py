@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -61,6 +62,9 @@ def _sign(v: float) -> float:
 class _InputCheck:
     """The contract's input checks, shared by every controller: a latched fault, then a non-finite or
     out-of-range sample latches one (``self.fault``, ``self.y_max``)."""
+
+    fault: int      # the latched fault code (FAULT_NONE until one latches)
+    y_max: float    # the sensor range [V]
 
     def _rejects(self, y: float) -> bool:
         if self.fault != FAULT_NONE:
@@ -282,6 +286,7 @@ def run_loop(plant: DiscretePlant, ctrl, n_steps: int, x0=None, force=None, held
     ``held_force_n`` [N]: the tip force of the held input w_{-1} = [0, held_force_n] that the first sample
     sees through D (the initial field's holding force; 0 from rest).  ``delay_samples``: N samples of
     computation delay, u_applied_k = c_{k-N}, 0 V for k < N.  ``adc`` / ``dac``: Converters, None for ideal."""
+    c: Any  # duck-typed: anything with step(y) -> u and fault (see above)
     if ctrl is None:
         c = OpenReference()
     elif isinstance(ctrl, DiscreteController):

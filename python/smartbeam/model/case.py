@@ -36,11 +36,12 @@ import copy
 import math
 from dataclasses import dataclass, field
 from importlib import resources
+import sys
 from pathlib import Path
 
-try:
+if sys.version_info >= (3, 11):
     import tomllib
-except ModuleNotFoundError:  # Python < 3.11
+else:  # Python < 3.11 (a version check, not a try: mypy follows the branch of the Python it checks for)
     import tomli as tomllib
 
 from ..errors import CaseError
@@ -421,14 +422,14 @@ def _material(mdata, where: str, name: str):
             raise CaseError(f"{where}.rho", vals["rho"], "must be > 0")
         _within(f"{where}.rho", vals["rho"], RANGES["density"])
         for k, v in vals.items():
-            kind = ("modulus" if k[0] == "c" else "piezo_d" if k[0] == "d" else "permittivity" if k.startswith("eps")
-                    else None)
+            rng = ("modulus" if k[0] == "c" else "piezo_d" if k[0] == "d" else "permittivity" if k.startswith("eps")
+                   else None)
             # Off-diagonal stiffnesses (c12, c13, c23) may be small or zero; the diagonal ones may not.
-            if kind == "modulus" and k in ("c12", "c13", "c23"):
+            if rng == "modulus" and k in ("c12", "c13", "c23"):
                 if abs(v) > RANGES["modulus"][1]:
                     _within(f"{where}.{k}", v, (0.0,) + RANGES["modulus"][1:])
-            elif kind is not None:
-                _within(f"{where}.{k}", v, RANGES[kind])
+            elif rng is not None:
+                _within(f"{where}.{k}", v, RANGES[rng])
         mat = Piezo.from_constants(name, **vals)
     try:
         check_positive_definite(mat)

@@ -32,6 +32,7 @@ and rotary inertia of every layer, two-point Gauss (exact for products of linear
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,7 +95,8 @@ def element_matrices(length: float, width: float, core: Layer, top: Layer | None
     M = np.zeros((10, 10))
 
     # (layer, rotation DoF, mid-plane axial displacement as a function of the shape values (N1, N2), eps0 row)
-    layers = [(core, TH_CORE, lambda n: _nodal(U0, *n), u0p)]
+    layers: list[tuple[Layer, int, Callable[..., np.ndarray], np.ndarray]] = [
+        (core, TH_CORE, lambda n: _nodal(U0, *n), u0p)]
     if top is not None:
         ht = top.thickness
         layers.append((top, TH_TOP,
