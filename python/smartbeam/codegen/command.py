@@ -39,7 +39,7 @@ from ..errors import InputError, OptionError, RefusedError
 from ..ids import CONTROLLER_IDS, CONTROLLER_NAMES, ID_PARTS, LAW_SIGN
 from ..model.build import build
 from ..model.case import builtin_case_path
-from ..pipeline import discretise, enforce
+from ..pipeline import DiscreteSet, discretise, enforce
 from .headers import (
     HeaderMeta,
     array_sizes,
@@ -63,7 +63,7 @@ def parse_controllers(spec) -> tuple:
         tokens = [t.strip() for t in spec.split(",")]
     else:
         tokens = [str(t).strip() for t in spec]
-    chosen = set()
+    chosen: set[str] = set()
     names = {n for n, _ in CONTROLLER_NAMES}
     for tok in tokens:
         t = tok.lower().replace("-", "_")
@@ -143,7 +143,7 @@ class Generation:
     """Everything a generation produced, before anything is written."""
 
     files: dict          # file name -> text (CONTROLLER_IDS order, then the plant, then the umbrella)
-    dset: object         # smartbeam.pipeline.DiscreteSet
+    dset: DiscreteSet
     meta: HeaderMeta
 
 
@@ -247,9 +247,9 @@ def validate(gen: Generation) -> None:
             got = arr.get(name)
             if got is None or not np.array_equal(got, np.asarray(v, dtype=float).ravel()):
                 raise InputError(f"{fname}: {name} does not read back to the generated numbers")
-        for name, v in scal.items():
-            if mac.get(name) != v:
-                raise InputError(f"{fname}: {name} = {mac.get(name)!r}, expected {v!r}")
+        for name, value in scal.items():
+            if mac.get(name) != value:
+                raise InputError(f"{fname}: {name} = {mac.get(name)!r}, expected {value!r}")
 
 
 def write(gen: Generation, out_dir) -> dict:
@@ -296,10 +296,11 @@ def write(gen: Generation, out_dir) -> dict:
         for fname in reversed(done):
             path = out / fname
             try:
-                if old[fname] is None:
+                before = old[fname]
+                if before is None:
                     os.unlink(path)
                 else:
-                    atomic_write_bytes(path, old[fname])
+                    atomic_write_bytes(path, before)
             except OSError:
                 pass
         raise

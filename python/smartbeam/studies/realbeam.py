@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -108,8 +109,8 @@ def sign_law_records(plant, ctrl, n_steps: int, x0=None, f0: float = 0.0, force=
         x[:, :plant.nx] = x0
         if Ap.shape[0] > plant.nx:
             x[:, plant.nx + 1] = f0
-    F, G, H, J, P, Q, S = (np.asarray(getattr(ctrl, n), dtype=float) for n in "FGHJPQS")
-    J = float(J[0])
+    F, G, H, J_1, P, Q, S = (np.asarray(getattr(ctrl, n), dtype=float) for n in "FGHJPQS")
+    J = float(J_1[0])
     z = np.zeros((R, ctrl.nz))
     tip = np.empty((R, n_steps))
     u_rec = np.empty((R, n_steps))
@@ -187,7 +188,9 @@ def continuous_cgvf_stable(ss_truth, d_su: float, gain: float) -> bool:
     carries the static correction d_su (smartbeam.analysis.stability.continuous_truth_growth)."""
     from ..control.designs import cgvf
 
-    return continuous_truth_growth(ss_truth, cgvf(ss_truth, gain), d_su) < 0.0
+    growth = continuous_truth_growth(ss_truth, cgvf(ss_truth, gain), d_su)
+    assert growth is not None  # None only for CAVF; a CGVF is linear
+    return growth < 0.0
 
 
 def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, progress=None) -> dict:
@@ -252,10 +255,10 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
         # the set's own truth plant at its cut-off; the others rebuilt from the FE model
         pl = dset.truth if fc == opts.truth_cutoff_hz else truth_plant(bm, opts, cutoff_hz=fc)
         G = static_gains(pl)
-        entry = {"cutoff_hz": fc, "n_modes": int(pl.n_modes),
-                 "static_uncorrected_v_per_v": float(G[0, 0] - pl.D[0, 0]),
-                 "static_corrected_v_per_v": float(G[0, 0]), "fe_static_v_per_v": float(G_fe[0, 0]),
-                 "controllers": {}}
+        entry: dict[str, Any] = {"cutoff_hz": fc, "n_modes": int(pl.n_modes),
+                                 "static_uncorrected_v_per_v": float(G[0, 0] - pl.D[0, 0]),
+                                 "static_corrected_v_per_v": float(G[0, 0]), "fe_static_v_per_v": float(G_fe[0, 0]),
+                                 "controllers": {}}
         for cid, ctrl in dset.controllers.items():
             if ctrl.law == LAW_LINEAR:
                 m = loop_margins(pl, ctrl)
@@ -266,9 +269,10 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
         progress("real beam: static coupling and margins by cut-off")
 
     # CGVF on the differentiated sensor
-    cg = {}
+    cg: dict[str, Any] = {}
     paper_cgvf = dset.paper.get("cgvf_white_noise") or dset.paper.get("cgvf_initial")
     if paper_cgvf is not None:
+        assert dset.truth_modal is not None  # discretise() keeps it in every set
         g0 = float(paper_cgvf.info["gain"])
         ss_t = state_space(dset.truth_modal)
         d_su = float(dset.truth.D[0, 0])

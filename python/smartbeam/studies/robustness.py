@@ -440,7 +440,7 @@ def evaluate(payload: Payload, index: int) -> dict:
         return f
 
     plant = perturbed_truth_plant(bm, payload.opts, factors)
-    factors = drawn[0]
+    drawn_factors = drawn[0]
     rec = {"index": index, "elements": pcase.elements, "truth_modes": int(plant.n_modes),
            "f1_hz": float(plant.freq_hz[0]), "loops": close_loops(plant, payload.controllers)}
     if pert is not None:
@@ -448,7 +448,7 @@ def evaluate(payload: Payload, index: int) -> dict:
                        "patches": {p.name: {"cE": d[0], "rho": d[1], "thickness": d[2],
                                             "offset_m": q.start - p.start, "offset_drawn_m": d[3]}
                                    for p, q, d in zip(case.patches, pcase.patches, pert.patches)},
-                       "damping": factors.tolist()}
+                       "damping": drawn_factors.tolist()}
     return rec
 
 
@@ -483,7 +483,7 @@ def run_samples(payload: Payload, indices, jobs: int, progress=None, executor=No
     records in the order of ``indices``."""
     indices = list(indices)
     label = " (the nominal beam and the samples)" if -1 in indices else ""
-    out = [None] * len(indices)
+    out: list[dict | None] = [None] * len(indices)
     done = 0
     t0 = time.perf_counter()
     last = [t0]
@@ -800,10 +800,11 @@ def write(res: RunResult, out) -> list:
     except BaseException:
         for name in written:
             try:
-                if old[name] is None:
+                before = old[name]
+                if before is None:
                     (out / name).unlink()
                 else:
-                    atomic_write_bytes(out / name, old[name])
+                    atomic_write_bytes(out / name, before)
             except OSError:
                 pass
         raise

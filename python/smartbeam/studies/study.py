@@ -14,6 +14,7 @@ import numpy as np
 from ..control import designs as D
 from ..control.closedloop import (
     LinearLoop,
+    SwitchedLoop,
     cavf_loop,
     linear_loop,
     open_loop,
@@ -62,7 +63,7 @@ class Progress:
 
 def loops_of(ss, ctrls: dict, cfg: StudyConfig) -> dict:
     """name -> LinearLoop (exact simulation) or SwitchedLoop (sign law, saturation)."""
-    out = {"open": open_loop(ss)}
+    out: dict[str, LinearLoop | SwitchedLoop] = {"open": open_loop(ss)}
     for name, c in ctrls.items():
         if isinstance(c, D.CAVFDesign):
             out[name] = cavf_loop(ss, c)
