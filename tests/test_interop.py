@@ -185,8 +185,23 @@ def test_api_exports_and_module_entry():
     import subprocess
     import sys
 
-    for name in smartbeam.__all__:
-        assert getattr(smartbeam, name) is not None
+    import ast
+    import importlib
+    import inspect
+
+    exports = smartbeam._EXPORTS
+    assert smartbeam.__all__ == ["__version__", *exports]
+    # The names type checkers see (the TYPE_CHECKING imports of __init__) are the names exported at run time,
+    # each from the module that defines it.
+    tree = ast.parse(inspect.getsource(smartbeam))
+    block = next(n for n in tree.body if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING")
+    static = {a.name: imp.module for imp in block.body for a in imp.names}
+    assert static == exports
+    for name, mod in exports.items():
+        value = getattr(smartbeam, name)
+        assert value is getattr(importlib.import_module(f"smartbeam.{mod}"), name), name
+        if hasattr(value, "__module__"):  # a class or function: defined where the table says, not re-exported
+            assert value.__module__ == f"smartbeam.{mod}", (name, value.__module__)
     with pytest.raises(AttributeError):
         smartbeam.no_such_name  # noqa: B018
     p = subprocess.run([sys.executable, "-m", "smartbeam", "--version"], capture_output=True, text=True, timeout=60)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smartbeam.model.materials import (EPS0, Isotropic, LayerConstants, Piezo, builtin_materials,
+from smartbeam.model.materials import (EPS0, Isotropic, Piezo, builtin_materials,
     check_positive_definite, reduce_to_beam)
 
 PXE5 = builtin_materials()["PXE-5"]
@@ -167,4 +167,17 @@ def test_from_constants_layout():
     assert m.d[0, 4] == 515e-12 and m.d[1, 3] == 515e-12
     assert m.cE[1, 1] == m.cE[0, 0] and m.cE[1, 2] == m.cE[0, 2] and m.cE[4, 4] == m.cE[3, 3]
     assert np.allclose(m.epsT, np.diag([1800.0, 1800.0, 2100.0]) * EPS0, rtol=1e-15, atol=0)
-    assert isinstance(reduce_to_beam(m), LayerConstants)
+    # Nothing else: the whole matrices, written out by hand from the data sheet (IEEE 176 Voigt order
+    # 11, 22, 33, 23, 13, 12; the shear d's in columns 4 (yz) and 5 (xz)).
+    G = 1e9
+    cE = np.array([[131.1, 79.84, 84.39, 0, 0, 0], [79.84, 131.1, 84.39, 0, 0, 0], [84.39, 84.39, 123.1, 0, 0, 0],
+                   [0, 0, 0, 25.64, 0, 0], [0, 0, 0, 0, 25.64, 0], [0, 0, 0, 0, 0, 25.64]]) * G
+    d = np.array([[0, 0, 0, 0, 515, 0], [0, 0, 0, 515, 0, 0], [-215, -215, 500, 0, 0, 0]]) * 1e-12
+    assert np.array_equal(m.cE, cE) and np.array_equal(m.d, d)
+    # The orthotropic (mm2) extras go where their names say and break the 6mm symmetry only there.
+    o = Piezo.from_constants("mm2", c11=1.0, c12=2.0, c13=3.0, c33=4.0, c44=5.0, c66=6.0, d31=7.0, d33=8.0, d15=9.0,
+                             epsT11_rel=10.0, epsT33_rel=11.0, rho=12.0, c22=13.0, c23=14.0, c55=15.0, d32=16.0,
+                             d24=17.0, epsT22_rel=18.0)
+    assert (o.cE[1, 1], o.cE[1, 2], o.cE[2, 1], o.cE[4, 4], o.cE[3, 3], o.cE[5, 5]) == (13.0, 14.0, 14.0, 15.0, 5.0, 6.0)
+    assert (o.d[2, 1], o.d[1, 3], o.d[0, 4], o.d[2, 0]) == (16.0, 17.0, 9.0, 7.0)
+    assert o.epsT[1, 1] == 18.0 * EPS0 and o.rho == 12.0

@@ -4,7 +4,6 @@ results.json written by ``smartbeam study --out DIR``."""
 from __future__ import annotations
 
 import copy
-import json
 import math
 import subprocess
 import sys
@@ -23,7 +22,7 @@ from smartbeam.model.case import builtin_case_path, case_from_dict
 from smartbeam.control.closedloop import LinearLoop, SwitchedLoop, linear_loop
 from smartbeam.model.build import build
 from smartbeam.control.noise import held_force
-from smartbeam.control.simulate import simulate_switched, stationary_covariance
+from smartbeam.control.simulate import simulate_switched
 from smartbeam.studies.study import design_scenario, initial_field, loops_of, run_study
 from smartbeam.control.studyconfig import LOOPS, SCENARIOS, study_config
 
@@ -261,11 +260,31 @@ def test_run_study_metrics(bm):
     metrics["open"].pop("first_mode_reduction_db", None)
     _check_loop_metrics(metrics)
     assert res.frequencies_hz == bm.modal.frequencies_hz.tolist()
-    # The Lyapunov std of a linear loop does not depend on the records: the same as at full length.
+    # The Lyapunov std of a linear loop does not depend on the records (0.5 s here): recomputed independently of
+    # smartbeam.control.simulate from the full-length configuration.  The force is held over h = hold_steps
+    # steps: at the interval starts x+ = Phi(h dt) x + Gam(h dt) F, so X_0 = Phi X_0 Phi^T + q Gam Gam^T
+    # (scipy's discrete Lyapunov solver), and j steps into the interval X_j = Phi(j dt) X_0 Phi(j dt)^T
+    # + q Gam(j dt) Gam(j dt)^T (the ZOH by one matrix exponential each); the study's std averages the
+    # variance over the h sub-steps.
+    import scipy.linalg as sla
+
     full = study_config(bm.case)
     loop = linear_loop(bm.ss, design_scenario(bm.ss, full.designs["white-noise"], full)["CGVF"])
-    P = stationary_covariance(loop, full.dt, full.hold_steps, full.noise_variance)
-    assert metrics["CGVF"]["tip_std_mm"] == pytest.approx(math.sqrt(P[0, 0]) * 1e3, rel=1e-12)  # same computation
+    n, q, h = loop.A.shape[0], full.noise_variance, full.hold_steps
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n], aug[:n, n:] = loop.A, loop.B_F
+
+    def zoh_over(t):
+        E = sla.expm(aug * t)
+        return E[:n, :n], E[:n, n:]
+
+    Phi_h, Gam_h = zoh_over(h * full.dt)
+    X0 = sla.solve_discrete_lyapunov(Phi_h, q * Gam_h @ Gam_h.T)
+    c = loop.C_out[0]
+    var = np.mean([c @ (Pj @ X0 @ Pj.T + q * Gj @ Gj.T) @ c for Pj, Gj in (zoh_over(j * full.dt) for j in range(h))])
+    assert h > 1  # the average over the hold is exercised
+    # two exact routes: they differ by the rounding of the Lyapunov solves (condition ~1/zeta), far below 1e-7
+    assert metrics["CGVF"]["tip_std_mm"] == pytest.approx(math.sqrt(var) * 1e3, rel=1e-7)
 
 
 def test_study_command_writes_results_json(study_run):
