@@ -21,6 +21,7 @@ import pytest
 import scipy.linalg as sla
 
 from smartbeam.control.closedloop import linear_loop
+from smartbeam.control.designs import actuation_sign
 from smartbeam.discrete.reference import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, FAULT_NON_FINITE_STATE,
     ReferenceController, run_loop, run_scenario)
 from smartbeam.control.simulate import simulate_linear, zoh
@@ -292,13 +293,24 @@ def test_cgvf_differentiator_phase_loss_as_reported(dset):
     assert c.info["corner_hz"] == 2000.0 and loss[-1] < 11.0          # 10.6 deg at mode 4 (372.7 Hz)
 
 
-def test_cavf_discrete_form(dset):
+def test_cavf_discrete_form(dset, model):
+    """The CAVF's discrete form from the case's design (amplitude, window) and the model (the first mode's
+    sensor velocity coefficient), not from the built-in case's numbers."""
+    bm, cfg = model
     ini, wn = dset.controllers["cavf_initial"], dset.controllers["cavf_white_noise"]
-    assert ini.law == LAW_SIGN and ini.amplitude_v == 250.0
-    assert (ini.on_start_step, ini.on_stop_step) == (0, 2000) and (wn.on_start_step, wn.on_stop_step) == (0, -1)
+    d_ini, d_wn = cfg.designs["initial"]["CAVF"], cfg.designs["white-noise"]["CAVF"]
+    assert ini.law == LAW_SIGN and ini.amplitude_v == d_ini["amplitude"]
+    rate = dset.design.rate_hz
+    # [on, off) in steps; an open window (off = inf) has no stop (-1).  Built-in case: [0, 0.2) s and [0, inf).
+    assert (ini.on_start_step, ini.on_stop_step) == (round(d_ini["on"] * rate), round(d_ini["off"] * rate))
+    assert math.isinf(d_wn["off"]) and (wn.on_start_step, wn.on_stop_step) == (round(d_wn["on"] * rate), -1)
     assert ini.info["velocity_source"] == "estimator"
-    # v = -s c_1 eta_1'[k|k]: one non-zero entry of H, on eta_1'.
-    assert np.flatnonzero(ini.H).tolist() == [4]
+    # v = -s c_1 eta_1'[k|k]: one non-zero entry of H, on eta_1' (the estimator's state is stacked, [eta; eta']:
+    # eta_1' is entry r, r the design modes), equal to -s times the sensor's coefficient of eta_1'.
+    r = dset.design.n_modes
+    assert np.flatnonzero(ini.H).tolist() == [r]
+    s = actuation_sign(bm.ss)
+    assert ini.H[r] == pytest.approx(-s * bm.ss.C[1, r], rel=1e-12)
     # Same estimator as the LQG designs.
     lq = dset.controllers["lqg_x_initial"]
     assert np.array_equal(ini.F, lq.F) and np.array_equal(ini.P, lq.P) and np.array_equal(ini.Q, lq.Q)

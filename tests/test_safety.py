@@ -493,11 +493,22 @@ def _committed_controller(cid):
     return headers.controller_from_header((COMMITTED / f"smartbeam_{cid}.h").read_text(), cid, name, scenario)
 
 
-def test_watchdog_steps_are_in_the_header_and_the_reference():
-    from smartbeam.discrete.contract import SAT_WATCHDOG_S
+def test_watchdog_steps_are_in_the_header_and_the_reference(shipped):
+    """SAT_WATCHDOG_STEPS as the committed header writes it (read from its text here, not through the header
+    parser) is SAT_WATCHDOG_S at the header's rate; the parsed controller, the Python reference built from it and
+    the set codegen builds today all use that number."""
+    import re
 
+    from smartbeam.discrete.contract import SAT_WATCHDOG_S
+    from smartbeam.discrete.reference import ReferenceController
+
+    text = (COMMITTED / "smartbeam_cgvf_initial.h").read_text()
+    steps = int(re.search(r"^#define SB_CGVF_INITIAL_SAT_WATCHDOG_STEPS (\d+)L\b", text, re.M).group(1))
+    rate = float(re.search(r"^#define SB_CGVF_INITIAL_RATE_HZ ([0-9.]+)\b", text, re.M).group(1))
+    assert steps == round(SAT_WATCHDOG_S * rate) == 500          # 50 ms at 10 kHz
     c = _committed_controller("cgvf_initial")
-    assert c.sat_watchdog_steps == round(SAT_WATCHDOG_S * c.rate_hz) == c.watchdog_steps == 500
+    assert c.sat_watchdog_steps == steps and ReferenceController(c).watchdog == steps
+    assert shipped.controllers["cgvf_initial"].watchdog_steps == steps
 
 
 @pytest.fixture(scope="module")
