@@ -38,9 +38,16 @@ def _has_avx2() -> bool:
 
 
 def pin_kernel() -> bool:
-    """Set ``OPENBLAS_CORETYPE`` to :data:`KERNEL` for this process and its children, if that can still take
-    effect (numpy not yet imported), the user has not chosen one, and the CPU is x86-64 with AVX2.  Returns
-    whether the kernel in effect is :data:`KERNEL`."""
+    """Set ``OPENBLAS_CORETYPE`` to :data:`KERNEL` for this process and its children, where that is possible.
+
+    Possible means: it can still take effect (numpy not yet imported), the user has not chosen a kernel, and the
+    CPU is x86-64 with AVX2.
+
+    Returns
+    -------
+    bool
+        Whether the kernel in effect is :data:`KERNEL`.
+    """
     if os.environ.get("OPENBLAS_CORETYPE"):
         return os.environ["OPENBLAS_CORETYPE"].lower() == KERNEL.lower()
     if "numpy" in sys.modules:
@@ -52,7 +59,13 @@ def pin_kernel() -> bool:
 
 
 def single_thread():
-    """A context manager (threadpoolctl's ``threadpool_limits(1)``) over every BLAS numpy and scipy use."""
+    """A context manager that limits every BLAS numpy and scipy use to one thread.
+
+    Returns
+    -------
+    threadpoolctl.threadpool_limits
+        ``threadpool_limits(limits=1)``, scipy's OpenBLAS loaded first so that it is limited too.
+    """
     import scipy.linalg  # noqa: F401  (load scipy's OpenBLAS so that it is limited too)
     import scipy.sparse.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
@@ -61,7 +74,18 @@ def single_thread():
 
 
 def one_thread(fn):
-    """Decorator: run ``fn`` under :func:`single_thread`."""
+    """Decorator: run ``fn`` under :func:`single_thread`.
+
+    Parameters
+    ----------
+    fn : callable
+        The function to wrap.
+
+    Returns
+    -------
+    callable
+        ``fn`` with the same signature, each call on one BLAS thread.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):

@@ -21,7 +21,17 @@ class RefusedError(SmartbeamError, ValueError):
 
 
 class CaseError(InputError):
-    """A case field with a value that is not allowed."""
+    """A case field with a value that is not allowed.
+
+    Parameters
+    ----------
+    field_name : str
+        The field's dotted name in the case file (``"study.initial.CGVF.gain"``); kept as ``.field``.
+    value : object
+        The value given; kept as ``.value``.
+    allowed : str
+        What is allowed, in words; kept as ``.allowed``.
+    """
 
     def __init__(self, field_name: str, value, allowed: str):
         self.field = field_name
@@ -35,7 +45,17 @@ class FileInputError(InputError):
 
 
 class OptionError(InputError):
-    """A discretisation / code-generation option with a value that is not allowed (names the option)."""
+    """A discretisation / code-generation option with a value that is not allowed (names the option).
+
+    Parameters
+    ----------
+    option : str
+        The option's name (``"rate_hz"``, ``"--cgvf-corner"``); kept as ``.option``.
+    value : object
+        The value given; kept as ``.value``.
+    allowed : str
+        What is allowed, in words; kept as ``.allowed``.
+    """
 
     def __init__(self, option: str, value, allowed: str):
         self.option = option
@@ -45,8 +65,17 @@ class OptionError(InputError):
 
 
 class StabilityError(RefusedError):
-    """Code generation refused: a discrete loop fails a check (unstable with the design plant, or below the
-    gate with the truth plant).  ``checks`` holds the failed check objects."""
+    """Code generation refused: a discrete loop fails a check.
+
+    The check is stability with the design plant, or the margin gate with the truth plant.
+
+    Parameters
+    ----------
+    message : str
+        The one-line reason the command line prints.
+    checks : iterable
+        The failed check objects (StabilityCheck or GateResult); kept as the tuple ``.checks``.
+    """
 
     def __init__(self, message: str, checks):
         self.checks = tuple(checks)

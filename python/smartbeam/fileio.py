@@ -9,6 +9,15 @@ from pathlib import Path
 
 
 def atomic_write_bytes(path, data: bytes) -> None:
+    """Write ``data`` to ``path`` whole or not at all (a temporary file beside it, fsync, then a rename).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write; its folder is created if missing.  An existing file is replaced.
+    data : bytes
+        The file's new content.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -31,10 +40,30 @@ def atomic_write_bytes(path, data: bytes) -> None:
 
 
 def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` as UTF-8, atomically (:func:`atomic_write_bytes`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    text : str
+        The file's new content.
+    """
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def atomic_savefig(fig, path, **kwargs) -> None:
+    """Save a matplotlib figure to ``path`` atomically: rendered in memory, then :func:`atomic_write_bytes`.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or os.PathLike
+        The image file; its suffix is the format (``.png`` when there is none).
+    **kwargs
+        Passed on to ``fig.savefig`` (``dpi`` ...).
+    """
     import io
 
     buf = io.BytesIO()

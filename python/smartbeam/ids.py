@@ -25,7 +25,23 @@ def _key(token: str) -> str:
 
 
 def scenario_id(scenario: str) -> str:
-    """The id part of a scenario given as ``"initial"``, ``"white-noise"`` or ``"white_noise"``."""
+    """The id part of a scenario given as ``"initial"``, ``"white-noise"`` or ``"white_noise"``.
+
+    Parameters
+    ----------
+    scenario : str
+        The scenario, in any case, with ``-`` or ``_``.
+
+    Returns
+    -------
+    str
+        ``"initial"`` or ``"white_noise"``.
+
+    Raises
+    ------
+    OptionError
+        For any other scenario.
+    """
     k = _key(scenario)
     for sid, _ in SCENARIO_IDS:
         if k == sid:
@@ -34,8 +50,26 @@ def scenario_id(scenario: str) -> str:
 
 
 def controller_id(name: str, scenario: str | None = None) -> str:
-    """The header id of a controller given by id (``lqg_x_initial``) or by name (``LQG-x``, ``lqg_x``); a name
-    takes the design of ``scenario`` (``"initial"`` or ``"white-noise"``)."""
+    """The header id of a controller given by id (``lqg_x_initial``) or by name (``LQG-x``, ``lqg_x``).
+
+    Parameters
+    ----------
+    name : str
+        An id (which names its design, whichever scenario it then runs in) or a controller name, in any case,
+        with ``-`` or ``_``.
+    scenario : str, optional
+        ``"initial"`` or ``"white-noise"``: the design a name takes; required with a name.
+
+    Returns
+    -------
+    str
+        The id, one of :data:`CONTROLLER_IDS`.
+
+    Raises
+    ------
+    OptionError
+        An unknown name, or a name without its scenario.
+    """
     k = _key(name)
     if k in CONTROLLER_IDS:   # an id names its design; it may run in either scenario
         return k
@@ -50,14 +84,41 @@ def controller_id(name: str, scenario: str | None = None) -> str:
 
 
 def display_name(cid: str) -> str:
-    """How a header id is printed: the paper's name and the scenario, ``"LQG-x (initial)"``."""
+    """How a header id is printed: the paper's name and the scenario, ``"LQG-x (initial)"``.
+
+    Parameters
+    ----------
+    cid : str
+        A controller id (:data:`CONTROLLER_IDS`).
+
+    Returns
+    -------
+    str
+        The printed name.
+    """
     name, scenario = ID_PARTS[cid]
     return f"{name} ({scenario})"
 
 
 def parse_controllers(spec) -> tuple:
-    """Controller ids from a comma-separated list of ids (``lqg_x_initial``), names (``lqg_x``, ``LQG-x``: both
-    scenarios) or ``all``; in the canonical order."""
+    """Controller ids from a list of ids, names or ``all``, in the canonical order.
+
+    Parameters
+    ----------
+    spec : str, iterable of str or None
+        A comma-separated string or a sequence of ids (``lqg_x_initial``), names (``lqg_x``, ``LQG-x``: both
+        scenarios) or ``all``; None is all.
+
+    Returns
+    -------
+    tuple of str
+        The chosen ids in :data:`CONTROLLER_IDS` order, each once.
+
+    Raises
+    ------
+    OptionError
+        An unknown token, a full-state LQR (not run by the firmware) or an empty choice.
+    """
     if spec is None:
         return CONTROLLER_IDS
     if isinstance(spec, str):

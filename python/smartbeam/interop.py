@@ -33,8 +33,21 @@ def _control():
 
 
 def modal_state_names(r: int, interleaved: bool) -> list:
-    """Names of the modal states: ``eta<i>`` (modal coordinate) and ``deta<i>`` (its rate), i = 1..r;
-    stacked [eta_1..eta_r, deta_1..deta_r] (continuous model) or interleaved [eta_1, deta_1, ...] (discrete)."""
+    """Names of the modal states: ``eta<i>`` (modal coordinate) and ``deta<i>`` (its rate), i = 1..r.
+
+    Parameters
+    ----------
+    r : int
+        The number of modes.
+    interleaved : bool
+        True: [eta_1, deta_1, eta_2, ...] (the discrete plants); False: stacked [eta_1..eta_r, deta_1..deta_r]
+        (the continuous model).
+
+    Returns
+    -------
+    list of str
+        2 r names in the state's order.
+    """
     if interleaved:
         return [n for i in range(r) for n in (f"eta{i + 1}", f"deta{i + 1}")]
     return [f"eta{i + 1}" for i in range(r)] + [f"deta{i + 1}" for i in range(r)]
@@ -98,9 +111,28 @@ def plant_to_control(plant):
 
 
 def plant_state(plant, x0=None, held_force_n: float = 0.0, held_voltage_v: float = 0.0) -> np.ndarray:
-    """The state of :func:`plant_to_control`'s system: the modal state ``x0`` (interleaved, default rest) and,
-    when the plant carries the static correction, the held input w_{-1} = [held_voltage_v, held_force_n] the
-    first sample sees (the initial field: 0 V and ``DiscreteSet.initial_force_n``)."""
+    """The state of :func:`plant_to_control`'s system for a modal state and the held input.
+
+    When the plant carries the static correction (D != 0) the system's state ends with the held input
+    w_{-1} = [held_voltage_v, held_force_n] that the first sample sees (the initial field: 0 V and
+    ``DiscreteSet.initial_force_n``).
+
+    Parameters
+    ----------
+    plant : smartbeam.discrete.contract.DiscretePlant
+        The plant.
+    x0 : array_like, optional
+        The modal state (interleaved, ``plant.nx``); default rest.
+    held_force_n : float, optional
+        The held tip force [N].
+    held_voltage_v : float, optional
+        The held actuator voltage [V].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x0``, with the held input appended when the plant has a feedthrough.
+    """
     x = np.zeros(plant.nx) if x0 is None else np.asarray(x0, dtype=float)
     if np.any(plant.D != 0.0):
         return np.concatenate([x, [float(held_voltage_v), float(held_force_n)]])

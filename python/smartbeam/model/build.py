@@ -12,8 +12,21 @@ from .statespace import StateSpace, state_space
 
 @dataclass(frozen=True)
 class BeamModel:
-    """Everything :func:`build` makes of a case: the validated case, the FE model (paper Section 2), its
-    flexural modes, the modal model and its state space (paper Eqs. 6-11, SI units)."""
+    """Everything :func:`build` makes of a case, SI units throughout.
+
+    Parameters
+    ----------
+    case : Case
+        The validated case.
+    fe : FEModel
+        The FE model (paper Section 2).
+    modes : Modes
+        Its flexural modes.
+    modal : ModalModel
+        The modal model (paper Eqs. 6-8).
+    ss : StateSpace
+        Its state space (paper Eqs. 9-11).
+    """
 
     case: Case
     fe: FEModel

@@ -23,7 +23,25 @@ from .modal import ModalModel
 
 @dataclass(frozen=True)
 class StateSpace:
-    """Plain arrays of the modal state space (module docstring)."""
+    """Plain arrays of the modal state space (the module docstring has the equations); r modes.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (2r, 2r) [[0, I], [-Omega, -Lambda]].
+    B_phi : numpy.ndarray
+        (2r, 1) the actuator voltage's input [0; -b] [1/(V s^2)].
+    B_u : numpy.ndarray
+        (2r, 1) the tip force's input [0; f] [1/(N s^2)].
+    C : numpy.ndarray
+        (2, 2r) rows phi_s [V] and phi_s' [V/s].
+    C_tip : numpy.ndarray
+        (1, 2r) the tip displacement [m].
+    omega : numpy.ndarray
+        (r,) natural frequencies [rad/s].
+    zeta : numpy.ndarray
+        (r,) damping ratios [-].
+    """
 
     A: np.ndarray
     B_phi: np.ndarray
@@ -35,6 +53,7 @@ class StateSpace:
 
     @property
     def n_states(self) -> int:
+        """The number of states, 2 r."""
         return self.A.shape[0]
 
     @property
@@ -48,16 +67,38 @@ class StateSpace:
         return np.vstack([self.C, self.C_tip])
 
     def to_control(self, full_state: bool = False):
-        """This model as a ``control.StateSpace`` with named signals (inputs ``phi_a`` [V], ``F`` [N]; outputs
-        ``phi_s`` [V], ``dphi_s`` [V/s], ``w_tip`` [m]); see :func:`smartbeam.interop.statespace_to_control`."""
+        """This model as a ``control.StateSpace`` with named signals.
+
+        Parameters
+        ----------
+        full_state : bool, optional
+            Also output the state (see :func:`smartbeam.interop.statespace_to_control`).
+
+        Returns
+        -------
+        control.StateSpace
+            Inputs ``phi_a`` [V], ``F`` [N]; outputs ``phi_s`` [V], ``dphi_s`` [V/s], ``w_tip`` [m].
+        """
         from ..interop import statespace_to_control
 
         return statespace_to_control(self, full_state=full_state)
 
 
 def state_space(mm: ModalModel, force: np.ndarray | None = None) -> StateSpace:
-    """The state space of ``mm``; ``force`` is the modal participation Phi^T e_F of another force node
-    (default the tip, ``mm.f_tip``)."""
+    """The state space of a modal model (module docstring).
+
+    Parameters
+    ----------
+    mm : ModalModel
+        The modal model.
+    force : numpy.ndarray, optional
+        (r,) the modal participation Phi^T e_F of another force node; default the tip's, ``mm.f_tip``.
+
+    Returns
+    -------
+    StateSpace
+        The plain arrays.
+    """
     r = mm.n_modes
     Z, I = np.zeros((r, r)), np.eye(r)
     A = np.block([[Z, I], [-np.diag(mm.omega ** 2), -np.diag(2.0 * mm.zeta * mm.omega)]])
