@@ -46,7 +46,17 @@ _GAUSS2 = (0.5 - 0.5 / np.sqrt(3.0), 0.5 + 0.5 / np.sqrt(3.0))
 
 @dataclass(frozen=True)
 class Layer:
-    """One layer of an element: its beam-reduced constants, thickness [m] and poling sign (+1 up, -1 down)."""
+    """One layer of an element.
+
+    Parameters
+    ----------
+    constants : LayerConstants
+        Its beam-reduced constants.
+    thickness : float
+        Its thickness [m].
+    poling : float, optional
+        The poling sign: +1 up (+z), -1 down.
+    """
 
     constants: LayerConstants
     thickness: float
@@ -55,7 +65,24 @@ class Layer:
 
 @dataclass(frozen=True)
 class ElementMatrices:
-    """K, M (10 x 10) and, per face present, the coupling vector g (10,) and capacitance C [F]."""
+    """The matrices of one element (10 DoFs: 5 per node, module docstring).
+
+    Parameters
+    ----------
+    K : numpy.ndarray
+        (10, 10) stiffness (SI, in the units of the DoFs).
+    M : numpy.ndarray
+        (10, 10) consistent mass (SI).
+    g_top : numpy.ndarray or None
+        (10,) the top face's electromechanical coupling vector (generalised force per volt); None without a
+        top face.
+    g_bot : numpy.ndarray or None
+        (10,) the same for the bottom face.
+    C_top : float
+        The top face's capacitance [F] (0 without one).
+    C_bot : float
+        The bottom face's capacitance [F].
+    """
 
     K: np.ndarray
     M: np.ndarray
@@ -79,7 +106,28 @@ def _nodal(dof, a1, a2):
 
 def element_matrices(length: float, width: float, core: Layer, top: Layer | None, bottom: Layer | None,
                      shear_correction: float) -> ElementMatrices:
-    """Matrices of one element of ``length`` [m] and ``width`` [m]; ``top``/``bottom`` None where no face."""
+    """Matrices of one element.
+
+    Parameters
+    ----------
+    length : float
+        The element's length [m].
+    width : float
+        The beam's width [m].
+    core : Layer
+        The core layer.
+    top : Layer or None
+        The top face (a piezoelectric patch), None where there is none.
+    bottom : Layer or None
+        The bottom face, None where there is none.
+    shear_correction : float
+        The shear correction factor k_s [-].
+
+    Returns
+    -------
+    ElementMatrices
+        K, M and the faces' couplings and capacitances.
+    """
     L, b, ks = float(length), float(width), float(shear_correction)
     hc = core.thickness
     dN = (-1.0 / L, 1.0 / L)

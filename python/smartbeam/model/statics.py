@@ -18,8 +18,17 @@ from .modal import ModalModel
 
 @dataclass(frozen=True)
 class StaticFigures:
-    """tip_compliance [m/N]; sensor_v_per_mm [V per mm of tip deflection under a tip force];
-    tip_per_volt [m/V, tip deflection per actuator volt]."""
+    """The three static figures of a model.
+
+    Parameters
+    ----------
+    tip_compliance : float
+        Tip deflection per tip force [m/N].
+    sensor_v_per_mm : float
+        Sensor voltage per mm of tip deflection under a tip force [V/mm].
+    tip_per_volt : float
+        Tip deflection per actuator volt [m/V].
+    """
 
     tip_compliance: float
     sensor_v_per_mm: float
@@ -27,6 +36,18 @@ class StaticFigures:
 
 
 def fe_statics(fe: FEModel) -> StaticFigures:
+    """The static figures of the full FE model (static solves with K).
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+
+    Returns
+    -------
+    StaticFigures
+        Exact for the FE model.
+    """
     lu = spla.splu(fe.K.tocsc())
     e = fe.force_vector()
     q_f = lu.solve(e)
@@ -38,6 +59,18 @@ def fe_statics(fe: FEModel) -> StaticFigures:
 
 
 def modal_statics(mm: ModalModel) -> StaticFigures:
+    """The static figures of a truncated modal model: the sums over its modes of t_i f_i / omega_i^2 etc.
+
+    Parameters
+    ----------
+    mm : ModalModel
+        The modal model.
+
+    Returns
+    -------
+    StaticFigures
+        Without the static flexibility of the modes ``mm`` drops.
+    """
     w2 = mm.omega ** 2
     wf = float(np.sum(mm.t_tip * mm.f_tip / w2))
     return StaticFigures(tip_compliance=wf,
@@ -46,7 +79,22 @@ def modal_statics(mm: ModalModel) -> StaticFigures:
 
 
 def static_tip_force_shape(fe: FEModel, tip_displacement: float) -> tuple[np.ndarray, float]:
-    """The static DoF vector under the tip force that gives ``tip_displacement`` [m], and that force [N]."""
+    """The static DoF vector under the tip force that gives a tip displacement, and that force.
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+    tip_displacement : float
+        The tip displacement [m].
+
+    Returns
+    -------
+    q : numpy.ndarray
+        The static DoF vector (FE DoFs).
+    force : float
+        The tip force [N].
+    """
     e = fe.force_vector()
     q = spla.splu(fe.K.tocsc()).solve(e)
     F = tip_displacement / (e @ q)
@@ -54,8 +102,18 @@ def static_tip_force_shape(fe: FEModel, tip_displacement: float) -> tuple[np.nda
 
 
 def fe_static_gains(fe: FEModel) -> np.ndarray:
-    """The full FE model's static gains, shape (2, 2): rows sensor voltage [V], tip displacement [m]; columns
-    actuator voltage phi_a [V], tip force F [N] (sensor open-circuit, conventions of :mod:`smartbeam.model.assembly`)."""
+    """The full FE model's static gains (sensor open-circuit, conventions of :mod:`smartbeam.model.assembly`).
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2, 2): rows sensor voltage [V], tip displacement [m]; columns actuator voltage phi_a [V], tip force F [N].
+    """
     lu = spla.splu(fe.K.tocsc())
     e = fe.force_vector()
     q_v = lu.solve(-fe.electrode("actuator").g)
@@ -65,17 +123,43 @@ def fe_static_gains(fe: FEModel) -> np.ndarray:
 
 
 def modal_static_gains(mm: ModalModel) -> np.ndarray:
-    """The static gains of the truncated modal model ``mm`` (same layout as :func:`fe_static_gains`): the sum
-    over its modes of each mode's static contribution, [c_i, t_i]^T [-b_i, f_i] / omega_i^2."""
+    """The static gains of a truncated modal model, in the layout of :func:`fe_static_gains`.
+
+    The sum over its modes of each mode's static contribution, [c_i, t_i]^T [-b_i, f_i] / omega_i^2.
+
+    Parameters
+    ----------
+    mm : ModalModel
+        The modal model.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2, 2) as :func:`fe_static_gains`.
+    """
     out = np.vstack([mm.c_sens, mm.t_tip]) / mm.omega ** 2
     inp = np.vstack([-mm.b_act, mm.f_tip])
     return out @ inp.T
 
 
 def static_correction(fe: FEModel, mm: ModalModel) -> np.ndarray:
-    """The static correction of the modes that ``mm`` truncates (the feedthrough term of a truncated modal model;
-    Moheimani & Fleming 2006, Clark, Saunders & Gibbs 1998): D = G_FE(0) - sum over the retained modes of their
-    static contribution, for every input/output pair, shape (2, 2) as :func:`fe_static_gains`.  The modes above
-    the cut-off respond quasi-statically in the band of interest, so their whole contribution is this constant;
-    with it the modal model's static gains are the FE static solve's, whatever the cut-off."""
+    """The static correction of the modes that a modal model truncates: the feedthrough of the truncated model.
+
+    D = G_FE(0) - sum over the retained modes of their static contribution, for every input/output pair
+    (Moheimani & Fleming 2006, Clark, Saunders & Gibbs 1998).  The modes above the cut-off respond
+    quasi-statically in the band of interest, so their whole contribution is this constant; with it the modal
+    model's static gains are the FE static solve's, whatever the cut-off.
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+    mm : ModalModel
+        The truncated modal model of ``fe``.
+
+    Returns
+    -------
+    numpy.ndarray
+        D, (2, 2) as :func:`fe_static_gains`.
+    """
     return fe_static_gains(fe) - modal_static_gains(mm)
