@@ -37,8 +37,22 @@ from .materials import reduce_to_beam
 class Electrode:
     """One patch's electrode in the assembled model.
 
-    ``g`` is the coupling vector (force on the structure is -g phi); ``c`` the sensing row (open-circuit
-    voltage phi = c @ q, zero for an actuator); ``capacitance`` [F] the clamped capacitance of the patch.
+    Parameters
+    ----------
+    name : str
+        The patch's name in the case.
+    role : str
+        ``"actuator"`` or ``"sensor"``.
+    electrode : str
+        How a sensor's potential is formed: ``"element-average"`` or ``"equipotential"`` (module docstring).
+    g : numpy.ndarray
+        (n_dof,) the coupling vector: the force on the structure is -g phi.
+    c : numpy.ndarray
+        (n_dof,) the sensing row: open-circuit voltage phi = c @ q; zero for an actuator.
+    capacitance : float
+        The clamped capacitance of the patch [F].
+    elements : numpy.ndarray
+        The indices of the elements the patch covers.
     """
 
     name: str
@@ -52,7 +66,23 @@ class Electrode:
 
 @dataclass(frozen=True)
 class FEModel:
-    """The assembled model: free-DoF matrices and the electrodes (see the module docstring for conventions)."""
+    """The assembled model: free-DoF matrices and the electrodes (the module docstring has the conventions).
+
+    Parameters
+    ----------
+    x_nodes : numpy.ndarray
+        (n_nodes,) node positions from the clamp [m].
+    dof_index : numpy.ndarray
+        (n_nodes, 5) index in q of node n's DoF j, -1 where not free.
+    M : scipy.sparse.csc_matrix
+        Mass matrix on the free DoFs.
+    K : scipy.sparse.csc_matrix
+        Stiffness with every sensor open-circuit (their electric stiffening condensed in).
+    K_short : scipy.sparse.csc_matrix
+        Stiffness with every electrode short-circuited.
+    electrodes : tuple of Electrode
+        The patches' electrodes, in the case's order.
+    """
 
     x_nodes: np.ndarray
     dof_index: np.ndarray
@@ -63,16 +93,45 @@ class FEModel:
 
     @property
     def n_dof(self) -> int:
+        """The number of free DoFs (the size of q)."""
         return self.M.shape[0]
 
     def electrode(self, role: str) -> Electrode:
+        """The one electrode with ``role``.
+
+        Parameters
+        ----------
+        role : str
+            ``"actuator"`` or ``"sensor"``.
+
+        Returns
+        -------
+        Electrode
+            The electrode.
+
+        Raises
+        ------
+        InputError
+            When the model has none or several with that role.
+        """
         found = [e for e in self.electrodes if e.role == role]
         if len(found) != 1:
             raise InputError(f"the model has {len(found)} electrodes with role '{role}'; this needs exactly one")
         return found[0]
 
     def force_vector(self, node: int = -1) -> np.ndarray:
-        """Unit transverse force (+z, 1 N) at ``node`` (default: the free tip)."""
+        """Unit transverse force (+z, 1 N) at a node.
+
+        Parameters
+        ----------
+        node : int, optional
+            The node's index (Python indexing); default the free tip, -1.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n_dof,) the force vector.
+        """
         idx = self.dof_index[node, W0]
         if idx < 0:
             raise InputError(f"node {node} has no free transverse DoF (clamped)")
@@ -81,7 +140,13 @@ class FEModel:
         return f
 
     def transverse_dofs(self) -> np.ndarray:
-        """Indices in q of w0 at every free node."""
+        """Indices in q of w0 at every free node.
+
+        Returns
+        -------
+        numpy.ndarray
+            The indices, from the clamp to the tip.
+        """
         idx = self.dof_index[:, W0]
         return idx[idx >= 0]
 
@@ -103,7 +168,18 @@ def _layers_of_elements(case: Case, x_mid: np.ndarray):
 
 
 def assemble(case: Case) -> FEModel:
-    """Assemble the FE model of ``case`` (sparse; cost linear in the number of elements)."""
+    """Assemble the FE model of a case (sparse; cost linear in the number of elements).
+
+    Parameters
+    ----------
+    case : Case
+        The validated case.
+
+    Returns
+    -------
+    FEModel
+        The free-DoF matrices and the electrodes.
+    """
     ne = case.elements
     x = np.linspace(0.0, case.length, ne + 1)
     le = case.length / ne

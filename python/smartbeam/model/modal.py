@@ -32,7 +32,19 @@ FLEXURAL_FRACTION = 0.5
 
 @dataclass(frozen=True)
 class Modes:
-    """Eigenpairs of the FE model, ascending; ``flexural[i]`` tells the kind of mode i."""
+    """Eigenpairs of the FE model, ascending.
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        (n,) natural frequencies [rad/s].
+    shapes : numpy.ndarray
+        (n_dof, n) mode shapes, unit modal mass, signed by the module docstring's convention.
+    flexural : numpy.ndarray
+        (n,) bool: whether mode i is flexural (its transverse kinetic energy fraction > FLEXURAL_FRACTION).
+    transverse_fraction : numpy.ndarray
+        (n,) that fraction [-].
+    """
 
     omega: np.ndarray
     shapes: np.ndarray
@@ -41,12 +53,33 @@ class Modes:
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies [Hz]."""
         return self.omega / (2.0 * np.pi)
 
 
 @dataclass(frozen=True)
 class ModalModel:
-    """A reduced modal model: r modes with their damping and input/output participation (module docstring)."""
+    """A reduced modal model: r modes with their damping and input/output participation (module docstring).
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        (r,) natural frequencies [rad/s].
+    zeta : numpy.ndarray
+        (r,) damping ratios [-].
+    kinds : tuple of str
+        Each mode's kind, ``"flexural"`` or ``"other"``.
+    b_act : numpy.ndarray
+        (r,) b = Phi^T g_a, the actuator's participation: the modal force is -b phi_a.
+    f_tip : numpy.ndarray
+        (r,) f = Phi^T e_tip, the tip force's participation.
+    c_sens : numpy.ndarray
+        (r,) c = Phi^T c_s, the sensor's: phi_s = c eta.
+    t_tip : numpy.ndarray
+        (r,) t = Phi^T e_tip, the tip displacement's: w_tip = t eta.
+    shapes : numpy.ndarray
+        (n_dof, r) the mode shapes.
+    """
 
     omega: np.ndarray
     zeta: np.ndarray
@@ -59,15 +92,37 @@ class ModalModel:
 
     @property
     def n_modes(self) -> int:
+        """The number of modes, r."""
         return self.omega.size
 
     @property
     def frequencies_hz(self) -> np.ndarray:
+        """Natural frequencies [Hz]."""
         return self.omega / (2.0 * np.pi)
 
 
 def solve_modes(fe: FEModel, count: int | None = None, f_max: float | None = None) -> Modes:
-    """The lowest ``count`` modes, or every mode below ``f_max`` [Hz] (then at least ``count`` if given)."""
+    """The lowest modes of the FE model, by count or below a frequency.
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+    count : int, optional
+        The number of modes; with ``f_max``, at least this many.
+    f_max : float, optional
+        Every mode below this frequency [Hz].
+
+    Returns
+    -------
+    Modes
+        Ascending, normalised and signed (module docstring).
+
+    Raises
+    ------
+    InputError
+        Neither ``count`` nor ``f_max`` given.
+    """
     if count is None and f_max is None:
         raise InputError("give count or f_max")
     n = fe.n_dof
@@ -131,7 +186,25 @@ def _normalise(fe: FEModel, omega, vec) -> Modes:
 
 
 def flexural_modes(fe: FEModel, r: int) -> Modes:
-    """The first ``r`` flexural modes (skipping extensional and face modes among the lowest ones)."""
+    """The first flexural modes, skipping extensional and face modes among the lowest ones.
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+    r : int
+        The number of flexural modes.
+
+    Returns
+    -------
+    Modes
+        The first ``r`` flexural modes.
+
+    Raises
+    ------
+    CaseError
+        When the model has fewer than ``r`` flexural modes (``modal.modes``).
+    """
     count = r
     while True:
         modes = solve_modes(fe, count=count + 4)
@@ -147,9 +220,24 @@ def flexural_modes(fe: FEModel, r: int) -> Modes:
 
 
 def modal_model(case: Case, fe: FEModel, modes: Modes | None = None, damping=None) -> ModalModel:
-    """The case's reduced modal model: its first ``case.modes`` flexural modes with ``case.damping`` (default),
-    or the given ``modes`` with ``damping`` (per mode; modes beyond the case's ratios get
-    ``case.residual_damping``)."""
+    """The case's reduced modal model.
+
+    Parameters
+    ----------
+    case : Case
+        The case: its ``modes``, ``damping`` and ``residual_damping``.
+    fe : FEModel
+        Its FE model.
+    modes : Modes, optional
+        The modes to keep; default the first ``case.modes`` flexural modes.
+    damping : sequence of float, optional
+        Damping ratio per mode; default ``case.damping``, and ``case.residual_damping`` for modes beyond it.
+
+    Returns
+    -------
+    ModalModel
+        The modal model (module docstring).
+    """
     if modes is None:
         modes = flexural_modes(fe, case.modes)
     r = modes.omega.size
