@@ -83,7 +83,29 @@ RANGES = {
 
 @dataclass(frozen=True)
 class Patch:
-    """A piezoelectric patch bonded on one face, occupying [start, start + length]."""
+    """A piezoelectric patch bonded on one face, occupying [start, start + length].
+
+    Parameters
+    ----------
+    name : str
+        The patch's name.
+    role : str
+        ``"actuator"`` or ``"sensor"``.
+    face : str
+        ``"top"`` (the paper's layer b) or ``"bottom"`` (layer a).
+    start : float
+        Its first point, from the clamp [m].
+    length : float
+        Its length [m].
+    thickness : float
+        Its thickness [m].
+    material : Piezo
+        Its material (smartbeam.model.materials).
+    poling : str, optional
+        ``"up"`` (along +z) or ``"down"``.
+    electrode : str, optional
+        A sensor's electrode: ``"element-average"`` or ``"equipotential"`` (smartbeam.model.assembly).
+    """
 
     name: str
     role: str
@@ -97,12 +119,47 @@ class Patch:
 
     @property
     def end(self) -> float:
+        """Its last point, start + length [m]."""
         return self.start + self.length
 
 
 @dataclass(frozen=True)
 class Case:
-    """A validated case: the beam, its patches, the mesh and the modal model's settings."""
+    """A validated case: the beam, its patches, the mesh and the modal model's settings (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The case's name.
+    reduction : str
+        The beam reduction of the materials, ``"narrow"`` or ``"wide"``.
+    length : float
+        The beam's length [m].
+    width : float
+        Its width [m].
+    core_material : Isotropic or Piezo
+        The core's material.
+    core_thickness : float
+        The core's thickness [m].
+    shear_correction : float
+        The shear correction factor, in (0, 1].
+    patches : tuple of Patch
+        The piezoelectric patches.
+    elements : int
+        The number of equal elements.
+    modes : int
+        The number of flexural modes kept, r.
+    damping : tuple of float
+        The modal damping ratios (at least r).
+    residual_damping : float, optional
+        The damping ratio of the modes beyond r (truth plants).
+    boundary : str, optional
+        ``"clamped-free"``, the only one supported.
+    source : str, optional
+        Where the case came from (a file name), for messages.
+    extra : dict, optional
+        Other top-level tables (``[study]``), raw, for the stage that owns them to validate.
+    """
 
     name: str
     reduction: str
@@ -121,7 +178,23 @@ class Case:
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     def patch(self, role: str) -> Patch:
-        """The single patch with ``role``; CaseError if there is not exactly one."""
+        """The single patch with a role.
+
+        Parameters
+        ----------
+        role : str
+            ``"actuator"`` or ``"sensor"``.
+
+        Returns
+        -------
+        Patch
+            The patch.
+
+        Raises
+        ------
+        CaseError
+            If there is not exactly one.
+        """
         found = [p for p in self.patches if p.role == role]
         if len(found) != 1:
             raise CaseError("patches", [p.name for p in found],
@@ -129,7 +202,18 @@ class Case:
         return found[0]
 
     def with_changes(self, **changes) -> "Case":
-        """A copy with some fields replaced, validated like a file (for meshes and studies of variants)."""
+        """A copy with some fields replaced, validated like a file (for meshes and studies of variants).
+
+        Parameters
+        ----------
+        **changes
+            Field name -> new value.
+
+        Returns
+        -------
+        Case
+            The changed case.
+        """
         data = {k: getattr(self, k) for k in self.__dataclass_fields__}
         data.update(changes)
         new = Case(**data)
@@ -138,6 +222,13 @@ class Case:
 
 
 def builtin_case_path() -> Path:
+    """The packaged file of the built-in case (the paper's beam).
+
+    Returns
+    -------
+    pathlib.Path
+        ``smartbeam/cases/paper.toml`` in the installed package.
+    """
     return Path(str(resources.files("smartbeam") / "cases" / "paper.toml"))
 
 
@@ -145,7 +236,23 @@ MAX_CASE_BYTES = 1 << 20  # a case file is a few kB; this bounds what a wrong pa
 
 
 def read_case_bytes(path) -> bytes:
-    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file, or an endless one, is refused)."""
+    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file, or an endless one, is refused).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The case file.
+
+    Returns
+    -------
+    bytes
+        Its content.
+
+    Raises
+    ------
+    CaseError
+        It cannot be read, or it is too large.
+    """
     try:
         with open(path, "rb") as fh:
             data = fh.read(MAX_CASE_BYTES + 1)
@@ -157,8 +264,25 @@ def read_case_bytes(path) -> bytes:
 
 
 def parse_case_bytes(data: bytes, source: str) -> dict:
-    """The TOML table of a case file's bytes.  TOML is UTF-8 whatever the locale; every failure names the
-    file (``source``)."""
+    """The TOML table of a case file's bytes; TOML is UTF-8 whatever the locale.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's bytes.
+    source : str
+        The file's name, which every failure names.
+
+    Returns
+    -------
+    dict
+        The parsed TOML.
+
+    Raises
+    ------
+    CaseError
+        Not UTF-8, or not TOML.
+    """
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -173,8 +297,22 @@ def parse_case_bytes(data: bytes, source: str) -> dict:
 
 
 def case_source(path) -> tuple:
-    """(bytes of the case file, its display name): the built-in case's packaged file for None.  These bytes are
-    what every input hash covers (:mod:`smartbeam.provenance`)."""
+    """The bytes of a case file and its display name; the built-in case's packaged file for None.
+
+    These bytes are what every input hash covers (:mod:`smartbeam.provenance`).
+
+    Parameters
+    ----------
+    path : str, os.PathLike or None
+        The case file, or None for the built-in case.
+
+    Returns
+    -------
+    data : bytes
+        The file's bytes.
+    name : str
+        Its display name (the file's name, or ``"<built-in paper.toml>"``).
+    """
     if path is None:
         return builtin_case_path().read_bytes(), "<built-in paper.toml>"
     return read_case_bytes(path), Path(path).name
@@ -207,7 +345,25 @@ def load_case(path=None) -> Case:
 
 
 def case_from_dict(data: dict, source: str = "<dict>") -> Case:
-    """Validate a parsed case (the TOML's dictionary) and build the :class:`Case`."""
+    """Validate a parsed case (the TOML's dictionary) and build the :class:`Case`.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML (not changed).
+    source : str, optional
+        Where it came from, for the case's ``source``.
+
+    Returns
+    -------
+    Case
+        The validated case.
+
+    Raises
+    ------
+    CaseError
+        The first field that is missing, unknown or out of range.
+    """
     data = copy.deepcopy(data)
     known = {"name", "reduction", "beam", "patches", "mesh", "modal", "materials"}
     extra = {k: v for k, v in data.items() if k not in known}
