@@ -37,7 +37,19 @@ REDUCTIONS = ("narrow", "wide")
 
 @dataclass(frozen=True)
 class Isotropic:
-    """Isotropic elastic solid: Young's modulus E [Pa], Poisson's ratio nu [-], density rho [kg/m^3]."""
+    """Isotropic elastic solid.
+
+    Parameters
+    ----------
+    name : str
+        The material's name.
+    E : float
+        Young's modulus [Pa].
+    nu : float
+        Poisson's ratio [-].
+    rho : float
+        Density [kg/m^3].
+    """
 
     name: str
     E: float
@@ -49,8 +61,18 @@ class Isotropic:
 class Piezo:
     """Piezoelectric ceramic of class 6mm or mm2, poled along 3, as data sheets give it.
 
-    ``cE`` is the 6x6 stiffness at constant field [Pa] (Voigt), ``d`` the 3x6 strain constants [m/V],
-    ``epsT`` the 3x3 free (constant-stress) permittivity [F/m], ``rho`` the density [kg/m^3].
+    Parameters
+    ----------
+    name : str
+        The material's name.
+    cE : numpy.ndarray
+        (6, 6) stiffness at constant field [Pa] (Voigt order, module docstring).
+    d : numpy.ndarray
+        (3, 6) strain constants [m/V].
+    epsT : numpy.ndarray
+        (3, 3) free (constant-stress) permittivity [F/m].
+    rho : float
+        Density [kg/m^3].
     """
 
     name: str
@@ -74,8 +96,35 @@ class Piezo:
     @classmethod
     def from_constants(cls, name, *, c11, c12, c13, c33, c44, c66, d31, d33, d15, epsT11_rel, epsT33_rel, rho,
                        c22=None, c23=None, c55=None, d32=None, d24=None, epsT22_rel=None):
-        """Build from the independent constants; the mm2 extras default to their 6mm (transversely isotropic)
-        values c22 = c11, c23 = c13, c55 = c44, d32 = d31, d24 = d15, epsT22 = epsT11."""
+        """Build from the independent constants of a data sheet.
+
+        The mm2 extras default to their 6mm (transversely isotropic) values c22 = c11, c23 = c13, c55 = c44,
+        d32 = d31, d24 = d15, epsT22 = epsT11.
+
+        Parameters
+        ----------
+        name : str
+            The material's name.
+        c11, c12, c13, c33, c44, c66 : float
+            Stiffnesses at constant field [Pa].
+        d31, d33, d15 : float
+            Strain constants [m/V].
+        epsT11_rel, epsT33_rel : float
+            Free relative permittivities [-] (times EPS0).
+        rho : float
+            Density [kg/m^3].
+        c22, c23, c55 : float, optional
+            The mm2 stiffnesses [Pa].
+        d32, d24 : float, optional
+            The mm2 strain constants [m/V].
+        epsT22_rel : float, optional
+            The mm2 relative permittivity [-].
+
+        Returns
+        -------
+        Piezo
+            The material, matrices in Voigt order.
+        """
         c22 = c11 if c22 is None else c22
         c23 = c13 if c23 is None else c23
         c55 = c44 if c55 is None else c55
@@ -98,8 +147,21 @@ class Piezo:
 
 @dataclass(frozen=True)
 class LayerConstants:
-    """Beam-reduced constants of one layer (see the module docstring); zeros for the electric ones of an
-    elastic layer."""
+    """Beam-reduced constants of one layer (the module docstring has the law); the electric ones 0 if elastic.
+
+    Parameters
+    ----------
+    c11 : float
+        Axial modulus [Pa].
+    c55 : float
+        Transverse-shear modulus [Pa].
+    rho : float
+        Density [kg/m^3].
+    e31, e15 : float, optional
+        Stress constants [C/m^2].
+    eps33, eps11 : float, optional
+        Clamped permittivities [F/m].
+    """
 
     c11: float
     c55: float
@@ -111,24 +173,42 @@ class LayerConstants:
 
     @property
     def is_piezo(self) -> bool:
+        """Whether the layer is piezoelectric (eps33 > 0)."""
         return self.eps33 > 0.0
 
     @property
     def c11_bending(self) -> float:
-        """Modulus of the layer's own bending: the quadratic through-thickness potential, made stationary, leaves
-        D_z uniform and stiffens only this term (model.md): c11 + e31^2/eps33."""
+        """Modulus of the layer's own bending, c11 + e31^2/eps33 [Pa].
+
+        The quadratic through-thickness potential, made stationary, leaves D_z uniform and stiffens only this
+        term (model.md).
+        """
         return self.c11 + (self.e31 ** 2 / self.eps33 if self.is_piezo else 0.0)
 
     @property
     def c55_effective(self) -> float:
-        """Shear modulus with the approximation D_x = 0 of the x-field (E_x = -e15 gamma/eps11):
-        c55 + e15^2/eps11.  For linear elements the x-field from the potentials vanishes inside an element;
-        D_x = 0 is the consistent closure we adopt for the paper's 'approximation of the x-component'."""
+        """Shear modulus with the approximation D_x = 0 of the x-field, c55 + e15^2/eps11 [Pa].
+
+        With D_x = 0, E_x = -e15 gamma/eps11.  For linear elements the x-field from the potentials vanishes
+        inside an element; D_x = 0 is the consistent closure we adopt for the paper's 'approximation of the
+        x-component'.
+        """
         return self.c55 + (self.e15 ** 2 / self.eps11 if self.is_piezo else 0.0)
 
 
 def check_positive_definite(material) -> None:
-    """Raise ValueError when a material's stiffness (or electromechanical) matrix is not positive definite."""
+    """Raise when a material's stiffness (or electromechanical) matrix is not positive definite.
+
+    Parameters
+    ----------
+    material : Isotropic or Piezo
+        The material.
+
+    Raises
+    ------
+    InputError
+        (a ValueError) naming the matrix, and for the electromechanical one the coupling factors.
+    """
     if isinstance(material, Isotropic):
         if not (material.E > 0 and -1.0 < material.nu < 0.5):
             raise InputError(f"material {material.name!r}: isotropic stiffness is not positive definite "
@@ -159,7 +239,25 @@ def check_positive_definite(material) -> None:
 
 
 def reduce_to_beam(material, reduction: str = "narrow") -> LayerConstants:
-    """Beam-reduced layer constants of ``material`` for ``reduction`` in {"narrow", "wide"} (module docstring)."""
+    """Beam-reduced layer constants of a material (the module docstring has both reductions).
+
+    Parameters
+    ----------
+    material : Isotropic or Piezo
+        The material.
+    reduction : {"narrow", "wide"}, optional
+        Free across the width (narrow) or strain-free across it (wide, cylindrical bending).
+
+    Returns
+    -------
+    LayerConstants
+        The beam layer's constants.
+
+    Raises
+    ------
+    InputError
+        An unknown reduction.
+    """
     if reduction not in REDUCTIONS:
         raise InputError(f"reduction {reduction!r} is not one of {REDUCTIONS}")
     if isinstance(material, Isotropic):
@@ -184,8 +282,15 @@ def reduce_to_beam(material, reduction: str = "narrow") -> LayerConstants:
 
 
 def builtin_materials() -> dict:
-    """The materials a case may name without defining them: the paper's Table 1, with the stiffness table read
-    in GPa as case-study.md corrects it."""
+    """The materials a case may name without defining them: the paper's Table 1.
+
+    The stiffness table is read in GPa, as case-study.md corrects it.
+
+    Returns
+    -------
+    dict
+        Name (``"aluminium"``, ``"PXE-5"``) -> Isotropic or Piezo.
+    """
     return {
         "aluminium": Isotropic("aluminium", E=70e9, nu=0.3, rho=2710.0),
         "PXE-5": Piezo.from_constants(
