@@ -41,7 +41,25 @@ DESIGN_KINDS = ("robust", "paper")
 
 @dataclass(frozen=True)
 class Options:
-    """The design options of the discretisation (all part of the generated headers' input hash)."""
+    """The design options of the discretisation (all part of the generated headers' input hash).
+
+    Parameters
+    ----------
+    rate_hz : float, optional
+        The sample rate [Hz].
+    truth_cutoff_hz : float, optional
+        The truth plant keeps the modes below this frequency [Hz] (at most rate/2).
+    predictor : bool, optional
+        Kalman filter in predictor form x[k+1|k]; default the current estimator x[k|k].
+    cgvf_corner_hz : float, optional
+        The corner of CGVF's band-limited differentiator [Hz]; None: CGVF_CORNER_FRACTION * rate.
+    designs : {"robust", "paper"}, optional
+        The shipped robust designs or the paper's.
+    kalman_detune : float, optional
+        Robust designs: the sensor-noise factor of the Kalman design; None: the gate's ladder.
+    delay_samples : int, optional
+        The computation delay the margins are judged with [samples], 0..MAX_DELAY_SAMPLES.
+    """
 
     rate_hz: float = DEFAULT_RATE_HZ
     truth_cutoff_hz: float = DEFAULT_TRUTH_CUTOFF_HZ
@@ -53,13 +71,27 @@ class Options:
 
     @property
     def ts_s(self) -> float:
+        """The sample period [s]."""
         return 1.0 / self.rate_hz
 
     @property
     def corner_hz(self) -> float:
+        """CGVF's differentiator corner in effect [Hz] (the default resolved)."""
         return self.cgvf_corner_hz if self.cgvf_corner_hz is not None else CGVF_CORNER_FRACTION * self.rate_hz
 
     def validate(self) -> "Options":
+        """Check every option, as the command line does.
+
+        Returns
+        -------
+        Options
+            ``self``, unchanged.
+
+        Raises
+        ------
+        OptionError
+            The first option out of range, named by its command-line flag.
+        """
         r = self.rate_hz
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or not r > 0:
             raise OptionError("--rate", r, "must be a finite number of Hz > 0")
@@ -90,7 +122,13 @@ class Options:
         return self
 
     def as_dict(self) -> dict:
-        """Canonical form for the input hash (the corner resolved)."""
+        """Canonical form for the input hash (the corner resolved).
+
+        Returns
+        -------
+        dict
+            JSON-ready; the detune and the delay only when set.
+        """
         d = {"rate_hz": float(self.rate_hz), "truth_cutoff_hz": float(self.truth_cutoff_hz),
              "kalman_form": "predictor" if self.predictor else "current",
              "cgvf_corner_hz": float(self.corner_hz), "designs": self.designs}
@@ -106,10 +144,32 @@ class Options:
 class DiscretePlant:
     """A ZOH-discretised modal plant in the contract's interleaved state order.
 
-    ``blocks_A``/``blocks_B``: (n_modes, 2, 2) per mode (B's columns: phi_a [V], F [N]); ``C``: (2, nx), rows
-    sensor [V], tip [m]; ``D``: (2, 2) the static correction of the truncated modes, acting on the inputs held
-    over the previous interval (module docstring; zeros for an uncorrected plant).  ``design_index[i]``: the design mode (0-based) that truth mode i
-    is, or -1."""
+    Parameters
+    ----------
+    name : str
+        ``"design"`` or ``"truth"``.
+    rate_hz : float
+        The sample rate [Hz].
+    blocks_A : numpy.ndarray
+        (n_modes, 2, 2) each mode's block of Ad.
+    blocks_B : numpy.ndarray
+        (n_modes, 2, 2) each mode's block of Bd; columns phi_a [V], F [N].
+    C : numpy.ndarray
+        (2, nx) rows sensor [V], tip [m].
+    D : numpy.ndarray
+        (2, 2) the static correction of the truncated modes, acting on the inputs held over the previous
+        interval (:mod:`smartbeam.discrete.plants`); zeros for an uncorrected plant.
+    freq_hz : numpy.ndarray
+        (n_modes,) natural frequencies [Hz].
+    zeta : numpy.ndarray
+        (n_modes,) damping ratios [-].
+    kinds : tuple of str
+        Each mode's kind (``"flexural"`` or another).
+    design_index : numpy.ndarray
+        (n_modes,) the design mode (0-based) that mode i is, or -1.
+    omega : numpy.ndarray
+        (n_modes,) natural frequencies [rad/s].
+    """
 
     name: str
     rate_hz: float
@@ -125,37 +185,65 @@ class DiscretePlant:
 
     @property
     def ts_s(self) -> float:
+        """The sample period [s]."""
         return 1.0 / self.rate_hz
 
     @property
     def n_modes(self) -> int:
+        """The number of modes."""
         return self.freq_hz.size
 
     @property
     def nx(self) -> int:
+        """The number of states, 2 n_modes."""
         return 2 * self.n_modes
 
     @property
     def Ad(self) -> np.ndarray:
+        """The (nx, nx) block-diagonal state matrix."""
         return sla.block_diag(*self.blocks_A) if self.n_modes else np.zeros((0, 0))
 
     @property
     def Bd(self) -> np.ndarray:
+        """The (nx, 2) input matrix; columns phi_a [V], F [N]."""
         return self.blocks_B.reshape(self.nx, 2)
 
     def open_loop_poles(self) -> np.ndarray:
-        """The discrete poles exp(s_i T) of each mode, upper half plane (one per mode)."""
+        """The discrete poles exp(s_i T) of each mode, upper half plane (one per mode).
+
+        Returns
+        -------
+        numpy.ndarray
+            (n_modes,) complex.
+        """
         s = -self.zeta * self.omega + 1j * self.omega * np.sqrt(np.maximum(1.0 - self.zeta ** 2, 0.0))
         return np.exp(s * self.ts_s)
 
     def to_control(self):
-        """This plant as a discrete ``control.StateSpace`` (``dt`` = the sample period [s]; inputs ``phi_a`` [V],
-        ``F`` [N]; outputs ``phi_s`` [V], ``w_tip`` [m]); see :func:`smartbeam.interop.plant_to_control`."""
+        """This plant as a discrete ``control.StateSpace`` (see :func:`smartbeam.interop.plant_to_control`).
+
+        Returns
+        -------
+        control.StateSpace
+            ``dt`` = the sample period [s]; inputs ``phi_a`` [V], ``F`` [N]; outputs ``phi_s`` [V], ``w_tip`` [m].
+        """
         from ..interop import plant_to_control
 
         return plant_to_control(self)
 
     def mode_label(self, i: int) -> str:
+        """How messages name mode ``i``: plant, number, frequency, kind and the design mode it is.
+
+        Parameters
+        ----------
+        i : int
+            The mode's index (0-based).
+
+        Returns
+        -------
+        str
+            For example ``"truth mode 5 (1008.13 Hz, flexural)"``.
+        """
         kind = "flexural" if self.kinds[i] == "flexural" else "extensional/other"
         lab = f"{self.name} mode {i + 1} ({self.freq_hz[i]:.2f} Hz, {kind}"
         if self.design_index[i] >= 0 and self.name != "design":
@@ -177,7 +265,55 @@ SAT_WATCHDOG_S = 0.05
 class DiscreteController:
     """One controller in the contract's generic form (GENERATED_HEADERS.md), plus what it is.
 
-    Arrays: F (nz, nz), G (nz,), H (nz,), J (1,), P (nz, nz), Q (nz,), S (nz,)."""
+    One step (:mod:`smartbeam.discrete.reference`): correction zc = F z + G y, law input v = H zc + J y, the
+    law within the on-window, saturation to +-u_max_v, update z = P zc + Q u_sat + S y.
+
+    Parameters
+    ----------
+    id : str
+        The header id (``lqg_x_initial``).
+    name : str
+        The paper's name (``LQG-x``).
+    scenario : str
+        ``"initial"`` or ``"white-noise"``.
+    rate_hz : float
+        The sample rate [Hz].
+    law : int
+        LAW_LINEAR (u = v) or LAW_SIGN (u = amplitude_v sign(v)).
+    amplitude_v : float
+        The sign law's amplitude [V].
+    on_start_step : int
+        The first step of the on-window.
+    on_stop_step : int
+        The step the window ends before; -1: never.
+    u_max_v : float
+        The saturation [V].
+    y_max_v : float
+        The sensor range [V]; a sample beyond it is a latched fault.
+    F : numpy.ndarray
+        (nz, nz).
+    G : numpy.ndarray
+        (nz,).
+    H : numpy.ndarray
+        (nz,).
+    J : numpy.ndarray
+        (1,).
+    P : numpy.ndarray
+        (nz, nz).
+    Q : numpy.ndarray
+        (nz,).
+    S : numpy.ndarray
+        (nz,).
+    description : tuple of str, optional
+        Lines for the header's comment.
+    info : dict, optional
+        What the design is (gains, corner, detune ...), for reports; not compared.
+    Z0 : numpy.ndarray, optional
+        (nz,) start state per volt of the first sample (None: zeros), see
+        :func:`smartbeam.discrete.estimators.start_state`.
+    sat_watchdog_steps : int, optional
+        Fault 4 after this many clipped steps in a row (None: SAT_WATCHDOG_S at the rate).
+    """
 
     id: str
     name: str
@@ -210,24 +346,43 @@ class DiscreteController:
 
     @property
     def nz(self) -> int:
+        """The number of controller states."""
         return self.F.shape[0]
 
     @property
     def z0(self) -> np.ndarray:
+        """Z0, zeros when None."""
         return np.zeros(self.nz) if self.Z0 is None else np.asarray(self.Z0, dtype=float)
 
     @property
     def ts_s(self) -> float:
+        """The sample period [s]."""
         return 1.0 / self.rate_hz
 
     def to_control(self, nonlinear: bool | None = None):
-        """This controller as a discrete python-control system from ``phi_s`` [V] to ``phi_a`` [V] (LTI for the
-        linear law, the contract's whole step for the sign law); see
-        :func:`smartbeam.interop.controller_to_control`."""
+        """This controller as a discrete python-control system from ``phi_s`` [V] to ``phi_a`` [V].
+
+        Parameters
+        ----------
+        nonlinear : bool, optional
+            The contract's whole step (window, law, saturation) as a nonlinear system; default: LTI for the
+            linear law, nonlinear for the sign law (see :func:`smartbeam.interop.controller_to_control`).
+
+        Returns
+        -------
+        control.StateSpace or control.NonlinearIOSystem
+            The system, ``dt`` = the sample period.
+        """
         from ..interop import controller_to_control
 
         return controller_to_control(self, nonlinear=nonlinear)
 
     def own_poles(self) -> np.ndarray:
-        """Poles of the controller's own recursion z -> P F z (its linear part, y and u_sat as inputs)."""
+        """Poles of the controller's own recursion z -> P F z (its linear part, y and u_sat as inputs).
+
+        Returns
+        -------
+        numpy.ndarray
+            (nz,) complex.
+        """
         return np.linalg.eigvals(self.P @ self.F)
