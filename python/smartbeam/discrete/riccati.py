@@ -13,7 +13,34 @@ def _scaled(W):
 
 
 def map_cost(A, B, Q, R, ts, N=None):
-    """Van Loan: (Qd, Rd, Nd) of the continuous cost int x'Qx + 2x'Nu + u'Ru dt over one sample with u held."""
+    """Van Loan: the discrete weights of the continuous cost over one sample with u held.
+
+    The cost is int x'Qx + 2x'Nu + u'Ru dt over one sample of x' = A x + B u.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (n, n) the continuous state matrix.
+    B : numpy.ndarray
+        (n, m) the continuous input matrix.
+    Q : numpy.ndarray
+        (n, n) the state weight.
+    R : numpy.ndarray
+        (m, m) the input weight.
+    ts : float
+        The sample period [s].
+    N : numpy.ndarray, optional
+        (n, m) the cross weight; default zero.
+
+    Returns
+    -------
+    Qd : numpy.ndarray
+        (n, n) the discrete state weight.
+    Rd : numpy.ndarray
+        (m, m) the discrete input weight.
+    Nd : numpy.ndarray
+        (n, m) the discrete cross weight.
+    """
     n, m = B.shape
     N = np.zeros((n, m)) if N is None else np.asarray(N, dtype=float)
     Fm = np.zeros((n + m, n + m))
@@ -34,7 +61,22 @@ def map_cost(A, B, Q, R, ts, N=None):
 
 
 def map_noise(A, W, ts):
-    """Van Loan: Wd = int_0^T e^{As} W e^{A's} ds, the covariance of the sampled plant noise of intensity W."""
+    """Van Loan: Wd = int_0^T e^{As} W e^{A's} ds, the covariance of the sampled plant noise of intensity W.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (n, n) the continuous state matrix.
+    W : numpy.ndarray
+        (n, n) the continuous noise intensity.
+    ts : float
+        The sample period T [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, n) Wd, symmetric.
+    """
     n = A.shape[0]
     s = _scaled(W)
     H = np.zeros((2 * n, 2 * n))
@@ -76,7 +118,33 @@ def dare(A, B, Q, R, N=None, scale=None):
     Solved by the structure-preserving doubling algorithm (deterministic, robust for the lightly damped modes
     at high rates, where the QZ reordering of scipy's ``solve_discrete_are`` can fail), after removing the cross
     term (A - B R^-1 N', Q - N R^-1 N'), in the state coordinates x = diag(scale) x~ and with the cost
-    normalised to O(1)."""
+    normalised to O(1).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (n, n).
+    B : numpy.ndarray
+        (n, m).
+    Q : numpy.ndarray
+        (n, n) symmetric.
+    R : numpy.ndarray
+        (m, m) positive definite.
+    N : numpy.ndarray, optional
+        (n, m) the cross term; default none.
+    scale : numpy.ndarray, optional
+        (n,) the state scaling; default none.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, n) X, symmetric.
+
+    Raises
+    ------
+    RuntimeError
+        When the doubling does not converge (a pair that is not stabilisable and detectable).
+    """
     n = A.shape[0]
     Ri = np.linalg.inv(R)
     if N is not None:
@@ -105,7 +173,31 @@ def _energy_scale(omega) -> np.ndarray | None:
 
 
 def dlqr(Phi, Gam, Qd, Rd, Nd, omega=None):
-    """Discrete LQR with cross term: (K, X); ``omega`` (the modes' rad/s, stacked-order model) scales the states."""
+    """Discrete LQR with cross term, u = -K x.
+
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        (n, n) the discrete state matrix.
+    Gam : numpy.ndarray
+        (n, m) the discrete input matrix.
+    Qd : numpy.ndarray
+        (n, n) the state weight.
+    Rd : numpy.ndarray
+        (m, m) the input weight.
+    Nd : numpy.ndarray
+        (n, m) the cross weight.
+    omega : numpy.ndarray, optional
+        The modes' natural frequencies [rad/s] of a stacked-order modal model: they scale the states to energy
+        coordinates (well-scaled Riccati equations).
+
+    Returns
+    -------
+    K : numpy.ndarray
+        (m, n) the gain.
+    X : numpy.ndarray
+        (n, n) the Riccati solution.
+    """
     X = dare(Phi, Gam, Qd, Rd, Nd, scale=_energy_scale(omega))
     K = np.linalg.solve(Rd + Gam.T @ X @ Gam, Gam.T @ X @ Phi + Nd.T)
     return K, X
@@ -113,7 +205,20 @@ def dlqr(Phi, Gam, Qd, Rd, Nd, omega=None):
 
 
 def lqr_residual(Phi, Gam, Qd, Rd, Nd, X) -> float:
-    """Relative residual of the control DARE (Frobenius norm over that of X)."""
+    """Relative residual of the control DARE (Frobenius norm over that of X).
+
+    Parameters
+    ----------
+    Phi, Gam, Qd, Rd, Nd : numpy.ndarray
+        The problem, as :func:`dlqr` takes it.
+    X : numpy.ndarray
+        The solution to check.
+
+    Returns
+    -------
+    float
+        ||residual||_F / ||X||_F.
+    """
     T = Gam.T @ X @ Phi + Nd.T
     res = Phi.T @ X @ Phi - X - T.T @ np.linalg.solve(Rd + Gam.T @ X @ Gam, T) + Qd
     return float(np.linalg.norm(res) / np.linalg.norm(X))
@@ -121,8 +226,30 @@ def lqr_residual(Phi, Gam, Qd, Rd, Nd, X) -> float:
 
 
 def dkalman(Phi, Cm, Wd, Vd, omega=None):
-    """Discrete Kalman filter: (M innovation gain, Lp = Phi M predictor gain, Pp predictor covariance), from the
-    dual DARE (in the dual problem the energy scaling is inverted)."""
+    """Discrete Kalman filter from the dual DARE (in the dual problem the energy scaling is inverted).
+
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        (n, n) the discrete state matrix.
+    Cm : numpy.ndarray
+        (p, n) the measurement matrix.
+    Wd : numpy.ndarray
+        (n, n) the sampled plant-noise covariance.
+    Vd : numpy.ndarray
+        (p, p) the measurement-noise covariance.
+    omega : numpy.ndarray, optional
+        The modes' natural frequencies [rad/s], for the energy scaling (as :func:`dlqr`).
+
+    Returns
+    -------
+    M : numpy.ndarray
+        (n, p) the innovation gain.
+    Lp : numpy.ndarray
+        (n, p) the predictor gain Phi M.
+    Pp : numpy.ndarray
+        (n, n) the predictor covariance.
+    """
     sc = _energy_scale(omega)
     Pp = dare(Phi.T, Cm.T, Wd, Vd, scale=None if sc is None else 1.0 / sc)
     M = Pp @ Cm.T @ np.linalg.inv(Cm @ Pp @ Cm.T + Vd)
@@ -131,6 +258,20 @@ def dkalman(Phi, Cm, Wd, Vd, omega=None):
 
 
 def kalman_residual(Phi, Cm, Wd, Vd, Pp) -> float:
+    """Relative residual of the filter DARE (Frobenius norm over that of Pp).
+
+    Parameters
+    ----------
+    Phi, Cm, Wd, Vd : numpy.ndarray
+        The problem, as :func:`dkalman` takes it.
+    Pp : numpy.ndarray
+        The predictor covariance to check.
+
+    Returns
+    -------
+    float
+        ||residual||_F / ||Pp||_F.
+    """
     S = Cm @ Pp @ Cm.T + Vd
     res = Phi @ Pp @ Phi.T - Pp - Phi @ Pp @ Cm.T @ np.linalg.solve(S, Cm @ Pp @ Phi.T) + Wd
     return float(np.linalg.norm(res) / np.linalg.norm(Pp))
