@@ -42,7 +42,10 @@ CODES = {
 
 # The modules whose docstrings are numpydoc (grows to the whole package).
 CONVERTED = [
-    "smartbeam.api",
+    "smartbeam.errors", "smartbeam.ids", "smartbeam.blas", "smartbeam.fileio", "smartbeam.interop", "smartbeam.api",
+    "smartbeam.model.case", "smartbeam.model.materials", "smartbeam.model.element", "smartbeam.model.assembly",
+    "smartbeam.model.modal", "smartbeam.model.statics", "smartbeam.model.statespace", "smartbeam.model.build",
+    "smartbeam.discrete.contract", "smartbeam.discrete.riccati", "smartbeam.discrete.estimators",
 ]
 
 

@@ -66,7 +66,7 @@ def corrected_kalman(ss, plant: DiscretePlant, cfg: StudyConfig, detune: float =
     cfg : StudyConfig
         The study: the Kalman design's ``plant_noise`` and ``sensor_noise``.
     detune : float, optional
-        Multiplies the sensor-noise intensity (the robust tuning, :data:`DETUNE_LADDER`).
+        Multiplies the sensor-noise intensity (the robust tuning, :data:`smartbeam.discrete.robust.DETUNE_LADDER`).
 
     Returns
     -------
