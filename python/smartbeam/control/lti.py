@@ -8,7 +8,24 @@ import scipy.linalg as sla
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float):
-    """Exact zero-order-hold discretisation (Phi, Gamma) of x' = A x + B u over dt (via python-control)."""
+    """Exact zero-order-hold discretisation of x' = A x + B u over dt (via python-control).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        (n, n) the continuous state matrix.
+    B : numpy.ndarray
+        (n, m) the continuous input matrix.
+    dt : float
+        The step [s].
+
+    Returns
+    -------
+    Phi : numpy.ndarray
+        (n, n) e^{A dt}.
+    Gamma : numpy.ndarray
+        (n, m) int_0^dt e^{A s} ds B.
+    """
     import control
 
     n, m = A.shape[0], B.shape[1]
@@ -19,10 +36,28 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float):
 
 
 def held_noise_state_covariance(Phi: np.ndarray, Gam: np.ndarray, hold: int, W: np.ndarray):
-    """Stationary state covariance of x[k+1] = Phi x[k] + Gam w, with w white, held over ``hold`` steps and of
-    covariance W per held sample: the discrete Lyapunov equation X = Phi^m X Phi^m^T + Gamma_m W Gamma_m^T at the
-    hold instants (m = hold).  Returns (X, subs) with subs[j] = (Phi^j, Gamma_j), the state after j sub-steps
-    being Phi^j x + Gamma_j w, for j = 0 .. hold-1."""
+    """Stationary state covariance of x[k+1] = Phi x[k] + Gam w, w white and held over ``hold`` steps.
+
+    The discrete Lyapunov equation X = Phi^m X Phi^m^T + Gamma_m W Gamma_m^T at the hold instants (m = hold).
+
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        (n, n) the one-step state matrix.
+    Gam : numpy.ndarray
+        (n, q) the one-step noise input.
+    hold : int
+        The number of steps each noise sample is held.
+    W : numpy.ndarray
+        (q, q) the covariance per held sample.
+
+    Returns
+    -------
+    X : numpy.ndarray
+        (n, n) the covariance at the hold instants.
+    subs : list of tuple
+        subs[j] = (Phi^j, Gamma_j) for j = 0 .. hold-1: the state after j sub-steps is Phi^j x + Gamma_j w.
+    """
     n = Phi.shape[0]
     subs = []
     P, G = np.eye(n), np.zeros_like(Gam)
@@ -34,8 +69,28 @@ def held_noise_state_covariance(Phi: np.ndarray, Gam: np.ndarray, hold: int, W: 
 
 
 def held_noise_output_covariance(X: np.ndarray, subs, C: np.ndarray, D: np.ndarray, W: np.ndarray) -> np.ndarray:
-    """Covariance of y = C x + D w averaged over the sub-steps of a hold interval (X, subs from
-    :func:`held_noise_state_covariance`): at sub-step j, y = C Phi^j x + (C Gamma_j + D) w."""
+    """Covariance of y = C x + D w averaged over the sub-steps of a hold interval.
+
+    At sub-step j, y = C Phi^j x + (C Gamma_j + D) w.
+
+    Parameters
+    ----------
+    X : numpy.ndarray
+        The state covariance at the hold instants (:func:`held_noise_state_covariance`).
+    subs : list of tuple
+        Its (Phi^j, Gamma_j).
+    C : numpy.ndarray
+        (p, n) the output matrix.
+    D : numpy.ndarray
+        (p, q) the noise's direct term.
+    W : numpy.ndarray
+        (q, q) the covariance per held sample.
+
+    Returns
+    -------
+    numpy.ndarray
+        (p, p) the averaged output covariance.
+    """
     Y = np.zeros((C.shape[0], C.shape[0]))
     for Pj, Gj in subs:
         CG = C @ Gj + D

@@ -19,7 +19,27 @@ _M2 = np.uint64(0x94D049BB133111EB)
 
 
 def uniforms(seed: int, start: int, count: int) -> np.ndarray:
-    """u_i for i in [start, start + count), each in (0, 1)."""
+    """The uniforms u_i of ``seed`` for i in [start, start + count), each in (0, 1).
+
+    Parameters
+    ----------
+    seed : int
+        In [0, 2^64).
+    start : int
+        The first index.
+    count : int
+        How many.
+
+    Returns
+    -------
+    numpy.ndarray
+        (count,) float64.
+
+    Raises
+    ------
+    InputError
+        A seed out of range.
+    """
     if not 0 <= int(seed) < 2 ** 64:
         raise InputError(f"seed {seed!r} must be an integer in [0, 2^64)")
     i = np.arange(start, start + count, dtype=np.uint64)
@@ -32,10 +52,23 @@ def uniforms(seed: int, start: int, count: int) -> np.ndarray:
 
 
 def normals(seed: int, count: int) -> np.ndarray:
-    """g_0 .. g_{count-1}: standard normal samples of ``seed``.
+    """The standard normal samples g_0 .. g_{count-1} of ``seed``.
 
     log and cos are the C library's (Python's ``math``), as the firmware's: numpy's vectorised log differs from
-    it by one ulp in a few draws in a thousand, and the two loops should draw the same bits."""
+    it by one ulp in a few draws in a thousand, and the two loops should draw the same bits.
+
+    Parameters
+    ----------
+    seed : int
+        In [0, 2^64).
+    count : int
+        How many.
+
+    Returns
+    -------
+    numpy.ndarray
+        (count,) g_i from the uniforms u_{2i}, u_{2i+1} (Box-Muller, cosine branch).
+    """
     u = uniforms(seed, 0, 2 * count)
     log, cos, twopi = math.log, math.cos, 2.0 * math.pi
     a, b = u[0::2].tolist(), u[1::2].tolist()
@@ -43,7 +76,24 @@ def normals(seed: int, count: int) -> np.ndarray:
 
 
 def held_force(seed: int, n_steps: int, hold_steps: int, std: float) -> np.ndarray:
-    """The tip force at every step: std * g_{floor(k / hold_steps)} for k < n_steps."""
+    """The held white-noise tip force at every step: std * g_{floor(k / hold_steps)} for k < n_steps.
+
+    Parameters
+    ----------
+    seed : int
+        The record's seed.
+    n_steps : int
+        The number of steps.
+    hold_steps : int
+        The steps each sample is held, >= 1.
+    std : float
+        The standard deviation [N].
+
+    Returns
+    -------
+    numpy.ndarray
+        (n_steps,) the force [N].
+    """
     if hold_steps < 1:
         raise InputError("hold_steps must be >= 1")
     g = normals(seed, -(-n_steps // hold_steps))
