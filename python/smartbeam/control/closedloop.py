@@ -26,6 +26,26 @@ from .designs import CAVFDesign, LinearController
 
 @dataclass(frozen=True)
 class LinearLoop:
+    """A linear closed loop as one LTI system (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The controller's name (``"open"`` for the open loop).
+    A : numpy.ndarray
+        (n, n) A_cl, state [x, x_c].
+    B_F : numpy.ndarray
+        (n, 1) the disturbance force's input [per N].
+    B_v : numpy.ndarray
+        (n, 1) the sensor noise's input [per V].
+    C_out : numpy.ndarray
+        (3, n) rows tip [m], voltage [V], sensor [V].
+    D_v : numpy.ndarray
+        (3, 1) the outputs' direct dependence on v.
+    n_plant : int
+        The number of plant states (the first ones).
+    """
+
     name: str
     A: np.ndarray
     B_F: np.ndarray
@@ -35,15 +55,54 @@ class LinearLoop:
     n_plant: int
 
     def eigenvalues(self) -> np.ndarray:
+        """The closed-loop poles [1/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The eigenvalues of A, complex.
+        """
         return np.linalg.eigvals(self.A)
 
 
 @dataclass(frozen=True)
 class SwitchedLoop:
-    """x' = A x + B_u u + B_F F + B_v v;  u_k = law(C_law x_k (+ D_lv v_k)) once per step (module docstring).
+    """A loop with a static nonlinearity: x' = A x + B_u u + B_F F + B_v v, u_k = law(C_law x_k (+ D_lv v_k)).
 
-    ``law`` is "linear" (u = C_law x, clipped to +/-limit when ``limit`` is finite) or "sign"
-    (u = amplitude * sign(C_law x) for t in [t_on, t_off), else 0)."""
+    The law is evaluated once per step (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The controller's name.
+    A : numpy.ndarray
+        (n, n) the augmented state matrix.
+    B_u : numpy.ndarray
+        (n, 1) the sampled voltage's input [per V].
+    B_F : numpy.ndarray
+        (n, 1) the disturbance force's input [per N].
+    B_v : numpy.ndarray
+        (n, 1) the sensor noise's input [per V].
+    C_law : numpy.ndarray
+        (1, n) the law's input row.
+    D_lv : float
+        The law input's direct dependence on v.
+    C_out : numpy.ndarray
+        (2, n) rows tip [m], sensor [V] (the voltage is the law's output).
+    law : str
+        ``"linear"``: u = C_law x, clipped to +/-limit when ``limit`` is finite; ``"sign"``:
+        u = amplitude * sign(C_law x) for t in [t_on, t_off), else 0.
+    limit : float, optional
+        The linear law's saturation [V]; inf: none.
+    amplitude : float, optional
+        The sign law's amplitude [V].
+    t_on : float, optional
+        The sign law's window start [s].
+    t_off : float, optional
+        Its end [s]; inf: never.
+    n_plant : int, optional
+        The number of plant states (the first ones).
+    """
 
     name: str
     A: np.ndarray
@@ -62,12 +121,38 @@ class SwitchedLoop:
 
 
 def open_loop(ss: StateSpace) -> LinearLoop:
+    """The open loop, as a LinearLoop (0 V, no controller states).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The plant.
+
+    Returns
+    -------
+    LinearLoop
+        Named ``"open"``.
+    """
     n = ss.n_states
     C_out = np.vstack([ss.C_tip, np.zeros((1, n)), ss.C[0:1]])
     return LinearLoop("open", ss.A.copy(), ss.B_u.copy(), np.zeros((n, 1)), C_out, np.zeros((3, 1)), n)
 
 
 def linear_loop(ss: StateSpace, ctrl: LinearController) -> LinearLoop:
+    """A linear controller closed around the plant (module docstring); sensor noise only for a measured phi_s.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The plant.
+    ctrl : LinearController
+        The controller.
+
+    Returns
+    -------
+    LinearLoop
+        The loop, state [x, x_c].
+    """
     n, nc = ss.n_states, ctrl.n_states
     A = np.block([[ss.A + ss.B_phi @ ctrl.D_c @ ctrl.C_z, ss.B_phi @ ctrl.C_c],
                   [ctrl.B_c @ ctrl.C_z, ctrl.A_c]]) if nc else ss.A + ss.B_phi @ ctrl.D_c @ ctrl.C_z
@@ -84,7 +169,27 @@ def linear_loop(ss: StateSpace, ctrl: LinearController) -> LinearLoop:
 
 
 def saturated_loop(ss: StateSpace, ctrl: LinearController, limit: float) -> SwitchedLoop:
-    """A linear controller behind a saturation; an estimator integrates the applied voltage."""
+    """A linear controller behind a saturation; an estimator integrates the applied voltage.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The plant.
+    ctrl : LinearController
+        A static controller or an LQG (with its estimator gain L).
+    limit : float
+        The saturation [V].
+
+    Returns
+    -------
+    SwitchedLoop
+        With the linear law.
+
+    Raises
+    ------
+    InputError
+        A dynamic controller without an estimator.
+    """
     n, nc = ss.n_states, ctrl.n_states
     if nc and ctrl.L is not None:
         # LQG: x_c' = (A - L C_m) x_c + B_phi u_sat + L (phi_s + v),  u = -K x_c.
@@ -106,13 +211,27 @@ def saturated_loop(ss: StateSpace, ctrl: LinearController, limit: float) -> Swit
 
 
 def cavf_loop(ss: StateSpace, d: CAVFDesign) -> SwitchedLoop:
+    """CAVF's sign law around the plant, on the ideal first-mode velocity or its band-pass filter's output.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The plant.
+    d : CAVFDesign
+        The design.
+
+    Returns
+    -------
+    SwitchedLoop
+        With the sign law; the filter's states after the plant's.
+    """
     n = ss.n_states
     if d.filter == "ideal":
         A, B_u, B_F = ss.A.copy(), ss.B_phi.copy(), ss.B_u.copy()
         C_law = -d.sign * d.C_v
         C_out = np.vstack([ss.C_tip, ss.C[0:1]])
     else:
-        assert d.bandpass is not None, "cavf_design sets the filter of a 'bandpass' design"
+        assert d.bandpass is not None, "designs.cavf sets the filter of a 'bandpass' design"
         Af, Bf, Cf = d.bandpass
         nf = Af.shape[0]
         A = np.block([[ss.A, np.zeros((n, nf))], [Bf @ ss.C[1:2], Af]])
