@@ -31,9 +31,29 @@ from ..model.statespace import StateSpace
 
 @dataclass(frozen=True)
 class LinearController:
-    """u = C_c x_c + D_c z, x_c' = A_c x_c + B_c z, z = C_z x (module docstring).  ``K`` and ``L`` hold the
-    regulator and estimator gains where the design has them (for reports and discretisation); ``weights``
-    the design's Q, R (and W, V for an estimator)."""
+    """A linear controller: u = C_c x_c + D_c z, x_c' = A_c x_c + B_c z, z = C_z x (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The paper's name (``"LQG-x"``).
+    A_c : numpy.ndarray
+        (nc, nc) the controller's state matrix.
+    B_c : numpy.ndarray
+        (nc, nz) its measurement input.
+    C_c : numpy.ndarray
+        (1, nc) its output row [V].
+    D_c : numpy.ndarray
+        (1, nz) the measurement's direct term [V].
+    C_z : numpy.ndarray
+        (nz, 2r) the measurement z = C_z x.
+    K : numpy.ndarray, optional
+        (1, 2r) the regulator gain, where the design has one (for reports and discretisation).
+    L : numpy.ndarray, optional
+        (2r, 1) the estimator gain, where the design has one.
+    weights : dict, optional
+        The design's Q, R (and W, V, M for an estimator).
+    """
 
     name: str
     A_c: np.ndarray
@@ -47,11 +67,17 @@ class LinearController:
 
     @property
     def n_states(self) -> int:
+        """The number of controller states, nc."""
         return self.A_c.shape[0]
 
     def to_control(self):
-        """This design as a continuous ``control.StateSpace`` to ``phi_a`` [V] from its named measurement;
-        see :func:`smartbeam.interop.linear_controller_to_control`."""
+        """This design as a continuous ``control.StateSpace`` to ``phi_a`` [V] from its named measurement.
+
+        Returns
+        -------
+        control.StateSpace
+            See :func:`smartbeam.interop.linear_controller_to_control`.
+        """
         from ..interop import linear_controller_to_control
 
         return linear_controller_to_control(self)
@@ -59,7 +85,27 @@ class LinearController:
 
 @dataclass(frozen=True)
 class CAVFDesign:
-    """Constant-amplitude velocity feedback: u = -sign * amplitude * sign(v) for t in [t_on, t_off)."""
+    """Constant-amplitude velocity feedback: u = -sign * amplitude * sign(v) for t in [t_on, t_off).
+
+    Parameters
+    ----------
+    name : str
+        ``"CAVF"``.
+    amplitude : float
+        The voltage amplitude A [V].
+    t_on : float
+        The window's start [s].
+    t_off : float
+        Its end [s]; inf: never.
+    sign : float
+        s of the module docstring.
+    filter : str
+        ``"ideal"`` (v = C_v x) or ``"bandpass"``.
+    C_v : numpy.ndarray
+        (1, 2r) the ideal filter: v = C_v x.
+    bandpass : tuple, optional
+        (A_f, B_f, C_f): the realisable filter on phi_s', v = C_f x_f; None for the ideal one.
+    """
 
     name: str
     amplitude: float
@@ -71,15 +117,36 @@ class CAVFDesign:
     bandpass: tuple | None = None  # (A_f, B_f, C_f): realisable filter on phi_s', v = C_f x_f
 
     def to_control(self):
-        """This design as a continuous python-control ``NonlinearIOSystem`` to ``phi_a`` [V]; see
-        :func:`smartbeam.interop.cavf_to_control`."""
+        """This design as a continuous python-control ``NonlinearIOSystem`` to ``phi_a`` [V].
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            See :func:`smartbeam.interop.cavf_to_control`.
+        """
         from ..interop import cavf_to_control
 
         return cavf_to_control(self)
 
 
 def actuation_sign(ss: StateSpace) -> float:
-    """s of the module docstring: the sign of the first mode's actuator-to-sensor gain."""
+    """The sign s of the module docstring: that of the first mode's actuator-to-sensor gain.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+
+    Returns
+    -------
+    float
+        +1.0 or -1.0.
+
+    Raises
+    ------
+    InputError
+        The first mode is neither controllable nor observable from the patch pair.
+    """
     r = ss.omega.size
     g = ss.C[0, 0] * ss.B_phi[r, 0]
     if g == 0.0:
@@ -88,7 +155,20 @@ def actuation_sign(ss: StateSpace) -> float:
 
 
 def cgvf(ss: StateSpace, gain: float) -> LinearController:
-    """Constant-gain velocity feedback, paper Eq. (15): u = -s G phi_s'."""
+    """Constant-gain velocity feedback, paper Eq. (15): u = -s G phi_s'.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    gain : float
+        G > 0 [s] (phi_s' is in V/s).
+
+    Returns
+    -------
+    LinearController
+        No controller state; z = [phi_s, phi_s'].
+    """
     if not gain > 0:
         raise InputError(f"CGVF gain must be > 0, got {gain!r}")
     s = actuation_sign(ss)
@@ -97,7 +177,24 @@ def cgvf(ss: StateSpace, gain: float) -> LinearController:
 
 
 def lqr(ss: StateSpace, Q: np.ndarray, R: float, name: str) -> LinearController:
-    """Steady-state LQR, paper Eq. (21), by python-control's ``lqr`` (continuous ARE)."""
+    """Steady-state LQR, paper Eq. (21), by python-control's ``lqr`` (continuous ARE).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    Q : numpy.ndarray
+        (2r, 2r) the state weight (:func:`output_weighting` or :func:`state_weighting`).
+    R : float
+        The voltage weight, > 0.
+    name : str
+        The design's name (``"LQR-y"``).
+
+    Returns
+    -------
+    LinearController
+        Full state z = x, u = -K x.
+    """
     import control
 
     if not R > 0:
@@ -112,12 +209,45 @@ def lqr(ss: StateSpace, Q: np.ndarray, R: float, name: str) -> LinearController:
 
 
 def output_weighting(ss: StateSpace, qy) -> np.ndarray:
-    """Q = C^T Q_y C of the cost on y = [phi_s, phi_s'] (paper Eq. 16)."""
+    """Q = C^T Q_y C of the cost on y = [phi_s, phi_s'] (paper Eq. 16).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    qy : sequence of float
+        The diagonal of Q_y: the weights of phi_s and phi_s'.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2r, 2r) Q.
+    """
     return ss.C.T @ np.diag(np.asarray(qy, dtype=float)) @ ss.C
 
 
 def state_weighting(ss: StateSpace, scale: float, modes) -> np.ndarray:
-    """Q_x = scale * diag(omega_i^2 for i in ``modes`` (1-based), 0 elsewhere), paper Section 4 (after Eq. 18)."""
+    """Q_x = scale * diag(omega_i^2 for i in ``modes``, 0 elsewhere), paper Section 4 (after Eq. 18).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    scale : float
+        The weight's scale.
+    modes : iterable of int
+        The weighted modes, 1-based.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2r, 2r) Q_x.
+
+    Raises
+    ------
+    InputError
+        A mode outside 1..r.
+    """
     r = ss.omega.size
     d = np.zeros(2 * r)
     for i in modes:
@@ -128,8 +258,26 @@ def state_weighting(ss: StateSpace, scale: float, modes) -> np.ndarray:
 
 
 def kalman(ss: StateSpace, plant_noise: float, sensor_noise: float):
-    """Steady-state Kalman-Bucy gain measuring phi_s only (Eqs. 23-27): B_w = B_u, E[w w^T] = plant_noise [N^2],
-    E[v v^T] = sensor_noise [V^2].  Returns (L, M) with M the error covariance."""
+    """Steady-state Kalman-Bucy gain measuring phi_s only (Eqs. 23-27).
+
+    The plant noise enters through B_w = B_u, E[w w^T] = plant_noise [N^2]; E[v v^T] = sensor_noise [V^2].
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    plant_noise : float
+        q > 0 [N^2].
+    sensor_noise : float
+        V > 0 [V^2].
+
+    Returns
+    -------
+    L : numpy.ndarray
+        (2r, 1) the estimator gain.
+    M : numpy.ndarray
+        (2r, 2r) the error covariance.
+    """
     import control
 
     if not plant_noise > 0 or not sensor_noise > 0:
@@ -145,7 +293,26 @@ def kalman(ss: StateSpace, plant_noise: float, sensor_noise: float):
 
 
 def lqg(ss: StateSpace, reg: LinearController, plant_noise: float, sensor_noise: float, name: str) -> LinearController:
-    """LQG, paper Eq. (28): the regulator ``reg``'s gain with the Kalman-Bucy estimator of phi_s."""
+    """LQG, paper Eq. (28): a regulator's gain with the Kalman-Bucy estimator of phi_s.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    reg : LinearController
+        The LQR design whose gain K is used.
+    plant_noise : float
+        q [N^2] (:func:`kalman`).
+    sensor_noise : float
+        V [V^2].
+    name : str
+        The design's name (``"LQG-y"``).
+
+    Returns
+    -------
+    LinearController
+        z = phi_s, x_c' = (A - B_phi K - L C_m) x_c + L phi_s, u = -K x_c.
+    """
     L, Mcov = kalman(ss, plant_noise, sensor_noise)
     K = reg.K
     assert K is not None, "an LQR design (lqr_y, lqr_x) holds its gain"
@@ -163,6 +330,26 @@ def cavf(ss: StateSpace, amplitude: float, t_on: float, t_off: float, filter: st
     ``filter="ideal"`` is the paper's perfect band-pass (v = c_1 eta_1'); ``"bandpass"`` a realisable
     second-order band-pass on phi_s', H(s) = 2 z w1 s / (s^2 + 2 z w1 s + w1^2) with z = ``bandpass_damping``:
     unit gain and zero phase at w1, so v equals the ideal signal for a pure first-mode motion.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    amplitude : float
+        A > 0 [V].
+    t_on : float
+        The window's start [s].
+    t_off : float
+        Its end [s], > t_on; inf: never.
+    filter : {"ideal", "bandpass"}, optional
+        The velocity filter.
+    bandpass_damping : float, optional
+        z of the band-pass.
+
+    Returns
+    -------
+    CAVFDesign
+        The design.
     """
     if not amplitude > 0:
         raise InputError(f"CAVF amplitude must be > 0, got {amplitude!r}")
@@ -183,8 +370,22 @@ def cavf(ss: StateSpace, amplitude: float, t_on: float, t_off: float, filter: st
 
 
 def design_scenario(ss: StateSpace, params: dict, cfg) -> dict:
-    """The six controllers of one scenario, by name, from its parameters (``StudyConfig.designs[scenario]``);
-    ``cfg`` gives the Kalman design's noise intensities (``plant_noise``, ``sensor_noise``)."""
+    """The six controllers of one scenario, by name, from its parameters.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The modal model.
+    params : dict
+        The scenario's design parameters, ``StudyConfig.designs[scenario]``.
+    cfg : StudyConfig
+        Gives the Kalman design's noise intensities (``plant_noise``, ``sensor_noise``).
+
+    Returns
+    -------
+    dict
+        ``"CGVF"``, ``"CAVF"``, ``"LQR-y"``, ``"LQG-y"``, ``"LQR-x"``, ``"LQG-x"`` -> design.
+    """
     p = params
     lqr_y = lqr(ss, output_weighting(ss, p["LQR-y"]["qy"]), p["LQR-y"]["R"], "LQR-y")
     lqr_x = lqr(ss, state_weighting(ss, p["LQR-x"]["scale"], p["LQR-x"]["modes"]), p["LQR-x"]["R"], "LQR-x")
