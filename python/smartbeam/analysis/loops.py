@@ -23,8 +23,26 @@ from ..discrete.contract import DiscreteController, DiscretePlant
 
 
 def stationary_std(plant: DiscretePlant, ctrl: DiscreteController, hold: int, force_variance: float):
-    """Stationary std of (tip [m], voltage [V], sensor [V]) of the linear discrete loop driven by a tip force
-    held over ``hold`` steps (variance per held sample), averaged over the steps of a hold interval."""
+    """Stationary std of (tip, voltage, sensor) of the linear discrete loop driven by a held tip force.
+
+    Averaged over the steps of a hold interval.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    ctrl : DiscreteController
+        The controller (its law taken as linear, unsaturated, on).
+    hold : int
+        The steps each force sample is held.
+    force_variance : float
+        The variance per held sample [N^2].
+
+    Returns
+    -------
+    numpy.ndarray
+        (3,) tip [m], voltage [V], sensor [V].
+    """
     A, B, C = closed_loop(plant, ctrl)
     W = np.array([[force_variance]])
     X, subs = held_noise_state_covariance(A, B, hold, W)
@@ -41,8 +59,26 @@ _RESONANCE_POINTS = 60       # per lightly damped pole, over +-8 half-power band
 
 
 def controller_matrices(ctrl: DiscreteController):
-    """(Ak, Bk, Ck, Dk) of the controller's linear map y -> u (law linear, unsaturated, on): from the contract's
-    step, zc = F z + G y, u = H zc + J y, z+ = P zc + Q u + S y."""
+    """The state-space matrices of the controller's linear map y -> u (law linear, unsaturated, on).
+
+    From the contract's step, zc = F z + G y, u = H zc + J y, z+ = P zc + Q u + S y.
+
+    Parameters
+    ----------
+    ctrl : DiscreteController
+        The controller.
+
+    Returns
+    -------
+    Ak : numpy.ndarray
+        (nz, nz) P F + Q Ck.
+    Bk : numpy.ndarray
+        (nz, 1) P G + S + Q Dk.
+    Ck : numpy.ndarray
+        (1, nz) H F.
+    Dk : numpy.ndarray
+        (1, 1) H G + J.
+    """
     F, G, H, J = ctrl.F, ctrl.G[:, None], ctrl.H[None, :], ctrl.J.reshape(1, 1)
     P, Q, S = ctrl.P, ctrl.Q[:, None], ctrl.S[:, None]
     Dk = H @ G + J
@@ -54,9 +90,27 @@ def controller_matrices(ctrl: DiscreteController):
 
 
 def plant_matrices(plant: DiscretePlant, delay_samples: int = 0):
-    """(A, B, C) of the plant as one strictly proper system from [u, F] (u the controller's output) to
-    [sensor, tip]: state [x; w_{k-1} (2); delay line (N)], the feedthrough D acting on w_{k-1} (module
-    docstring).  Without feedthrough and delay it is (Ad, Bd, C) itself."""
+    """The plant as one strictly proper system from [u, F] (u the controller's output) to [sensor, tip].
+
+    State [x; w_{k-1} (2); delay line (N)], the feedthrough D acting on w_{k-1} (module docstring).  Without
+    feedthrough and delay it is (Ad, Bd, C) itself.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    delay_samples : int, optional
+        N, the computation delay [samples].
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (m, m) the state matrix.
+    B : numpy.ndarray
+        (m, 2) columns u [V], F [N].
+    C : numpy.ndarray
+        (2, m) rows sensor [V], tip [m].
+    """
     n, N = plant.nx, int(delay_samples)
     Ad, Bd, C, D = plant.Ad, plant.Bd, plant.C, plant.D
     has_d = bool(np.any(D != 0.0))
@@ -92,9 +146,28 @@ def plant_matrices(plant: DiscretePlant, delay_samples: int = 0):
 
 
 def closed_loop(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0, gain: complex = 1.0):
-    """(A, B_F, C_out) of the linear loop (no saturation, law linear) with state [plant; controller], the tip
-    force as input and outputs rows tip [m], voltage [V] (the controller's output), sensor [V].  ``gain``
-    multiplies the loop at the actuator input (a perturbation; complex for the disk-margin scan)."""
+    """The linear loop (no saturation, law linear) with state [plant; controller] and the tip force as input.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    ctrl : DiscreteController
+        The controller (its law taken as linear, unsaturated, on).
+    delay_samples : int, optional
+        N, the computation delay [samples].
+    gain : complex, optional
+        Multiplies the loop at the actuator input (a perturbation; complex for the disk-margin scan).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        The closed loop's state matrix.
+    B_F : numpy.ndarray
+        The tip force's input.
+    C_out : numpy.ndarray
+        Rows tip [m], voltage [V] (the controller's output), sensor [V].
+    """
     Ap, Bp, Cp = plant_matrices(plant, delay_samples)
     Ak, Bk, Ck, Dk = controller_matrices(ctrl)
     cy = Cp[0:1]
@@ -109,11 +182,24 @@ def closed_loop(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: i
 
 
 def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
-    """theta -> P(e^{j theta}) [V/V], the plant from the controller's output to the sensor (theta = w T): per
-    mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N.
+    """The plant's frequency response from the controller's output to the sensor, as a function of theta = w T.
 
-    The sum over the modes is an einsum: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
-    384 x 14 product on this class of machine, a thousand times the einsum."""
+    Per mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N.  The
+    sum over the modes is an einsum: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
+    384 x 14 product on this class of machine, a thousand times the einsum.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    delay_samples : int, optional
+        N, the computation delay [samples].
+
+    Returns
+    -------
+    callable
+        theta (array) -> P(e^{j theta}) [V/V], complex.
+    """
     A, B = plant.blocks_A, plant.blocks_B
     c1, c2 = plant.C[0, 0::2], plant.C[0, 1::2]
     a11, a12, a21, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
@@ -134,13 +220,24 @@ def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
 
 
 def controller_fr(ctrl: DiscreteController):
-    """theta -> K(e^{j theta}) [V/V] of the controller's linear map y -> u (:func:`controller_matrices`).
+    """The frequency response of the controller's linear map y -> u (:func:`controller_matrices`).
 
     Through its balanced complex Schur form Ak = U T U^H: K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back
     substitution vectorised over the frequencies.  Backward stable like a solve per point (these controllers'
     eigenvector matrices have condition numbers up to 1e10, so partial fractions are not), at n^2/2 array
     operations; balancing first (a permuted diagonal similarity, exact in binary) keeps the small entries of
-    states that mix modal coordinates and volts over many decades."""
+    states that mix modal coordinates and volts over many decades.
+
+    Parameters
+    ----------
+    ctrl : DiscreteController
+        The controller.
+
+    Returns
+    -------
+    callable
+        theta (array) -> K(e^{j theta}) [V/V], complex.
+    """
 
     Ak, Bk, Ck, Dk = controller_matrices(ctrl)
     d = float(Dk[0, 0])
@@ -183,14 +280,41 @@ class _Response:
 
 
 def plant_response(plant: DiscretePlant, theta: np.ndarray, delay_samples: int = 0) -> np.ndarray:
-    """P(e^{j theta}) from the controller's output u to the sensor [V/V], theta = w T in (0, pi]: per mode its
-    2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N."""
+    """P(e^{j theta}) from the controller's output u to the sensor [V/V] (:func:`plant_fr`).
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    theta : numpy.ndarray
+        w T in (0, pi].
+    delay_samples : int, optional
+        N, the computation delay [samples].
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, one per theta.
+    """
     return _Response(plant, None, delay_samples).plant(np.atleast_1d(theta))
 
 
 
 def controller_response(ctrl: DiscreteController, theta: np.ndarray) -> np.ndarray:
-    """K(e^{j theta}) of the controller's linear map y -> u [V/V]."""
+    """K(e^{j theta}) of the controller's linear map y -> u [V/V], by a solve per frequency.
+
+    Parameters
+    ----------
+    ctrl : DiscreteController
+        The controller.
+    theta : numpy.ndarray
+        w T in (0, pi].
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, one per theta.
+    """
     Ak, Bk, Ck, Dk = controller_matrices(ctrl)
     z = np.exp(1j * np.atleast_1d(np.asarray(theta, dtype=float)))
     n = Ak.shape[0]
@@ -203,17 +327,48 @@ def controller_response(ctrl: DiscreteController, theta: np.ndarray) -> np.ndarr
 
 
 def loop_response(plant: DiscretePlant, ctrl: DiscreteController, theta, delay_samples: int = 0) -> np.ndarray:
-    """L(e^{j theta}) = -K P, the return ratio at the actuator input (module docstring)."""
+    """L(e^{j theta}) = -K P, the return ratio at the actuator input (module docstring).
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    ctrl : DiscreteController
+        The controller (its law taken as linear, unsaturated, on).
+    theta : numpy.ndarray
+        w T in (0, pi].
+    delay_samples : int, optional
+        N, the computation delay [samples].
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, one per theta.
+    """
     return _Response(plant, ctrl, delay_samples).loop(np.atleast_1d(theta))
 
 
 
 def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
-    """theta in (0, pi] for the loops of ``plant`` with the controllers ``ctrls``: 0 Hz (as theta = 1e-9), a
-    uniform grid, and points over +-8 half-power bandwidths of every lightly damped pole of the plant and of the
-    controllers (a 0.1 %-damped mode's peak is 2e-3 of its frequency wide).  0 Hz is there because a loop whose
-    |S - T| grows towards DC (low-frequency gain against the static coupling) has its peak below the uniform
-    grid's first point."""
+    """The frequency grid, theta in (0, pi], for the loops of a plant with some controllers.
+
+    0 Hz (as theta = 1e-9), a uniform grid, and points over +-8 half-power bandwidths of every lightly damped
+    pole of the plant and of the controllers (a 0.1 %-damped mode's peak is 2e-3 of its frequency wide).  0 Hz
+    is there because a loop whose |S - T| grows towards DC (low-frequency gain against the static coupling) has
+    its peak below the uniform grid's first point.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    ctrls : iterable of DiscreteController
+        The controllers.
+
+    Returns
+    -------
+    numpy.ndarray
+        Sorted, unique.
+    """
     pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
     poles = list(plant.open_loop_poles())
     for c in ctrls:
