@@ -13,14 +13,29 @@ from .loops import closed_loop
 
 
 def continuous_truth_growth(ss_truth, ctrl, d_su: float = 0.0) -> float | None:
-    """The largest real part [1/s] of the poles of the *continuous* design ``ctrl`` closed around the continuous
-    truth plant ``ss_truth`` (a StateSpace) whose sensor voltage carries the static correction
-    phi_s = c x + d_su phi_a: > 0 means the instability is the design's, not the discretisation's.  None for
-    CAVF (not linear).
+    """The growth rate of the *continuous* design closed around the continuous truth plant.
+
+    The truth plant's sensor voltage carries the static correction phi_s = c x + d_su phi_a.  A growth > 0
+    means the instability is the design's, not the discretisation's.
 
     LQG (z = phi_s): [x; x_c]' = [[A, B C_c], [B_c c, A_c + B_c d C_c]] [x; x_c].  CGVF (u = -s G phi_s',
     phi_s' = c A x + d u' since c B = 0): s G d u' = -u - s G c A x, one more state; with d = 0,
-    x' = (A - s G B c A) x."""
+    x' = (A - s G B c A) x.
+
+    Parameters
+    ----------
+    ss_truth : StateSpace
+        The continuous truth plant.
+    ctrl : LinearController or CAVFDesign
+        The continuous design.
+    d_su : float, optional
+        The sensor's static correction [V/V].
+
+    Returns
+    -------
+    float or None
+        The largest real part of the closed-loop poles [1/s]; None for CAVF (not linear).
+    """
     if not isinstance(ctrl, LinearController):
         return None
     A, b, c = ss_truth.A, ss_truth.B_phi, ss_truth.C[0:1]
@@ -41,7 +56,23 @@ def continuous_truth_growth(ss_truth, ctrl, d_su: float = 0.0) -> float | None:
 
 @dataclass(frozen=True)
 class PoleReport:
-    """A closed-loop pole outside (or on) the unit circle and the open-loop pole nearest to it."""
+    """A closed-loop pole outside (or on) the unit circle and the open-loop pole nearest to it.
+
+    Parameters
+    ----------
+    pole : complex
+        The pole z.
+    radius : float
+        abs(z).
+    freq_hz : float
+        Its angle as a frequency, abs(angle) / (2 pi T) [Hz].
+    nearest : str
+        The nearest open-loop pole, e.g. ``"truth mode 12 (3297.06 Hz, extensional/other)"``.
+    nearest_freq_hz : float
+        Its frequency [Hz].
+    sigma : float, optional
+        ln(radius) / T [1/s]: the growth rate.
+    """
 
     pole: complex
     radius: float
@@ -51,6 +82,13 @@ class PoleReport:
     sigma: float = 0.0      # ln(radius) / T [1/s]: the growth rate
 
     def describe(self) -> str:
+        """One line for messages: the pole, its radius, angle, growth rate and the nearest open-loop pole.
+
+        Returns
+        -------
+        str
+            The line.
+        """
         return (f"closed-loop pole z = {self.pole.real:.6f}{self.pole.imag:+.6f}j, radius {self.radius:.6f} "
                 f"(angle = {self.freq_hz:.1f} Hz, growth rate ln|z|/T = {self.sigma:+.4g} 1/s), "
                 f"nearest open-loop pole: {self.nearest}")
@@ -59,6 +97,24 @@ class PoleReport:
 
 @dataclass(frozen=True)
 class StabilityCheck:
+    """The verdict of :func:`check` on one loop.
+
+    Parameters
+    ----------
+    controller : str
+        The controller's id.
+    plant : str
+        ``"design"`` or ``"truth"``.
+    what : str
+        What was checked (the closed loop, or the sign law's linear parts).
+    stable : bool
+        Every pole strictly inside the unit circle.
+    max_radius : float
+        The largest pole radius.
+    unstable : tuple of PoleReport, optional
+        The poles outside, worst first.
+    """
+
     controller: str
     plant: str               # "design" / "truth"
     what: str                # what was checked
@@ -67,6 +123,13 @@ class StabilityCheck:
     unstable: tuple = ()     # PoleReport, worst first
 
     def verdict(self) -> str:
+        """One line: stable with the largest radius, or UNSTABLE with the worst pole.
+
+        Returns
+        -------
+        str
+            The line.
+        """
         if self.stable:
             return f"{self.controller} with the {self.plant} plant: stable ({self.what}; max pole radius {self.max_radius:.6f})"
         worst = self.unstable[0]
@@ -104,9 +167,26 @@ def _report(lams, plant, ctrl) -> tuple:
 
 
 def check(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0) -> StabilityCheck:
-    """Stability of ``ctrl`` with ``plant``: the closed loop for a linear law, the linear part for the sign law
-    (the controller's own recursion P F and the open-loop plant: the sign law's voltage is a bounded input, so
-    the loop's signals stay bounded; whether it pumps energy into the residual modes no linear check decides)."""
+    """Stability of a controller with a plant: the closed loop for a linear law, the linear parts for the sign law.
+
+    For the sign law: the controller's own recursion P F and the open-loop plant (the sign law's voltage is a
+    bounded input, so the loop's signals stay bounded; whether it pumps energy into the residual modes no linear
+    check decides).
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    ctrl : DiscreteController
+        The controller.
+    delay_samples : int, optional
+        The computation delay [samples] (linear law).
+
+    Returns
+    -------
+    StabilityCheck
+        The verdict, with the poles outside the unit circle.
+    """
     if ctrl.law == LAW_LINEAR:
         lam = np.linalg.eigvals(closed_loop(plant, ctrl, delay_samples)[0])
         what = "closed loop, unsaturated" + (f", {delay_samples}-sample delay" if delay_samples else "")
@@ -121,5 +201,22 @@ def check(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0
 
 
 def is_stable(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0, gain: complex = 1.0) -> bool:
-    """Whether the linear loop (``gain`` at the actuator input) has every pole strictly inside the unit circle."""
+    """Whether the linear loop has every pole strictly inside the unit circle.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    ctrl : DiscreteController
+        The controller (law taken as linear).
+    delay_samples : int, optional
+        The computation delay [samples].
+    gain : complex, optional
+        A gain at the actuator input.
+
+    Returns
+    -------
+    bool
+        Stable.
+    """
     return bool(np.max(np.abs(np.linalg.eigvals(closed_loop(plant, ctrl, delay_samples, gain)[0]))) < 1.0)
