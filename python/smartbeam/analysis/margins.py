@@ -33,7 +33,35 @@ from .loops import _Response, closed_loop, grid
 
 @dataclass(frozen=True)
 class LoopMargins:
-    """Margins at the actuator input (module docstring).  Frequencies in Hz; the delay margin in samples."""
+    """Margins at the actuator input (module docstring).  Frequencies in Hz; the delay margin in samples.
+
+    Parameters
+    ----------
+    controller : str
+        The controller's id.
+    plant : str
+        The plant's name (``"design"`` / ``"truth"``).
+    delay_samples : int
+        The computation delay in the loop [samples].
+    stable : bool
+        The loop is stable (the margins mean something only then).
+    disk_alpha : float
+        The disk margin alpha; 0 when unstable.
+    disk_freq_hz : float
+        Where max |S - T| is [Hz].
+    gain_interval : tuple of float
+        (k_lo, k_hi); (1, 1) when unstable.
+    gain_freq_hz : tuple of float
+        The frequencies of the crossings that bound it [Hz] (nan: none).
+    delay_margin_samples : float
+        The delay margin [samples]; inf: abs(L) < 1 everywhere.
+    delay_freq_hz : float
+        The gain crossover that sets it [Hz].
+    disk_phase_deg : float, optional
+        The disk's phase equivalent, +-2 atan(alpha/2) [deg].
+    max_radius : float, optional
+        The closed loop's largest pole radius.
+    """
 
     controller: str
     plant: str
@@ -50,12 +78,20 @@ class LoopMargins:
 
     @property
     def disk_gain_interval(self) -> tuple:
+        """The disk's gain equivalent, [(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]; (0, inf) for alpha >= 2."""
         a = self.disk_alpha
         if a >= 2.0:
             return (0.0, math.inf)
         return ((2.0 - a) / (2.0 + a), (2.0 + a) / (2.0 - a))
 
     def as_dict(self) -> dict:
+        """JSON-ready form (the disk's gain interval included).
+
+        Returns
+        -------
+        dict
+            Every field; a non-finite number as None.
+        """
         def f(x):
             return None if x is None or not math.isfinite(x) else float(x)
 
@@ -119,8 +155,27 @@ def _roots(fun, theta, values, iters: int = 40):
 
 
 def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0) -> LoopMargins:
-    """Disk margin, gain interval and delay margin of ``ctrl`` with ``plant`` broken at the actuator input
-    (module docstring), with ``delay_samples`` of computation delay in the loop."""
+    """Disk margin, gain interval and delay margin of a loop broken at the actuator input (module docstring).
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    ctrl : DiscreteController
+        The controller; a linear law.
+    delay_samples : int, optional
+        The computation delay in the loop [samples].
+
+    Returns
+    -------
+    LoopMargins
+        The margins; alpha = 0, an empty gain interval and a delay margin of 0 for an unstable loop.
+
+    Raises
+    ------
+    InputError
+        A sign law (not linear).
+    """
     if ctrl.law != LAW_LINEAR:
         raise InputError(f"{ctrl.id}: margins are defined for a linear law only (the sign law is not linear)")
     hz = 1.0 / (2.0 * math.pi * plant.ts_s)
