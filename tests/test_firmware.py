@@ -152,7 +152,14 @@ def _write_observed():
     yield
     path = os.environ.get("SMARTBEAM_FIRMWARE_ERRORS")
     if path and _OBSERVED:
-        Path(path).write_text(json.dumps(_OBSERVED, indent=1, sort_keys=True) + "\n")
+        # Under pytest-xdist each worker saw some of the tests: merge into what the others wrote, under a lock.
+        from filelock import FileLock
+
+        with FileLock(path + ".lock"):
+            seen = json.loads(Path(path).read_text()) if os.environ.get("PYTEST_XDIST_WORKER") and \
+                Path(path).is_file() else {}
+            seen.update(_OBSERVED)
+            Path(path).write_text(json.dumps(seen, indent=1, sort_keys=True) + "\n")
 
 
 def _note(key: str, **vals) -> None:
