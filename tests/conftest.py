@@ -104,3 +104,19 @@ def study_run(tmp_path_factory) -> StudyRun:
     if os.environ.get("PYTEST_XDIST_WORKER"):
         root = root.parent  # the folder the workers share: the report stays where the pickle points
     return _once_per_run(tmp_path_factory, "study-run", lambda: _run_study(root))
+
+
+@pytest.fixture
+def python_control_own_response(monkeypatch):
+    """python-control's frequency response by its own solve per point, as without slycot.
+
+    With slycot installed (issue 15 needs it) ``StateSpace.__call__`` goes through slycot's tb05ad (Laub's
+    Hessenberg method), which loses about six digits on these controllers (eigenvector condition numbers up to
+    1e10): the 1e-9 comparisons against python-control then fail on slycot's rounding, not on ours.  Raising in
+    ``slycot_laub`` takes python-control's documented fall-back, a linear solve per frequency."""
+    import control
+
+    def no_slycot(self, x):
+        raise ImportError("slycot's tb05ad left out on purpose (tests/conftest.py)")
+
+    monkeypatch.setattr(control.StateSpace, "slycot_laub", no_slycot)

@@ -52,6 +52,8 @@ from smartbeam.discrete.contract import Options
 from smartbeam.ids import LAW_SIGN
 from smartbeam.pipeline import discretise
 
+# The python-control references below are its own per-frequency solve, not slycot's (tests/conftest.py says why).
+pytestmark = pytest.mark.usefixtures("python_control_own_response")
 
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
               "cgvf_white_noise")
