@@ -37,6 +37,44 @@ from .model.modal import ModalModel
 
 @dataclass(frozen=True)
 class DiscreteSet:
+    """Everything :func:`discretise` makes: the two plants, the controllers, their checks and gate results.
+
+    Parameters
+    ----------
+    options : Options
+        The options it was made with.
+    design : DiscretePlant
+        The design plant (the controllers' modes).
+    truth : DiscretePlant
+        The truth plant (every FE mode below the cut-off, statically corrected).
+    controllers : dict
+        Id -> DiscreteController, in CONTROLLER_IDS order.
+    checks : dict
+        Id -> (StabilityCheck with the design plant, StabilityCheck with the truth plant).
+    x0_truth : numpy.ndarray
+        The initial field on the truth modes, interleaved.
+    x0_design : numpy.ndarray
+        The initial field on the design modes, interleaved.
+    initial_tip_m : float
+        C_tip x0_truth [m].
+    noise_std_n : float
+        The white-noise force's standard deviation [N].
+    noise_hold_steps : int
+        The steps each noise sample is held.
+    sensor_range : dict
+        How Y_MAX was chosen.
+    continuous_truth : dict, optional
+        Id -> max Re s of the continuous design with the continuous truth plant [1/s] (linear designs only).
+    initial_force_n : float, optional
+        The tip force that holds the initial field, released at t = 0 [N].
+    truth_modal : ModalModel, optional
+        The truth plant's modal model (re-damping, reports).
+    gates : dict, optional
+        Id -> GateResult on the truth plant.
+    paper : dict, optional
+        Id -> the paper's design discretised (robust sets).
+    """
+
     options: Options
     design: DiscretePlant
     truth: DiscretePlant
@@ -56,7 +94,18 @@ class DiscreteSet:
     paper: dict = field(default_factory=dict)              # id -> the paper's design discretised (robust sets)
 
     def truth_at(self, zeta: float) -> DiscretePlant:
-        """The truth plant with residual damping ``zeta`` (the design modes keep theirs)."""
+        """The truth plant with another residual damping (the design modes keep theirs).
+
+        Parameters
+        ----------
+        zeta : float
+            The damping ratio of every mode that is not a design mode.
+
+        Returns
+        -------
+        DiscretePlant
+            The re-damped truth plant.
+        """
         assert self.truth_modal is not None, "discretise() keeps the truth plant's modal model in every set"
         return with_residual_damping(self.truth, self.truth_modal, zeta)
 
@@ -98,7 +147,31 @@ def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> Discr
     estimator at the smallest sensor-noise factor of :data:`DETUNE_LADDER` whose loop passes the margin gate on
     the truth plant (or at ``opts.kalman_detune``); the paper's designs, discretised, are kept beside them in
     ``paper`` for the reports.  ``"paper"``: the paper's designs only (lqrd/kalmd of the continuous ones, CGVF on
-    the differentiated sensor)."""
+    the differentiated sensor).
+
+    Parameters
+    ----------
+    bm : BeamModel
+        The model (:func:`smartbeam.build`).
+    cfg : StudyConfig
+        The study configuration (the designs' parameters, the initial field, the noise).
+    opts : Options
+        The discretisation options (validated here).
+    ids : iterable of str, optional
+        The controller ids to make; default all.
+
+    Returns
+    -------
+    DiscreteSet
+        The set; nothing refused here (:func:`enforce` does that).
+
+    Raises
+    ------
+    CaseError
+        A case the truth plant cannot be built for (no residual damping).
+    OptionError
+        An option out of range.
+    """
     from .model.statics import static_correction, static_tip_force_shape
 
     opts = opts.validate()
@@ -179,9 +252,20 @@ def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> Discr
 
 
 def enforce(dset: DiscreteSet, override_gate: bool = False) -> None:
-    """Raise :class:`~smartbeam.errors.StabilityError` for a loop unstable with the design plant (always) or
-    below the margin gate on the truth plant (unless ``override_gate``), naming the margin that fails, by how
-    much and where."""
+    """Refuse a set with a loop unstable with the design plant, or below the margin gate on the truth plant.
+
+    Parameters
+    ----------
+    dset : DiscreteSet
+        The set.
+    override_gate : bool, optional
+        Accept loops below the gate (never an unstable design loop).
+
+    Raises
+    ------
+    StabilityError
+        Naming the margin that fails, by how much and where.
+    """
     from .errors import StabilityError
 
     bad_design = [d for d, _ in dset.checks.values() if not d.stable]

@@ -40,6 +40,40 @@ BYTES_PER_SAMPLE = 270
 
 @dataclass(frozen=True)
 class StudyConfig:
+    """The validated ``[study]`` table (module docstring; the defaults are the paper's study).
+
+    Parameters
+    ----------
+    duration : float, optional
+        The length of each white-noise record [s].
+    dt : float, optional
+        The simulation step [s].
+    settling_record : float, optional
+        The length of the initial-field record [s].
+    initial_tip : float, optional
+        The initial field's tip deflection [m].
+    noise_variance : float, optional
+        The variance of each held sample of the tip force [N^2].
+    noise_hold : float, optional
+        How long each sample is held [s], a whole number of steps.
+    seeds : int, optional
+        The number of white-noise records, >= 2.
+    first_seed : int, optional
+        The first record's seed.
+    voltage_limit : float, optional
+        The actuator's voltage limit [V].
+    saturate : bool, optional
+        Clip every loop at the voltage limit.
+    lqg_sensor_noise : bool, optional
+        Add the Kalman design's sensor noise to the LQG loops' measurement.
+    plant_noise : float, optional
+        The Kalman design's plant-noise intensity W [N^2 s].
+    sensor_noise : float, optional
+        Its sensor-noise intensity V [V^2 s].
+    designs : dict, optional
+        Scenario -> design name -> parameter dict.
+    """
+
     duration: float = 2.0
     dt: float = 1e-4
     settling_record: float = 5.0
@@ -57,14 +91,43 @@ class StudyConfig:
 
     @property
     def hold_steps(self) -> int:
+        """The steps each noise sample is held, noise_hold / dt."""
         return int(round(self.noise_hold / self.dt))
 
     def steps(self, seconds: float) -> int:
-        """Steps in ``seconds``, rounded up to whole hold intervals."""
+        """Steps in a length of time, rounded up to whole hold intervals.
+
+        Parameters
+        ----------
+        seconds : float
+            The time [s].
+
+        Returns
+        -------
+        int
+            A multiple of :attr:`hold_steps`.
+        """
         m = self.hold_steps
         return int(math.ceil(round(seconds / self.dt, 6) / m)) * m
 
     def with_duration(self, duration: float) -> "StudyConfig":
+        """A copy with another white-noise record length, checked as ``--duration`` is.
+
+        Parameters
+        ----------
+        duration : float
+            The record length [s], > 0.
+
+        Returns
+        -------
+        StudyConfig
+            The copy.
+
+        Raises
+        ------
+        InputError
+            A duration <= 0, or records too large for memory.
+        """
         if not duration > 0:
             raise InputError(f"--duration {duration!r}: must be > 0 s")
         new = replace(self, duration=float(duration))
@@ -72,8 +135,21 @@ class StudyConfig:
         return new
 
     def check_size(self, where: str) -> None:
-        """Refuse records that would not fit in memory, before any work: every white-noise record is held as
-        (seeds x steps) arrays of a few signals, and the lifted simulation keeps a state per hold interval."""
+        """Refuse records that would not fit in memory, before any work.
+
+        Every white-noise record is held as (seeds x steps) arrays of a few signals, and the lifted simulation
+        keeps a state per hold interval.
+
+        Parameters
+        ----------
+        where : str
+            The field or option the message names (``"--duration"``, ``"study.settling_record"``).
+
+        Raises
+        ------
+        InputError
+            More than MAX_SAMPLES samples.
+        """
         samples = self.seeds * self.duration / self.dt + self.settling_record / self.dt
         if samples > MAX_SAMPLES:
             what = (f"{self.seeds} records of {self.duration:g} s" if where != "study.settling_record"
