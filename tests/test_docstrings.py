@@ -46,8 +46,9 @@ CONVERTED = [
     "smartbeam.model.case", "smartbeam.model.materials", "smartbeam.model.element", "smartbeam.model.assembly",
     "smartbeam.model.modal", "smartbeam.model.statics", "smartbeam.model.statespace", "smartbeam.model.build",
     "smartbeam.discrete.contract", "smartbeam.discrete.riccati", "smartbeam.discrete.estimators",
-    "smartbeam.control.designs", "smartbeam.control.closedloop", "smartbeam.control.lti", "smartbeam.control.noise",
-    "smartbeam.analysis.loops", "smartbeam.analysis.stability", "smartbeam.analysis.margins",
+    "smartbeam.control.studyconfig", "smartbeam.control.designs", "smartbeam.control.closedloop",
+    "smartbeam.control.simulate", "smartbeam.control.metrics", "smartbeam.control.lti", "smartbeam.control.noise",
+    "smartbeam.analysis.loops", "smartbeam.analysis.stability", "smartbeam.analysis.margins", "smartbeam.pipeline",
 ]
 
 

@@ -12,8 +12,30 @@ from .closedloop import LinearLoop
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, fraction: float, reference: float | None = None) -> float:
-    """The last time |y| exceeds ``fraction`` of |reference| (default |y[0]|); 0 if it never does, and
-    ``inf`` when it still exceeds it in the last sample (the record is too short to tell)."""
+    """The last time abs(y) exceeds a fraction of abs(reference).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Time [s].
+    y : numpy.ndarray
+        The signal.
+    fraction : float
+        The band, as a fraction of the reference (0.05 for 5 %).
+    reference : float, optional
+        Default y[0].
+
+    Returns
+    -------
+    float
+        The time [s]; 0 if it never exceeds it, inf when it still does in the last sample (the record is too
+        short to tell).
+
+    Raises
+    ------
+    InputError
+        A zero reference.
+    """
     ref = abs(y[0]) if reference is None else abs(reference)
     if not ref > 0:
         raise InputError("settling time needs a non-zero initial value")
@@ -26,7 +48,20 @@ def settling_time(t: np.ndarray, y: np.ndarray, fraction: float, reference: floa
 
 
 def analytic_receptance(loop: LinearLoop, f_hz: np.ndarray) -> np.ndarray:
-    """Tip displacement per tip force [m/N] of a linear loop at the frequencies ``f_hz``."""
+    """Tip displacement per tip force of a linear loop at some frequencies.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The loop.
+    f_hz : numpy.ndarray
+        The frequencies [Hz].
+
+    Returns
+    -------
+    numpy.ndarray
+        The receptance [m/N], complex.
+    """
     A, B, c = loop.A, loop.B_F[:, 0], loop.C_out[0]
     n = A.shape[0]
     # Diagonalise once: the loop matrices are small and non-defective (distinct poles), so the modal sum is
@@ -42,7 +77,30 @@ def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, win
                 noverlap: int | None = None):
     """H1 = S_Fx / S_FF, cross and auto spectra averaged over the segments of every record (rows).
 
-    Returns (f [Hz], H1 [m/N], coherence)."""
+    Parameters
+    ----------
+    force : numpy.ndarray
+        (S, n) or (n,) the tip force [N].
+    tip : numpy.ndarray
+        The tip displacement [m], the same shape.
+    dt : float
+        The step [s].
+    nperseg : int
+        The segment length (scipy.signal.csd).
+    window : str, optional
+        The window.
+    noverlap : int, optional
+        The overlap; default half a segment.
+
+    Returns
+    -------
+    f : numpy.ndarray
+        Frequencies [Hz].
+    H1 : numpy.ndarray
+        The estimate [m/N]; NaN where the held force has no power.
+    coherence : numpy.ndarray
+        The coherence.
+    """
     fs = 1.0 / dt
     # sums of the records' spectra: 0.0, then arrays from the first record on
     Pxy: Any = 0.0
@@ -64,7 +122,24 @@ def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, win
 
 
 def peak_db(f: np.ndarray, H: np.ndarray, band) -> tuple[float, float]:
-    """The largest |H| in dB re 1 m/N over the band [lo, hi] Hz, and where it lies."""
+    """The largest abs(H) in dB re 1 m/N over a band, and where it lies.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies [Hz].
+    H : numpy.ndarray
+        A receptance [m/N].
+    band : tuple of float
+        (lo, hi) [Hz].
+
+    Returns
+    -------
+    peak_db : float
+        The peak [dB re 1 m/N].
+    f_hz : float
+        Its frequency [Hz].
+    """
     sel = (f >= band[0]) & (f <= band[1])
     mag = 20.0 * np.log10(np.abs(H[sel]))
     i = int(np.argmax(mag))

@@ -24,7 +24,21 @@ from .lti import held_noise_output_covariance, held_noise_state_covariance, zoh
 
 @dataclass(frozen=True)
 class Records:
-    """Time records of S runs: arrays of shape (S, n_steps); t of shape (n_steps,)."""
+    """Time records of S runs.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (n_steps,) time [s].
+    tip : numpy.ndarray
+        (S, n_steps) tip displacement [m].
+    voltage : numpy.ndarray
+        (S, n_steps) actuator voltage [V].
+    sensor : numpy.ndarray
+        (S, n_steps) sensor voltage [V].
+    force : numpy.ndarray
+        (S, n_steps) tip force [N].
+    """
 
     t: np.ndarray
     tip: np.ndarray
@@ -35,8 +49,35 @@ class Records:
 
 def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=None, hold: int = 1,
                     sensor_noise=None) -> Records:
-    """Run ``loop`` from x0 (default rest) with ``force`` (S, n_steps) held constant over blocks of ``hold`` steps
-    (default zero force, one run) and optional ``sensor_noise`` (S, n_steps), held alike."""
+    """Run a linear loop exactly (module docstring), the force held constant over blocks of ``hold`` steps.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The loop.
+    dt : float
+        The step [s].
+    n_steps : int
+        The number of steps.
+    x0 : numpy.ndarray, optional
+        The initial state (n,) or one per run (S, n); default rest.
+    force : numpy.ndarray, optional
+        (S, n_steps) the tip force [N]; default zero, one run.
+    hold : int, optional
+        The force (and the sensor noise) is constant over blocks of this many steps; n_steps a multiple of it.
+    sensor_noise : numpy.ndarray, optional
+        (S, n_steps) the sensor noise [V], held alike.
+
+    Returns
+    -------
+    Records
+        The records.
+
+    Raises
+    ------
+    InputError
+        n_steps not a multiple of the hold.
+    """
     n = loop.A.shape[0]
     if force is None:
         force = np.zeros((1 if x0 is None or np.ndim(x0) == 1 else np.shape(x0)[0], n_steps))
@@ -79,7 +120,28 @@ def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=No
 
 def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, force=None,
                       sensor_noise=None) -> Records:
-    """Run the sampled-data loop ``loop`` (module docstring); arrays as in :func:`simulate_linear`."""
+    """Run a sampled-data loop (module docstring); arrays as in :func:`simulate_linear`.
+
+    Parameters
+    ----------
+    loop : SwitchedLoop
+        The loop.
+    dt : float
+        The step [s].
+    n_steps : int
+        The number of steps.
+    x0 : numpy.ndarray, optional
+        The initial state (n,) or one per run (S, n); default rest.
+    force : numpy.ndarray, optional
+        (S, n_steps) the tip force [N]; default zero, one run.
+    sensor_noise : numpy.ndarray, optional
+        (S, n_steps) the sensor noise [V].
+
+    Returns
+    -------
+    Records
+        The records; the voltage is the law's (clipped, switched) output.
+    """
     n = loop.A.shape[0]
     if force is None:
         force = np.zeros((1, n_steps))
@@ -114,8 +176,28 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
 
 def stationary_covariance(loop: LinearLoop, dt: float, hold: int, force_variance: float,
                           sensor_variance: float = 0.0) -> np.ndarray:
-    """Exact stationary covariance of (tip, voltage, sensor) of a linear loop driven by held white noise
-    (variance per held sample), averaged over the ``hold`` sub-steps of an interval."""
+    """Exact stationary covariance of (tip, voltage, sensor) of a linear loop driven by held white noise.
+
+    Averaged over the ``hold`` sub-steps of an interval.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The loop.
+    dt : float
+        The step [s].
+    hold : int
+        The steps each noise sample is held.
+    force_variance : float
+        The tip force's variance per held sample [N^2].
+    sensor_variance : float, optional
+        The sensor noise's variance per held sample [V^2].
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) covariance of tip [m], voltage [V], sensor [V].
+    """
     Phi, Gam = zoh(loop.A, np.hstack([loop.B_F, loop.B_v]), dt)
     W = np.diag([force_variance, sensor_variance])
     X, subs = held_noise_state_covariance(Phi, Gam, hold, W)
