@@ -64,7 +64,32 @@ def _kalman_parts(ss, plant: DiscretePlant, cfg: StudyConfig):
 
 def discrete_lqg(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyConfig, opts: Options,
                  cid: str, scenario: str, y_max: float) -> DiscreteController:
-    """The discrete equivalent (lqrd + kalmd) of the continuous LQG ``ctrl`` (module docstring)."""
+    """The discrete equivalent (lqrd + kalmd) of a continuous LQG (module docstring).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The continuous modal model.
+    ctrl : LinearController
+        The continuous LQG (its weights Q, R).
+    plant : DiscretePlant
+        The design plant.
+    cfg : StudyConfig
+        The study (the Kalman design's noise, the voltage limit).
+    opts : Options
+        The discretisation options (the Kalman form, the CGVF corner).
+    cid : str
+        The controller's id.
+    scenario : str
+        ``"initial"`` or ``"white-noise"``.
+    y_max : float
+        The sensor range [V] (Y_MAX).
+
+    Returns
+    -------
+    DiscreteController
+        The controller in the contract's form, with its description and info.
+    """
     ts = plant.ts_s
     Q = np.asarray(ctrl.weights["Q"], dtype=float)
     R = np.array([[float(ctrl.weights["R"])]])
@@ -91,7 +116,22 @@ def discrete_lqg(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyCon
 
 
 def differentiator(corner_hz: float, ts: float):
-    """Tustin s/(tau s + 1): (p, k0) of w+ = p w + (1 - p) y, D y = k0 (y - w) (module docstring)."""
+    """The Tustin-discretised band-limited differentiator s/(tau s + 1) (module docstring).
+
+    Parameters
+    ----------
+    corner_hz : float
+        The corner f_c = 1/(2 pi tau) [Hz].
+    ts : float
+        The sample period [s].
+
+    Returns
+    -------
+    p : float
+        The pole of w+ = p w + (1 - p) y.
+    k0 : float
+        The gain of D y = k0 (y - w) [1/s].
+    """
     tau = 1.0 / (2.0 * math.pi * corner_hz)
     a = 2.0 * tau / ts
     p = (a - 1.0) / (a + 1.0)
@@ -100,7 +140,22 @@ def differentiator(corner_hz: float, ts: float):
 
 
 def differentiator_phase_loss_deg(corner_hz: float, ts: float, f_hz) -> np.ndarray:
-    """Phase loss of the Tustin band-limited differentiator against the ideal derivative at ``f_hz``."""
+    """Phase loss of the Tustin band-limited differentiator against the ideal derivative.
+
+    Parameters
+    ----------
+    corner_hz : float
+        The corner [Hz].
+    ts : float
+        The sample period [s].
+    f_hz : array_like
+        The frequencies [Hz].
+
+    Returns
+    -------
+    numpy.ndarray
+        atan(tau (2/T) tan(pi f T)) [deg].
+    """
     tau = 1.0 / (2.0 * math.pi * corner_hz)
     ww = (2.0 / ts) * np.tan(np.pi * np.asarray(f_hz, dtype=float) * ts)
     return np.degrees(np.arctan(tau * ww))
@@ -108,7 +163,22 @@ def differentiator_phase_loss_deg(corner_hz: float, ts: float, f_hz) -> np.ndarr
 
 
 def differentiator_gain_ratio(corner_hz: float, ts: float, f_hz) -> np.ndarray:
-    """|D(e^{jwT})| / w: the differentiator's gain against the ideal derivative's."""
+    """The differentiator's gain against the ideal derivative's, abs(D(e^{jwT})) / w.
+
+    Parameters
+    ----------
+    corner_hz : float
+        The corner [Hz].
+    ts : float
+        The sample period [s].
+    f_hz : array_like
+        The frequencies [Hz], > 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        The ratio [-].
+    """
     tau = 1.0 / (2.0 * math.pi * corner_hz)
     f = np.asarray(f_hz, dtype=float)
     ww = (2.0 / ts) * np.tan(np.pi * f * ts)
@@ -118,6 +188,32 @@ def differentiator_gain_ratio(corner_hz: float, ts: float, f_hz) -> np.ndarray:
 
 def discrete_cgvf(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyConfig, opts: Options,
                   cid: str, scenario: str, y_max: float) -> DiscreteController:
+    """The paper's CGVF at the rate: u = -s G D(z) phi_s, D the differentiator (module docstring).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The continuous modal model.
+    ctrl : LinearController
+        The continuous CGVF (its gain G).
+    plant : DiscretePlant
+        The design plant.
+    cfg : StudyConfig
+        The study (the Kalman design's noise, the voltage limit).
+    opts : Options
+        The discretisation options (the Kalman form, the CGVF corner).
+    cid : str
+        The controller's id.
+    scenario : str
+        ``"initial"`` or ``"white-noise"``.
+    y_max : float
+        The sensor range [V] (Y_MAX).
+
+    Returns
+    -------
+    DiscreteController
+        One state, the low-passed sensor voltage; started at rest on the first sample (Z0).
+    """
     ts = plant.ts_s
     gain = float(ctrl.weights["G"])
     s = actuation_sign(ss)
@@ -157,6 +253,32 @@ def _tustin(num, den, ts, prewarp):
 
 def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opts: Options,
                   cid: str, scenario: str, y_max: float) -> DiscreteController:
+    """The paper's CAVF at the rate: the sign law on the Kalman filter's or a band-pass's velocity estimate.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The continuous modal model.
+    d : CAVFDesign
+        The continuous design (amplitude, window, filter).
+    plant : DiscretePlant
+        The design plant.
+    cfg : StudyConfig
+        The study (the Kalman design's noise, the voltage limit).
+    opts : Options
+        The discretisation options (the Kalman form, the CGVF corner).
+    cid : str
+        The controller's id.
+    scenario : str
+        ``"initial"`` or ``"white-noise"``.
+    y_max : float
+        The sensor range [V] (Y_MAX).
+
+    Returns
+    -------
+    DiscreteController
+        With the sign law and the window in steps.
+    """
     ts = plant.ts_s
     start, stop = _window(d.t_on, d.t_off, ts)
     r = plant.n_modes

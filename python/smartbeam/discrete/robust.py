@@ -32,10 +32,30 @@ DETUNE_LADDER = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0, 15.0, 20.0, 30.0, 50.0, 70.0, 10
 
 
 def corrected_lqr_gain(ss, ctrl: LinearController, plant: DiscretePlant, params: dict):
-    """lqrd of the regulator of ``ctrl`` on the corrected model: LQR-y weights the corrected sensor voltage
-    phi_s = c' eta + du phi_a (cost q1 phi_s^2 = x'C'q1 C x + 2 x'C'q1 du u + q1 du^2 u^2) and the modal
-    sensor velocity c' eta' (the quasi-static share of phi_s' needs u', which no state feedback weights);
-    LQR-x's state weighting is unchanged.  Returns (K, info)."""
+    """The discrete regulator (lqrd) of a design's LQR on the statically corrected model.
+
+    LQR-y weights the corrected sensor voltage phi_s = c' eta + du phi_a (cost q1 phi_s^2 = x'C'q1 C x +
+    2 x'C'q1 du u + q1 du^2 u^2) and the modal sensor velocity c' eta' (the quasi-static share of phi_s' needs
+    u', which no state feedback weights); LQR-x's state weighting is unchanged.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The continuous modal model.
+    ctrl : LinearController
+        The continuous LQG (its weights Q, R).
+    plant : DiscretePlant
+        The design plant (its D[0, 0] is du).
+    params : dict
+        The scenario's design parameters (LQR-y's qy).
+
+    Returns
+    -------
+    K : numpy.ndarray
+        (1, 2r) the gain, u = -K x.
+    info : dict
+        K, X, Qd, Rd, Nd and the DARE's relative residual.
+    """
     ts = plant.ts_s
     R = float(ctrl.weights["R"])
     du = float(plant.D[0, 0])
@@ -56,7 +76,40 @@ def corrected_lqr_gain(ss, ctrl: LinearController, plant: DiscretePlant, params:
 
 def robust_controller(ss, name: str, K_row, plant: DiscretePlant, cfg: StudyConfig, opts: Options, cid: str,
                       scenario: str, y_max: float, detune: float, extra_desc=(), info=None) -> DiscreteController:
-    """A linear controller u = K_row x^ on the corrected estimator at sensor-noise factor ``detune``."""
+    """A linear controller u = K_row x^ on the corrected estimator at a sensor-noise factor.
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The continuous modal model.
+    name : str
+        The paper's name (``"LQG-x"``).
+    K_row : array_like
+        (2r,) the state-feedback row.
+    plant : DiscretePlant
+        The design plant.
+    cfg : StudyConfig
+        The study (the Kalman design's noise, the voltage limit).
+    opts : Options
+        The discretisation options (the Kalman form, the CGVF corner).
+    cid : str
+        The controller's id.
+    scenario : str
+        ``"initial"`` or ``"white-noise"``.
+    y_max : float
+        The sensor range [V] (Y_MAX).
+    detune : float
+        The sensor-noise factor of the Kalman design.
+    extra_desc : tuple of str, optional
+        More lines for the header's description.
+    info : dict, optional
+        More entries for the controller's info.
+
+    Returns
+    -------
+    DiscreteController
+        The controller in the contract's form, with its description and info.
+    """
     Phi, Gam, Cm, du, M, Lp, kinfo = corrected_kalman(ss, plant, cfg, detune)
     form = corrected_estimator_form(Phi, Gam, Cm, du, M, Lp, np.asarray(K_row, dtype=float), opts.predictor)
     kind = "predictor x[k+1|k]" if opts.predictor else "current estimator x[k|k]"
@@ -75,7 +128,20 @@ def robust_controller(ss, name: str, K_row, plant: DiscretePlant, cfg: StudyConf
 
 
 def estimator_cgvf_row(ss, gain: float) -> np.ndarray:
-    """K_row of CGVF on the estimated sensor velocity: u = -s G c' eta^' (paper Eq. 15 with phi_s' estimated)."""
+    """K_row of CGVF on the estimated sensor velocity: u = -s G c' eta^' (paper Eq. 15 with phi_s' estimated).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The continuous modal model.
+    gain : float
+        G [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        (2r,) the row.
+    """
     r = ss.omega.size
     row = np.zeros(2 * r)
     row[r:] = -actuation_sign(ss) * gain * ss.C[1, r:]
@@ -85,7 +151,34 @@ def estimator_cgvf_row(ss, gain: float) -> np.ndarray:
 
 def robust_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opts: Options, cid: str,
                 scenario: str, y_max: float, detune: float) -> DiscreteController:
-    """CAVF on the first-mode velocity of the corrected estimator (the sign law, its window as the paper's)."""
+    """CAVF on the first-mode velocity of the corrected estimator (the sign law, its window as the paper's).
+
+    Parameters
+    ----------
+    ss : StateSpace
+        The continuous modal model.
+    d : CAVFDesign
+        The continuous design.
+    plant : DiscretePlant
+        The design plant.
+    cfg : StudyConfig
+        The study (the Kalman design's noise, the voltage limit).
+    opts : Options
+        The discretisation options (the Kalman form, the CGVF corner).
+    cid : str
+        The controller's id.
+    scenario : str
+        ``"initial"`` or ``"white-noise"``.
+    y_max : float
+        The sensor range [V] (Y_MAX).
+    detune : float
+        The sensor-noise factor of the Kalman design.
+
+    Returns
+    -------
+    DiscreteController
+        The controller in the contract's form, with its description and info.
+    """
     ts = plant.ts_s
     start, stop = _window(d.t_on, d.t_off, ts)
     r = plant.n_modes
