@@ -11,7 +11,13 @@ import time
 
 
 class Progress:
-    """Progress lines on ``stream`` (None: silent), each stamped with the seconds since the start."""
+    """Progress lines on a stream, each stamped with the seconds since the start; call it with the message.
+
+    Parameters
+    ----------
+    stream : file-like, optional
+        A text stream (stderr on the command line); None: silent.
+    """
 
     def __init__(self, stream=None):
         self.stream = stream
@@ -33,6 +39,23 @@ class ProgressBar:
     ``update(n)`` adds ``n`` finished units; ``close()`` draws the final state.  The rate is over the units
     done in this run (``start`` of them were done before, e.g. restored from checkpoints), so a resumed run
     does not claim the restored units as its speed.
+
+    Parameters
+    ----------
+    total : int
+        The units to do.
+    label : str, optional
+        Printed before the bar.
+    stream : file-like, optional
+        A text stream; None: silent.
+    start : int, optional
+        Units already done before this run.
+    unit : str, optional
+        The units' name (``"beams"``).
+    min_interval_s : float, optional
+        The least time between two lines on a terminal [s] (at least 5 s on anything else).
+    clock : callable, optional
+        The time source [s] (tests pass their own).
     """
 
     def __init__(self, total: int, label: str = "", stream=None, start: int = 0, unit: str = "",
@@ -55,7 +78,13 @@ class ProgressBar:
             return False
 
     def text(self) -> str:
-        """The bar's line: ``label [#####.....] done/total  rate unit/s  left m:ss``."""
+        """The bar's line: ``label [#####.....] done/total  rate unit/s  left m:ss``.
+
+        Returns
+        -------
+        str
+            The line, without a newline.
+        """
         el = self.clock() - self.t0
         frac = self.done / self.total if self.total else 1.0
         width = 24
@@ -69,6 +98,13 @@ class ProgressBar:
                 f"{self.done}/{self.total}{u}  {rate:.3g}{u}/s  elapsed {_hms(el)}  left {eta}")
 
     def update(self, n: int = 1) -> None:
+        """Count finished units, and redraw if it is time to.
+
+        Parameters
+        ----------
+        n : int, optional
+            The units finished since the last call.
+        """
         self.done = min(self.total, self.done + int(n))
         now = self.clock()
         if self.stream is None or (now - self._last < self.min_interval_s and self.done < self.total):
@@ -80,6 +116,7 @@ class ProgressBar:
             print(self.text(), file=self.stream, flush=True)
 
     def close(self) -> None:
+        """Draw the final state (and end the terminal's line)."""
         if self.stream is None:
             return
         if self._tty():

@@ -18,7 +18,24 @@ GENERATOR = "smartbeam"
 
 
 def input_hash(tag: str, case_data: bytes, section: str, config: dict) -> str:
-    """``"sha256:<hex>"`` of ``tag``, the case file's bytes and ``config`` (JSON-serialisable) under ``section``."""
+    """The input hash of a tag, a case file's bytes and a configuration (module docstring).
+
+    Parameters
+    ----------
+    tag : str
+        What the inputs feed (``"smartbeam-codegen-inputs-v1"``), ASCII.
+    case_data : bytes
+        The case file's bytes.
+    section : str
+        The configuration's name, ASCII.
+    config : dict
+        The configuration, JSON-serialisable.
+
+    Returns
+    -------
+    str
+        ``"sha256:<hex>"``.
+    """
     h = hashlib.sha256()
     h.update(tag.encode("ascii") + b"\0case\0")
     h.update(len(case_data).to_bytes(8, "little"))
@@ -29,7 +46,19 @@ def input_hash(tag: str, case_data: bytes, section: str, config: dict) -> str:
 
 
 def stamp(schema_version: int, input_hash_value: str | None) -> dict:
-    """The keys every JSON output of smartbeam starts with: its schema version, the generator and its version,
-    and the input hash of what it was computed from."""
+    """The keys every JSON output of smartbeam starts with.
+
+    Parameters
+    ----------
+    schema_version : int
+        The output's schema version.
+    input_hash_value : str or None
+        The input hash of what it was computed from (:func:`input_hash`).
+
+    Returns
+    -------
+    dict
+        ``schema_version``, ``generator``, ``generator_version``, ``input_hash``.
+    """
     return {"schema_version": int(schema_version), "generator": GENERATOR, "generator_version": __version__,
             "input_hash": input_hash_value}
