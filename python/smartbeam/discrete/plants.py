@@ -45,7 +45,28 @@ from .contract import DiscretePlant, Options
 
 
 def zoh_block(omega: float, zeta: float, b_act: float, f_tip: float, ts: float):
-    """Exact ZOH (Ad 2x2, Bd 2x2) of eta'' + 2 zeta omega eta' + omega^2 eta = -b phi_a + f F."""
+    """Exact ZOH of one mode, eta'' + 2 zeta omega eta' + omega^2 eta = -b phi_a + f F.
+
+    Parameters
+    ----------
+    omega : float
+        The natural frequency [rad/s].
+    zeta : float
+        The damping ratio [-].
+    b_act : float
+        The actuator's participation b.
+    f_tip : float
+        The tip force's participation f.
+    ts : float
+        The sample period [s].
+
+    Returns
+    -------
+    Ad : numpy.ndarray
+        (2, 2) on [eta, eta'].
+    Bd : numpy.ndarray
+        (2, 2) columns phi_a [V], F [N].
+    """
     A = np.array([[0.0, 1.0], [-omega ** 2, -2.0 * zeta * omega]])
     B = np.array([[0.0, 0.0], [-b_act, f_tip]])
     return zoh(A, B, ts)
@@ -53,9 +74,28 @@ def zoh_block(omega: float, zeta: float, b_act: float, f_tip: float, ts: float):
 
 
 def discrete_plant(mm: ModalModel, rate_hz: float, name: str, design_index=None, D=None) -> DiscretePlant:
-    """The exact ZOH of the modal model ``mm`` at ``rate_hz`` in the interleaved order; ``D`` (2, 2) the static
-    correction of the modes ``mm`` truncates (:func:`smartbeam.model.statics.static_correction`; None: zeros), acting
-    on the inputs held over the previous interval (module docstring)."""
+    """The exact ZOH of a modal model in the interleaved order (module docstring).
+
+    Parameters
+    ----------
+    mm : ModalModel
+        The modal model.
+    rate_hz : float
+        The sample rate [Hz].
+    name : str
+        ``"design"`` or ``"truth"``.
+    design_index : array_like, optional
+        Per mode, the design mode it is (0-based) or -1; default every mode its own.
+    D : numpy.ndarray, optional
+        (2, 2) the static correction of the modes ``mm`` truncates
+        (:func:`smartbeam.model.statics.static_correction`), acting on the inputs held over the previous
+        interval; None: zeros.
+
+    Returns
+    -------
+    DiscretePlant
+        The plant.
+    """
     ts = 1.0 / rate_hz
     r = mm.n_modes
     Ab = np.empty((r, 2, 2))
@@ -74,8 +114,20 @@ def discrete_plant(mm: ModalModel, rate_hz: float, name: str, design_index=None,
 
 
 def static_gains(plant: DiscretePlant) -> np.ndarray:
-    """The static gains (2, 2) of a discrete plant, rows sensor [V], tip [m], columns phi_a [V], F [N]:
-    C (I - Ad)^-1 Bd + D, mode by mode (a constant input held for ever, so w_{k-1} = w)."""
+    """The static gains of a discrete plant: C (I - Ad)^-1 Bd + D, mode by mode.
+
+    A constant input held for ever, so w_{k-1} = w.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2, 2) rows sensor [V], tip [m]; columns phi_a [V], F [N].
+    """
     G = plant.D.copy()
     for i in range(plant.n_modes):
         x = np.linalg.solve(np.eye(2) - plant.blocks_A[i], plant.blocks_B[i])
@@ -86,12 +138,28 @@ def static_gains(plant: DiscretePlant) -> np.ndarray:
 
 def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
                 cutoff_hz: float | None = None) -> DiscretePlant:
-    """The discrete truth plant of the BeamModel ``bm`` at ``opts``' rate and cut-off: every FE mode up to the
-    cut-off (:func:`truth_model`), statically corrected for the modes above it (``with_correction``).
-    ``damping`` replaces the damping ratios of its modes (one per truth mode; None: the design modes' ratios
-    and ``case.residual_damping`` for the others).  ``cutoff_hz`` overrides ``opts.truth_cutoff_hz`` without
-    the command line's Nyquist rule (the ZOH of a mode above the Nyquist frequency is still exact: the report
-    compares cut-offs up to 20 kHz at 10 kHz)."""
+    """The discrete truth plant of a model: every FE mode up to the cut-off, statically corrected for the rest.
+
+    Parameters
+    ----------
+    bm : BeamModel
+        The model.
+    opts : Options
+        The rate and the cut-off.
+    damping : array_like, optional
+        Replaces the damping ratios of its modes (one per truth mode); None: the design modes' ratios and
+        ``case.residual_damping`` for the others.
+    with_correction : bool, optional
+        Carry the static correction of the modes above the cut-off.
+    cutoff_hz : float, optional
+        Overrides ``opts.truth_cutoff_hz`` without the command line's Nyquist rule (the ZOH of a mode above the
+        Nyquist frequency is still exact: the report compares cut-offs up to 20 kHz at 10 kHz).
+
+    Returns
+    -------
+    DiscretePlant
+        Named ``"truth"`` (:func:`truth_model` has the modes).
+    """
     from ..model.statics import static_correction
 
     opts = opts.validate()
@@ -108,20 +176,63 @@ def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
 
 
 def with_residual_damping(plant: DiscretePlant, mm: ModalModel, zeta: float) -> DiscretePlant:
-    """``plant`` (the ZOH of ``mm``) with every mode that is not a design mode at damping ratio ``zeta``."""
+    """A plant with every mode that is not a design mode at another damping ratio.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant, the ZOH of ``mm``.
+    mm : ModalModel
+        Its modal model.
+    zeta : float
+        The residual modes' damping ratio.
+
+    Returns
+    -------
+    DiscretePlant
+        The re-damped plant (the same D).
+    """
     z = np.where(plant.design_index >= 0, plant.zeta, float(zeta))
     return discrete_plant(replace(mm, zeta=z), plant.rate_hz, plant.name, design_index=plant.design_index, D=plant.D)
 
 
 
 def stacked_order(r: int) -> np.ndarray:
-    """Indices into the interleaved state that give the stacked order [eta_1..eta_r, eta_1'..eta_r']."""
+    """Indices into the interleaved state that give the stacked order [eta_1..eta_r, eta_1'..eta_r'].
+
+    Parameters
+    ----------
+    r : int
+        The number of modes.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2r,) the indices.
+    """
     return np.concatenate([2 * np.arange(r), 2 * np.arange(r) + 1])
 
 
 
 def design_matrices(plant: DiscretePlant):
-    """(Phi, Gamma_u, Gamma_F, C) of the design plant in the stacked order of smartbeam.model.statespace."""
+    """The design plant's matrices in the stacked order of smartbeam.model.statespace.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The design plant.
+
+    Returns
+    -------
+    Phi : numpy.ndarray
+        (2r, 2r).
+    Gamma_u : numpy.ndarray
+        (2r, 1) the voltage's input.
+    Gamma_F : numpy.ndarray
+        (2r, 1) the force's input.
+    C : numpy.ndarray
+        (2, 2r) rows sensor, tip.
+    """
     p = stacked_order(plant.n_modes)
     Ad, Bd = plant.Ad, plant.Bd
     return Ad[np.ix_(p, p)], Bd[p, 0:1], Bd[p, 1:2], plant.C[:, p]
@@ -129,8 +240,35 @@ def design_matrices(plant: DiscretePlant):
 
 
 def truth_model(case: Case, fe, design_modes: Modes, design_mm: ModalModel, cutoff_hz: float):
-    """(ModalModel of every FE mode with f <= cutoff, design_index per mode).  The design modes are matched by
-    frequency and shape and substituted bit for bit; every other mode gets ``case.residual_damping``."""
+    """The modal model of every FE mode up to a cut-off, the design modes substituted bit for bit.
+
+    The design modes are matched by frequency and shape; every other mode gets ``case.residual_damping``.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    fe : FEModel
+        Its FE model.
+    design_modes : Modes
+        The design modes.
+    design_mm : ModalModel
+        The design modal model.
+    cutoff_hz : float
+        The cut-off [Hz], at least the highest design mode.
+
+    Returns
+    -------
+    mm : ModalModel
+        Every FE mode with f <= cutoff.
+    design_index : numpy.ndarray
+        Per mode, the design mode it is (0-based) or -1.
+
+    Raises
+    ------
+    OptionError
+        A cut-off below the highest design mode.
+    """
     top = float(design_modes.frequencies_hz.max())
     if cutoff_hz < top:
         raise OptionError("--truth-cutoff", cutoff_hz,
@@ -178,8 +316,9 @@ def _round_up_125(x: float) -> float:
 
 
 def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, initial_force_n: float = 0.0) -> dict:
-    """Y_MAX [V]: ten times the largest sensor voltage of the open-loop scenarios and of a full actuator
-    reversal, rounded up to 1-2-5, all on the truth plant:
+    """Y_MAX: ten times the largest sensor voltage of the open-loop scenarios and of a full actuator reversal.
+
+    Rounded up to 1-2-5, all on the truth plant:
 
     * the initial field's sensor voltage at release (t = 0);
     * four standard deviations of the stationary open-loop sensor voltage under the white-noise force;
@@ -187,7 +326,24 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, i
       the static state at -U_MAX) over one period of mode 1: the largest step any controller can command.
 
     The margin of ten leaves room for the closed loops' own transients (a sign law pumping the residual modes)
-    while a diverging loop or a broken sensor line still trips the range check."""
+    while a diverging loop or a broken sensor line still trips the range check.
+
+    Parameters
+    ----------
+    truth : DiscretePlant
+        The truth plant.
+    x0_truth : numpy.ndarray
+        The initial field on its modes, interleaved.
+    cfg : StudyConfig
+        The noise and the voltage limit.
+    initial_force_n : float, optional
+        The force holding the initial field [N].
+
+    Returns
+    -------
+    dict
+        The three voltages, the largest and ``y_max_v`` [V].
+    """
     y0 = abs(float(truth.C[0] @ x0_truth + truth.D[0, 1] * initial_force_n))
     hold = int(round(cfg.noise_hold * truth.rate_hz))
     X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
