@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 
 ROOT = Path(__file__).resolve().parents[1]
 spec = importlib.util.spec_from_file_location("mcu_pil", ROOT / "tools" / "mcu_pil.py")
@@ -47,15 +49,45 @@ def test_compare_counts_every_differing_bit():
     assert mcu_pil.compare({}, _records(vals))["missing"] == ["lqg_x_initial"]
 
 
-def test_cycle_table_is_the_trm_one():
-    c = mcu_pil.cost
-    assert c("vfma.f32", "s14, s15, s11", False, False) == 3
-    assert c("vldr", "s13, [r0, #60]", False, False) == 2
-    assert c("ldr", "r1, [r0, #68]", False, False) == 2 and c("ldr", "r4, [r0, #64]", False, True) == 1
-    assert c("bne.n", "4a4 <x>", True, False) == 1 + mcu_pil.P_REFILL and c("bne.n", "4a4 <x>", False, False) == 1
-    assert c("pop", "{r4, r5, pc}", True, False) == 1 + 3 + mcu_pil.P_REFILL
-    assert c("vpush", "{d8-d9}", False, False) == 1 + 4  # two D registers are four words
-    assert c("adds", "r3, #1", False, False) == 1 and c("vmul.f32", "s14, s0, s13", False, False) == 1
+# (mnemonic and operands as arm-none-eabi-objdump prints them, branch taken, after a load/store, cycles, why).
+# Each row is one rule of the Cortex-M4 TRM (ARM DDI 0439B, Table 3-1 and the FPU's Table 7-1) in the forms the
+# disassembly has (.n / .w encodings, .f32 / .f64 suffixes, register lists), so a failure names the form.
+P = mcu_pil.P_REFILL
+CYCLE_RULES = [
+    ("vfma.f32", "s14, s15, s11", False, False, 3, "FPU multiply-accumulate: 3"),
+    ("vmla.f32", "s0, s1, s2", False, False, 3, "FPU multiply-accumulate: 3"),
+    ("vmul.f32", "s14, s0, s13", False, False, 1, "FPU multiply: 1"),
+    ("vadd.f32", "s0, s0, s1", False, False, 1, "FPU add: 1"),
+    ("vdiv.f32", "s0, s1, s2", False, False, 14, "FPU divide: 14"),
+    ("vldr", "s13, [r0, #60]", False, False, 2, "FPU single load: 2"),
+    ("vstr", "s13, [r0, #60]", False, False, 2, "FPU single store: 2"),
+    ("ldr", "r1, [r0, #68]", False, False, 2, "single load: 2"),
+    ("ldr.w", "r1, [r0, #1024]", False, False, 2, "single load, 32-bit encoding: 2"),
+    ("ldr", "r4, [r0, #64]", False, True, 1, "pipelined behind a load/store: 1 (TRM 3.3.2)"),
+    ("str", "r4, [r0, #64]", False, True, 1, "pipelined behind a load/store: 1 (TRM 3.3.2)"),
+    ("ldr", "pc, [sp], #4", False, False, 2 + P, "a load into pc refills the pipeline"),
+    ("ldrd", "r2, r3, [r0]", False, False, 3, "double-word load: 1 + 2"),
+    ("bne.n", "4a4 <x>", True, False, 1 + P, "conditional branch taken: 1 + P"),
+    ("bne.n", "4a4 <x>", False, False, 1, "conditional branch not taken: 1"),
+    ("b.w", "4a4 <x>", True, False, 1 + P, "branch, 32-bit encoding, taken: 1 + P"),
+    ("cbz", "r3, 4a4 <x>", False, False, 1, "compare and branch not taken: 1"),
+    ("push", "{r4, r5, lr}", False, False, 1 + 3, "push of N registers: 1 + N"),
+    ("pop", "{r4, r5, pc}", True, False, 1 + 3 + P, "pop into pc: 1 + N + P"),
+    ("vpush", "{d8-d9}", False, False, 1 + 4, "two D registers are four words: 1 + 4"),
+    ("vpop", "{s16-s17}", False, False, 1 + 2, "two S registers: 1 + 2"),
+    ("adds", "r3, #1", False, False, 1, "data processing: 1"),
+    ("mla", "r0, r1, r2, r3", False, False, 2, "multiply-accumulate (integer): 2"),
+    ("sdiv", "r0, r1, r2", False, False, 12, "divide, 2 to 12 data dependent: the upper end"),
+    ("ite", "mi", False, False, 1, "IT: 1"),
+]
+
+
+@pytest.mark.parametrize("mn,ops,taken,after_ls,cycles,why", CYCLE_RULES,
+                         ids=[f"{r[0]} {r[1]}{' taken' if r[2] else ''}{' after-ls' if r[3] else ''}"
+                              for r in CYCLE_RULES])
+def test_cycle_table_is_the_trm_one(mn, ops, taken, after_ls, cycles, why):
+    assert 1 <= P <= 3  # the TRM's range of the pipeline refill
+    assert mcu_pil.cost(mn, ops, taken, after_ls) == cycles, why
 
 
 def test_targets_in_proportion():
