@@ -6,6 +6,12 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import pytest
+
+# Every test here reads the one study run (tests/conftest.py): on one xdist worker (--dist loadgroup), so that
+# the other does not wait for it.
+pytestmark = pytest.mark.xdist_group("study-run")
+
 
 def test_results_json_says_what_made_it(study_run):
     from smartbeam._version import __version__

@@ -287,6 +287,7 @@ def test_run_study_metrics(bm):
     assert metrics["CGVF"]["tip_std_mm"] == pytest.approx(math.sqrt(var) * 1e3, rel=1e-7)
 
 
+@pytest.mark.xdist_group("study-run")  # with tests/test_outputs.py, on the worker that makes the run
 def test_study_command_writes_results_json(study_run):
     """`smartbeam study --out DIR` (the shared run, tests/conftest.py) writes results.json with every loop's
     metrics and the report beside it, and prints where."""
