@@ -35,16 +35,19 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field
-from importlib import resources
-import sys
-from pathlib import Path
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # Python < 3.11 (a version check, not a try: mypy follows the branch of the Python it checks for)
-    import tomli as tomllib
 
 from ..errors import CaseError
+# Reading the file and the field readers are their own modules (issue 19: one job per module, 500 lines at most);
+# the names stay importable from here, where the case's callers have always found them.
+from .casefields import _choice, _integer, _is_number, _number, _positive, _table, _unknown, _within
+from .casefile import (  # noqa: F401
+    MAX_CASE_BYTES,
+    builtin_case_path,
+    case_source,
+    parse_case_bytes,
+    read_case_bytes,
+    tomllib,
+)
 from .materials import (
     REDUCTIONS,
     Isotropic,
@@ -221,103 +224,6 @@ class Case:
         return new
 
 
-def builtin_case_path() -> Path:
-    """The packaged file of the built-in case (the paper's beam).
-
-    Returns
-    -------
-    pathlib.Path
-        ``smartbeam/cases/paper.toml`` in the installed package.
-    """
-    return Path(str(resources.files("smartbeam") / "cases" / "paper.toml"))
-
-
-MAX_CASE_BYTES = 1 << 20  # a case file is a few kB; this bounds what a wrong path (/dev/zero) can make us read
-
-
-def read_case_bytes(path) -> bytes:
-    """The bytes of a case file, at most MAX_CASE_BYTES (a larger file, or an endless one, is refused).
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        The case file.
-
-    Returns
-    -------
-    bytes
-        Its content.
-
-    Raises
-    ------
-    CaseError
-        It cannot be read, or it is too large.
-    """
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read(MAX_CASE_BYTES + 1)
-    except OSError as exc:
-        raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
-    if len(data) > MAX_CASE_BYTES:
-        raise CaseError("<file>", str(path), f"is larger than {MAX_CASE_BYTES} bytes: not a case file")
-    return data
-
-
-def parse_case_bytes(data: bytes, source: str) -> dict:
-    """The TOML table of a case file's bytes; TOML is UTF-8 whatever the locale.
-
-    Parameters
-    ----------
-    data : bytes
-        The file's bytes.
-    source : str
-        The file's name, which every failure names.
-
-    Returns
-    -------
-    dict
-        The parsed TOML.
-
-    Raises
-    ------
-    CaseError
-        Not UTF-8, or not TOML.
-    """
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise CaseError("<file>", source, f"is not UTF-8 text (TOML is UTF-8): byte {exc.start} is "
-                        f"0x{data[exc.start]:02x}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError("<file>", source, f"is not valid TOML ({exc})") from None
-    except RecursionError:
-        raise CaseError("<file>", source, "nests its tables or arrays too deeply to be a case file") from None
-
-
-def case_source(path) -> tuple:
-    """The bytes of a case file and its display name; the built-in case's packaged file for None.
-
-    These bytes are what every input hash covers (:mod:`smartbeam.provenance`).
-
-    Parameters
-    ----------
-    path : str, os.PathLike or None
-        The case file, or None for the built-in case.
-
-    Returns
-    -------
-    data : bytes
-        The file's bytes.
-    name : str
-        Its display name (the file's name, or ``"<built-in paper.toml>"``).
-    """
-    if path is None:
-        return builtin_case_path().read_bytes(), "<built-in paper.toml>"
-    return read_case_bytes(path), Path(path).name
-
-
 def load_case(path=None) -> Case:
     """Read and validate a case file.
 
@@ -488,75 +394,6 @@ def _check_geometry(case: Case) -> None:
                 raise CaseError(f"patches[{i}].start", p.start, f"patch '{p.name}' overlaps patch "
                                 f"'{q.name}' (patches[{j}]) on the {p.face} face "
                                 f"([{p.start:g}, {p.end:g}] and [{q.start:g}, {q.end:g}] m)")
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _table(d: dict, key: str, required: bool = True) -> dict:
-    leaf = key.split(".")[-1]
-    if leaf not in d:
-        if required:
-            raise CaseError(key, None, "is missing (a table is required)")
-        return {}
-    v = d[leaf]
-    if not isinstance(v, dict):
-        raise CaseError(key, v, "must be a table")
-    return v
-
-
-def _number(d: dict, key: str, default=None) -> float:
-    leaf = key.split(".")[-1]
-    if leaf not in d:
-        if default is None:
-            raise CaseError(key, None, "is missing (a number is required)")
-        return float(default)
-    v = d[leaf]
-    if not _is_number(v):
-        raise CaseError(key, v, "must be a finite number")
-    return float(v)
-
-
-def _positive(d: dict, key: str, bounds=None) -> float:
-    v = _number(d, key)
-    if v <= 0.0:
-        raise CaseError(key, v, "must be > 0")
-    if bounds is not None:
-        _within(key, v, bounds)
-    return v
-
-
-def _within(key: str, v: float, bounds) -> None:
-    lo, hi, unit, why = bounds
-    if not lo <= abs(v) <= hi:
-        raise CaseError(key, v, f"must lie in [{lo:g}, {hi:g}] {unit} in magnitude ({why})")
-
-
-def _integer(d: dict, key: str, minimum: int) -> int:
-    leaf = key.split(".")[-1]
-    v = d.get(leaf)
-    if not isinstance(v, int) or isinstance(v, bool) or v < minimum:
-        raise CaseError(key, v, f"must be an integer >= {minimum}")
-    return v
-
-
-def _choice(d: dict, key: str, allowed, default=None) -> str:
-    leaf = key.split(".")[-1]
-    if leaf not in d:
-        if default is None:
-            raise CaseError(key, None, f"is missing; allowed: {', '.join(map(repr, allowed))}")
-        return default
-    v = d[leaf]
-    if v not in allowed:
-        raise CaseError(key, v, f"allowed: {', '.join(map(repr, allowed))}")
-    return v
-
-
-def _unknown(d: dict, where: str, known: set) -> None:
-    for k in d:
-        if k not in known:
-            raise CaseError(f"{where}.{k}", d[k], f"unknown field; known: {', '.join(sorted(known))}")
 
 
 _ISO_FIELDS = ("E", "nu", "rho")
