@@ -22,6 +22,10 @@ fw = pytest.importorskip("smartbeam._firmware")
 N = 2000
 
 
+# Its module fixtures are expensive: the whole file on one xdist worker (--dist loadgroup), so they are made once.
+pytestmark = pytest.mark.xdist_group("test_bindings_user")
+
+
 @pytest.fixture(scope="module")
 def dset(shipped):
     return shipped      # smartbeam.discrete_set(smartbeam.build()), the session's (tests/conftest.py)

@@ -35,6 +35,10 @@ COMMITTED = ROOT / "firmware" / "generated"
 ALL_FILES = [f"smartbeam_{c}.h" for c in CONTROLLER_IDS] + ["smartbeam_plant.h", "smartbeam_generated.h"]
 
 
+# Its module fixtures are expensive: the whole file on one xdist worker (--dist loadgroup), so they are made once.
+pytestmark = pytest.mark.xdist_group("test_codegen")
+
+
 @pytest.fixture(scope="module")
 def gen():
     return codegen.generate(None, Options())

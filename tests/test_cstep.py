@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "firmware" / "generated"
 N = 3000
 
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
+# (and, its module fixtures being expensive, the whole file on one xdist worker: --dist loadgroup)
+pytestmark = [pytest.mark.skipif(CC is None, reason="no C compiler"), pytest.mark.xdist_group("test_cstep")]
 
 DRIVER = r"""
 #include <stdio.h>

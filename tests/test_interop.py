@@ -29,6 +29,10 @@ from smartbeam.control.noise import held_force
 N = 2000  # 0.2 s at 10 kHz: long enough for CGVF's truth-plant divergence and CAVF's switching to show
 
 
+# Its module fixtures are expensive: the whole file on one xdist worker (--dist loadgroup), so they are made once.
+pytestmark = pytest.mark.xdist_group("test_interop")
+
+
 @pytest.fixture(scope="module")
 def bm():
     return smartbeam.build()

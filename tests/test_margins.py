@@ -52,8 +52,9 @@ from smartbeam.discrete.contract import Options
 from smartbeam.ids import LAW_SIGN
 from smartbeam.pipeline import discretise
 
-# The python-control references below are its own per-frequency solve, not slycot's (tests/conftest.py says why).
-pytestmark = pytest.mark.usefixtures("python_control_own_response")
+# The python-control references below are its own per-frequency solve, not slycot's (tests/conftest.py says why);
+# the module fixtures are expensive: the whole file on one xdist worker (--dist loadgroup), so they are made once.
+pytestmark = [pytest.mark.usefixtures("python_control_own_response"), pytest.mark.xdist_group("test_margins")]
 
 LINEAR_IDS = ("lqg_x_initial", "lqg_x_white_noise", "lqg_y_initial", "lqg_y_white_noise", "cgvf_initial",
               "cgvf_white_noise")

@@ -33,6 +33,10 @@ def _one_thread():
         yield
 
 
+# Its module fixtures are expensive: the whole file on one xdist worker (--dist loadgroup), so they are made once.
+pytestmark = pytest.mark.xdist_group("test_robust")
+
+
 @pytest.fixture(scope="module")
 def study(model):
     from smartbeam.studies.study import run_study

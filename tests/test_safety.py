@@ -83,6 +83,10 @@ def test_study_refuses_a_folder_with_user_files_and_keeps_them(tmp_path):
 COMMITTED = ROOT / "firmware" / "generated"
 
 
+# Its module fixtures are expensive: the whole file on one xdist worker (--dist loadgroup), so they are made once.
+pytestmark = pytest.mark.xdist_group("test_safety")
+
+
 @pytest.fixture(scope="module")
 def gen():
     from smartbeam.codegen import command as codegen

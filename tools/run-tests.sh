@@ -16,8 +16,9 @@ fi
 "$(dirname "$py")/lint-imports" --no-cache
 # Static types of the package at mypy's default strictness ([tool.mypy] in pyproject.toml).
 "$py" -m mypy
-# Both cores (pytest-xdist); the expensive shared fixtures are built once per run (tests/conftest.py), and the
-# tests of the one study run go to one worker (their xdist_group), so that the other never waits for it.
+# Both cores (pytest-xdist); the expensive shared fixtures are built once per run (tests/conftest.py); the tests
+# of the one study run, and each file with expensive module fixtures, go to one worker whole (their xdist_group),
+# so that nothing is computed twice and no worker waits for the other's fixture.
 "$py" -m pytest -q -n 2 --dist loadgroup
 cmake -S . -B build/ctest -G Ninja -DCMAKE_BUILD_TYPE=Release -DSMARTBEAM_BUILD_TESTS=ON "-DPython3_EXECUTABLE=$py" >/dev/null
 cmake --build build/ctest -j 2
