@@ -58,7 +58,7 @@ def run(args) -> int:
     from .frf import MeasurementError, read_measurement
     from .identify import identify
     from .response import check_scale
-    from .update import dump_toml, sha256, update, updated_case_dict
+    from .update import dump_toml, isotropic_core, sha256, update, updated_case_dict
 
     t0 = time.perf_counter()
     say = Progress(sys.stderr)
@@ -100,7 +100,7 @@ def run(args) -> int:
                             "SI units; the schema is smartbeam.model.case's.")
     check = case_from_dict(parse_case_bytes(toml.encode("utf-8"), "updated.toml"), source="updated.toml")
     u = upd.case
-    same = (check.core_material.E == u.core_material.E and check.tip_mass == u.tip_mass
+    same = (isotropic_core(check).E == isotropic_core(u).E and check.tip_mass == u.tip_mass
             and check.damping == u.damping and [p.coupling_scale for p in check.patches] ==
             [p.coupling_scale for p in u.patches] and check.modes == u.modes and check.elements == u.elements)
     if not same:

@@ -328,13 +328,13 @@ def read_time_csv(path, loop_seed: int | None = None, segment_s: float | None = 
         raise MeasurementError(f"{path}: line {where[r]}: field {cols[j]}: not finite (a time record cannot "
                                "skip samples)")
     t = data[:, cols.index("t_s")]
-    dt = np.diff(t)
-    if not (np.all(dt > 0) and np.ptp(dt) <= 1e-6 * np.mean(dt)):
-        med = np.median(dt)
-        off = np.flatnonzero(np.abs(dt - med) > 0.5e-6 * abs(med))  # the first sample off the grid
-        k = int(off[0]) if off.size else int(np.argmax(np.abs(dt - med)))
+    steps = np.diff(t)
+    if not (np.all(steps > 0) and np.ptp(steps) <= 1e-6 * np.mean(steps)):
+        med = np.median(steps)
+        off = np.flatnonzero(np.abs(steps - med) > 0.5e-6 * abs(med))  # the first sample off the grid
+        k = int(off[0]) if off.size else int(np.argmax(np.abs(steps - med)))
         raise MeasurementError(f"{path}: line {where[k + 1]}: field t_s: the samples are not equally spaced")
-    dt = float(np.mean(dt))
+    dt = float(np.mean(steps))
     col = {c: data[:, j] for j, c in enumerate(cols)}
     inputs = {k: v for k, v in col.items() if k in TIME_INPUTS}
     notes = []

@@ -224,7 +224,7 @@ def identify(frf: FRF, order_high: int = ORDER_HIGH, refine: bool = True) -> Ide
         hi = np.concatenate([np.log(w0) + 0.05, np.full_like(z0, MAX_DAMPING), [np.log(2 * np.pi * band[1] * 20)]])
         sol = least_squares(fun, np.clip(x0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi), x_scale="jac",
                             method="trf", xtol=1e-12, ftol=1e-12)
-        x, J = sol.x, sol.jac
+        x, J = sol.x, np.asarray(sol.jac)  # dense: no jac_sparsity given (scipy-stubs types it as possibly sparse)
         fit["method"] = "LSCF poles (sdypy-ema) + LSFD residues, poles refined by variable projection (scipy)"
     else:
         x = x0

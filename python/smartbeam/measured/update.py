@@ -34,6 +34,7 @@ from scipy.optimize import least_squares
 
 from ..model.build import build
 from ..model.case import Case, CaseError
+from ..model.materials import Isotropic, Piezo
 from ..model.statics import fe_static_gains, static_correction
 from .identify import Identification
 
@@ -65,6 +66,31 @@ class Update:
     pairs: tuple
 
 
+def isotropic_core(case: Case) -> Isotropic:
+    """The case's core material, which the update fits by its Young's modulus: it must be isotropic.
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+
+    Returns
+    -------
+    Isotropic
+        The core's material.
+
+    Raises
+    ------
+    CaseError
+        A piezoelectric core (``beam.core.material``).
+    """
+    core = case.core_material
+    if not isinstance(core, Isotropic):
+        raise CaseError("beam.core.material", core.name, "the model update fits an isotropic core's E: this core "
+                        "is piezoelectric")
+    return core
+
+
 def _beam_mass(case: Case) -> float:
     m = case.length * case.width * case.core_thickness * case.core_material.rho
     return m + sum(p.length * case.width * p.thickness * p.material.rho for p in case.patches)
@@ -72,9 +98,9 @@ def _beam_mass(case: Case) -> float:
 
 def _apply(case: Case, names, x) -> Case:
     v = dict(zip(names, x))
-    core = case.core_material
+    core: Isotropic | Piezo = case.core_material
     if "core_E" in v:
-        core = replace(core, E=float(v["core_E"]))
+        core = replace(isotropic_core(case), E=float(v["core_E"]))
     patches = tuple(replace(p, coupling_scale=float(v.get(f"coupling_scale.{p.name}", p.coupling_scale)))
                     for p in case.patches)
     return case.with_changes(core_material=core, patches=patches, tip_mass=float(v.get("tip_mass", case.tip_mass)))
@@ -157,12 +183,15 @@ def _fit(prob: _Problem, names, x0, lo, hi):
         return prob.residual(_apply(prob.case, names, u * scale))
 
     u0 = x0 / scale
-    sol = least_squares(fun, u0, bounds=(lo / scale, hi / scale), method="trf", diff_step=1e-6, xtol=1e-8,
+    sol = least_squares(fun, u0, bounds=(lo / scale, hi / scale), method="trf",
+                        diff_step=1e-6,  # type: ignore[arg-type]  # a scalar is documented; scipy-stubs wants an array
+                        xtol=1e-8,
                         ftol=1e-8, gtol=1e-8)
     r = sol.fun
     dof = max(r.size - len(names), 1)
     chi2 = float(r @ r)
-    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * max(1.0, chi2 / dof)
+    jac = np.asarray(sol.jac)  # dense: no jac_sparsity given (scipy-stubs types it as possibly sparse)
+    cov = np.linalg.pinv(jac.T @ jac) * max(1.0, chi2 / dof)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0)) * scale
     sd = np.sqrt(np.maximum(np.diag(cov), 1e-300))
     corr = cov / np.outer(sd, sd)
@@ -186,9 +215,9 @@ def update(case: Case, idn: Identification, tip_mass: str = "auto", progress=Non
         names.append(f"coupling_scale.{sens.name}")
     else:
         notes.append("no sensor channel: the sensor's coupling scale held at the case's value")
-    start = {"core_E": case.core_material.E, f"coupling_scale.{act.name}": act.coupling_scale,
+    start = {"core_E": isotropic_core(case).E, f"coupling_scale.{act.name}": act.coupling_scale,
              f"coupling_scale.{sens.name}": sens.coupling_scale, "tip_mass": case.tip_mass}
-    bound = {"core_E": (0.5 * case.core_material.E, 2.0 * case.core_material.E),
+    bound = {"core_E": (0.5 * isotropic_core(case).E, 2.0 * isotropic_core(case).E),
              f"coupling_scale.{act.name}": (0.5, 2.0), f"coupling_scale.{sens.name}": (0.5, 2.0),
              "tip_mass": (0.0, case.tip_mass + 0.2 * _beam_mass(case))}
     n_data = len(prob.residual(case))
@@ -372,11 +401,11 @@ def updated_case_dict(original: dict, upd: Update, provenance: dict) -> dict:
     d = copy.deepcopy(original)
     c = upd.case
     core = d["beam"]["core"]
-    E = c.core_material.E
+    E = isotropic_core(c).E
     if isinstance(core.get("material"), dict):
         core["material"]["E"] = E
     else:
-        m = c.core_material
+        m = isotropic_core(c)
         core["material"] = {"kind": "isotropic", "E": float(E), "nu": float(m.nu), "rho": float(m.rho)}
     if c.tip_mass > 0:
         d["beam"]["tip_mass"] = float(c.tip_mass)

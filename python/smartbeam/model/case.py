@@ -113,6 +113,8 @@ class Patch:
         ``"up"`` (along +z) or ``"down"``.
     electrode : str, optional
         A sensor's electrode: ``"element-average"`` or ``"equipotential"`` (smartbeam.model.assembly).
+    coupling_scale : float, optional
+        The factor on the patch's beam-reduced e31 and e15 (module docstring).
     """
 
     name: str
@@ -121,7 +123,7 @@ class Patch:
     start: float
     length: float
     thickness: float
-    material: object
+    material: Piezo
     poling: str = "up"
     electrode: str = "element-average"
     coupling_scale: float = 1.0
@@ -164,6 +166,8 @@ class Case:
         The damping ratio of the modes beyond r (truth plants).
     boundary : str, optional
         ``"clamped-free"``, the only one supported.
+    tip_mass : float, optional
+        A point mass on the free tip [kg], >= 0.
     source : str, optional
         Where the case came from (a file name), for messages.
     extra : dict, optional
@@ -174,7 +178,7 @@ class Case:
     reduction: str
     length: float
     width: float
-    core_material: object
+    core_material: Isotropic | Piezo
     core_thickness: float
     shear_correction: float
     patches: tuple
