@@ -137,7 +137,7 @@ def static_gains(plant: DiscretePlant) -> np.ndarray:
 
 
 def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
-                cutoff_hz: float | None = None) -> DiscretePlant:
+                cutoff_hz: float | None = None, damping_factors=None) -> DiscretePlant:
     """The discrete truth plant of a model: every FE mode up to the cut-off, statically corrected for the rest.
 
     Parameters
@@ -154,6 +154,10 @@ def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
     cutoff_hz : float, optional
         Overrides ``opts.truth_cutoff_hz`` without the command line's Nyquist rule (the ZOH of a mode above the
         Nyquist frequency is still exact: the report compares cut-offs up to 20 kHz at 10 kHz).
+    damping_factors : callable, optional
+        Instead of ``damping``: ``damping_factors(n)`` returns n factors on the n truth modes' ratios (the number
+        of truth modes is known only after the modal solve, so an as-built beam's scattered damping is applied
+        here in the one solve, smartbeam.studies.robustness).
 
     Returns
     -------
@@ -170,6 +174,10 @@ def truth_plant(bm, opts: "Options", damping=None, with_correction: bool = True,
         if z.shape != tmm.zeta.shape:
             raise InputError(f"damping has shape {z.shape}, the truth plant has {tmm.zeta.size} modes")
         tmm = replace(tmm, zeta=z.copy())
+    if damping_factors is not None:
+        if damping is not None:
+            raise InputError("truth_plant: give damping or damping_factors, not both")
+        tmm = replace(tmm, zeta=np.asarray(tmm.zeta, dtype=float) * damping_factors(tmm.n_modes))
     D = static_correction(bm.fe, tmm) if with_correction else None
     return discrete_plant(tmm, opts.rate_hz, "truth", design_index=index, D=D)
 
