@@ -200,7 +200,7 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
         W = GF[None] * force[:, c0:c1].T[:, None, :]                  # (steps, n, S)
         if has_v:
             W = W + Gv[None, :, :] * v[:, c0:c1].T[:, None, :]
-        dv = loop.D_lv * v[:, c0:c1].T if noisy else None
+        dv = loop.D_lv * v[:, c0:c1].T if noisy else np.zeros((c1 - c0, 1))
         for k in range(c0, c1):
             y = M @ x
             s = y[2] + dv[k - c0] if noisy else y[2]

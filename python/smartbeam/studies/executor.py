@@ -168,7 +168,7 @@ class Records:
     def __init__(self, chunks: list | None = None, store: ChunkStore | None = None, sizes: list | None = None,
                  skip: int = 0):
         self._chunks, self._store, self._skip = chunks, store, skip
-        self._sizes = [len(c) for c in chunks] if chunks is not None else list(sizes)
+        self._sizes = [len(c) for c in chunks] if chunks is not None else list(sizes or [])
 
     def __len__(self) -> int:
         return sum(self._sizes) - self._skip
@@ -202,7 +202,8 @@ class Records:
 
     def head(self) -> list:
         """The skipped leading records."""
-        out, k = [], 0
+        out: list = []
+        k = 0
         while len(out) < self._skip:
             out += self._chunk(k)[: self._skip - len(out)]
             k += 1

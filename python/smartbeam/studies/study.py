@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -187,7 +188,8 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
     band1 = (0.0, 0.5 * (bm.modal.frequencies_hz[0] + bm.modal.frequencies_hz[1]))
     # The paper's way: one plain FFT (no window) of each 2 s record, 0.5 Hz bins, averaged over the records.
     nseg_paper = n_wn
-    open_rec, fft_cache = None, {}
+    open_rec: Any = None         # the open loop's records, kept for the other loops' FFT estimates
+    fft_cache: dict = {}
     for name, loop in loops["white-noise"].items():
         noise = vnoise if (_is_lqg(name) and cfg.lqg_sensor_noise) else None
         rec = _run(loop, cfg, n_wn, force=force, noise=noise)

@@ -47,7 +47,7 @@ def close_loops(plant, controllers: dict) -> dict:
     ``stable`` of its linear parts only (``linear_parts_only``), no margins."""
     linear = {cid: c for cid, c in controllers.items() if c.law != LAW_SIGN}
     lin = batch_margins(plant, linear)
-    out = {}
+    out: dict[str, dict] = {}
     for cid, ctrl in controllers.items():
         if ctrl.law == LAW_SIGN:
             chk = check(plant, ctrl)

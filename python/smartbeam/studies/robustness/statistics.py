@@ -33,7 +33,7 @@ def wilson(k: int, n: int, z: float = 1.959963984540054):
 def summarise(recs, controllers: dict) -> dict:
     """id -> fraction stable (with a 95 % Wilson interval), and for the linear laws the disk-margin quantiles
     (an unstable loop counts as alpha = 0) and the fraction that meets the gate."""
-    cols = {cid: ([], [], []) for cid in controllers}
+    cols: dict[str, tuple[list, list, list]] = {cid: ([], [], []) for cid in controllers}
     n = 0
     for r in recs:
         n += 1

@@ -40,8 +40,8 @@ def parse_values(option: str, text: str) -> list:
     t = str(text).strip()
     try:
         if ":" in t:
-            a, b, n = t.split(":")
-            n = int(n)
+            a, b, count = t.split(":")
+            n = int(count)
             if n < 1:
                 raise ValueError
             return [float(v) for v in np.linspace(float(a), float(b), n)]

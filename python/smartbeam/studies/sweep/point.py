@@ -26,10 +26,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from ...analysis.loops import stationary_std
+from ...discrete.contract import Options
 from ...discrete.plants import static_gains
 from ...errors import SmartbeamError
 from ...model.case import Case
@@ -48,7 +50,7 @@ class SweepPayload:
 
     case: Case
     controllers: tuple
-    opts: object
+    opts: Options
     beams: int = 0
     seed: int = 1
     scatter: Scatter = Scatter()
@@ -70,7 +72,7 @@ def evaluate_point(payload: SweepPayload, point: Point) -> dict:
     from ...model.build import build
     from ...pipeline import discretise
 
-    rec = {"index": point.index, "start_m": point.start_m, "length_m": point.length_m}
+    rec: dict[str, Any] = {"index": point.index, "start_m": point.start_m, "length_m": point.length_m}
     try:
         case = placed_case(payload.case, point.start_m, point.length_m)
         bm = build(case)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -81,7 +82,7 @@ def write_sweep(res: SweepResult, out, best_k: int = 3) -> list:
     text = _case_text(res.settings["case_source"])
     best, files, notes = {}, {}, []
     for cid in res.settings["controllers"]:
-        rows = []
+        rows: list[tuple[dict, str | None]] = []
         for k, r in enumerate(best_points(recs, cid, best_k)[0], 1):
             c = r[cid]
             name = f"best/{cid}-{k}.toml"
@@ -102,11 +103,12 @@ def write_sweep(res: SweepResult, out, best_k: int = 3) -> list:
                                                          "length_m": r["length_m"], **r[cid], "case_file": f}
                                                         for r, f in rows] for cid, rows in best.items()},
                "run": {"elapsed_s": res.elapsed_s, "chunks": res.chunks}, "notes": sorted(set(notes))}
-    makers = {"sweep.csv": lambda: [csv_text(recs).encode()], "sweep.jsonl": lambda: [jsonl_text(recs).encode()],
+    makers: dict[str, Callable[[], list]] = {"sweep.csv": lambda: [csv_text(recs).encode()], "sweep.jsonl": lambda: [jsonl_text(recs).encode()],
               "sweep.json": lambda: [(json.dumps(summary, indent=1, allow_nan=False) + "\n").encode()],
               "sweep.md": lambda: [markdown(res.settings, recs, best).encode()]}
     if len(res.settings["starts_m"]) * len(res.settings["lengths_m"]) >= 1:
         for cid in res.settings["controllers"]:
-            makers[f"sweep-map-{cid}.png"] = (lambda c=cid: [map_png(recs, c, c)])
+            # (mypy cannot type a lambda's default argument, the loop's controller bound at definition)
+            makers[f"sweep-map-{cid}.png"] = (lambda c=cid: [map_png(recs, c, c)])  # type: ignore[misc]
     makers.update(files)
     return write_set(out, makers)
