@@ -84,8 +84,9 @@ def _window(name: str, n: int) -> np.ndarray:
 
 def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, window: str = "hann",
                 noverlap: int | None = None):
-    """H1 = S_Fx / S_FF: the cross and auto spectra summed over the segments of every record (rows), then
-    divided (the ratio of averaged spectra, not the average of per-record ratios).
+    """H1 = S_Fx / S_FF: the cross and auto spectra summed over the segments of every record, then divided.
+
+    The ratio of averaged spectra, not the average of per-record ratios (the records are the rows).
 
     Segments of ``nperseg`` samples overlapping by ``noverlap`` (default nperseg // 2), each multiplied by the
     periodic ``window``, no detrending: the segmentation of scipy.signal.csd / welch, whose density scaling

@@ -288,13 +288,35 @@ def _compiled_sign_law(loop: SwitchedLoop, Phi, Gam, x, force, n_steps: int, dt:
 
 def lifted_response(Phi: np.ndarray, Gam: np.ndarray, C: np.ndarray, x0: np.ndarray, W: np.ndarray,
                     block: int = FREE_BLOCK) -> np.ndarray:
-    """Outputs y_k = C x_k (S, N, p) of x_{k+1} = Phi x_k + Gam w_k from x0 (n, S) with inputs W (S, N, m) that
-    change every step: the recursion once per block of ``block`` steps,
+    """Outputs y_k = C x_k of x_{k+1} = Phi x_k + Gam w_k with inputs that change every step.
+
+    The recursion runs once per block of ``block`` steps::
 
         x_{(b+1)B} = Phi^B x_bB + sum_i Phi^(B-1-i) Gam w_{bB+i},
         y_{bB+j}  = C Phi^j x_bB + sum_{i<j} C Phi^(j-1-i) Gam w_{bB+i},
 
-    the in-block sums as one matrix product over all blocks and records."""
+    the in-block sums as one matrix product over all blocks and records.
+
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        (n, n) the one-step state matrix.
+    Gam : numpy.ndarray
+        (n, m) the one-step input matrix.
+    C : numpy.ndarray
+        (p, n) the output matrix.
+    x0 : numpy.ndarray
+        (n, S) the initial states of the S records.
+    W : numpy.ndarray
+        (S, N, m) the inputs.
+    block : int, optional
+        B, the steps per block.
+
+    Returns
+    -------
+    numpy.ndarray
+        (S, N, p) the outputs.
+    """
     n, m = Gam.shape
     p = C.shape[0]
     S, N, _ = W.shape
