@@ -242,9 +242,22 @@ _REFINE_TOP = 6             # local maxima of |S - T| refined
 
 @dataclass(frozen=True)
 class BatchMargins:
-    """The disk and delay margins of one linear loop from :func:`batch_margins`: ``disk_freq_hz`` nan and
-    ``delay_margin_samples`` 0 for an unstable loop (alpha 0), ``delay_margin_samples`` inf without a gain
-    crossover (|L| < 1 everywhere)."""
+    """The disk and delay margins of one linear loop from :func:`batch_margins`.
+
+    Parameters
+    ----------
+    stable : bool
+        The loop is stable.
+    max_radius : float
+        The closed loop's largest pole radius.
+    disk_alpha : float
+        The disk margin alpha; 0 for an unstable loop.
+    disk_freq_hz : float
+        Where it is [Hz]; nan for an unstable loop.
+    delay_margin_samples : float
+        The delay margin [samples]; 0 for an unstable loop, inf without a gain crossover (abs(L) < 1
+        everywhere).
+    """
 
     stable: bool
     max_radius: float
@@ -272,8 +285,27 @@ def _first_change(t, v):
 
 
 def batch_margins(plant: DiscretePlant, controllers: dict) -> dict:
-    """id -> :class:`BatchMargins` of every controller of ``controllers`` (id -> DiscreteController, linear law)
-    closed around ``plant`` at the actuator input, no computation delay (module docstring: the batch form)."""
+    """The margins of several controllers closed around one plant at the actuator input, no computation delay.
+
+    The module docstring has the batch form.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    controllers : dict
+        Id -> DiscreteController, each with the linear law.
+
+    Returns
+    -------
+    dict
+        Id -> :class:`BatchMargins`.
+
+    Raises
+    ------
+    InputError
+        A controller with the sign law.
+    """
     ctrls = dict(controllers)
     bad = [cid for cid, c in ctrls.items() if c.law != LAW_LINEAR]
     if bad:
