@@ -43,7 +43,8 @@ COMMITTED = ROOT / "firmware" / "generated"
 N = 3000
 N_WIRED = 6000  # the wrongly wired loops grow from the noise to the limit within 4500 steps (0.45 s)
 
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
+# (and, its module fixtures being expensive, the whole file on one xdist worker: --dist loadgroup)
+pytestmark = [pytest.mark.skipif(CC is None, reason="no C compiler"), pytest.mark.xdist_group("test_cstep")]
 
 DRIVER = r"""
 #include <stdio.h>

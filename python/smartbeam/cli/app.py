@@ -289,7 +289,7 @@ def build_parser(argv=None, full: bool = False) -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_study, **{dest: kw.get("default", False if kw.get("action") == "store_true" else None)
                                       for _, dest, kw in _STUDY_OPTIONS})
     sub = p.add_subparsers(dest="command")
-    p._smartbeam_sub = sub  # type: ignore[attr-defined]  (for _apply_leading_options)
+    p._smartbeam_sub = sub  # type: ignore[attr-defined]  # a private attribute for _apply_leading_options
     chosen = _ALL if argv is _ALL else _chosen_command(sys.argv[1:] if argv is None else argv)
     for name, (module, summary) in COMMAND_MODULES.items():
         if name == chosen or chosen == _ALL:
@@ -387,7 +387,7 @@ def main(argv=None) -> int:
     pin_kernel()  # before numpy loads: the same BLAS kernel, the same header bytes, on every x86-64 machine
     parser = build_parser(argv)
     args = parser.parse_args(argv)
-    _apply_leading_options(parser, parser._smartbeam_sub, args)
+    _apply_leading_options(parser, parser._smartbeam_sub, args)  # type: ignore[attr-defined]  # set in build_parser
     previous = {}
     try:
         for sig in _CLEANUP_SIGNALS:

@@ -38,7 +38,7 @@ from ..discrete.contract import DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ, Option
 from ..errors import InputError, OptionError, RefusedError
 from ..ids import CONTROLLER_IDS, ID_PARTS, LAW_SIGN, parse_controllers
 from ..model.build import build
-from ..pipeline import discretise, enforce
+from ..pipeline import DiscreteSet, discretise, enforce
 from .headers import (
     HeaderMeta,
     array_sizes,
@@ -104,7 +104,7 @@ class Generation:
     """Everything a generation produced, before anything is written."""
 
     files: dict          # file name -> text (CONTROLLER_IDS order, then the plant, then the umbrella)
-    dset: object         # smartbeam.pipeline.DiscreteSet
+    dset: DiscreteSet
     meta: HeaderMeta
 
 
@@ -232,9 +232,9 @@ def validate(gen: Generation) -> None:
             got = arr.get(name)
             if got is None or not np.array_equal(got, np.asarray(v, dtype=float).ravel()):
                 raise RuntimeError(f"{fname}: {name} does not read back to the generated numbers")
-        for name, v in scal.items():
-            if mac.get(name) != v:
-                raise RuntimeError(f"{fname}: {name} = {mac.get(name)!r}, expected {v!r}")
+        for name, value in scal.items():
+            if mac.get(name) != value:
+                raise RuntimeError(f"{fname}: {name} = {mac.get(name)!r}, expected {value!r}")
 
 
 def owned_headers(folder: Path, entries) -> set:

@@ -9,8 +9,23 @@ from .closedloop import LinearLoop
 
 
 def slowest_period_s(omega_rad_s) -> float:
-    """The period [s] of the slowest mode (``omega_rad_s``: the natural frequencies [rad/s]): settling_time's
-    quiet time."""
+    """The period of the slowest mode: settling_time's quiet time.
+
+    Parameters
+    ----------
+    omega_rad_s : array_like
+        The natural frequencies [rad/s].
+
+    Returns
+    -------
+    float
+        2 pi / the lowest positive frequency [s].
+
+    Raises
+    ------
+    InputError
+        No mode with a positive natural frequency.
+    """
     w = np.asarray(omega_rad_s, dtype=float).ravel()
     w = w[np.isfinite(w) & (w > 0)]
     if w.size == 0:
@@ -20,13 +35,36 @@ def slowest_period_s(omega_rad_s) -> float:
 
 def settling_time(t: np.ndarray, y: np.ndarray, fraction: float, reference: float | None = None, *,
                   quiet_s: float) -> float:
-    """The last time |y| exceeds ``fraction`` of |reference| (default |y[0]|); 0 if it never does.
+    """The last time abs(y) exceeds a fraction of abs(reference), once the response is shown to have settled.
 
-    Settled only when |y| then stays inside the band for at least ``quiet_s`` up to the end of the record: the
-    slowest mode's period (slowest_period_s), so that the response's envelope, not a zero crossing of its
-    oscillation near the record's end, is what is inside the band.  Otherwise ``inf`` ("> record": the record
-    is too short to tell).  A record ending at a zero crossing of an undecayed oscillation used to give about
-    its own length."""
+    Settled only when abs(y) then stays inside the band for at least ``quiet_s`` up to the end of the record:
+    the slowest mode's period (:func:`slowest_period_s`), so that the response's envelope, not a zero crossing
+    of its oscillation near the record's end, is what is inside the band.  A record ending at a zero crossing
+    of an undecayed oscillation used to give about its own length.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Time [s].
+    y : numpy.ndarray
+        The signal.
+    fraction : float
+        The band, as a fraction of the reference (0.05 for 5 %).
+    reference : float, optional
+        Default y[0].
+    quiet_s : float
+        How long [s] the signal must stay inside the band before the record ends.
+
+    Returns
+    -------
+    float
+        The time [s]; 0 if it never exceeds the band; inf ("> record") when the record is too short to tell.
+
+    Raises
+    ------
+    InputError
+        A zero reference.
+    """
     ref = abs(y[0]) if reference is None else abs(reference)
     if not ref > 0:
         raise InputError("settling time needs a non-zero initial value")
@@ -40,7 +78,20 @@ def settling_time(t: np.ndarray, y: np.ndarray, fraction: float, reference: floa
 
 
 def analytic_receptance(loop: LinearLoop, f_hz: np.ndarray) -> np.ndarray:
-    """Tip displacement per tip force [m/N] of a linear loop at the frequencies ``f_hz``."""
+    """Tip displacement per tip force of a linear loop at some frequencies.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The loop.
+    f_hz : numpy.ndarray
+        The frequencies [Hz].
+
+    Returns
+    -------
+    numpy.ndarray
+        The receptance [m/N], complex.
+    """
     A, B, c = loop.A, loop.B_F[:, 0], loop.C_out[0]
     n = A.shape[0]
     # Diagonalise once: the loop matrices are small and non-defective (distinct poles), so the modal sum is
@@ -66,14 +117,38 @@ def _window(name: str, n: int) -> np.ndarray:
 
 def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, window: str = "hann",
                 noverlap: int | None = None):
-    """H1 = S_Fx / S_FF: the cross and auto spectra summed over the segments of every record (rows), then
-    divided (the ratio of averaged spectra, not the average of per-record ratios).
+    """H1 = S_Fx / S_FF: the cross and auto spectra summed over the segments of every record, then divided.
+
+    The ratio of averaged spectra, not the average of per-record ratios (the records are the rows).
 
     Segments of ``nperseg`` samples overlapping by ``noverlap`` (default nperseg // 2), each multiplied by the
     periodic ``window``, no detrending: the segmentation of scipy.signal.csd / welch, whose density scaling
     cancels in both ratios.  Computed with one real FFT of every segment of every record at once.
 
-    Returns (f [Hz], H1 [m/N], coherence)."""
+    Parameters
+    ----------
+    force : numpy.ndarray
+        (S, n) or (n,) the tip force [N].
+    tip : numpy.ndarray
+        The tip displacement [m], the same shape.
+    dt : float
+        The step [s].
+    nperseg : int
+        The segment length, at most the record's.
+    window : str, optional
+        The periodic window's name (``"hann"``, ``"boxcar"``, or any of scipy.signal.get_window).
+    noverlap : int, optional
+        The overlap; default nperseg // 2.
+
+    Returns
+    -------
+    f : numpy.ndarray
+        Frequencies [Hz].
+    H1 : numpy.ndarray
+        The estimate [m/N]; NaN where the held force has no power.
+    coherence : numpy.ndarray
+        The coherence.
+    """
     F2, X2 = np.atleast_2d(np.asarray(force, dtype=float)), np.atleast_2d(np.asarray(tip, dtype=float))
     n = F2.shape[1]
     if not 0 < nperseg <= n:
@@ -103,7 +178,24 @@ def h1_estimate(force: np.ndarray, tip: np.ndarray, dt: float, nperseg: int, win
 
 
 def peak_db(f: np.ndarray, H: np.ndarray, band) -> tuple[float, float]:
-    """The largest |H| in dB re 1 m/N over the band [lo, hi] Hz, and where it lies."""
+    """The largest abs(H) in dB re 1 m/N over a band, and where it lies.
+
+    Parameters
+    ----------
+    f : numpy.ndarray
+        Frequencies [Hz].
+    H : numpy.ndarray
+        A receptance [m/N].
+    band : tuple of float
+        (lo, hi) [Hz].
+
+    Returns
+    -------
+    peak_db : float
+        The peak [dB re 1 m/N].
+    f_hz : float
+        Its frequency [Hz].
+    """
     sel = (f >= band[0]) & (f <= band[1])
     mag = 20.0 * np.log10(np.abs(H[sel]))
     i = int(np.argmax(mag))

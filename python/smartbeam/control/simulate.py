@@ -29,7 +29,21 @@ FREE_BLOCK = 50
 
 @dataclass(frozen=True)
 class Records:
-    """Time records of S runs: arrays of shape (S, n_steps); t of shape (n_steps,)."""
+    """Time records of S runs.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (n_steps,) time [s].
+    tip : numpy.ndarray
+        (S, n_steps) tip displacement [m].
+    voltage : numpy.ndarray
+        (S, n_steps) actuator voltage [V].
+    sensor : numpy.ndarray
+        (S, n_steps) sensor voltage [V].
+    force : numpy.ndarray
+        (S, n_steps) tip force [N].
+    """
 
     t: np.ndarray
     tip: np.ndarray
@@ -40,8 +54,35 @@ class Records:
 
 def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=None, hold: int = 1,
                     sensor_noise=None) -> Records:
-    """Run ``loop`` from x0 (default rest) with ``force`` (S, n_steps) held constant over blocks of ``hold`` steps
-    (default zero force, one run) and optional ``sensor_noise`` (S, n_steps), held alike."""
+    """Run a linear loop exactly (module docstring), the force held constant over blocks of ``hold`` steps.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The loop.
+    dt : float
+        The step [s].
+    n_steps : int
+        The number of steps.
+    x0 : numpy.ndarray, optional
+        The initial state (n,) or one per run (S, n); default rest.
+    force : numpy.ndarray, optional
+        (S, n_steps) the tip force [N]; default zero, one run.
+    hold : int, optional
+        The force (and the sensor noise) is constant over blocks of this many steps; n_steps a multiple of it.
+    sensor_noise : numpy.ndarray, optional
+        (S, n_steps) the sensor noise [V], held alike.
+
+    Returns
+    -------
+    Records
+        The records.
+
+    Raises
+    ------
+    InputError
+        n_steps not a multiple of the hold.
+    """
     n = loop.A.shape[0]
     free = force is None and sensor_noise is None and hold == 1
     if force is None:
@@ -94,12 +135,35 @@ def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=No
 
 def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, force=None,
                       sensor_noise=None, compiled: bool = True) -> Records:
-    """Run the sampled-data loop ``loop`` (module docstring); arrays as in :func:`simulate_linear`.
+    """Run a sampled-data loop (module docstring); arrays as in :func:`simulate_linear`.
 
     A sign law on a modal (block-diagonal) plant without sensor noise is switched by the compiled firmware loop
     (:func:`_compiled_sign_law`) and its outputs computed from the voltages it applied (:func:`lifted_response`)
     unless ``compiled`` is False; everything else, and that case without the compiled module, by the numpy
-    step loop below.  The two give the same voltages and outputs to rounding (tests/test_simulate.py)."""
+    step loop below.  The two give the same voltages and outputs to rounding (tests/test_simulate.py).
+
+    Parameters
+    ----------
+    loop : SwitchedLoop
+        The loop.
+    dt : float
+        The step [s].
+    n_steps : int
+        The number of steps.
+    x0 : numpy.ndarray, optional
+        The initial state (n,) or one per run (S, n); default rest.
+    force : numpy.ndarray, optional
+        (S, n_steps) the tip force [N]; default zero, one run.
+    sensor_noise : numpy.ndarray, optional
+        (S, n_steps) the sensor noise [V].
+    compiled : bool, optional
+        Let the compiled firmware loop switch a sign law where it can (above).
+
+    Returns
+    -------
+    Records
+        The records; the voltage is the law's (clipped, switched) output.
+    """
     n = loop.A.shape[0]
     if force is None:
         force = np.zeros((1, n_steps))
@@ -136,7 +200,7 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
         W = GF[None] * force[:, c0:c1].T[:, None, :]                  # (steps, n, S)
         if has_v:
             W = W + Gv[None, :, :] * v[:, c0:c1].T[:, None, :]
-        dv = loop.D_lv * v[:, c0:c1].T if noisy else None
+        dv = loop.D_lv * v[:, c0:c1].T if noisy else np.zeros((c1 - c0, 1))
         for k in range(c0, c1):
             y = M @ x
             s = y[2] + dv[k - c0] if noisy else y[2]
@@ -151,8 +215,28 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
 
 def stationary_covariance(loop: LinearLoop, dt: float, hold: int, force_variance: float,
                           sensor_variance: float = 0.0) -> np.ndarray:
-    """Exact stationary covariance of (tip, voltage, sensor) of a linear loop driven by held white noise
-    (variance per held sample), averaged over the ``hold`` sub-steps of an interval."""
+    """Exact stationary covariance of (tip, voltage, sensor) of a linear loop driven by held white noise.
+
+    Averaged over the ``hold`` sub-steps of an interval.
+
+    Parameters
+    ----------
+    loop : LinearLoop
+        The loop.
+    dt : float
+        The step [s].
+    hold : int
+        The steps each noise sample is held.
+    force_variance : float
+        The tip force's variance per held sample [N^2].
+    sensor_variance : float, optional
+        The sensor noise's variance per held sample [V^2].
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 3) covariance of tip [m], voltage [V], sensor [V].
+    """
     Phi, Gam = zoh(loop.A, np.hstack([loop.B_F, loop.B_v]), dt)
     W = np.diag([force_variance, sensor_variance])
     X, subs = held_noise_state_covariance(Phi, Gam, hold, W)
@@ -204,13 +288,35 @@ def _compiled_sign_law(loop: SwitchedLoop, Phi, Gam, x, force, n_steps: int, dt:
 
 def lifted_response(Phi: np.ndarray, Gam: np.ndarray, C: np.ndarray, x0: np.ndarray, W: np.ndarray,
                     block: int = FREE_BLOCK) -> np.ndarray:
-    """Outputs y_k = C x_k (S, N, p) of x_{k+1} = Phi x_k + Gam w_k from x0 (n, S) with inputs W (S, N, m) that
-    change every step: the recursion once per block of ``block`` steps,
+    """Outputs y_k = C x_k of x_{k+1} = Phi x_k + Gam w_k with inputs that change every step.
+
+    The recursion runs once per block of ``block`` steps::
 
         x_{(b+1)B} = Phi^B x_bB + sum_i Phi^(B-1-i) Gam w_{bB+i},
         y_{bB+j}  = C Phi^j x_bB + sum_{i<j} C Phi^(j-1-i) Gam w_{bB+i},
 
-    the in-block sums as one matrix product over all blocks and records."""
+    the in-block sums as one matrix product over all blocks and records.
+
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        (n, n) the one-step state matrix.
+    Gam : numpy.ndarray
+        (n, m) the one-step input matrix.
+    C : numpy.ndarray
+        (p, n) the output matrix.
+    x0 : numpy.ndarray
+        (n, S) the initial states of the S records.
+    W : numpy.ndarray
+        (S, N, m) the inputs.
+    block : int, optional
+        B, the steps per block.
+
+    Returns
+    -------
+    numpy.ndarray
+        (S, N, p) the outputs.
+    """
     n, m = Gam.shape
     p = C.shape[0]
     S, N, _ = W.shape

@@ -38,15 +38,19 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
 
 from ..errors import CaseError
+# Reading the file and the field readers are their own modules (issue 19: one job per module, 500 lines at most);
+# the names stay importable from here, where the case's callers have always found them.
+from .casefields import _choice, _integer, _is_number, _number, _positive, _table, _unknown, _within
+from .casefile import (  # noqa: F401
+    MAX_CASE_BYTES,
+    builtin_case_path,
+    case_source,
+    parse_case_bytes,
+    read_case_bytes,
+    tomllib,
+)
 from .materials import (
     REDUCTIONS,
     Isotropic,
@@ -88,7 +92,31 @@ RANGES = {
 
 @dataclass(frozen=True)
 class Patch:
-    """A piezoelectric patch bonded on one face, occupying [start, start + length]."""
+    """A piezoelectric patch bonded on one face, occupying [start, start + length].
+
+    Parameters
+    ----------
+    name : str
+        The patch's name.
+    role : str
+        ``"actuator"`` or ``"sensor"``.
+    face : str
+        ``"top"`` (the paper's layer b) or ``"bottom"`` (layer a).
+    start : float
+        Its first point, from the clamp [m].
+    length : float
+        Its length [m].
+    thickness : float
+        Its thickness [m].
+    material : Piezo
+        Its material (smartbeam.model.materials).
+    poling : str, optional
+        ``"up"`` (along +z) or ``"down"``.
+    electrode : str, optional
+        A sensor's electrode: ``"element-average"`` or ``"equipotential"`` (smartbeam.model.assembly).
+    coupling_scale : float, optional
+        The factor on the patch's beam-reduced e31 and e15 (module docstring).
+    """
 
     name: str
     role: str
@@ -96,25 +124,62 @@ class Patch:
     start: float
     length: float
     thickness: float
-    material: object
+    material: Piezo
     poling: str = "up"
     electrode: str = "element-average"
     coupling_scale: float = 1.0
 
     @property
     def end(self) -> float:
+        """Its last point, start + length [m]."""
         return self.start + self.length
 
 
 @dataclass(frozen=True)
 class Case:
-    """A validated case: the beam, its patches, the mesh and the modal model's settings."""
+    """A validated case: the beam, its patches, the mesh and the modal model's settings (module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The case's name.
+    reduction : str
+        The beam reduction of the materials, ``"narrow"`` or ``"wide"``.
+    length : float
+        The beam's length [m].
+    width : float
+        Its width [m].
+    core_material : Isotropic or Piezo
+        The core's material.
+    core_thickness : float
+        The core's thickness [m].
+    shear_correction : float
+        The shear correction factor, in (0, 1].
+    patches : tuple of Patch
+        The piezoelectric patches.
+    elements : int
+        The number of equal elements.
+    modes : int
+        The number of flexural modes kept, r.
+    damping : tuple of float
+        The modal damping ratios (at least r).
+    residual_damping : float, optional
+        The damping ratio of the modes beyond r (truth plants).
+    boundary : str, optional
+        ``"clamped-free"``, the only one supported.
+    tip_mass : float, optional
+        A point mass on the free tip [kg], >= 0.
+    source : str, optional
+        Where the case came from (a file name), for messages.
+    extra : dict, optional
+        Other top-level tables (``[study]``), raw, for the stage that owns them to validate.
+    """
 
     name: str
     reduction: str
     length: float
     width: float
-    core_material: object
+    core_material: Isotropic | Piezo
     core_thickness: float
     shear_correction: float
     patches: tuple
@@ -128,7 +193,23 @@ class Case:
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     def patch(self, role: str) -> Patch:
-        """The single patch with ``role``; CaseError if there is not exactly one."""
+        """The single patch with a role.
+
+        Parameters
+        ----------
+        role : str
+            ``"actuator"`` or ``"sensor"``.
+
+        Returns
+        -------
+        Patch
+            The patch.
+
+        Raises
+        ------
+        CaseError
+            If there is not exactly one.
+        """
         found = [p for p in self.patches if p.role == role]
         if len(found) != 1:
             raise CaseError("patches", [p.name for p in found],
@@ -136,59 +217,23 @@ class Case:
         return found[0]
 
     def with_changes(self, **changes) -> "Case":
-        """A copy with some fields replaced, validated like a file (for meshes and studies of variants)."""
+        """A copy with some fields replaced, validated like a file (for meshes and studies of variants).
+
+        Parameters
+        ----------
+        **changes
+            Field name -> new value.
+
+        Returns
+        -------
+        Case
+            The changed case.
+        """
         data = {k: getattr(self, k) for k in self.__dataclass_fields__}
         data.update(changes)
         new = Case(**data)
         _check_geometry(new)
         return new
-
-
-def builtin_case_path() -> Path:
-    return Path(str(resources.files("smartbeam") / "cases" / "paper.toml"))
-
-
-MAX_CASE_BYTES = 1 << 20  # a case file is a few kB; this bounds what a wrong path (/dev/zero) can make us read
-
-
-def read_case_bytes(path) -> bytes:
-    """The bytes of a case file, at most MAX_CASE_BYTES, from a regular file only (smartbeam.fileio.read_regular:
-    a FIFO would block for ever, a device such as /dev/zero never ends)."""
-    from ..fileio import NotRegularFileError, read_regular
-
-    try:
-        data = read_regular(path, MAX_CASE_BYTES + 1)
-    except NotRegularFileError as exc:
-        raise CaseError("<file>", str(path), f"is {exc.what}, not a regular file: a case is a TOML file") from None
-    except OSError as exc:
-        raise CaseError("<file>", str(path), f"cannot be read ({exc.strerror})") from None
-    if len(data) > MAX_CASE_BYTES:
-        raise CaseError("<file>", str(path), f"is larger than {MAX_CASE_BYTES} bytes: not a case file")
-    return data
-
-
-def parse_case_bytes(data: bytes, source: str) -> dict:
-    """The TOML table of a case file's bytes.  TOML is UTF-8 whatever the locale; every failure names the
-    file (``source``)."""
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise CaseError("<file>", source, f"is not UTF-8 text (TOML is UTF-8): byte {exc.start} is "
-                        f"0x{data[exc.start]:02x}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError("<file>", source, f"is not valid TOML ({exc})") from None
-    except RecursionError:
-        raise CaseError("<file>", source, "nests its tables or arrays too deeply to be a case file") from None
-
-
-def case_source(path) -> tuple:
-    """(bytes of the case file, its display name): the built-in case's packaged file for None.  These bytes are
-    what every input hash covers (:mod:`smartbeam.provenance`)."""
-    if path is None:
-        return builtin_case_path().read_bytes(), "<built-in paper.toml>"
-    return read_case_bytes(path), Path(path).name
 
 
 def load_case(path=None) -> Case:
@@ -218,7 +263,25 @@ def load_case(path=None) -> Case:
 
 
 def case_from_dict(data: dict, source: str = "<dict>") -> Case:
-    """Validate a parsed case (the TOML's dictionary) and build the :class:`Case`."""
+    """Validate a parsed case (the TOML's dictionary) and build the :class:`Case`.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML (not changed).
+    source : str, optional
+        Where it came from, for the case's ``source``.
+
+    Returns
+    -------
+    Case
+        The validated case.
+
+    Raises
+    ------
+    CaseError
+        The first field that is missing, unknown or out of range.
+    """
     data = copy.deepcopy(data)
     known = {"name", "reduction", "beam", "patches", "mesh", "modal", "materials"}
     extra = {k: v for k, v in data.items() if k not in known}
@@ -370,75 +433,6 @@ def _check_geometry(case: Case) -> None:
                 far = i
 
 
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _table(d: dict, key: str, required: bool = True) -> dict:
-    leaf = key.split(".")[-1]
-    if leaf not in d:
-        if required:
-            raise CaseError(key, None, "is missing (a table is required)")
-        return {}
-    v = d[leaf]
-    if not isinstance(v, dict):
-        raise CaseError(key, v, "must be a table")
-    return v
-
-
-def _number(d: dict, key: str, default=None) -> float:
-    leaf = key.split(".")[-1]
-    if leaf not in d:
-        if default is None:
-            raise CaseError(key, None, "is missing (a number is required)")
-        return float(default)
-    v = d[leaf]
-    if not _is_number(v):
-        raise CaseError(key, v, "must be a finite number")
-    return float(v)
-
-
-def _positive(d: dict, key: str, bounds=None) -> float:
-    v = _number(d, key)
-    if v <= 0.0:
-        raise CaseError(key, v, "must be > 0")
-    if bounds is not None:
-        _within(key, v, bounds)
-    return v
-
-
-def _within(key: str, v: float, bounds) -> None:
-    lo, hi, unit, why = bounds
-    if not lo <= abs(v) <= hi:
-        raise CaseError(key, v, f"must lie in [{lo:g}, {hi:g}] {unit} in magnitude ({why})")
-
-
-def _integer(d: dict, key: str, minimum: int) -> int:
-    leaf = key.split(".")[-1]
-    v = d.get(leaf)
-    if not isinstance(v, int) or isinstance(v, bool) or v < minimum:
-        raise CaseError(key, v, f"must be an integer >= {minimum}")
-    return v
-
-
-def _choice(d: dict, key: str, allowed, default=None) -> str:
-    leaf = key.split(".")[-1]
-    if leaf not in d:
-        if default is None:
-            raise CaseError(key, None, f"is missing; allowed: {', '.join(map(repr, allowed))}")
-        return default
-    v = d[leaf]
-    if v not in allowed:
-        raise CaseError(key, v, f"allowed: {', '.join(map(repr, allowed))}")
-    return v
-
-
-def _unknown(d: dict, where: str, known: set) -> None:
-    for k in d:
-        if k not in known:
-            raise CaseError(f"{where}.{k}", d[k], f"unknown field; known: {', '.join(sorted(known))}")
-
-
 _ISO_FIELDS = ("E", "nu", "rho")
 _PIEZO_REQUIRED = ("c11", "c12", "c13", "c33", "c44", "c66", "d31", "d33", "d15", "epsT11_rel", "epsT33_rel", "rho")
 _PIEZO_OPTIONAL = ("c22", "c23", "c55", "d32", "d24", "epsT22_rel")
@@ -466,14 +460,14 @@ def _material(mdata, where: str, name: str):
             raise CaseError(f"{where}.rho", vals["rho"], "must be > 0")
         _within(f"{where}.rho", vals["rho"], RANGES["density"])
         for k, v in vals.items():
-            kind = ("modulus" if k[0] == "c" else "piezo_d" if k[0] == "d" else "permittivity" if k.startswith("eps")
-                    else None)
+            rng = ("modulus" if k[0] == "c" else "piezo_d" if k[0] == "d" else "permittivity" if k.startswith("eps")
+                   else None)
             # Off-diagonal stiffnesses (c12, c13, c23) may be small or zero; the diagonal ones may not.
-            if kind == "modulus" and k in ("c12", "c13", "c23"):
+            if rng == "modulus" and k in ("c12", "c13", "c23"):
                 if abs(v) > RANGES["modulus"][1]:
                     _within(f"{where}.{k}", v, (0.0,) + RANGES["modulus"][1:])
-            elif kind is not None:
-                _within(f"{where}.{k}", v, RANGES[kind])
+            elif rng is not None:
+                _within(f"{where}.{k}", v, RANGES[rng])
         mat = Piezo.from_constants(name, **vals)
     try:
         check_positive_definite(mat)

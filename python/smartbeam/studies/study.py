@@ -8,12 +8,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..control import designs as D
 from ..control.closedloop import (
     LinearLoop,
+    SwitchedLoop,
     cavf_loop,
     linear_loop,
     open_loop,
@@ -59,7 +61,7 @@ STATIONARY_RECORDS = 10
 
 def loops_of(ss, ctrls: dict, cfg: StudyConfig) -> dict:
     """name -> LinearLoop (exact simulation) or SwitchedLoop (sign law, saturation)."""
-    out = {"open": open_loop(ss)}
+    out: dict[str, LinearLoop | SwitchedLoop] = {"open": open_loop(ss)}
     for name, c in ctrls.items():
         if isinstance(c, D.CAVFDesign):
             out[name] = cavf_loop(ss, c)
@@ -193,7 +195,8 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
     band1 = (0.0, 0.5 * (bm.modal.frequencies_hz[0] + bm.modal.frequencies_hz[1]))
     # The paper's way: one plain FFT (no window) of each 2 s record, 0.5 Hz bins, averaged over the records.
     nseg_paper = n_wn
-    open_rec, fft_cache = None, {}
+    open_rec: Any = None         # the open loop's records, kept for the other loops' FFT estimates
+    fft_cache: dict = {}
     for name, loop in loops["white-noise"].items():
         noise = vnoise if (_is_lqg(name) and cfg.lqg_sensor_noise) else None
         rec = _run(loop, cfg, n_wn, force=force, noise=noise)
