@@ -202,10 +202,10 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def sweep_stale(parent: Path, name: str) -> list:
+def sweep_stale(parent: Path, name: str) -> list[Path]:
     """Remove ``.<name>.smartbeam-tmp.<pid>.*`` in ``parent`` whose process no longer runs; the removed paths."""
     pat = re.compile(r"\." + re.escape(name) + r"\." + TMP_TAG + r"\.(\d+)\.[^/]+\Z")
-    removed = []
+    removed: list[Path] = []
     try:
         names = os.listdir(parent)
     except OSError:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +34,9 @@ from .discrete.robust import (
 from .errors import CaseError, OptionError
 from .ids import CONTROLLER_IDS, ID_PARTS, LAW_SIGN
 from .model.modal import ModalModel
+
+if TYPE_CHECKING:  # for the annotation only: discretise_rig imports discrete.rig when it is used
+    from .discrete.rig import RigTruth
 
 
 @dataclass(frozen=True)
@@ -92,7 +96,7 @@ class DiscreteSet:
     truth_modal: ModalModel | None = None                  # the truth plant's modal model (re-damping, reports)
     gates: dict = field(default_factory=dict)              # id -> margins.GateResult on the truth plant
     paper: dict = field(default_factory=dict)              # id -> the paper's design discretised (robust sets)
-    rig: object = None                                     # rig designs: the discrete.rig.RigTruth of `truth`
+    rig: RigTruth | None = None                            # rig designs: the discrete.rig.RigTruth of `truth`
     gate_truth: DiscretePlant | None = None                # rig designs: the full rig truth the gate judged on
     x0_gate_truth: np.ndarray | None = None                # (FE modes to [rig] truth_modes_hz), its initial field
 
@@ -310,6 +314,7 @@ def pick(bm, cfg, rig, rate_hz: float, cid: str, continuous, y_max: float, plant
         tried.append((spec, g.passed))
         if g.passed:
             break
+    assert ctrl is not None, f"{cid}: no rig candidate to try"  # CANDIDATES has some for every id
     ctrl.info["candidates_tried"] = tuple(tried)
     return ctrl, g, tuple(tried)
 

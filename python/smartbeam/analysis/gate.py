@@ -199,9 +199,12 @@ class RigGateResult:
         if not self.points:
             return f"{self.controller}: sign law, linear parts checked only"
         m = self.margins
+        assert m is not None  # points is non-empty here
         if not m.stable:
             return f"{self.controller}: UNSTABLE with the rig truth plant"
-        w = self.worst.margins
+        worst = self.worst
+        assert worst is not None  # points[0] (case damping, rig_gate) has freq_scale 1.0
+        w = worst.margins
         fs = [p.margins.disk_alpha for p in self.points if p.freq_scale != 1.0]
         return (f"{self.controller}: disk alpha {m.disk_alpha:.3f} ({m.disk_gain_interval[0]:.3f}..."
                 f"{m.disk_gain_interval[1]:.3f}, +-{m.disk_phase_deg:.1f} deg) at {where_hz(m.disk_freq_hz)}, gain "

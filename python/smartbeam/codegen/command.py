@@ -156,7 +156,7 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
                          f"design plant: the {dset.design.n_modes} design modes; truth plant: {dset.truth.n_modes} "
                          f"FE modes below {opts.truth_cutoff_hz:g} Hz, residual damping "
                          f"{bm.case.residual_damping:g}.", y_note))
-    notes = (f"Initial field: the static shape under the tip force that gives {cfg.initial_tip:g} m at the tip "
+    notes: tuple[str, ...] = (f"Initial field: the static shape under the tip force that gives {cfg.initial_tip:g} m at the tip "
              f"(full FE model), projected on these modes (eta = Phi' M q); its tip on these modes: "
              f"{dset.initial_tip_m:.9g} m (SB_PLANT_INITIAL_TIP_M).",
              f"White noise: tip force of std sqrt(study.noise_variance = {cfg.noise_variance:g} N^2) = "
@@ -394,9 +394,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def _print_summary(gen: Generation, status: dict, out_dir) -> None:
     ds = gen.dset
     o = ds.options
-    truth = (f"rig truth plant to {ds.rig.rig.truth_modes_hz:g} Hz with the electronics ({ds.gate_truth.n_modes} blocks), "
-             f"compiled plant {compiled_plant(ds)[0].n_modes} blocks" if ds.rig is not None else
-             f"truth plant {ds.truth.n_modes} modes up to {o.truth_cutoff_hz:g} Hz")
+    if ds.rig is not None:
+        assert ds.gate_truth is not None  # discretise_rig sets rig and gate_truth together
+        truth = (f"rig truth plant to {ds.rig.rig.truth_modes_hz:g} Hz with the electronics "
+                 f"({ds.gate_truth.n_modes} blocks), compiled plant {compiled_plant(ds)[0].n_modes} blocks")
+    else:
+        truth = f"truth plant {ds.truth.n_modes} modes up to {o.truth_cutoff_hz:g} Hz"
     print(f"smartbeam codegen: {o.rate_hz:g} Hz, {truth}, designs {o.designs}, "
           f"Kalman {o.as_dict()['kalman_form']} form, CGVF corner {o.corner_hz:g} Hz")
     for cid, (d, t) in ds.checks.items():
@@ -446,8 +449,10 @@ def run(args) -> int:
         print(f"smartbeam codegen: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
-        full = {errno.ENOSPC: "the file system is full", errno.EFBIG: "the file-size limit (ulimit -f) was reached",
-                errno.EDQUOT: "the disk quota is used up"}.get(exc.errno)
+        why: dict[int | None, str] = {  # keyed by OSError.errno, which may be None
+            errno.ENOSPC: "the file system is full", errno.EFBIG: "the file-size limit (ulimit -f) was reached",
+            errno.EDQUOT: "the disk quota is used up"}
+        full = why.get(exc.errno)
         print(f"smartbeam codegen: error: cannot write {args.out}: {exc.strerror or exc}"
               + (f" ({full}); the old headers, if any, are as they were" if full else ""), file=sys.stderr)
         return 2

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -87,7 +88,7 @@ def rig_config(case: Case) -> Rig:
         if k not in _RIG_FIELDS:
             raise CaseError(f"rig.{k}", raw[k], f"unknown field; known: {', '.join(sorted(_RIG_FIELDS))}")
     d = Rig()
-    vals = {}
+    vals: dict[str, Any] = {}  # float or int by field: the two loops below check and convert each one
     for k in ("amplifier_gain", "amplifier_hz", "highpass_hz", "antialias_hz", "truth_modes_hz"):
         v = raw.get(k, getattr(d, k))
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -221,8 +222,10 @@ def cascade_basis(aug: Augmented):
     (lam I - A_OO) v_O = A_OI w (exactly zero upstream)."""
     A = aug.A
     N = A.shape[0]
-    cols, groups, owns = [], [], []
-    singles = []
+    cols: list[np.ndarray] = []
+    groups: list[tuple[Any, ...]] = []         # (block,) or (block, block) or (block, None): a dead twin
+    owns: list[np.ndarray] = []
+    singles: list[tuple[np.ndarray, Any]] = []  # (eigenvector, block) of the one-state blocks
     stage = {"amplifier": 0, "highpass": 2, "antialias": 3}        # the modes are stage 1, in parallel
     st = np.empty(N, dtype=int)
     for b in aug.blocks:

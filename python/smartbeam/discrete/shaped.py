@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TypedDict
 
 import numpy as np
 import scipy.linalg as sla
@@ -197,7 +198,27 @@ class ShapedSpec:
                 + (f", R x{self.r_factor:g}" if self.law == "lqr" else ""))
 
 
-_CG = dict(law="cgvf")
+class _LawKw(TypedDict):
+    """The keyword that makes a :class:`ShapedSpec` a CGVF candidate (typed so ``**_CG`` checks)."""
+
+    law: str
+
+
+class _ShapedKw(TypedDict):
+    """The keywords :func:`build` passes to :func:`shaped_lqg` for either law (typed so ``**common`` checks)."""
+
+    rolloff_order: int
+    rolloff_hz: float
+    detune: float
+    modes: int
+    washout_hz: float
+    cid: str
+    name: str
+    scenario: str
+    y_max: float
+
+
+_CG = _LawKw(law="cgvf")
 CANDIDATES = {
     "lqg_x_initial": (ShapedSpec(1, 60.0, 3.0, 15.0, 1.05), ShapedSpec(1, 60.0, 4.0, 10.0, 1.1),
                       ShapedSpec(1, 60.0, 3.0, 10.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0)),
@@ -221,9 +242,9 @@ def build(bm, cfg, rig, rate_hz: float, cid: str, spec: ShapedSpec, continuous, 
     from .robust import estimator_cgvf_row
 
     name, scenario = ID_PARTS[cid]
-    common = dict(rolloff_order=spec.rolloff_order, rolloff_hz=spec.rolloff_hz, detune=spec.detune,
-                  modes=spec.modes, washout_hz=spec.washout_hz, cid=cid, name=name, scenario=scenario,
-                  y_max=y_max)
+    common = _ShapedKw(rolloff_order=spec.rolloff_order, rolloff_hz=spec.rolloff_hz, detune=spec.detune,
+                       modes=spec.modes, washout_hz=spec.washout_hz, cid=cid, name=name, scenario=scenario,
+                       y_max=y_max)
     if spec.law == "cgvf":
         G = float(continuous.weights["G"])
         n = bm.ss.n_states

@@ -379,8 +379,11 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
     from ..analysis.loops import plant_response
 
     rt = dset.rig
+    gt = dset.gate_truth
+    # evaluate() calls this for a rig set only, and discretise_rig sets both
+    assert rt is not None and gt is not None, "rig_evaluate needs a DiscreteSet from discretise_rig"
     fw = dset.truth
-    out = {"rig": asdict(rt.rig), "truth_blocks": int(dset.gate_truth.n_modes),
+    out: dict[str, Any] = {"rig": asdict(rt.rig), "truth_blocks": int(gt.n_modes),
            "truth_fe_modes": int(rt.mm.n_modes), "firmware_blocks": int(fw.n_modes) if fw is not None else None,
            "static_residual_v_per_v": float(rt.D_static[0, 0]), "controllers": {}}
     study = {"lqg_x_initial": ("LQG-x", "settling_5pct_s", 0.304), "lqg_y_initial": ("LQG-y", "settling_5pct_s", 0.551),
@@ -402,7 +405,7 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
     f = np.geomspace(0.1, 0.5 * dset.options.rate_hz * 0.999, 1500)
     th = 2 * np.pi * f * dset.truth.ts_s
     Pd = plant_response(dset.design, th)
-    Pt = plant_response(dset.gate_truth, th)
+    Pt = plant_response(gt, th)
     out["bode"] = {"f_hz": f.tolist(), "design_abs": np.abs(Pd).tolist(), "truth_abs": np.abs(Pt).tolist(),
                    "design_deg": np.degrees(np.unwrap(np.angle(Pd))).tolist(),
                    "truth_deg": np.degrees(np.unwrap(np.angle(Pt))).tolist(),

@@ -212,8 +212,8 @@ def apply(case: Case, pert: Perturbation, scatter: Scatter) -> Case:
             check_positive_definite(mat)
         except ValueError as exc:
             raise InputError(f"sample {pert.index}: patch '{p.name}' perturbed: {exc}") from None
-        d = snap_offset(case, p, off, n, scatter.position_m) if scatter.position_m > 0 else 0.0
-        patches.append(replace(p, material=mat, thickness=p.thickness * fth, start=p.start + d))
+        dx = snap_offset(case, p, off, n, scatter.position_m) if scatter.position_m > 0 else 0.0
+        patches.append(replace(p, material=mat, thickness=p.thickness * fth, start=p.start + dx))
     try:
         return case.with_changes(core_material=core, core_thickness=case.core_thickness * ft,
                                  patches=tuple(patches), elements=n)
