@@ -74,6 +74,7 @@ endfunction()
 if(SMARTBEAM_HAVE_GENERATED AND PROJECT_IS_TOP_LEVEL AND NOT CMAKE_CROSSCOMPILING)
   add_executable(smartbeam-loop src/smartbeam_loop.cpp)
   smartbeam_program(smartbeam-loop)
+  target_compile_definitions(smartbeam-loop PRIVATE SMARTBEAM_LOOP_VERSION="${smartbeam_VERSION}")
   if(NOT SKBUILD)  # the wheel needs the executable only
     add_executable(smartbeam-bench-loop src/bench_loop.cpp)
     smartbeam_program(smartbeam-bench-loop)

@@ -146,3 +146,20 @@ def test_cavf_design_to_control_is_the_studys_sign_law(model):
     assert float(K.output(t_in, [], x)[0]) == expect
     assert float(K.output(t_in, [], -x)[0]) == -expect
     assert float(K.output(d.t_off + 0.01, [], x)[0]) == 0.0
+
+
+def test_smartbeam_loop_says_its_version_and_its_headers():
+    import shutil
+
+    import smartbeam
+    from smartbeam.codegen.command import UMBRELLA_FILE
+    from smartbeam.codegen.headers import parse_header
+
+    exe = shutil.which("smartbeam-loop", path=os.path.dirname(sys.executable)) or shutil.which("smartbeam-loop")
+    assert exe, "smartbeam-loop is installed by tools/setup.sh"
+    p = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=30)
+    assert p.returncode == 0, p.stderr
+    root = os.path.join(os.path.dirname(__file__), "..", "firmware", "generated")
+    with open(os.path.join(root, UMBRELLA_FILE), encoding="ascii") as fh:
+        ih = parse_header(fh.read())["macros"]["SB_GENERATED_INPUT_HASH"]
+    assert p.stdout.strip() == f"smartbeam-loop {smartbeam.__version__} (headers: smartbeam {smartbeam.__version__}, input hash {ih})"

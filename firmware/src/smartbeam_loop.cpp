@@ -30,6 +30,9 @@
 //
 // The loop runs in blocks into fixed buffers; the CSV and the statistics are done between blocks, never inside
 // the control path.
+#ifndef SMARTBEAM_LOOP_VERSION
+#define SMARTBEAM_LOOP_VERSION "unknown"  // set by firmware/CMakeLists.txt to the project version
+#endif
 #include <cerrno>
 #include <cinttypes>
 #include <cmath>
@@ -145,6 +148,7 @@ const char kUsage[] =
     "usage: smartbeam-loop --controller NAME --scenario initial|white-noise [--seed N] [--duration S]\n"
     "                      [--out FILE.csv] [--scalar double|float] [--delay-samples N]\n"
     "                      [--adc-bits B [--adc-range V]] [--dac-bits B [--dac-range V]]\n"
+    "       smartbeam-loop --version | --help\n"
     "  --controller  LQG-x, LQG-y, CGVF, CAVF or open (lqg_x, lqg_y, cgvf, cavf also accepted)\n"
     "  --scenario    initial (released from the initial field, no force) or white-noise (tip force from rest)\n"
     "  --seed        white-noise seed, an unsigned 64-bit integer (default 1)\n"
@@ -203,6 +207,11 @@ int parse(int argc, char** argv, Options* o) {
     std::string arg = argv[i];
     if (arg == "-h" || arg == "--help") {
       std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (arg == "--version") {  // the program's version and what its compiled-in headers were made from
+      std::printf("smartbeam-loop %s (headers: smartbeam %s, input hash %s)\n", SMARTBEAM_LOOP_VERSION,
+                  SB_GENERATED_GENERATOR_VERSION, SB_GENERATED_INPUT_HASH);
       return 0;
     }
     if (arg.compare(0, 2, "--") != 0) return bad("unexpected argument '%s'%s", argv[i]);
