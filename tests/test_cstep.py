@@ -198,12 +198,13 @@ def _faulting_loop(kind: str, shipped):
 
 
 @pytest.mark.parametrize("kind", ["reversed_polarity", "flipped_law_sign"])
-def test_watchdog_stops_a_positive_feedback_loop_in_c_cpp_and_the_reference(shipped, kind, tmp_path):
-    """A wrongly wired loop: the reference faults 4 (the watchdog) within a few watchdog lengths; its sensor record
+def test_watchdog_stops_a_positive_feedback_loop_in_c_cpp_and_the_reference(ladder, kind, tmp_path):
+    """A wrongly wired loop (the ladder design of LQG-x white noise, which reversed wiring destabilises; the rig
+    design's washout and roll-off keep it stable even reversed, so nothing clips and there is nothing to stop): the reference faults 4 (the watchdog) within a few watchdog lengths; its sensor record
     fed to the C step (of the flipped controller's own header) and to the C++ firmware (as a user controller)
     gives the same fault at the same sample.  (Observed: fault 4 at steps 4497 and 836; the loop's clipped share
     over the whole run is only 3-5 %: it grows for thousands of steps before it reaches the limit.)"""
-    c, run = _faulting_loop(kind, shipped)
+    c, run = _faulting_loop(kind, ladder)
     k = int(np.argmax(run.fault != 0))
     assert run.fault[k] == 4 and np.all(run.fault[k:] == 4), kind
     clipped = np.abs(run.u[:k]) == c.u_max_v

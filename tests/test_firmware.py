@@ -643,21 +643,24 @@ def test_saturation_clamps_and_feeds_back_the_applied_voltage(hdr, name, dtype):
 
 @pytest.mark.parametrize("dtype", DTYPES)
 def test_sign_law_window_and_sign_of_zero(hdr, dtype):
-    """CAVF (initial: on for 0 <= k < 2000): u is exactly +-A in the window and 0 after it while the state
-    keeps updating; sign(0) = 0 (a zero state and sample give 0 V); in_window() as the contract says."""
+    """CAVF (initial: on for 1 <= k < 2000 with the rig's DC-blocked sensor, whose first sample of the held
+    initial field is 0 V; pipeline.discretise_rig): u is exactly +-A in the window and 0 outside it while the
+    state keeps updating; sign(0) = 0 (a zero state and sample give 0 V); in_window() as the contract says."""
     ctrl = hdr.controllers["cavf_initial"]
     c = fw.controller("CAVF", "initial", dtype)
-    stop = ctrl.on_stop_step
-    assert (ctrl.on_start_step, stop) == (0, 2000) and c.on_stop_step == stop
-    for k in (0, 1, stop - 1, stop, stop + 1, 10 ** 12):
-        assert c.in_window(k) == ReferenceController(ctrl).in_window(k) == (0 <= k < stop)
-    assert c.step(0.0) == 0.0 and c.fault == 0 and c.steps == 1          # sign(0) = 0
+    start, stop = ctrl.on_start_step, ctrl.on_stop_step
+    assert (start, stop) == (1, 2000) and c.on_stop_step == stop
+    for k in (0, 1, 2, stop - 1, stop, stop + 1, 10 ** 12):
+        assert c.in_window(k) == ReferenceController(ctrl).in_window(k) == (start <= k < stop)
+    assert c.step(0.0) == 0.0 and c.fault == 0 and c.steps == 1          # outside the window: 0 V
+    assert c.step(0.0) == 0.0 and c.fault == 0 and c.steps == 2          # sign(0) = 0
     c.reset()
     y = _test_signal(stop + 200, dtype)
     u = c.run(y)
     r = ReferenceController(ctrl)
     assert np.array_equal(u, [r.step(v) for v in y])
-    assert set(np.unique(u[:stop]).tolist()) <= {-ctrl.amplitude_v, ctrl.amplitude_v}
+    assert u[0] == 0.0
+    assert set(np.unique(u[start:stop]).tolist()) <= {-ctrl.amplitude_v, ctrl.amplitude_v}
     assert not u[stop:].any()
     z1 = np.array(c.state, copy=True)
     c.step(1.0)

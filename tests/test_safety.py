@@ -595,7 +595,7 @@ def test_firmware_watchdog_matches_the_reference(paper_cgvf):
 def test_bindings_refuse_bad_arguments_with_a_value_error():
     fw = pytest.importorskip("smartbeam._firmware")
     for bad in (-1, 2 ** 64, 1.5, True):
-        with pytest.raises(ValueError, match="seed must be an integer"):
+        with pytest.raises(ValueError, match="seed must be (an integer|a whole number)"):
             fw.closed_loop("CGVF", "white-noise", seed=bad, n_steps=10)
     for y in (math.nan, 0.0, -1.0):
         with pytest.raises(ValueError, match="y_max_v"):

@@ -156,7 +156,17 @@ def test_a_record_ending_near_a_zero_crossing_is_not_settled(controller, duratio
     assert s["settling_5pct_s"] is None and s["settling_5pct_reason"].startswith("not settled within the record")
 
 
-def test_a_long_record_gives_the_settling_time():
-    # 0.3366 s: the Python reference's for LQG-x on the truth plant (firmware/tests/cli_test.cmake).
+def test_a_long_record_gives_the_settling_time(shipped, model):
+    """The executable's settling time is the Python reference loop's on the compiled truth plant, by the same
+    rule (5 % band, quiet for the slowest design mode's period); 1e-4 s: one sample, the printed resolution."""
+    import numpy as np
+
+    from smartbeam.control.metrics import settling_time, slowest_period_s
+    from smartbeam.discrete.reference import run_scenario
+
+    bm, _ = model
+    rec = run_scenario(shipped, "LQG-x", "initial", 10_000)
+    want = settling_time(rec.t, rec.tip, 0.05, quiet_s=slowest_period_s(2 * np.pi * bm.modal.frequencies_hz))
+    assert 0.2 < want < 0.9
     s = json.loads(_run("--controller", "LQG-x", "--scenario", "initial", "--duration", 1).stdout)
-    assert s["settling_5pct_s"] == pytest.approx(0.3366, abs=5e-4) and "settling_5pct_reason" not in s
+    assert s["settling_5pct_s"] == pytest.approx(want, abs=1e-4) and "settling_5pct_reason" not in s

@@ -73,6 +73,7 @@ void bind_user(py::module_& m) {
          py::object Z0, double u_max_v, double y_max_v, double rate_hz, int law, double amplitude_v,
          long long on_start_step, long long on_stop_step, const std::string& dtype, const std::string& form,
          const std::string& name, long long sat_watchdog_steps, long long sat_watchdog_leak) -> py::object {
+        refuse_complex(F, "F");  // before the shape check: a complex array does not convert to double
         const InArray<double> Fa = InArray<double>::ensure(F);
         if (!Fa || Fa.ndim() != 2 || Fa.shape(0) != Fa.shape(1) || Fa.shape(0) < 1)
           throw py::value_error("F must be a square (NZ, NZ) array with NZ >= 1");
@@ -119,6 +120,7 @@ void bind_user(py::module_& m) {
       "user_plant",
       [](py::object Ad, py::object Bd, py::object C, py::object D, double rate_hz, const std::string& dtype,
          bool dense) -> py::object {
+        refuse_complex(Ad, "Ad");
         const InArray<double> A0 = InArray<double>::ensure(Ad);
         if (!A0 || A0.ndim() != 3 || A0.shape(1) != 2 || A0.shape(2) != 2 || A0.shape(0) < 1)
           throw py::value_error("Ad must be the per-mode 2x2 blocks, shape (N_MODES, 2, 2)");

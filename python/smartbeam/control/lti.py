@@ -77,14 +77,15 @@ def held_noise_state_covariance(Phi: np.ndarray, Gam: np.ndarray, hold: int, W: 
     # 10 % off with a relative residual of 1e-6; this sum agrees with the 16-block compiled plant's to 1e-5.
     X, Pk = Q.copy(), P.copy()
     scale = max(float(np.max(np.abs(P))), 1.0)
-    for _ in range(64):
-        X = X + Pk @ X @ Pk.T
-        Pk = Pk @ Pk
-        m = float(np.max(np.abs(Pk)))
-        if not np.isfinite(m):
-            break
-        if m <= 1e-17 * scale:
-            return 0.5 * (X + X.T), subs
+    with np.errstate(over="ignore", invalid="ignore"):   # an unstable map overflows: the error below says so
+        for _ in range(64):
+            X = X + Pk @ X @ Pk.T
+            Pk = Pk @ Pk
+            m = float(np.max(np.abs(Pk)))
+            if not np.isfinite(m):
+                break
+            if m <= 1e-17 * scale:
+                return 0.5 * (X + X.T), subs
     raise FloatingPointError("held-noise covariance: the hold map is unstable or too close to |z| = 1 for the doubling "
                              "to converge in 64 steps")
 

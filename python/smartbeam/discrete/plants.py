@@ -38,7 +38,7 @@ import numpy as np
 
 from ..control.lti import held_noise_state_covariance, zoh
 from ..control.studyconfig import StudyConfig
-from ..errors import InputError, OptionError
+from ..errors import CaseError, InputError, OptionError
 from ..model.case import Case
 from ..model.modal import ModalModel, Modes, modal_model, solve_modes
 from .contract import DiscretePlant, Options
@@ -389,7 +389,13 @@ def sensor_range(truth: DiscretePlant, x0_truth: np.ndarray, cfg: StudyConfig, i
     n = int(math.ceil(n))
     y0 = abs(float(truth.C[0] @ x0_truth + truth.D[0, 1] * initial_force_n))
     hold = int(round(cfg.noise_hold * truth.rate_hz))
-    X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
+    try:
+        X, _ = held_noise_state_covariance(truth.Ad, truth.Bd[:, 1:2], hold, np.array([[cfg.noise_variance]]))
+    except FloatingPointError:
+        # an undamped (or unstable) open loop has no stationary response to the white-noise force
+        raise CaseError("modal.damping", [float(z) for z in truth.zeta[truth.design_index >= 0]],
+                        "every mode needs a damping ratio > 0: the open loop's stationary response to the white "
+                        "noise (which sets the sensor range) does not exist otherwise") from None
     s_open = float(np.sqrt(truth.C[0] @ X @ truth.C[0]))
     A, B = truth.blocks_A, truth.blocks_B[:, :, 0] * (2.0 * cfg.voltage_limit)
     q = np.zeros((truth.n_modes, 2))

@@ -88,7 +88,10 @@ def evaluate_point(payload: SweepPayload, point: Point) -> dict:
     rec["static_sensor_v_per_v"] = float(G[0, 0])
     rec["static_tip_m_per_v"] = float(G[1, 0])
     rec["modes"] = modal_metrics(bm.modal, 4)
-    rec["spillover_index"] = spillover_index(dset.truth_modal, dset.truth.design_index)
+    # the truth's modal model and its design index: the rig truth's (every FE mode to its cut-off) when the set
+    # is the rig designs', whose compiled plant (dset.truth) also holds the electronics' blocks
+    index = dset.rig.design_index if dset.rig is not None else dset.truth.design_index
+    rec["spillover_index"] = spillover_index(dset.truth_modal, index)
     hold = dset.noise_hold_steps
     for cid in payload.controllers:
         ctrl, g = dset.controllers[cid], dset.gates[cid]
