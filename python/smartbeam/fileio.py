@@ -48,7 +48,15 @@ def _umask() -> int:
 
 
 class NotRegularFileError(FileInputError):
-    """A path to read that is not a regular file (``what``: a FIFO, a device, a folder, a socket)."""
+    """A path to read that is not a regular file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The path that was to be read.
+    what : str
+        What it is instead: a FIFO, a device, a folder, a socket.
+    """
 
     def __init__(self, path, what: str):
         self.what = what
@@ -56,8 +64,29 @@ class NotRegularFileError(FileInputError):
 
 
 def read_regular(path, limit: int) -> bytes:
-    """At most ``limit`` bytes of the regular file ``path``.  Opened without blocking (a FIFO would block the
-    open for ever) and refused unless fstat says it is regular (NotRegularFileError); OSError as the system's."""
+    """At most ``limit`` bytes of the regular file ``path``.
+
+    Opened without blocking (a FIFO would block the open for ever) and refused unless fstat says it is regular.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+    limit : int
+        The most bytes to read.
+
+    Returns
+    -------
+    bytes
+        The file's first ``limit`` bytes (all of it when shorter).
+
+    Raises
+    ------
+    NotRegularFileError
+        When fstat says ``path`` is not a regular file.
+    OSError
+        As the system's.
+    """
     import stat
 
     fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
@@ -142,7 +171,29 @@ def atomic_savefig(fig, path, **kwargs) -> None:
 # ---------------------------------------------------------------------------------------------------------------
 
 def read_manifest(folder: Path, entries=None, manifest: str = MANIFEST_FILE, label: str = "--out"):
-    """The names the manifest ``manifest`` in ``folder`` lists (itself included), or None without one."""
+    """The names the manifest ``manifest`` in ``folder`` lists (itself included), or None without one.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The folder holding the manifest.
+    entries : set of str, optional
+        The folder's entries (not used to read the manifest).
+    manifest : str, optional
+        The manifest's file name in ``folder``.
+    label : str, optional
+        The option named in an error message.
+
+    Returns
+    -------
+    set of str or None
+        The names the manifest lists, itself included; None when there is no manifest.
+
+    Raises
+    ------
+    FileInputError
+        When the manifest cannot be read.
+    """
     path = Path(folder) / manifest
     if not path.is_file():
         return None
@@ -169,9 +220,34 @@ def _out_path(out, label: str) -> Path:
 
 
 def check_folder(out, owned=None, label: str = "--out", manifest: str | None = MANIFEST_FILE) -> Path:
-    """``out`` as an absolute path, if a command may replace it: absent, empty, or holding only files an earlier
-    run wrote (``owned(folder, entries)`` -> the names the earlier run wrote, or None for none; default: the
-    manifest's names).  Anything else is refused (FileInputError naming the first foreign files)."""
+    """``out`` as an absolute path, if a command may replace it.
+
+    A command may replace it when it is absent, empty, or holding only files an earlier run wrote.  Anything
+    else is refused.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The folder to write.
+    owned : callable, optional
+        ``owned(folder, entries)`` -> the names the earlier run wrote, or None for none; default: the
+        manifest's names.
+    label : str, optional
+        The option named in an error message.
+    manifest : str or None, optional
+        The manifest's file name; None for no manifest.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out`` as an absolute path.
+
+    Raises
+    ------
+    FileInputError
+        Naming the first foreign files, when the folder holds files no earlier run wrote (or ``out`` is a
+        link, a file, or no folder of its own).
+    """
     out = _out_path(out, label)
     if out.is_symlink() or (out.exists() and not out.is_dir()):
         raise FileInputError(f"{label} {out}: is {'a link' if out.is_symlink() else 'a file'}, not a folder")
@@ -203,7 +279,20 @@ def _pid_alive(pid: int) -> bool:
 
 
 def sweep_stale(parent: Path, name: str) -> list[Path]:
-    """Remove ``.<name>.smartbeam-tmp.<pid>.*`` in ``parent`` whose process no longer runs; the removed paths."""
+    """Remove ``.<name>.smartbeam-tmp.<pid>.*`` in ``parent`` whose process no longer runs.
+
+    Parameters
+    ----------
+    parent : pathlib.Path
+        The folder holding the temporaries.
+    name : str
+        The name of the folder the temporaries were made for.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The removed paths.
+    """
     pat = re.compile(r"\." + re.escape(name) + r"\." + TMP_TAG + r"\.(\d+)\.[^/]+\Z")
     removed: list[Path] = []
     try:
@@ -228,9 +317,28 @@ def sweep_stale(parent: Path, name: str) -> list[Path]:
 
 @contextlib.contextmanager
 def folder_lock(folder: Path, label: str = "--out"):
-    """Hold the advisory lock of ``folder`` (flock on ``folder/LOCK_FILE``); FolderBusyError when another
-    process holds it.  The lock file is removed on release, so a folder is left as it was found; a locker checks
-    after locking that its lock file is still the folder's (not one removed or swapped away meanwhile)."""
+    """Hold the advisory lock of ``folder`` (flock on ``folder/LOCK_FILE``).
+
+    The lock file is removed on release, so a folder is left as it was found; a locker checks after locking
+    that its lock file is still the folder's (not one removed or swapped away meanwhile).
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The folder to lock.
+    label : str, optional
+        The option named in an error message.
+
+    Yields
+    ------
+    None
+        While the lock is held.
+
+    Raises
+    ------
+    FolderBusyError
+        When another process holds the lock.
+    """
     path = Path(folder) / LOCK_FILE
     while True:
         fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666 & ~_umask())
@@ -299,7 +407,34 @@ def replace_folder(out, owned=None, label: str = "--out", manifest: str | None =
 
     ``out`` is checked (check_folder) and locked (folder_lock) on entry and checked again before the swap; with
     ``manifest``, a manifest listing every file is added.  On an error the temporary folder is removed and
-    ``out`` is as it was (a folder this call created for its lock is removed again)."""
+    ``out`` is as it was (a folder this call created for its lock is removed again).
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The folder to replace.
+    owned : callable, optional
+        ``owned(folder, entries)`` -> the names an earlier run wrote (see :func:`check_folder`).
+    label : str, optional
+        The option named in an error message.
+    manifest : str or None, optional
+        The manifest's file name; None for no manifest.
+    manifest_head : str, optional
+        The manifest's first (comment) line.
+
+    Yields
+    ------
+    pathlib.Path
+        The temporary folder in which to make the new files.
+
+    Raises
+    ------
+    FileInputError
+        When ``out`` may not be replaced (:func:`check_folder`), cannot be created, or nothing can be written
+        beside it.
+    FolderBusyError
+        When another process holds the folder's lock.
+    """
     out = check_folder(out, owned, label, manifest)
     created = False
     try:
@@ -345,10 +480,35 @@ def replace_folder(out, owned=None, label: str = "--out", manifest: str | None =
 
 def write_folder(out, files: dict, owned=None, label: str = "--out", manifest: str | None = MANIFEST_FILE,
                  **kwargs) -> dict:
-    """Replace ``out`` with exactly ``files`` ({relative name, '/' for subfolders: bytes, str, or a callable
-    returning an iterable of bytes}) by replace_folder's rules.  Returns
-    {name: "written" | "unchanged" | "removed"}; an unchanged file is carried over with its modification time
-    (a build depending on it is not redone)."""
+    """Replace ``out`` with exactly ``files`` by replace_folder's rules.
+
+    An unchanged file is carried over with its modification time (a build depending on it is not redone).
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The folder to replace.
+    files : dict
+        {relative name, '/' for subfolders: bytes, str, or a callable returning an iterable of bytes}.
+    owned : callable, optional
+        ``owned(folder, entries)`` -> the names an earlier run wrote (see :func:`check_folder`).
+    label : str, optional
+        The option named in an error message.
+    manifest : str or None, optional
+        The manifest's file name; None for no manifest.
+    **kwargs
+        Passed on to :func:`replace_folder` (``manifest_head``).
+
+    Returns
+    -------
+    dict
+        {name: "written" | "unchanged" | "removed"}.
+
+    Raises
+    ------
+    FileInputError
+        When a name in ``files`` is no file name of the folder, or as :func:`replace_folder`.
+    """
     status = {}
     with replace_folder(out, owned, label, manifest, **kwargs) as tmp:
         out = Path(tmp).parent / Path(out).absolute().name
