@@ -255,9 +255,23 @@ _BETA1_L = 1.8751040687119611  # the clamped-free beam's first root of 1 + cos(b
 
 
 def expected_modes(f1_hz: float, cutoff_hz: float) -> float:
-    """About how many flexural modes of a clamped-free beam with first mode ``f1_hz`` lie below ``cutoff_hz``:
+    """About how many flexural modes of a clamped-free beam lie below ``cutoff_hz``.
+
     Euler-Bernoulli's f_n / f_1 = (beta_n L / beta_1 L)^2 with beta_n L ~ (2n - 1) pi / 2 (exact to 0.02 % from
-    n = 3; shear and rotary inertia lower the high modes, so the count is rather more)."""
+    n = 3; shear and rotary inertia lower the high modes, so the count is rather more).
+
+    Parameters
+    ----------
+    f1_hz : float
+        The beam's first mode [Hz].
+    cutoff_hz : float
+        The cut-off [Hz].
+
+    Returns
+    -------
+    float
+        The estimated number of modes below ``cutoff_hz``; inf when ``f1_hz`` is not positive and finite.
+    """
     if not (f1_hz > 0 and math.isfinite(f1_hz)):
         return math.inf
     return 0.5 * (2 * _BETA1_L / math.pi * math.sqrt(max(cutoff_hz, 0.0) / f1_hz) + 1.0)

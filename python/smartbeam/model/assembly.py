@@ -177,7 +177,20 @@ MAX_MODEL_BYTES = 16e9
 
 
 def model_memory_bytes(case: Case) -> float:
-    """An upper estimate of the memory [B] that building ``case``'s model takes (the constants above)."""
+    """An upper estimate of the memory [B] that building ``case``'s model takes.
+
+    From the constants above (MODEL_BASE_BYTES, MODEL_BYTES_PER_ELEMENT, 16 B per degree of freedom and patch).
+
+    Parameters
+    ----------
+    case : Case
+        The case whose mesh and patches are counted.
+
+    Returns
+    -------
+    float
+        The estimate [B].
+    """
     ne = case.elements
     le = case.length / ne
     covered = sum(int(round(p.length / le)) + 1 for p in case.patches)
@@ -186,7 +199,13 @@ def model_memory_bytes(case: Case) -> float:
 
 
 def available_memory_bytes() -> float:
-    """MemAvailable of /proc/meminfo [B], or inf where there is none (not Linux)."""
+    """MemAvailable of /proc/meminfo [B], or inf where there is none (not Linux).
+
+    Returns
+    -------
+    float
+        The available memory [B]; inf where /proc/meminfo has none.
+    """
     try:
         with open("/proc/meminfo", encoding="ascii") as fh:
             for line in fh:
@@ -198,7 +217,25 @@ def available_memory_bytes() -> float:
 
 
 def check_memory(case: Case) -> float:
-    """The estimate of model_memory_bytes, or InputError naming the mesh when it is above the bound."""
+    """The estimate of model_memory_bytes, checked against the bound.
+
+    The bound is the smaller of MAX_MODEL_BYTES and the machine's available memory.
+
+    Parameters
+    ----------
+    case : Case
+        The case to build.
+
+    Returns
+    -------
+    float
+        The estimate of :func:`model_memory_bytes` [B].
+
+    Raises
+    ------
+    InputError
+        Naming the mesh, when the estimate is above the bound.
+    """
     need = model_memory_bytes(case)
     avail = available_memory_bytes()
     bound = min(MAX_MODEL_BYTES, avail)
