@@ -77,6 +77,12 @@ class DiscreteSet:
         Id -> GateResult on the truth plant.
     paper : dict, optional
         Id -> the paper's design discretised (robust sets).
+    rig : RigTruth, optional
+        Rig designs: the :class:`smartbeam.discrete.rig.RigTruth` of ``truth``.
+    gate_truth : DiscretePlant, optional
+        Rig designs: the full rig truth the gate judged on (FE modes to [rig] truth_modes_hz).
+    x0_gate_truth : numpy.ndarray, optional
+        Rig designs: the initial field on ``gate_truth``.
     """
 
     options: Options
@@ -301,8 +307,42 @@ def enforce(dset: DiscreteSet, override_gate: bool = False) -> None:
 
 def pick(bm, cfg, rig, rate_hz: float, cid: str, continuous, y_max: float, plant_at, case_damping: float,
          candidates=None):
-    """(controller, gate result, tried) for ``cid``: the first candidate passing the rig gate, else the last one
-    tried with its failing gate (codegen then refuses it); ``tried``: [(spec, passed)]."""
+    """The first candidate for ``cid`` passing the rig gate, else the last one tried with its failing gate.
+
+    Codegen then refuses a candidate with a failing gate.
+
+    Parameters
+    ----------
+    bm : BeamModel
+        The model (:func:`smartbeam.build`).
+    cfg : StudyConfig
+        The study configuration.
+    rig : Rig
+        The rig's configuration (:func:`smartbeam.discrete.rig.rig_config`).
+    rate_hz : float
+        The sample rate [Hz].
+    cid : str
+        The controller id.
+    continuous : LinearController
+        The study's continuous design of that id, for its weights.
+    y_max : float
+        The sensor's range [V].
+    plant_at : callable
+        ``plant_at(zeta, scale)`` -> the rig truth plant (:func:`smartbeam.analysis.gate.plant_cache`).
+    case_damping : float
+        The case's residual damping ratio [-].
+    candidates : sequence of ShapedSpec, optional
+        The candidates to try, in order; default ``CANDIDATES[cid]``.
+
+    Returns
+    -------
+    ctrl : DiscreteController
+        The controller.
+    gate : RigGateResult
+        Its gate result.
+    tried : tuple
+        [(spec, passed)] for every candidate tried.
+    """
     from .analysis.gate import rig_gate
     from .discrete.shaped import CANDIDATES, build
 
@@ -320,9 +360,28 @@ def pick(bm, cfg, rig, rate_hz: float, cid: str, continuous, y_max: float, plant
 
 
 def initial_field(bm, cfg, rt):
-    """(x0 in the block plant's coordinates of ``rt`` (a RigTruth), f0 [N]): the beam held by the tip force
-    f0 that gives the case's initial tip displacement, released at t = 0 (smartbeam.discretise's initial
-    field), the electronics at rest on it (the sensor's DC block has blocked the static voltage)."""
+    """The initial field of a rig plant and the tip force that holds it.
+
+    The beam held by the tip force f0 that gives the case's initial tip displacement, released at t = 0
+    (smartbeam.discretise's initial field), the electronics at rest on it (the sensor's DC block has blocked
+    the static voltage).
+
+    Parameters
+    ----------
+    bm : BeamModel
+        The model (:func:`smartbeam.build`).
+    cfg : StudyConfig
+        The study configuration (its initial tip displacement).
+    rt : RigTruth
+        The rig plant whose block coordinates ``x0`` is in.
+
+    Returns
+    -------
+    x0 : numpy.ndarray
+        The initial state in the block plant's coordinates of ``rt``.
+    f0 : float
+        The tip force [N].
+    """
     from .model.statics import static_tip_force_shape
 
     q, f0 = static_tip_force_shape(bm.fe, cfg.initial_tip)
@@ -335,13 +394,34 @@ def initial_field(bm, cfg, rt):
 
 
 def discretise_rig(bm, cfg, opts, ids, progress=None):
-    """The DiscreteSet of the rig designs: ``gate_truth`` = the rig truth plant (discrete.rig: the FE modes to the
-    [rig] table's truth_modes_hz, the static residual, the electronics) at the case's damping, which the gate
-    judges (``rig.plant(zeta)`` at other dampings); ``truth`` = the plant the headers, the firmware and the
-    reference loop carry: the same rig truth with the FE modes to FIRMWARE_TRUTH_HZ and the static residual of
-    the rest (16 blocks; the same margins within 0.01, tests/test_rig_gate.py); ``design`` = the rig design plant
-    (the design modes, the static residual of the rest, the electronics); each id's first candidate passing
-    the gate (:func:`pick`), the paper's designs beside them."""
+    """The DiscreteSet of the rig designs.
+
+    ``gate_truth`` = the rig truth plant (discrete.rig: the FE modes to the [rig] table's truth_modes_hz, the
+    static residual, the electronics) at the case's damping, which the gate judges (``rig.plant(zeta)`` at
+    other dampings); ``truth`` = the plant the headers, the firmware and the reference loop carry: the same rig
+    truth with the FE modes to FIRMWARE_TRUTH_HZ and the static residual of the rest (16 blocks; the same
+    margins within 0.01, tests/test_rig_gate.py); ``design`` = the rig design plant (the design modes, the
+    static residual of the rest, the electronics); each id's first candidate passing the gate (:func:`pick`),
+    the paper's designs beside them.
+
+    Parameters
+    ----------
+    bm : BeamModel
+        The model (:func:`smartbeam.build`).
+    cfg : StudyConfig
+        The study configuration (the designs' parameters, the initial field, the noise).
+    opts : Options
+        The discretisation options.
+    ids : collection of str
+        The controller ids to make.
+    progress : callable, optional
+        Called with a one-line message as each id is judged.
+
+    Returns
+    -------
+    DiscreteSet
+        The rig designs, their checks and gate results.
+    """
     import math
 
     from .analysis.gate import plant_cache, rig_gate
