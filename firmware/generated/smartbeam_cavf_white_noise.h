@@ -14,6 +14,7 @@
  * outside u = 0 V.
  * v = -s c_1 eta_1' from the statically corrected Kalman filter (current estimator form, sensor-noise factor
  * 1); s = +1.
+ * On from step 1: the DC-blocked sensor's first sample of the held initial field is 0 V.
  *
  * Stability checks at 10000 Hz:
  *   cavf_white_noise with the design plant: stable (sign law: linear parts only (controller's own recursion P F
@@ -56,7 +57,7 @@
 #define SB_CAVF_WHITE_NOISE_TS_S 0.0001  /* sample period [s] */
 #define SB_CAVF_WHITE_NOISE_LAW 1  /* sign law, u = A sign(v), sign(0) = 0 */
 #define SB_CAVF_WHITE_NOISE_AMPLITUDE_V 250.0  /* A of the sign law [V] (0: linear law) */
-#define SB_CAVF_WHITE_NOISE_ON_START_STEP 0L  /* the law acts for START <= k < STOP */
+#define SB_CAVF_WHITE_NOISE_ON_START_STEP 1L  /* the law acts for START <= k < STOP */
 #define SB_CAVF_WHITE_NOISE_ON_STOP_STEP (-1L)  /* -1: forever */
 #define SB_CAVF_WHITE_NOISE_U_MAX_V 300.0  /* saturation of the applied voltage [V] */
 #define SB_CAVF_WHITE_NOISE_Y_MAX_V 500.0  /* sensor range [V]: abs(y) > Y_MAX is a fault */

@@ -40,7 +40,7 @@
 #define SB_CGVF_INITIAL_FILE_SHA256 "93c27bc23ab0e86e238f32e2286beaa40c9a07866f04cd454173077c34e1b214"  /* sha256 of smartbeam_cgvf_initial.h */
 #define SB_CGVF_WHITE_NOISE_FILE_SHA256 "802c66041d1f2822fbadc21722b80538d5cb59eba3d0e531168026113b7254b1"  /* sha256 of smartbeam_cgvf_white_noise.h */
 #define SB_CAVF_INITIAL_FILE_SHA256 "cb816a8330f73e5df33d1d5ad92dcfa17a6ec0f5ff11ec6e46f7e7e7484d0785"  /* sha256 of smartbeam_cavf_initial.h */
-#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "49e67cf6b4ffbb8d929c799eb85e1967ddb55518cd65486eca689cce01775b14"  /* sha256 of smartbeam_cavf_white_noise.h */
+#define SB_CAVF_WHITE_NOISE_FILE_SHA256 "803d6ad77fcfc6048751bf492176c43a2d36f037bcbce68f3da54f40752d5199"  /* sha256 of smartbeam_cavf_white_noise.h */
 
 #include "smartbeam_plant.h"
 #include "smartbeam_lqg_x_initial.h"

@@ -464,11 +464,12 @@ def discretise_rig(bm, cfg, opts, ids, progress=None):
         else:   # CAVF: the ladder's estimator, the sign law
             dc = _robust_controller(bm, c, name, ladder_design, cfg, opts, cid, scenario, y_max,
                                     cfg.designs[scenario], 1.0)
-            if rig.highpass_hz > 0 and dc.law == LAW_SIGN and dc.on_start_step == 0 and scenario == "initial":
+            if rig.highpass_hz > 0 and dc.law == LAW_SIGN and dc.on_start_step == 0:
                 # A DC-blocked sensor reads 0 V in the held initial field (the high-pass has settled on it), so the
                 # sign law has nothing to act on at step 0: in exact arithmetic v_0 = 0 and u_0 = 0.  In floating
                 # point v_0 is a rounding residue (1e-15 V of +-19 V terms) whose sign, and so a full +-A step,
-                # depends on the summation order.  The window opens at the first sample that carries the motion.
+                # depends on the summation order.  The window opens at the first sample that carries the motion (for
+                # the white-noise design too: it may be run from the initial field, and from rest v_0 = 0 anyway).
                 dc = replace(dc, on_start_step=1, description=dc.description + (
                     "On from step 1: the DC-blocked sensor's first sample of the held initial field is 0 V.",))
             g = rig_gate(plant_at, dc, zc)
