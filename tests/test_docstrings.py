@@ -42,7 +42,7 @@ CODES = {
 
 # The modules whose docstrings are numpydoc (grows to the whole package).
 CONVERTED = [
-    "smartbeam.errors", "smartbeam.ids", "smartbeam.blas", "smartbeam.fileio", "smartbeam.interop", "smartbeam.api",
+    "smartbeam.errors", "smartbeam.ids", "smartbeam.blas", "smartbeam.fileio", "smartbeam.folders", "smartbeam.interop", "smartbeam.api",
     "smartbeam.model.case", "smartbeam.model.casefile", "smartbeam.model.materials", "smartbeam.model.element", "smartbeam.model.assembly",
     "smartbeam.model.modal", "smartbeam.model.statics", "smartbeam.model.statespace", "smartbeam.model.build",
     "smartbeam.progress", "smartbeam.provenance",

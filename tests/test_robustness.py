@@ -111,7 +111,9 @@ def test_perturbed_truth_plant_is_discretise_truth_plant(nominal):
     for name in ("blocks_A", "blocks_B", "C", "D", "freq_hz", "zeta", "design_index", "omega"):
         assert np.array_equal(getattr(mine, name), getattr(ref, name)), name
     assert np.array_equal(plain.zeta, nominal_zeta)
-    assert np.array_equal(R.perturbed_truth_plant(bm, dset.options).blocks_A, dset.gate_truth.blocks_A)
+    with single_thread():   # the set was built on one BLAS thread: bit-equality needs the same
+        rig_plant = R.perturbed_truth_plant(bm, dset.options)
+    assert np.array_equal(rig_plant.blocks_A, dset.gate_truth.blocks_A)
 
 
 def test_frequency_responses_are_the_state_space_ones(nominal):

@@ -272,26 +272,37 @@ def test_duration_and_seeds_are_checked_together(capsys, tmp_path):
 # 4. SIGTERM cleans up as SIGINT does (the study)
 # ---------------------------------------------------------------------------------------------------------------
 def test_study_terminated_while_writing_leaves_nothing(tmp_path):
+    """SIGTERM while the report is being written (its temporary folder exists): exit 143, nothing left.  The write
+    phase is short (a fraction of a second since the report got faster), so on a loaded machine the signal can
+    arrive after the run has finished; such a run says nothing about the property and is repeated (up to 4)."""
     import signal
     import time
 
-    out = tmp_path / "rep"
-    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(out), "--duration", "0.2",
-                             "--seeds", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=tmp_path)
-    t_end = time.monotonic() + 240
-    seen = False
-    while time.monotonic() < t_end and proc.poll() is None:
-        if any(p.name.startswith(".rep.") and ".probe." not in p.name for p in tmp_path.iterdir()):
-            seen = True
-            break
-        time.sleep(0.01)
-    assert seen, "the study never started writing its report"
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143, err
-    assert "Traceback" not in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == []  # neither the report nor its temporary folder
+    for attempt in range(4):
+        work = tmp_path / f"try{attempt}"
+        work.mkdir()
+        out = work / "rep"
+        proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "study", "--out", str(out), "--duration",
+                                 "0.2", "--seeds", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                cwd=work)
+        t_end = time.monotonic() + 240
+        seen = False
+        while time.monotonic() < t_end and proc.poll() is None:
+            if any(p.name.startswith(".rep.") and ".probe." not in p.name for p in work.iterdir()):
+                seen = True
+                break
+            time.sleep(0.002)
+        if seen:
+            proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        if proc.returncode == 0:      # finished before the signal landed: try again
+            continue
+        assert seen, "the study never started writing its report"
+        assert proc.returncode == 143, err
+        assert "Traceback" not in err
+        assert sorted(p.name for p in work.iterdir()) == []  # neither the report nor its temporary folder
+        return
+    pytest.fail("in 4 runs the study finished writing before SIGTERM reached it")
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -12,7 +12,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from smartbeam import fileio
+from smartbeam import folders as fileio  # the folder writer (smartbeam.folders)
 from smartbeam.codegen import command as codegen
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +39,7 @@ def _contents(d: Path) -> dict:
 _CHILD = textwrap.dedent("""
     import json, os, signal, sys, time
     from types import SimpleNamespace
-    from smartbeam import fileio
+    from smartbeam import folders as fileio  # the folder writer (smartbeam.folders)
     from smartbeam.codegen import command as codegen
     out, n, files, delay = sys.argv[1], int(sys.argv[2]), json.load(open(sys.argv[3])), float(sys.argv[4])
     count = [0]

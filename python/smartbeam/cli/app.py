@@ -371,7 +371,7 @@ def _on_sigterm(signum, frame):
 
 # Every signal whose default ends the process and that Python lets a handler catch (SIGINT is KeyboardInterrupt;
 # SIGPIPE and SIGXFSZ Python ignores, so a write fails with an OSError instead). A kill -9 cannot be caught: the
-# next writer removes what it left (smartbeam.fileio.sweep_stale).
+# next writer removes what it left (smartbeam.folders.sweep_stale).
 _CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQUIT", "SIGUSR1", "SIGUSR2",
                                                       "SIGALRM", "SIGVTALRM", "SIGPROF", "SIGXCPU")
                          if hasattr(signal, n))

@@ -11,7 +11,7 @@ Order of work: load and validate every input, design and discretise, check every
 is unstable with the design plant always, and a linear loop below the margin gate of smartbeam.analysis.margins on the
 truth plant unless --override-gate: disk margin, delay margin, stability over the residual damping), generate
 every header's text, read the text back and compare it with the numbers it came from, and only then write.
-The folder is replaced as a whole (smartbeam.fileio.write_folder: made beside it, swapped in with one rename,
+The folder is replaced as a whole (smartbeam.folders.write_folder: made beside it, swapped in with one rename,
 under an advisory lock), so a failed or killed generation leaves the old set of headers as it was, and a second
 codegen into the same folder at the same time is refused.  Unchanged files keep their modification time (a
 build that depends on them is not redone).
@@ -258,7 +258,7 @@ def owned_headers(folder: Path, entries) -> set:
 def check_out(out_dir) -> Path:
     """``--out`` checked before any work: a new or empty folder, or the folder of an earlier set (fileio's
     manifest rule with owned_headers)."""
-    from ..fileio import check_folder
+    from ..folders import check_folder
 
     return check_folder(out_dir, owned_headers, "--out", manifest=None)
 
@@ -266,12 +266,12 @@ def check_out(out_dir) -> Path:
 def write(gen: Generation, out_dir) -> dict:
     """Write the headers into ``out_dir`` as one set: {file name: "written" | "unchanged" | "removed"}.
 
-    A set is one generation: the folder is replaced as a whole (smartbeam.fileio.write_folder: the new set is
+    A set is one generation: the folder is replaced as a whole (smartbeam.folders.write_folder: the new set is
     made in a sibling folder and swapped in with one rename, under the folder's lock), so that a kill at any
     instant leaves the old set or the new one, and no header of another case or other options is left beside
     the new ones.  A folder holding files that no codegen wrote is refused (owned_headers).  Unchanged files
     keep their modification time (a build that depends on them is not redone)."""
-    from ..fileio import write_folder
+    from ..folders import write_folder
 
     return write_folder(out_dir, gen.files, owned_headers, "--out", manifest=None)
 

@@ -10,8 +10,8 @@ import tempfile
 from pathlib import Path
 
 from ..errors import InputError
-from ..fileio import TMP_TAG, check_folder, read_manifest
-from ..fileio import replace_folder as fileio_replace_folder
+from ..folders import TMP_TAG, check_folder, read_manifest
+from ..folders import replace_folder as fileio_replace_folder
 
 MARKER = "results.json"
 # The report's own list of the files it wrote, one name a line: a later report into the same folder replaces
@@ -38,7 +38,7 @@ def _owned(folder: Path, entries) -> set:
 
 def check_output_folder(out) -> Path:
     """The report folder ``out``, absolute, if it may be written: absent, empty, or a previous report holding
-    only the files that report wrote (smartbeam.fileio.check_folder with the report's manifest).  Anything else
+    only the files that report wrote (smartbeam.folders.check_folder with the report's manifest).  Anything else
     is refused before any work is done: the report replaces the folder as a whole and must never delete a
     user's files."""
     out = check_folder(out, _owned, "--out", MANIFEST)
@@ -52,7 +52,7 @@ def check_output_folder(out) -> Path:
 
 def new_report_folder(out):
     """The context in which a report is made: yields the temporary folder that replaces ``out`` as a whole on a
-    clean exit (smartbeam.fileio.replace_folder: checked and locked, the manifest added, one swap)."""
+    clean exit (smartbeam.folders.replace_folder: checked and locked, the manifest added, one swap)."""
     return fileio_replace_folder(out, _owned, "--out", MANIFEST, _MANIFEST_HEAD)
 
 

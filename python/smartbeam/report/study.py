@@ -82,7 +82,7 @@ def _clean(o):
 
 def write_report(res: StudyResult, out, extra: dict, progress) -> Path:
     """Write the report into ``out`` (check_output_folder's rules), replaced as a whole at the end (made in a
-    sibling folder under the folder's lock, swapped in with one rename: smartbeam.fileio.replace_folder)."""
+    sibling folder under the folder's lock, swapped in with one rename: smartbeam.folders.replace_folder)."""
     out = check_output_folder(out)
     with new_report_folder(out) as tmp:
         paper_figures(res, tmp)

@@ -1,12 +1,12 @@
 """The robustness folder: ``--out`` checked before any work, and robustness.json / .md / .png written as one set
-(smartbeam.fileio.write_folder: the manifest rule, the folder's lock, one swap); robustness.json is streamed
+(smartbeam.folders.write_folder: the manifest rule, the folder's lock, one swap); robustness.json is streamed
 record by record (a 1e5-beam run's text is never in memory)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ...fileio import check_folder, write_folder
+from ...folders import check_folder, write_folder
 from .report import markdown, plot_png, result_json_parts
 from .settings import CHUNKS_DIR, FILES
 
@@ -27,7 +27,7 @@ def check_out(out) -> Path:
 
 def write(res, out) -> list:
     """Write robustness.json, .md, .png into ``out``, the folder replaced as a whole under its lock
-    (smartbeam.fileio.write_folder: the old set or the new one, never a user's file lost); their paths."""
+    (smartbeam.folders.write_folder: the old set or the new one, never a user's file lost); their paths."""
     files = {"robustness.json": lambda: (p.encode("utf-8") for p in result_json_parts(res)),
              "robustness.md": markdown(res).encode("utf-8"), "robustness.png": plot_png(res)}
     write_folder(out, files, _owned, "--out", manifest=None)

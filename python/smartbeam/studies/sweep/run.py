@@ -12,7 +12,7 @@ from ...discrete.contract import Options
 from ...model.case import builtin_case_path, load_case
 from ...progress import ProgressBar
 from ..executor import ChunkStore, Records, Scheduler, execute, fingerprint, plan_chunks
-from ...fileio import check_folder, write_folder
+from ...folders import check_folder, write_folder
 from ..robustness.scatter import Scatter
 from .grid import grid_points, list_points
 from .point import SweepPayload, evaluate_points
