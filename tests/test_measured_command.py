@@ -93,10 +93,6 @@ def _designs_work_here() -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known shortfall, stated in the README's limitations: on the identified beam "
-                   "(core E -4 %, actuator coupling +8 %) the rig gate of issue 15 refuses LQG-x white noise (disk "
-                   "alpha 0.483 < 0.5, stable gain limit x1.86 < x2); its shaped candidates were tuned on the "
-                   "built-in case only")
 def test_codegen_takes_the_updated_case_and_gates_it(measured, capsys):
     if not _designs_work_here():
         pytest.skip("the built-in case's designs fail in this environment (python-control's slycot Riccati "

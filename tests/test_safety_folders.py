@@ -123,14 +123,16 @@ def test_two_concurrent_codegen_writers_never_break_the_set(tmp_path):
     out = tmp_path / "gen"
     refused = 0
     for _ in range(6):
-        a = _child(tmp_path, out, 0, old, delay=0.01, wait=False)
-        b = _child(tmp_path, out, 0, new, delay=0.01, wait=False)
+        # 0.1 s per fsync: each writer holds the lock for about a second, longer than the start-up gap between
+        # the two children on a loaded machine (0.01 s left no overlap in 6 rounds once in a loaded CI run)
+        a = _child(tmp_path, out, 0, old, delay=0.1, wait=False)
+        b = _child(tmp_path, out, 0, new, delay=0.1, wait=False)
         for p in (a, b):
             _, err = p.communicate(timeout=120)
             assert p.returncode in (0, 9), err
             refused += p.returncode == 9
         assert _contents(out) in (old, new)
-    assert refused >= 1  # the writers did overlap (each round takes > 0.1 s)
+    assert refused >= 1  # the writers did overlap (each round takes about a second)
 
 
 def test_stale_temporaries_of_dead_processes_are_swept_and_live_ones_kept(tmp_path):

@@ -224,7 +224,10 @@ CANDIDATES = {
                       ShapedSpec(1, 60.0, 3.0, 10.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0)),
     "lqg_x_white_noise": (ShapedSpec(2, 60.0, 2.0, 30.0, 1.5), ShapedSpec(2, 60.0, 3.0, 30.0, 1.5),
                           ShapedSpec(2, 60.0, 6.0, 10.0, 3.0),
-                          ShapedSpec(1, 60.0, 3.0, 30.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0)),
+                          ShapedSpec(1, 60.0, 3.0, 30.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0),
+                          # the fallback for a beam off the built-in one (the identified beam of the README's
+                          # measured-beam example, core E -4 %, coupling +8 %): a gentler regulator
+                          ShapedSpec(1, 60.0, 3.0, 10.0, 8.0)),
     "lqg_y_initial": (ShapedSpec(1, 60.0, 3.0, 10.0, 0.6), ShapedSpec(1, 60.0, 3.0, 10.0, 0.8),
                       ShapedSpec(1, 60.0, 3.0, 10.0, 2.0)),
     "lqg_y_white_noise": (ShapedSpec(1, 60.0, 3.0, 10.0, 1.0), ShapedSpec(1, 60.0, 3.0, 10.0, 2.0),
