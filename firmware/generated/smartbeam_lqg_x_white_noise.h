@@ -11,33 +11,33 @@
  * shape in the comment. Plain C99, usable from C and C++.
  *
  * LQG-x, scenario white-noise: frequency-shaped LQG at 10000 Hz on a design model with the rig's electronics
- * and a 2-pole Butterworth roll-off at 60 Hz in the controller's output, 2 modes and the static residual of the
- * rest; sensor-noise factor 30.
+ * and a 2-pole Butterworth roll-off at 60 Hz in the controller's output, 1 modes and the static residual of the
+ * rest; sensor-noise factor 10.
  *
  * Stability checks at 10000 Hz:
- *   lqg_x_white_noise with the design plant: stable (closed loop, unsaturated; max pole radius 0.999700)
- *   lqg_x_white_noise with the truth plant: stable (closed loop, unsaturated; max pole radius 0.999700)
+ *   lqg_x_white_noise with the design plant: stable (closed loop, unsaturated; max pole radius 0.999724)
+ *   lqg_x_white_noise with the truth plant: stable (closed loop, unsaturated; max pole radius 0.999724)
  *   Rig gate on the rig truth plant (broken at the actuator input; at the case's damping alpha >= 0.5, actuator
  *   gain x0.5/x2 stable, delay >= 3 samples; at residual damping 0.0005 to 0.02 alpha >= 0.3, gains stable,
  *   delay >= 2; frequencies x0.95/x1.05 alpha >= 0.3): PASSED.
- *       case damping 0.5 %: alpha 0.525 at 9.1 Hz, gain interval 0.000..2.01, delay margin 51.86 samples at
- *       72.4 Hz; x0.5 stable, x2 stable
- *       residual damping 0.05 %: alpha 0.525 at 9.1 Hz, gain interval 0.000..2.01, delay margin 51.80 samples
- *       at 72.4 Hz; x0.5 stable, x2 stable
- *       residual damping 0.1 %: alpha 0.525 at 9.1 Hz, gain interval 0.000..2.01, delay margin 51.83 samples at
- *       72.4 Hz; x0.5 stable, x2 stable
- *       residual damping 0.2 %: alpha 0.525 at 9.1 Hz, gain interval 0.000..2.01, delay margin 51.85 samples at
- *       72.4 Hz; x0.5 stable, x2 stable
- *       residual damping 0.5 %: alpha 0.525 at 9.1 Hz, gain interval 0.000..2.01, delay margin 51.86 samples at
- *       72.4 Hz; x0.5 stable, x2 stable
- *       residual damping 1 %: alpha 0.525 at 9.1 Hz, gain interval 0.000..2.01, delay margin 51.87 samples at
- *       72.4 Hz; x0.5 stable, x2 stable
- *       residual damping 2 %: alpha 0.525 at 9.1 Hz, gain interval 0.000..2.01, delay margin 51.87 samples at
- *       72.4 Hz; x0.5 stable, x2 stable
- *       frequencies x0.95 at 0.1 %: alpha 0.439 at 8.2 Hz, gain interval 0.000..1.75, delay margin 64.63
- *       samples at 68.7 Hz
- *       frequencies x1.05 at 0.1 %: alpha 0.606 at 9.9 Hz, gain interval 0.000..2.29, delay margin 39.53
- *       samples at 75.9 Hz
+ *       case damping 0.5 %: alpha 0.565 at 8.9 Hz, gain interval 0.000..2.05, delay margin 225.71 samples at
+ *       19.9 Hz; x0.5 stable, x2 stable
+ *       residual damping 0.05 %: alpha 0.565 at 8.9 Hz, gain interval 0.000..2.05, delay margin 225.70 samples
+ *       at 19.9 Hz; x0.5 stable, x2 stable
+ *       residual damping 0.1 %: alpha 0.565 at 8.9 Hz, gain interval 0.000..2.05, delay margin 225.70 samples
+ *       at 19.9 Hz; x0.5 stable, x2 stable
+ *       residual damping 0.2 %: alpha 0.565 at 8.9 Hz, gain interval 0.000..2.05, delay margin 225.70 samples
+ *       at 19.9 Hz; x0.5 stable, x2 stable
+ *       residual damping 0.5 %: alpha 0.565 at 8.9 Hz, gain interval 0.000..2.05, delay margin 225.71 samples
+ *       at 19.9 Hz; x0.5 stable, x2 stable
+ *       residual damping 1 %: alpha 0.565 at 8.9 Hz, gain interval 0.000..2.05, delay margin 225.70 samples at
+ *       19.9 Hz; x0.5 stable, x2 stable
+ *       residual damping 2 %: alpha 0.565 at 8.9 Hz, gain interval 0.000..2.05, delay margin 225.69 samples at
+ *       19.9 Hz; x0.5 stable, x2 stable
+ *       frequencies x0.95 at 0.1 %: alpha 0.472 at 8.0 Hz, gain interval 0.000..1.79, delay margin 210.19
+ *       samples at 20.5 Hz
+ *       frequencies x1.05 at 0.1 %: alpha 0.653 at 9.7 Hz, gain interval 0.000..2.35, delay margin 243.38
+ *       samples at 19.3 Hz
  *   design plant: the 4 design modes, the static residual of the rest and the rig's electronics (6 blocks);
  *   truth plant: the rig truth (FE modes to 50000 Hz for the gate, compiled to 16 blocks), residual damping
  *   0.005.
@@ -66,7 +66,7 @@
 #define SB_LQG_X_WHITE_NOISE_GENERATOR_VERSION "0.4.0"
 #define SB_LQG_X_WHITE_NOISE_INPUT_HASH "sha256:6ac94ac56924a1bb51eb797f278d3c9339a96938961542c0630f9fbd98c8c537"
 #define SB_LQG_X_WHITE_NOISE_INPUT_ID 0x6ac94ac56924a1bLL  /* the input hash's first 60 bits (set check) */
-#define SB_LQG_X_WHITE_NOISE_NZ 11  /* controller states */
+#define SB_LQG_X_WHITE_NOISE_NZ 9  /* controller states */
 #define SB_LQG_X_WHITE_NOISE_RATE_HZ 10000.0  /* sample rate [Hz] */
 #define SB_LQG_X_WHITE_NOISE_TS_S 0.0001  /* sample period [s] */
 #define SB_LQG_X_WHITE_NOISE_LAW 0  /* linear, u = v */
@@ -78,65 +78,49 @@
 #define SB_LQG_X_WHITE_NOISE_SAT_WATCHDOG_STEPS 500L  /* fault 4 when the watchdog's count reaches this (+1 per clipped step) */
 #define SB_LQG_X_WHITE_NOISE_SAT_WATCHDOG_LEAK 1L  /* taken off the count per unclipped step (not below 0) */
 
-/* correction F, shape (11, 11), row-major [1] */
+/* correction F, shape (9, 9), row-major [1] */
 static const double sb_lqg_x_white_noise_F[SB_LQG_X_WHITE_NOISE_NZ * SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     1.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
+    0.0, 1.0, 0.0,
+    0.0, 0.0, 0.0,
+    0.0, 3.2191042632336615e-16, 0.0,
+    0.0, 0.0, 1.0,
+    0.0, 0.0, 0.0,
+    0.0, -3.2074039501814236e-19, 0.0,
     0.0, 0.0, 0.0,
     1.0, 0.0, 0.0,
+    0.0, -6.2960699306659805e-14, 0.0,
     0.0, 0.0, 0.0,
-    0.0, 0.0, 6.3466427699696919e-18,
+    0.0, 1.0, 0.0,
+    0.0, 9.0085086911769369e-08, 0.0,
     0.0, 0.0, 0.0,
-    1.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 3.0139443803425979e-20, 0.0,
-    0.0, 0.0, 0.0,
-    1.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    4.2647942932165256e-15, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    1.0, 0.0, 0.0,
-    0.0, 0.0, 5.0977652908128193e-08,
+    0.0, 0.0, 1.0,
+    0.0, 1.5259606520164645e-06, 0.0,
     0.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
-    1.0, 0.0, 0.0,
-    0.0, 5.0187962528561729e-07, 0.0,
+    1.0, -2.3650047177827345e-06, 0.0,
     0.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
-    1.0, 0.0, 0.0,
-    -7.1604618443877169e-09, 0.0, 0.0,
+    0.0, 0.99332550228426086, 0.0,
     0.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
-    1.0, 0.0, -8.5746532068498631e-08,
-    0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    1.0, -1.5752243780262655e-06, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.995551614499944, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0, -0.098637531162744277,
-    1.0
+    0.0, -0.20093325894362674, 1.0
 };
 
-/* correction input G, shape (11,) [state units per V] */
+/* correction input G, shape (9,) [state units per V] */
 static const double sb_lqg_x_white_noise_G[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
-    0.0, -6.3466427699696919e-18, -3.0139443803425979e-20,
-    -4.2647942932165256e-15, -5.0977652908128193e-08, -5.0187962528561729e-07,
-    7.1604618443877169e-09, 8.5746532068498631e-08, 1.5752243780262655e-06,
-    0.0044483855000559515, 0.098637531162744277
+    0.0, -3.2191042632336615e-16, 3.2074039501814236e-19,
+    6.2960699306659805e-14, -9.0085086911769369e-08, -1.5259606520164645e-06,
+    2.3650047177827345e-06, 0.0066744977157391187, 0.20093325894362674
 };
 
-/* law input H, shape (1, 11) [V per state unit] */
+/* law input H, shape (1, 9) [V per state unit] */
 static const double sb_lqg_x_white_noise_H[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     0.0, 0.0, 142122.30337568672,
     0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0
+    0.0, 0.0, 0.0
 };
 
 /* law feedthrough J, shape (1,) [V/V] */
@@ -144,156 +128,121 @@ static const double sb_lqg_x_white_noise_J[1] SB_GENERATED_UNUSED = {
     0.0
 };
 
-/* state update P, shape (11, 11), row-major [1] */
+/* state update P, shape (9, 9), row-major [1] */
 static const double sb_lqg_x_white_noise_P[SB_LQG_X_WHITE_NOISE_NZ * SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
-    0.99875225224867581, -0.012898289922432908, -7.781759040462056,
-    -3.0997506060068374e-07, 9.4104692089692072, 7.3002937381819155,
-    3375.2415219584714, -0.34293999560223681, 1.7568533763380191e-11,
-    5.8307056418777437e-11, 3.5853613299299706e-15, -0.001214774828532623,
-    0.93483849266515939, -21.412855550364611, -3.0178367437720826e-07,
-    9.1617885967760468, 7.1073765227182424, 3286.0475498682795,
-    -0.33387747957268532, 1.7104268524889267e-11, 5.676623691621929e-11,
-    3.4906147417778232e-15, -6.1298777485877723e-08, 9.6724294366044524e-05,
-    0.99891963430271091, -1.52283121694615e-11, 0.00046231320189948346,
-    0.00035864547218207409, 0.1658173126706006, -1.6847798330305728e-05,
-    8.6309884411355027e-16, 2.8644822428839882e-15, 1.7613998192849714e-19,
-    -0.002750351585079924, 5.9746100411592327, 101624.46845227222,
-    0.28460886007260661, 20.743053936766525, 16.091693559872301,
-    7439.8858744331919, -0.75592647591595241, 3.872549129605165e-11,
-    1.285234975357058e-10, 7.9030430681023124e-15, 5.3110399693738151e-16,
-    -2.0407906864956281e-12, -7.833416732129605e-08, -1.2014600075223427e-12,
-    0.99997324010746225, 9.9986595542413413e-05, -1.4366720044460424e-09,
-    1.4597245491359674e-13, -7.4780487419365034e-24, -2.48184063491573e-23,
-    -1.526109528761953e-27, 2.5541795038273494e-11, -7.6982481162727674e-08,
-    -0.0021453114798216828, -1.9954388909334139e-08, -0.53517325856632336,
-    0.99972291554590786, -6.9092272109405248e-05, 7.0200912554546145e-09,
-    -3.5963349806102348e-19, -1.1935640699415946e-18, -7.3393491697246488e-23,
-    -3.3114571011667881e-15, 1.2723969441979514e-11, 4.8837044518212521e-07,
-    7.4895293143047279e-12, 2.497489180342324e-11, 1.9374596759800962e-11,
-    0.9989906622263155, 9.9934006821285204e-05, 4.6625967328707734e-23,
-    1.5474387016187579e-22, 9.51536095626703e-27, -1.5924859401062224e-10,
-    4.7994292069105141e-07, 0.013373206351466375, 1.2434760099958213e-07,
-    1.2010472380458934e-06, 9.3172799745311935e-07, -20.180929740532637,
-    0.99834392215098899, 2.2422515269390165e-18, 7.4416617827741161e-18,
-    4.575954957277447e-22, -5.3101830696709544e-09, 1.6004834254329885e-05,
-    0.44601837593593724, 4.1486984393502089e-06, -14.352377294548662,
-    -0.00068653309340293742, 89.483003132610079, 0.0044719945497689222,
-    0.99968589007749609, 2.4814402070305857e-16, 1.5258633015052534e-20,
-    -4.0746200978595498e-06, 0.014614910027894444, 503.01374789027784,
-    0.0062382478668265625, -19257.454182544101, -0.73642832763731969,
-    120070.06690809435, 4.738651039772205, -0.42145850151707309,
-    0.57848922269517999, 3.5922032554443637e-05, -0.18294649705683277,
-    493.3336583321053, 11138048.491748409, 53.190582309105608,
-    -259129817.53684482, -18185.203515264831, 1615438121.976006,
-    119978.09071153704, -5671.2559585900099, -5672.5800095161949,
-    -0.059900319464704706
+    0.99811814699962731, -0.0014095016339339401, -0.78755482916590425,
+    -1.1874807387387891e-07, 26.708824676588403, 4.258000027197518,
+    5.6220044566881337e-11, 1.3916605664339309e-13, 1.4810707373844632e-18,
+    -0.0018321180591398167, 0.94602368266246062, -14.603477678046273,
+    -1.1560971584354735e-07, 26.002944979596304, 4.1454665928219834,
+    5.4734221491389068e-11, 1.3548807773250786e-13, 1.4419279530804724e-18,
+    -9.246040120089997e-08, 9.7288703086576746e-05, 0.99926323833486641,
+    -5.8344060614872928e-12, 0.0013122749995405762, 0.00020920677159681466,
+    2.7622390671066782e-15, 6.8375954063546459e-18, 7.2768911577168493e-23,
+    -0.0041486925280523291, 5.999933777083033, 101639.88519072867,
+    0.28460928154658738, 58.881698701564019, 9.3870950035649674,
+    1.2394149743613676e-10, 3.0680248629374543e-13, 3.2651365969996157e-18,
+    8.0117633139704358e-16, -2.0456807669174779e-12, -7.8337144336053243e-08,
+    -1.2014600889077013e-12, 0.99997324010009681, 9.9986596836992007e-05,
+    -2.3935009295567918e-23, -5.9248278528568954e-26, -6.3054809258500072e-31,
+    3.8529200000157841e-11, -7.7217655034982622e-08, -0.0021454546504581107,
+    -1.9954392823365639e-08, -0.53517361276949982, 0.99972297780663955,
+    -1.1510534248413065e-18, -2.8492963204693323e-21, -3.0323553775745333e-26,
+    -9.0751464238580566e-09, 1.8187758501764128e-05, 0.50533595193727798,
+    4.6999797818814726e-06, -14.352288541726381, -0.00069706778767998927,
+    0.9996858900774962, 6.7112167688692301e-19, 7.1423930578750193e-24,
+    -6.963698769852808e-06, 0.016600249515242353, 569.90393045414089,
+    0.0070673539618890027, -19257.386078572956, -0.74451151406421168,
+    -0.42145850151692243, 0.57848922269499015, 3.5922032554431935e-05,
+    -0.31265379222363865, 560.81953149320566, 12619532.275088616,
+    60.253571288303647, -259126759.8698802, -18548.152344458806,
+    -5671.255958583245, -5672.5800095247214, -0.059900319465230153
 };
 
-/* state update from the applied voltage Q, shape (11,) [state units per V] */
+/* state update from the applied voltage Q, shape (9,) [state units per V] */
 static const double sb_lqg_x_white_noise_Q[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     0.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0
+    0.0, 0.0, 0.0
 };
 
-/* state update from the sensor sample S, shape (11,) [state units per V] */
+/* state update from the sensor sample S, shape (9,) [state units per V] */
 static const double sb_lqg_x_white_noise_S[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     0.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0
+    0.0, 0.0, 0.0
 };
 
-/* start state per volt of the first sample Z0, shape (11,) [state units per V] */
+/* start state per volt of the first sample Z0, shape (9,) [state units per V] */
 static const double sb_lqg_x_white_noise_Z0[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     0.0, 0.0, 0.0,
     0.0, 0.0, 0.0,
-    0.0, 0.0, 0.0,
-    0.0, 0.0
+    0.0, 0.0, 0.0
 };
 
 /* The folded form in float (contract: 'Float arrays in folded form'): a target without double hardware reads these directly, with no double arithmetic. */
-/* folded P F in float, shape (11, 11), row-major [1] */
+/* folded P F in float, shape (9, 9), row-major [1] */
 static const float sb_lqg_x_white_noise_PF_f[SB_LQG_X_WHITE_NOISE_NZ * SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
-    0.998752236f, -0.0128982896f, -7.78175926f,
-    -3.09975064e-07f, 9.41046906f, 7.30029392f,
-    3375.24146f, -0.342940003f, 1.75685334e-11f,
-    -1.99952319e-05f, 3.58536129e-15f, -0.00121477479f,
-    0.934838474f, -21.4128551f, -3.01783672e-07f,
-    9.16178894f, 7.10737658f, 3286.04761f,
-    -0.333877474f, 1.71042694e-11f, -1.94668391e-05f,
-    3.49061473e-15f, -6.12987776e-08f, 9.67242959e-05f,
-    0.998919606f, -1.52283117e-11f, 0.000462313212f,
-    0.000358645484f, 0.165817305f, -1.68477982e-05f,
-    8.63098833e-16f, -9.82316561e-10f, 1.76139982e-19f,
-    -0.00275035156f, 5.97460985f, 101624.469f,
-    0.284608871f, 20.7430534f, 16.0916939f,
-    7439.88574f, -0.75592649f, 3.87254916e-11f,
-    -4.40745462e-05f, 7.90304271e-15f, 5.31104005e-16f,
-    -2.04079071e-12f, -7.83341676e-08f, -1.20146005e-12f,
-    0.999973238f, 9.99865952e-05f, -1.436672e-09f,
-    1.45972454e-13f, -7.47804876e-24f, 5.10264684e-08f,
-    -1.52610949e-27f, 2.55417944e-11f, -7.69824808e-08f,
-    -0.00214531156f, -1.99543884e-08f, -0.535173237f,
-    0.999722898f, -6.90922752e-05f, 7.02009118e-09f,
-    -3.59633496e-19f, 4.74459171e-07f, -7.33934919e-23f,
-    -3.3114571e-15f, 1.27239694e-11f, 4.88370461e-07f,
-    7.48952896e-12f, 2.49748919e-11f, 1.93745974e-11f,
-    0.998990655f, 9.99340045e-05f, 4.66259677e-23f,
-    -7.16180359e-09f, 9.51536119e-27f, -1.592486e-10f,
-    4.79942912e-07f, 0.0133732064f, 1.24347608e-07f,
-    1.20104721e-06f, 9.31727982e-07f, -20.1809292f,
-    0.998343945f, 2.24225151e-18f, 5.89007776e-08f,
-    4.57595517e-22f, -5.31018296e-09f, 1.60048348e-05f,
-    0.446018368f, 4.14869828e-06f, -14.3523769f,
-    -0.000686533109f, 89.4830017f, 0.00447199447f,
-    0.999685884f, -2.94784763e-06f, 1.52586324e-20f,
-    -4.07461994e-06f, 0.0146149099f, 503.013733f,
-    0.00623824773f, -19257.4551f, -0.73642832f,
-    120070.07f, 4.73865128f, -0.421458513f,
-    0.574070752f, 3.59220321e-05f, -0.182946503f,
-    493.333649f, 11138048.0f, 53.1905823f,
-    -259129824.0f, -18185.2031f, 1.61543808e+09f,
-    119978.094f, -5671.25586f, -5672.12793f,
-    -0.0599003211f
+    0.998118162f, -0.00140950165f, -0.787554801f,
+    -1.18748076e-07f, 26.7088242f, 4.2579999f,
+    5.6220046e-11f, 8.90360752e-06f, 1.48107071e-18f,
+    -0.00183211803f, 0.946023703f, -14.6034775f,
+    -1.15609716e-07f, 26.0029449f, 4.1454668f,
+    5.47342206e-11f, 8.66829669e-06f, 1.44192791e-18f,
+    -9.24604038e-08f, 9.72887065e-05f, 0.999263227f,
+    -5.83440588e-12f, 0.00131227495f, 0.000209206773f,
+    2.76223903e-15f, 4.37457709e-10f, 7.27689097e-23f,
+    -0.00414869236f, 5.99993372f, 101639.883f,
+    0.284609288f, 58.8816986f, 9.38709545f,
+    1.23941496e-10f, 1.96287001e-05f, 3.26513665e-18f,
+    8.0117633e-16f, -2.04568068e-12f, -7.83371448e-08f,
+    -1.20146005e-12f, 0.999973238f, 9.99865952e-05f,
+    -2.39350086e-23f, 9.02352539e-08f, -6.305481e-31f,
+    3.85292007e-11f, -7.72176563e-08f, -0.00214545475f,
+    -1.99543937e-08f, -0.535173595f, 0.999722958f,
+    -1.15105346e-18f, 1.4773268e-06f, -3.03235544e-26f,
+    -9.07514686e-09f, 1.81877585e-05f, 0.505335927f,
+    4.69997985e-06f, -14.3522882f, -0.000697067764f,
+    0.999685884f, -3.65825281e-06f, 7.14239318e-24f,
+    -6.96369898e-06f, 0.0166002493f, 569.903931f,
+    0.00706735393f, -19257.3867f, -0.744511485f,
+    -0.421458513f, 0.572885931f, 3.59220321e-05f,
+    -0.31265378f, 560.819519f, 12619532.0f,
+    60.2535706f, -259126752.0f, -18548.1523f,
+    -5671.25586f, -5658.06494f, -0.0599003211f
 };
 
-/* folded P G + S in float, shape (11,) [state units per V] */
+/* folded P G + S in float, shape (9,) [state units per V] */
 static const float sb_lqg_x_white_noise_PGS_f[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
-    1.99952901e-05f, 1.94668955e-05f, 9.82319448e-10f,
-    4.40746771e-05f, -5.10264684e-08f, -4.74459171e-07f,
-    7.16180359e-09f, -5.89007776e-08f, 2.94784763e-06f,
-    0.00441845553f, -0.452137172f
+    -8.90360752e-06f, -8.66829669e-06f, -4.37457709e-10f,
+    -1.96287001e-05f, -9.02352539e-08f, -1.4773268e-06f,
+    3.65825281e-06f, 0.00560328551f, -14.5153103f
 };
 
-/* folded H F in float, shape (1, 11) [V per state unit] */
+/* folded H F in float, shape (1, 9) [V per state unit] */
 static const float sb_lqg_x_white_noise_HF_f[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     0.0f, 0.0f, 142122.297f,
     0.0f, 0.0f, 0.0f,
-    0.0f, 0.0f, 0.0f,
-    4.28348712e-15f, 0.0f
+    0.0f, -4.55843622e-14f, 0.0f
 };
 
 /* folded H G + J in float, shape (1,) [V/V] */
 static const float sb_lqg_x_white_noise_HGJ_f[1] SB_GENERATED_UNUSED = {
-    -4.28348712e-15f
+    4.55843622e-14f
 };
 
-/* Q in float, shape (11,) [state units per V] */
+/* Q in float, shape (9,) [state units per V] */
 static const float sb_lqg_x_white_noise_Q_f[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     0.0f, 0.0f, 0.0f,
     0.0f, 0.0f, 0.0f,
-    0.0f, 0.0f, 0.0f,
-    0.0f, 0.0f
+    0.0f, 0.0f, 0.0f
 };
 
-/* Z0 in float, shape (11,) [state units per V] */
+/* Z0 in float, shape (9,) [state units per V] */
 static const float sb_lqg_x_white_noise_Z0_f[SB_LQG_X_WHITE_NOISE_NZ] SB_GENERATED_UNUSED = {
     0.0f, 0.0f, 0.0f,
     0.0f, 0.0f, 0.0f,
-    0.0f, 0.0f, 0.0f,
-    0.0f, 0.0f
+    0.0f, 0.0f, 0.0f
 };
 
 #endif /* SMARTBEAM_LQG_X_WHITE_NOISE_H */

@@ -2,6 +2,7 @@
 // with each other and with the contract (rates, the initial field's tip and its held force through D), every controller builds in
 // float and double, the nominal scenarios run without a fault, and the block plant matches the dense one on the
 // real truth plant inside each closed loop.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -25,7 +26,9 @@ void plant_header() {
   double cx0 = 0;
   for (int j = 0; j < p.nx; ++j) cx0 += p.C[p.nx + j] * p.x0_initial[j];
   CHECK_NEAR(cx0 + p.D[3] * p.initial_force_n, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
-  CHECK(p.D[3] != 0.0 && p.D[0] != 0.0);  // the static correction is there
+  // the static correction is there (tip per force; the rig's anti-alias filter makes the sensor strictly proper,
+  // so its actuator feedthrough D[0] may be 0)
+  CHECK(p.D[3] != 0.0);
   BlockPlantFor<PlantData, double> block(p);
   block.reset(sb_plant_x0_initial);  // no held force: the retained modes only
   CHECK_NEAR(block.output().tip_m, cx0, 1e-12 * std::abs(cx0));
@@ -34,7 +37,8 @@ void plant_header() {
   DensePlantFor<PlantData, double> dense(p);
   dense.reset(sb_plant_x0_initial, 0.0, p.initial_force_n);
   CHECK_NEAR(dense.output().tip_m, p.initial_tip_m, 1e-12 * std::abs(p.initial_tip_m));
-  CHECK_NEAR(dense.output().sensor_v, block.output().sensor_v, 1e-12 * std::abs(block.output().sensor_v));
+  // absolute 1e-12 V floor: with the rig's DC block the held field's first sensor sample is 0 V (a rounding residue)
+  CHECK_NEAR(dense.output().sensor_v, block.output().sensor_v, 1e-12 * std::max(1.0, std::abs(block.output().sensor_v)));
   for (int i = 0; i < p.n_modes; ++i) CHECK(p.freq_hz[i] > 0 && p.zeta[i] >= 0);
   std::printf("plant: %d modes at %g Hz, initial tip %g m, noise std %g N held %d steps\n", p.n_modes, p.rate_hz,
               p.initial_tip_m, p.noise_std_n, p.noise_hold_steps);
@@ -151,10 +155,17 @@ void watchdog_run(Name n) {
     std::fprintf(stderr, "  %s: first fault at step %ld (watchdog %ld)\n", name_label(n), first, dog);
     return;
   }
-  long clipped = 0;  // the dog - 1 steps before the trip are clipped, the one before them is not
-  for (long k = first - dog + 1; k < first; ++k) clipped += std::abs(u[static_cast<size_t>(k)]) == c.u_max_v();
-  CHECK(clipped == dog - 1);
-  CHECK(first - dog < 0 || std::abs(u[static_cast<size_t>(first - dog)]) < c.u_max_v());
+  // The watchdog is a leaky count (+1 per clipped step, -leak per other step, never below 0): replayed over the
+  // record, it stands at dog - 1 before the step that trips it and never reached dog earlier.
+  const long leak = static_cast<long>(c.sat_watchdog_leak());
+  long count = 0, peak = 0;
+  for (long k = 0; k < first; ++k) {
+    if (std::abs(u[static_cast<size_t>(k)]) == c.u_max_v()) ++count;
+    else count = count > leak ? count - leak : 0;
+    peak = std::max(peak, count);
+  }
+  CHECK(count == dog - 1);
+  CHECK(peak < dog);
   bool zero_after = true;
   for (long k = first; k < steps; ++k) zero_after = zero_after && u[static_cast<size_t>(k)] == Scalar(0) && fault[static_cast<size_t>(k)] == 4;
   CHECK(zero_after && c.fault() == Fault::saturated);

@@ -222,9 +222,12 @@ _CG = _LawKw(law="cgvf")
 CANDIDATES = {
     "lqg_x_initial": (ShapedSpec(1, 60.0, 3.0, 15.0, 1.05), ShapedSpec(1, 60.0, 4.0, 10.0, 1.1),
                       ShapedSpec(1, 60.0, 3.0, 10.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0)),
-    "lqg_x_white_noise": (ShapedSpec(2, 60.0, 2.0, 30.0, 1.5), ShapedSpec(2, 60.0, 3.0, 30.0, 1.5),
+    # One design mode first: the two-mode candidates (NZ 11) perform 3 % better (tip std) but exceed the
+    # Cortex-M4F step's budget (issue 16: 360 instructions for the C step > 300, flash 3312 B, RAM 800 B); they
+    # stay as the fallbacks after it.
+    "lqg_x_white_noise": (ShapedSpec(1, 60.0, 3.0, 10.0, 4.0), ShapedSpec(1, 60.0, 3.0, 30.0, 2.0),
+                          ShapedSpec(2, 60.0, 2.0, 30.0, 1.5), ShapedSpec(2, 60.0, 3.0, 30.0, 1.5),
                           ShapedSpec(2, 60.0, 6.0, 10.0, 3.0),
-                          ShapedSpec(1, 60.0, 3.0, 30.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0),
                           # the fallback for a beam off the built-in one (the identified beam of the README's
                           # measured-beam example, core E -4 %, coupling +8 %): a gentler regulator
                           ShapedSpec(1, 60.0, 3.0, 10.0, 8.0)),
