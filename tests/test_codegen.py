@@ -27,6 +27,7 @@ from smartbeam.codegen.command import compiled_plant
 
 from smartbeam._version import __version__
 from smartbeam.codegen import command as codegen
+from smartbeam.model.case import case_source
 from smartbeam.codegen import headers
 from smartbeam.ids import CONTROLLER_IDS
 from smartbeam.discrete.contract import Options
@@ -66,7 +67,7 @@ def test_determinism_same_inputs_same_bytes(gen):
 
 
 def test_input_hash_covers_the_inputs(tmp_path):
-    data, _ = codegen.case_bytes(None)
+    data, _ = case_source(None)
     h0 = codegen.input_hash(data, Options())
     assert re.fullmatch(r"sha256:[0-9a-f]{64}", h0)
     for opts in (Options(rate_hz=20000.0), Options(truth_cutoff_hz=4000.0), Options(predictor=True),
@@ -76,9 +77,9 @@ def test_input_hash_covers_the_inputs(tmp_path):
     assert codegen.input_hash(data, Options(cgvf_corner_hz=2000.0)) == h0
     copy = tmp_path / "paper.toml"
     copy.write_bytes(data)
-    assert codegen.input_hash(codegen.case_bytes(copy)[0], Options()) == h0
+    assert codegen.input_hash(case_source(copy)[0], Options()) == h0
     copy.write_bytes(data + b"\n# a comment changes the bytes\n")
-    assert codegen.input_hash(codegen.case_bytes(copy)[0], Options()) != h0
+    assert codegen.input_hash(case_source(copy)[0], Options()) != h0
 
 
 # --------------------------------------------------------------------------------------------- the contract

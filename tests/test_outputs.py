@@ -20,7 +20,7 @@ def test_results_json_says_what_made_it(study_run):
     from dataclasses import replace
 
     from smartbeam import build, study_config
-    from smartbeam.codegen.command import case_bytes
+    from smartbeam.model.case import case_source
     from smartbeam.report.study import study_input_hash
 
     a = study_run.results
@@ -30,7 +30,7 @@ def test_results_json_says_what_made_it(study_run):
     assert a["input_hash"].startswith("sha256:") and len(a["input_hash"]) == 7 + 64
     # the hash of the run's inputs (built-in case file, --duration 0.3 --seeds 2), recomputed here
     cfg = replace(study_config(build().case).with_duration(0.3), seeds=2)
-    data = case_bytes(None)[0]
+    data = case_source(None)[0]
     assert study_input_hash(data, cfg) == a["input_hash"]
     assert study_input_hash(data, replace(cfg, saturate=True)) != a["input_hash"]     # an option changes it
     assert study_input_hash(data + b"\n# comment", cfg) != a["input_hash"]           # so does the case file

@@ -27,11 +27,14 @@ def _modes_report(case_path, electrode=None):
     from dataclasses import replace
 
     from ..model.build import build
-    from ..model.case import load_case
+    from ..model.case import case_from_dict, case_source, parse_case_bytes
+
+    source = "<built-in paper.toml>" if case_path is None else str(case_path)
     from ..model.modal import solve_modes
     from ..model.statics import fe_statics, modal_statics
 
-    case = load_case(case_path)
+    data, _ = case_source(case_path)   # read once: these bytes are both the model's and the hash's
+    case = case_from_dict(parse_case_bytes(data, source), source=source)
     if electrode is not None:  # every sensor patch with this electrode model instead of the case's
         case = case.with_changes(patches=tuple(replace(p, electrode=electrode) if p.role == "sensor" else p
                                                for p in case.patches))
@@ -40,9 +43,7 @@ def _modes_report(case_path, electrode=None):
     md_st = modal_statics(bm.modal)
     lowest = solve_modes(bm.fe, count=max(2 * bm.case.modes, 8))
     from .. import provenance
-    from ..model.case import case_source
 
-    data, _ = case_source(case_path)
     ih = provenance.input_hash("smartbeam-modes-inputs-v1", data, "options", {"electrode": electrode})
     return bm, {
         **provenance.stamp(MODES_SCHEMA_VERSION, ih),

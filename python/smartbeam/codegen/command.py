@@ -38,6 +38,7 @@ from ..discrete.contract import DEFAULT_RATE_HZ, DEFAULT_TRUTH_CUTOFF_HZ, Option
 from ..errors import InputError, OptionError, RefusedError
 from ..ids import CONTROLLER_IDS, ID_PARTS, LAW_SIGN, parse_controllers
 from ..model.build import build
+from ..model.case import case_source
 from ..pipeline import DiscreteSet, discretise, enforce
 from .headers import (
     HeaderMeta,
@@ -51,13 +52,6 @@ from .headers import (
 PLANT_FILE = "smartbeam_plant.h"
 UMBRELLA_FILE = "smartbeam_generated.h"
 DEFAULT_OUT = "smartbeam-headers"
-
-
-def case_bytes(case_path) -> tuple:
-    """(bytes of the case file, its display name): :func:`smartbeam.model.case.case_source`."""
-    from ..model.case import case_source
-
-    return case_source(case_path)
 
 
 def _case_from_bytes(data: bytes, path):
@@ -116,7 +110,7 @@ def generate(case_path=None, opts: Options = Options(), ids=CONTROLLER_IDS, over
 
     opts = opts.validate()
     ids = parse_controllers(ids)
-    data, shown = case_bytes(case_path)
+    data, shown = case_source(case_path)
     with single_thread():
         if bm is None:
             bm = build(_case_from_bytes(data, shown if case_path is not None else None))
