@@ -110,54 +110,81 @@ class LoopMargins:
 
 
 
-def _refine_max(fun, theta, values, top: int = 8, iters: int = 30):
-    """The largest maximum of ``fun`` near the ``top`` largest local maxima on the grid: a golden-section search on
-    all of them at once (``fun`` takes an array), between each maximum's grid neighbours."""
+_ROOT_TOL = 4.0 * np.finfo(float).eps    # a root's bracket: a few units of the last place of theta
+
+
+def _refine_max(fun, theta, values, top: int = 8, rounds: int = 4, points: int = 15):
+    """The largest maximum of ``fun`` near the ``top`` largest local maxima on the grid.
+
+    All candidates at once (``fun`` takes an array): between each maximum's grid neighbours, ``rounds`` local
+    grids of ``points`` interior points, each keeping the neighbours of its best point (the bracket shrinks by
+    2 / (points + 1) per round), then the vertex of the parabola through the best point and its neighbours.
+    The largest of every value seen is returned.
+    """
     v = np.asarray(values)
     local = np.flatnonzero(np.r_[True, v[1:-1] >= np.maximum(v[:-2], v[2:]), True])
     i = local[np.argsort(v[local])[::-1][:top]]
     lo = theta[np.maximum(i - 1, 0)].astype(float)
     hi = theta[np.minimum(i + 1, theta.size - 1)].astype(float)
-    g = (math.sqrt(5.0) - 1.0) / 2.0
-    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-    fa, fb = fun(a), fun(b)
-    for _ in range(iters):
-        left = fa > fb                      # the maximum is in [lo, b]
-        hi = np.where(left, b, hi)
-        lo = np.where(left, lo, a)
-        b_new = np.where(left, a, lo + g * (hi - lo))
-        a_new = np.where(left, hi - g * (hi - lo), b)
-        fb_new = np.where(left, fa, np.nan)
-        fa_new = np.where(left, np.nan, fb)
-        need_a, need_b = np.isnan(fa_new), np.isnan(fb_new)
-        ev = fun(np.where(need_a, a_new, b_new))
-        fa = np.where(need_a, ev, fa_new)
-        fb = np.where(need_b, ev, fb_new)
-        a, b = a_new, b_new
-    t = np.concatenate([theta[i], a, b])
-    v = np.concatenate([values[i], fa, fb])
+    flo, fhi = v[np.maximum(i - 1, 0)], v[np.minimum(i + 1, theta.size - 1)]
+    ts, vs = [theta[i]], [v[i]]
+    rows = np.arange(i.size)
+    s = np.linspace(0.0, 1.0, points + 2)
+    for _ in range(rounds):
+        t = lo[:, None] + (hi - lo)[:, None] * s[None, :]
+        f = np.empty(t.shape)
+        f[:, 0], f[:, -1] = flo, fhi
+        f[:, 1:-1] = fun(t[:, 1:-1].ravel()).reshape(i.size, points)
+        ts.append(t[:, 1:-1].ravel())
+        vs.append(f[:, 1:-1].ravel())
+        k = np.argmax(f, axis=1)
+        a, b = np.maximum(k - 1, 0), np.minimum(k + 1, points + 1)
+        lo, hi, flo, fhi = t[rows, a], t[rows, b], f[rows, a], f[rows, b]
+        tk, fk = t[rows, k], f[rows, k]
+    # the parabola's vertex through (lo, tk, hi) (equal spacing unless at an end of the bracket)
+    den = flo - 2.0 * fk + fhi
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tv = tk + 0.5 * (hi - tk) * (flo - fhi) / den
+    ok = np.isfinite(tv) & (tv > lo) & (tv < hi) & (den < 0.0) & (k > 0) & (k < points + 1)
+    if np.any(ok):
+        ts.append(tv[ok])
+        vs.append(fun(tv[ok]))
+    t, v = np.concatenate(ts), np.concatenate(vs)
     k = int(np.argmax(v))
     return float(t[k]), float(v[k])
 
 
+def _roots(fun, lo, hi, flo, fhi, iters: int = 60):
+    """The root of ``fun`` in each bracket [lo, hi] (flo, fhi of opposite signs), all brackets at once.
 
-def _roots(fun, theta, values, iters: int = 40):
-    """Every sign change of ``values`` on ``theta``, refined by bisection on ``fun`` (all brackets at once;
-    40 halvings take a grid step of 5e-4 rad below 1e-15)."""
-    s = np.sign(values)
-    i = np.flatnonzero(s[:-1] * s[1:] < 0)
-    if i.size == 0:
-        return np.zeros(0)
-    lo, hi = theta[i].astype(float), theta[i + 1].astype(float)
-    flo = values[i]
+    Regula falsi with the Anderson-Bjorck weight (superlinear on a simple root: the end kept twice has its value
+    scaled), bisection where the secant point falls outside the bracket, and Brent's end game: a secant step
+    below the tolerance is taken as the tolerance towards the other end, so that the bracket closes.  Stops
+    when the bracket is ``_ROOT_TOL`` of theta wide (a few units of the last place).  ``fun(t, rows)``
+    evaluates at t (one point per bracket of ``rows``).
+    """
+    a, b = np.asarray(lo, dtype=float).copy(), np.asarray(hi, dtype=float).copy()
+    fa, fb = np.asarray(flo, dtype=float).copy(), np.asarray(fhi, dtype=float).copy()
+    act = np.flatnonzero(np.abs(b - a) > _ROOT_TOL * np.abs(b))
     for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        fm = fun(mid)
-        same = np.sign(fm) == np.sign(flo)
-        lo = np.where(same, mid, lo)
-        flo = np.where(same, fm, flo)
-        hi = np.where(same, hi, mid)
-    return 0.5 * (lo + hi)
+        if act.size == 0:
+            break
+        aa, bb, ga, gb = a[act], b[act], fa[act], fb[act]
+        tol = _ROOT_TOL * np.abs(bb)
+        step = gb * (bb - aa) / (gb - ga)
+        c = np.where(np.abs(step) < tol, bb + np.copysign(tol, aa - bb), bb - step)
+        inside = (c > np.minimum(aa, bb)) & (c < np.maximum(aa, bb))
+        c = np.where(inside, c, 0.5 * (aa + bb))
+        fc = fun(c, act)
+        flip = np.sign(fc) != np.sign(gb)       # the root is between b and c: b becomes the other end
+        m = np.where(flip, 1.0, 1.0 - fc / gb)
+        m = np.where(m > 0.0, m, 0.5)
+        a[act] = np.where(flip, bb, aa)
+        fa[act] = np.where(flip, gb, ga * m)
+        b[act], fb[act] = c, fc
+        done = (fc == 0.0) | (np.abs(c - a[act]) <= _ROOT_TOL * np.abs(c) * (1.0 + 1e-9))
+        act = act[~done]
+    return np.where(np.abs(fb) <= np.abs(fa), b, a)
 
 
 
@@ -208,9 +235,28 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
     t_dm, peak = _refine_max(st, th, np.abs((1.0 - Lg) / (1.0 + Lg)))
     alpha = 2.0 / peak
 
-    # gain interval: real-axis crossings (Im L = 0), plus theta -> 0 and theta = pi
-    tc = np.concatenate([_roots(lambda t: L(t).imag, th, Lg.imag), [1e-9, math.pi]])
-    Lc = L(tc).real
+    # gain interval: real-axis crossings (Im L = 0); delay margin: gain crossovers (|L| = 1).  Both sets of
+    # brackets refined together (one evaluation of L per step for all of them).
+    def sign_changes(v):
+        s = np.sign(v)
+        return np.flatnonzero(s[:-1] * s[1:] < 0)
+
+    g_mag = np.abs(Lg) - 1.0
+    i_im, i_mag = sign_changes(Lg.imag), sign_changes(g_mag)
+    idx = np.concatenate([i_im, i_mag])
+    is_im = np.arange(idx.size) < i_im.size
+    flo = np.concatenate([Lg.imag[i_im], g_mag[i_mag]])
+    fhi = np.concatenate([Lg.imag[i_im + 1], g_mag[i_mag + 1]])
+
+    def f_cross(t, rows):
+        v = L(t)
+        return np.where(is_im[rows], v.imag, np.abs(v) - 1.0)
+
+    roots = _roots(f_cross, th[idx], th[idx + 1], flo, fhi)
+    tc = np.concatenate([roots[is_im], [1e-9, math.pi]])
+    tg = roots[~is_im]
+    Lr = L(np.concatenate([tc, tg]))
+    Lc = Lr[:tc.size].real
     lo, lo_t, hi, hi_t = 0.0, math.nan, math.inf, math.nan
     for t, v in zip(tc, Lc):
         if v == 0.0:
@@ -223,9 +269,8 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
 
     # delay margin: at each gain crossover, the phase lag that takes L onto -1, over theta
     dmin, d_t = math.inf, math.nan
-    tg = _roots(lambda t: np.abs(L(t)) - 1.0, th, np.abs(Lg) - 1.0)
     if tg.size:
-        lag = (np.angle(L(tg)) - math.pi) % (2.0 * math.pi)
+        lag = (np.angle(Lr[tc.size:]) - math.pi) % (2.0 * math.pi)
         d = lag / tg
         k = int(np.argmin(d))
         dmin, d_t = float(d[k]), float(tg[k])
