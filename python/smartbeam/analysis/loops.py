@@ -112,14 +112,18 @@ def plant_matrices(plant: DiscretePlant, delay_samples: int = 0):
         (2, m) rows sensor [V], tip [m].
     """
     n, N = plant.nx, int(delay_samples)
-    Ad, Bd, C, D = plant.Ad, plant.Bd, plant.C, plant.D
+    Bd, C, D = plant.Bd, plant.C, plant.D
     has_d = bool(np.any(D != 0.0))
     nw = 2 if has_d else 0
     m = n + nw + N
     A = np.zeros((m, m))
     B = np.zeros((m, 2))
     Cm = np.zeros((2, m))
-    A[:n, :n] = Ad
+    # the block-diagonal Ad written in place (plant.Ad's scipy block_diag costs more than the eigenvalues)
+    i = np.arange(0, n, 2)
+    for r in (0, 1):
+        for c in (0, 1):
+            A[i + r, i + c] = plant.blocks_A[:, r, c]
     Cm[:, :n] = C
     if N == 0:
         A_u = None
@@ -184,9 +188,12 @@ def closed_loop(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: i
 def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
     """The plant's frequency response from the controller's output to the sensor, as a function of theta = w T.
 
-    Per mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N.  The
-    sum over the modes is an einsum: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
-    384 x 14 product on this class of machine, a thousand times the einsum.
+    Per mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N:
+    c (zI - A_i)^-1 b with det = (z - a11)(z - a22) - a12 a21, in real arithmetic on blocks of
+    ``_CHUNK`` frequencies (the temporaries stay in cache; numpy's complex division and 450 000-element
+    temporaries made this the gate's largest cost).  z - a_ii is taken as (z - 1) + (1 - a_ii) with
+    z - 1 = -2 sin^2(theta/2) + j sin theta, exact to rounding at any theta: the DC-blocking high-pass puts a
+    block's poles within 3e-4 of z = 1, where cos theta - a_ii lost six digits of P at theta = 1e-9.
 
     Parameters
     ----------
@@ -204,18 +211,35 @@ def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
     c1, c2 = plant.C[0, 0::2], plant.C[0, 1::2]
     a11, a12, a21, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
     b1, b2 = B[:, 0, 0], B[:, 1, 0]
+    g1, g2, q = 1.0 - a11, 1.0 - a22, a12 * a21
+    # numerator c1 ((z - a22) b1 + a12 b2) + c2 (a21 b1 + (z - a11) b2) = Re: nv v + nu u + n0, Im: ni sin theta
+    nv, nu, n0, ni = c1 * b1, c2 * b2, c1 * a12 * b2 + c2 * a21 * b1, c1 * b1 + c2 * b2
     d = float(plant.D[0, 0])
     N = int(delay_samples)
 
     def P(theta):
-        z = np.exp(1j * np.asarray(theta, dtype=float))
-        zc = z[:, None]
-        det = (zc - a11) * (zc - a22) - a12 * a21
-        num = c1 * ((zc - a22) * b1 + a12 * b2) + c2 * (a21 * b1 + (zc - a11) * b2)
-        out = np.einsum("ij->i", num / det) + d / z
+        t = np.asarray(theta, dtype=float)
+        z = np.exp(1j * t)
+        h = np.sin(0.5 * t)
+        er_all, ei_all = -2.0 * h * h, np.sin(t)          # z - 1
+        out = np.empty(t.shape, dtype=complex)
+        for k in range(0, t.size, _CHUNK):
+            er, ei = er_all[k:k + _CHUNK, None], ei_all[k:k + _CHUNK, None]
+            u, v = er + g1, er + g2                       # Re(z - a11), Re(z - a22); Im of both: ei
+            dr = u * v - ei * ei - q
+            di = ei * (u + v)
+            nr = nv * v + nu * u + n0
+            nim = ni * ei
+            w = 1.0 / (dr * dr + di * di)
+            out.real[k:k + _CHUNK] = np.einsum("ij->i", (nr * dr + nim * di) * w)
+            out.imag[k:k + _CHUNK] = np.einsum("ij->i", (nim * dr - nr * di) * w)
+        out += d / z
         return out * z ** (-N) if N else out
 
     return P
+
+
+_CHUNK = 1024                # frequencies per block of plant_fr's arithmetic
 
 
 
