@@ -9,7 +9,7 @@ import numpy as np
 
 from ..discrete.contract import DiscreteController
 from ..ids import LAW_LINEAR
-from .loops import closed_loop
+from .loops import PlantGrid, closed_loop
 from .margins import LoopMargins, loop_margins
 from .stability import check
 
@@ -108,9 +108,13 @@ gain interval, delay margin in samples); the requirements (issue 15):
 * every natural frequency x0.95 and x1.05 (temperature, an added mass), at 0.1 % residual damping: stable,
   alpha >= 0.3.
 
-The actuator gain is checked by the closed loop's eigenvalues with the gain at the break (a real gain k:
-the loop 1 + k L), not read off the gain interval, so a loop that is unstable in between (a gain interval
-that does not contain [0.5, 2]) is caught too.  Each failure names the margin, the point (damping, frequency
+The actuator gains (a real gain k at the break: the loop 1 + k L): a gain strictly inside the gain interval
+(by 1e-6 of an end) is stable, since the closed loop's poles move continuously with k and reach the unit circle
+only where 1 + k L(e^{j theta}) = 0, a real-axis crossing of L, and the interval's ends are the crossings
+nearest k = 1 on either side of a loop stable at k = 1.  Any other gain is decided by the closed loop's
+eigenvalues with k at the break (beyond a crossing a conditionally stable loop can be stable again).  What this
+rests on, that the grid finds every crossing, tests/test_rig_gate.py checks: the verdicts equal the
+eigenvalues' at every point of the shipped and the ladder designs.  Each failure names the margin, the point (damping, frequency
 scale), the frequency where the margin is lost ("0 Hz (static)" at DC) and the shortfall.  The Monte Carlo
 part of the gate is :mod:`smartbeam.robustness`'s (piezo constants and amplifier gain in its scatter).
 """
@@ -232,17 +236,28 @@ class RigGateResult:
         return out
 
 
-def _point(plant, ctrl, label, zeta, scale, min_alpha, min_delay, gains, same=None) -> GatePoint:
+_GAIN_SPARE = 1e-6         # a gain this close (relative) to an end of the gain interval goes to the eigenvalues
+
+
+def _gain_stable(plant, ctrl, m: LoopMargins, k: float) -> bool:
+    """Whether the loop is stable with the real gain ``k`` at the actuator (``_RIG_GATE_DOC`` says why):
+    inside the gain interval by its crossings, elsewhere by the closed loop's eigenvalues."""
+    if not m.stable:
+        return False
+    lo, hi = m.gain_interval
+    if lo * (1.0 + _GAIN_SPARE) < k < hi * (1.0 - _GAIN_SPARE):
+        return True
+    return bool(np.max(np.abs(np.linalg.eigvals(closed_loop(plant, ctrl, gain=k)[0]))) < 1.0)
+
+
+def _point(plant, ctrl, label, zeta, scale, min_alpha, min_delay, gains, same=None, plant_grid=None) -> GatePoint:
     """One point of the gate; ``same``: a point already judged on the same plant (its margins and gain checks
-    reused, the requirements this point's)."""
+    reused, the requirements this point's); ``plant_grid``: the plant's shared grid response."""
     if same is not None:
         m, gs = same.margins, {k: same.gains_stable[k] for k in map(float, gains)}
     else:
-        m = loop_margins(plant, ctrl)
-        gs = {}
-        for k in gains:
-            A = closed_loop(plant, ctrl, gain=k)[0]
-            gs[float(k)] = bool(np.max(np.abs(np.linalg.eigvals(A))) < 1.0) if m.stable else False
+        m = loop_margins(plant, ctrl, plant_grid=plant_grid)
+        gs = {float(k): _gain_stable(plant, ctrl, m, float(k)) for k in gains}
     fails = []
     if not m.stable:
         fails.append(f"{label}: unstable (pole radius {m.max_radius:.6f})")
@@ -268,28 +283,77 @@ def rig_gate(plant_at, ctrl: DiscreteController, case_damping: float, spec: RigG
         chk = check(plant_at(case_damping, 1.0), ctrl)
         fails = () if chk.stable else (f"its linear parts are unstable: {chk.unstable[0].describe()}",)
         return RigGateResult(ctrl.id, chk.stable, (), fails, spec)
+    def grid(z, s):
+        return plant_at.grid(z, s) if isinstance(plant_at, PlantVariants) else None
+
     pts = [_point(plant_at(case_damping, 1.0), ctrl, f"case damping {100 * case_damping:g} %", case_damping, 1.0,
-                  spec.case_alpha, spec.case_delay_samples, spec.gains)]
+                  spec.case_alpha, spec.case_delay_samples, spec.gains, plant_grid=grid(case_damping, 1.0))]
     for z in spec.damping:
         same = pts[0] if float(z) == float(case_damping) and set(spec.gains) <= set(pts[0].gains_stable) else None
         pts.append(_point(plant_at(z, 1.0), ctrl, f"residual damping {100 * z:g} %", z, 1.0, spec.sweep_alpha,
-                          spec.sweep_delay_samples, spec.gains, same))
+                          spec.sweep_delay_samples, spec.gains, same, None if same else grid(z, 1.0)))
     for s in spec.freq_scales:
         pts.append(_point(plant_at(spec.freq_damping, s), ctrl,
                           f"frequencies x{s:g} at {100 * spec.freq_damping:g} %", spec.freq_damping, s,
-                          spec.freq_alpha, None, ()))
+                          spec.freq_alpha, None, (), plant_grid=grid(spec.freq_damping, s)))
     fails = tuple(f for p in pts for f in p.failures)
     return RigGateResult(ctrl.id, not fails, tuple(pts), fails, spec)
 
 
-def plant_cache(rt):
-    """``plant_at(zeta, scale)`` over a :class:`smartbeam.rig.RigTruth`, each variant built once."""
-    cache = {}
+class PlantVariants:
+    """``plant_at(zeta, scale)`` over a :class:`smartbeam.discrete.rig.RigTruth`: each variant built once, and its
+    response on its grid (:class:`smartbeam.analysis.loops.PlantGrid`) once, for every controller the gate
+    judges on it.
 
-    def plant_at(z, s=1.0):
+    Parameters
+    ----------
+    rt : RigTruth
+        The rig truth whose ``plant(zeta, scale)`` makes the variants.
+    """
+
+    def __init__(self, rt):
+        self._rt = rt
+        self._plants: dict = {}
+        self._grids: dict = {}
+
+    def __call__(self, z, s=1.0):
         key = (float(z), float(s))
-        if key not in cache:
-            cache[key] = rt.plant(z, s)
-        return cache[key]
+        if key not in self._plants:
+            self._plants[key] = self._rt.plant(z, s)
+        return self._plants[key]
 
-    return plant_at
+    def grid(self, z, s=1.0) -> PlantGrid:
+        """The response of ``self(z, s)`` on its grid.
+
+        Parameters
+        ----------
+        z : float
+            The residual damping ratio [-].
+        s : float, optional
+            The natural frequencies' scale [-].
+
+        Returns
+        -------
+        PlantGrid
+            Made on first use.
+        """
+        key = (float(z), float(s))
+        if key not in self._grids:
+            self._grids[key] = PlantGrid(self(z, s))
+        return self._grids[key]
+
+
+def plant_cache(rt) -> PlantVariants:
+    """``plant_at(zeta, scale)`` over a :class:`smartbeam.rig.RigTruth`, each variant built once.
+
+    Parameters
+    ----------
+    rt : RigTruth
+        The rig truth.
+
+    Returns
+    -------
+    PlantVariants
+        Callable as ``plant_at(zeta, scale)``.
+    """
+    return PlantVariants(rt)

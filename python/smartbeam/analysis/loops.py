@@ -373,6 +373,37 @@ def loop_response(plant: DiscretePlant, ctrl: DiscreteController, theta, delay_s
 
 
 
+def _plant_points(plant: DiscretePlant) -> list:
+    """The plant's part of :func:`grid`: 0 Hz, the uniform grid, the points around the plant's poles."""
+    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
+    return pts + _pole_points(plant.open_loop_poles())
+
+
+def _controller_points(ctrls) -> list:
+    """The controllers' part of :func:`grid`: the points around their poles."""
+    poles: list = []
+    for c in ctrls:
+        Ak = controller_matrices(c)[0]
+        if Ak.size:
+            poles += list(np.linalg.eigvals(Ak))
+    return _pole_points(poles)
+
+
+def _pole_points(poles) -> list:
+    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
+    pts = []
+    for p in poles:
+        r, th = abs(p), abs(np.angle(p))
+        if r < 0.5 or th <= 0.0:
+            continue
+        pts.append(th + max(-math.log(r), 1e-7) * span)     # half-power half-width in theta ~ -ln r
+    return pts
+
+
+def _valid(g: np.ndarray) -> np.ndarray:
+    return np.unique(g[(g > 0.0) & (g <= math.pi)])
+
+
 def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
     """The frequency grid, theta in (0, pi], for the loops of a plant with some controllers.
 
@@ -393,17 +424,47 @@ def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
     numpy.ndarray
         Sorted, unique.
     """
-    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
-    poles = list(plant.open_loop_poles())
-    for c in ctrls:
-        Ak = controller_matrices(c)[0]
-        if Ak.size:
-            poles += list(np.linalg.eigvals(Ak))
-    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
-    for p in poles:
-        r, th = abs(p), abs(np.angle(p))
-        if r < 0.5 or th <= 0.0:
-            continue
-        pts.append(th + max(-math.log(r), 1e-7) * span)     # half-power half-width in theta ~ -ln r
-    g = np.concatenate(pts)
-    return np.unique(g[(g > 0.0) & (g <= math.pi)])
+    return _valid(np.concatenate(_plant_points(plant) + _controller_points(ctrls)))
+
+
+class PlantGrid:
+    """A plant's response P (:func:`plant_fr`, no delay) on the plant's part of :func:`grid`, computed once and
+    shared by the loops of every controller closed around it (the gate judges six controllers, and pick() their
+    candidates, on the same nine plants; P on its ~8000 points is most of a loop's margins).
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    """
+
+    def __init__(self, plant: DiscretePlant):
+        self.plant = plant
+        self.response = plant_fr(plant)
+        self.theta = _valid(np.concatenate(_plant_points(plant)))
+        self.values = self.response(self.theta)
+
+    def on_grid(self, ctrl: DiscreteController):
+        """``grid(plant, [ctrl])`` and P there: the controller's points not already on the plant's grid evaluated,
+        merged in order.
+
+        Parameters
+        ----------
+        ctrl : DiscreteController
+            The controller.
+
+        Returns
+        -------
+        theta : numpy.ndarray
+            The grid, equal to ``grid(plant, [ctrl])``.
+        values : numpy.ndarray
+            P(e^{j theta}), complex.
+        """
+        pts = _controller_points([ctrl])
+        if not pts:
+            return self.theta, self.values
+        extra = _valid(np.concatenate(pts))
+        extra = extra[~np.isin(extra, self.theta)]
+        theta = np.concatenate([self.theta, extra])
+        order = np.argsort(theta, kind="stable")
+        return theta[order], np.concatenate([self.values, self.response(extra)])[order]

@@ -35,7 +35,7 @@ import numpy as np
 from ..discrete.contract import DiscreteController, DiscretePlant
 from ..errors import InputError
 from ..ids import LAW_LINEAR
-from .loops import _Response, closed_loop, controller_fr, grid, plant_fr
+from .loops import PlantGrid, _Response, closed_loop, controller_fr, grid, plant_fr
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,10 @@ class LoopMargins:
 
 
 
-_ROOT_TOL = 4.0 * np.finfo(float).eps    # a root's bracket: a few units of the last place of theta
+# A root's bracket is closed to _ROOT_TOL of max(theta, _ROOT_THETA) (a few units of the last place of theta, and
+# 1e-18 rad near DC), or the root taken where the function is zero to rounding (within _ROOT_TOL of its scale).
+_ROOT_TOL = 4.0 * np.finfo(float).eps
+_ROOT_THETA = 1e-3
 
 
 def _refine_max(fun, theta, values, top: int = 8, rounds: int = 4, points: int = 15):
@@ -154,41 +157,58 @@ def _refine_max(fun, theta, values, top: int = 8, rounds: int = 4, points: int =
     return float(t[k]), float(v[k])
 
 
-def _roots(fun, lo, hi, flo, fhi, iters: int = 60):
+def _roots(fun, lo, hi, flo, fhi, iters: int = 80):
     """The root of ``fun`` in each bracket [lo, hi] (flo, fhi of opposite signs), all brackets at once.
 
     Regula falsi with the Anderson-Bjorck weight (superlinear on a simple root: the end kept twice has its value
-    scaled), bisection where the secant point falls outside the bracket, and Brent's end game: a secant step
-    below the tolerance is taken as the tolerance towards the other end, so that the bracket closes.  Stops
-    when the bracket is ``_ROOT_TOL`` of theta wide (a few units of the last place).  ``fun(t, rows)``
-    evaluates at t (one point per bracket of ``rows``).
+    scaled); a bisection step where the secant point falls outside the bracket or the last four steps did not
+    halve it (rounding-level values, where the secant stalls); and Brent's end game: a secant step below the
+    tolerance is taken as the tolerance towards the other end, so that the bracket closes.  Stops when the
+    bracket is ``_ROOT_TOL`` of max(theta, ``_ROOT_THETA``) wide, or where the value is within ``_ROOT_TOL`` of
+    its scale, the larger of the function's own (returned with it) and the bracket's end values (zero to
+    rounding: further steps would follow the rounding, as near DC, where L of a DC-blocked loop tends to 0 and
+    its imaginary part is rounding over the first grid step).  ``fun(t, rows)`` returns the value and its
+    scale at t (one point per bracket of ``rows``).
     """
     a, b = np.asarray(lo, dtype=float).copy(), np.asarray(hi, dtype=float).copy()
     fa, fb = np.asarray(flo, dtype=float).copy(), np.asarray(fhi, dtype=float).copy()
-    act = np.flatnonzero(np.abs(b - a) > _ROOT_TOL * np.abs(b))
+    span = np.maximum(np.abs(fa), np.abs(fb))
+    w_check = np.abs(b - a)                     # the bracket's width at the last check (every fourth step)
+    n = 0
+
+    def tol_at(t):
+        return _ROOT_TOL * np.maximum(np.abs(t), _ROOT_THETA)
+
+    act = np.flatnonzero(np.abs(b - a) > tol_at(b))
     for _ in range(iters):
         if act.size == 0:
             break
         aa, bb, ga, gb = a[act], b[act], fa[act], fb[act]
-        tol = _ROOT_TOL * np.abs(bb)
+        tol = tol_at(bb)
         step = gb * (bb - aa) / (gb - ga)
         c = np.where(np.abs(step) < tol, bb + np.copysign(tol, aa - bb), bb - step)
         inside = (c > np.minimum(aa, bb)) & (c < np.maximum(aa, bb))
+        n += 1
+        if n % 4 == 0:
+            slow = np.abs(bb - aa) > 0.5 * w_check[act]
+            w_check[act] = np.abs(bb - aa)
+            inside &= ~slow
         c = np.where(inside, c, 0.5 * (aa + bb))
-        fc = fun(c, act)
+        fc, scale = fun(c, act)
         flip = np.sign(fc) != np.sign(gb)       # the root is between b and c: b becomes the other end
         m = np.where(flip, 1.0, 1.0 - fc / gb)
         m = np.where(m > 0.0, m, 0.5)
         a[act] = np.where(flip, bb, aa)
         fa[act] = np.where(flip, gb, ga * m)
         b[act], fb[act] = c, fc
-        done = (fc == 0.0) | (np.abs(c - a[act]) <= _ROOT_TOL * np.abs(c) * (1.0 + 1e-9))
+        done = (np.abs(fc) <= _ROOT_TOL * np.maximum(scale, span[act])) | (np.abs(c - a[act]) <= tol_at(c) * (1.0 + 1e-9))
         act = act[~done]
     return np.where(np.abs(fb) <= np.abs(fa), b, a)
 
 
 
-def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0) -> LoopMargins:
+def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0,
+                 plant_grid: PlantGrid | None = None) -> LoopMargins:
     """Disk margin, gain interval and delay margin of a loop broken at the actuator input (module docstring).
 
     Parameters
@@ -199,6 +219,9 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
         The controller; a linear law.
     delay_samples : int, optional
         The computation delay in the loop [samples].
+    plant_grid : PlantGrid, optional
+        The plant's response on its grid, shared by several controllers (no delay only); the margins are those
+        without it to rounding.
 
     Returns
     -------
@@ -212,6 +235,8 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
     """
     if ctrl.law != LAW_LINEAR:
         raise InputError(f"{ctrl.id}: margins are defined for a linear law only (the sign law is not linear)")
+    if plant_grid is not None and (plant_grid.plant is not plant or delay_samples):
+        raise InputError(f"{ctrl.id}: plant_grid is another plant's, or given with a delay (it has none)")
     hz = 1.0 / (2.0 * math.pi * plant.ts_s)
     lam = np.linalg.eigvals(closed_loop(plant, ctrl, delay_samples)[0])
     rmax = float(np.max(np.abs(lam)))
@@ -224,8 +249,12 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
     def L(t):
         return resp.loop(np.atleast_1d(t))
 
-    th = grid(plant, [ctrl])
-    Lg = L(th)
+    if plant_grid is None:
+        th = grid(plant, [ctrl])
+        Lg = L(th)
+    else:
+        th, Pg = plant_grid.on_grid(ctrl)
+        Lg = -resp.controller(th) * Pg
 
     # disk margin: alpha = 2 / max |S - T| = 2 / max |(1 - L) / (1 + L)|
     def st(t):
@@ -250,7 +279,8 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
 
     def f_cross(t, rows):
         v = L(t)
-        return np.where(is_im[rows], v.imag, np.abs(v) - 1.0)
+        r = np.abs(v)
+        return np.where(is_im[rows], v.imag, r - 1.0), r
 
     roots = _roots(f_cross, th[idx], th[idx + 1], flo, fhi)
     tc = np.concatenate([roots[is_im], [1e-9, math.pi]])
