@@ -11,9 +11,9 @@ u_applied_k = u_{k-N}; the return ratio at the actuator input is L = -K P (negat
 
 Tolerances, each with its reason:
 * EPS = 1e-5 (relative) for "stable just inside, unstable just outside" a margin: the margins are refined to
-  about 1e-9 (bisection / golden section well below the grid step, at a smooth extremum), and a relative
-  step of 1e-5 moves the critical closed-loop pole off the unit circle by 3e-8 or more on these loops, about
-  seven orders above the rounding of the eigenvalues of a 40-state matrix (1e-15 of its norm).  A margin
+  about 1e-9 or better (crossings to rounding by regula falsi, a peak by local grids and a parabola's vertex,
+  at a smooth extremum), and a relative step of 1e-5 moves the critical closed-loop pole off the unit circle
+  by 3e-8 or more on these loops, about seven orders above the rounding of the eigenvalues of a 40-state matrix (1e-15 of its norm).  A margin
   wrong by more than 1e-5 of itself fails one side.
 * Frequency responses 1e-9 relative to the largest magnitude: two different evaluations of the same rational
   function; near a 0.1 %-damped resonance (zI - A) loses up to log10(1 / (zeta theta)) ~ 5 digits of 16.
@@ -47,7 +47,7 @@ from threadpoolctl import threadpool_limits
 from smartbeam.analysis.gate import GATE_DAMPING, GATE_MIN_DELAY_SAMPLES, GATE_MIN_DISK_ALPHA
 from smartbeam.analysis.loops import (closed_loop, controller_matrices, controller_response, loop_response,
     plant_matrices, plant_response)
-from smartbeam.analysis.margins import loop_margins
+from smartbeam.analysis.margins import _refine_max, _roots, loop_margins
 from smartbeam.discrete.contract import Options
 from smartbeam.ids import LAW_SIGN
 from smartbeam.pipeline import discretise
@@ -542,3 +542,60 @@ def test_gate_failure_frequency_is_the_worst_frequency(detuned):
     assert true_hz < 0.05                      # this loop's worst point is DC (z = 1)
     assert g.margins.disk_freq_hz == pytest.approx(true_hz, abs=0.05)
     assert g.margins.disk_alpha == pytest.approx(o["alpha"], rel=1e-6)
+
+
+# --------------------------------------------------------------------------------- the refinements (loop_margins)
+
+def test_roots_to_rounding_on_every_bracket_at_once():
+    """margins._roots on 2 cos(3 theta) - 0.4 (roots (+-acos(0.2) + 2 pi n) / 3, known in closed form), all
+    brackets of a coarse grid at once: every root within 4 ulps of theta, in at most 6 evaluations (4 here: the
+    secant's superlinear convergence; 40 bisections were the previous refinement)."""
+    th = np.linspace(1e-3, math.pi, 40)
+    f = 2.0 * np.cos(3.0 * th) - 0.4
+    i = np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)
+    calls = []
+
+    def fun(t, rows):
+        calls.append(rows.size)
+        return 2.0 * np.cos(3.0 * t) - 0.4, np.full(t.shape, 2.0)
+
+    got = _roots(fun, th[i], th[i + 1], f[i], f[i + 1])
+    a = math.acos(0.2)
+    exact = np.sort([r for n in range(3) for r in ((a + 2 * math.pi * n) / 3, (-a + 2 * math.pi * (n + 1)) / 3)
+                     if r < math.pi])
+    assert got.size == exact.size == 3
+    assert np.all(np.abs(got - exact) <= 4 * np.spacing(exact)), got - exact
+    assert len(calls) <= 6, calls
+
+
+def test_roots_stop_where_the_function_is_rounding():
+    """A bracket from theta = 1e-9 whose function is rounding-level noise there (as Im L of a DC-blocked loop,
+    which tends to 0 at DC) does not run to the iteration cap: the root is taken where the value is zero to
+    rounding of the bracket's scale, inside the bracket."""
+    rng = np.random.default_rng(0)
+    lo, hi = np.array([1e-9]), np.array([5e-4])
+    calls = []
+
+    def fun(t, rows):
+        calls.append(1)
+        return -(t - 1e-9) * 4.0 + 1e-18 * rng.standard_normal(t.shape), np.zeros(t.shape)
+
+    got = _roots(fun, lo, hi, np.array([1e-18]), np.array([-2e-3]))
+    assert lo[0] <= got[0] <= hi[0] and got[0] < 1e-9 + 1e-15
+    assert len(calls) <= 5, len(calls)
+
+
+def test_refine_max_finds_a_resonance_peak():
+    """margins._refine_max on |1 / (e^{j theta} - p)| with p = 0.999 e^{j 0.3} (a 0.1 %-damped pole, peak
+    1 / (1 - |p|) at theta = 0.3 exactly) from a grid 40 half-widths coarse around it: the peak value to 1e-13
+    relative and its frequency to 1e-6 relative (a smooth maximum fixes its place only to the square root of
+    the rounding)."""
+    p = 0.999 * np.exp(0.3j)
+
+    def f(t):
+        return 1.0 / np.abs(np.exp(1j * np.asarray(t)) - p)
+
+    th = np.linspace(0.01, math.pi, 80)
+    t, v = _refine_max(f, th, f(th))
+    assert v == pytest.approx(1.0 / (1.0 - 0.999), rel=1e-13)
+    assert t == pytest.approx(0.3, rel=1e-6)

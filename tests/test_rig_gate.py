@@ -119,3 +119,74 @@ def test_performance_on_the_rig_truth_against_the_study(model, shipped, cid):
     assert v <= RIG_BOUND[cid]
     if cid not in ("lqg_x_initial", "lqg_x_white_noise"):   # the two stated trade-offs above
         assert v <= 1.25 * STUDY[cid]
+
+
+def test_actuator_gain_verdicts_are_the_eigenvalues(shipped, model, ladder):
+    """The gate calls a gain inside the gain interval stable by its crossings (gate._gain_stable) and leaves the
+    others to the eigenvalues: at every point with gain checks, of the shipped designs (all stable) and of two
+    ladder designs (x2 unstable where the loop is stable, LQG-x white noise unstable at 0.05-0.2 %), each verdict
+    is the closed loop's eigenvalues' with the gain at the actuator (St.is_stable, an independent build).  At a
+    point whose nominal loop is unstable the gate calls every gain unstable (it has failed there already)."""
+    from smartbeam.discrete import rig as R
+
+    bm, _ = model
+    cases = [(RG.plant_cache(shipped.rig), shipped.controllers[c], shipped.gates[c]) for c in LINEAR]
+    lad_at = RG.plant_cache(R.rig_truth(bm, 1e4))
+    cases += [(lad_at, ladder.controllers[c], RG.rig_gate(lad_at, ladder.controllers[c], 0.005))
+              for c in ("lqg_x_white_noise", "lqg_y_initial")]
+    n_unstable = 0
+    for plant_at, ctrl, g in cases:
+        for p in g.points:
+            plant = plant_at(p.zeta, p.freq_scale)
+            for k, s in p.gains_stable.items():
+                if not p.margins.stable:
+                    assert not s
+                    continue
+                assert s == St.is_stable(plant, ctrl, gain=k), (ctrl.id, p.label, k)
+                n_unstable += not s
+    assert n_unstable >= 8          # the ladder's x2 where its loops are stable
+
+
+def test_shared_plant_grid_gives_the_grid_and_the_margins(shipped):
+    """loops.PlantGrid (P on the plant's part of the grid, shared by the gate's controllers): the grid is
+    grid(plant, [ctrl]) exactly, P on it the per-loop evaluation's to rounding (1e-14 relative: the same
+    arithmetic on differently sized blocks), and the margins those without it to 1e-12 (rounding moved through
+    the refinements); another plant's grid is refused."""
+    from smartbeam.errors import InputError
+
+    plant = shipped.gate_truth
+    pg = Lp.PlantGrid(plant)
+    for cid in LINEAR:
+        ctrl = shipped.controllers[cid]
+        th, P = pg.on_grid(ctrl)
+        assert np.array_equal(th, Lp.grid(plant, [ctrl]))
+        ref = Lp.plant_response(plant, th)
+        assert np.max(np.abs(P - ref) / np.abs(ref)) < 1e-14
+        a, b = Mg.loop_margins(plant, ctrl), Mg.loop_margins(plant, ctrl, plant_grid=pg)
+        for x, y in ((a.disk_alpha, b.disk_alpha), (a.delay_margin_samples, b.delay_margin_samples),
+                     *zip(a.gain_interval, b.gain_interval)):
+            assert y == pytest.approx(x, rel=1e-12, abs=1e-15), cid
+    with pytest.raises(InputError, match="another plant"):
+        Mg.loop_margins(shipped.truth, shipped.controllers["lqg_x_initial"], plant_grid=pg)
+
+
+def test_plant_response_against_extended_precision(shipped):
+    """plant_fr on the rig truth (51 blocks, the DC-blocking high-pass's pole 3e-4 from z = 1) against the same
+    closed form in numpy's extended precision (x87, 64-bit mantissa) at every grid point: within 1e-11 relative,
+    at theta = 1e-9 too (the complex form it replaced was 5e-10 off there)."""
+    if np.finfo(np.longdouble).eps > 1e-18:
+        pytest.skip("no extended precision long double on this platform")
+    plant = shipped.gate_truth
+    th = Lp.grid(plant, [shipped.controllers["lqg_y_initial"]])
+    got = Lp.plant_response(plant, th)
+    ld = np.longdouble
+    A, B = plant.blocks_A.astype(ld), plant.blocks_B.astype(ld)
+    c1, c2 = plant.C[0, 0::2].astype(ld), plant.C[0, 1::2].astype(ld)
+    t = th.astype(ld)[:, None]
+    z = (ld(1) - 2 * np.sin(t / 2) ** 2) + 1j * np.sin(t)
+    det = (z - A[:, 0, 0]) * (z - A[:, 1, 1]) - A[:, 0, 1] * A[:, 1, 0]
+    num = (c1 * ((z - A[:, 1, 1]) * B[:, 0, 0] + A[:, 0, 1] * B[:, 1, 0])
+           + c2 * (A[:, 1, 0] * B[:, 0, 0] + (z - A[:, 0, 0]) * B[:, 1, 0]))
+    ref = (num / det).sum(axis=1) + ld(plant.D[0, 0]) / z[:, 0]
+    rel = np.abs(got - ref) / np.abs(ref)
+    assert th[0] == 1e-9 and float(rel.max()) < 1e-11, (float(rel.max()), th[int(np.argmax(rel))])

@@ -7,18 +7,25 @@ Command (from the repository root, the package installed with ``bash tools/setup
     python3 tools/bench_gate.py --repeats 5 --out FILE.json
 
 Measured, BLAS pinned to one thread (threadpoolctl: these are 10-40-state problems, where a second BLAS thread
-only costs), each the median of ``--repeats`` runs, on a truth plant and a set designed once beforehand:
+only costs), each the median of ``--repeats`` runs, on a truth plant and a set designed once beforehand::
+
+    PYTHONPATH=python OPENBLAS_NUM_THREADS=1 OPENBLAS_CORETYPE=Haswell python3 tools/bench_gate.py
 
 * ``rig gate`` (issue 15, codegen's default): ``analysis.gate.rig_gate`` for all eight controllers on the rig truth
-  plant (disk margin, gain interval, delay margin and the actuator gains x0.5/x2 by eigenvalues at the case's
-  damping and at six residual dampings 0.05-2 %, frequencies x0.95/x1.05: nine plants, built once and shared);
+  plant (disk margin, gain interval, delay margin and the actuator gains x0.5/x2 at the case's damping and at six
+  residual dampings 0.05-2 %, frequencies x0.95/x1.05: nine plants, built once beforehand; each run starts from a
+  fresh ``PlantVariants`` holding those plants, so the plants' grid responses, which the gate shares between the
+  controllers, are made inside the timed run, as ``discretise`` makes them once);
+* ``rig margins``: ``margins.loop_margins`` alone for the six linear loops on the rig truth at the case's
+  damping (one of the gate's nine plants), each with its own grid response;
+* ``python-control, rig``: ``control.disk_margins`` (0.10.2) of those six loops on the same frequency grids, the
+  loop built as a python-control discrete StateSpace (``series`` of plant and controller), for the disk margin
+  alone: the obvious library alternative for the most expensive of the gate's margins (at most three runs: 0.7 s
+  a loop);
 * ``gate``: ``margins.gate`` (issue 7's) for all eight controllers (six linear: disk margin, gain interval, delay margin at
   the case's residual damping and stability over the nine residual dampings of the sweep; two sign laws: their
   linear parts), the plants of the sweep built once and shared, as ``discretise`` shares them;
-* ``margins``: ``margins.loop_margins`` alone for the six linear loops;
-* ``python-control``: ``control.disk_margins`` (0.10.2) of the same six loops on the same frequency grid, the
-  loop built as a python-control discrete StateSpace (``series`` of plant and controller), for the disk margin
-  alone: the obvious library alternative for the most expensive of the three margins.
+* ``margins`` and ``python-control``: the same pair as on the rig, on the 16-block truth plant the headers carry.
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from benchutil import median_time, write_json  # tools/benchutil.py beside this script
-from smartbeam.analysis.gate import GATE_DAMPING, RigGateSpec, gate, plant_cache, rig_gate
+from smartbeam.analysis.gate import GATE_DAMPING, PlantVariants, RigGateSpec, gate, plant_cache, rig_gate
 from smartbeam.analysis.loops import controller_matrices, grid, plant_matrices
 from smartbeam.analysis.margins import loop_margins
 from smartbeam.discrete.contract import Options
@@ -74,35 +81,57 @@ def main(argv=None) -> int:
             rig_at(z, 1.0)
         for f in sp.freq_scales:
             rig_at(sp.freq_damping, f)
-        t_rig, rgates = median_time(lambda: [rig_gate(rig_at, c, zeta) for c in ctrls], args.repeats)
+        built = rig_at.plants
+
+        def rig_all():
+            fresh = PlantVariants(ds.rig, built)      # the plants built, their grid responses not yet
+            return [rig_gate(fresh, c, zeta) for c in ctrls]
+
+        t_rig, rgates = median_time(rig_all, args.repeats)
         t_marg, margins = median_time(lambda: [loop_margins(ds.truth, c) for c in linear], args.repeats)
+        rig_plant = rig_at(zeta, 1.0)
+        t_rmarg, rmargins = median_time(lambda: [loop_margins(rig_plant, c) for c in linear], args.repeats)
 
-        grids = [grid(ds.truth, [c]) for c in linear]
-        Ap, Bp, Cp = plant_matrices(ds.truth)
-        P = control.ss(Ap, Bp[:, 0:1], Cp[0:1], np.zeros((1, 1)), ds.truth.ts_s)
-        loops = []
-        for c in linear:
-            Ak, Bk, Ck, Dk = controller_matrices(c)
-            K = control.ss(Ak, Bk, Ck, Dk, ds.truth.ts_s)
-            loops.append(control.series(P, -K))         # L = -K P
+        def pc_loops(plant):
+            Ap, Bp, Cp = plant_matrices(plant)
+            P = control.ss(Ap, Bp[:, 0:1], Cp[0:1], np.zeros((1, 1)), plant.ts_s)
+            out = []
+            for c in linear:
+                Ak, Bk, Ck, Dk = controller_matrices(c)
+                K = control.ss(Ak, Bk, Ck, Dk, plant.ts_s)
+                out.append((control.series(P, -K), grid(plant, [c]) / plant.ts_s))   # L = -K P
+            return out
 
-        def pc():
-            return [control.disk_margins(L, g / ds.truth.ts_s, skew=0.0)[0] for L, g in zip(loops, grids)]
+        loops, rloops = pc_loops(ds.truth), pc_loops(rig_plant)
 
-        t_pc, dms = median_time(pc, args.repeats)
-    ours = [m.disk_alpha for m in margins]
-    agree = max(abs(a - float(np.min(b))) / a for a, b in zip(ours, dms))
+        def pc(ls):
+            return [control.disk_margins(L, w, skew=0.0)[0] for L, w in ls]
+
+        t_pc, dms = median_time(lambda: pc(loops), args.repeats)
+        t_rpc, rdms = median_time(lambda: pc(rloops), min(args.repeats, 3))
+
+    def agree(ms, ds_):
+        return max(abs(m.disk_alpha - float(np.min(d))) / m.disk_alpha for m, d in zip(ms, ds_))
+
     rows = {"rig_gate_all_eight_s": t_rig, "rig_all_passed": all(g.passed for g in rgates),
-            "gate_all_eight_s": t_gate, "loop_margins_six_s": t_marg, "python_control_disk_margins_six_s": t_pc,
-            "ratio_python_control_over_ours": t_pc / t_marg, "disk_margin_relative_difference": agree,
-            "all_passed": all(g.passed for g in gates), "repeats": args.repeats,
-            "grid_points": [int(g.size) for g in grids], "python": sys.version.split()[0],
+            "rig_loop_margins_six_s": t_rmarg, "rig_python_control_disk_margins_six_s": t_rpc,
+            "rig_ratio_python_control_over_ours": t_rpc / t_rmarg, "rig_disk_margin_relative_difference":
+            agree(rmargins, rdms), "gate_all_eight_s": t_gate, "loop_margins_six_s": t_marg,
+            "python_control_disk_margins_six_s": t_pc, "ratio_python_control_over_ours": t_pc / t_marg,
+            "disk_margin_relative_difference": agree(margins, dms), "all_passed": all(g.passed for g in gates),
+            "repeats": args.repeats, "grid_points": [int(w.size) for _, w in loops],
+            "rig_grid_points": [int(w.size) for _, w in rloops], "python": sys.version.split()[0],
             "control": control.__version__, "machine": platform.machine(), "blas_threads": 1}
     print(f"rig gate, all eight controllers:            {t_rig * 1e3:8.1f} ms (all passed: {rows['rig_all_passed']})")
+    print(f"rig loop_margins, six linear loops:         {t_rmarg * 1e3:8.1f} ms")
+    print(f"python-control disk_margins, same loops:    {t_rpc * 1e3:8.1f} ms  "
+          f"({t_rpc / t_rmarg:.1f}x ours; disk margins agree to {rows['rig_disk_margin_relative_difference']:.1e} "
+          f"relative: ours refine the peak)")
     print(f"issue-7 gate, all eight controllers:        {t_gate * 1e3:8.1f} ms (all passed: {rows['all_passed']})")
     print(f"loop_margins, six linear loops:             {t_marg * 1e3:8.1f} ms")
     print(f"python-control disk_margins, same loops:    {t_pc * 1e3:8.1f} ms  "
-          f"({t_pc / t_marg:.1f}x ours; disk margins agree to {agree:.1e} relative: ours refine the peak)")
+          f"({t_pc / t_marg:.1f}x ours; disk margins agree to {rows['disk_margin_relative_difference']:.1e} "
+          f"relative)")
     print(f"written {write_json(args.out, rows)}")
     return 0
 

@@ -114,8 +114,8 @@ only where 1 + k L(e^{j theta}) = 0, a real-axis crossing of L, and the interval
 nearest k = 1 on either side of a loop stable at k = 1.  Any other gain is decided by the closed loop's
 eigenvalues with k at the break (beyond a crossing a conditionally stable loop can be stable again).  What this
 rests on, that the grid finds every crossing, tests/test_rig_gate.py checks: the verdicts equal the
-eigenvalues' at every point of the shipped and the ladder designs.  Each failure names the margin, the point (damping, frequency
-scale), the frequency where the margin is lost ("0 Hz (static)" at DC) and the shortfall.  The Monte Carlo
+eigenvalues' at every point of the shipped and the ladder designs.  Each failure names the margin, the point
+(damping, frequency scale), the frequency where the margin is lost ("0 Hz (static)" at DC) and the shortfall.  The Monte Carlo
 part of the gate is :mod:`smartbeam.robustness`'s (piezo constants and amplifier gain in its scatter).
 """
 
@@ -309,12 +309,20 @@ class PlantVariants:
     ----------
     rt : RigTruth
         The rig truth whose ``plant(zeta, scale)`` makes the variants.
+    plants : dict, optional
+        Variants already built, (zeta, scale) -> DiscretePlant (another's :attr:`plants`; their grid responses
+        are made afresh).
     """
 
-    def __init__(self, rt):
+    def __init__(self, rt, plants: dict | None = None):
         self._rt = rt
-        self._plants: dict = {}
+        self._plants: dict = dict(plants or {})
         self._grids: dict = {}
+
+    @property
+    def plants(self) -> dict:
+        """The variants built so far, (zeta, scale) -> DiscretePlant (a copy)."""
+        return dict(self._plants)
 
     def __call__(self, z, s=1.0):
         key = (float(z), float(s))

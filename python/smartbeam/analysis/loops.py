@@ -428,9 +428,10 @@ def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
 
 
 class PlantGrid:
-    """A plant's response P (:func:`plant_fr`, no delay) on the plant's part of :func:`grid`, computed once and
-    shared by the loops of every controller closed around it (the gate judges six controllers, and pick() their
-    candidates, on the same nine plants; P on its ~8000 points is most of a loop's margins).
+    """A plant's response P on the plant's part of :func:`grid`, made once for every loop around the plant.
+
+    :func:`plant_fr` without delay.  The gate judges six controllers, and pick() their candidates, on the same
+    nine plants, and P on its ~8000 points was most of a loop's margins.
 
     Parameters
     ----------
@@ -445,8 +446,9 @@ class PlantGrid:
         self.values = self.response(self.theta)
 
     def on_grid(self, ctrl: DiscreteController):
-        """``grid(plant, [ctrl])`` and P there: the controller's points not already on the plant's grid evaluated,
-        merged in order.
+        """``grid(plant, [ctrl])`` and P there.
+
+        The controller's points not already on the plant's grid are evaluated and merged in order.
 
         Parameters
         ----------

@@ -201,7 +201,8 @@ def _roots(fun, lo, hi, flo, fhi, iters: int = 80):
         a[act] = np.where(flip, bb, aa)
         fa[act] = np.where(flip, gb, ga * m)
         b[act], fb[act] = c, fc
-        done = (np.abs(fc) <= _ROOT_TOL * np.maximum(scale, span[act])) | (np.abs(c - a[act]) <= tol_at(c) * (1.0 + 1e-9))
+        done = ((np.abs(fc) <= _ROOT_TOL * np.maximum(scale, span[act]))
+                | (np.abs(c - a[act]) <= tol_at(c) * (1.0 + 1e-9)))
         act = act[~done]
     return np.where(np.abs(fb) <= np.abs(fa), b, a)
 
