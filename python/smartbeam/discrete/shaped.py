@@ -25,7 +25,6 @@ from typing import TypedDict
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.signal as sig
 
 from ..ids import LAW_LINEAR
 from .contract import DiscreteController
@@ -34,27 +33,51 @@ from .rig import Rig, augmented
 
 
 def butter_ss(order: int, f_hz: float):
-    """(A, B, C, D) of an analogue Butterworth low-pass of ``order`` at ``f_hz`` (unit DC gain); order 0: 1."""
+    """(A, B, C, D) of an analogue Butterworth low-pass of ``order`` at ``f_hz`` (unit DC gain); order 0: 1.
+
+    The controllable canonical form of w^n / prod(s - w p_k), p_k = -exp(j pi m / 2n), m = -n+1, -n+3, ..., n-1:
+    the operations of ``scipy.signal.butter(order, w, analog=True)`` followed by ``tf2ss`` (buttap, lp2lp_zpk,
+    zpk2tf, tf2ss), the same bits (tests/test_shaped.py checks it against scipy), written out because importing
+    scipy.signal costs every run of the study about 0.8 s of its 5 s budget (issue 17) for two filters.
+    """
     if order == 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
-    b, a = sig.butter(order, 2 * math.pi * f_hz, analog=True)
-    A, B, C, D = sig.tf2ss(b, a)
+    w = 2 * math.pi * f_hz
+    m = np.arange(-order + 1, order, 2)
+    p = w * -np.exp(1j * math.pi * m / (2 * order))
+    den = np.poly(p)
+    if np.iscomplexobj(den):          # conjugate poles: zpk2tf keeps the real part
+        den = den.real.copy()
+    k = w ** order
+    A = np.r_[-np.array([den[1:]]), np.eye(order - 1, order)]
+    B = np.eye(order, 1)
+    C = np.zeros((1, order))
+    C[0, -1] = k
+    D = np.zeros((1, 1))
     return A, B, C, D
 
 
 def shaping_ss(order: int, f_hz: float, washout_hz: float = 0.0):
     """(A, B, C, D) of the controller's output shaping: a first-order washout s/(s + w_w) (``washout_hz`` > 0;
     the controller's gain at DC is then zero, no static feedback through the static coupling) in series with
-    the Butterworth roll-off of ``order`` at ``f_hz``."""
-    import control
+    the Butterworth roll-off of ``order`` at ``f_hz``.
 
-    sys = control.ss(*butter_ss(order, f_hz)) if order else control.ss([], [], [], [[1.0]])
-    if washout_hz > 0:
-        w = 2 * math.pi * washout_hz
-        sys = control.series(control.ss([[-w]], [[1.0]], [[-w]], [[1.0]]), sys)
-    A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (sys.A, sys.B, sys.C, sys.D))
-    n = sys.nstates
-    return A.reshape(n, n), B.reshape(n, 1), C.reshape(1, n), D.reshape(1, 1)
+    State [washout; roll-off], the order of ``control.series(washout, roll-off)`` (the same bits, checked in
+    tests/test_shaped.py; written out to keep python-control's import off the study's path)."""
+    Ab, Bb, Cb, Db = butter_ss(order, f_hz)
+    if not washout_hz > 0:
+        return Ab, Bb, Cb, Db
+    w = 2 * math.pi * washout_hz
+    Aw, Bw, Cw, Dw = np.array([[-w]]), np.array([[1.0]]), np.array([[-w]]), np.array([[1.0]])
+    n = order + 1
+    A = np.zeros((n, n))
+    A[:1, :1] = Aw
+    A[1:, :1] = Bb @ Cw
+    A[1:, 1:] = Ab
+    B = np.concatenate((Bw, Bb @ Dw), axis=0)
+    C = np.concatenate((Db @ Cw, Cb), axis=1)
+    D = Db @ Dw
+    return A, B, C, D
 
 
 def design_model(bm, rig: Rig, rolloff_order: int, rolloff_hz: float, modes: int | None = None,

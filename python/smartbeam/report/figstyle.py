@@ -53,6 +53,16 @@ def finish_axes(ax, title=None, *, fontsize=10, legend_loc=None, legend_fontsize
         ax.legend(fontsize=legend_fontsize, loc=legend_loc)
 
 
+def mode_lines(ax, modes, *, flexural="0.8", other="tab:red", lw=0.7) -> None:
+    """A vertical line at each (frequency, kind) of ``modes``, grey for "flexural", red for any other kind: one
+    LineCollection per colour (an ``axvline`` per mode is a Line2D each, drawn one by one)."""
+    by_colour: dict = {}
+    for fm, kind in modes:
+        by_colour.setdefault(flexural if kind == "flexural" else other, []).append(fm)
+    for colour, xs in by_colour.items():
+        ax.vlines(xs, 0.0, 1.0, transform=ax.get_xaxis_transform(), colors=colour, lw=lw, zorder=0)
+
+
 def save(fig, path) -> None:
     """Write ``fig`` as a PNG (atomically) and free it."""
     from ..fileio import atomic_savefig

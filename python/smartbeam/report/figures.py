@@ -133,8 +133,7 @@ def paper_figures(res: StudyResult, d: Path) -> None:
 def comparison_figure(res: StudyResult, path) -> None:
     """Our figures beside the paper's, one panel per figure of merit: a bar pair per loop, the title wrapped to
     its panel, the unit on the y axis, every reduction the estimate (2 s FFTs, as the paper measured it)."""
-    plt = fs.pyplot()
-    fig, axes = plt.subplots(2, 3, figsize=(13, 7.5), layout="constrained")
+    fig, axes = fs.figure(2, 3, (13, 7.5), left=0.06, right=0.99, bottom=0.1, top=0.87, wspace=0.28, hspace=0.62)
     panels = axes.ravel()
     for ax, (key, (lab, unit)) in zip(panels, LABELS.items()):
         names = [n for n in LOOPS if n in PAPER[key]]
@@ -153,7 +152,4 @@ def comparison_figure(res: StudyResult, path) -> None:
     h, lab = panels[0].get_legend_handles_labels()
     legend_ax.legend(h, lab, loc="center", fontsize=11, title="bars per loop")
     fig.suptitle("smartbeam beside the paper (Vasques & Dias Rodrigues 2006, Section 4)")
-    from ..fileio import atomic_savefig
-
-    atomic_savefig(fig, path, dpi=fs.DPI, pil_kwargs=fs.PNG_KWARGS)
-    plt.close(fig)
+    fs.save(fig, path)

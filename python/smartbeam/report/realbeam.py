@@ -116,35 +116,28 @@ def rig_markdown(rg: dict) -> list:
 
 
 def bode_plot(rg: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
-    from ..fileio import atomic_savefig
+    from . import figstyle as fs
 
     b = rg["bode"]
     f = np.asarray(b["f_hz"])
-    fig, (top, bot) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
+    fig, axes = fs.figure(2, 1, (11, 7), sharex=True, left=0.08, right=0.98, bottom=0.08, top=0.92, hspace=0.1)
+    top, bot = axes[0, 0], axes[1, 0]
     top.loglog(f, b["design_abs"], "--", lw=1.1, label="design model (design modes + residual + electronics)")
     top.loglog(f, b["truth_abs"], "-", lw=1.0, label="rig truth (modes to 50 kHz + electronics)")
     bot.semilogx(f, b["design_deg"], "--", lw=1.1)
     bot.semilogx(f, b["truth_deg"], "-", lw=1.0)
-    for fm, kind in zip(b["truth_modes_hz"], b["truth_kinds"]):
-        if fm < f[-1]:
-            for ax in (top, bot):
-                ax.axvline(fm, color="0.85" if kind == "flexural" else "tab:red", lw=0.7, zorder=0)
+    modes = [(fm, kind) for fm, kind in zip(b["truth_modes_hz"], b["truth_kinds"]) if fm < f[-1]]
+    for ax in (top, bot):
+        fs.mode_lines(ax, modes, flexural="0.85")
     top.set_ylabel("|P| [V/V]")
     bot.set_ylabel("phase [deg]")
     bot.set_xlabel("frequency [Hz]")
-    top.grid(True, which="both", lw=0.3)
-    bot.grid(True, which="both", lw=0.3)
-    top.legend(fontsize=8)
+    fs.finish_axes(top, legend_loc="lower left")
+    fs.finish_axes(bot)
     fig.suptitle("Actuator to sensor (discrete, at the loop's rate): red lines extensional modes")
-    fig.tight_layout()
-    atomic_savefig(fig, path, dpi=110)
-    plt.close(fig)
+    fs.save(fig, path)
 
 
 def markdown(rb: dict) -> str:
@@ -303,9 +296,8 @@ def plot(rb: dict, path: Path) -> None:
                 bot.semilogx(f, c[kind]["disk"], style, lw=1.2, label=f"{kind} design")
             else:
                 bot.plot([], [], style, label=f"{kind} design: unstable, no disk margin")
-        for fm, kind in zip(rb["truth_modes_hz"], rb["truth_kinds"]):
-            for ax in (top, bot):
-                ax.axvline(fm, color="0.8" if kind == "flexural" else "tab:red", lw=0.7, zorder=0)
+        for ax in (top, bot):
+            fs.mode_lines(ax, zip(rb["truth_modes_hz"], rb["truth_kinds"]), flexural="0.8")
         top.axhline(1.0, color="k", lw=0.6)
         bot.axhline(rb["gate"]["min_disk_alpha"], color="k", lw=0.8, ls=":", label="gate alpha")
         bot.set_ylim(0.0, 2.0)
