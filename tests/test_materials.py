@@ -181,3 +181,29 @@ def test_from_constants_layout():
     assert (o.cE[1, 1], o.cE[1, 2], o.cE[2, 1], o.cE[4, 4], o.cE[3, 3], o.cE[5, 5]) == (13.0, 14.0, 14.0, 15.0, 5.0, 6.0)
     assert (o.d[2, 1], o.d[1, 3], o.d[0, 4], o.d[2, 0]) == (16.0, 17.0, 9.0, 7.0)
     assert o.epsT[1, 1] == 18.0 * EPS0 and o.rho == 12.0
+
+
+def test_wide_faces_reduces_the_faces_wide_and_the_core_narrow():
+    from smartbeam.errors import InputError
+    from smartbeam.model.materials import layer_reductions
+
+    assert layer_reductions("wide-faces") == ("narrow", "wide")
+    assert layer_reductions("narrow") == ("narrow", "narrow") and layer_reductions("wide") == ("wide", "wide")
+    with pytest.raises(InputError, match="reduction 'plate'"):
+        layer_reductions("plate")
+    with pytest.raises(InputError, match="layer reduction 'wide-faces'"):
+        reduce_to_beam(PXE5, "wide-faces")       # one layer is reduced one way or the other
+
+
+def test_wide_faces_moves_f1_by_tenths_of_a_percent_as_model_md_says():
+    # model.md quotes "tenths of a percent" for the wide reduction of the piezoelectric faces alone; the wide
+    # reduction of every layer moves f1 by ~5 % (the core's E / (1 - nu^2): sqrt(1/(1 - 0.09)) - 1 = 4.8 % for
+    # the core alone).  Strict bounds a wrong mapping (core wide, or faces narrow) would break.
+    from smartbeam.model.build import build
+
+    base = build(None)
+    f1 = {r: build(base.case.with_changes(reduction=r)).modal.frequencies_hz[0] for r in ("wide", "wide-faces")}
+    f1["narrow"] = base.modal.frequencies_hz[0]
+    faces = f1["wide-faces"] / f1["narrow"] - 1.0
+    assert 1e-3 < faces < 1e-2
+    assert 0.04 < f1["wide"] / f1["narrow"] - 1.0 < 0.06

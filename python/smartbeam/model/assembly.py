@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from ..errors import InputError
 from .case import Case
 from .element import NDOF_NODE, TH_BOT, TH_TOP, W0, Layer, element_matrices
-from .materials import LayerConstants, reduce_to_beam
+from .materials import LayerConstants, layer_reductions, reduce_to_beam
 
 
 @dataclass(frozen=True)
@@ -276,8 +276,9 @@ def assemble(case: Case) -> FEModel:
     x_mid = 0.5 * (x[:-1] + x[1:])
     top_of, bot_of = _layers_of_elements(case, x_mid)
 
-    core = Layer(reduce_to_beam(case.core_material, case.reduction), case.core_thickness)
-    patch_layers = [Layer(_scaled(reduce_to_beam(p.material, case.reduction), p.coupling_scale), p.thickness,
+    core_red, face_red = layer_reductions(case.reduction)
+    core = Layer(reduce_to_beam(case.core_material, core_red), case.core_thickness)
+    patch_layers = [Layer(_scaled(reduce_to_beam(p.material, face_red), p.coupling_scale), p.thickness,
                           1.0 if p.poling == "up" else -1.0)
                     for p in case.patches]
 

@@ -3,7 +3,7 @@
 Schema (SI units; x from the clamp, z up, the top face is the paper's layer b and the bottom face layer a)::
 
     name = "..."                     # optional
-    reduction = "narrow" | "wide"    # beam reduction of the materials (smartbeam.model.materials), default "narrow"
+    reduction = "narrow" | "wide" | "wide-faces"  # beam reduction (smartbeam.model.materials), default "narrow"
     [beam]
     length, width                    # m, > 0
     boundary = "clamped-free"        # the only boundary supported
@@ -144,7 +144,8 @@ class Case:
     name : str
         The case's name.
     reduction : str
-        The beam reduction of the materials, ``"narrow"`` or ``"wide"``.
+        The beam reduction of the materials, ``"narrow"``, ``"wide"`` or ``"wide-faces"`` (wide for the
+        piezoelectric faces, narrow for the core).
     length : float
         The beam's length [m].
     width : float

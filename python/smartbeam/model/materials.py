@@ -18,6 +18,11 @@ Two reductions (case option ``reduction``):
     strain-free across the width (cylindrical bending), eps_y = 0, sigma_z = 0: first eliminate sigma_y, giving
     s11' = s11 - s12^2/s22, d31' = d31 - s12 d32/s22, eps33' = eps33T - d32^2/s22, then as above with the primes.
 
+``wide-faces``
+    the wide reduction for the piezoelectric faces, the narrow one for the core (:func:`layer_reductions`): the
+    thin faces are many times wider than they are thick, the paper's core only 7.5 times, so the faces are
+    nearer to cylindrical bending than the core is (a reading, not a model of the width).
+
 Transverse shear is the same in both: c55 = 1/s55, e15 = d15/s55, eps11 = eps11T - d15^2/s55.
 Voigt order throughout: 1 xx, 2 yy, 3 zz, 4 yz, 5 xz, 6 xy; the poling axis is 3 (z).
 """
@@ -32,7 +37,31 @@ from ..errors import InputError
 
 EPS0 = 8.8541878128e-12  # vacuum permittivity [F/m]
 
-REDUCTIONS = ("narrow", "wide")
+REDUCTIONS = ("narrow", "wide", "wide-faces")     # a case's choice (the module docstring)
+LAYER_REDUCTIONS = ("narrow", "wide")              # what one layer is reduced by
+
+
+def layer_reductions(reduction: str) -> tuple[str, str]:
+    """(core, faces): the layer reductions of a case's ``reduction`` (the module docstring).
+
+    Parameters
+    ----------
+    reduction : {"narrow", "wide", "wide-faces"}
+        The case's reduction.
+
+    Returns
+    -------
+    tuple of str
+        The core's and the faces' reductions, each "narrow" or "wide".
+
+    Raises
+    ------
+    InputError
+        An unknown reduction.
+    """
+    if reduction not in REDUCTIONS:
+        raise InputError(f"reduction {reduction!r} is not one of {REDUCTIONS}")
+    return ("narrow", "wide") if reduction == "wide-faces" else (reduction, reduction)
 
 
 @dataclass(frozen=True)
@@ -258,8 +287,8 @@ def reduce_to_beam(material, reduction: str = "narrow") -> LayerConstants:
     InputError
         An unknown reduction.
     """
-    if reduction not in REDUCTIONS:
-        raise InputError(f"reduction {reduction!r} is not one of {REDUCTIONS}")
+    if reduction not in LAYER_REDUCTIONS:
+        raise InputError(f"layer reduction {reduction!r} is not one of {LAYER_REDUCTIONS}")
     if isinstance(material, Isotropic):
         G = material.E / (2.0 * (1.0 + material.nu))
         c11 = material.E if reduction == "narrow" else material.E / (1.0 - material.nu ** 2)

@@ -54,7 +54,13 @@ def model_section(res: StudyResult, extra: dict) -> list:
                  f"f1 {f1['wide']:.3f} Hz against {f1['narrow']:.3f} Hz ({(f1['wide'] / f1['narrow'] - 1) * 100:+.1f} %). "
                  f"A width {w_t:.3g} times the core's thickness is a narrow beam, so this case uses the "
                  f"{extra.get('reduction', '?')} reduction; the wide one stays a reading of the paper's unstated choice "
-                 f"(table 'Beam reduction').\n")
+                 f"(table 'Beam reduction').")
+        if "wide-faces" in f1 and f1["wide"] != f1["narrow"]:
+            share = (f1["wide-faces"] - f1["narrow"]) / (f1["wide"] - f1["narrow"])
+            L.append(f"Applied to the piezoelectric faces alone (`reduction = \"wide-faces\"`, the core narrow) it "
+                     f"moves f1 to {f1['wide-faces']:.3f} Hz ({(f1['wide-faces'] / f1['narrow'] - 1) * 100:+.2f} %), "
+                     f"{share * 100:.0f} % of the wide reduction's shift; the rest is the core's.")
+        L.append("")
     L.append("### Mesh convergence (flexural frequencies [Hz])\n")
     n_modes = len(m["mesh"][0]["frequencies_hz"])
     L.append("| elements | " + " | ".join(f"f{i + 1}" for i in range(n_modes)) + " |\n|" + " --- |" * (n_modes + 1))
@@ -163,7 +169,7 @@ def sensitivity_table(res: StudyResult, extra: dict) -> list:
     red = extra.get("reduction_sensitivity") or []
     for key, lab, unit in (("settling_5pct_s", "CGVF 5 % settling", "s"), ("tip_std_mm", "CGVF tip std", "mm"),
                            ("voltage_std_v", "CGVF voltage std", "V")):
-        add("material reduction (narrow, wide)", lab, [r[key] for r in red], PAPER[key]["CGVF"], unit)
+        add("material reduction (" + ", ".join(r["reduction"] for r in red) + ")", lab, [r[key] for r in red], PAPER[key]["CGVF"], unit)
     for n in ("LQR-y", "LQG-y", "LQR-x", "LQG-x"):
         add("R, initial field (15/30, 1.5/3.0)", f"{n} 5 % settling", [r[n]["settling_5pct_s"] for r in a.get("initial_R", [])],
             PAPER["settling_5pct_s"][n], "s")

@@ -34,6 +34,7 @@ from ..control.simulate import simulate_linear, simulate_switched, stationary_co
 from ..control.studyconfig import LOOPS, StudyConfig
 from ..errors import InputError
 from ..model.build import BeamModel
+from ..model.materials import REDUCTIONS
 from ..model.statics import static_tip_force_shape
 from ..progress import Progress  # noqa: F401  (re-exported: the study's progress lines)
 from .modelfacts import frequency_responses, model_facts
@@ -361,12 +362,12 @@ def estimate_too_short(cfg: StudyConfig, f1_hz: float):
 
 
 def reduction_sensitivity(bm_case: BeamModel, cfg: StudyConfig) -> list:
-    """CGVF's figures with the narrow- and the wide-beam material constants (the paper does not say which);
-    ``bm_case`` is the case's own model, reused for its own reduction."""
+    """CGVF's figures with the narrow-, the wide-beam and the faces-only wide material constants (the paper does
+    not say which; smartbeam.model.materials); ``bm_case`` is the case's own model, reused for its own reduction."""
     from ..model.build import build
 
     rows = []
-    for red in ("narrow", "wide"):
+    for red in REDUCTIONS:
         bm = bm_case if red == bm_case.case.reduction else build(bm_case.case.with_changes(reduction=red))
         ss = bm.ss
         loop = linear_loop(ss, D.cgvf(ss, cfg.designs["initial"]["CGVF"]["gain"]))
