@@ -45,9 +45,10 @@ def markdown(res) -> str:
     b = st["bounds"]
     out = [f"# As-built scatter: {st['samples']} perturbed beams", "",
            f"Case: {st['case']} ({st['case_source']}). Seed {st['seed']}; controllers designed once on the nominal "
-           f"beam ({st['options']['rate_hz']:g} Hz, truth plant up to {st['options']['truth_cutoff_hz']:g} Hz, "
-           f"Kalman {st['options']['kalman_form']} form), each closed around every perturbed beam's own truth plant "
-           f"(statically corrected; the loop broken at the actuator input). Mesh of the run: {st['run_elements']} "
+           f"beam ({st['options']['rate_hz']:g} Hz, {st['options']['designs']} designs), each closed around every "
+           f"perturbed beam's own truth plant, "
+           f"{st.get('truth', 'the truth plant up to %g Hz' % st['options']['truth_cutoff_hz'])} (the loop broken "
+           f"at the actuator input). Mesh of the run: {st['run_elements']} "
            f"elements (the case's {st['case_elements']}, refined so that the patches can move in steps of "
            f"{1e3 * st['length_m'] / st['run_elements']:.3g} mm).", "",
            "| controller | stable (95 % interval) | nominal (case mesh / run mesh) | disk alpha min | p5 | median | "

@@ -71,7 +71,14 @@ def run(case=None, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, job
     with single_thread():
         # the nominal truth plant codegen's gate judged (rig designs: the full rig truth)
         design_mesh = close_loops(dset.gate_truth if dset.gate_truth is not None else dset.truth, dset.controllers)
-    settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed,
+    if dset.rig is not None:
+        r = dset.rig.rig
+        truth = (f"the rig truth plant: the FE modes up to {r.truth_modes_hz:g} Hz ({dset.rig.mm.n_modes} modes), "
+                 f"statically corrected, with the rig's electronics (amplifier {r.amplifier_hz:g} Hz, DC block "
+                 f"{r.highpass_hz:g} Hz, anti-alias {r.antialias_hz:g} Hz), the amplifier gain scattered")
+    else:
+        truth = f"the truth plant up to {dset.options.truth_cutoff_hz:g} Hz, statically corrected"
+    settings = {"case": bm.case.name, "case_source": bm.case.source, "samples": samples, "seed": seed, "truth": truth,
                 "scatter": asdict(scatter), "bounds": scatter.bounds(), "case_elements": bm.case.elements,
                 "length_m": bm.case.length, "run_elements": n_el,
                 "options": dset.options.as_dict(),
