@@ -119,11 +119,7 @@ def plant_matrices(plant: DiscretePlant, delay_samples: int = 0):
     A = np.zeros((m, m))
     B = np.zeros((m, 2))
     Cm = np.zeros((2, m))
-    # the block-diagonal Ad written in place (plant.Ad's scipy block_diag costs more than the eigenvalues)
-    i = np.arange(0, n, 2)
-    for r in (0, 1):
-        for c in (0, 1):
-            A[i + r, i + c] = plant.blocks_A[:, r, c]
+    A[:n, :n] = plant.Ad
     Cm[:, :n] = C
     if N == 0:
         A_u = None
