@@ -19,7 +19,11 @@ margin of 0.
 
 Two forms: :func:`loop_margins` (one loop, every margin above; the gate's) and :func:`batch_margins` (many
 linear loops on one plant, the disk and delay margins only; the as-built Monte Carlo and the design sweep, which
-close a handful of controllers around thousands of plants).  The batch form shares the plant's response on one
+close a handful of controllers around thousands of plants).  The single form refines the peak of |S - T| by
+four rounds of 15-point local grids and a parabola's vertex, and the crossings (Im L = 0 and |L| = 1 together)
+by regula falsi to rounding (:func:`_roots`), each step one evaluation of L for every candidate; it can take
+the plant's response on its grid from a :class:`smartbeam.analysis.loops.PlantGrid` shared by the loops of
+one plant (the gate's).  The batch form shares the plant's response on one
 grid (the union of every loop's resonances) instead of evaluating it afresh per loop, and refines peaks and
 crossings by three rounds of 64-point local grids (2/63 of the bracket per round) on all candidates at once;
 tests/test_robustness.py pins it to :func:`loop_margins` (alpha to 1e-7, the delay margin to 1e-8).
