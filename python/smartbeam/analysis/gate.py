@@ -115,8 +115,9 @@ nearest k = 1 on either side of a loop stable at k = 1.  Any other gain is decid
 eigenvalues with k at the break (beyond a crossing a conditionally stable loop can be stable again).  What this
 rests on, that the grid finds every crossing, tests/test_rig_gate.py checks: the verdicts equal the
 eigenvalues' at every point of the shipped and the ladder designs.  Each failure names the margin, the point
-(damping, frequency scale), the frequency where the margin is lost ("0 Hz (static)" at DC) and the shortfall.  The Monte Carlo
-part of the gate is :mod:`smartbeam.robustness`'s (piezo constants and amplifier gain in its scatter).
+(damping, frequency scale), the frequency where the margin is lost ("0 Hz (static)" at DC) and the shortfall.
+The Monte Carlo part of the gate is :mod:`smartbeam.robustness`'s (piezo constants and amplifier gain in its
+scatter).
 """
 
 RIG_DAMPING = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02)
@@ -277,13 +278,15 @@ def _point(plant, ctrl, label, zeta, scale, min_alpha, min_delay, gains, same=No
 
 def rig_gate(plant_at, ctrl: DiscreteController, case_damping: float, spec: RigGateSpec = RigGateSpec()) -> RigGateResult:
     """Judge ``ctrl`` against ``spec``; ``plant_at(zeta, freq_scale)`` returns the rig truth plant with residual
-    damping zeta and every natural frequency times freq_scale.  A sign law is judged by the stability of its
-    linear parts only (smartbeam.margins.check)."""
+    damping zeta and every natural frequency times freq_scale (a :class:`PlantVariants`, :func:`plant_cache`'s,
+    also shares each plant's grid response between the controllers judged on it).  A sign law is judged by the
+    stability of its linear parts only (smartbeam.margins.check)."""
     if ctrl.law != LAW_LINEAR:
         chk = check(plant_at(case_damping, 1.0), ctrl)
         fails = () if chk.stable else (f"its linear parts are unstable: {chk.unstable[0].describe()}",)
         return RigGateResult(ctrl.id, chk.stable, (), fails, spec)
-    def grid(z, s):
+
+    def grid(z, s):     # the plants' grid responses, shared by every controller judged on them (plant_cache's)
         return plant_at.grid(z, s) if isinstance(plant_at, PlantVariants) else None
 
     pts = [_point(plant_at(case_damping, 1.0), ctrl, f"case damping {100 * case_damping:g} %", case_damping, 1.0,

@@ -188,8 +188,10 @@ def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
     c (zI - A_i)^-1 b with det = (z - a11)(z - a22) - a12 a21, in real arithmetic on blocks of
     ``_CHUNK`` frequencies (the temporaries stay in cache; numpy's complex division and 450 000-element
     temporaries made this the gate's largest cost).  z - a_ii is taken as (z - 1) + (1 - a_ii) with
-    z - 1 = -2 sin^2(theta/2) + j sin theta, exact to rounding at any theta: the DC-blocking high-pass puts a
-    block's poles within 3e-4 of z = 1, where cos theta - a_ii lost six digits of P at theta = 1e-9.
+    z - 1 = -2 sin^2(theta/2) + j sin theta: cos theta rounds to 1 below theta = 1e-8, and the theta^2 / 2 it
+    drops counts near DC, where Re P is a cancellation (with the DC-blocking high-pass, block terms of 2.6e-2
+    leave 2.5e-13 at theta = 1e-9).  The complex form was 5e-10 off there; this one is within 1e-11 of an
+    extended-precision evaluation on the whole grid (tests/test_rig_gate.py).
 
     Parameters
     ----------
