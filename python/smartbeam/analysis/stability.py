@@ -191,7 +191,7 @@ def check(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: int = 0
         lam = np.linalg.eigvals(closed_loop(plant, ctrl, delay_samples)[0])
         what = "closed loop, unsaturated" + (f", {delay_samples}-sample delay" if delay_samples else "")
     else:
-        lam = np.concatenate([ctrl.own_poles(), np.concatenate([np.linalg.eigvals(b) for b in plant.blocks_A])])
+        lam = np.concatenate([ctrl.own_poles(), np.linalg.eigvals(plant.blocks_A).ravel()])
         what = "sign law: linear parts only (controller's own recursion P F and the open-loop plant)"
     rad = np.abs(lam)
     bad = lam[rad >= 1.0]
