@@ -99,14 +99,12 @@ def test_compiled_plant_gives_the_same_margins(shipped, cid):
 
 # The continuous study (issue 15): 5 % settling of the initial-field designs [s] and the white-noise designs' tip
 # std over the open loop's; and what the rig designs reach on the rig truth at 0.5 % (measured, rounded up by
-# 0.005: a bound that fails if a change loses performance).  LQG-x initial is 27 % slower than the study: the
-# x2 actuator gain limits its mode-1 gain (the report says so).  LQG-x white noise is 28 % above the study: its
-# one-mode design (NZ 9) is shipped for the Cortex-M4F budget of issue 16; the two-mode one (NZ 11) reached 24 %
-# (0.498) but its C step takes 360 instructions (> 300) and 3312 B of flash (README, known limitations).
+# 0.005: a bound that fails if a change loses performance).  Every shipped design is within the issue's 25 % of
+# the study (LQG-x: 0.354 s, +16 %; 0.4946, +24 %).
 STUDY = {"lqg_x_initial": 0.304, "lqg_y_initial": 0.551, "cgvf_initial": 0.683,
          "lqg_x_white_noise": 0.40, "lqg_y_white_noise": 0.53, "cgvf_white_noise": 0.54}
-RIG_BOUND = {"lqg_x_initial": 0.39, "lqg_y_initial": 0.44, "cgvf_initial": 0.695,
-             "lqg_x_white_noise": 0.515, "lqg_y_white_noise": 0.53, "cgvf_white_noise": 0.60}
+RIG_BOUND = {"lqg_x_initial": 0.359, "lqg_y_initial": 0.44, "cgvf_initial": 0.695,
+             "lqg_x_white_noise": 0.4996, "lqg_y_white_noise": 0.53, "cgvf_white_noise": 0.60}
 
 
 @pytest.mark.parametrize("cid", LINEAR)
@@ -117,8 +115,7 @@ def test_performance_on_the_rig_truth_against_the_study(model, shipped, cid):
     p = performance(shipped, cfg, shipped.controllers[cid])
     v = p["settling_5pct_s"] if cid.endswith("initial") else p["tip_std_ratio"]
     assert v <= RIG_BOUND[cid]
-    if cid not in ("lqg_x_initial", "lqg_x_white_noise"):   # the two stated trade-offs above
-        assert v <= 1.25 * STUDY[cid]
+    assert v <= 1.25 * STUDY[cid]
 
 
 def test_actuator_gain_verdicts_are_the_eigenvalues(shipped, model, ladder):

@@ -33,8 +33,8 @@
 #define SB_GENERATED_MEMBERS 9  /* headers in this set */
 
 #define SB_PLANT_FILE_SHA256 "94171b9031c75270608f16b18eaba60dc046dd6b2694eb112ef8ca622d3fab12"  /* sha256 of smartbeam_plant.h */
-#define SB_LQG_X_INITIAL_FILE_SHA256 "c3679c6f6373b2e3584b0543033348b69e9770b93bb29d087a88bd2d2ba37a69"  /* sha256 of smartbeam_lqg_x_initial.h */
-#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "49d14c3edc2c60c3c7658adf03171054c388eb69238cd7b4586ca2fb1c093dc1"  /* sha256 of smartbeam_lqg_x_white_noise.h */
+#define SB_LQG_X_INITIAL_FILE_SHA256 "8888e9ef561cae29b451caf032ab9809a47507d5378b8acfce83db9190c1a0aa"  /* sha256 of smartbeam_lqg_x_initial.h */
+#define SB_LQG_X_WHITE_NOISE_FILE_SHA256 "55103f536066e55266b60aa24f91403ba5d83e854ca3384d0274f14d39ddf184"  /* sha256 of smartbeam_lqg_x_white_noise.h */
 #define SB_LQG_Y_INITIAL_FILE_SHA256 "b74c354d4bdd4bb6226cd6d874f4031f70a8ab589ebed13381614a58183252e4"  /* sha256 of smartbeam_lqg_y_initial.h */
 #define SB_LQG_Y_WHITE_NOISE_FILE_SHA256 "99c62cb7c69ef46cbcbd8f390a4c89366c084739215faacb6a33ab67d365798b"  /* sha256 of smartbeam_lqg_y_white_noise.h */
 #define SB_CGVF_INITIAL_FILE_SHA256 "93c27bc23ab0e86e238f32e2286beaa40c9a07866f04cd454173077c34e1b214"  /* sha256 of smartbeam_cgvf_initial.h */

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .analysis.gate import gate
+from .analysis.gate import PlantVariants, gate
 from .analysis.stability import check, continuous_truth_growth
 from .control.designs import actuation_sign, design_scenario
 from .control.studyconfig import StudyConfig
@@ -83,6 +83,9 @@ class DiscreteSet:
         Rig designs: the full rig truth the gate judged on (FE modes to [rig] truth_modes_hz).
     x0_gate_truth : numpy.ndarray, optional
         Rig designs: the initial field on ``gate_truth``.
+    gate_plants : PlantVariants, optional
+        Rig designs: the gate's plant variants (smartbeam.analysis.gate.plant_cache over ``rig``), kept so that
+        a later judgement on the same plants (the report's PPF reference) does not build them again.
     """
 
     options: Options
@@ -105,6 +108,7 @@ class DiscreteSet:
     rig: RigTruth | None = None                            # rig designs: the discrete.rig.RigTruth of `truth`
     gate_truth: DiscretePlant | None = None                # rig designs: the full rig truth the gate judged on
     x0_gate_truth: np.ndarray | None = None                # (FE modes to [rig] truth_modes_hz), its initial field
+    gate_plants: PlantVariants | None = None               # rig designs: the gate's plant variants
 
     def truth_at(self, zeta: float) -> DiscretePlant:
         """The truth plant with another residual damping (the design modes keep theirs).
@@ -483,7 +487,7 @@ def discretise_rig(bm, cfg, opts, ids, progress=None):
                        x0_design=x0d, initial_tip_m=float(truth.C[1] @ x0t + truth.D[1, 1] * f0),
                        noise_std_n=math.sqrt(cfg.noise_variance), noise_hold_steps=int(round(hold)),
                        sensor_range=rng, continuous_truth={}, initial_force_n=float(f0), truth_modal=rt.mm,
-                       gates=gates, paper=paper, rig=rt, gate_truth=full, x0_gate_truth=x0g)
+                       gates=gates, paper=paper, rig=rt, gate_truth=full, x0_gate_truth=x0g, gate_plants=plant_at)
 
 
 # The compiled plant (smartbeam_plant.h) keeps the FE modes up to this frequency, with the static residual of the

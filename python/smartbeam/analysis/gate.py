@@ -322,6 +322,11 @@ class PlantVariants:
         self._plants: dict = dict(plants or {})
         self._grids: dict = {}
 
+    def __getstate__(self):
+        # the grid responses hold closures (plant_fr), which do not pickle: a copy (a test run's shared
+        # fixture, a worker's payload) keeps the plants and makes its grids afresh
+        return {"_rt": self._rt, "_plants": self._plants, "_grids": {}}
+
     @property
     def plants(self) -> dict:
         """The variants built so far, (zeta, scale) -> DiscretePlant (a copy)."""

@@ -20,33 +20,67 @@ import math
 
 import numpy as np
 
+from ..errors import InputError
 from ..ids import LAW_LINEAR
 from .contract import DiscreteController
 from .estimators import start_state
 
 
+def ppf_continuous(k: float, wf: float, zeta_f: float,
+                   washout_w: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C, D) of k w_f^2 / (s^2 + 2 z_f w_f s + w_f^2) [s / (s + w_w)] (the washout when ``washout_w`` > 0,
+    in series before the filter: state [washout; filter velocity, filter position])."""
+    A = np.array([[-2.0 * zeta_f * wf, -wf * wf], [1.0, 0.0]])
+    B = np.array([[1.0], [0.0]])
+    C = np.array([[0.0, k * wf * wf]])
+    D = np.zeros((1, 1))
+    if not washout_w > 0:
+        return A, B, C, D
+    Aw = np.zeros((3, 3))
+    Aw[0, 0] = -washout_w
+    Aw[1:, 0:1] = B * -washout_w
+    Aw[1:, 1:] = A
+    return Aw, np.array([[1.0], [1.0], [0.0]]), np.concatenate(([[0.0]], C), axis=1), D
+
+
+def tustin(A, B, C, D, ts: float, prewarp_w: float):
+    """Tustin's discretisation prewarped at ``prewarp_w`` [rad/s]: the bilinear map with the period
+    T' = 2 tan(w T / 2) / w, so that the discrete response equals the continuous one at w exactly.  The
+    formulas of scipy.signal.cont2discrete's gbt (alpha = 1/2) with python-control's prewarp (the same numbers
+    to rounding, tests/test_resonant.py), written out to keep scipy.signal and python-control off the study's
+    import path (the report computes PPF on every run)."""
+    T = 2.0 * math.tan(prewarp_w * ts / 2.0) / prewarp_w
+    eye = np.eye(A.shape[0])
+    ima = eye - 0.5 * T * A
+    Ad = np.linalg.solve(ima, eye + 0.5 * T * A)
+    Bd = np.linalg.solve(ima, T * B)
+    Cd = np.linalg.solve(ima.T, C.T).T
+    return Ad, Bd, Cd, D + 0.5 * C @ Bd
+
+
 def ppf(bm, cfg, rate_hz: float, gain: float, f_ratio: float, zeta_f: float, washout_hz: float = 0.0, *,
         cid: str = "ppf", name: str = "PPF", scenario: str = "", y_max: float = 10.0) -> DiscreteController:
-    """The PPF law of the module docstring as a :class:`DiscreteController`."""
-    import control
+    """The PPF law of the module docstring as a :class:`DiscreteController`.
 
+    Raises
+    ------
+    InputError
+        A gain, frequency ratio or filter damping that is not > 0.
+    """
     from ..control.designs import actuation_sign
 
     if not gain > 0 or not f_ratio > 0 or not zeta_f > 0:
-        raise ValueError("PPF: gain, f_ratio and zeta_f must be > 0")
+        raise InputError(f"PPF: gain {gain!r}, f_ratio {f_ratio!r} and zeta_f {zeta_f!r} must be > 0")
     sa = actuation_sign(bm.ss)
     wf = f_ratio * float(bm.modal.omega[0])
-    s = control.tf("s")
-    K = sa * gain * wf ** 2 / (s ** 2 + 2 * zeta_f * wf * s + wf ** 2)
-    if washout_hz > 0:
-        K = K * s / (s + 2 * math.pi * washout_hz)
-    Kd = control.sample_system(control.tf2ss(K), 1.0 / rate_hz, method="tustin", prewarp_frequency=wf)
-    a, b, c, d = (np.asarray(m, dtype=float) for m in (Kd.A, Kd.B, Kd.C, Kd.D))
+    a, b, c, d = tustin(*ppf_continuous(sa * gain, wf, zeta_f, 2 * math.pi * washout_hz), 1.0 / rate_hz, wf)
     n = a.shape[0]
     desc = (f"{name}, scenario {scenario}: positive position feedback on mode 1, u = s g w_f^2/(s^2 + 2 z_f w_f s"
             f" + w_f^2) phi_s, g = {gain:g} V/V, w_f = {f_ratio:g} w_1 ({wf / 2 / math.pi:.2f} Hz), z_f = {zeta_f:g}"
             + (f", washout {washout_hz:g} Hz" if washout_hz > 0 else "") + f", s = {sa:+g}; Tustin prewarped at w_f.",)
-    info = {"design": "ppf", "gain": gain, "f_ratio": f_ratio, "zeta_f": zeta_f, "washout_hz": washout_hz}
+    info = {"design": "ppf", "gain": gain, "f_ratio": f_ratio, "zeta_f": zeta_f, "washout_hz": washout_hz,
+            "method": f"positive position feedback on mode 1: g {gain:g} V/V, w_f {f_ratio:g} w_1, z_f {zeta_f:g}"
+                      + (f", washout {washout_hz:g} Hz" if washout_hz > 0 else "")}
     return DiscreteController(id=cid, name=name, scenario=scenario, rate_hz=rate_hz, law=LAW_LINEAR,
                               amplitude_v=0.0, on_start_step=0, on_stop_step=-1, u_max_v=cfg.voltage_limit,
                               y_max_v=y_max, F=np.eye(n), G=np.zeros(n), H=c[0], J=d[0], P=a, Q=np.zeros(n),

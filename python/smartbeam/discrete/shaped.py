@@ -195,8 +195,9 @@ Methods (smartbeam.shaped, smartbeam.resonant):
 * CAVF: the ladder's design (its sign law is judged by its linear parts only).
 
 Rule: the candidates of an id are ordered by their performance on the built-in case (the initial-field designs
-by 5 % settling time, the white-noise designs by the stationary tip std; ``tools/tune_rig.py`` measured them,
-scratch grids over roll-off 40-100 Hz, washout 1-8 Hz, detune 1-100, r_factor 0.5-4, modes 1-4); the first that
+by 5 % settling time, the white-noise designs by the stationary tip std; ``tools/tune_rig.py`` measures a grid of
+them: the searches covered roll-off 40-500 Hz of order 1-3, washout 0-8 Hz, detune 1-150, r_factor 0.5-4,
+modes 1-4); the first that
 passes the rig gate (smartbeam.rig_gate) ships.  The later candidates trade performance for margin (more R,
 more detune), so a user's case that fails the first has somewhere to go before codegen refuses.
 """
@@ -243,12 +244,17 @@ class _ShapedKw(TypedDict):
 
 _CG = _LawKw(law="cgvf")
 CANDIDATES = {
-    "lqg_x_initial": (ShapedSpec(1, 60.0, 3.0, 15.0, 1.05), ShapedSpec(1, 60.0, 4.0, 10.0, 1.1),
+    # LQG-x: a smaller R (more mode-1 gain) with the estimator detuned x30 and a slower washout, found by a search
+    # of 3900 one-mode candidates (washout 0.05-8 Hz, detune 1-100, r_factor 0.3-8, roll-off 40-500 Hz of order
+    # 1-3): every passing design lies on one curve of performance against the upper gain limit (the x2 actuator
+    # check binds); these two sit on it with the gate passed at every point and the Monte Carlo at 100 %.
+    "lqg_x_initial": (ShapedSpec(1, 60.0, 1.5, 30.0, 0.68),
+                      ShapedSpec(1, 60.0, 3.0, 15.0, 1.05), ShapedSpec(1, 60.0, 4.0, 10.0, 1.1),
                       ShapedSpec(1, 60.0, 3.0, 10.0, 2.0), ShapedSpec(1, 60.0, 3.0, 10.0, 4.0)),
-    # One design mode first: the two-mode candidates (NZ 11) perform 3 % better (tip std) but exceed the
-    # Cortex-M4F step's budget (issue 16: 360 instructions for the C step > 300, flash 3312 B, RAM 800 B); they
-    # stay as the fallbacks after it.
-    "lqg_x_white_noise": (ShapedSpec(1, 60.0, 3.0, 10.0, 4.0), ShapedSpec(1, 60.0, 3.0, 30.0, 2.0),
+    # One design mode first: the two-mode candidates (NZ 11) exceed the Cortex-M4F step's budget (issue 16: 360
+    # instructions for the C step > 300, flash 3312 B, RAM 800 B); they stay as fallbacks for other cases.
+    "lqg_x_white_noise": (ShapedSpec(1, 60.0, 0.1, 30.0, 1.7),
+                          ShapedSpec(1, 60.0, 3.0, 10.0, 4.0), ShapedSpec(1, 60.0, 3.0, 30.0, 2.0),
                           ShapedSpec(2, 60.0, 2.0, 30.0, 1.5), ShapedSpec(2, 60.0, 3.0, 30.0, 1.5),
                           ShapedSpec(2, 60.0, 6.0, 10.0, 3.0),
                           # the fallback for a beam off the built-in one (the identified beam of the README's

@@ -81,9 +81,7 @@ def rig_markdown(rg: dict) -> list:
             cells.append(f"{_f(p['disk_alpha'])} ({_where(p['disk_freq_hz'])}) / {_f(p['delay_margin_samples'], 4)} / "
                          f"{_f(gi[0], 2)}-{_f(gi[1], 3)}")
         L.append(f"| {lab} | " + " | ".join(cells) + " |")
-    L.append("\nThe designs are gain-stabilised above the band (roll-off), so their margins hardly move with the "
-             "residual damping: the limit is the mode-1 loop near 7-9 Hz, where the static coupling D sits under the "
-             "mode's own response and an actuator gain x2 is the binding requirement.\n")
+    L.append("\n" + _damping_sentence(rg) + "\n")
     L.append("### The shipped designs: method and performance on the rig truth against the continuous study\n")
     L.append("| controller | method | NZ | gate | figure | study | rig truth | change |\n"
              "| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -91,12 +89,7 @@ def rig_markdown(rg: dict) -> list:
         p = c["performance"]
         L.append(f"| {cid} | {c['method']} | {c['nz']} | {'passes' if c['passed'] else 'FAILS'} | {c['study_figure']} | "
                  f"{_f(c['study_value'])} | {_f(p.get(c['study_figure']))} | {_pct(c['vs_study'])} |")
-    L.append("\nRule: per controller the candidates are ordered by their performance on the built-in case (settling "
-             "time for the initial-field designs, tip std ratio for the white-noise ones); the first that passes the "
-             "rig gate ships. LQG-x initial settles 27 % slower than the continuous study (0.387 s against 0.304 s): "
-             "at the study's mode-1 gain the actuator gain limit drops to x1.9 (short of x2). PPF on mode 1 "
-             "(discrete/resonant.py; g = 12 V/V, w_f = 1.2 w_1, z_f = 0.2, two states) passes the same gate with a "
-             "settling of 0.47 s and a tip std ratio of 0.55, the classical reference.\n")
+    L.append("\n" + _rule_and_reference(rg) + "\n")
     L.append(f"![Actuator-to-sensor response, design and rig truth]({BODE_FIGURE})\n")
     L.append("The figure: the actuator-to-sensor response of the design model (the design modes, the static residual, "
              "the electronics) and of the rig truth at the case's damping, up to Nyquist. Visible: the feedthrough "
@@ -138,6 +131,60 @@ def bode_plot(rg: dict, path: Path) -> None:
     fs.finish_axes(bot)
     fig.suptitle("Actuator to sensor (discrete, at the loop's rate): red lines extensional modes")
     fs.save(fig, path)
+
+
+def _damping_sentence(rg: dict) -> str:
+    """How far the shipped designs' disk margins move over the damping sweep, where the worst is, and which
+    check has the least headroom (disk alpha over 0.5 or the upper gain limit over 2 at the case's damping),
+    from the gate's points."""
+    spread, worst, head = [], None, []
+    for cid, c in rg["controllers"].items():
+        pts = [p for p in c["points"] if p["freq_scale"] == 1.0]
+        if not pts or not all(p["stable"] for p in pts):
+            continue
+        a = [p["disk_alpha"] for p in pts]
+        spread.append(max(a) - min(a))
+        w = min(pts, key=lambda p: p["disk_alpha"])
+        if worst is None or w["disk_alpha"] < worst[1]["disk_alpha"]:
+            worst = (cid, w)
+        nom = pts[0]
+        head.append((nom["disk_alpha"] / 0.5 - 1.0, "the disk margin (alpha >= 0.5)", cid))
+        head.append((nom["gain_interval"][1] / 2.0 - 1.0, "the x2 actuator gain", cid))
+    if worst is None:
+        return "A shipped design is unstable at a point of the damping sweep (the table above)."
+    h = min(head)
+    return (f"Over the residual dampings of the sweep the shipped designs' disk margins move by at most "
+            f"{max(spread):.2g}; the lowest is {worst[1]['disk_alpha']:.3f} ({worst[0]}, {worst[1]['label']}, at "
+            f"{_where(worst[1]['disk_freq_hz'])}). At the case's damping the check with the least headroom is "
+            f"{h[1]}: {h[0] * 100:.1f} % to spare ({h[2]}).")
+
+
+def _rule_and_reference(rg: dict) -> str:
+    """The pick rule, what the shipped designs reach against the study's 25 % bound and the PPF reference, each
+    sentence from the run's numbers."""
+    out = ["Rule: per controller the candidates are ordered by their performance on the built-in case (settling "
+           "time for the initial-field designs, tip std ratio for the white-noise ones); the first that passes the "
+           "rig gate ships."]
+    rows = [(cid, c) for cid, c in rg["controllers"].items() if c.get("vs_study") is not None]
+    over = [(cid, c) for cid, c in rows if c["vs_study"] > 0.25]
+    for cid, c in over:
+        out.append(f"{cid} is {c['vs_study'] * 100:+.0f} % from the continuous study ({_f(c['performance'].get(c['study_figure']))} "
+                   f"against {_f(c['study_value'])}, {c['study_figure']}): no candidate that passes the gate reaches "
+                   "the 25 % bound.")
+    if rows and not over:
+        cid, c = max(rows, key=lambda r: r[1]["vs_study"])
+        out.append(f"Every shipped design is within 25 % of the continuous study's figure (the largest change "
+                   f"{c['vs_study'] * 100:+.0f} %, {cid}).")
+    pp = rg.get("ppf")
+    if pp:
+        p = pp["performance"]
+        if pp["passed"] and p.get("stable"):
+            out.append(f"PPF ({pp['method']}, {pp['nz']} states) passes the same gate (alpha {pp['disk_alpha']:.2f} at "
+                       f"the case's damping) with a 5 % settling of {p['settling_5pct_s']:.2f} s and a tip std ratio "
+                       f"of {p['tip_std_ratio']:.2f}: the classical reference.")
+        else:
+            out.append(f"PPF ({pp['method']}) fails the same gate: {pp['failures'][0] if pp['failures'] else 'unstable'}.")
+    return " ".join(out)
 
 
 def markdown(rb: dict) -> str:

@@ -402,6 +402,7 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
                                    "failures": list(g.failures), "points": pts, "performance": perf,
                                    "study_figure": key, "study_value": ref,
                                    "vs_study": perf.get(key, math.nan) / ref - 1.0 if perf.get("stable") else None}
+    out["ppf"] = ppf_reference(bm, cfg, dset)
     f = np.geomspace(0.1, 0.5 * dset.options.rate_hz * 0.999, 1500)
     th = 2 * np.pi * f * dset.truth.ts_s
     Pd = plant_response(dset.design, th)
@@ -411,6 +412,27 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
                    "truth_deg": np.degrees(np.unwrap(np.angle(Pt))).tolist(),
                    "truth_modes_hz": rt.mm.frequencies_hz.tolist(), "truth_kinds": list(rt.mm.kinds)}
     return out
+
+
+# The classical reference beside the shipped designs (issue 15): PPF on mode 1, tuned by hand on the built-in case
+# (a filter at 1.2 f_1 with damping 0.2, the gain the x2 actuator check leaves).
+PPF_TUNING = {"gain": 12.0, "f_ratio": 1.2, "zeta_f": 0.2}
+
+
+def ppf_reference(bm, cfg, dset: DiscreteSet) -> dict:
+    """PPF on mode 1 (smartbeam.discrete.resonant, :data:`PPF_TUNING`) judged by the rig gate on the set's plants
+    and measured as the shipped designs are (:func:`performance`)."""
+    from ..analysis.gate import plant_cache, rig_gate
+    from ..discrete.resonant import ppf
+
+    assert dset.rig is not None, "ppf_reference needs a DiscreteSet from discretise_rig"
+    ctrl = ppf(bm, cfg, dset.options.rate_hz, cid="ppf", name="PPF", scenario="initial",
+               y_max=dset.sensor_range["y_max_v"], **PPF_TUNING)
+    plants = dset.gate_plants if dset.gate_plants is not None else plant_cache(dset.rig)
+    g = rig_gate(plants, ctrl, float(bm.case.residual_damping))
+    nom = g.points[0].margins
+    return {"method": ctrl.info["method"], "nz": ctrl.nz, "passed": g.passed, "failures": list(g.failures),
+            "disk_alpha": nom.disk_alpha if nom.stable else 0.0, "performance": performance(dset, cfg, ctrl)}
 
 
 def real_beam(bm, cfg, study_metrics: dict | None = None, progress=None) -> dict:
