@@ -30,13 +30,7 @@
 #endif
 #endif
 
-#ifndef SMARTBEAM_EXACT_ORDER
-#if defined(__arm__)
-#define SMARTBEAM_EXACT_ORDER 1
-#else
-#define SMARTBEAM_EXACT_ORDER 0
-#endif
-#endif
+// (SMARTBEAM_EXACT_ORDER's default is set in types.hpp: the plant reads it too.)
 
 // SMARTBEAM_BLOCK_LOADS = 1: the float folded step's coefficients come in with multi-register loads (VLDMIA, one
 // instruction for a column of P F instead of NZ single VLDRs) and the state goes out with one VSTMIA: the same
@@ -51,11 +45,6 @@
 #endif
 #endif
 
-#if defined(__GNUC__)
-#define SMARTBEAM_INLINE __attribute__((always_inline)) inline
-#else
-#define SMARTBEAM_INLINE inline
-#endif
 
 namespace smartbeam {
 

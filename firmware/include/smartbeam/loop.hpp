@@ -100,13 +100,16 @@ class ClosedLoop {
 
   // n steps, each sample to sink(const LoopSample<Scalar>&). The sink runs inside the loop: keep it free of
   // I/O and allocation on a target (the tests and the executable use plain stores).
+  // (step() is flattened, the runners are not: flattening the loop around it as well, the white-noise force's
+  // rare libm calls included, made GCC 12's loop slower: 77 instead of 62 ns per LQG-x step in double,
+  // 50 instead of 38 ns in float, in tools/bench_firmware.py.)
   template <class Sink>
-  SMARTBEAM_HOT void run(StepIndex n, Sink&& sink) noexcept {
+  void run(StepIndex n, Sink&& sink) noexcept {
     for (StepIndex i = 0; i < n; ++i) sink(step());
   }
 
   // n steps into buffers[0 .. n-1].
-  SMARTBEAM_HOT void run_into(StepIndex n, const LoopBuffers<Scalar>& b) noexcept {
+  void run_into(StepIndex n, const LoopBuffers<Scalar>& b) noexcept {
     for (StepIndex i = 0; i < n; ++i) {
       const LoopSample<Scalar> s = step();
       if (b.t_s) b.t_s[i] = time_s(s.k);

@@ -87,7 +87,7 @@ class BlockPlant {
   static constexpr int nx = 2 * N_MODES;
   static constexpr int packet = Eigen::internal::packet_traits<Scalar>::size;
   static constexpr int padded_modes = (N_MODES + packet - 1) / packet * packet;
-  using Coefficients = ModalArray<Scalar, padded_modes>;
+  using Coefficients = ModalArray<Scalar, padded_modes>;  // aligned: padded_modes is whole packets
   using StateVector = Vector<Scalar, nx>;
 
   explicit BlockPlant(const PlantSpec& s) noexcept
@@ -130,12 +130,27 @@ class BlockPlant {
   // the states agree to the bit for the same inputs; only the two output sums differ in association.
   // w = [u, F] is then the held input of the next output.
   SMARTBEAM_HOT void advance(Scalar u, Scalar f) noexcept {
+#if SMARTBEAM_EXACT_ORDER
+    // The MCU's build and the host builds compared with it: whole-array expressions, the outputs by Eigen's sum
+    // (the same association on both sides of the PIL, which builds its host side unvectorised).
     const Coefficients eta = a11_ * q1_ + a12_ * q2_ + b1u_ * u + b1f_ * f;
     q2_ = a21_ * q1_ + a22_ * q2_ + b2u_ * u + b2f_ * f;
     q1_ = eta;
     held_u_ = u;
     held_f_ = f;
     update_output();
+#else
+    // The desktop: one pass over the modes, a SIMD packet at a time. Each packet's state is loaded once,
+    // updated, stored, and its terms of C x summed while it is in registers (the whole-array form above sends
+    // the new eta through a temporary and reads the state back for the outputs: in double, 410 instead of 310
+    // instructions per plant step, and the closed loop of tools/bench_firmware.py 62 instead of 55 ns). The
+    // state is the same to the bit; the outputs are summed per SIMD lane over the packets, then across the
+    // lanes (another association than Eigen's sum: the tests compare outputs with a tolerance).
+    if (velocity_output_)
+      advance_packets<true>(u, f);
+    else  // both outputs are displacement outputs (the beam's case): skip the zero eta' columns of C
+      advance_packets<false>(u, f);
+#endif
   }
 
   // y_k = C x_k + D w_{k-1}, then x_{k+1} = Ad x_k + Bd [u_k, F_k]; returns y_k (the output of the state the
@@ -190,6 +205,46 @@ class BlockPlant {
   const char* spec_error() const noexcept { return problem_; }
 
  private:
+#if !SMARTBEAM_EXACT_ORDER
+  using Pk = typename Eigen::internal::packet_traits<Scalar>::type;  // one SIMD packet of modes
+  // The packet of modes i .. i + packet - 1 of a coefficient or state array (aligned: i is a whole packet).
+  static SMARTBEAM_INLINE Pk ld(const Coefficients& c, int i) noexcept {
+    return Eigen::internal::pload<Pk>(c.data() + i);
+  }
+  // advance() on the desktop, VELOCITY: C has eta' columns.
+  template <bool VELOCITY>
+  SMARTBEAM_INLINE void advance_packets(Scalar u, Scalar f) noexcept {
+    namespace ei = Eigen::internal;
+    const Pk pu = ei::pset1<Pk>(u), pf = ei::pset1<Pk>(f);
+    Pk s = ei::pset1<Pk>(Scalar(0)), t = s;  // C x: sensor, tip (one accumulator each: more spill registers)
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC unroll 16
+#endif
+    for (int i = 0; i < padded_modes; i += packet) {
+      const Pk x1 = ld(q1_, i), x2 = ld(q2_, i);
+      // ((a11 x1 + a12 x2) + b1u u) + b1f F: the order of the exact-order expression, lane by lane
+      const Pk e = ei::padd(ei::padd(ei::padd(ei::pmul(ld(a11_, i), x1), ei::pmul(ld(a12_, i), x2)),
+                                     ei::pmul(ld(b1u_, i), pu)),
+                            ei::pmul(ld(b1f_, i), pf));
+      const Pk d = ei::padd(ei::padd(ei::padd(ei::pmul(ld(a21_, i), x1), ei::pmul(ld(a22_, i), x2)),
+                                     ei::pmul(ld(b2u_, i), pu)),
+                            ei::pmul(ld(b2f_, i), pf));
+      ei::pstore(q1_.data() + i, e);
+      ei::pstore(q2_.data() + i, d);
+      s = ei::padd(s, ei::pmul(ld(cs1_, i), e));
+      t = ei::padd(t, ei::pmul(ld(ct1_, i), e));
+      if (VELOCITY) {
+        s = ei::padd(s, ei::pmul(ld(cs2_, i), d));
+        t = ei::padd(t, ei::pmul(ld(ct2_, i), d));
+      }
+    }
+    held_u_ = u;
+    held_f_ = f;
+    y_.sensor_v = ei::predux(s) + (dsu_ * u + dsf_ * f);
+    y_.tip_m = ei::predux(t) + (dtu_ * u + dtf_ * f);
+  }
+#endif
+
   // C x, then + (D_u u + D_F F) of the held input: the order of the Python reference's output.
   SMARTBEAM_HOT void update_output() noexcept {
     if (velocity_output_) {

@@ -25,6 +25,23 @@
 #define SMARTBEAM_HOT
 #endif
 
+// SMARTBEAM_EXACT_ORDER: which evaluation order the control path's sums use (arithmetic.hpp says what each
+// order is; the plant follows it too). 1: the contract's fixed order, bit-identical between the Cortex-M build
+// and the host builds compared with it (default on a 32-bit Arm target); 0: the desktop's vectorised order.
+#ifndef SMARTBEAM_EXACT_ORDER
+#if defined(__arm__)
+#define SMARTBEAM_EXACT_ORDER 1
+#else
+#define SMARTBEAM_EXACT_ORDER 0
+#endif
+#endif
+
+#if defined(__GNUC__)
+#define SMARTBEAM_INLINE __attribute__((always_inline)) inline
+#else
+#define SMARTBEAM_INLINE inline
+#endif
+
 namespace smartbeam {
 
 // Scalar is float (microcontroller FPU) or double (validation against the Python reference).
