@@ -6,6 +6,9 @@
                                                                   text of every header in --out with it; exit
                                                                   1 and name the first differing line if any
 
+Both also write (check) the step's contract header, firmware/include/smartbeam/contract.hpp, from
+smartbeam.codegen.contract (no options: it depends on that description only).
+
 The options are those of ``smartbeam codegen`` (--case, --rate, --controllers, --truth-cutoff, --out,
 --designs, --kalman-detune, --delay-samples, --override-gate, --predictor, --cgvf-corner).  The committed
 headers of the built-in case are
@@ -36,9 +39,18 @@ def main(argv=None) -> int:
     if not any(a == "--out" or a.startswith("--out=") for a in argv):
         argv += ["--out", str(ROOT / "firmware" / "generated")]
     from smartbeam.codegen import command as codegen
+    from smartbeam.codegen.contract import CONTRACT_HPP, contract_header
+    from smartbeam.errors import InputError, RefusedError
+    from smartbeam.fileio import atomic_write_text
 
+    contract_path = ROOT / "firmware" / "include" / "smartbeam" / CONTRACT_HPP
+    contract_text = contract_header()
     if not check:
-        return codegen.main(argv)
+        rc = codegen.main(argv)
+        if rc == 0 and (not contract_path.exists() or contract_path.read_text() != contract_text):
+            atomic_write_text(contract_path, contract_text)
+            print(f"gen_headers.py: wrote {contract_path.relative_to(ROOT)}")
+        return rc
     import argparse
 
     parser = argparse.ArgumentParser(prog="gen_headers.py --check")
@@ -48,13 +60,18 @@ def main(argv=None) -> int:
     try:
         opts = codegen.options_from_args(args)
         gen = codegen.generate(args.case, opts, codegen.parse_controllers(args.controllers), args.override_gate)
-    except codegen.StabilityError as exc:
+    except RefusedError as exc:
         print(f"gen_headers.py: {exc}", file=sys.stderr)
         return 3
-    except ValueError as exc:
+    except (InputError, ValueError) as exc:
         print(f"gen_headers.py: error: {exc}", file=sys.stderr)
         return 2
     problems = codegen.text_differences(gen, args.out)
+    if not contract_path.exists():
+        problems.append(f"{contract_path.relative_to(ROOT)} is missing: run python3 tools/gen_headers.py")
+    elif contract_path.read_text() != contract_text:
+        problems.append(f"{contract_path.relative_to(ROOT)} differs from smartbeam.codegen.contract's text: "
+                        "run python3 tools/gen_headers.py (never edit it by hand)")
     for p in problems:
         print(f"gen_headers.py: {p}", file=sys.stderr)
     print(f"gen_headers.py --check: {len(gen.files)} headers in {args.out}: "

@@ -89,7 +89,7 @@ class Controller {
         return trip(Fault::saturated);
       }
     } else {
-      sat_count_ = sat_count_ > sat_leak_ ? sat_count_ - sat_leak_ : 0;
+      sat_count_ = contract::watchdog_leak(sat_count_, sat_leak_);
     }
 
     detail::next_state(c_, z, zc, y, u_sat, z_);
@@ -121,7 +121,7 @@ class Controller {
   // The state z after the last step (for the LQG: x[k+1|k]).
   const StateVector& state() const noexcept { return z_; }
   // The law acts at step k when START <= k < STOP (STOP = -1: forever).
-  bool in_window(StepIndex k) const noexcept { return k >= on_start_ && (on_stop_ == -1 || k < on_stop_); }
+  bool in_window(StepIndex k) const noexcept { return contract::in_window(k, on_start_, on_stop_); }
 
   const char* symbol() const noexcept { return symbol_; }
   Law law() const noexcept { return law_; }

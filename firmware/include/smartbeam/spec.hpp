@@ -72,31 +72,10 @@ struct FloatFoldedSpec {
 };
 
 namespace detail {
-template <class T>
-SMARTBEAM_COLD inline bool all_finite(const T* a, int n) noexcept {
-#if defined(__GNUC__)
-#pragma GCC unroll 1
-#endif
-  for (int i = 0; i < n; ++i)
-    if (!std::isfinite(a[i])) return false;
-  return true;
-}
-// The checks both spec kinds share (the scalars); nullptr when they pass.
+// The scalar checks both spec kinds share (contract.hpp, generated); nullptr when they pass. (Out of line: once.)
 template <class Spec>
 SMARTBEAM_COLD inline const char* common_problem(const Spec& s, int nz) noexcept {
-  if (s.nz != nz) return "nz is not the compiled NZ";
-  if (s.law != 0 && s.law != 1) return "law is not 0 or 1";
-  if (!(std::isfinite(s.u_max_v) && s.u_max_v > 0)) return "u_max_v is not finite > 0";
-  if (!(s.y_max_v > 0)) return "y_max_v is not > 0";
-  if (!(std::isfinite(s.amplitude_v) && s.amplitude_v >= 0)) return "amplitude_v is not finite >= 0";
-  if (s.on_start_step < 0) return "on_start_step < 0";
-  if (s.on_stop_step < -1) return "on_stop_step < -1";
-  if (s.on_stop_step != -1 && s.on_stop_step < s.on_start_step)
-    return "on window: on_stop_step is neither -1 nor >= on_start_step";
-  if (s.law == 1 && !(s.amplitude_v > 0)) return "the sign law needs amplitude_v > 0";
-  if (s.sat_watchdog_steps < 0) return "sat_watchdog_steps < 0";
-  if (s.sat_watchdog_leak < 0) return "sat_watchdog_leak < 0";
-  return nullptr;
+  return contract::scalar_problem(s, nz);
 }
 }  // namespace detail
 
@@ -106,25 +85,13 @@ SMARTBEAM_COLD inline const char* common_problem(const Spec& s, int nz) noexcept
 // report these same messages for a user's spec.
 SMARTBEAM_COLD inline const char* spec_problem(const ControllerSpec& s, int nz) noexcept {
   if (const char* p = detail::common_problem(s, nz)) return p;
-  // (Not for a FloatFoldedSpec: its rate is information only, and double arithmetic there would link the
-  // soft-double library into a single-precision target.)
-  if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
-  if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-6)
-    return "ts_s must be 1 / rate_hz";
-  if (!s.F || !s.G || !s.H || !s.J || !s.P || !s.Q || !s.S || !s.Z0) return "a null array";
-  if (!detail::all_finite(s.F, nz * nz) || !detail::all_finite(s.P, nz * nz) || !detail::all_finite(s.G, nz) ||
-      !detail::all_finite(s.H, nz) || !detail::all_finite(s.Q, nz) || !detail::all_finite(s.S, nz) ||
-      !detail::all_finite(s.Z0, nz) || !detail::all_finite(s.J, 1))
-    return "a non-finite number";
-  return nullptr;
+  return contract::literal_problem(s, nz);  // rate, ts, arrays
 }
 SMARTBEAM_COLD inline const char* spec_problem(const FloatFoldedSpec& s, int nz) noexcept {
   if (const char* p = detail::common_problem(s, nz)) return p;
-  if (!s.PF || !s.PGS || !s.HF || !s.HGJ || !s.Q || !s.Z0) return "a null array";
-  if (!detail::all_finite(s.PF, nz * nz) || !detail::all_finite(s.PGS, nz) || !detail::all_finite(s.HF, nz) ||
-      !detail::all_finite(s.Q, nz) || !detail::all_finite(s.Z0, nz) || !detail::all_finite(s.HGJ, 1))
-    return "a non-finite number";
-  return nullptr;
+  // (No rate check: a float folded spec's rate is information only, and double arithmetic there would link the
+  // soft-double library into a single-precision target.)
+  return contract::folded_problem(s, nz);  // arrays
 }
 
 }  // namespace smartbeam

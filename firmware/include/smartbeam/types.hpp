@@ -96,27 +96,13 @@ SMARTBEAM_HOT inline void small_matvec(const Eigen::Matrix<Scalar, R, C, OPT>& A
 // 2.5 days at 10 kHz.
 using StepIndex = std::int64_t;
 
-// Fault codes of GENERATED_HEADERS.md (the values are the contract's, also written to the CSV).
-enum class Fault : std::uint8_t {
-  none = 0,
-  non_finite_input = 1,    // the sensor sample was NaN or +-inf
-  input_out_of_range = 2,  // abs(y) > Y_MAX
-  non_finite_state = 3,    // the law produced a non-finite voltage (diverged or poisoned state)
-  saturated = 4,           // the law asked for more than U_MAX for SAT_WATCHDOG_STEPS consecutive steps
-  invalid_spec = 5,        // the controller was constructed from a spec it refused (permanent: reset keeps it)
-};
+}  // namespace smartbeam
 
-inline const char* fault_name(Fault f) noexcept {
-  switch (f) {
-    case Fault::none: return "none";
-    case Fault::non_finite_input: return "non-finite input";
-    case Fault::input_out_of_range: return "input out of range";
-    case Fault::non_finite_state: return "non-finite state";
-    case Fault::saturated: return "saturated too long";
-    case Fault::invalid_spec: return "invalid spec";
-  }
-  return "unknown";
-}
+// Fault, fault_name() and the contract's checks: generated from smartbeam.codegen.contract (the description the
+// C step is written from too).
+#include "smartbeam/contract.hpp"
+
+namespace smartbeam {
 
 // The control laws of the contract (<P>_LAW).
 enum class Law : int { linear = 0, sign = 1 };

@@ -33,11 +33,41 @@ contract ``a * b + c`` into an FMA there; ``-ffp-contract=off`` in a GNU mode), 
 from __future__ import annotations
 
 from ..errors import InputError
+from . import contract
 from .headers import HeaderMeta, _banner, _guard, input_id
 
-# The fault codes of the contract (GENERATED_HEADERS.md; firmware/include/smartbeam/types.hpp, enum Fault).
-FAULTS = (("NONE", 0), ("NON_FINITE_INPUT", 1), ("INPUT_OUT_OF_RANGE", 2), ("NON_FINITE_STATE", 3),
-          ("SATURATED", 4), ("INVALID_SPEC", 5))
+# The fault codes of the contract: smartbeam.codegen.contract, the description the C++ firmware's contract.hpp is
+# generated from too.
+FAULTS = tuple((f.macro, f.code) for f in contract.FAULTS)
+
+
+def _c_checks(checks, P: str, R: str, indent: str = "    ") -> str:
+    """The contract's checks over the header's macros: real-valued fields cast to the step's real type."""
+    def field(name):
+        macro = f"{P}_{name.upper()}"
+        return f"({R}){macro}" if name in contract.REAL_FIELDS else macro
+
+    out = []
+    for c in contract.checks_for("c", checks):
+        line = f"{indent}if ({contract.render(c.cond, field, 'nz', 'c')}) return \"{c.message}\";"
+        if len(line) > 116:  # (the generated text keeps the project's line length)
+            line = (f"{indent}if ({contract.render(c.cond, field, 'nz', 'c')})\n"
+                    f"{indent}    return \"{c.message}\";")
+        out.append(line)
+    return "\n".join(out)
+
+
+def _c_arrays(arrays, p: str, suffix: str) -> str:
+    terms = [f"!{p}_all_finite({p}_{a}{suffix}, {contract.render(n, str, 'nz', 'c')})" for a, n in arrays]
+    lines, cur = [], "    if ("
+    for i, t in enumerate(terms):
+        piece = t + (" ||" if i + 1 < len(terms) else ")")
+        if len(cur) + len(piece) + 1 > 116 and cur.strip() != "if (":
+            lines.append(cur.rstrip())
+            cur = "        "
+        cur += piece + " "
+    lines.append(cur.rstrip())
+    return "\n".join(lines) + f"\n        return \"{contract.NON_FINITE}\";"
 
 
 def step_file(cid: str) -> str:
@@ -55,13 +85,20 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
         f"The contract's step for {data} in plain C99 (no Eigen, no C++, no heap, no libm call): the firmware's "
         "step, with its spec checks, saturation watchdog, fault codes and arithmetic order.",
         f"  {p}_state s; {p}_reset(&s); u = {p}_step(&s, y);   y: sensor sample [V], u: applied voltage [V]",
-        "  s.fault: 0 none, 1 non-finite input, 2 input out of range, 3 non-finite state, 4 saturated too long",
-        "  (the watchdog), 5 invalid spec (latched until reset; 5 for good); s.k: completed steps since the reset.",
+        "  s.fault: " + ", ".join(f"{f.code} {f.name}" for f in contract.FAULTS)
+        + " (latched until reset; 5 for good); s.k: completed steps since the reset.",
         "-DSB_STEP_FLOAT=1: float, the folded form over the header's float arrays (a single-precision FPU);",
         "default: double, the literal form over its double arrays.",
     ])
     faults = "\n".join(f"#define {P}_FAULT_{n} {v}" for n, v in FAULTS)
     R = f"{p}_real"
+    scalar_checks = _c_checks(contract.SCALAR_CHECKS, P, R)
+    rate_checks = _c_checks(contract.RATE_CHECKS, P, R)
+    literal_arrays = _c_arrays(contract.LITERAL_ARRAYS, p, "")
+    folded_arrays = _c_arrays(contract.FOLDED_ARRAYS, p, "_f")
+    window = contract.render(contract.WINDOW, {"k": "s->k", "on_start_step": f"{P}_ON_START_STEP",
+                                               "on_stop_step": f"{P}_ON_STOP_STEP"}.get, "nz", "c")
+    leak = contract.render(contract.WATCHDOG_LEAK, {"count": "s->sat", "leak": "sat_leak"}.get, "nz", "c")
     return f"""{banner}
 #ifndef {guard}
 #define {guard}
@@ -122,30 +159,12 @@ static inline int {p}_all_finite(const {R} *a, int n) {{
 /* Why the spec is refused (the firmware's spec_problem() messages), or NULL. */
 static inline const char *{p}_spec_problem(void) {{
     const int nz = {P}_NZ;
-    if (nz < 1) return "nz is not the compiled NZ";
-    if ({P}_LAW != 0 && {P}_LAW != 1) return "law is not 0 or 1";
-    if (!(isfinite(({R}){P}_U_MAX_V) && ({R}){P}_U_MAX_V > 0)) return "u_max_v is not finite > 0";
-    if (!(({R}){P}_Y_MAX_V > 0)) return "y_max_v is not > 0";
-    if (!(isfinite(({R}){P}_AMPLITUDE_V) && ({R}){P}_AMPLITUDE_V >= 0)) return "amplitude_v is not finite >= 0";
-    if ({P}_ON_START_STEP < 0) return "on_start_step < 0";
-    if ({P}_ON_STOP_STEP < -1) return "on_stop_step < -1";
-    if ({P}_ON_STOP_STEP != -1 && {P}_ON_STOP_STEP < {P}_ON_START_STEP)
-        return "on window: on_stop_step is neither -1 nor >= on_start_step";
-    if ({P}_LAW == 1 && !(({R}){P}_AMPLITUDE_V > 0)) return "the sign law needs amplitude_v > 0";
-    if ({P}_SAT_WATCHDOG_STEPS < 0) return "sat_watchdog_steps < 0";
-    if ({P}_SAT_WATCHDOG_LEAK < 0) return "sat_watchdog_leak < 0";
+{scalar_checks}
 #if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
-    if (!{p}_all_finite({p}_PF_f, nz * nz) || !{p}_all_finite({p}_PGS_f, nz) || !{p}_all_finite({p}_HF_f, nz) ||
-        !{p}_all_finite({p}_Q_f, nz) || !{p}_all_finite({p}_Z0_f, nz) || !{p}_all_finite({p}_HGJ_f, 1))
-        return "a non-finite number";
+{folded_arrays}
 #else
-    if (!(isfinite({P}_RATE_HZ) && {P}_RATE_HZ > 0)) return "rate_hz must be finite and > 0";
-    if (!(isfinite({P}_TS_S) && {P}_TS_S > 0) || fabs({P}_TS_S * {P}_RATE_HZ - 1.0) > 1e-6)
-        return "ts_s must be 1 / rate_hz";
-    if (!{p}_all_finite({p}_F, nz * nz) || !{p}_all_finite({p}_P, nz * nz) || !{p}_all_finite({p}_G, nz) ||
-        !{p}_all_finite({p}_H, nz) || !{p}_all_finite({p}_Q, nz) || !{p}_all_finite({p}_S, nz) ||
-        !{p}_all_finite({p}_Z0, nz) || !{p}_all_finite({p}_J, 1))
-        return "a non-finite number";
+{rate_checks}
+{literal_arrays}
 #endif
     return NULL;
 }}
@@ -214,7 +233,7 @@ static inline {R} {p}_step({p}_state *s, {R} y) {{
     }}
 #endif
     u = ({R})0;  /* outside the window the law is silent; the state still updates */
-    if (s->k >= {P}_ON_START_STEP && ({P}_ON_STOP_STEP == -1 || s->k < {P}_ON_STOP_STEP)) {{
+    if ({window}) {{
         if ({P}_LAW == 0) {{
             u = v;
         }} else {{  /* sign law, sign(0) = 0; a NaN stays NaN (then fault 3) */
@@ -238,7 +257,7 @@ static inline {R} {p}_step({p}_state *s, {R} y) {{
             return ({R})0;
         }}
     }} else {{
-        s->sat = s->sat > sat_leak ? s->sat - sat_leak : 0;
+        s->sat = {leak};
     }}
 #if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
     /* z = (P F) z + (P G + S) y + Q u_sat, column by column of P F (row-major in the header) */

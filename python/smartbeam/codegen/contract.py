@@ -1,0 +1,196 @@
+"""The controller step's contract in one description, and the C++ header written from it.
+
+Both implementations of the step come from here: the C++ firmware includes the generated
+``firmware/include/smartbeam/contract.hpp`` (its ``Fault`` codes and names, the spec checks with their limits and
+messages, the on-window, the saturation watchdog's leak), and the C99 step (smartbeam.codegen.cstep) renders the
+same entries into its text.  An edit here changes both at the next ``python3 tools/gen_headers.py``; the
+committed header is checked byte for byte by ``tools/gen_headers.py --check`` (ctest: generated_headers_up_to_date).
+
+The conditions are written once, in a small C-like notation that both renderings share: ``{field}`` is a spec
+field (``s.field`` in C++, the header's ``<P>_FIELD`` macro in C, real-valued fields cast to the step's real
+type), ``NZ`` the compiled state dimension, ``isfinite``/``fabs`` the C names (``std::`` in C++).  A condition is
+the refusal: true means the spec is refused with that message.
+
+What stays in each implementation by hand: the step's arithmetic (the linear-algebra kernels, in the exact order
+of firmware/include/smartbeam/arithmetic.hpp that cstep transcribes, proven bit-identical by tests and the PIL).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+CONTRACT_HPP = "contract.hpp"  # in firmware/include/smartbeam/
+
+
+@dataclass(frozen=True)
+class FaultCode:
+    """One fault code: the C macro suffix (``<P>_FAULT_<macro>``), the C++ enumerator, the value, the name
+    ``fault_name()`` returns, and when it is raised."""
+    macro: str
+    enum: str
+    code: int
+    name: str
+    when: str
+
+
+FAULTS = (
+    FaultCode("NONE", "none", 0, "none", "no fault"),
+    FaultCode("NON_FINITE_INPUT", "non_finite_input", 1, "non-finite input", "the sensor sample was NaN or +-inf"),
+    FaultCode("INPUT_OUT_OF_RANGE", "input_out_of_range", 2, "input out of range", "abs(y) > Y_MAX"),
+    FaultCode("NON_FINITE_STATE", "non_finite_state", 3, "non-finite state",
+              "the law produced a non-finite voltage (diverged or poisoned state)"),
+    FaultCode("SATURATED", "saturated", 4, "saturated too long",
+              "the saturation watchdog's count reached SAT_WATCHDOG_STEPS"),
+    FaultCode("INVALID_SPEC", "invalid_spec", 5, "invalid spec",
+              "the controller was made from a spec it refused (permanent: reset keeps it)"),
+)
+
+
+@dataclass(frozen=True)
+class Check:
+    """A spec check: refused with ``message`` when ``cond`` holds.  ``targets``: where it applies ("cpp", "c")."""
+    cond: str
+    message: str
+    targets: tuple = ("cpp", "c")
+
+
+# The scalar checks both spec kinds (and the C step, on its header's macros) run first, in this order.
+SCALAR_CHECKS = (
+    Check("{nz} != NZ", "nz is not the compiled NZ", ("cpp",)),
+    Check("NZ < 1", "nz is not the compiled NZ", ("c",)),  # (the C step is compiled against its own header)
+    Check("{law} != 0 && {law} != 1", "law is not 0 or 1"),
+    Check("!(isfinite({u_max_v}) && {u_max_v} > 0)", "u_max_v is not finite > 0"),
+    Check("!({y_max_v} > 0)", "y_max_v is not > 0"),
+    Check("!(isfinite({amplitude_v}) && {amplitude_v} >= 0)", "amplitude_v is not finite >= 0"),
+    Check("{on_start_step} < 0", "on_start_step < 0"),
+    Check("{on_stop_step} < -1", "on_stop_step < -1"),
+    Check("{on_stop_step} != -1 && {on_stop_step} < {on_start_step}",
+          "on window: on_stop_step is neither -1 nor >= on_start_step"),
+    Check("{law} == 1 && !({amplitude_v} > 0)", "the sign law needs amplitude_v > 0"),
+    Check("{sat_watchdog_steps} < 0", "sat_watchdog_steps < 0"),
+    Check("{sat_watchdog_leak} < 0", "sat_watchdog_leak < 0"),
+)
+# The double (literal) spec's rate checks, after the scalar ones (not for the float folded spec: its rate is
+# information only, and double arithmetic there would link the soft-double library into a float target).
+RATE_CHECKS = (
+    Check("!(isfinite({rate_hz}) && {rate_hz} > 0)", "rate_hz must be finite and > 0"),
+    Check("!(isfinite({ts_s}) && {ts_s} > 0) || fabs({ts_s} * {rate_hz} - 1.0) > 1e-6", "ts_s must be 1 / rate_hz"),
+)
+# The arrays each spec kind's step reads, with their sizes, in the order their finiteness is checked.
+LITERAL_ARRAYS = (("F", "NZ * NZ"), ("P", "NZ * NZ"), ("G", "NZ"), ("H", "NZ"), ("Q", "NZ"), ("S", "NZ"),
+                  ("Z0", "NZ"), ("J", "1"))
+FOLDED_ARRAYS = (("PF", "NZ * NZ"), ("PGS", "NZ"), ("HF", "NZ"), ("Q", "NZ"), ("Z0", "NZ"), ("HGJ", "1"))
+NON_FINITE = "a non-finite number"
+NULL_ARRAY = "a null array"
+# Fields of a real type (cast to the step's real type in C, so that a float step compares in float).
+REAL_FIELDS = ("u_max_v", "y_max_v", "amplitude_v")
+
+# The law acts at step k when START <= k < STOP (STOP = -1: forever).
+WINDOW = "{k} >= {on_start_step} && ({on_stop_step} == -1 || {k} < {on_stop_step})"
+# The saturation watchdog's count after a step inside the limits: LEAK off, not below 0. (A clipped step adds 1;
+# at SAT_WATCHDOG_STEPS it is fault 4, latched.)
+WATCHDOG_LEAK = "{count} > {leak} ? {count} - {leak} : 0"
+
+
+def render(cond: str, field, nz: str, lang: str) -> str:
+    """``cond`` with its fields through ``field(name)``, NZ as ``nz``, the math functions for ``lang``."""
+    out = re.sub(r"\{(\w+)\}", lambda m: field(m.group(1)), cond)
+    out = re.sub(r"\bNZ\b", nz, out)
+    if lang == "cpp":
+        out = re.sub(r"\b(isfinite|fabs)\(", lambda m: "std::" + ("abs" if m.group(1) == "fabs" else "isfinite") + "(",
+                     out)
+    return out
+
+
+def checks_for(lang: str, checks) -> tuple:
+    return tuple(c for c in checks if lang in c.targets)
+
+
+def _cpp_checks(checks, field="s.{}") -> str:
+    return "".join(f"  if ({render(c.cond, field.format, 'nz', 'cpp')}) return \"{c.message}\";\n"
+                   for c in checks_for("cpp", checks))
+
+
+def _cpp_arrays(arrays) -> str:
+    null = " || ".join(f"!s.{a}" for a, _ in arrays)
+    fin = " ||\n      ".join(f"!all_finite(s.{a}, {render(n, str, 'nz', 'cpp')})" for a, n in arrays)
+    return (f"  if ({null}) return \"{NULL_ARRAY}\";\n"
+            f"  if ({fin})\n    return \"{NON_FINITE}\";\n")
+
+
+def contract_header() -> str:
+    """The text of firmware/include/smartbeam/contract.hpp: deterministic (no input but this module)."""
+    enum = "\n".join(f"  {f.enum} = {f.code},  // {f.when}" for f in FAULTS)
+    names = "\n".join(f"    case Fault::{f.enum}: return \"{f.name}\";" for f in FAULTS)
+    window = render(WINDOW, {"k": "k", "on_start_step": "start", "on_stop_step": "stop"}.get, "nz", "cpp")
+    leak = render(WATCHDOG_LEAK, {"count": "count", "leak": "leak"}.get, "nz", "cpp")
+    return f"""// {CONTRACT_HPP}: GENERATED FILE, DO NOT EDIT.
+//
+// Generated by: python3 tools/gen_headers.py (from smartbeam.codegen.contract, the one description of the
+// controller step's contract that the C99 step, smartbeam.codegen.cstep, is written from too). Checked by
+// tools/gen_headers.py --check. The fault codes, the spec checks with their limits and messages, the on-window
+// and the saturation watchdog's leak of firmware/GENERATED_HEADERS.md ("One step").
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+namespace smartbeam {{
+
+// Fault codes of the contract (the values are the contract's, also written to the CSV).
+enum class Fault : std::uint8_t {{
+{enum}
+}};
+constexpr int kFaultCodes = {len(FAULTS)};  // codes 0 .. kFaultCodes - 1
+
+inline const char* fault_name(Fault f) noexcept {{
+  switch (f) {{
+{names}
+  }}
+  return "unknown";
+}}
+
+namespace contract {{
+
+// The law acts at step k when start <= k < stop (stop = -1: forever).
+inline bool in_window(std::int64_t k, std::int64_t start, std::int64_t stop) noexcept {{
+  return {window};
+}}
+
+// The saturation watchdog's count after a step inside the limits (a clipped step adds 1 instead).
+inline std::int32_t watchdog_leak(std::int32_t count, std::int32_t leak) noexcept {{
+  return {leak};
+}}
+
+template <class T>
+inline bool all_finite(const T* a, int n) noexcept {{
+#if defined(__GNUC__)
+#pragma GCC unroll 1
+#endif
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(a[i])) return false;
+  return true;
+}}
+
+// The scalar checks both spec kinds run first; nullptr when they pass.
+template <class Spec>
+inline const char* scalar_problem(const Spec& s, int nz) noexcept {{
+{_cpp_checks(SCALAR_CHECKS)}  return nullptr;
+}}
+
+// The double spec's rate and arrays (the literal form's F, G, H, J, P, Q, S, Z0).
+template <class Spec>
+inline const char* literal_problem(const Spec& s, int nz) noexcept {{
+{_cpp_checks(RATE_CHECKS)}{_cpp_arrays(LITERAL_ARRAYS)}  return nullptr;
+}}
+
+// The float folded spec's arrays.
+template <class Spec>
+inline const char* folded_problem(const Spec& s, int nz) noexcept {{
+{_cpp_arrays(FOLDED_ARRAYS)}  return nullptr;
+}}
+
+}}  // namespace contract
+}}  // namespace smartbeam
+"""
