@@ -57,6 +57,11 @@ def test_both_sides_render_every_entry():
     assert "s->sat = s->sat > sat_leak ? s->sat - sat_leak : 0;" in step
     assert "return k >= start && (stop == -1 || k < stop);" in hpp
     assert "return count > leak ? count - leak : 0;" in hpp
+    assert "return steps >= 1 && steps < INT32_MAX ? static_cast<std::int32_t>(steps) : INT32_MAX;" in hpp
+    assert "SB_LQG_X_INITIAL_SAT_WATCHDOG_STEPS >= 1 && SB_LQG_X_INITIAL_SAT_WATCHDOG_STEPS < INT32_MAX ? " \
+           "(int32_t)(SB_LQG_X_INITIAL_SAT_WATCHDOG_STEPS) : INT32_MAX;" in step
+    assert "SB_LQG_X_INITIAL_SAT_WATCHDOG_LEAK <= 0 ? 0 : (SB_LQG_X_INITIAL_SAT_WATCHDOG_LEAK < INT32_MAX ? " \
+           "(int32_t)(SB_LQG_X_INITIAL_SAT_WATCHDOG_LEAK) : INT32_MAX);" in step
 
 
 def test_an_edit_of_the_description_reaches_both(monkeypatch):

@@ -10,13 +10,13 @@ the C++ bench itself (``cmake -S . -B build/bench -G Ninja -DSMARTBEAM_BUILD_TES
 build/bench --target smartbeam-bench-loop``; --no-build uses the one already there), runs it and parses its
 JSON, then times the Python sides, prints one table and writes everything to build/bench/bench_firmware.json.
 
-The loop everywhere is the same one: LQG-x (white-noise design, 8 states) closed around the 14-mode (28-state)
-discrete truth plant, driven by the contract's white-noise tip force (seed 1), at 10 kHz.
+The loop everywhere is the same one: LQG-x (white-noise design; its NZ states) closed around the committed headers'
+discrete truth plant (N_MODES modes, 2 N_MODES states; the C++ bench prints both), driven by the contract's white-noise tip force (seed 1), at 10 kHz.
 
 What is timed, ns per step
 * C++ (smartbeam-bench-loop, built Release -O2 without -march, as the firmware's own programs): the minimum over
   its --reps repetitions of --steps steps, as it prints them: each controller's step alone (folded, LQG-x also
-  literal); the closed loop with the firmware's block-diagonal plant (folded, literal), with a dense 28 x 28
+  literal); the closed loop with the firmware's block-diagonal plant (folded, literal), with a dense NX x NX
   plant; and the reference the firmware must beat, a plain dense Eigen 8-state closed loop (the first 4 modes as
   a dense 8 x 8 plant, the literal controller, Eigen's operator*).  Every "x dense8" ratio is against that
   figure of the same scalar type.
@@ -26,7 +26,7 @@ What is timed, ns per step
 * numpy, double unless said, one Python iteration per step over --py-steps steps: the reference's step
   (smartbeam.discrete.reference.run_loop: ReferenceController + ReferencePlant, the contract line by line); a minimal
   plain numpy loop of the contract's step with dense matrices (y = C x; zc = F z + G y; u = clip(H zc + J y);
-  z = P zc + Q u + S y; x = Ad x + Bu u + BF F), in double and float32; and the closed loop as one 36 x 36 LTI
+  z = P zc + Q u + S y; x = Ad x + Bu u + BF F), in double and float32; and the closed loop as one (NX + NZ)-square LTI
   matvec ([x; z] <- A [x; z] + B F, unsaturated).
 * python-control forced_response on that same discrete LTI closed loop (control.ss(A, B, C, 0, dt);
   smartbeam.analysis.loops.closed_loop builds A, B, C), --py-steps steps.  LQG-x does not saturate in this record,
@@ -55,6 +55,7 @@ from benchutil import median_time, write_json  # tools/benchutil.py beside this 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "firmware" / "generated"
 ISSUE = {"plain_dense8_ns": 37.0, "numpy_per_step_ns": 6000.0, "forced_response_ns": 4000.0}
+TARGET_RATIO = 0.6  # issue 16: the firmware's closed loop at most this fraction of the plain dense 8-state loop
 
 
 def _median_ns(fn, repeats: int, n: int) -> float:
@@ -257,11 +258,12 @@ def main(argv=None) -> int:
     cxx_row("controller step LQG-y, folded", "controller_lqg_y")
     cxx_row("controller step CGVF", "controller_cgvf")
     cxx_row("controller step CAVF", "controller_cavf")
-    cxx_row("plant step alone, block (28 states)", "plant_block")
-    cxx_row("plant step alone, dense 28 x 28", "plant_dense")
+    nx = 2 * cxx["n_modes"]
+    cxx_row(f"plant step alone, block ({nx} states)", "plant_block")
+    cxx_row(f"plant step alone, dense {nx} x {nx}", "plant_dense")
     cxx_row("closed loop LQG-x + truth plant, block, folded (firmware)", "loop_lqg_x_block")
     cxx_row("closed loop LQG-x + truth plant, block, literal", "loop_lqg_x_block_literal")
-    cxx_row("closed loop LQG-x + truth plant, dense 28 x 28 plant", "loop_lqg_x_dense")
+    cxx_row(f"closed loop LQG-x + truth plant, dense {nx} x {nx} plant", "loop_lqg_x_dense")
     cxx_row("REFERENCE plain dense Eigen 8-state closed loop", "loop_plain_dense8_reference")
     g = "pybind11 (smartbeam._firmware)"
     rows.append((g, f"closed_loop LQG-x white-noise, {nb} steps (5 record arrays)", "bind_closed_loop",
@@ -275,9 +277,9 @@ def main(argv=None) -> int:
                  {"float64": py["numpy_reference_float64"]}))
     rows.append((g, "plain numpy loop of the contract's step (dense)", "numpy_plain",
                  {dt: py[f"numpy_plain_{dt}"] for dt in ("float64", "float32")}))
-    rows.append((g, "closed loop as one 36 x 36 LTI matvec (unsaturated)", "numpy_lti",
+    rows.append((g, f"closed loop as one {A.shape[0]} x {A.shape[0]} LTI matvec (unsaturated)", "numpy_lti",
                  {"float64": py["numpy_lti_float64"]}))
-    rows.append((f"python-control {control.__version__}", "forced_response, the discrete 36-state closed loop",
+    rows.append((f"python-control {control.__version__}", f"forced_response, the discrete {A.shape[0]}-state closed loop",
                  "control_forced_response", {"float64": py["control_forced_response_float64"]}))
 
     def fmt_ns(v):
@@ -299,10 +301,15 @@ def main(argv=None) -> int:
         lines.append(f"  {label:<{width - 2}}{fmt_ns(f64):>11}{fmt_ns(f32):>11}{r64:>14}{r32:>14}")
     loop = {dt: cxx[dt]["loop_lqg_x_block"]["min"] for dt in ("float64", "float32")}
     beat = all(loop[dt] < dense8[dt] for dt in loop)
+    ratio = {dt: loop[dt] / dense8[dt] for dt in loop}
+    target = all(r <= TARGET_RATIO for r in ratio.values())
     lines += ["",
-              "Goal (beat the plain dense Eigen 8-state loop with the firmware's 28-state block loop): " +
+              f"Goal (beat the plain dense Eigen 8-state loop with the firmware's {nx}-state block loop): " +
               ("MET" if beat else "NOT MET") + f" (double {loop['float64']:.1f} vs {dense8['float64']:.1f} ns, "
               f"float {loop['float32']:.1f} vs {dense8['float32']:.1f} ns)",
+              f"Issue 16's target (the firmware's loop <= {TARGET_RATIO}x the plain dense 8-state loop, double and "
+              f"float): " + ("MET" if target else "NOT MET") + f" (double {ratio['float64']:.2f}x, float "
+              f"{ratio['float32']:.2f}x)",
               f"Reference points of the issue: dense8 ~{ISSUE['plain_dense8_ns']:.0f} ns (here "
               f"{dense8['float64']:.1f}), numpy per-step ~{ISSUE['numpy_per_step_ns'] / 1000:.0f} us (here "
               f"{py['numpy_plain_float64'] / 1000:.1f} plain, {py['numpy_reference_float64'] / 1000:.1f} reference), "
@@ -324,13 +331,16 @@ def main(argv=None) -> int:
                     "python": sys.version.split()[0], "numpy": np.__version__, "control": control.__version__},
         "settings": {"cxx_steps": args.steps, "cxx_reps": args.reps, "py_repeats": R, "py_steps": npy,
                      "bind_steps": nb, "blas_threads": 1, "threadpools": pools, "loop": "LQG-x white-noise design + "
-                     "14-mode truth plant, white-noise force seed 1", "input_hash": header_hash},
+                     f"{cxx['n_modes']}-mode truth plant, white-noise force seed 1", "input_hash": header_hash},
         "cxx_bench": cxx,
         "python": py,
         "rows": [{"group": g_, "label": l_, "key": k_, "ns": v_,
                   "ratio_vs_plain_dense8": {dt: v / dense8[dt] for dt, v in v_.items()}} for g_, l_, k_, v_ in rows],
         "plain_dense8_reference_ns": dense8,
         "goal_beat_plain_dense8": beat,
+        "loop_over_plain_dense8": ratio,
+        "target_ratio": TARGET_RATIO,
+        "target_met": target,
         "issue_reference_points_ns": ISSUE,
         "agreement": agree,
         "table": table,

@@ -35,7 +35,7 @@ PYBIND11_MODULE(_firmware, m) {
   namespace sb = smartbeam;
   m.doc() = "smartbeam firmware (C++/Eigen) bound for tests against the Python reference";
   m.attr("abi_version") = 1;
-  // Every fault code of the contract (types.hpp, enum Fault).
+  // Every fault code of the contract (enum Fault: contract.hpp, generated from smartbeam.codegen.contract).
   m.attr("FAULT_NONE") = static_cast<int>(sb::Fault::none);
   m.attr("FAULT_NON_FINITE_INPUT") = static_cast<int>(sb::Fault::non_finite_input);
   m.attr("FAULT_INPUT_OUT_OF_RANGE") = static_cast<int>(sb::Fault::input_out_of_range);

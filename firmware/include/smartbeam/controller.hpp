@@ -163,8 +163,8 @@ class Controller {
     y_max_ = finite_range(static_cast<Scalar>(spec.y_max_v));
     on_start_ = spec.on_start_step;
     on_stop_ = spec.on_stop_step;
-    sat_limit_ = watchdog_count(spec.sat_watchdog_steps, kNoWatchdog);
-    sat_leak_ = watchdog_count(spec.sat_watchdog_leak, 0);
+    sat_limit_ = contract::watchdog_limit(spec.sat_watchdog_steps);  // 0 (none): kNoWatchdog
+    sat_leak_ = contract::watchdog_leak_count(spec.sat_watchdog_leak);
     rate_hz_ = spec.rate_hz;
     ts_s_ = spec.ts_s;
     std::memset(static_cast<void*>(&c_), 0, sizeof c_);
@@ -193,14 +193,9 @@ class Controller {
     return Scalar(0);
   }
 
-  // The watchdog's limit as the step compares it: 0 (none) becomes the largest count, so that the step needs no
-  // second compare and the count cannot overflow (a loop clipped for 2^31 - 1 steps, 2.5 days at 10 kHz, trips
-  // even then); larger values are clamped to it (the leak too; a negative one is refused by spec_problem()).
+  // The watchdog's limit when there is none (contract::watchdog_limit: the largest count).
   static constexpr std::int32_t kNoWatchdog = std::numeric_limits<std::int32_t>::max();
-  static std::int32_t watchdog_count(StepIndex n, std::int32_t if_zero) noexcept {
-    if (n <= 0) return if_zero;
-    return n >= kNoWatchdog ? kNoWatchdog : static_cast<std::int32_t>(n);
-  }
+  static_assert(kNoWatchdog == INT32_MAX, "contract.hpp's watchdog_limit() clamps to INT32_MAX");
 
   detail::Coefficients<Scalar, NZ, FORM> c_;
   StateVector z_;

@@ -99,6 +99,8 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
     window = contract.render(contract.WINDOW, {"k": "s->k", "on_start_step": f"{P}_ON_START_STEP",
                                                "on_stop_step": f"{P}_ON_STOP_STEP"}.get, "nz", "c")
     leak = contract.render(contract.WATCHDOG_LEAK, {"count": "s->sat", "leak": "sat_leak"}.get, "nz", "c")
+    sat_limit = contract.render(contract.WATCHDOG_LIMIT, {"steps": f"{P}_SAT_WATCHDOG_STEPS"}.get, "nz", "c")
+    sat_leak = contract.render(contract.WATCHDOG_LEAK_COUNT, {"leak": f"{P}_SAT_WATCHDOG_LEAK"}.get, "nz", "c")
     return f"""{banner}
 #ifndef {guard}
 #define {guard}
@@ -197,9 +199,10 @@ static inline void {p}_reset({p}_state *s) {{
    saturation and watchdog, update with the applied voltage. */
 static inline {R} {p}_step({p}_state *s, {R} y) {{
     const {R} y_max = {P}_STEP_RANGE({P}_Y_MAX_V), u_max = {P}_STEP_RANGE({P}_U_MAX_V);
-    const int32_t sat_limit = {P}_SAT_WATCHDOG_STEPS >= 1 && {P}_SAT_WATCHDOG_STEPS < INT32_MAX
-                                  ? (int32_t){P}_SAT_WATCHDOG_STEPS : INT32_MAX;
-    const int32_t sat_leak = (int32_t){P}_SAT_WATCHDOG_LEAK;
+    const int32_t sat_limit =  /* the watchdog's limit (none: INT32_MAX) and leak, as the contract clamps them */
+        {sat_limit};
+    const int32_t sat_leak =
+        {sat_leak};
     {R} z[{P}_NZ], zn[{P}_NZ];
     {R} v, u, u_sat;
     int i, j;
