@@ -32,6 +32,10 @@ def test_hand_written_firmware_has_no_second_copy():
             assert f'"{c.message}"' not in src, (name, c.message)
         for f in contract.FAULTS[1:]:
             assert f'"{f.name}"' not in src, (name, f.name)
+    # ... and the step's control flow in contract::step() only: the controller gives it the kernels.
+    ctrl = (INCLUDE / "controller.hpp").read_text()
+    assert "return contract::step(*this, y);" in ctrl
+    assert "return trip(" not in ctrl and "std::copysign(u_max_" not in ctrl and "++sat_count_" not in ctrl
 
 
 def test_both_sides_render_every_entry():
@@ -75,3 +79,48 @@ def test_an_edit_of_the_description_reaches_both(monkeypatch):
     assert 'if (!(std::isfinite(s.u_max_v) && s.u_max_v > 1)) return "u_max_v is not > 1 V";' in hpp
     assert "(sb_lqg_x_initial_real)SB_LQG_X_INITIAL_U_MAX_V > 1))" in step and '"u_max_v is not > 1 V"' in step
     assert old.message not in hpp and old.message not in step
+
+
+def _stmts(stmts):
+    for st in stmts:
+        yield st
+        if st[0] == "if":
+            yield from _stmts(st[2])
+            yield from _stmts(st[3])
+
+
+def test_the_step_stages_are_rendered_on_both_sides():
+    hpp = contract.contract_header()
+    step = cstep.step_header("lqg_x_initial", META)
+    flat = " ".join(hpp.split()).replace("// ", "")
+    cflat = " ".join(step.split())
+    for st in _stmts(contract.STEP):
+        note = st[-1] if st[0] in ("if", "assign") else ""
+        if note:  # every stage's comment in both texts (wrapped differently)
+            assert note in flat and note in cflat, note
+    # the stages in the same order on both sides: the faults as they are raised
+    order = [f.enum for f in contract.FAULTS]
+    cpp_faults = [ln.split("Fault::")[1].split(")")[0] for ln in hpp.splitlines() if "return c.trip(" in ln
+                  and "?" not in ln]
+    c_faults = [ln.split("FAULT_")[1].rstrip(";").lower() for ln in step.splitlines()
+                if "s->fault = SB_LQG_X_INITIAL_FAULT_" in ln and "?" not in ln]
+    assert cpp_faults == c_faults == ["non_finite_state", "saturated"]
+    assert set(cpp_faults) <= set(order)
+    for hook in ("START_STATE", "LAW_INPUT", "KEEP_STATE", "NEXT_STATE"):
+        assert any(st == ("hook", hook) for st in _stmts(contract.STEP))
+
+
+def test_an_edit_of_the_stages_reaches_both(monkeypatch):
+    # Swapping the input check's two faults (a deliberate contract change) changes contract::step() and the C
+    # step alike.
+    stmts = list(contract.STEP)
+    i = next(k for k, st in enumerate(stmts) if st[0] == "if" and "INRANGE(y" in st[1])
+    kind, cond, then, other, note = stmts[i]
+    stmts[i] = (kind, cond, (("trip", "ISFINITE(y) ? FAULT(NON_FINITE_INPUT) : FAULT(INPUT_OUT_OF_RANGE)"),),
+                other, note)
+    monkeypatch.setattr(contract, "STEP", tuple(stmts))
+    hpp = contract.contract_header()
+    step = cstep.step_header("lqg_x_initial", META)
+    assert "std::isfinite(y) ? Fault::non_finite_input : Fault::input_out_of_range" in hpp
+    assert ("isfinite(y) ? SB_LQG_X_INITIAL_FAULT_NON_FINITE_INPUT : SB_LQG_X_INITIAL_FAULT_INPUT_OUT_OF_RANGE"
+            in step)

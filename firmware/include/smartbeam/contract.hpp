@@ -56,8 +56,16 @@ inline std::int32_t watchdog_leak_count(std::int64_t leak) noexcept {
   return leak <= 0 ? 0 : (leak < INT32_MAX ? static_cast<std::int32_t>(leak) : INT32_MAX);
 }
 
+// The spec checks run once, at construction: out of line and not unrolled, so that they cost a Cortex-M's flash a
+// few hundred bytes, not a copy per array.
+#if defined(__GNUC__)
+#define SMARTBEAM_CONTRACT_COLD __attribute__((noinline, cold))
+#else
+#define SMARTBEAM_CONTRACT_COLD
+#endif
+
 template <class T>
-inline bool all_finite(const T* a, int n) noexcept {
+SMARTBEAM_CONTRACT_COLD inline bool all_finite(const T* a, int n) noexcept {
 #if defined(__GNUC__)
 #pragma GCC unroll 1
 #endif
@@ -68,7 +76,7 @@ inline bool all_finite(const T* a, int n) noexcept {
 
 // The scalar checks both spec kinds run first; nullptr when they pass.
 template <class Spec>
-inline const char* scalar_problem(const Spec& s, int nz) noexcept {
+SMARTBEAM_CONTRACT_COLD inline const char* scalar_problem(const Spec& s, int nz) noexcept {
   if (s.nz != nz) return "nz is not the compiled NZ";
   if (s.law != 0 && s.law != 1) return "law is not 0 or 1";
   if (!(std::isfinite(s.u_max_v) && s.u_max_v > 0)) return "u_max_v is not finite > 0";
@@ -85,7 +93,7 @@ inline const char* scalar_problem(const Spec& s, int nz) noexcept {
 
 // The double spec's rate and arrays (the literal form's F, G, H, J, P, Q, S, Z0).
 template <class Spec>
-inline const char* literal_problem(const Spec& s, int nz) noexcept {
+SMARTBEAM_CONTRACT_COLD inline const char* literal_problem(const Spec& s, int nz) noexcept {
   if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
   if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-6) return "ts_s must be 1 / rate_hz";
   if (!s.F || !s.P || !s.G || !s.H || !s.Q || !s.S || !s.Z0 || !s.J) return "a null array";
@@ -103,7 +111,7 @@ inline const char* literal_problem(const Spec& s, int nz) noexcept {
 
 // The float folded spec's arrays.
 template <class Spec>
-inline const char* folded_problem(const Spec& s, int nz) noexcept {
+SMARTBEAM_CONTRACT_COLD inline const char* folded_problem(const Spec& s, int nz) noexcept {
   if (!s.PF || !s.PGS || !s.HF || !s.Q || !s.Z0 || !s.HGJ) return "a null array";
   if (!all_finite(s.PF, nz * nz) ||
       !all_finite(s.PGS, nz) ||
@@ -113,6 +121,57 @@ inline const char* folded_problem(const Spec& s, int nz) noexcept {
       !all_finite(s.HGJ, 1))
     return "a non-finite number";
   return nullptr;
+}
+
+// One sample of the contract's step, in its order (GENERATED_HEADERS.md, "One step"), for a controller C that
+// provides the state, the parameters and the kernels (smartbeam::Controller: start_state, law_input, keep_state,
+// next_state, trip, sign). The C step (smartbeam.codegen.cstep) is written from the same stages.
+template <class C>
+inline typename C::scalar_type step(C& c, typename C::scalar_type y) noexcept {
+  using Scalar = typename C::scalar_type;
+  // latched safe state until reset
+  if (c.fault_ != Fault::none) {
+    return Scalar(0);
+  }
+  // one compare on the normal path; only then which fault it is (the contract's order: 1 before 2)
+  if (!(std::abs(y) <= c.y_max_)) {
+    return c.trip(std::isfinite(y) ? Fault::input_out_of_range : Fault::non_finite_input);
+  }
+  typename C::StateVector z = c.start_state(y);
+  typename C::StateVector zc;  // the literal form's F z + G y; folded: unused
+  const Scalar v = c.law_input(z, y, zc);
+  // outside the on-window the law is silent (the state still updates)
+  Scalar u = Scalar(0);
+  if (in_window(c.k_, c.on_start_, c.on_stop_)) {
+    // linear law, else the sign law
+    if (static_cast<int>(c.law_) == 0) {
+      u = v;
+    } else {
+      u = c.amplitude_ * C::sign(v);
+    }
+  }
+  Scalar u_sat = u;
+  // clamp, non-finite check and watchdog on one compare
+  if (!(std::abs(u) <= c.u_max_)) {
+    // fault 3; the state is left at the one the step started from
+    if (!std::isfinite(u)) {
+      c.keep_state(z);
+      return c.trip(Fault::non_finite_state);
+    }
+    // clamped to +-U_MAX
+    u_sat = std::copysign(c.u_max_, u);
+    // the saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at
+    // SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling
+    if (++c.sat_count_ >= c.sat_limit_) {
+      c.keep_state(z);
+      return c.trip(Fault::saturated);
+    }
+  } else {
+    c.sat_count_ = watchdog_leak(c.sat_count_, c.sat_leak_);
+  }
+  c.next_state(z, zc, y, u_sat);
+  ++c.k_;
+  return u_sat;
 }
 
 }  // namespace contract

@@ -53,49 +53,15 @@ class Controller {
 
   // One sample: sensor voltage y [V] in, applied actuator voltage [V] out. The contract's algorithm, line by
   // line; see GENERATED_HEADERS.md.
-  SMARTBEAM_HOT Scalar step(Scalar y) noexcept {
-    if (fault_ != Fault::none) return Scalar(0);  // latched safe state until reset()
-    // One compare on the normal path: abs(y) <= Y_MAX is false for a NaN and, Y_MAX being finite (clamped at
-    // construction), for an infinity; only then is it told which fault it is (the contract's order: 1 before 2).
-    if (!(std::abs(y) <= y_max_))
-      return trip(std::isfinite(y) ? Fault::input_out_of_range : Fault::non_finite_input);
-    // The first accepted sample after a reset starts the state: a sensor filter at rest on it (no derivative
-    // kick when switched on under a static deflection), an estimator at zero (Z0 = 0).
-    // (Into a local: on the first step the start state goes straight into the registers the products read.)
-    StateVector z = z_;
-    if (k_ == 0) z = c_.Z0 * y;
-
-    StateVector zc;  // literal form: zc = F z + G y (LQG current estimator: x[k|k]); folded: never needed
-    const Scalar v = detail::law_input(c_, z, y, zc);
-    Scalar u = Scalar(0);  // outside the on-window the law is silent (the states still update)
-    if (in_window(k_)) u = (law_ == Law::linear) ? v : amplitude_ * detail::sign(v);
-    // clamp(u, -U_MAX, U_MAX), and fault 3 for a non-finite u: one compare on the normal path (abs(u) <= U_MAX is
-    // false for a NaN and an infinity), the rest only when it fails; the clamped value is copysign(U_MAX, u).
-    // The saturation watchdog rides on the same compare: a loop that asks for more than U_MAX in most of its
-    // steps (a limit cycle at the voltage limit, a diverging loop held by the clamp) is not controlling. Its
-    // count is a leaky bucket: a clipped step adds 1, a step inside the limits takes SAT_WATCHDOG_LEAK off (not
-    // below 0); at SAT_WATCHDOG_STEPS it is fault 4, 0 V, latched like every fault. So a loop clipped at every
-    // step faults after SAT_WATCHDOG_STEPS steps, and one clipped in more than LEAK / (LEAK + 1) of its steps
-    // (a half for LEAK = 1), however its clipped runs are broken up, faults too; a transient does not.
-    Scalar u_sat = u;
-    if (!(std::abs(u) <= u_max_)) {
-      if (!std::isfinite(u)) {
-        z_ = z;  // the state the faulting step started from (Z0 y on a first step), as the contract leaves it
-        return trip(Fault::non_finite_state);
-      }
-      u_sat = std::copysign(u_max_, u);
-      if (++sat_count_ >= sat_limit_) {
-        z_ = z;  // as for fault 3: the state the step started from
-        return trip(Fault::saturated);
-      }
-    } else {
-      sat_count_ = contract::watchdog_leak(sat_count_, sat_leak_);
-    }
-
-    detail::next_state(c_, z, zc, y, u_sat, z_);
-    ++k_;
-    return u_sat;
-  }
+  SMARTBEAM_HOT Scalar step(Scalar y) noexcept { return contract::step(*this, y); }
+  // The step's stages, their order, checks, faults, law, clamp and watchdog are contract::step() (contract.hpp,
+  // generated from smartbeam.codegen.contract, which the C step is written from too); this class gives it the
+  // state and the kernels (below). On the watchdog: a loop that asks for more than U_MAX in most of its steps (a
+  // limit cycle at the voltage limit, a diverging loop held by the clamp) is not controlling. Its count is a
+  // leaky bucket: a clipped step adds 1, a step inside the limits takes SAT_WATCHDOG_LEAK off (not below 0); at
+  // SAT_WATCHDOG_STEPS it is fault 4, 0 V, latched like every fault. So a loop clipped at every step faults after
+  // SAT_WATCHDOG_STEPS steps, and one clipped in more than LEAK / (LEAK + 1) of its steps (a half for LEAK = 1),
+  // however its clipped runs are broken up, faults too; a transient does not.
 
   // Zeroes the state, the step counter and the watchdog's count and clears the fault (the only way out of a
   // fault), except fault 5: a refused spec stays refused.
@@ -183,6 +149,30 @@ class Controller {
     }
     reset();
   }
+
+  template <class C>
+  friend typename C::scalar_type contract::step(C& c, typename C::scalar_type y) noexcept;
+
+  // The kernels of contract::step().
+  // The first accepted sample after a reset starts the state: a sensor filter at rest on it (no derivative kick
+  // when switched on under a static deflection), an estimator at zero (Z0 = 0). (Into a local: on the first step
+  // the start state goes straight into the registers the products read.)
+  SMARTBEAM_INLINE StateVector start_state(Scalar y) const noexcept {
+    StateVector z = z_;
+    if (k_ == 0) z = c_.Z0 * y;
+    return z;
+  }
+  // v; the literal form also leaves zc = F z + G y (the LQG current estimator's x[k|k]).
+  SMARTBEAM_INLINE Scalar law_input(const StateVector& z, Scalar y, StateVector& zc) const noexcept {
+    return detail::law_input(c_, z, y, zc);
+  }
+  // A faulting step (3, 4) leaves the state it started from (Z0 y on a first step), as the contract says.
+  SMARTBEAM_INLINE void keep_state(const StateVector& z) noexcept { z_ = z; }
+  // The update with the applied voltage u_sat.
+  SMARTBEAM_INLINE void next_state(const StateVector& z, const StateVector& zc, Scalar y, Scalar u_sat) noexcept {
+    detail::next_state(c_, z, zc, y, u_sat, z_);
+  }
+  static SMARTBEAM_INLINE Scalar sign(Scalar v) noexcept { return detail::sign(v); }
 
   // A range of +inf (sensor or saturation) means "every finite value": the largest finite Scalar, so that the
   // step's single compares still catch an infinite sample or law output (a NaN range stays NaN).

@@ -71,24 +71,19 @@ struct FloatFoldedSpec {
   StepIndex sat_watchdog_leak;   // <P>_SAT_WATCHDOG_LEAK
 };
 
-namespace detail {
-// The scalar checks both spec kinds share (contract.hpp, generated); nullptr when they pass. (Out of line: once.)
-template <class Spec>
-SMARTBEAM_COLD inline const char* common_problem(const Spec& s, int nz) noexcept {
-  return contract::scalar_problem(s, nz);
-}
-}  // namespace detail
 
 // Why a spec is refused (nullptr: it is accepted). Checked by every Controller constructor, in every build type:
 // a refused spec gives a controller that is permanently in fault 5 (invalid_spec) and outputs 0 V, and never
 // reads the spec's arrays beyond what it checked. `nz` is the controller's compiled dimension. The bindings
 // report these same messages for a user's spec.
 SMARTBEAM_COLD inline const char* spec_problem(const ControllerSpec& s, int nz) noexcept {
-  if (const char* p = detail::common_problem(s, nz)) return p;
+  // The checks are the contract's (contract.hpp, generated from smartbeam.codegen.contract): the scalars both
+  // spec kinds share, then this kind's.
+  if (const char* p = contract::scalar_problem(s, nz)) return p;
   return contract::literal_problem(s, nz);  // rate, ts, arrays
 }
 SMARTBEAM_COLD inline const char* spec_problem(const FloatFoldedSpec& s, int nz) noexcept {
-  if (const char* p = detail::common_problem(s, nz)) return p;
+  if (const char* p = contract::scalar_problem(s, nz)) return p;
   // (No rate check: a float folded spec's rate is information only, and double arithmetic there would link the
   // soft-double library into a single-precision target.)
   return contract::folded_problem(s, nz);  // arrays

@@ -2,8 +2,8 @@
 
 Both implementations of the step come from here: the C++ firmware includes the generated
 ``firmware/include/smartbeam/contract.hpp`` (its ``Fault`` codes and names, the spec checks with their limits and
-messages, the on-window, the saturation watchdog's leak), and the C99 step (smartbeam.codegen.cstep) renders the
-same entries into its text.  An edit here changes both at the next ``python3 tools/gen_headers.py``; the
+messages, the on-window, the saturation watchdog's parameters and leak, and the step itself, ``contract::step()``,
+from the stages of STEP), and the C99 step (smartbeam.codegen.cstep) renders the same entries into its text.  An edit here changes both at the next ``python3 tools/gen_headers.py``; the
 committed header is checked byte for byte by ``tools/gen_headers.py --check`` (ctest: generated_headers_up_to_date).
 
 The conditions are written once, in a small C-like notation that both renderings share: ``{field}`` is a spec
@@ -11,13 +11,16 @@ field (``s.field`` in C++, the header's ``<P>_FIELD`` macro in C, real-valued fi
 type), ``NZ`` the compiled state dimension, ``isfinite``/``fabs`` the C names (``std::`` in C++).  A condition is
 the refusal: true means the spec is refused with that message.
 
-What stays in each implementation by hand: the step's arithmetic (the linear-algebra kernels, in the exact order
-of firmware/include/smartbeam/arithmetic.hpp that cstep transcribes, proven bit-identical by tests and the PIL).
+What stays in each implementation by hand: the step's arithmetic, STEP's four hooks (the start state, the law
+input, the state update and the faulting step's kept state: the linear-algebra kernels of
+firmware/include/smartbeam/arithmetic.hpp in the exact order, which cstep transcribes; proven bit-identical by
+tests/test_cstep.py and the PIL).
 """
 
 from __future__ import annotations
 
 import re
+import textwrap
 from dataclasses import dataclass
 
 CONTRACT_HPP = "contract.hpp"  # in firmware/include/smartbeam/
@@ -184,8 +187,16 @@ inline std::int32_t watchdog_leak_count(std::int64_t leak) noexcept {{
   return {leak_count};
 }}
 
+// The spec checks run once, at construction: out of line and not unrolled, so that they cost a Cortex-M's flash a
+// few hundred bytes, not a copy per array.
+#if defined(__GNUC__)
+#define SMARTBEAM_CONTRACT_COLD __attribute__((noinline, cold))
+#else
+#define SMARTBEAM_CONTRACT_COLD
+#endif
+
 template <class T>
-inline bool all_finite(const T* a, int n) noexcept {{
+SMARTBEAM_CONTRACT_COLD inline bool all_finite(const T* a, int n) noexcept {{
 #if defined(__GNUC__)
 #pragma GCC unroll 1
 #endif
@@ -196,22 +207,163 @@ inline bool all_finite(const T* a, int n) noexcept {{
 
 // The scalar checks both spec kinds run first; nullptr when they pass.
 template <class Spec>
-inline const char* scalar_problem(const Spec& s, int nz) noexcept {{
+SMARTBEAM_CONTRACT_COLD inline const char* scalar_problem(const Spec& s, int nz) noexcept {{
 {_cpp_checks(SCALAR_CHECKS)}  return nullptr;
 }}
 
 // The double spec's rate and arrays (the literal form's F, G, H, J, P, Q, S, Z0).
 template <class Spec>
-inline const char* literal_problem(const Spec& s, int nz) noexcept {{
+SMARTBEAM_CONTRACT_COLD inline const char* literal_problem(const Spec& s, int nz) noexcept {{
 {_cpp_checks(RATE_CHECKS)}{_cpp_arrays(LITERAL_ARRAYS)}  return nullptr;
 }}
 
 // The float folded spec's arrays.
 template <class Spec>
-inline const char* folded_problem(const Spec& s, int nz) noexcept {{
+SMARTBEAM_CONTRACT_COLD inline const char* folded_problem(const Spec& s, int nz) noexcept {{
 {_cpp_arrays(FOLDED_ARRAYS)}  return nullptr;
 }}
 
+{cpp_step()}
 }}  // namespace contract
 }}  // namespace smartbeam
+"""
+
+
+# --- The step's stages -----------------------------------------------------------------------------------------
+# The contract's step (GENERATED_HEADERS.md, "One step") as statements, rendered into contract.hpp's
+# contract::step() and into the C step's <p>_step(). A statement is a tuple:
+#   ("if", cond, then, else, comment)   ("assign", target, expr, declare, comment)   ("trip", fault_expr)
+#   ("return", expr)   ("do", text)   ("hook", NAME)
+# In the expressions: {field} a controller field (STEP_FIELDS), y v u u_sat the step's locals, and the forms
+# ZERO, FAULT(X), ISFINITE(x), INRANGE(x, r) (abs(x) <= r: false for a NaN and, r finite, an infinity),
+# COPYSIGN(a, b), SIGN(x) (sign(0) = 0, a NaN stays NaN), IN_WINDOW, LEAK(count, leak) (WATCHDOG_LEAK).
+# The hooks are each implementation's kernels, the arithmetic this description does not carry:
+# START_STATE (z: the state the step starts from, Z0 y on the first accepted sample after a reset),
+# LAW_INPUT (v from z and y), KEEP_STATE (the faulting step leaves the state it started from),
+# NEXT_STATE (the new state from z, y and the applied voltage u_sat).
+STEP = (
+    ("if", "{fault} != FAULT(NONE)", (("return", "ZERO"),), (), "latched safe state until reset"),
+    ("if", "!(INRANGE(y, {y_max}))",
+     (("trip", "ISFINITE(y) ? FAULT(INPUT_OUT_OF_RANGE) : FAULT(NON_FINITE_INPUT)"),), (),
+     "one compare on the normal path; only then which fault it is (the contract's order: 1 before 2)"),
+    ("hook", "START_STATE"),
+    ("hook", "LAW_INPUT"),
+    ("assign", "u", "ZERO", True, "outside the on-window the law is silent (the state still updates)"),
+    ("if", "IN_WINDOW",
+     (("if", "{law} == 0", (("assign", "u", "v", False, ""),),
+       (("assign", "u", "{amplitude} * SIGN(v)", False, ""),), "linear law, else the sign law"),), (), ""),
+    ("assign", "u_sat", "u", True, ""),
+    ("if", "!(INRANGE(u, {u_max}))",
+     (("if", "!ISFINITE(u)", (("hook", "KEEP_STATE"), ("trip", "FAULT(NON_FINITE_STATE)")), (),
+       "fault 3; the state is left at the one the step started from"),
+      ("assign", "u_sat", "COPYSIGN({u_max}, u)", False, "clamped to +-U_MAX"),
+      ("if", "++{sat} >= {sat_limit}", (("hook", "KEEP_STATE"), ("trip", "FAULT(SATURATED)")), (),
+       "the saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at "
+       "SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling")),
+     (("assign", "{sat}", "LEAK({sat}, {sat_leak})", False, ""),),
+     "clamp, non-finite check and watchdog on one compare"),
+    ("hook", "NEXT_STATE"),
+    ("do", "++{k}"),
+    ("return", "u_sat"),
+)
+STEP_FIELDS = ("fault", "y_max", "u_max", "k", "law", "amplitude", "sat", "sat_limit", "sat_leak", "on_start",
+               "on_stop")
+# The C++ names (contract::step's controller is `c`).
+_CPP_FIELDS = {"fault": "c.fault_", "y_max": "c.y_max_", "u_max": "c.u_max_", "k": "c.k_",
+               "law": "static_cast<int>(c.law_)", "amplitude": "c.amplitude_", "sat": "c.sat_count_",
+               "sat_limit": "c.sat_limit_", "sat_leak": "c.sat_leak_", "on_start": "c.on_start_",
+               "on_stop": "c.on_stop_"}
+_CPP_HOOKS = {"START_STATE": "typename C::StateVector z = c.start_state(y);",
+              "LAW_INPUT": "typename C::StateVector zc;  // the literal form's F z + G y; folded: unused\n"
+                           "const Scalar v = c.law_input(z, y, zc);",
+              "KEEP_STATE": "c.keep_state(z);",
+              "NEXT_STATE": "c.next_state(z, zc, y, u_sat);"}
+
+
+def _fault(macro: str, lang: str, P: str = "") -> str:
+    f = next(f for f in FAULTS if f.macro == macro)
+    return f"Fault::{f.enum}" if lang == "cpp" else f"{P}_FAULT_{f.macro}"
+
+
+def step_expr(expr: str, lang: str, fields: dict, P: str = "", R: str = "") -> str:
+    """An expression of STEP in C++ or C."""
+    out = re.sub(r"\{(\w+)\}", lambda m: fields[m.group(1)], expr)
+    out = re.sub(r"FAULT\((\w+)\)", lambda m: _fault(m.group(1), lang, P), out)
+    if lang == "cpp":
+        out = re.sub(r"INRANGE\((\w+), ([^()]+)\)", r"std::abs(\1) <= \2", out)
+        out = re.sub(r"\bISFINITE\(", "std::isfinite(", out)
+        out = re.sub(r"COPYSIGN\(([^,()]+), (\w+)\)", r"std::copysign(\1, \2)", out)
+        out = re.sub(r"\bSIGN\((\w+)\)", r"C::sign(\1)", out)
+        out = out.replace("IN_WINDOW", f"in_window({fields['k']}, {fields['on_start']}, {fields['on_stop']})")
+        out = re.sub(r"LEAK\(([^,()]+), ([^,()]+)\)", r"watchdog_leak(\1, \2)", out)
+        return out.replace("ZERO", "Scalar(0)")
+    out = re.sub(r"INRANGE\((\w+), ([^()]+)\)", r"\1 <= \2 && \1 >= -\2", out)
+    out = re.sub(r"\bISFINITE\(", "isfinite(", out)
+    out = re.sub(r"COPYSIGN\(([^,()]+), (\w+)\)", rf"\2 > ({R})0 ? \1 : -\1", out)
+    out = re.sub(r"\bSIGN\((\w+)\)", rf"(\1 > ({R})0 ? ({R})1 : (\1 < ({R})0 ? ({R})-1 : \1))", out)
+    out = out.replace("IN_WINDOW", render(WINDOW, {"k": fields["k"], "on_start_step": fields["on_start"],
+                                                   "on_stop_step": fields["on_stop"]}.get, "nz", "c"))
+    out = re.sub(r"LEAK\(([^,()]+), ([^,()]+)\)",
+                 lambda m: render(WATCHDOG_LEAK, {"count": m.group(1), "leak": m.group(2)}.get, "nz", "c"), out)
+    return out.replace("ZERO", f"({R})0")
+
+
+def step_lines(lang: str, fields: dict, hooks: dict, indent: str, P: str = "", R: str = "", stmts=None) -> list:
+    """The lines of STEP (or ``stmts``) in C++ or C; ``hooks``: NAME -> text (lines) of each hook."""
+    def comment(text):
+        if not text:
+            return []
+        lines = textwrap.wrap(text, 114 - len(indent))
+        if lang == "cpp":
+            return [f"{indent}// {ln}" for ln in lines]
+        return [f"{indent}{'/* ' if i == 0 else '   '}{ln}{' */' if i + 1 == len(lines) else ''}"
+                for i, ln in enumerate(lines)]
+
+    def e(x):
+        return step_expr(x, lang, fields, P, R)
+
+    out = []
+    for st in STEP if stmts is None else stmts:
+        kind = st[0]
+        if kind == "if":
+            _, cond, then, other, note = st
+            out += comment(note)
+            out.append(f"{indent}if ({e(cond)}) {{")
+            out += step_lines(lang, fields, hooks, indent + ("  " if lang == "cpp" else "    "), P, R, then)
+            if other:
+                out.append(f"{indent}}} else {{")
+                out += step_lines(lang, fields, hooks, indent + ("  " if lang == "cpp" else "    "), P, R, other)
+            out.append(f"{indent}}}")
+        elif kind == "assign":
+            _, target, expr, declare, note = st
+            out += comment(note)
+            decl = "Scalar " if declare and lang == "cpp" else ""
+            out.append(f"{indent}{decl}{e(target)} = {e(expr)};")
+        elif kind == "trip":
+            if lang == "cpp":
+                out.append(f"{indent}return c.trip({e(st[1])});")
+            else:
+                out += [f"{indent}{fields['fault']} = {e(st[1])};", f"{indent}return ({R})0;"]
+        elif kind == "return":
+            out.append(f"{indent}return {e(st[1])};")
+        elif kind == "do":
+            out.append(f"{indent}{e(st[1])};")
+        elif kind == "hook":
+            out += [f"{indent}{ln}" if ln and not ln.startswith("#") else ln for ln in hooks[st[1]].splitlines()]
+        else:  # pragma: no cover - a typo in STEP
+            raise AssertionError(f"unknown statement {kind!r}")
+    return out
+
+
+def cpp_step() -> str:
+    """contract::step(): the C++ rendering of STEP."""
+    body = "\n".join(step_lines("cpp", _CPP_FIELDS, _CPP_HOOKS, "  "))
+    return f"""// One sample of the contract's step, in its order (GENERATED_HEADERS.md, "One step"), for a controller C that
+// provides the state, the parameters and the kernels (smartbeam::Controller: start_state, law_input, keep_state,
+// next_state, trip, sign). The C step (smartbeam.codegen.cstep) is written from the same stages.
+template <class C>
+inline typename C::scalar_type step(C& c, typename C::scalar_type y) noexcept {{
+  using Scalar = typename C::scalar_type;
+{body}
+}}
 """

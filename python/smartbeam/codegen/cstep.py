@@ -5,7 +5,9 @@ arrays of ``smartbeam_<id>.h``, no Eigen and no C++, no heap, no libm call, fixe
 step, not a sketch of it: the same spec checks (a refused spec is fault 5, kept through a reset), the same input
 checks, window and law, the saturation watchdog (the leaky count of SAT_WATCHDOG_STEPS and SAT_WATCHDOG_LEAK), the
 same fault codes (1-5), a 64-bit step counter, and the same arithmetic in the same order as the C++ controller's
-exact-order kernels (firmware/include/smartbeam/arithmetic.hpp, SMARTBEAM_EXACT_ORDER = 1):
+exact-order kernels (firmware/include/smartbeam/arithmetic.hpp, SMARTBEAM_EXACT_ORDER = 1).  Its fault codes, spec
+checks, watchdog parameters and stages are rendered from smartbeam.codegen.contract, the description the C++
+firmware's generated contract.hpp (contract::step()) comes from; its kernels (``_c_hooks``) are transcribed here:
 
 * ``-DSB_STEP_FLOAT=1`` (a single-precision FPU): the folded form over the header's float arrays ``<p>_PF_f``,
   ``<p>_PGS_f``, ``<p>_HF_f``, ``<p>_HGJ_f``, ``<p>_Q_f``, ``<p>_Z0_f`` (the numbers the C++ float controller
@@ -70,6 +72,52 @@ def _c_arrays(arrays, p: str, suffix: str) -> str:
     return "\n".join(lines) + f"\n        return \"{contract.NON_FINITE}\";"
 
 
+def _c_hooks(P: str, p: str, R: str) -> dict:
+    """The C step's kernels (contract.STEP's hooks): the arithmetic of the C++ exact-order kernels
+    (firmware/include/smartbeam/arithmetic.hpp), transcribed; -DSB_STEP_FLOAT=1 the folded form over the float
+    arrays, else the literal form over the double arrays."""
+    F = "#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT"
+    return {
+        "START_STATE": f"""{P}_UNROLL for (i = 0; i < {P}_NZ; ++i)  /* the first accepted sample after a reset starts the state */
+{F}
+    z[i] = s->k == 0 ? {p}_Z0_f[i] * y : s->z[i];
+#else
+    z[i] = s->k == 0 ? ({R}){p}_Z0[i] * y : s->z[i];
+#endif""",
+        "LAW_INPUT": f"""{F}
+v = {p}_HGJ_f[0] * y;  /* v = (H F) z + (H G + J) y, term by term */
+{P}_UNROLL for (j = 0; j < {P}_NZ; ++j) v = {P}_MADD({p}_HF_f[j], z[j], v);
+#else
+{{
+    {R} zc[{P}_NZ];
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
+        {R} acc = ({R})0;
+        {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_F[i * {P}_NZ + j] * z[j];
+        zc[i] = acc + {p}_G[i] * y;
+    }}
+    v = ({R})0;  /* v = H zc + J y */
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) v += {p}_H[i] * zc[i];
+    v += {p}_J[0] * y;
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* P zc (the update's product, before the voltage is known) */
+        {R} acc = ({R})0;
+        {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_P[i * {P}_NZ + j] * zc[j];
+        zn[i] = acc;
+    }}
+}}
+#endif""",
+        "KEEP_STATE": f"{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];",
+        "NEXT_STATE": f"""{F}
+/* z = (P F) z + (P G + S) y + Q u_sat, column by column of P F (row-major in the header) */
+{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PGS_f[i], y, {p}_Q_f[i] * u_sat);
+{P}_UNROLL for (j = 0; j < {P}_NZ; ++j)
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PF_f[i * {P}_NZ + j], z[j], zn[i]);
+#else
+{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = zn[i] + {p}_Q[i] * u_sat + {p}_S[i] * y;  /* z = P zc + Q u_sat + S y */
+#endif
+{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = zn[i];""",
+    }
+
+
 def step_file(cid: str) -> str:
     return f"smartbeam_{cid}_step.h"
 
@@ -96,9 +144,10 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
     rate_checks = _c_checks(contract.RATE_CHECKS, P, R)
     literal_arrays = _c_arrays(contract.LITERAL_ARRAYS, p, "")
     folded_arrays = _c_arrays(contract.FOLDED_ARRAYS, p, "_f")
-    window = contract.render(contract.WINDOW, {"k": "s->k", "on_start_step": f"{P}_ON_START_STEP",
-                                               "on_stop_step": f"{P}_ON_STOP_STEP"}.get, "nz", "c")
-    leak = contract.render(contract.WATCHDOG_LEAK, {"count": "s->sat", "leak": "sat_leak"}.get, "nz", "c")
+    fields = {"fault": "s->fault", "y_max": "y_max", "u_max": "u_max", "k": "s->k", "law": f"{P}_LAW",
+              "amplitude": f"({R}){P}_AMPLITUDE_V", "sat": "s->sat", "sat_limit": "sat_limit",
+              "sat_leak": "sat_leak", "on_start": f"{P}_ON_START_STEP", "on_stop": f"{P}_ON_STOP_STEP"}
+    body = "\n".join(contract.step_lines("c", fields, _c_hooks(P, p, R), "    ", P, R))
     sat_limit = contract.render(contract.WATCHDOG_LIMIT, {"steps": f"{P}_SAT_WATCHDOG_STEPS"}.get, "nz", "c")
     sat_leak = contract.render(contract.WATCHDOG_LEAK_COUNT, {"leak": f"{P}_SAT_WATCHDOG_LEAK"}.get, "nz", "c")
     return f"""{banner}
@@ -196,7 +245,8 @@ static inline void {p}_reset({p}_state *s) {{
 #endif
 
 /* One sample, the contract's order: checks, start state, law input, window and law, non-finite check,
-   saturation and watchdog, update with the applied voltage. */
+   saturation and watchdog, update with the applied voltage (the stages of smartbeam.codegen.contract.STEP, which
+   the C++ firmware's contract::step() is written from too). */
 static inline {R} {p}_step({p}_state *s, {R} y) {{
     const {R} y_max = {P}_STEP_RANGE({P}_Y_MAX_V), u_max = {P}_STEP_RANGE({P}_U_MAX_V);
     const int32_t sat_limit =  /* the watchdog's limit (none: INT32_MAX) and leak, as the contract clamps them */
@@ -206,73 +256,7 @@ static inline {R} {p}_step({p}_state *s, {R} y) {{
     {R} z[{P}_NZ], zn[{P}_NZ];
     {R} v, u, u_sat;
     int i, j;
-    if (s->fault != {P}_FAULT_NONE) return ({R})0;  /* latched until reset */
-    if (!(y <= y_max && y >= -y_max)) {{  /* false for a NaN and an infinity too */
-        s->fault = isfinite(y) ? {P}_FAULT_INPUT_OUT_OF_RANGE : {P}_FAULT_NON_FINITE_INPUT;
-        return ({R})0;
-    }}
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i)  /* the first accepted sample after a reset starts the state */
-#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
-        z[i] = s->k == 0 ? {p}_Z0_f[i] * y : s->z[i];
-    v = {p}_HGJ_f[0] * y;  /* v = (H F) z + (H G + J) y, term by term */
-    {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) v = {P}_MADD({p}_HF_f[j], z[j], v);
-#else
-        z[i] = s->k == 0 ? ({R}){p}_Z0[i] * y : s->z[i];
-    {{
-        {R} zc[{P}_NZ];
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
-            {R} acc = ({R})0;
-            {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_F[i * {P}_NZ + j] * z[j];
-            zc[i] = acc + {p}_G[i] * y;
-        }}
-        v = ({R})0;  /* v = H zc + J y */
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) v += {p}_H[i] * zc[i];
-        v += {p}_J[0] * y;
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* P zc (the update's product, before the voltage is known) */
-            {R} acc = ({R})0;
-            {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_P[i * {P}_NZ + j] * zc[j];
-            zn[i] = acc;
-        }}
-    }}
-#endif
-    u = ({R})0;  /* outside the window the law is silent; the state still updates */
-    if ({window}) {{
-        if ({P}_LAW == 0) {{
-            u = v;
-        }} else {{  /* sign law, sign(0) = 0; a NaN stays NaN (then fault 3) */
-            const {R} sg = v > ({R})0 ? ({R})1 : (v < ({R})0 ? ({R})-1 : v);
-            u = ({R}){P}_AMPLITUDE_V * sg;
-        }}
-    }}
-    u_sat = u;
-    if (!(u <= u_max && u >= -u_max)) {{
-        if (!isfinite(u)) {{  /* fault 3; the state is left at the one the step started from */
-            {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
-            s->fault = {P}_FAULT_NON_FINITE_STATE;
-            return ({R})0;
-        }}
-        u_sat = u > ({R})0 ? u_max : -u_max;
-        /* The saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at
-           SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling. */
-        if (++s->sat >= sat_limit) {{
-            {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
-            s->fault = {P}_FAULT_SATURATED;
-            return ({R})0;
-        }}
-    }} else {{
-        s->sat = {leak};
-    }}
-#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
-    /* z = (P F) z + (P G + S) y + Q u_sat, column by column of P F (row-major in the header) */
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PGS_f[i], y, {p}_Q_f[i] * u_sat);
-    {P}_UNROLL for (j = 0; j < {P}_NZ; ++j)
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PF_f[i * {P}_NZ + j], z[j], zn[i]);
-#else
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = zn[i] + {p}_Q[i] * u_sat + {p}_S[i] * y;  /* z = P zc + Q u_sat + S y */
-#endif
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = zn[i];
-    ++s->k;
-    return u_sat;
+{body}
 }}
 
 #endif /* {guard} */
