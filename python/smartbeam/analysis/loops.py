@@ -112,14 +112,14 @@ def plant_matrices(plant: DiscretePlant, delay_samples: int = 0):
         (2, m) rows sensor [V], tip [m].
     """
     n, N = plant.nx, int(delay_samples)
-    Ad, Bd, C, D = plant.Ad, plant.Bd, plant.C, plant.D
+    Bd, C, D = plant.Bd, plant.C, plant.D
     has_d = bool(np.any(D != 0.0))
     nw = 2 if has_d else 0
     m = n + nw + N
     A = np.zeros((m, m))
     B = np.zeros((m, 2))
     Cm = np.zeros((2, m))
-    A[:n, :n] = Ad
+    A[:n, :n] = plant.Ad
     Cm[:, :n] = C
     if N == 0:
         A_u = None
@@ -184,9 +184,14 @@ def closed_loop(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: i
 def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
     """The plant's frequency response from the controller's output to the sensor, as a function of theta = w T.
 
-    Per mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N.  The
-    sum over the modes is an einsum: numpy's complex ``@`` runs through OpenBLAS at about 15 ms for a
-    384 x 14 product on this class of machine, a thousand times the einsum.
+    Per mode its 2x2 block in closed form, the feedthrough on the held input (z^-1 D) and the delay z^-N:
+    c (zI - A_i)^-1 b with det = (z - a11)(z - a22) - a12 a21, in real arithmetic on blocks of
+    ``_CHUNK`` frequencies (the temporaries stay in cache; numpy's complex division and 450 000-element
+    temporaries made this the gate's largest cost).  z - a_ii is taken as (z - 1) + (1 - a_ii) with
+    z - 1 = -2 sin^2(theta/2) + j sin theta: cos theta rounds to 1 below theta = 1e-8, and the theta^2 / 2 it
+    drops counts near DC, where Re P is a cancellation (with the DC-blocking high-pass, block terms of 2.6e-2
+    leave 2.5e-13 at theta = 1e-9).  The complex form was 5e-10 off there; this one is within 1e-11 of an
+    extended-precision evaluation on the whole grid (tests/test_rig_gate.py).
 
     Parameters
     ----------
@@ -204,18 +209,35 @@ def plant_fr(plant: DiscretePlant, delay_samples: int = 0):
     c1, c2 = plant.C[0, 0::2], plant.C[0, 1::2]
     a11, a12, a21, a22 = A[:, 0, 0], A[:, 0, 1], A[:, 1, 0], A[:, 1, 1]
     b1, b2 = B[:, 0, 0], B[:, 1, 0]
+    g1, g2, q = 1.0 - a11, 1.0 - a22, a12 * a21
+    # numerator c1 ((z - a22) b1 + a12 b2) + c2 (a21 b1 + (z - a11) b2) = Re: nv v + nu u + n0, Im: ni sin theta
+    nv, nu, n0, ni = c1 * b1, c2 * b2, c1 * a12 * b2 + c2 * a21 * b1, c1 * b1 + c2 * b2
     d = float(plant.D[0, 0])
     N = int(delay_samples)
 
     def P(theta):
-        z = np.exp(1j * np.asarray(theta, dtype=float))
-        zc = z[:, None]
-        det = (zc - a11) * (zc - a22) - a12 * a21
-        num = c1 * ((zc - a22) * b1 + a12 * b2) + c2 * (a21 * b1 + (zc - a11) * b2)
-        out = np.einsum("ij->i", num / det) + d / z
+        t = np.asarray(theta, dtype=float)
+        z = np.exp(1j * t)
+        h = np.sin(0.5 * t)
+        er_all, ei_all = -2.0 * h * h, np.sin(t)          # z - 1
+        out = np.empty(t.shape, dtype=complex)
+        for k in range(0, t.size, _CHUNK):
+            er, ei = er_all[k:k + _CHUNK, None], ei_all[k:k + _CHUNK, None]
+            u, v = er + g1, er + g2                       # Re(z - a11), Re(z - a22); Im of both: ei
+            dr = u * v - ei * ei - q
+            di = ei * (u + v)
+            nr = nv * v + nu * u + n0
+            nim = ni * ei
+            w = 1.0 / (dr * dr + di * di)
+            out.real[k:k + _CHUNK] = np.einsum("ij->i", (nr * dr + nim * di) * w)
+            out.imag[k:k + _CHUNK] = np.einsum("ij->i", (nim * dr - nr * di) * w)
+        out += d / z
         return out * z ** (-N) if N else out
 
     return P
+
+
+_CHUNK = 1024                # frequencies per block of plant_fr's arithmetic
 
 
 
@@ -349,6 +371,37 @@ def loop_response(plant: DiscretePlant, ctrl: DiscreteController, theta, delay_s
 
 
 
+def _plant_points(plant: DiscretePlant) -> list:
+    """The plant's part of :func:`grid`: 0 Hz, the uniform grid, the points around the plant's poles."""
+    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
+    return pts + _pole_points(plant.open_loop_poles())
+
+
+def _controller_points(ctrls) -> list:
+    """The controllers' part of :func:`grid`: the points around their poles."""
+    poles: list = []
+    for c in ctrls:
+        Ak = controller_matrices(c)[0]
+        if Ak.size:
+            poles += list(np.linalg.eigvals(Ak))
+    return _pole_points(poles)
+
+
+def _pole_points(poles) -> list:
+    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
+    pts = []
+    for p in poles:
+        r, th = abs(p), abs(np.angle(p))
+        if r < 0.5 or th <= 0.0:
+            continue
+        pts.append(th + max(-math.log(r), 1e-7) * span)     # half-power half-width in theta ~ -ln r
+    return pts
+
+
+def _valid(g: np.ndarray) -> np.ndarray:
+    return np.unique(g[(g > 0.0) & (g <= math.pi)])
+
+
 def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
     """The frequency grid, theta in (0, pi], for the loops of a plant with some controllers.
 
@@ -369,17 +422,49 @@ def grid(plant: DiscretePlant, ctrls) -> np.ndarray:
     numpy.ndarray
         Sorted, unique.
     """
-    pts = [np.array([1e-9]), np.linspace(math.pi / _GRID_POINTS, math.pi, _GRID_POINTS)]
-    poles = list(plant.open_loop_poles())
-    for c in ctrls:
-        Ak = controller_matrices(c)[0]
-        if Ak.size:
-            poles += list(np.linalg.eigvals(Ak))
-    span = np.linspace(-8.0, 8.0, _RESONANCE_POINTS)
-    for p in poles:
-        r, th = abs(p), abs(np.angle(p))
-        if r < 0.5 or th <= 0.0:
-            continue
-        pts.append(th + max(-math.log(r), 1e-7) * span)     # half-power half-width in theta ~ -ln r
-    g = np.concatenate(pts)
-    return np.unique(g[(g > 0.0) & (g <= math.pi)])
+    return _valid(np.concatenate(_plant_points(plant) + _controller_points(ctrls)))
+
+
+class PlantGrid:
+    """A plant's response P on the plant's part of :func:`grid`, made once for every loop around the plant.
+
+    :func:`plant_fr` without delay.  The gate judges six controllers, and pick() their candidates, on the same
+    nine plants, and P on its ~8000 points was most of a loop's margins.
+
+    Parameters
+    ----------
+    plant : DiscretePlant
+        The plant.
+    """
+
+    def __init__(self, plant: DiscretePlant):
+        self.plant = plant
+        self.response = plant_fr(plant)
+        self.theta = _valid(np.concatenate(_plant_points(plant)))
+        self.values = self.response(self.theta)
+
+    def on_grid(self, ctrl: DiscreteController):
+        """``grid(plant, [ctrl])`` and P there.
+
+        The controller's points not already on the plant's grid are evaluated and merged in order.
+
+        Parameters
+        ----------
+        ctrl : DiscreteController
+            The controller.
+
+        Returns
+        -------
+        theta : numpy.ndarray
+            The grid, equal to ``grid(plant, [ctrl])``.
+        values : numpy.ndarray
+            P(e^{j theta}), complex.
+        """
+        pts = _controller_points([ctrl])
+        if not pts:
+            return self.theta, self.values
+        extra = _valid(np.concatenate(pts))
+        extra = extra[~np.isin(extra, self.theta)]
+        theta = np.concatenate([self.theta, extra])
+        order = np.argsort(theta, kind="stable")
+        return theta[order], np.concatenate([self.values, self.response(extra)])[order]
