@@ -115,7 +115,7 @@ def test_an_edit_of_the_stages_reaches_both(monkeypatch):
     # step alike.
     stmts = list(contract.STEP)
     i = next(k for k, st in enumerate(stmts) if st[0] == "if" and "INRANGE(y" in st[1])
-    kind, cond, then, other, note = stmts[i]
+    kind, cond, _then, other, note = stmts[i]
     stmts[i] = (kind, cond, (("trip", "ISFINITE(y) ? FAULT(NON_FINITE_INPUT) : FAULT(INPUT_OUT_OF_RANGE)"),),
                 other, note)
     monkeypatch.setattr(contract, "STEP", tuple(stmts))

@@ -11,7 +11,8 @@ build/bench --target smartbeam-bench-loop``; --no-build uses the one already the
 JSON, then times the Python sides, prints one table and writes everything to build/bench/bench_firmware.json.
 
 The loop everywhere is the same one: LQG-x (white-noise design; its NZ states) closed around the committed headers'
-discrete truth plant (N_MODES modes, 2 N_MODES states; the C++ bench prints both), driven by the contract's white-noise tip force (seed 1), at 10 kHz.
+discrete truth plant (N_MODES 2x2 blocks: the modes and the electronics; 2 N_MODES states; the C++ bench prints
+both), driven by the contract's white-noise tip force (seed 1), at 10 kHz.
 
 What is timed, ns per step
 * C++ (smartbeam-bench-loop, built Release -O2 without -march, as the firmware's own programs): the minimum over
@@ -331,7 +332,7 @@ def main(argv=None) -> int:
                     "python": sys.version.split()[0], "numpy": np.__version__, "control": control.__version__},
         "settings": {"cxx_steps": args.steps, "cxx_reps": args.reps, "py_repeats": R, "py_steps": npy,
                      "bind_steps": nb, "blas_threads": 1, "threadpools": pools, "loop": "LQG-x white-noise design + "
-                     f"{cxx['n_modes']}-mode truth plant, white-noise force seed 1", "input_hash": header_hash},
+                     f"truth plant of {cxx['n_modes']} 2x2 blocks, white-noise force seed 1", "input_hash": header_hash},
         "cxx_bench": cxx,
         "python": py,
         "rows": [{"group": g_, "label": l_, "key": k_, "ns": v_,

@@ -241,7 +241,7 @@ SMARTBEAM_CONTRACT_COLD inline const char* folded_problem(const Spec& s, int nz)
 # START_STATE (z: the state the step starts from, Z0 y on the first accepted sample after a reset),
 # LAW_INPUT (v from z and y), KEEP_STATE (the faulting step leaves the state it started from),
 # NEXT_STATE (the new state from z, y and the applied voltage u_sat).
-STEP = (
+STEP: tuple = (
     ("if", "{fault} != FAULT(NONE)", (("return", "ZERO"),), (), "latched safe state until reset"),
     ("if", "!(INRANGE(y, {y_max}))",
      (("trip", "ISFINITE(y) ? FAULT(INPUT_OUT_OF_RANGE) : FAULT(NON_FINITE_INPUT)"),), (),
@@ -258,8 +258,8 @@ STEP = (
        "fault 3; the state is left at the one the step started from"),
       ("assign", "u_sat", "COPYSIGN({u_max}, u)", False, "clamped to +-U_MAX"),
       ("if", "++{sat} >= {sat_limit}", (("hook", "KEEP_STATE"), ("trip", "FAULT(SATURATED)")), (),
-       "the saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at "
-       "SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling")),
+       ("the saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at "
+        "SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling"))),
      (("assign", "{sat}", "LEAK({sat}, {sat_leak})", False, ""),),
      "clamp, non-finite check and watchdog on one compare"),
     ("hook", "NEXT_STATE"),
@@ -310,6 +310,8 @@ def step_expr(expr: str, lang: str, fields: dict, P: str = "", R: str = "") -> s
 
 def step_lines(lang: str, fields: dict, hooks: dict, indent: str, P: str = "", R: str = "", stmts=None) -> list:
     """The lines of STEP (or ``stmts``) in C++ or C; ``hooks``: NAME -> text (lines) of each hook."""
+    if set(fields) != set(STEP_FIELDS):  # pragma: no cover - a renderer out of step with the description
+        raise AssertionError(f"fields {sorted(fields)} are not STEP_FIELDS")
     def comment(text):
         if not text:
             return []
@@ -322,7 +324,8 @@ def step_lines(lang: str, fields: dict, hooks: dict, indent: str, P: str = "", R
     def e(x):
         return step_expr(x, lang, fields, P, R)
 
-    out = []
+    out: list = []
+    st: tuple
     for st in STEP if stmts is None else stmts:
         kind = st[0]
         if kind == "if":
