@@ -25,6 +25,23 @@
 #define SMARTBEAM_HOT
 #endif
 
+// SMARTBEAM_EXACT_ORDER: which evaluation order the control path's sums use (arithmetic.hpp says what each
+// order is; the plant follows it too). 1: the contract's fixed order, bit-identical between the Cortex-M build
+// and the host builds compared with it (default on a 32-bit Arm target); 0: the desktop's vectorised order.
+#ifndef SMARTBEAM_EXACT_ORDER
+#if defined(__arm__)
+#define SMARTBEAM_EXACT_ORDER 1
+#else
+#define SMARTBEAM_EXACT_ORDER 0
+#endif
+#endif
+
+#if defined(__GNUC__)
+#define SMARTBEAM_INLINE __attribute__((always_inline)) inline
+#else
+#define SMARTBEAM_INLINE inline
+#endif
+
 namespace smartbeam {
 
 // Scalar is float (microcontroller FPU) or double (validation against the Python reference).
@@ -79,27 +96,13 @@ SMARTBEAM_HOT inline void small_matvec(const Eigen::Matrix<Scalar, R, C, OPT>& A
 // 2.5 days at 10 kHz.
 using StepIndex = std::int64_t;
 
-// Fault codes of GENERATED_HEADERS.md (the values are the contract's, also written to the CSV).
-enum class Fault : std::uint8_t {
-  none = 0,
-  non_finite_input = 1,    // the sensor sample was NaN or +-inf
-  input_out_of_range = 2,  // abs(y) > Y_MAX
-  non_finite_state = 3,    // the law produced a non-finite voltage (diverged or poisoned state)
-  saturated = 4,           // the law asked for more than U_MAX for SAT_WATCHDOG_STEPS consecutive steps
-  invalid_spec = 5,        // the controller was constructed from a spec it refused (permanent: reset keeps it)
-};
+}  // namespace smartbeam
 
-inline const char* fault_name(Fault f) noexcept {
-  switch (f) {
-    case Fault::none: return "none";
-    case Fault::non_finite_input: return "non-finite input";
-    case Fault::input_out_of_range: return "input out of range";
-    case Fault::non_finite_state: return "non-finite state";
-    case Fault::saturated: return "saturated too long";
-    case Fault::invalid_spec: return "invalid spec";
-  }
-  return "unknown";
-}
+// Fault, fault_name() and the contract's checks: generated from smartbeam.codegen.contract (the description the
+// C step is written from too).
+#include "smartbeam/contract.hpp"
+
+namespace smartbeam {
 
 // The control laws of the contract (<P>_LAW).
 enum class Law : int { linear = 0, sign = 1 };

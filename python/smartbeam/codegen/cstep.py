@@ -5,7 +5,9 @@ arrays of ``smartbeam_<id>.h``, no Eigen and no C++, no heap, no libm call, fixe
 step, not a sketch of it: the same spec checks (a refused spec is fault 5, kept through a reset), the same input
 checks, window and law, the saturation watchdog (the leaky count of SAT_WATCHDOG_STEPS and SAT_WATCHDOG_LEAK), the
 same fault codes (1-5), a 64-bit step counter, and the same arithmetic in the same order as the C++ controller's
-exact-order kernels (firmware/include/smartbeam/arithmetic.hpp, SMARTBEAM_EXACT_ORDER = 1):
+exact-order kernels (firmware/include/smartbeam/arithmetic.hpp, SMARTBEAM_EXACT_ORDER = 1).  Its fault codes, spec
+checks, watchdog parameters and stages are rendered from smartbeam.codegen.contract, the description the C++
+firmware's generated contract.hpp (contract::step()) comes from; its kernels (``_c_hooks``) are transcribed here:
 
 * ``-DSB_STEP_FLOAT=1`` (a single-precision FPU): the folded form over the header's float arrays ``<p>_PF_f``,
   ``<p>_PGS_f``, ``<p>_HF_f``, ``<p>_HGJ_f``, ``<p>_Q_f``, ``<p>_Z0_f`` (the numbers the C++ float controller
@@ -33,11 +35,87 @@ contract ``a * b + c`` into an FMA there; ``-ffp-contract=off`` in a GNU mode), 
 from __future__ import annotations
 
 from ..errors import InputError
+from . import contract
 from .headers import HeaderMeta, _banner, _guard, input_id
 
-# The fault codes of the contract (GENERATED_HEADERS.md; firmware/include/smartbeam/types.hpp, enum Fault).
-FAULTS = (("NONE", 0), ("NON_FINITE_INPUT", 1), ("INPUT_OUT_OF_RANGE", 2), ("NON_FINITE_STATE", 3),
-          ("SATURATED", 4), ("INVALID_SPEC", 5))
+# The fault codes of the contract: smartbeam.codegen.contract, the description the C++ firmware's contract.hpp is
+# generated from too.
+FAULTS = tuple((f.macro, f.code) for f in contract.FAULTS)
+
+
+def _c_checks(checks, P: str, R: str, indent: str = "    ") -> str:
+    """The contract's checks over the header's macros: real-valued fields cast to the step's real type."""
+    def field(name):
+        macro = f"{P}_{name.upper()}"
+        return f"({R}){macro}" if name in contract.REAL_FIELDS else macro
+
+    out = []
+    for c in contract.checks_for("c", checks):
+        line = f"{indent}if ({contract.render(c.cond, field, 'nz', 'c')}) return \"{c.message}\";"
+        if len(line) > 116:  # (the generated text keeps the project's line length)
+            line = (f"{indent}if ({contract.render(c.cond, field, 'nz', 'c')})\n"
+                    f"{indent}    return \"{c.message}\";")
+        out.append(line)
+    return "\n".join(out)
+
+
+def _c_arrays(arrays, p: str, suffix: str) -> str:
+    terms = [f"!{p}_all_finite({p}_{a}{suffix}, {contract.render(n, str, 'nz', 'c')})" for a, n in arrays]
+    lines, cur = [], "    if ("
+    for i, t in enumerate(terms):
+        piece = t + (" ||" if i + 1 < len(terms) else ")")
+        if len(cur) + len(piece) + 1 > 116 and cur.strip() != "if (":
+            lines.append(cur.rstrip())
+            cur = "        "
+        cur += piece + " "
+    lines.append(cur.rstrip())
+    return "\n".join(lines) + f"\n        return \"{contract.NON_FINITE}\";"
+
+
+def _c_hooks(P: str, p: str, R: str) -> dict:
+    """The C step's kernels (contract.STEP's hooks): the arithmetic of the C++ exact-order kernels
+    (firmware/include/smartbeam/arithmetic.hpp), transcribed; -DSB_STEP_FLOAT=1 the folded form over the float
+    arrays, else the literal form over the double arrays."""
+    F = "#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT"
+    return {
+        "START_STATE": f"""{P}_UNROLL for (i = 0; i < {P}_NZ; ++i)  /* the first accepted sample after a reset starts the state */
+{F}
+    z[i] = s->k == 0 ? {p}_Z0_f[i] * y : s->z[i];
+#else
+    z[i] = s->k == 0 ? ({R}){p}_Z0[i] * y : s->z[i];
+#endif""",
+        "LAW_INPUT": f"""{F}
+v = {p}_HGJ_f[0] * y;  /* v = (H F) z + (H G + J) y, term by term */
+{P}_UNROLL for (j = 0; j < {P}_NZ; ++j) v = {P}_MADD({p}_HF_f[j], z[j], v);
+#else
+{{
+    {R} zc[{P}_NZ];
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
+        {R} acc = ({R})0;
+        {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_F[i * {P}_NZ + j] * z[j];
+        zc[i] = acc + {p}_G[i] * y;
+    }}
+    v = ({R})0;  /* v = H zc + J y */
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) v += {p}_H[i] * zc[i];
+    v += {p}_J[0] * y;
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* P zc (the update's product, before the voltage is known) */
+        {R} acc = ({R})0;
+        {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_P[i * {P}_NZ + j] * zc[j];
+        zn[i] = acc;
+    }}
+}}
+#endif""",
+        "KEEP_STATE": f"{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];",
+        "NEXT_STATE": f"""{F}
+/* z = (P F) z + (P G + S) y + Q u_sat, column by column of P F (row-major in the header) */
+{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PGS_f[i], y, {p}_Q_f[i] * u_sat);
+{P}_UNROLL for (j = 0; j < {P}_NZ; ++j)
+    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PF_f[i * {P}_NZ + j], z[j], zn[i]);
+#else
+{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = zn[i] + {p}_Q[i] * u_sat + {p}_S[i] * y;  /* z = P zc + Q u_sat + S y */
+#endif
+{P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = zn[i];""",
+    }
 
 
 def step_file(cid: str) -> str:
@@ -55,13 +133,23 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
         f"The contract's step for {data} in plain C99 (no Eigen, no C++, no heap, no libm call): the firmware's "
         "step, with its spec checks, saturation watchdog, fault codes and arithmetic order.",
         f"  {p}_state s; {p}_reset(&s); u = {p}_step(&s, y);   y: sensor sample [V], u: applied voltage [V]",
-        "  s.fault: 0 none, 1 non-finite input, 2 input out of range, 3 non-finite state, 4 saturated too long",
-        "  (the watchdog), 5 invalid spec (latched until reset; 5 for good); s.k: completed steps since the reset.",
+        "  s.fault: " + ", ".join(f"{f.code} {f.name}" for f in contract.FAULTS)
+        + " (latched until reset; 5 for good); s.k: completed steps since the reset.",
         "-DSB_STEP_FLOAT=1: float, the folded form over the header's float arrays (a single-precision FPU);",
         "default: double, the literal form over its double arrays.",
     ])
     faults = "\n".join(f"#define {P}_FAULT_{n} {v}" for n, v in FAULTS)
     R = f"{p}_real"
+    scalar_checks = _c_checks(contract.SCALAR_CHECKS, P, R)
+    rate_checks = _c_checks(contract.RATE_CHECKS, P, R)
+    literal_arrays = _c_arrays(contract.LITERAL_ARRAYS, p, "")
+    folded_arrays = _c_arrays(contract.FOLDED_ARRAYS, p, "_f")
+    fields = {"fault": "s->fault", "y_max": "y_max", "u_max": "u_max", "k": "s->k", "law": f"{P}_LAW",
+              "amplitude": f"({R}){P}_AMPLITUDE_V", "sat": "s->sat", "sat_limit": "sat_limit",
+              "sat_leak": "sat_leak", "on_start": f"{P}_ON_START_STEP", "on_stop": f"{P}_ON_STOP_STEP"}
+    body = "\n".join(contract.step_lines("c", fields, _c_hooks(P, p, R), "    ", P, R))
+    sat_limit = contract.render(contract.WATCHDOG_LIMIT, {"steps": f"{P}_SAT_WATCHDOG_STEPS"}.get, "nz", "c")
+    sat_leak = contract.render(contract.WATCHDOG_LEAK_COUNT, {"leak": f"{P}_SAT_WATCHDOG_LEAK"}.get, "nz", "c")
     return f"""{banner}
 #ifndef {guard}
 #define {guard}
@@ -122,30 +210,12 @@ static inline int {p}_all_finite(const {R} *a, int n) {{
 /* Why the spec is refused (the firmware's spec_problem() messages), or NULL. */
 static inline const char *{p}_spec_problem(void) {{
     const int nz = {P}_NZ;
-    if (nz < 1) return "nz is not the compiled NZ";
-    if ({P}_LAW != 0 && {P}_LAW != 1) return "law is not 0 or 1";
-    if (!(isfinite(({R}){P}_U_MAX_V) && ({R}){P}_U_MAX_V > 0)) return "u_max_v is not finite > 0";
-    if (!(({R}){P}_Y_MAX_V > 0)) return "y_max_v is not > 0";
-    if (!(isfinite(({R}){P}_AMPLITUDE_V) && ({R}){P}_AMPLITUDE_V >= 0)) return "amplitude_v is not finite >= 0";
-    if ({P}_ON_START_STEP < 0) return "on_start_step < 0";
-    if ({P}_ON_STOP_STEP < -1) return "on_stop_step < -1";
-    if ({P}_ON_STOP_STEP != -1 && {P}_ON_STOP_STEP < {P}_ON_START_STEP)
-        return "on window: on_stop_step is neither -1 nor >= on_start_step";
-    if ({P}_LAW == 1 && !(({R}){P}_AMPLITUDE_V > 0)) return "the sign law needs amplitude_v > 0";
-    if ({P}_SAT_WATCHDOG_STEPS < 0) return "sat_watchdog_steps < 0";
-    if ({P}_SAT_WATCHDOG_LEAK < 0) return "sat_watchdog_leak < 0";
+{scalar_checks}
 #if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
-    if (!{p}_all_finite({p}_PF_f, nz * nz) || !{p}_all_finite({p}_PGS_f, nz) || !{p}_all_finite({p}_HF_f, nz) ||
-        !{p}_all_finite({p}_Q_f, nz) || !{p}_all_finite({p}_Z0_f, nz) || !{p}_all_finite({p}_HGJ_f, 1))
-        return "a non-finite number";
+{folded_arrays}
 #else
-    if (!(isfinite({P}_RATE_HZ) && {P}_RATE_HZ > 0)) return "rate_hz must be finite and > 0";
-    if (!(isfinite({P}_TS_S) && {P}_TS_S > 0) || fabs({P}_TS_S * {P}_RATE_HZ - 1.0) > 1e-6)
-        return "ts_s must be 1 / rate_hz";
-    if (!{p}_all_finite({p}_F, nz * nz) || !{p}_all_finite({p}_P, nz * nz) || !{p}_all_finite({p}_G, nz) ||
-        !{p}_all_finite({p}_H, nz) || !{p}_all_finite({p}_Q, nz) || !{p}_all_finite({p}_S, nz) ||
-        !{p}_all_finite({p}_Z0, nz) || !{p}_all_finite({p}_J, 1))
-        return "a non-finite number";
+{rate_checks}
+{literal_arrays}
 #endif
     return NULL;
 }}
@@ -175,82 +245,18 @@ static inline void {p}_reset({p}_state *s) {{
 #endif
 
 /* One sample, the contract's order: checks, start state, law input, window and law, non-finite check,
-   saturation and watchdog, update with the applied voltage. */
+   saturation and watchdog, update with the applied voltage (the stages of smartbeam.codegen.contract.STEP, which
+   the C++ firmware's contract::step() is written from too). */
 static inline {R} {p}_step({p}_state *s, {R} y) {{
     const {R} y_max = {P}_STEP_RANGE({P}_Y_MAX_V), u_max = {P}_STEP_RANGE({P}_U_MAX_V);
-    const int32_t sat_limit = {P}_SAT_WATCHDOG_STEPS >= 1 && {P}_SAT_WATCHDOG_STEPS < INT32_MAX
-                                  ? (int32_t){P}_SAT_WATCHDOG_STEPS : INT32_MAX;
-    const int32_t sat_leak = (int32_t){P}_SAT_WATCHDOG_LEAK;
+    const int32_t sat_limit =  /* the watchdog's limit (none: INT32_MAX) and leak, as the contract clamps them */
+        {sat_limit};
+    const int32_t sat_leak =
+        {sat_leak};
     {R} z[{P}_NZ], zn[{P}_NZ];
     {R} v, u, u_sat;
     int i, j;
-    if (s->fault != {P}_FAULT_NONE) return ({R})0;  /* latched until reset */
-    if (!(y <= y_max && y >= -y_max)) {{  /* false for a NaN and an infinity too */
-        s->fault = isfinite(y) ? {P}_FAULT_INPUT_OUT_OF_RANGE : {P}_FAULT_NON_FINITE_INPUT;
-        return ({R})0;
-    }}
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i)  /* the first accepted sample after a reset starts the state */
-#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
-        z[i] = s->k == 0 ? {p}_Z0_f[i] * y : s->z[i];
-    v = {p}_HGJ_f[0] * y;  /* v = (H F) z + (H G + J) y, term by term */
-    {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) v = {P}_MADD({p}_HF_f[j], z[j], v);
-#else
-        z[i] = s->k == 0 ? ({R}){p}_Z0[i] * y : s->z[i];
-    {{
-        {R} zc[{P}_NZ];
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* zc = F z + G y */
-            {R} acc = ({R})0;
-            {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_F[i * {P}_NZ + j] * z[j];
-            zc[i] = acc + {p}_G[i] * y;
-        }}
-        v = ({R})0;  /* v = H zc + J y */
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) v += {p}_H[i] * zc[i];
-        v += {p}_J[0] * y;
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) {{  /* P zc (the update's product, before the voltage is known) */
-            {R} acc = ({R})0;
-            {P}_UNROLL for (j = 0; j < {P}_NZ; ++j) acc += {p}_P[i * {P}_NZ + j] * zc[j];
-            zn[i] = acc;
-        }}
-    }}
-#endif
-    u = ({R})0;  /* outside the window the law is silent; the state still updates */
-    if (s->k >= {P}_ON_START_STEP && ({P}_ON_STOP_STEP == -1 || s->k < {P}_ON_STOP_STEP)) {{
-        if ({P}_LAW == 0) {{
-            u = v;
-        }} else {{  /* sign law, sign(0) = 0; a NaN stays NaN (then fault 3) */
-            const {R} sg = v > ({R})0 ? ({R})1 : (v < ({R})0 ? ({R})-1 : v);
-            u = ({R}){P}_AMPLITUDE_V * sg;
-        }}
-    }}
-    u_sat = u;
-    if (!(u <= u_max && u >= -u_max)) {{
-        if (!isfinite(u)) {{  /* fault 3; the state is left at the one the step started from */
-            {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
-            s->fault = {P}_FAULT_NON_FINITE_STATE;
-            return ({R})0;
-        }}
-        u_sat = u > ({R})0 ? u_max : -u_max;
-        /* The saturation watchdog: +1 per clipped step, -LEAK per other step (not below 0); fault 4 at
-           SAT_WATCHDOG_STEPS: a loop clipped in most of its steps (a limit cycle at the limit) is not controlling. */
-        if (++s->sat >= sat_limit) {{
-            {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = z[i];
-            s->fault = {P}_FAULT_SATURATED;
-            return ({R})0;
-        }}
-    }} else {{
-        s->sat = s->sat > sat_leak ? s->sat - sat_leak : 0;
-    }}
-#if defined(SB_STEP_FLOAT) && SB_STEP_FLOAT
-    /* z = (P F) z + (P G + S) y + Q u_sat, column by column of P F (row-major in the header) */
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PGS_f[i], y, {p}_Q_f[i] * u_sat);
-    {P}_UNROLL for (j = 0; j < {P}_NZ; ++j)
-        {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = {P}_MADD({p}_PF_f[i * {P}_NZ + j], z[j], zn[i]);
-#else
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) zn[i] = zn[i] + {p}_Q[i] * u_sat + {p}_S[i] * y;  /* z = P zc + Q u_sat + S y */
-#endif
-    {P}_UNROLL for (i = 0; i < {P}_NZ; ++i) s->z[i] = zn[i];
-    ++s->k;
-    return u_sat;
+{body}
 }}
 
 #endif /* {guard} */
