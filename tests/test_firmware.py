@@ -460,8 +460,10 @@ def test_closed_loop_float_with_a_delay_matches_the_reference(hdr, name, scenari
 
 
 def test_the_executables_default_duration_keeps_double_errors_small(hdr):
-    """LQG-x and LQG-y over 2 s (20000 steps, the executable's default duration): stable loops, kappa saturates
-    at 1/(1 - rho) ~ 1600-1800, so 1e-12 holds over the whole record."""
+    """LQG-x and LQG-y over 2 s (20000 steps, the executable's default duration): stable loops, so kappa
+    saturates at 1/(1 - rho): ~1700 for LQG-y, ~1.2e4 over the record for LQG-x white noise, whose 0.1 Hz washout
+    is a pole at 1 - 6e-5.  The errors stay within 1e-12 or the bound u (kappa + roundings), the larger (1.3e-12
+    for LQG-x)."""
     n = 20000
     for name, scenario in (("LQG-x", "white-noise"), ("LQG-y", "initial")):
         ref = reference(hdr, name, scenario, n=n)
@@ -469,11 +471,11 @@ def test_the_executables_default_duration_keeps_double_errors_small(hdr):
         t, tip, sensor, u, fault = fw.closed_loop(name, scenario, **kw)   # default: 2 s
         assert t.size == n and np.array_equal(fault, ref.fault) and not fault.any()
         gain = error_gain(hdr.plant, hdr.controllers[header_id(name, scenario)], ref)
-        tolerance("float64", gain)
+        tol = max(DOUBLE_RTOL, bound("float64", gain))
         err = loop_errors((tip, sensor, u), ref, n)
         _note(f"truth/{name}/{scenario}/float64/folded/20000", **err)
         for k, e in err.items():
-            assert e <= DOUBLE_RTOL, (name, scenario, k, e)
+            assert e <= tol, (name, scenario, k, e, gain)
 
 
 @pytest.mark.parametrize("dtype", DTYPES)

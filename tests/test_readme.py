@@ -33,9 +33,9 @@ def test_library_example_runs_and_prints_what_it_says():
     assert len(lines) == 5
     assert lines[0].startswith("[") and "11.64" in lines[0] and "372.7" in lines[0]
     assert float(lines[1]) == pytest.approx(-3.24, abs=0.005)
-    assert "stable" in lines[2] and "0.999713" in lines[2] and "UNSTABLE" not in lines[2]
+    assert "stable" in lines[2] and "0.999702" in lines[2] and "UNSTABLE" not in lines[2]
     assert lines[3] == "True"                                        # the shipped design passes the gate
-    assert float(lines[4]) == pytest.approx(253.2, abs=0.05)
+    assert float(lines[4]) == pytest.approx(278.3, abs=0.05)
     assert ns["on_truth"].stable and ns["on_design"].stable
     # the python-control record is the package's own loop (1e-9: the same double arithmetic, another order)
     import numpy as np

@@ -129,14 +129,20 @@ def test_frequency_responses_are_the_state_space_ones(nominal):
     _, pert = _perturbed_plant(nominal)
     theta = np.concatenate([[1e-9], np.linspace(1e-4, np.pi, 3000)])
     z = np.exp(1j * theta)
+    # zI - A as (z - 1) I - (A - I), z - 1 = -2 sin^2(theta/2) + j sin(theta) and A - I exact (Sterbenz: the
+    # diagonal is within a factor 2 of 1): near DC, z - A computed directly loses the digits of 1 - a_ii, which
+    # made the reference, not plant_fr, the less accurate of the two (tests/test_rig_gate.py checks plant_fr
+    # against extended precision)
+    zm1 = -2.0 * np.sin(theta / 2) ** 2 + 1j * np.sin(theta)
     for plant in (dset.truth, pert):
         A, B, C = plant_matrices(plant)
-        M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+        eye = np.eye(A.shape[0])
+        M = zm1[:, None, None] * eye[None] - (A - eye)[None]
         ref = (C[0][None, None, :] @ np.linalg.solve(M, np.broadcast_to(B[:, 0:1].astype(complex),
                                                                         (z.size, A.shape[0], 1))))[:, 0, 0]
         # the rig truth's DC block puts a zero at z = 1: at theta = 1e-9 its response is 1e-7 of the band's and
         # both evaluations lose digits to that cancellation; relative to 1e-6 of the largest value there. And 1e-10
-        # (measured 1.6e-11): the cascade basis folds the filters' states into every mode's block, so both
+        # (measured 4.4e-11 at theta = 1e-9, 7e-14 above it): the cascade basis folds the filters' states into every mode's block, so both
         # evaluations sum terms larger than the response (the old block-diagonal truth: 1e-11)
         assert np.max(np.abs(plant_fr(plant)(theta) - ref) / (np.abs(ref) + 1e-6 * np.max(np.abs(ref)))) < 1e-10
     for cid, ctrl in dset.controllers.items():

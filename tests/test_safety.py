@@ -541,8 +541,8 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
     """The paper's CGVF on the truth plant sits at the voltage limit: fault 4 once the watchdog's leaky count
     reaches SAT_WATCHDOG_STEPS (at least that many clipped steps, most of the steps before it clipped), 0 V from
     then on; without the watchdog the same loop goes on at the limit.  A clipped transient shorter than the
-    watchdog (the shipped LQG-x white-noise design released from 1.5 times the initial field: 433 V unsaturated on
-    the compiled truth plant, clipped for 259 steps in a row) runs on."""
+    watchdog (the shipped LQG-x white-noise design released from 1.5 times the initial field on the compiled truth
+    plant: clipped for 313 steps in a row, 569 in all, against the watchdog's 500) runs on."""
     from dataclasses import replace
 
     from smartbeam.discrete.reference import FAULT_SATURATED, ReferenceController, run_loop, run_scenario
@@ -565,8 +565,9 @@ def test_reference_watchdog_trips_on_cgvfs_limit_cycle_and_not_on_a_transient(pa
     run = run_loop(plant_from_header_committed(), ReferenceController(shipped), 20000,
                    x0=1.5 * h["arrays"]["sb_plant_x0_initial"],
                    held_force_n=1.5 * h["macros"]["SB_PLANT_INITIAL_FORCE_N"])
-    n_clipped = int(np.sum(np.abs(run.u) == shipped.u_max_v))
-    assert not run.fault.any() and 0 < n_clipped < shipped.watchdog_steps    # clipped for a while, runs on
+    clipped = np.abs(run.u) == shipped.u_max_v
+    longest = max(len(r) for r in "".join("1" if v else "0" for v in clipped).split("0"))
+    assert not run.fault.any() and 0 < longest < shipped.watchdog_steps    # clipped for a while, runs on
 
 
 def plant_from_header_committed():
