@@ -56,21 +56,23 @@ def test_console_table_labels_exact_and_estimated(study_run):
 
 def test_comparison_chart_titles_fit_and_do_not_overlap(study_run, tmp_path, monkeypatch):
     """The chart of the study's own metrics (the shared run's results.json), drawn as the report draws it: every
-    title, unit and tick label inside the figure, no two titles overlapping.  The figure is taken at
-    ``plt.close`` (monkeypatched, so restored whatever happens); the metrics go in as a plain namespace, the one
-    attribute comparison_figure reads, so the test does not depend on how a StudyResult is built."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    title, unit and tick label inside the figure, no two titles overlapping.  The figure is taken at the report's
+    ``figstyle.save`` (monkeypatched, so restored whatever happens, and still writing the file); the metrics go in
+    as a plain namespace, the one attribute comparison_figure reads, so the test does not depend on how a
+    StudyResult is built."""
+    from smartbeam.report import figstyle
     from smartbeam.report import study as report
 
     metrics = {n: {k: (float("nan") if v is None else v) for k, v in m.items()}
                for n, m in study_run.results["loops"].items()}
     captured = []
-    real_close = plt.close
-    monkeypatch.setattr(plt, "close", captured.append)
+    real_save = figstyle.save
+
+    def save(fig, path):
+        captured.append(fig)
+        real_save(fig, path)
+
+    monkeypatch.setattr(figstyle, "save", save)
     report.comparison_figure(SimpleNamespace(metrics=metrics), tmp_path / "chart.png")
     assert len(captured) == 1 and (tmp_path / "chart.png").is_file()
     fig = captured[0]
@@ -95,4 +97,3 @@ def test_comparison_chart_titles_fit_and_do_not_overlap(study_run, tmp_path, mon
     for i, (ta, a) in enumerate(boxes):
         for tb, b in boxes[i + 1:]:
             assert not a.overlaps(b), f"titles overlap: {ta!r} / {tb!r}"
-    real_close(fig)

@@ -17,21 +17,18 @@ DPI = 100
 PNG_KWARGS = {"compress_level": 1}
 
 
-def pyplot():
-    """matplotlib.pyplot on the Agg backend (no display is ever needed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def figure(nrows: int, ncols: int, figsize, *, left=0.07, right=0.985, bottom=0.08, top=0.9, wspace=0.2,
            hspace=0.25, **kw):
-    """(fig, axes) with fixed margins (fractions of the figure): no layout engine, no extra draw."""
-    plt = pyplot()
-    fig, axes = plt.subplots(nrows, ncols, figsize=figsize, squeeze=False, **kw)
+    """(fig, axes) with fixed margins (fractions of the figure): no layout engine, no extra draw.
+
+    A bare ``matplotlib.figure.Figure`` on an Agg canvas, not pyplot's: a report figure is drawn once into a
+    file, so it needs no figure manager, and pyplot's import (0.3 s of every run) is not made."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
     fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace)
     return fig, axes
 
@@ -68,7 +65,6 @@ def save(fig, path) -> None:
     from ..fileio import atomic_savefig
 
     atomic_savefig(fig, path, dpi=DPI, pil_kwargs=PNG_KWARGS)
-    pyplot().close(fig)
 
 
 def envelope(x: np.ndarray, y: np.ndarray, log: bool = False, bins: int = 1200):

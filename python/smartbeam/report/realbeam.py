@@ -323,10 +323,6 @@ def _body(rb: dict) -> list:
 
 
 def plot(rb: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
     from . import figstyle as fs
@@ -334,7 +330,8 @@ def plot(rb: dict, path: Path) -> None:
     lg = rb["loop_gain"]
     f = np.asarray(lg["f_hz"])
     curves = lg["curves"]
-    fig, axes = plt.subplots(2, max(len(curves), 1), figsize=(13, 7), sharex=True, squeeze=False)
+    fig, axes = fs.figure(2, max(len(curves), 1), (13, 7), sharex=True, left=0.06, right=0.99, bottom=0.08,
+                          top=0.9, hspace=0.3, wspace=0.25)
     for j, (cid, c) in enumerate(curves.items()):
         top, bot = axes[0, j], axes[1, j]
         for kind, style in (("paper", "--"), ("shipped", "-")):
@@ -359,5 +356,4 @@ def plot(rb: dict, path: Path) -> None:
         bot.legend(fontsize=8, loc="upper left")
     fig.suptitle(f"The controllers on a higher-fidelity model: truth plant up to {rb['truth_cutoff_hz']:g} Hz, "
                  f"{rb['rate_hz']:g} Hz loop (red lines: extensional/other modes)")
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.08, top=0.9, hspace=0.3, wspace=0.25)
     fs.save(fig, path)
