@@ -61,7 +61,9 @@ def rig_markdown(rg: dict) -> list:
          "simultaneous gain and phase change inside a disk; alpha = 0.5 is a gain range 0.6-1.67 with +-28 deg, "
          "alpha = 0.3 is 0.74-1.35 with +-17 deg.",
          "*Gain interval*: the real actuator gains between which the loop stays stable (x0.5 and x2, 6 dB each way, "
-         "are checked by eigenvalues). *Delay margin*: the extra delay, in samples, that makes the loop marginal.\n",
+         "are stable when they lie inside it, since the poles can only reach the unit circle at a real-axis "
+         "crossing of L; a gain at or beyond an end is judged by the closed loop's eigenvalues). *Delay margin*: "
+         "the extra delay, in samples, that makes the loop marginal.\n",
          "### The rig gate, by residual damping and frequency\n",
          "Rig gate: at the case's residual damping alpha >= 0.5, gains x0.5/x2 stable, delay >= 3 samples; at every "
          "residual damping 0.05-2 % stable, alpha >= 0.3, gains x0.5/x2 stable, delay >= 2 samples; every natural "
