@@ -60,6 +60,21 @@ def model_section(res: StudyResult, extra: dict) -> list:
             L.append(f"Applied to the piezoelectric faces alone (`reduction = \"wide-faces\"`, the core narrow) it "
                      f"moves f1 to {f1['wide-faces']:.3f} Hz ({(f1['wide-faces'] / f1['narrow'] - 1) * 100:+.2f} %), "
                      f"{share * 100:.0f} % of the wide reduction's shift; the rest is the core's.")
+            e31 = {(r["material"], r["reduction"]): r["e31_c_per_m2"] for r in m["reduced"]
+                   if r.get("e31_c_per_m2") is not None}
+            ts = {r["reduction"]: r["settling_5pct_s"] for r in red}
+            piezo = sorted({mat for mat, red_ in e31 if red_ == "wide" and (mat, "narrow") in e31})
+            if piezo and all(math.isfinite(ts.get(k, math.nan)) for k in ("narrow", "wide", "wide-faces")):
+                ratio = e31[(piezo[0], "wide")] / e31[(piezo[0], "narrow")]
+                dt = ts["wide"] - ts["narrow"]
+                frac = (ts["wide-faces"] - ts["narrow"]) / dt if dt != 0 else math.nan
+                part = f", {frac * 100:.0f} % of the change the wide reduction of every layer makes" if dt != 0 else ""
+                lead = ("For the control the faces weigh more" if frac > 0.5 else
+                        "For the control the core weighs more too" if frac <= 0.5 else "For the control")
+                L.append(f"{lead}: the faces' wide e31 is {ratio:.2f} times the narrow one "
+                         f"({piezo[0]}), and CGVF's 5 % settling goes from {ts['narrow']:.3g} s to "
+                         f"{ts['wide-faces']:.3g} s with the faces alone ({ts['wide']:.3g} s with every layer wide"
+                         f"{part}).")
         L.append("")
     L.append("### Mesh convergence (flexural frequencies [Hz])\n")
     n_modes = len(m["mesh"][0]["frequencies_hz"])
