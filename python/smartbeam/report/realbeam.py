@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from ..analysis.gate import RigGateSpec, where_hz
+
 FIGURE = "real_beam_loop_gain.png"
 BODE_FIGURE = "rig_bode.png"
 NAMES = {"lqg_x": "LQG-x", "lqg_y": "LQG-y", "cgvf": "CGVF", "cavf": "CAVF"}
@@ -35,9 +37,8 @@ def _verdict(row) -> str:
 
 
 def _where(f) -> str:
-    if f is None:
-        return "-"
-    return "0 Hz (static)" if f < 0.01 else f"{f:.1f} Hz"
+    """Where a margin is lost, as the gate prints it (JSON null: "-")."""
+    return "-" if f is None else where_hz(f)
 
 
 def rig_markdown(rg: dict) -> list:
@@ -137,9 +138,11 @@ def bode_plot(rg: dict, path: Path) -> None:
 
 def _damping_sentence(rg: dict) -> str:
     """How far the shipped designs' disk margins move over the damping sweep, where the worst is, and which
-    check has the least headroom (disk alpha over 0.5 or the upper gain limit over 2 at the case's damping),
-    from the gate's points."""
+    check has the least headroom (disk alpha over the gate's case alpha or the upper gain limit over its largest
+    actuator gain, at the case's damping), from the gate's points."""
     spread, worst, head = [], None, []
+    spec = RigGateSpec()
+    g_hi = max(spec.gains)
     for cid, c in rg["controllers"].items():
         pts = [p for p in c["points"] if p["freq_scale"] == 1.0]
         if not pts or not all(p["stable"] for p in pts):
@@ -150,8 +153,9 @@ def _damping_sentence(rg: dict) -> str:
         if worst is None or w["disk_alpha"] < worst[1]["disk_alpha"]:
             worst = (cid, w)
         nom = pts[0]
-        head.append((nom["disk_alpha"] / 0.5 - 1.0, "the disk margin (alpha >= 0.5)", cid))
-        head.append((nom["gain_interval"][1] / 2.0 - 1.0, "the x2 actuator gain", cid))
+        head.append((nom["disk_alpha"] / spec.case_alpha - 1.0, f"the disk margin (alpha >= {spec.case_alpha:g})",
+                     cid))
+        head.append((nom["gain_interval"][1] / g_hi - 1.0, f"the x{g_hi:g} actuator gain", cid))
     if worst is None:
         return "A shipped design is unstable at a point of the damping sweep (the table above)."
     h = min(head)

@@ -370,6 +370,19 @@ def evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None, prog
             "rig": rig_evaluate(bm, cfg, dset, study_metrics) if dset.rig is not None else None}
 
 
+def _study_figure(study_metrics: dict | None, name: str, key: str) -> float | None:
+    """The continuous study's figure that :func:`performance`'s ``key`` is compared with: the loop's 5 % settling
+    (initial-field design) or its stationary tip std over the open loop's (white-noise design); None without the
+    study's metrics or when the study did not settle."""
+    if not study_metrics or name not in study_metrics:
+        return None
+    m = study_metrics[name]
+    if key == "tip_std_ratio":
+        return float(m["tip_std_mm"] / study_metrics["open"]["tip_std_mm"]) if "open" in study_metrics else None
+    v = m.get(key)
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
 def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) -> dict:
     """The rig designs' part of the report (issue 15): the electronics, per linear controller its method, the
     rig gate's points (margins by residual damping and by frequency scale), its performance on the rig truth
@@ -386,10 +399,6 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
     out: dict[str, Any] = {"rig": asdict(rt.rig), "truth_blocks": int(gt.n_modes),
            "truth_fe_modes": int(rt.mm.n_modes), "firmware_blocks": int(fw.n_modes) if fw is not None else None,
            "static_residual_v_per_v": float(rt.D_static[0, 0]), "controllers": {}}
-    study = {"lqg_x_initial": ("LQG-x", "settling_5pct_s", 0.304), "lqg_y_initial": ("LQG-y", "settling_5pct_s", 0.551),
-             "cgvf_initial": ("CGVF", "settling_5pct_s", 0.683),
-             "lqg_x_white_noise": ("LQG-x", "tip_std_ratio", 0.40), "lqg_y_white_noise": ("LQG-y", "tip_std_ratio", 0.53),
-             "cgvf_white_noise": ("CGVF", "tip_std_ratio", 0.54)}
     for cid, ctrl in dset.controllers.items():
         if ctrl.law != LAW_LINEAR:
             continue
@@ -397,11 +406,14 @@ def rig_evaluate(bm, cfg, dset: DiscreteSet, study_metrics: dict | None = None) 
         pts = [{"label": p.label, "zeta": p.zeta, "freq_scale": p.freq_scale, **p.margins.as_dict(),
                 "gains_stable": {str(k): v for k, v in p.gains_stable.items()}} for p in g.points]
         perf = performance(dset, cfg, ctrl)
-        name, key, ref = study[cid]
+        name, scenario = ID_PARTS[cid]
+        key = "settling_5pct_s" if scenario == "initial" else "tip_std_ratio"
+        ref = _study_figure(study_metrics, name, key)
         out["controllers"][cid] = {"method": ctrl.info.get("method"), "nz": ctrl.nz, "passed": g.passed,
                                    "failures": list(g.failures), "points": pts, "performance": perf,
                                    "study_figure": key, "study_value": ref,
-                                   "vs_study": perf.get(key, math.nan) / ref - 1.0 if perf.get("stable") else None}
+                                   "vs_study": perf.get(key, math.nan) / ref - 1.0
+                                   if perf.get("stable") and ref else None}
     out["ppf"] = ppf_reference(bm, cfg, dset)
     f = np.geomspace(0.1, 0.5 * dset.options.rate_hz * 0.999, 1500)
     th = 2 * np.pi * f * dset.truth.ts_s
