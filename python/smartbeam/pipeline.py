@@ -159,6 +159,19 @@ def _robust_controller(bm, c, name, design, cfg, opts, cid, scenario, y_max, par
 
 
 
+def _continuous_designs(bm, cfg: StudyConfig, ids):
+    """(id, loop name, scenario, continuous design) of each id of ``ids`` in CONTROLLER_IDS order, each
+    scenario's designs made once, when its first id comes."""
+    designs: dict = {}
+    for cid in CONTROLLER_IDS:
+        if cid not in ids:
+            continue
+        name, scenario = ID_PARTS[cid]
+        if scenario not in designs:
+            designs[scenario] = design_scenario(bm.ss, cfg.designs[scenario], cfg)
+        yield cid, name, scenario, designs[scenario][name]
+
+
 def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> DiscreteSet:
     """Every discrete design of ``ids`` (controller ids), both plants, their checks and their gate results.
 
@@ -236,14 +249,7 @@ def discretise(bm, cfg: StudyConfig, opts: Options, ids=CONTROLLER_IDS) -> Discr
     paper_design = discrete_plant(bm.modal, opts.rate_hz, "design")
     zeta_case = float(bm.case.residual_damping)
     ctrls, checks, cont, gates, paper = {}, {}, {}, {}, {}
-    designs = {}
-    for cid in CONTROLLER_IDS:
-        if cid not in ids:
-            continue
-        name, scenario = ID_PARTS[cid]
-        if scenario not in designs:
-            designs[scenario] = design_scenario(bm.ss, cfg.designs[scenario], cfg)
-        c = designs[scenario][name]
+    for cid, name, scenario, c in _continuous_designs(bm, cfg, ids):
         pc = _paper_controller(bm, c, name, design if opts.designs == "paper" else paper_design, cfg, opts, cid,
                                scenario, y_max)
         if opts.designs == "paper":
@@ -454,14 +460,7 @@ def discretise_rig(bm, cfg, opts, ids, progress=None):
     ladder_design = discrete_plant(bm.modal, opts.rate_hz, "design", D=static_correction(bm.fe, bm.modal))
     zc = float(bm.case.residual_damping)
     ctrls, checks, gates, paper = {}, {}, {}, {}
-    designs = {}
-    for cid in CONTROLLER_IDS:
-        if cid not in ids:
-            continue
-        name, scenario = ID_PARTS[cid]
-        if scenario not in designs:
-            designs[scenario] = design_scenario(bm.ss, cfg.designs[scenario], cfg)
-        c = designs[scenario][name]
+    for cid, name, scenario, c in _continuous_designs(bm, cfg, ids):
         paper[cid] = _paper_controller(bm, c, name, paper_design, cfg, opts, cid, scenario, y_max)
         if cid in CANDIDATES:
             dc, g, _ = pick(bm, cfg, rig, opts.rate_hz, cid, c, y_max, plant_at, zc)

@@ -45,8 +45,8 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import scipy.linalg as sla
 
+from ..control.lti import zoh
 from ..errors import CaseError
 from ..model.case import Case
 from ..model.modal import ModalModel
@@ -365,11 +365,7 @@ def to_blocks(aug: Augmented, rate_hz: float, name: str = "rig truth"):
             Cb[:, 2 * j + 1] = 0.0
         elif len(grp) == 2:
             Aj = np.diag(np.diag(Aj))
-        M = np.zeros((4, 4))
-        M[:2, :2] = Aj
-        M[:2, 2:] = Bj
-        E = sla.expm(M * ts)
-        bA[j], bB[j] = E[:2, :2], E[:2, 2:]
+        bA[j], bB[j] = zoh(Aj, Bj, ts)
         b = grp[0]
         if len(grp) == 1:
             ev = np.linalg.eigvals(Aj)

@@ -24,8 +24,8 @@ from dataclasses import dataclass, replace
 from typing import TypedDict
 
 import numpy as np
-import scipy.linalg as sla
 
+from ..control.lti import zoh
 from ..ids import LAW_LINEAR
 from .contract import DiscreteController
 from .riccati import dare, map_cost, map_noise
@@ -130,14 +130,12 @@ def shaped_lqg(bm, cfg, rig: Rig, rate_hz: float, Q_modal: np.ndarray, R: float,
     ts = 1.0 / rate_hz
     A, Bv, BF, Cy, Qmap, nr, aug = design_model(bm, rig, rolloff_order, rolloff_hz, modes, washout_hz)
     r = Qmap.shape[1] // 2
-    Qm = np.asarray(Q_modal, dtype=float)[np.ix_(np.r_[0:r, Q_modal.shape[0] // 2:Q_modal.shape[0] // 2 + r],
-                                                  np.r_[0:r, Q_modal.shape[0] // 2:Q_modal.shape[0] // 2 + r])]
+    half = Q_modal.shape[0] // 2
+    keep = np.r_[0:r, half:half + r]       # the design modes' displacements and velocities of the study's Q
+    Qm = np.asarray(Q_modal, dtype=float)[np.ix_(keep, keep)]
     Q = Qmap @ Qm @ Qmap.T
     n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n:] = A, Bv
-    E = sla.expm(M * ts)
-    Phi, Gam = E[:n, :n], E[:n, n:]
+    Phi, Gam = zoh(A, Bv, ts)
     Qd, Rd, Nd = map_cost(A, Bv, Q, np.array([[R]]), ts)
     if law_row is None:
         X = dare(Phi, Gam, Qd, Rd, Nd)
