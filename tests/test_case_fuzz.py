@@ -31,51 +31,12 @@ EXTREMES = [0, -1, 1, 2, 0.5, -0.5, 1e-300, -1e-300, 1e300, -1e300, 1e-12, 1e12,
 SMALL_INTS = [-5, -1, 0, 1, 2, 3, 4, 5, 7, 8, 13, 40, 159, 161, 320]
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)  # a JSON string is a TOML basic string for these characters
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(type(v))
-
-
 def to_toml(d: dict) -> str:
-    """A small TOML writer for the case's shapes: top-level scalars, tables, arrays of tables; anything deeper
-    inline."""
-    lines = [f"{json.dumps(k)} = {_toml_value(v)}" for k, v in d.items()
-             if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(t, dict) for t in v))]
+    """The case as TOML text: the package's own writer (smartbeam.measured.update.dump_toml, which writes the
+    updated case files), so that what the fuzzer feeds the loader is what a written case looks like."""
+    from smartbeam.measured.update import dump_toml
 
-    def table(path, t):
-        lines.append(f"\n[{'.'.join(json.dumps(p) for p in path)}]")
-        subs = []
-        for k, v in t.items():
-            if isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values()):
-                subs.append((k, v))
-            else:
-                lines.append(f"{json.dumps(k)} = {_toml_value(v)}")
-        for k, v in subs:
-            table(path + [k], v)
-
-    for k, v in d.items():
-        if isinstance(v, dict):
-            table([k], v)
-        elif isinstance(v, list) and v and all(isinstance(t, dict) for t in v):
-            for t in v:
-                lines.append(f"\n[[{json.dumps(k)}]]")
-                lines += [f"{json.dumps(kk)} = {_toml_value(vv)}" for kk, vv in t.items()]
-    return "\n".join(lines) + "\n"
+    return dump_toml(d)
 
 
 def _leaves(d, path=()):
