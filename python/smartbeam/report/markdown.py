@@ -191,7 +191,8 @@ def _markdown(res: StudyResult, extra: dict) -> str:
         for r in red:
             L.append(f"| {r['reduction']} | {r['f1_hz']:.3f} | {_fmt(r['settling_5pct_s'])} | {_fmt(r['settling_10pct_s'])} | "
                      f"{_fmt(r['peak_voltage_v'])} | {_fmt(r['tip_std_mm'])} | {_fmt(r['voltage_std_v'])} |")
-        L.append("| paper | - | 0.5 | 0.38 | - | 0.26 | 79.6 |\n")
+        L.append(f"| paper | - | {PAPER['settling_5pct_s']['CGVF']:g} | {PAPER['settling_10pct_s']['CGVF']:g} | - | "
+                 f"{PAPER['tip_std_mm']['CGVF']:g} | {PAPER['voltage_std_v']['CGVF']:g} |\n")
         pairs = (("settling_5pct_s", PAPER["settling_5pct_s"]["CGVF"]), ("settling_10pct_s", PAPER["settling_10pct_s"]["CGVF"]),
                  ("tip_std_mm", PAPER["tip_std_mm"]["CGVF"]), ("voltage_std_v", PAPER["voltage_std_v"]["CGVF"]))
         inside = [k for k, p in pairs if min(red[0][k], red[-1][k]) <= p <= max(red[0][k], red[-1][k])]
