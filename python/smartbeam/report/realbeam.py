@@ -8,6 +8,8 @@ from pathlib import Path
 
 from ..analysis.gate import RigGateSpec, where_hz
 
+STUDY_BOUND = 0.25   # issue 15: a rig design's figure within 25 % of the continuous study's
+
 FIGURE = "real_beam_loop_gain.png"
 BODE_FIGURE = "rig_bode.png"
 NAMES = {"lqg_x": "LQG-x", "lqg_y": "LQG-y", "cgvf": "CGVF", "cavf": "CAVF"}
@@ -172,15 +174,15 @@ def _rule_and_reference(rg: dict) -> str:
            "time for the initial-field designs, tip std ratio for the white-noise ones); the first that passes the "
            "rig gate ships."]
     rows = [(cid, c) for cid, c in rg["controllers"].items() if c.get("vs_study") is not None]
-    over = [(cid, c) for cid, c in rows if c["vs_study"] > 0.25]
+    over = [(cid, c) for cid, c in rows if c["vs_study"] > STUDY_BOUND]
     for cid, c in over:
         out.append(f"{cid} is {c['vs_study'] * 100:+.0f} % from the continuous study ({_f(c['performance'].get(c['study_figure']))} "
                    f"against {_f(c['study_value'])}, {c['study_figure']}): no candidate that passes the gate reaches "
-                   "the 25 % bound.")
+                   f"the {STUDY_BOUND * 100:g} % bound.")
     if rows and not over:
         cid, c = max(rows, key=lambda r: r[1]["vs_study"])
-        out.append(f"Every shipped design is within 25 % of the continuous study's figure (the largest change "
-                   f"{c['vs_study'] * 100:+.0f} %, {cid}).")
+        out.append(f"Every shipped design is within {STUDY_BOUND * 100:g} % of the continuous study's figure (the "
+                   f"largest change {c['vs_study'] * 100:+.0f} %, {cid}).")
     pp = rg.get("ppf")
     if pp:
         p = pp["performance"]
