@@ -13,6 +13,7 @@ switching instants.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,33 @@ class Records:
     voltage: np.ndarray
     sensor: np.ndarray
     force: np.ndarray
+
+
+def step_window(t_on: float, t_off: float, dt: float) -> tuple[int, int]:
+    """The steps [start, stop) of a switching window [t_on, t_off): the one rounding of a window to steps.
+
+    A step k is on when t_on <= k dt < t_off, less a 1e-9 step of slack so that a time on the grid
+    (t_on = k dt up to rounding) counts as that step.
+
+    Parameters
+    ----------
+    t_on : float
+        The window's start [s].
+    t_off : float
+        The window's end [s]; inf for none.
+    dt : float
+        The step [s].
+
+    Returns
+    -------
+    start : int
+        The first step on.
+    stop : int
+        The first step off again; -1 for none (t_off not finite).
+    """
+    start = int(math.ceil(t_on / dt - 1e-9))
+    stop = -1 if not math.isfinite(t_off) else int(math.ceil(t_off / dt - 1e-9))
+    return start, stop
 
 
 def simulate_linear(loop: LinearLoop, dt: float, n_steps: int, x0=None, force=None, hold: int = 1,
@@ -184,8 +212,9 @@ def simulate_switched(loop: SwitchedLoop, dt: float, n_steps: int, x0=None, forc
     tip = np.empty((S, n_steps))
     sens = np.empty((S, n_steps))
     u_rec = np.empty((S, n_steps))
-    k_on = int(np.ceil(loop.t_on / dt - 1e-9))
-    k_off = n_steps if not np.isfinite(loop.t_off) else int(np.ceil(loop.t_off / dt - 1e-9))
+    k_on, k_off = step_window(loop.t_on, loop.t_off, dt)
+    if not math.isfinite(loop.t_off):
+        k_off = n_steps
     lim = loop.limit
     # One product per step gives the outputs, the law's signal and the free state update (rows of M); the
     # force and sensor-noise terms are formed for a chunk of steps at once.  The per-step Python overhead, not
@@ -269,8 +298,7 @@ def _compiled_sign_law(loop: SwitchedLoop, Phi, Gam, x, force, n_steps: int, dt:
     G = Gam[perm]
     blocks_B = np.stack([G[2 * i:2 * i + 2] for i in range(r)])
     C = np.vstack([loop.C_law[:1], loop.C_out[:1]])[:, perm]
-    k_on = int(np.ceil(loop.t_on / dt - 1e-9))
-    k_off = -1 if not np.isfinite(loop.t_off) else int(np.ceil(loop.t_off / dt - 1e-9))
+    k_on, k_off = step_window(loop.t_on, loop.t_off, dt)
     zero = np.zeros(1)
     ctrl = fw.user_controller(np.zeros((1, 1)), zero, zero, 1.0, np.zeros((1, 1)), zero, zero, u_max_v=loop.amplitude,
                               y_max_v=np.inf, rate_hz=1.0 / dt, law=1, amplitude_v=loop.amplitude,

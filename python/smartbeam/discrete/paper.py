@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from ..control.designs import CAVFDesign, LinearController, actuation_sign
+from ..control.simulate import step_window
 from ..control.studyconfig import StudyConfig
 from ..ids import LAW_LINEAR, LAW_SIGN
 from .contract import DiscreteController, DiscretePlant, Options
@@ -45,11 +46,27 @@ from .estimators import _estimator_form, corrected_kalman, start_state
 from .riccati import dlqr, lqr_residual, map_cost
 
 
-def _window(t_on: float, t_off: float, ts: float):
-    """Step window [START, STOP) of a time window [t_on, t_off) (the rounding of smartbeam.control.simulate)."""
-    start = int(math.ceil(t_on / ts - 1e-9))
-    stop = -1 if not math.isfinite(t_off) else int(math.ceil(t_off / ts - 1e-9))
-    return start, stop
+def _first_mode_velocity_row(d: CAVFDesign, r: int) -> np.ndarray:
+    """CAVF's (2r,) velocity row on an estimator's [eta, eta'] state: v = -s c_1 eta_1' (s = d.sign)."""
+    row = np.zeros(2 * r)
+    row[r] = -d.sign * d.C_v[0, r]
+    return row
+
+
+
+def _cavf_controller(d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, cid: str, scenario: str,
+                     y_max: float, velocity: str, info: dict, form: dict) -> DiscreteController:
+    """The contract's CAVF (paper's and robust): u = A sign(v) on the controller ``form`` (F..S, Z0), on in the
+    design's window rounded to steps (:func:`smartbeam.control.simulate.step_window`); ``velocity`` is the
+    description's line on where v comes from."""
+    start, stop = step_window(d.t_on, d.t_off, plant.ts_s)
+    window = f"steps {start} <= k < " + ("forever" if stop == -1 else f"{stop}")
+    desc = (f"CAVF, scenario {scenario}: u = A sign(v), A = {d.amplitude:g} V, on for {window} "
+            f"(t in [{d.t_on:g}, {d.t_off:g}) s), outside u = 0 V.",
+            velocity)
+    return DiscreteController(id=cid, name="CAVF", scenario=scenario, rate_hz=plant.rate_hz, law=LAW_SIGN,
+                              amplitude_v=float(d.amplitude), on_start_step=start, on_stop_step=stop,
+                              u_max_v=cfg.voltage_limit, y_max_v=y_max, description=desc, info=info, **form)
 
 
 
@@ -280,13 +297,10 @@ def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opt
         With the sign law and the window in steps.
     """
     ts = plant.ts_s
-    start, stop = _window(d.t_on, d.t_off, ts)
     r = plant.n_modes
     if d.filter == "ideal":
         Phi, Gam, Cm, M, Lp, kinfo = _kalman_parts(ss, plant, cfg)
-        H = np.zeros(2 * r)
-        H[r] = -d.sign * d.C_v[0, r]          # v = -s c_1 eta_1'
-        form = _estimator_form(Phi, Gam, Cm, M, Lp, H, opts.predictor)
+        form = _estimator_form(Phi, Gam, Cm, M, Lp, _first_mode_velocity_row(d, r), opts.predictor)
         src = ("the first-mode velocity estimated by the Kalman filter of the LQG designs (" +
                ("predictor" if opts.predictor else "current estimator") + " form, told the applied voltage): "
                "v = -s c_1 eta_1'")
@@ -304,10 +318,4 @@ def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opt
         src = (f"a Tustin band-pass on the band-limited derivative, 2 z w1 s^2/((s^2 + 2 z w1 s + w1^2)(tau s + 1)), "
                f"z = {z:g}, w1 = mode 1, corner {opts.corner_hz:g} Hz, prewarped at w1: v = -s (filtered phi_s')")
         info = {"velocity_source": "bandpass", "corner_hz": opts.corner_hz, "bandpass_damping": z}
-    window = f"steps {start} <= k < " + ("forever" if stop == -1 else f"{stop}")
-    desc = (f"CAVF, scenario {scenario}: u = A sign(v), A = {d.amplitude:g} V, on for {window} "
-            f"(t in [{d.t_on:g}, {d.t_off:g}) s), outside u = 0 V.",
-            f"v: {src}; s = {d.sign:+g}.")
-    return DiscreteController(id=cid, name="CAVF", scenario=scenario, rate_hz=plant.rate_hz, law=LAW_SIGN,
-                              amplitude_v=float(d.amplitude), on_start_step=start, on_stop_step=stop,
-                              u_max_v=cfg.voltage_limit, y_max_v=y_max, description=desc, info=info, **form)
+    return _cavf_controller(d, plant, cfg, cid, scenario, y_max, f"v: {src}; s = {d.sign:+g}.", info, form)

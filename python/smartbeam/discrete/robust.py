@@ -17,10 +17,10 @@ import numpy as np
 
 from ..control.designs import CAVFDesign, LinearController, actuation_sign
 from ..control.studyconfig import StudyConfig
-from ..ids import LAW_LINEAR, LAW_SIGN
+from ..ids import LAW_LINEAR
 from .contract import DiscreteController, DiscretePlant, Options
 from .estimators import corrected_estimator_form, corrected_kalman
-from .paper import _window
+from .paper import _cavf_controller, _first_mode_velocity_row
 from .plants import design_matrices
 from .riccati import dlqr, lqr_residual, map_cost
 
@@ -179,21 +179,12 @@ def robust_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opts:
     DiscreteController
         The controller in the contract's form, with its description and info.
     """
-    ts = plant.ts_s
-    start, stop = _window(d.t_on, d.t_off, ts)
-    r = plant.n_modes
     Phi, Gam, Cm, du, M, Lp, kinfo = corrected_kalman(ss, plant, cfg, detune)
-    row = np.zeros(2 * r)
-    row[r] = -d.sign * d.C_v[0, r]
-    form = corrected_estimator_form(Phi, Gam, Cm, du, M, Lp, row, opts.predictor)
-    window = f"steps {start} <= k < " + ("forever" if stop == -1 else f"{stop}")
-    desc = (f"CAVF, scenario {scenario}: u = A sign(v), A = {d.amplitude:g} V, on for {window} "
-            f"(t in [{d.t_on:g}, {d.t_off:g}) s), outside u = 0 V.",
-            "v = -s c_1 eta_1' from the statically corrected Kalman filter ("
-            + ("predictor" if opts.predictor else "current estimator") + f" form, sensor-noise factor {detune:g}); "
-            f"s = {d.sign:+g}.")
+    form = corrected_estimator_form(Phi, Gam, Cm, du, M, Lp, _first_mode_velocity_row(d, plant.n_modes),
+                                    opts.predictor)
+    velocity = ("v = -s c_1 eta_1' from the statically corrected Kalman filter ("
+                + ("predictor" if opts.predictor else "current estimator") + f" form, sensor-noise factor "
+                f"{detune:g}); s = {d.sign:+g}.")
     info = {"velocity_source": "estimator", **kinfo, "form": "predictor" if opts.predictor else "current",
             "design": "robust"}
-    return DiscreteController(id=cid, name="CAVF", scenario=scenario, rate_hz=plant.rate_hz, law=LAW_SIGN,
-                              amplitude_v=float(d.amplitude), on_start_step=start, on_stop_step=stop,
-                              u_max_v=cfg.voltage_limit, y_max_v=y_max, description=desc, info=info, **form)
+    return _cavf_controller(d, plant, cfg, cid, scenario, y_max, velocity, info, form)
