@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from smartbeam.discrete.resonant import ppf, ppf_continuous, tustin
+from smartbeam.control.lti import tf_ss, tustin
+from smartbeam.discrete.resonant import ppf, ppf_continuous
 
 
 def _fr(A, B, C, D, z):
@@ -47,3 +48,22 @@ def test_ppf_refuses_a_bad_tuning():
 
     with pytest.raises(InputError, match="PPF"):
         ppf(build(None), None, 1e4, 0.0, 1.2, 0.2)
+
+
+@pytest.mark.parametrize("num, den", [([2 * 0.2 * 73.1, 0.0, 0.0], np.polymul([1.0, 2 * 0.2 * 73.1, 73.1 ** 2],
+                                                                            [1 / (2 * math.pi * 2000), 1.0])),
+                                      ([1.0], [1.0, 3.0]), ([2.0, 1.0], [4.0, 2.0, 1.0]), ([3.0], [2.0])])
+def test_tf_ss_and_tustin_are_scipy_and_python_control_bit_for_bit(num, den):
+    # the CAVF band-pass (paper.discrete_cavf) and small cases, a non-monic den among them: the same canonical
+    # form as scipy.signal.tf2ss and the same prewarped map as python-control's sample_system, exactly (the
+    # paper designs' headers are these bits)
+    control = pytest.importorskip("control")
+    sig = pytest.importorskip("scipy.signal")
+    for ours, theirs in zip(tf_ss(num, den), sig.tf2ss(num, den)):
+        np.testing.assert_array_equal(ours, np.atleast_2d(theirs))
+    w = 73.1
+    if len(den) > 1:
+        sysd = control.sample_system(control.tf2ss(control.tf(num, den), method="scipy"), 1e-4, method="tustin",
+                                     prewarp_frequency=w)
+        for ours, theirs in zip(tustin(*tf_ss(num, den), 1e-4, w), (sysd.A, sysd.B, sysd.C, sysd.D)):
+            np.testing.assert_array_equal(ours, theirs)

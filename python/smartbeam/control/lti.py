@@ -1,7 +1,9 @@
 """Small linear-time-invariant helpers shared by the simulation and the discretisation: exact zero-order hold,
-and the stationary covariance of a discrete system driven by held white noise."""
+prewarped Tustin, and the stationary covariance of a discrete system driven by held white noise."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.linalg as sla
@@ -38,6 +40,88 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float):
     em = np.vstack((np.hstack((A, B)), np.hstack((np.zeros((m, n)), np.zeros((m, m))))))
     ms = sla.expm(dt * em)[:n, :]
     return ms[:, :n].copy(), ms[:, n:].copy()
+
+
+def tf_ss(num, den):
+    """State space of a SISO transfer function in scipy.signal.tf2ss's controllable canonical form.
+
+    The denominator made monic, the numerator padded to its length: the same numbers as ``tf2ss``, written out
+    for the reason :func:`zoh` gives.
+
+    Parameters
+    ----------
+    num : array_like
+        The numerator's coefficients, highest power of s first.
+    den : array_like
+        The denominator's coefficients, highest power of s first.
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (n, n), n the denominator's degree (a static gain: n = 1, A, B and C zero).
+    B : numpy.ndarray
+        (n, 1).
+    C : numpy.ndarray
+        (1, n).
+    D : numpy.ndarray
+        (1, 1).
+
+    Raises
+    ------
+    ValueError
+        An improper transfer function (the numerator of higher degree).
+    """
+    den = np.atleast_1d(np.asarray(den, dtype=float))
+    num = np.atleast_1d(np.asarray(num, dtype=float))
+    den = np.trim_zeros(den, "f")
+    num = np.trim_zeros(num, "f") if np.any(num) else np.zeros(1)
+    num, den = num / den[0], den / den[0]
+    n = den.size - 1
+    if num.size > den.size:
+        raise ValueError("tf_ss: an improper transfer function (num longer than den)")
+    num = np.concatenate((np.zeros(den.size - num.size), num))
+    if n == 0:
+        return np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), num.reshape(1, 1)
+    A = np.r_[-np.array([den[1:]]), np.eye(n - 1, n)]
+    B = np.eye(n, 1)
+    C = num[None, 1:] - np.outer(num[:1], den[1:])
+    return A, B, C, num[:1].reshape(1, 1)
+
+
+def tustin(A, B, C, D, ts: float, prewarp_w: float):
+    """Tustin's discretisation prewarped at ``prewarp_w``: the discrete response equals the continuous one there.
+
+    The bilinear map with the period T' = 2 tan(w T / 2) / w: the formulas of scipy.signal.cont2discrete's gbt
+    (alpha = 1/2) with python-control's prewarp, the same numbers (tests/test_resonant.py), written out for the
+    reason :func:`zoh` gives.
+
+    Parameters
+    ----------
+    A, B, C, D : numpy.ndarray
+        The continuous system.
+    ts : float
+        The sample period T [s].
+    prewarp_w : float
+        The frequency w where the map is exact [rad/s], > 0.
+
+    Returns
+    -------
+    Ad : numpy.ndarray
+        The discrete state matrix.
+    Bd : numpy.ndarray
+        The discrete input matrix.
+    Cd : numpy.ndarray
+        The discrete output matrix.
+    Dd : numpy.ndarray
+        The discrete feedthrough.
+    """
+    T = 2.0 * math.tan(prewarp_w * ts / 2.0) / prewarp_w
+    eye = np.eye(A.shape[0])
+    ima = eye - 0.5 * T * A
+    Ad = sla.solve(ima, eye + 0.5 * T * A)
+    Bd = sla.solve(ima, T * B)
+    Cd = sla.solve(ima.T, C.T).T
+    return Ad, Bd, Cd, D + 0.5 * C @ Bd
 
 
 def held_noise_state_covariance(Phi: np.ndarray, Gam: np.ndarray, hold: int, W: np.ndarray):

@@ -259,12 +259,9 @@ def discrete_cgvf(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyCo
 
 
 def _tustin(num, den, ts, prewarp):
-    import control
+    from ..control.lti import tf_ss, tustin
 
-    sysd = control.sample_system(control.tf2ss(control.tf(num, den), method="scipy"), ts, method="tustin",
-                                 prewarp_frequency=prewarp)
-    return (np.asarray(sysd.A, dtype=float), np.asarray(sysd.B, dtype=float), np.asarray(sysd.C, dtype=float),
-            np.asarray(sysd.D, dtype=float))
+    return tustin(*tf_ss(num, den), ts, prewarp)
 
 
 

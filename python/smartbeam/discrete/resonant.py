@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from ..control.lti import tustin
 from ..errors import InputError
 from ..ids import LAW_LINEAR
 from .contract import DiscreteController
@@ -41,21 +42,6 @@ def ppf_continuous(k: float, wf: float, zeta_f: float,
     Aw[1:, 0:1] = B * -washout_w
     Aw[1:, 1:] = A
     return Aw, np.array([[1.0], [1.0], [0.0]]), np.concatenate(([[0.0]], C), axis=1), D
-
-
-def tustin(A, B, C, D, ts: float, prewarp_w: float):
-    """Tustin's discretisation prewarped at ``prewarp_w`` [rad/s]: the bilinear map with the period
-    T' = 2 tan(w T / 2) / w, so that the discrete response equals the continuous one at w exactly.  The
-    formulas of scipy.signal.cont2discrete's gbt (alpha = 1/2) with python-control's prewarp (the same numbers
-    to rounding, tests/test_resonant.py), written out to keep scipy.signal and python-control off the study's
-    import path (the report computes PPF on every run)."""
-    T = 2.0 * math.tan(prewarp_w * ts / 2.0) / prewarp_w
-    eye = np.eye(A.shape[0])
-    ima = eye - 0.5 * T * A
-    Ad = np.linalg.solve(ima, eye + 0.5 * T * A)
-    Bd = np.linalg.solve(ima, T * B)
-    Cd = np.linalg.solve(ima.T, C.T).T
-    return Ad, Bd, Cd, D + 0.5 * C @ Bd
 
 
 def ppf(bm, cfg, rate_hz: float, gain: float, f_ratio: float, zeta_f: float, washout_hz: float = 0.0, *,
