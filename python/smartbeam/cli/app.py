@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import gc
 import importlib
 import json
 import math
@@ -378,6 +379,13 @@ _CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQ
                          if hasattr(signal, n))
 
 
+# CPython's cyclic collector runs a generation-0 pass every 700 net allocations.  A report builds ~10^6
+# short-lived matplotlib artists, ticks and texts, so the default runs it thousands of times and its full passes
+# walk every object the imports made: 6 % of the report's CPU (tools/bench_study.py).  A command raises the
+# thresholds for its run (garbage cycles are still collected, in fewer, larger passes) and restores them after.
+_GC_THRESHOLD = (50_000, 20, 100)
+
+
 def main(argv=None) -> int:
     """Exit codes: 0 done; 2 bad input (one line naming the field or option); 3 a result refused
     (:class:`~smartbeam.errors.RefusedError`: a loop below the gate); 70 an internal error (a bug: the traceback
@@ -395,6 +403,8 @@ def main(argv=None) -> int:
             previous[sig] = signal.signal(sig, _on_sigterm)
     except ValueError:  # not the main thread (an embedding application): its own signal handling stands
         pass
+    gc_before = gc.get_threshold()
+    gc.set_threshold(*_GC_THRESHOLD)
     try:
         return args.func(args)
     except KeyboardInterrupt:
@@ -428,6 +438,7 @@ def main(argv=None) -> int:
             return EXIT_BAD_INPUT
         return _internal_error(exc)
     finally:
+        gc.set_threshold(*gc_before)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 

@@ -10,10 +10,20 @@ figures use fixed margins (:func:`figure`), major ticks only on log axes and tit
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 DPI = 100
-# PNG compression level 1 of 9: a fraction of the encoding time of the default 6 for files ~20 % larger.
+# The rcParams of every report figure, in force from its creation (:func:`figure`) to its PNG (:func:`save`).
+RC = {
+    # FreeType's auto-hinter is 14 % of the figures' time (tools/bench_study.py); at 100 dpi and 8-12 pt the
+    # unhinted glyphs read the same.
+    "text.hinting": "none",
+    # A title at a fixed height: an automatic one measures the tick labels under it at every draw.
+    "axes.titley": 1.0,
+}
+# PNG compression level 1 of 9 (Pillow's): a fraction of the encoding time of the default 6 for files ~20 % larger.
 PNG_KWARGS = {"compress_level": 1}
 
 
@@ -23,12 +33,14 @@ def figure(nrows: int, ncols: int, figsize, *, left=0.07, right=0.985, bottom=0.
 
     A bare ``matplotlib.figure.Figure`` on an Agg canvas, not pyplot's: a report figure is drawn once into a
     file, so it needs no figure manager, and pyplot's import (0.3 s of every run) is not made."""
+    import matplotlib as mpl
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
+    with mpl.rc_context(RC):
+        fig = Figure(figsize=figsize, dpi=DPI)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
     fig.subplots_adjust(left=left, right=right, bottom=bottom, top=top, wspace=wspace, hspace=hspace)
     return fig, axes
 
@@ -61,10 +73,79 @@ def mode_lines(ax, modes, *, flexural="0.8", other="tab:red", lw=0.7) -> None:
 
 
 def save(fig, path) -> None:
-    """Write ``fig`` as a PNG (atomically) and free it."""
-    from ..fileio import atomic_savefig
+    """Write ``fig`` as an RGB PNG of :data:`DPI` (atomically), drawn under :data:`RC` with :func:`lean_ticks`.
 
-    atomic_savefig(fig, path, dpi=DPI, pil_kwargs=PNG_KWARGS)
+    RGB, not the RGBA of matplotlib's own PNG writer: a report figure is opaque (a white face), and a quarter
+    less data is a third less encoding time."""
+    import io
+
+    import matplotlib as mpl
+    from PIL import Image
+
+    from ..fileio import atomic_write_bytes
+
+    for ax in fig.axes:
+        lean_ticks(ax)
+    with mpl.rc_context(RC):
+        fig.set_dpi(DPI)
+        fig.canvas.draw()
+    w, h = fig.canvas.get_width_height(physical=True)
+    img = Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
+    buf = io.BytesIO()
+    img.save(buf, format="png", dpi=(DPI, DPI), **PNG_KWARGS)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+MAX_BINS = 6    # at most 7 major ticks on a linear axis (matplotlib's automatic choice goes to 10)
+
+
+def lean_ticks(ax) -> None:
+    """Only the major ticks inside the view, at most :data:`MAX_BINS` + 1 on a linear axis of matplotlib's
+    automatic choice; a locator set by hand (``set_xticks``) keeps its ticks.
+
+    matplotlib makes a tick object (two tick lines, a grid line, two labels) for every location its locator
+    returns, and the default locators return one beyond each end of the view: tick objects are a third of a
+    figure's time."""
+    from matplotlib.ticker import AutoLocator, MaxNLocator
+
+    in_view = _in_view_locator()
+    for axis in (ax.xaxis, ax.yaxis):
+        loc = axis.get_major_locator()
+        if isinstance(loc, in_view):
+            continue
+        if type(loc) is AutoLocator:
+            loc = MaxNLocator(nbins=MAX_BINS, steps=[1, 2, 2.5, 5, 10])
+        axis.set_major_locator(in_view(loc))
+
+
+@functools.cache
+def _in_view_locator():
+    """The locator class of :func:`lean_ticks`, made on first use: matplotlib is imported only by a run that
+    draws."""
+    from matplotlib.ticker import Locator
+
+    class InView(Locator):
+        """The locations of ``base`` inside the axis's view interval (to 1e-9 of its span)."""
+
+        def __init__(self, base):
+            self.base = base
+
+        def set_axis(self, axis):
+            super().set_axis(axis)
+            self.base.set_axis(axis)
+
+        def __call__(self):
+            lo, hi = sorted(self.axis.get_view_interval())
+            tol = 1e-9 * (hi - lo)
+            return [t for t in self.base() if lo - tol <= t <= hi + tol]
+
+        def tick_values(self, vmin, vmax):
+            return self.base.tick_values(vmin, vmax)
+
+        def view_limits(self, vmin, vmax):
+            return self.base.view_limits(vmin, vmax)
+
+    return InView
 
 
 def envelope(x: np.ndarray, y: np.ndarray, log: bool = False, bins: int = 1200):

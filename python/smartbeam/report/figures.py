@@ -66,8 +66,10 @@ def time_figure(res: StudyResult, records: dict, pairs, path: Path, title: str, 
                         ax.axvline(off, color="C2", lw=0.9, label=f"CAVF off at {off:g} s" if ax is ax_t else None)
         if cfg.voltage_limit <= VOLTAGE_LIMIT_V:
             for sgn in (1, -1):
-                ax_v.axhline(sgn * cfg.voltage_limit, color="r", lw=0.6, ls=":",
-                             label=f"+/-{cfg.voltage_limit:g} V" if sgn < 0 else None)
+                ax_v.axhline(sgn * cfg.voltage_limit, color="r", lw=0.6, ls=":")
+            # named on the line: the loops' legend above serves this panel too (one legend fewer per column)
+            ax_v.annotate(f"+/-{cfg.voltage_limit:g} V limit", (0.01, cfg.voltage_limit), color="r", fontsize=8,
+                          xycoords=("axes fraction", "data"), xytext=(0, 2), textcoords="offset points")
         ax_t.set_ylim(-TIP_LIMIT_MM, TIP_LIMIT_MM)
         ax_v.set_ylim(-VOLTAGE_LIMIT_V, VOLTAGE_LIMIT_V)
         ax_t.set_ylabel("tip displacement [mm]")
@@ -75,7 +77,7 @@ def time_figure(res: StudyResult, records: dict, pairs, path: Path, title: str, 
         ax_v.set_xlabel("time (log) [s]" if initial else "time [s]")
         loc = "lower left" if initial else "upper right"
         fs.finish_axes(ax_t, sub, legend_loc=loc)
-        fs.finish_axes(ax_v, legend_loc=loc)
+        fs.finish_axes(ax_v)
     fig.suptitle(title)
     fs.save(fig, path)
 

@@ -360,8 +360,15 @@ def plot(rb: dict, path: Path) -> None:
         bot.set_ylabel("alpha(f) [1]")
         for ax in (top, bot):  # no minor ticks: on log axes they cost most of the figure's time (report.figstyle)
             fs.finish_axes(ax)
-        top.legend(fontsize=8, loc="lower left")
-        bot.legend(fontsize=8, loc="upper left")
+    # a legend where a panel's entries differ from those of the panel to its left (a legend costs a tenth of a
+    # panel's drawing, and the columns usually read alike)
+    for row, loc in ((0, "lower left"), (1, "upper left")):
+        prev = None
+        for ax in axes[row, :len(curves)]:
+            labels = ax.get_legend_handles_labels()[1]
+            if labels != prev:
+                ax.legend(fontsize=8, loc=loc)
+            prev = labels
     fig.suptitle(f"The controllers on a higher-fidelity model: truth plant up to {rb['truth_cutoff_hz']:g} Hz, "
                  f"{rb['rate_hz']:g} Hz loop (red lines: extensional/other modes)")
     fs.save(fig, path)
