@@ -10,6 +10,7 @@ OMP_NUM_THREADS / MKL_NUM_THREADS for the ``smartbeam study`` subprocess; every 
 repeats (wall-clock time.perf_counter).
 
     python3 tools/bench_study.py --baseline-ref main [--cli-repeats 3]   (the whole report against an older build)
+    python3 tools/bench_study.py --only-cli --anchor --cli-repeats 5      (and scaled to the issue's machine)
 
 What is timed
 * ``smartbeam`` (the whole report: the study, the real beam, every figure) as a fresh subprocess, its CPU
@@ -17,7 +18,9 @@ What is timed
   says little) and wall seconds, median of --cli-repeats.  With ``--baseline-ref REF`` the same command of the
   sources of the git revision REF (``git archive REF python``, the compiled firmware module copied beside them)
   runs alternately with the current one, so both see the same load; the ratio current / baseline is reported.
-  Target: under 5 CPU-s for the built-in case.
+  Target: under 5 CPU-s for the built-in case, on the machine issue 17 was written on.  With ``--anchor`` the
+  build the issue timed there (8ff8534, 8.3 CPU-s) runs alternately too: its CPU seconds here over 8.3 are this
+  machine's factor, and the current build's seconds over it are its seconds on the issue's machine.
 * ``run_study``: smartbeam.studies.study.run_study on the built-in case (both scenarios, every loop, ambiguity readings),
   the model built once beforehand.
 * ``smartbeam study`` (figures and report included): in-process (smartbeam.cli.app, imports warm) and as a
@@ -63,8 +66,11 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline-ref", help="git revision whose `smartbeam` to time beside the current one")
     ap.add_argument("--cli-repeats", type=int, default=3, help="repeats of the whole-report subprocess timings")
     ap.add_argument("--only-cli", action="store_true", help="time the whole report only (skip the rest)")
+    ap.add_argument("--anchor", action="store_true",
+                    help=f"also time {ANCHOR_REF}, the build issue 17 timed at {ANCHOR_ISSUE_CPU_S:g} CPU-s, to scale "
+                         "this machine's seconds to that machine's")
     args = ap.parse_args(argv)
-    whole = whole_report(args.baseline_ref, args.cli_repeats)
+    whole = whole_report(args.baseline_ref, args.cli_repeats, args.anchor)
     if args.only_cli:
         out = write_json(args.json, {"whole_report": whole})
         print(f"\nfigures written to {out}")
@@ -232,45 +238,87 @@ def _child_cpu(cmd, env) -> tuple[float, float]:
     return (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), wall
 
 
-def whole_report(baseline_ref, repeats: int) -> dict:
-    """CPU and wall seconds of `smartbeam --out DIR` (the whole report of the built-in case), current sources
-    and optionally those of ``baseline_ref``, alternately; BLAS pinned to one thread in the children."""
+# The build issue 17 names with its CPU time on the machine it was written on ("14.4 CPU-s from the command line
+# against 8.3 for the earlier build (8ff8534)"): timed here beside the current sources, it scales this machine's
+# seconds to that machine's, where the 5 s target was set.
+ANCHOR_REF, ANCHOR_ISSUE_CPU_S = "8ff8534", 8.3
+
+
+def _sources(root: str, ref: str, dest: Path, here: Path) -> str:
+    """The ``python`` folder of git revision ``ref`` under ``dest``, with the compiled firmware module copied in
+    and its bytecode compiled (as an installed package has it); its path."""
+    import compileall
     import shutil
+
+    dest.mkdir(parents=True)
+    tar = subprocess.run(["git", "-C", root, "archive", ref, "python"], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=tar, check=True)
+    for so in here.glob("_firmware*.so"):
+        shutil.copy(so, dest / "python" / "smartbeam" / so.name)
+    compileall.compile_dir(str(dest / "python"), quiet=1)
+    return str(dest / "python")
+
+
+def whole_report(baseline_ref, repeats: int, anchor: bool = False) -> dict:
+    """CPU and wall seconds of `smartbeam --out DIR` (the whole report of the built-in case), current sources
+    and optionally those of ``baseline_ref`` and of the issue's anchor build (:data:`ANCHOR_REF`), alternately,
+    so that all see the same load; BLAS pinned to one thread in the children.  Every tree runs with its
+    bytecode compiled, as an installed package does (PYTHONDONTWRITEBYTECODE in the caller's environment would
+    otherwise make each run compile the package again: 0.1 s).
+
+    The anchor predates slycot in the environment: with slycot importable, that build's python-control LQR
+    takes slycot's solver, which refuses this case (SlycotArithmeticError), so the anchor runs with a stub that
+    makes ``import slycot`` fail, as when it was measured."""
     import statistics
 
     import smartbeam
 
     here = Path(smartbeam.__file__).resolve().parent
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    runs = {"current": [], "baseline": []}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    runs: dict = {"current": [], "baseline": [], "anchor": []}
     with tempfile.TemporaryDirectory() as d:
+        import compileall
+
+        compileall.compile_dir(str(here), quiet=1)
         paths = {"current": str(here.parent)}
+        root = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--show-toplevel"],
+                              check=True, capture_output=True, text=True).stdout.strip()
         if baseline_ref:
-            root = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel"], check=True,
-                                  capture_output=True, text=True).stdout.strip()
-            tar = subprocess.run(["git", "-C", root, "archive", baseline_ref, "python"], check=True,
-                                 capture_output=True).stdout
-            subprocess.run(["tar", "-x", "-C", d], input=tar, check=True)
-            for so in here.glob("_firmware*.so"):
-                shutil.copy(so, Path(d) / "python" / "smartbeam" / so.name)
-            paths["baseline"] = str(Path(d) / "python")
+            paths["baseline"] = _sources(root, baseline_ref, Path(d) / "baseline", here)
+        if anchor:
+            stub = Path(d) / "no-slycot" / "slycot"
+            stub.mkdir(parents=True)
+            (stub / "__init__.py").write_text('raise ImportError("hidden: the anchor build predates slycot")\n')
+            paths["anchor"] = str(stub.parent) + os.pathsep + _sources(root, ANCHOR_REF, Path(d) / "anchor", here)
         for i in range(repeats):
             for name, pp in paths.items():
                 e = dict(env, PYTHONPATH=pp)
                 runs[name].append(_child_cpu([sys.executable, "-m", "smartbeam.cli", "--out", str(Path(d) / f"r{i}{name}")],
                                              e))
-    out = {"command": "smartbeam --out DIR (built-in case, BLAS 1 thread)", "repeats": repeats, "target_cpu_s": 5.0}
+    out: dict = {"command": "smartbeam --out DIR (built-in case, BLAS 1 thread)", "repeats": repeats,
+                 "target_cpu_s": 5.0}
     for name, rr in runs.items():
         if rr:
             out[name] = {"cpu_s": statistics.median(c for c, _ in rr), "wall_s": statistics.median(w for _, w in rr),
                          "runs": [{"cpu_s": c, "wall_s": w} for c, w in rr]}
-            print(f"smartbeam (whole report), {name:8s}: CPU {out[name]['cpu_s']:6.2f} s, wall {out[name]['wall_s']:6.2f} s"
-                  f" (median of {repeats})")
+            label = {"baseline": baseline_ref, "anchor": ANCHOR_REF}.get(name, "current")
+            print(f"smartbeam (whole report), {label:8s}: CPU {out[name]['cpu_s']:6.2f} s, wall "
+                  f"{out[name]['wall_s']:6.2f} s (median of {repeats})")
     if runs["baseline"]:
         out["baseline_ref"] = baseline_ref
         out["cpu_ratio_current_to_baseline"] = out["current"]["cpu_s"] / out["baseline"]["cpu_s"]
         print(f"CPU ratio current / {baseline_ref}: {out['cpu_ratio_current_to_baseline']:.3f}")
-    out["target_met"] = bool(out["current"]["cpu_s"] < 5.0)
+    out["target_met_here"] = bool(out["current"]["cpu_s"] < 5.0)
+    if runs["anchor"]:
+        scale = out["anchor"]["cpu_s"] / ANCHOR_ISSUE_CPU_S
+        out["anchor_ref"], out["anchor_issue_cpu_s"] = ANCHOR_REF, ANCHOR_ISSUE_CPU_S
+        out["machine_scale"] = scale
+        out["current_cpu_s_on_issue_machine"] = out["current"]["cpu_s"] / scale
+        out["target_met_on_issue_machine"] = bool(out["current_cpu_s_on_issue_machine"] < 5.0)
+        print(f"this machine / the issue's: x{scale:.2f} ({ANCHOR_REF}: {out['anchor']['cpu_s']:.2f} s here, "
+              f"{ANCHOR_ISSUE_CPU_S:g} s there); the current build there: "
+              f"{out['current_cpu_s_on_issue_machine']:.2f} CPU-s (target 5)")
     return out
 
 

@@ -245,7 +245,7 @@ def controller_fr(ctrl: DiscreteController):
     """The frequency response of the controller's linear map y -> u (:func:`controller_matrices`).
 
     Through its balanced complex Schur form Ak = U T U^H: K = (Ck U)(zI - T)^-1 (U^H Bk) + Dk by back
-    substitution vectorised over the frequencies.  Backward stable like a solve per point (these controllers'
+    substitution vectorised over the frequencies (a row of T at a time).  Backward stable like a solve per point (these controllers'
     eigenvector matrices have condition numbers up to 1e10, so partial fractions are not), at n^2/2 array
     operations; balancing first (a permuted diagonal similarity, exact in binary) keeps the small entries of
     states that mix modal coordinates and volts over many decades.
@@ -273,16 +273,14 @@ def controller_fr(ctrl: DiscreteController):
 
     def K(theta):
         z = np.exp(1j * np.asarray(theta, dtype=float))
-        out = np.full(z.shape, d, dtype=complex)
-        x = [None] * n
-        for i in range(n - 1, -1, -1):
-            acc = np.full(z.shape, b[i], dtype=complex)
-            for j in range(i + 1, n):
-                if T[i, j] != 0.0:
-                    acc += T[i, j] * x[j]
-            x[i] = acc / (z - T[i, i])
-            out += c[i] * x[i]
-        return out
+        zf = z.reshape(-1)
+        # row i of the back substitution: x_i = (b_i + T[i, i+1:] x[i+1:]) / (z - T_ii), a row's sum one product
+        # over every frequency (an operation per entry of T was the gate's largest Python overhead)
+        x = np.empty((n, zf.size), dtype=complex)
+        x[n - 1] = b[n - 1] / (zf - T[n - 1, n - 1])
+        for i in range(n - 2, -1, -1):
+            x[i] = (b[i] + T[i, i + 1:] @ x[i + 1:]) / (zf - T[i, i])
+        return (d + c @ x).reshape(z.shape)
 
     return K
 
