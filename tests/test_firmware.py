@@ -69,6 +69,7 @@ from smartbeam.control import noise
 from smartbeam.control.noise import held_force
 from smartbeam.discrete.reference import (FAULT_INPUT_OUT_OF_RANGE, FAULT_NON_FINITE_INPUT, Converter, OpenReference,
     ReferenceController, ReferencePlant, converters, run_loop)
+from smartbeam.errors import InputError
 from smartbeam.ids import ID_PARTS, LAW_SIGN
 from smartbeam.discrete.contract import DiscreteController, DiscretePlant
 from smartbeam.analysis.loops import closed_loop
@@ -934,6 +935,21 @@ def _splitmix64(seed: int, i: int) -> int:
     z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
     z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
     return z ^ (z >> 31)
+
+
+def test_held_forces_draws_the_python_reference_bits_by_either_generator(monkeypatch):
+    """noise.held_forces (the study's records) is the stack of the Python held_force whether it draws through the
+    compiled generator or, without the compiled module, through the Python one; a bad seed or hold is refused."""
+    import smartbeam.compiled as compiled
+
+    seeds = [0, 7, SEED, 2 ** 64 - 1]
+    want = np.stack([noise.held_force(s, 2001, 10, 0.02) for s in seeds])
+    assert np.array_equal(noise.held_forces(seeds, 2001, 10, 0.02), want)
+    monkeypatch.setattr(compiled, "firmware", lambda: None)
+    assert np.array_equal(noise.held_forces(seeds, 2001, 10, 0.02), want)
+    for bad_seed, hold in ((-1, 10), (2 ** 64, 10), (3, 0)):
+        with pytest.raises(InputError):
+            noise.held_forces([bad_seed], 100, hold, 0.02)
 
 
 def test_noise_functions_are_bit_equal_to_smartbeam_noise(hdr):

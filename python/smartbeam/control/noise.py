@@ -98,3 +98,40 @@ def held_force(seed: int, n_steps: int, hold_steps: int, std: float) -> np.ndarr
         raise InputError("hold_steps must be >= 1")
     g = normals(seed, -(-n_steps // hold_steps))
     return std * np.repeat(g, hold_steps)[:n_steps]
+
+
+def held_forces(seeds, n_steps: int, hold_steps: int, std: float) -> np.ndarray:
+    """:func:`held_force` of every seed, stacked (one record per row): the study's records.
+
+    Drawn by the compiled firmware's generator when it is built (the same bits, tests/test_firmware.py; the
+    per-sample loop above, through the C library's log and cos one draw at a time, was a tenth of the study),
+    else by :func:`held_force`.
+
+    Parameters
+    ----------
+    seeds : iterable of int
+        One seed per record, each in [0, 2^64).
+    n_steps : int
+        The number of steps of each record.
+    hold_steps : int
+        The steps each sample is held, >= 1.
+    std : float
+        The standard deviation [N].
+
+    Returns
+    -------
+    numpy.ndarray
+        (len(seeds), n_steps) the forces [N].
+    """
+    from ..compiled import firmware
+
+    seeds = [int(s) for s in seeds]
+    for s in seeds:
+        if not 0 <= s < 2 ** 64:
+            raise InputError(f"seed {s!r} must be an integer in [0, 2^64)")
+    if hold_steps < 1:
+        raise InputError("hold_steps must be >= 1")
+    fw = firmware()
+    one = fw.held_force if fw is not None else held_force
+    return np.stack([np.asarray(one(s, n_steps, hold_steps, std), dtype=float) for s in seeds])
+

@@ -188,7 +188,7 @@ def _quiet(plant) -> float:
 def _sign_law_perf(plant, ctrl, x0, f0, dset: DiscreteSet, scenario: str, noise: bool = True) -> dict:
     """The sign law's figures of its own scenario (no Lyapunov equation for it): the initial field's 5 % settling
     and peak voltage over SIGN_LAW_SETTLING_S, or the stationary tip std from the white-noise records."""
-    from ..control.noise import held_force
+    from ..control.noise import held_forces
 
     if scenario == "initial":
         n = int(round(SIGN_LAW_SETTLING_S * plant.rate_hz))
@@ -199,8 +199,8 @@ def _sign_law_perf(plant, ctrl, x0, f0, dset: DiscreteSet, scenario: str, noise:
     if not noise:
         return {"stable": True}
     n_long, n_skip = (int(round(v * plant.rate_hz)) for v in (SIGN_LAW_RECORD_S, SIGN_LAW_SKIP_S))
-    force = np.stack([held_force(7_000_003 + s, n_long, dset.noise_hold_steps, dset.noise_std_n)
-                      for s in range(SIGN_LAW_RECORDS)])
+    force = held_forces([7_000_003 + s for s in range(SIGN_LAW_RECORDS)], n_long, dset.noise_hold_steps,
+                        dset.noise_std_n)
     tip_n, u_n = sign_law_records(plant, ctrl, n_long, force=force)
     return {"stable": True, "tip_std_mm": float(tip_n[:, n_skip:].std() * 1e3),
             "voltage_std_v": float(u_n[:, n_skip:].std()),

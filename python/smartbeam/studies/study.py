@@ -29,7 +29,7 @@ from ..control.metrics import (
     settling_time,
     slowest_period_s,
 )
-from ..control.noise import held_force
+from ..control.noise import held_forces
 from ..control.simulate import simulate_linear, simulate_switched, stationary_covariance
 from ..control.studyconfig import LOOPS, StudyConfig
 from ..errors import InputError
@@ -189,9 +189,9 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
     n_wn = cfg.steps(cfg.duration)
     seeds = list(range(cfg.first_seed, cfg.first_seed + cfg.seeds))
     std_F = math.sqrt(cfg.noise_variance)
-    force = np.stack([held_force(s, n_wn, cfg.hold_steps, std_F) for s in seeds])
+    force = held_forces(seeds, n_wn, cfg.hold_steps, std_F)
     # The sensor noise's own seeds, far from the force's, so the two sequences are independent.
-    vnoise = np.stack([held_force(s + 10_000_019, n_wn, cfg.hold_steps, math.sqrt(cfg.sensor_noise)) for s in seeds])
+    vnoise = held_forces([s + 10_000_019 for s in seeds], n_wn, cfg.hold_steps, math.sqrt(cfg.sensor_noise))
     f_grid = np.linspace(0.05, 400.0, 8000)
     band1 = (0.0, 0.5 * (bm.modal.frequencies_hz[0] + bm.modal.frequencies_hz[1]))
     # The paper's way: one plain FFT (no window) of each 2 s record, 0.5 Hz bins, averaged over the records.
@@ -227,7 +227,7 @@ def run_study(bm: BeamModel, cfg: StudyConfig, progress=None, ambiguities: bool 
             # discarded (2 s records from rest read low, like the linear loops' Monte-Carlo means).
             n_long, n_skip = cfg.steps(STATIONARY_RECORD_S), cfg.steps(STATIONARY_SKIP_S)
             long_seeds = [s + 7_000_003 for s in seeds[:STATIONARY_RECORDS]]
-            f_long = np.stack([held_force(s, n_long, cfg.hold_steps, std_F) for s in long_seeds])
+            f_long = held_forces(long_seeds, n_long, cfg.hold_steps, std_F)
             lr = _run(loop, cfg, n_long, force=f_long)
             m["tip_std_mm"] = float(lr.tip[:, n_skip:].std() * 1e3)
             m["voltage_std_v"] = float(lr.voltage[:, n_skip:].std())
