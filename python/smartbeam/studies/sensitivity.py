@@ -85,10 +85,12 @@ def lqg_sensor_noise_reading(ss, ctrls: dict, cfg) -> list:
     return rows
 
 
-def _spectra(F: np.ndarray, X: np.ndarray, n: int):
-    """Plain FFTs of the first n samples of every record: (conj(F_k) X_k, |F_k|^2) per record and bin."""
-    Fk, Xk = np.fft.rfft(F[:, :n], axis=1), np.fft.rfft(X[:, :n], axis=1)
-    return np.conj(Fk) * Xk, np.abs(Fk) ** 2
+def _spectra(F: np.ndarray, X: np.ndarray, n: int, Fk: np.ndarray | None = None):
+    """Plain FFTs of the first n samples of every record: (conj(F_k) X_k, |F_k|^2, F_k) per record and bin;
+    ``Fk``: the force's FFT when it is known already."""
+    Fk = np.fft.rfft(F[:, :n], axis=1) if Fk is None else Fk
+    Xk = np.fft.rfft(X[:, :n], axis=1)
+    return np.conj(Fk) * Xk, np.abs(Fk) ** 2, Fk
 
 
 def _peak_ratio_db(f, Sxy, Sxx, band, per_record: bool) -> float:
@@ -109,6 +111,8 @@ def fft_estimator_sensitivity(force: np.ndarray, tip: np.ndarray, open_force: np
     |H1| at the full length.  ``cache`` keeps the open loop's spectra between loops."""
     cache = {} if cache is None else cache
     n_full = force.shape[1]
+    # the study drives every loop with the open loop's forces (the same seeds): their FFTs are the open loop's
+    same_force = force.shape == open_force.shape and np.array_equal(force, open_force)
     hold = cfg.hold_steps
     by_len = []
     per_rec = None
@@ -119,8 +123,8 @@ def fft_estimator_sensitivity(force: np.ndarray, tip: np.ndarray, open_force: np
             continue
         if n not in cache:
             cache[n] = _spectra(open_force, open_tip, n)
-        So, Soo = cache[n]
-        S, Sff = _spectra(force, tip, n)
+        So, Soo, Fo = cache[n]
+        S, Sff, _ = _spectra(force, tip, n, Fo if same_force else None)
         by_len.append({"record_s": n * cfg.dt, "bin_hz": float(f[1]),
                        "reduction_db": _peak_ratio_db(f, So, Soo, band, False) - _peak_ratio_db(f, S, Sff, band, False)})
         if n == n_full:
