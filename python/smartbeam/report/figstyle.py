@@ -5,7 +5,10 @@ layout machinery: ``tight_layout`` draws the figure once more to measure its tex
 object for every minor tick, and an automatically placed title measures the axis below it.  So the report's
 figures use fixed margins (:func:`figure`), major ticks only on log axes and titles at a fixed height
 (:func:`finish_axes`), and records of 20 000 samples are reduced to their min/max envelope per pixel column
-(:func:`envelope`), which draws the same picture.  A figure costs ~0.15 s instead of ~0.8 s.
+(:func:`envelope`), which draws the same picture.  A figure costs ~0.15 s instead of ~0.8 s.  What is left is
+matplotlib's cost per artist: a tick object (two tick lines, a grid line, two labels) per tick location, a
+glyph rendered per character, a legend's layout; so the report draws only the ticks in view
+(:func:`lean_ticks`), unhinted text (:func:`style`) and a legend where it says something new.
 """
 
 from __future__ import annotations
@@ -15,16 +18,22 @@ import functools
 import numpy as np
 
 DPI = 100
-# The rcParams of every report figure, in force from its creation (:func:`figure`) to its PNG (:func:`save`).
-RC = {
-    # FreeType's auto-hinter is 14 % of the figures' time (tools/bench_study.py); at 100 dpi and 8-12 pt the
-    # unhinted glyphs read the same.
-    "text.hinting": "none",
-    # A title at a fixed height: an automatic one measures the tick labels under it at every draw.
-    "axes.titley": 1.0,
-}
 # PNG compression level 1 of 9 (Pillow's): a fraction of the encoding time of the default 6 for files ~20 % larger.
 PNG_KWARGS = {"compress_level": 1}
+
+
+def style():
+    """The rcParams of every report figure, in force from its creation (:func:`figure`) to its PNG (:func:`save`):
+    a context manager."""
+    import matplotlib as mpl
+
+    return mpl.rc_context({
+        # FreeType's auto-hinter is 14 % of the figures' time (tools/bench_study.py); at 100 dpi and 8-12 pt the
+        # unhinted glyphs read the same.
+        "text.hinting": "none",
+        # A title at a fixed height: an automatic one measures the tick labels under it at every draw.
+        "axes.titley": 1.0,
+    })
 
 
 def figure(nrows: int, ncols: int, figsize, *, left=0.07, right=0.985, bottom=0.08, top=0.9, wspace=0.2,
@@ -33,11 +42,10 @@ def figure(nrows: int, ncols: int, figsize, *, left=0.07, right=0.985, bottom=0.
 
     A bare ``matplotlib.figure.Figure`` on an Agg canvas, not pyplot's: a report figure is drawn once into a
     file, so it needs no figure manager, and pyplot's import (0.3 s of every run) is not made."""
-    import matplotlib as mpl
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    with mpl.rc_context(RC):
+    with style():
         fig = Figure(figsize=figsize, dpi=DPI)
         FigureCanvasAgg(fig)
         axes = fig.subplots(nrows, ncols, squeeze=False, **kw)
@@ -73,20 +81,19 @@ def mode_lines(ax, modes, *, flexural="0.8", other="tab:red", lw=0.7) -> None:
 
 
 def save(fig, path) -> None:
-    """Write ``fig`` as an RGB PNG of :data:`DPI` (atomically), drawn under :data:`RC` with :func:`lean_ticks`.
+    """Write ``fig`` as an RGB PNG of :data:`DPI` (atomically), drawn under :func:`style` with :func:`lean_ticks`.
 
     RGB, not the RGBA of matplotlib's own PNG writer: a report figure is opaque (a white face), and a quarter
     less data is a third less encoding time."""
     import io
 
-    import matplotlib as mpl
     from PIL import Image
 
     from ..fileio import atomic_write_bytes
 
     for ax in fig.axes:
         lean_ticks(ax)
-    with mpl.rc_context(RC):
+    with style():
         fig.set_dpi(DPI)
         fig.canvas.draw()
     w, h = fig.canvas.get_width_height(physical=True)
