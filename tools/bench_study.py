@@ -311,14 +311,20 @@ def whole_report(baseline_ref, repeats: int, anchor: bool = False) -> dict:
         print(f"CPU ratio current / {baseline_ref}: {out['cpu_ratio_current_to_baseline']:.3f}")
     out["target_met_here"] = bool(out["current"]["cpu_s"] < 5.0)
     if runs["anchor"]:
-        scale = out["anchor"]["cpu_s"] / ANCHOR_ISSUE_CPU_S
+        # Per round, the current run over the anchor's run beside it: a shared machine's speed changes from one
+        # minute to the next (here by 30 %), and a pair sees the same minute.
+        paired = [c / a for (c, _), (a, _) in zip(runs["current"], runs["anchor"])]
+        there = [r * ANCHOR_ISSUE_CPU_S for r in paired]
         out["anchor_ref"], out["anchor_issue_cpu_s"] = ANCHOR_REF, ANCHOR_ISSUE_CPU_S
-        out["machine_scale"] = scale
-        out["current_cpu_s_on_issue_machine"] = out["current"]["cpu_s"] / scale
-        out["target_met_on_issue_machine"] = bool(out["current_cpu_s_on_issue_machine"] < 5.0)
-        print(f"this machine / the issue's: x{scale:.2f} ({ANCHOR_REF}: {out['anchor']['cpu_s']:.2f} s here, "
-              f"{ANCHOR_ISSUE_CPU_S:g} s there); the current build there: "
-              f"{out['current_cpu_s_on_issue_machine']:.2f} CPU-s (target 5)")
+        out["machine_scale"] = out["anchor"]["cpu_s"] / ANCHOR_ISSUE_CPU_S
+        out["paired_ratio_current_to_anchor"] = paired
+        out["current_cpu_s_on_issue_machine"] = statistics.median(there)
+        out["current_cpu_s_on_issue_machine_range"] = [min(there), max(there)]
+        out["target_met_on_issue_machine"] = bool(max(there) < 5.0)
+        print(f"this machine / the issue's: x{out['machine_scale']:.2f} ({ANCHOR_REF}: {out['anchor']['cpu_s']:.2f} s "
+              f"here, {ANCHOR_ISSUE_CPU_S:g} s there); the current build there, from each round's pair: "
+              f"{out['current_cpu_s_on_issue_machine']:.2f} CPU-s (rounds {min(there):.2f}-{max(there):.2f}; "
+              "target 5)")
     return out
 
 
