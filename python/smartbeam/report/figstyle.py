@@ -108,7 +108,9 @@ MAX_BINS = 6    # at most 7 major ticks on a linear axis (matplotlib's automatic
 
 def lean_ticks(ax) -> None:
     """Only the major ticks inside the view, at most :data:`MAX_BINS` + 1 on a linear axis of matplotlib's
-    automatic choice; a locator set by hand (``set_xticks``) keeps its ticks.
+    automatic choice, and no more than that choice makes for the axis's length and label size (a narrow panel's
+    3 or 4: a fixed 6 bins ran its labels into each other); a locator set by hand (``set_xticks``) keeps its
+    ticks.
 
     matplotlib makes a tick object (two tick lines, a grid line, two labels) for every location its locator
     returns, and the default locators return one beyond each end of the view: tick objects are a third of a
@@ -121,7 +123,9 @@ def lean_ticks(ax) -> None:
         if isinstance(loc, in_view):
             continue
         if type(loc) is AutoLocator:
-            loc = MaxNLocator(nbins=MAX_BINS, steps=[1, 2, 2.5, 5, 10])
+            # AutoLocator's nbins="auto" is the axis's tick space clipped to [1, 9]: here to [1, MAX_BINS]
+            nbins = max(1, min(MAX_BINS, axis.get_tick_space()))
+            loc = MaxNLocator(nbins=nbins, steps=[1, 2, 2.5, 5, 10])
         axis.set_major_locator(in_view(loc))
 
 
