@@ -156,6 +156,10 @@ def _in_view_locator():
         def view_limits(self, vmin, vmax):
             return self.base.view_limits(vmin, vmax)
 
+        def nonsingular(self, v0, v1):
+            # autoscaling asks the major locator (a log axis over one value: LogLocator's decade, not +/- 5 %)
+            return self.base.nonsingular(v0, v1)
+
     return InView
 
 
