@@ -3,7 +3,7 @@ would draw on a panel (labels that fit its automatic count fit), the view limits
 (a log axis over a single value), labels set by hand at their locations, shared axes wrapped once.  No study
 run: figures of a few points, ~0.5 s."""
 
-import numpy as np
+from itertools import pairwise
 
 from smartbeam.report import figstyle as fs
 
@@ -29,7 +29,7 @@ def test_lean_ticks_never_draws_more_ticks_than_matplotlib_on_a_narrow_panel():
         for axis, raxis in ((ax.xaxis, ra.xaxis), (ax.yaxis, ra.yaxis)):
             assert 2 <= len(_in_view(axis)) <= min(len(_in_view(raxis)), fs.MAX_BINS + 1)
         boxes = [t.get_window_extent(r) for t in ax.get_xticklabels() if t.get_text()]
-        assert not any(a.overlaps(b) for a, b in zip(boxes, boxes[1:]))
+        assert not any(a.overlaps(b) for a, b in pairwise(boxes))
 
 
 def test_lean_ticks_keeps_the_view_and_the_labels_of_the_axis_s_own_locator():
@@ -57,7 +57,7 @@ def test_lean_ticks_keeps_the_view_and_the_labels_of_the_axis_s_own_locator():
 
 
 def test_lean_ticks_wraps_a_shared_axis_once():
-    fig, axes = fs.figure(2, 2, (6, 4), sharex=True)
+    _, axes = fs.figure(2, 2, (6, 4), sharex=True)
     for ax in axes.flat:
         ax.plot([0.0, 1.0], [0.0, 1.0])
         fs.lean_ticks(ax)
