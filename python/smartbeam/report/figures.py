@@ -67,9 +67,12 @@ def time_figure(res: StudyResult, records: dict, pairs, path: Path, title: str, 
         if cfg.voltage_limit <= VOLTAGE_LIMIT_V:
             for sgn in (1, -1):
                 ax_v.axhline(sgn * cfg.voltage_limit, color="r", lw=0.6, ls=":")
-            # named on the line: the loops' legend above serves this panel too (one legend fewer per column)
+            # named on the line: the loops' legend above serves this panel too (one legend fewer per column);
+            # under it when the line is near the panel's top edge (above it, the name would leave the panel)
+            above = cfg.voltage_limit < 0.9 * VOLTAGE_LIMIT_V
             ax_v.annotate(f"+/-{cfg.voltage_limit:g} V limit", (0.01, cfg.voltage_limit), color="r", fontsize=8,
-                          xycoords=("axes fraction", "data"), xytext=(0, 2), textcoords="offset points")
+                          xycoords=("axes fraction", "data"), xytext=(0, 2 if above else -2),
+                          textcoords="offset points", va="baseline" if above else "top")
         ax_t.set_ylim(-TIP_LIMIT_MM, TIP_LIMIT_MM)
         ax_v.set_ylim(-VOLTAGE_LIMIT_V, VOLTAGE_LIMIT_V)
         ax_t.set_ylabel("tip displacement [mm]")
