@@ -284,13 +284,14 @@ def whole_report(baseline_ref, repeats: int, anchor: bool = False) -> dict:
         paths = {"current": str(here.parent)}
         root = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--show-toplevel"],
                               check=True, capture_output=True, text=True).stdout.strip()
-        if baseline_ref:
-            paths["baseline"] = _sources(root, baseline_ref, Path(d) / "baseline", here)
+        # the anchor straight after the current tree in each round: the pair the scaling divides is back to back
         if anchor:
             stub = Path(d) / "no-slycot" / "slycot"
             stub.mkdir(parents=True)
             (stub / "__init__.py").write_text('raise ImportError("hidden: the anchor build predates slycot")\n')
             paths["anchor"] = str(stub.parent) + os.pathsep + _sources(root, ANCHOR_REF, Path(d) / "anchor", here)
+        if baseline_ref:
+            paths["baseline"] = _sources(root, baseline_ref, Path(d) / "baseline", here)
         for i in range(repeats):
             for name, pp in paths.items():
                 e = dict(env, PYTHONPATH=pp)
