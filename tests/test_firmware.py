@@ -939,7 +939,8 @@ def _splitmix64(seed: int, i: int) -> int:
 
 def test_held_forces_draws_the_python_reference_bits_by_either_generator(monkeypatch):
     """noise.held_forces (the study's records) is the stack of the Python held_force whether it draws through the
-    compiled generator or, without the compiled module, through the Python one; a bad seed or hold is refused."""
+    compiled generator or, without the compiled module, through the Python one; a bad seed, hold or length is
+    refused."""
     import smartbeam.compiled as compiled
 
     seeds = [0, 7, SEED, 2 ** 64 - 1]
@@ -947,9 +948,9 @@ def test_held_forces_draws_the_python_reference_bits_by_either_generator(monkeyp
     assert np.array_equal(noise.held_forces(seeds, 2001, 10, 0.02), want)
     monkeypatch.setattr(compiled, "firmware", lambda: None)
     assert np.array_equal(noise.held_forces(seeds, 2001, 10, 0.02), want)
-    for bad_seed, hold in ((-1, 10), (2 ** 64, 10), (3, 0)):
+    for bad_seed, n, hold in ((-1, 100, 10), (2 ** 64, 100, 10), (3, 100, 0), (3, -1, 10)):
         with pytest.raises(InputError):
-            noise.held_forces([bad_seed], 100, hold, 0.02)
+            noise.held_forces([bad_seed], n, hold, 0.02)
 
 
 def test_noise_functions_are_bit_equal_to_smartbeam_noise(hdr):

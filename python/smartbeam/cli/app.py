@@ -380,9 +380,10 @@ _CLEANUP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP", "SIGQ
 
 
 # CPython's cyclic collector runs a generation-0 pass every 700 net allocations.  A report builds ~10^6
-# short-lived matplotlib artists, ticks and texts, so the default runs it thousands of times and its full passes
-# walk every object the imports made: 6 % of the report's CPU (tools/bench_study.py).  A command raises the
-# thresholds for its run (garbage cycles are still collected, in fewer, larger passes) and restores them after.
+# short-lived matplotlib artists, ticks and texts: at the default thresholds its passes (378 young, 34 middle, 3
+# full) take 0.27-0.28 s of the report's CPU, 0.16-0.19 s in the 8 passes of these (timed with gc.callbacks).
+# A command raises them for its run (garbage cycles are still collected, in fewer, larger passes) and restores
+# them after: the thresholds are the process's, and main() is the command line's entry, not a library call.
 _GC_THRESHOLD = (50_000, 20, 100)
 
 
@@ -404,8 +405,8 @@ def main(argv=None) -> int:
     except ValueError:  # not the main thread (an embedding application): its own signal handling stands
         pass
     gc_before = gc.get_threshold()
-    gc.set_threshold(*_GC_THRESHOLD)
     try:
+        gc.set_threshold(*_GC_THRESHOLD)
         return args.func(args)
     except KeyboardInterrupt:
         print("smartbeam: interrupted", file=sys.stderr)

@@ -125,12 +125,17 @@ def held_forces(seeds, n_steps: int, hold_steps: int, std: float) -> np.ndarray:
     """
     from ..compiled import firmware
 
+    # held_force's checks, in its order, before the compiled generator sees the numbers (it would raise
+    # ValueError or TypeError on what held_force refuses or accepts)
+    if hold_steps < 1:
+        raise InputError("hold_steps must be >= 1")
+    if n_steps < 0:
+        raise InputError(f"n_steps {n_steps!r} must be >= 0")
+    n_steps, hold_steps = int(n_steps), int(hold_steps)
     seeds = [int(s) for s in seeds]
     for s in seeds:
         if not 0 <= s < 2 ** 64:
             raise InputError(f"seed {s!r} must be an integer in [0, 2^64)")
-    if hold_steps < 1:
-        raise InputError("hold_steps must be >= 1")
     fw = firmware()
     one = fw.held_force if fw is not None else held_force
     return np.stack([np.asarray(one(s, n_steps, hold_steps, std), dtype=float) for s in seeds])

@@ -84,7 +84,8 @@ def save(fig, path) -> None:
     """Write ``fig`` as an RGB PNG of :data:`DPI` (atomically), drawn under :func:`style` with :func:`lean_ticks`.
 
     RGB, not the RGBA of matplotlib's own PNG writer: a report figure is opaque (a white face), and a quarter
-    less data is a third less encoding time."""
+    less data is a third less encoding time.  ``fig`` needs an Agg canvas (every :func:`figure` has one); the
+    file is a PNG whatever ``path``'s suffix."""
     import io
 
     from PIL import Image
