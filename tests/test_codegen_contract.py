@@ -50,7 +50,7 @@ def test_both_sides_render_every_entry():
               "c": lambda f: f"({R}){P}_{f.upper()}" if f in contract.REAL_FIELDS else f"{P}_{f.upper()}"}
     for c in contract.SCALAR_CHECKS + contract.RATE_CHECKS:
         for lang, text in (("cpp", hpp), ("c", step)):
-            cond = contract.render(c.cond, fields[lang], "nz", lang)
+            cond = contract.render(c.cond, fields[lang], lang)
             assert (f"if ({cond})" in text) == (lang in c.targets), (lang, cond)
             if lang in c.targets:
                 assert f'return "{c.message}";' in text

@@ -51,16 +51,16 @@ def _c_checks(checks, P: str, R: str, indent: str = "    ") -> str:
 
     out = []
     for c in contract.checks_for("c", checks):
-        line = f"{indent}if ({contract.render(c.cond, field, 'nz', 'c')}) return \"{c.message}\";"
+        line = f"{indent}if ({contract.render(c.cond, field, 'c')}) return \"{c.message}\";"
         if len(line) > 116:  # (the generated text keeps the project's line length)
-            line = (f"{indent}if ({contract.render(c.cond, field, 'nz', 'c')})\n"
+            line = (f"{indent}if ({contract.render(c.cond, field, 'c')})\n"
                     f"{indent}    return \"{c.message}\";")
         out.append(line)
     return "\n".join(out)
 
 
 def _c_arrays(arrays, p: str, suffix: str) -> str:
-    terms = [f"!{p}_all_finite({p}_{a}{suffix}, {contract.render(n, str, 'nz', 'c')})" for a, n in arrays]
+    terms = [f"!{p}_all_finite({p}_{a}{suffix}, {contract.render(n, str, 'c')})" for a, n in arrays]
     lines, cur = [], "    if ("
     for i, t in enumerate(terms):
         piece = t + (" ||" if i + 1 < len(terms) else ")")
@@ -148,8 +148,8 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
               "amplitude": f"({R}){P}_AMPLITUDE_V", "sat": "s->sat", "sat_limit": "sat_limit",
               "sat_leak": "sat_leak", "on_start": f"{P}_ON_START_STEP", "on_stop": f"{P}_ON_STOP_STEP"}
     body = "\n".join(contract.step_lines("c", fields, _c_hooks(P, p, R), "    ", P, R))
-    sat_limit = contract.render(contract.WATCHDOG_LIMIT, {"steps": f"{P}_SAT_WATCHDOG_STEPS"}.get, "nz", "c")
-    sat_leak = contract.render(contract.WATCHDOG_LEAK_COUNT, {"leak": f"{P}_SAT_WATCHDOG_LEAK"}.get, "nz", "c")
+    sat_limit = contract.render(contract.WATCHDOG_LIMIT, {"steps": f"{P}_SAT_WATCHDOG_STEPS"}.get, "c")
+    sat_leak = contract.render(contract.WATCHDOG_LEAK_COUNT, {"leak": f"{P}_SAT_WATCHDOG_LEAK"}.get, "c")
     return f"""{banner}
 #ifndef {guard}
 #define {guard}
