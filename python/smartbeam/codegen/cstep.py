@@ -38,10 +38,6 @@ from ..errors import InputError
 from . import contract
 from .headers import HeaderMeta, _banner, _guard, input_id
 
-# The fault codes of the contract: smartbeam.codegen.contract, the description the C++ firmware's contract.hpp is
-# generated from too.
-FAULTS = tuple((f.macro, f.code) for f in contract.FAULTS)
-
 
 def _c_checks(checks, P: str, R: str, indent: str = "    ") -> str:
     """The contract's checks over the header's macros: real-valued fields cast to the step's real type."""
@@ -138,7 +134,7 @@ def step_header(cid: str, meta: HeaderMeta) -> str:
         "-DSB_STEP_FLOAT=1: float, the folded form over the header's float arrays (a single-precision FPU);",
         "default: double, the literal form over its double arrays.",
     ])
-    faults = "\n".join(f"#define {P}_FAULT_{n} {v}" for n, v in FAULTS)
+    faults = "\n".join(f"#define {P}_FAULT_{f.macro} {f.code}" for f in contract.FAULTS)
     R = f"{p}_real"
     scalar_checks = _c_checks(contract.SCALAR_CHECKS, P, R)
     rate_checks = _c_checks(contract.RATE_CHECKS, P, R)
