@@ -47,10 +47,10 @@ def _c_checks(checks, P: str, R: str, indent: str = "    ") -> str:
 
     out = []
     for c in contract.checks_for("c", checks):
-        line = f"{indent}if ({contract.render(c.cond, field, 'c')}) return \"{c.message}\";"
+        cond = contract.render(c.cond, field, 'c')
+        line = f"{indent}if ({cond}) return \"{c.message}\";"
         if len(line) > 116:  # (the generated text keeps the project's line length)
-            line = (f"{indent}if ({contract.render(c.cond, field, 'c')})\n"
-                    f"{indent}    return \"{c.message}\";")
+            line = f"{indent}if ({cond})\n{indent}    return \"{c.message}\";"
         out.append(line)
     return "\n".join(out)
 
