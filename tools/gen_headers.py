@@ -22,6 +22,7 @@ builds, installed or not.  Exit codes: 0 done, 1 --check found differences, 2 ba
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,11 +68,10 @@ def main(argv=None) -> int:
         print(f"gen_headers.py: error: {exc}", file=sys.stderr)
         return 2
     problems = codegen.text_differences(gen, args.out)
-    if not contract_path.exists():
-        problems.append(f"{contract_path.relative_to(ROOT)} is missing: run python3 tools/gen_headers.py")
-    elif contract_path.read_text() != contract_text:
-        problems.append(f"{contract_path.relative_to(ROOT)} differs from smartbeam.codegen.contract's text: "
-                        "run python3 tools/gen_headers.py (never edit it by hand)")
+    # contract.hpp by the same whole-text comparison (its first differing line named), in its own folder
+    problems += [f"{p} (from smartbeam.codegen.contract: run python3 tools/gen_headers.py, never edit it by hand)"
+                 for p in codegen.text_differences(replace(gen, files={CONTRACT_HPP: contract_text}),
+                                                   contract_path.parent)]
     for p in problems:
         print(f"gen_headers.py: {p}", file=sys.stderr)
     print(f"gen_headers.py --check: {len(gen.files)} headers in {args.out}: "
