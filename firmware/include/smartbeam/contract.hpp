@@ -56,16 +56,9 @@ inline std::int32_t watchdog_leak_count(std::int64_t leak) noexcept {
   return leak <= 0 ? 0 : (leak < INT32_MAX ? static_cast<std::int32_t>(leak) : INT32_MAX);
 }
 
-// The spec checks run once, at construction: out of line and not unrolled, so that they cost a Cortex-M's flash a
-// few hundred bytes, not a copy per array.
-#if defined(__GNUC__)
-#define SMARTBEAM_CONTRACT_COLD __attribute__((noinline, cold))
-#else
-#define SMARTBEAM_CONTRACT_COLD
-#endif
-
+// The spec checks run once, at construction: SMARTBEAM_COLD (types.hpp, which includes this header after it).
 template <class T>
-SMARTBEAM_CONTRACT_COLD inline bool all_finite(const T* a, int n) noexcept {
+SMARTBEAM_COLD inline bool all_finite(const T* a, int n) noexcept {
 #if defined(__GNUC__)
 #pragma GCC unroll 1
 #endif
@@ -76,7 +69,7 @@ SMARTBEAM_CONTRACT_COLD inline bool all_finite(const T* a, int n) noexcept {
 
 // The scalar checks both spec kinds run first; nullptr when they pass.
 template <class Spec>
-SMARTBEAM_CONTRACT_COLD inline const char* scalar_problem(const Spec& s, int nz) noexcept {
+SMARTBEAM_COLD inline const char* scalar_problem(const Spec& s, int nz) noexcept {
   if (s.nz != nz) return "nz is not the compiled NZ";
   if (s.law != 0 && s.law != 1) return "law is not 0 or 1";
   if (!(std::isfinite(s.u_max_v) && s.u_max_v > 0)) return "u_max_v is not finite > 0";
@@ -93,7 +86,7 @@ SMARTBEAM_CONTRACT_COLD inline const char* scalar_problem(const Spec& s, int nz)
 
 // The double spec's rate and arrays (the literal form's F, G, H, J, P, Q, S, Z0).
 template <class Spec>
-SMARTBEAM_CONTRACT_COLD inline const char* literal_problem(const Spec& s, int nz) noexcept {
+SMARTBEAM_COLD inline const char* literal_problem(const Spec& s, int nz) noexcept {
   if (!(std::isfinite(s.rate_hz) && s.rate_hz > 0)) return "rate_hz must be finite and > 0";
   if (!(std::isfinite(s.ts_s) && s.ts_s > 0) || std::abs(s.ts_s * s.rate_hz - 1.0) > 1e-6) return "ts_s must be 1 / rate_hz";
   if (!s.F || !s.P || !s.G || !s.H || !s.Q || !s.S || !s.Z0 || !s.J) return "a null array";
@@ -111,7 +104,7 @@ SMARTBEAM_CONTRACT_COLD inline const char* literal_problem(const Spec& s, int nz
 
 // The float folded spec's arrays.
 template <class Spec>
-SMARTBEAM_CONTRACT_COLD inline const char* folded_problem(const Spec& s, int nz) noexcept {
+SMARTBEAM_COLD inline const char* folded_problem(const Spec& s, int nz) noexcept {
   if (!s.PF || !s.PGS || !s.HF || !s.Q || !s.Z0 || !s.HGJ) return "a null array";
   if (!all_finite(s.PF, nz * nz) ||
       !all_finite(s.PGS, nz) ||

@@ -6,15 +6,7 @@
 
 #include <cmath>
 
-#include "smartbeam/types.hpp"
-
-// The spec checks run once, at construction: kept out of line and not unrolled, so that they cost a Cortex-M's
-// flash a few hundred bytes, not a copy per array.
-#if defined(__GNUC__)
-#define SMARTBEAM_COLD __attribute__((noinline, cold))
-#else
-#define SMARTBEAM_COLD
-#endif
+#include "smartbeam/types.hpp"  // (and SMARTBEAM_COLD)
 
 namespace smartbeam {
 

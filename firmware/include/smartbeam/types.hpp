@@ -42,6 +42,14 @@
 #define SMARTBEAM_INLINE inline
 #endif
 
+// The spec checks run once, at construction: kept out of line and not unrolled, so that they cost a Cortex-M's
+// flash a few hundred bytes, not a copy per array (contract.hpp's checks and spec.hpp's, arithmetic.hpp's loads).
+#if defined(__GNUC__)
+#define SMARTBEAM_COLD __attribute__((noinline, cold))
+#else
+#define SMARTBEAM_COLD
+#endif
+
 namespace smartbeam {
 
 // Scalar is float (microcontroller FPU) or double (validation against the Python reference).

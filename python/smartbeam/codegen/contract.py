@@ -188,16 +188,9 @@ inline std::int32_t watchdog_leak_count(std::int64_t leak) noexcept {{
   return {leak_count};
 }}
 
-// The spec checks run once, at construction: out of line and not unrolled, so that they cost a Cortex-M's flash a
-// few hundred bytes, not a copy per array.
-#if defined(__GNUC__)
-#define SMARTBEAM_CONTRACT_COLD __attribute__((noinline, cold))
-#else
-#define SMARTBEAM_CONTRACT_COLD
-#endif
-
+// The spec checks run once, at construction: SMARTBEAM_COLD (types.hpp, which includes this header after it).
 template <class T>
-SMARTBEAM_CONTRACT_COLD inline bool all_finite(const T* a, int n) noexcept {{
+SMARTBEAM_COLD inline bool all_finite(const T* a, int n) noexcept {{
 #if defined(__GNUC__)
 #pragma GCC unroll 1
 #endif
@@ -208,19 +201,19 @@ SMARTBEAM_CONTRACT_COLD inline bool all_finite(const T* a, int n) noexcept {{
 
 // The scalar checks both spec kinds run first; nullptr when they pass.
 template <class Spec>
-SMARTBEAM_CONTRACT_COLD inline const char* scalar_problem(const Spec& s, int nz) noexcept {{
+SMARTBEAM_COLD inline const char* scalar_problem(const Spec& s, int nz) noexcept {{
 {_cpp_checks(SCALAR_CHECKS)}  return nullptr;
 }}
 
 // The double spec's rate and arrays (the literal form's F, G, H, J, P, Q, S, Z0).
 template <class Spec>
-SMARTBEAM_CONTRACT_COLD inline const char* literal_problem(const Spec& s, int nz) noexcept {{
+SMARTBEAM_COLD inline const char* literal_problem(const Spec& s, int nz) noexcept {{
 {_cpp_checks(RATE_CHECKS)}{_cpp_arrays(LITERAL_ARRAYS)}  return nullptr;
 }}
 
 // The float folded spec's arrays.
 template <class Spec>
-SMARTBEAM_CONTRACT_COLD inline const char* folded_problem(const Spec& s, int nz) noexcept {{
+SMARTBEAM_COLD inline const char* folded_problem(const Spec& s, int nz) noexcept {{
 {_cpp_arrays(FOLDED_ARRAYS)}  return nullptr;
 }}
 
