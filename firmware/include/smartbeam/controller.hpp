@@ -183,9 +183,8 @@ class Controller {
     return Scalar(0);
   }
 
-  // The watchdog's limit when there is none (contract::watchdog_limit: the largest count).
-  static constexpr std::int32_t kNoWatchdog = std::numeric_limits<std::int32_t>::max();
-  static_assert(kNoWatchdog == INT32_MAX, "contract.hpp's watchdog_limit() clamps to INT32_MAX");
+  // The watchdog's limit when there is none: what the contract makes of SAT_WATCHDOG_STEPS = 0 (the largest count).
+  static constexpr std::int32_t kNoWatchdog = contract::watchdog_limit(0);
 
   detail::Coefficients<Scalar, NZ, FORM> c_;
   StateVector z_;

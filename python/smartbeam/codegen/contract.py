@@ -180,11 +180,11 @@ inline std::int32_t watchdog_leak(std::int32_t count, std::int32_t leak) noexcep
 
 // The watchdog's limit and leak as the step compares them, from the header's SAT_WATCHDOG_STEPS and _LEAK: a
 // limit of 0 (none) becomes INT32_MAX, so the step needs no second compare and the count cannot overflow;
-// larger values are clamped to it.
-inline std::int32_t watchdog_limit(std::int64_t steps) noexcept {{
+// larger values are clamped to it. (constexpr: the controller's kNoWatchdog is watchdog_limit(0).)
+constexpr std::int32_t watchdog_limit(std::int64_t steps) noexcept {{
   return {limit};
 }}
-inline std::int32_t watchdog_leak_count(std::int64_t leak) noexcept {{
+constexpr std::int32_t watchdog_leak_count(std::int64_t leak) noexcept {{
   return {leak_count};
 }}
 
