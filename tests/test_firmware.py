@@ -462,9 +462,9 @@ def test_closed_loop_float_with_a_delay_matches_the_reference(hdr, name, scenari
 
 def test_the_executables_default_duration_keeps_double_errors_small(hdr):
     """LQG-x and LQG-y over 2 s (20000 steps, the executable's default duration): stable loops, so kappa
-    saturates at 1/(1 - rho): ~1700 for LQG-y, ~1.2e4 over the record for LQG-x white noise, whose 0.1 Hz washout
-    is a pole at 1 - 6e-5.  The errors stay within 1e-12 or the bound u (kappa + roundings), the larger (1.3e-12
-    for LQG-x)."""
+    saturates at 1/(1 - rho): ~3.6e3 for LQG-y, ~1.2e4 over the record for LQG-x white noise, whose 0.1 Hz
+    washout is a pole at 1 - 6e-5.  The errors stay within 1e-12 or the bound u (kappa + roundings), the larger
+    (1.3e-12 for LQG-x; the errors measured are 2e-15 to 8e-15)."""
     n = 20000
     for name, scenario in (("LQG-x", "white-noise"), ("LQG-y", "initial")):
         ref = reference(hdr, name, scenario, n=n)
