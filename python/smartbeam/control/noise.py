@@ -18,6 +18,18 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
+def _check_seed(seed) -> int:
+    """``seed`` as an int, refused (InputError) outside [0, 2^64): the generator's one seed rule."""
+    if not 0 <= int(seed) < 2 ** 64:
+        raise InputError(f"seed {seed!r} must be an integer in [0, 2^64)")
+    return int(seed)
+
+
+def _check_hold(hold_steps) -> None:
+    if hold_steps < 1:
+        raise InputError("hold_steps must be >= 1")
+
+
 def uniforms(seed: int, start: int, count: int) -> np.ndarray:
     """The uniforms u_i of ``seed`` for i in [start, start + count), each in (0, 1).
 
@@ -40,8 +52,7 @@ def uniforms(seed: int, start: int, count: int) -> np.ndarray:
     InputError
         A seed out of range.
     """
-    if not 0 <= int(seed) < 2 ** 64:
-        raise InputError(f"seed {seed!r} must be an integer in [0, 2^64)")
+    _check_seed(seed)
     i = np.arange(start, start + count, dtype=np.uint64)
     with np.errstate(over="ignore"):
         z = np.uint64(seed) + (i + np.uint64(1)) * _GOLDEN
@@ -94,8 +105,7 @@ def held_force(seed: int, n_steps: int, hold_steps: int, std: float) -> np.ndarr
     numpy.ndarray
         (n_steps,) the force [N].
     """
-    if hold_steps < 1:
-        raise InputError("hold_steps must be >= 1")
+    _check_hold(hold_steps)
     g = normals(seed, -(-n_steps // hold_steps))
     return std * np.repeat(g, hold_steps)[:n_steps]
 
@@ -127,15 +137,11 @@ def held_forces(seeds, n_steps: int, hold_steps: int, std: float) -> np.ndarray:
 
     # held_force's checks, in its order, before the compiled generator sees the numbers (it would raise
     # ValueError or TypeError on what held_force refuses or accepts)
-    if hold_steps < 1:
-        raise InputError("hold_steps must be >= 1")
+    _check_hold(hold_steps)
     if n_steps < 0:
         raise InputError(f"n_steps {n_steps!r} must be >= 0")
     n_steps, hold_steps = int(n_steps), int(hold_steps)
-    seeds = [int(s) for s in seeds]
-    for s in seeds:
-        if not 0 <= s < 2 ** 64:
-            raise InputError(f"seed {s!r} must be an integer in [0, 2^64)")
+    seeds = [_check_seed(s) for s in seeds]
     fw = firmware()
     one = fw.held_force if fw is not None else held_force
     return np.stack([np.asarray(one(s, n_steps, hold_steps, std), dtype=float) for s in seeds])
