@@ -3,8 +3,8 @@
 A report figure is drawn once, straight into a PNG.  What makes matplotlib slow there is not the curves but the
 layout machinery: ``tight_layout`` draws the figure once more to measure its texts, a log axis creates a tick
 object for every minor tick, and an automatically placed title measures the axis below it.  So the report's
-figures use fixed margins (:func:`figure`), major ticks only on log axes and titles at a fixed height
-(:func:`finish_axes`), and records of 20 000 samples are reduced to their min/max envelope per pixel column
+figures use fixed margins (:func:`figure`), major ticks only on log axes (:func:`finish_axes`), titles at a
+fixed height (:func:`style`), and records of 20 000 samples are reduced to their min/max envelope per pixel column
 (:func:`envelope`), which draws the same picture.  A figure costs ~0.15 s instead of ~0.8 s.  What is left is
 matplotlib's cost per artist: a tick object (two tick lines, a grid line, two labels) per tick location, a
 glyph rendered per character, a legend's layout; so the report draws only the ticks in view
@@ -54,8 +54,8 @@ def figure(nrows: int, ncols: int, figsize, *, left=0.07, right=0.985, bottom=0.
 
 
 def finish_axes(ax, title=None, *, fontsize=10, legend_loc=None, legend_fontsize=8):
-    """Major grid; no minor ticks and plain labels on a log axis; the title at a fixed height; a legend at a
-    fixed place (``loc="best"`` searches the data of every line)."""
+    """Major grid; no minor ticks and plain labels on a log axis; the title (at the height :func:`style` fixes
+    for a :func:`figure`'s axes); a legend at a fixed place (``loc="best"`` searches the data of every line)."""
     from matplotlib.ticker import FuncFormatter, NullLocator
 
     for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
@@ -65,7 +65,7 @@ def finish_axes(ax, title=None, *, fontsize=10, legend_loc=None, legend_fontsize
             axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.grid(alpha=0.3)
     if title is not None:
-        ax.set_title(title, fontsize=fontsize, y=1.0, pad=4)
+        ax.set_title(title, fontsize=fontsize, pad=4)
     if legend_loc is not None:
         ax.legend(fontsize=legend_fontsize, loc=legend_loc)
 
@@ -81,7 +81,8 @@ def mode_lines(ax, modes, *, flexural="0.8", other="tab:red", lw=0.7) -> None:
 
 
 def save(fig, path) -> None:
-    """Write ``fig`` as an RGB PNG of :data:`DPI` (atomically), drawn under :func:`style` with :func:`lean_ticks`.
+    """Write ``fig`` as an RGB PNG at its dpi (:data:`DPI` for a :func:`figure`) atomically, drawn under
+    :func:`style` with :func:`lean_ticks`.
 
     RGB, not the RGBA of matplotlib's own PNG writer: a report figure is opaque (a white face), and a quarter
     less data is a third less encoding time.  ``fig`` needs an Agg canvas (every :func:`figure` has one); the
@@ -95,12 +96,11 @@ def save(fig, path) -> None:
     for ax in fig.axes:
         lean_ticks(ax)
     with style():
-        fig.set_dpi(DPI)
         fig.canvas.draw()
     w, h = fig.canvas.get_width_height(physical=True)
     img = Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
     buf = io.BytesIO()
-    img.save(buf, format="png", dpi=(DPI, DPI), **PNG_KWARGS)
+    img.save(buf, format="png", dpi=(fig.dpi, fig.dpi), **PNG_KWARGS)
     atomic_write_bytes(path, buf.getvalue())
 
 
