@@ -19,8 +19,9 @@ What is timed
   sources of the git revision REF (``git archive REF python``, the compiled firmware module copied beside them)
   runs alternately with the current one, so both see the same load; the ratio current / baseline is reported.
   Target: under 5 CPU-s for the built-in case, on the machine issue 17 was written on.  With ``--anchor`` the
-  build the issue timed there (8ff8534, 8.3 CPU-s) runs alternately too: its CPU seconds here over 8.3 are this
-  machine's factor, and the current build's seconds over it are its seconds on the issue's machine.
+  build the issue timed there (8ff8534, 8.3 CPU-s) runs straight after the current sources in every round: each
+  round's current / anchor ratio times 8.3 s is an estimate of the current build's seconds on the issue's
+  machine (the median and the range over the rounds are reported).
 * ``run_study``: smartbeam.studies.study.run_study on the built-in case (both scenarios, every loop, ambiguity readings),
   the model built once beforehand.
 * ``smartbeam study`` (figures and report included): in-process (smartbeam.cli.app, imports warm) and as a
@@ -40,6 +41,7 @@ What is timed
 from __future__ import annotations
 
 import argparse
+import compileall
 import contextlib
 import io
 import os
@@ -247,7 +249,6 @@ ANCHOR_REF, ANCHOR_ISSUE_CPU_S = "8ff8534", 8.3
 def _sources(root: str, ref: str, dest: Path, here: Path) -> str:
     """The ``python`` folder of git revision ``ref`` under ``dest``, with the compiled firmware module copied in
     and its bytecode compiled (as an installed package has it); its path."""
-    import compileall
     import shutil
 
     dest.mkdir(parents=True)
@@ -278,8 +279,6 @@ def whole_report(baseline_ref, repeats: int, anchor: bool = False) -> dict:
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     runs: dict = {"current": [], "baseline": [], "anchor": []}
     with tempfile.TemporaryDirectory() as d:
-        import compileall
-
         compileall.compile_dir(str(here), quiet=1)
         paths = {"current": str(here.parent)}
         root = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--show-toplevel"],
