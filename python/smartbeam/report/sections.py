@@ -67,10 +67,11 @@ def model_section(res: StudyResult, extra: dict) -> list:
             if piezo and all(math.isfinite(ts.get(k, math.nan)) for k in ("narrow", "wide", "wide-faces")):
                 ratio = e31[(piezo[0], "wide")] / e31[(piezo[0], "narrow")]
                 dt = ts["wide"] - ts["narrow"]
-                frac = (ts["wide-faces"] - ts["narrow"]) / dt if dt != 0 else math.nan
-                part = f", {frac * 100:.0f} % of the change the wide reduction of every layer makes" if dt != 0 else ""
-                lead = ("For the control the faces weigh more" if frac > 0.5 else
-                        "For the control the core weighs more too" if frac <= 0.5 else "For the control")
+                lead, part = "For the control", ""
+                if dt != 0:
+                    frac = (ts["wide-faces"] - ts["narrow"]) / dt
+                    part = f", {frac * 100:.0f} % of the change the wide reduction of every layer makes"
+                    lead += " the faces weigh more" if frac > 0.5 else " the core weighs more too"
                 L.append(f"{lead}: the faces' wide e31 is {ratio:.2f} times the narrow one "
                          f"({piezo[0]}), and CGVF's 5 % settling goes from {ts['narrow']:.3g} s to "
                          f"{ts['wide-faces']:.3g} s with the faces alone ({ts['wide']:.3g} s with every layer wide"
