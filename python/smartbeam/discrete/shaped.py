@@ -25,7 +25,7 @@ from typing import TypedDict
 
 import numpy as np
 
-from ..control.lti import zoh
+from ..control.lti import tf_ss, zoh
 from ..ids import LAW_LINEAR
 from .contract import DiscreteController
 from .riccati import dare, map_cost, map_noise
@@ -35,10 +35,11 @@ from .rig import Rig, augmented
 def butter_ss(order: int, f_hz: float):
     """(A, B, C, D) of an analogue Butterworth low-pass of ``order`` at ``f_hz`` (unit DC gain); order 0: 1.
 
-    The controllable canonical form of w^n / prod(s - w p_k), p_k = -exp(j pi m / 2n), m = -n+1, -n+3, ..., n-1:
-    the operations of ``scipy.signal.butter(order, w, analog=True)`` followed by ``tf2ss`` (buttap, lp2lp_zpk,
-    zpk2tf, tf2ss), the same bits (tests/test_shaped.py checks it against scipy), written out because importing
-    scipy.signal costs every run of the study about 0.8 s of its 5 s budget (issue 17) for two filters.
+    w^n / prod(s - w p_k), p_k = -exp(j pi m / 2n), m = -n+1, -n+3, ..., n-1, in tf2ss's controllable canonical
+    form (:func:`smartbeam.control.lti.tf_ss`): the operations of ``scipy.signal.butter(order, w, analog=True)``
+    followed by ``tf2ss`` (buttap, lp2lp_zpk, zpk2tf, tf2ss), the same bits (tests/test_shaped.py checks it
+    against scipy), written out because importing scipy.signal costs every run of the study about 0.8 s of its
+    5 s budget (issue 17) for two filters.
     """
     if order == 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
@@ -48,13 +49,7 @@ def butter_ss(order: int, f_hz: float):
     den = np.poly(p)
     if np.iscomplexobj(den):          # conjugate poles: zpk2tf keeps the real part
         den = den.real.copy()
-    k = w ** order
-    A = np.r_[-np.array([den[1:]]), np.eye(order - 1, order)]
-    B = np.eye(order, 1)
-    C = np.zeros((1, order))
-    C[0, -1] = k
-    D = np.zeros((1, 1))
-    return A, B, C, D
+    return tf_ss([w ** order], den)
 
 
 def shaping_ss(order: int, f_hz: float, washout_hz: float = 0.0):
