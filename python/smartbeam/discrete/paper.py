@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from ..control.designs import CAVFDesign, LinearController, actuation_sign
+from ..control.lti import tf_ss, tustin
 from ..control.simulate import step_window
 from ..control.studyconfig import StudyConfig
 from ..ids import LAW_LINEAR, LAW_SIGN
@@ -258,13 +259,6 @@ def discrete_cgvf(ss, ctrl: LinearController, plant: DiscretePlant, cfg: StudyCo
 
 
 
-def _tustin(num, den, ts, prewarp):
-    from ..control.lti import tf_ss, tustin
-
-    return tustin(*tf_ss(num, den), ts, prewarp)
-
-
-
 def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opts: Options,
                   cid: str, scenario: str, y_max: float) -> DiscreteController:
     """The paper's CAVF at the rate: the sign law on the Kalman filter's or a band-pass's velocity estimate.
@@ -308,7 +302,8 @@ def discrete_cavf(ss, d: CAVFDesign, plant: DiscretePlant, cfg: StudyConfig, opt
         tau = 1.0 / (2.0 * math.pi * opts.corner_hz)
         num = [2 * z * w1, 0.0, 0.0]
         den = np.polymul([1.0, 2 * z * w1, w1 ** 2], [tau, 1.0])
-        a, b, c, dd = _tustin(num, den, ts, w1)
+        Ac, Bc, Cc, Dc = tf_ss(num, den)
+        a, b, c, dd = tustin(Ac, Bc, Cc, Dc, ts, w1)
         n = a.shape[0]
         form = dict(F=np.eye(n), G=np.zeros(n), H=-d.sign * c[0], J=-d.sign * dd[0], P=a, Q=np.zeros(n), S=b[:, 0],
                     Z0=start_state(np.eye(n), np.zeros(n), a, b[:, 0]))
