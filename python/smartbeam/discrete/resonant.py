@@ -61,12 +61,13 @@ def ppf(bm, cfg, rate_hz: float, gain: float, f_ratio: float, zeta_f: float, was
     wf = f_ratio * float(bm.modal.omega[0])
     a, b, c, d = tustin(*ppf_continuous(sa * gain, wf, zeta_f, 2 * math.pi * washout_hz), 1.0 / rate_hz, wf)
     n = a.shape[0]
+    washout = f", washout {washout_hz:g} Hz" if washout_hz > 0 else ""
     desc = (f"{name}, scenario {scenario}: positive position feedback on mode 1, u = s g w_f^2/(s^2 + 2 z_f w_f s"
             f" + w_f^2) phi_s, g = {gain:g} V/V, w_f = {f_ratio:g} w_1 ({wf / 2 / math.pi:.2f} Hz), z_f = {zeta_f:g}"
-            + (f", washout {washout_hz:g} Hz" if washout_hz > 0 else "") + f", s = {sa:+g}; Tustin prewarped at w_f.",)
+            + washout + f", s = {sa:+g}; Tustin prewarped at w_f.",)
     info = {"design": "ppf", "gain": gain, "f_ratio": f_ratio, "zeta_f": zeta_f, "washout_hz": washout_hz,
             "method": f"positive position feedback on mode 1: g {gain:g} V/V, w_f {f_ratio:g} w_1, z_f {zeta_f:g}"
-                      + (f", washout {washout_hz:g} Hz" if washout_hz > 0 else "")}
+                      + washout}
     return DiscreteController(id=cid, name=name, scenario=scenario, rate_hz=rate_hz, law=LAW_LINEAR,
                               amplitude_v=0.0, on_start_step=0, on_stop_step=-1, u_max_v=cfg.voltage_limit,
                               y_max_v=y_max, F=np.eye(n), G=np.zeros(n), H=c[0], J=d[0], P=a, Q=np.zeros(n),
