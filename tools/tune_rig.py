@@ -30,6 +30,11 @@ def _floats(text: str) -> list:
         raise argparse.ArgumentTypeError(f"{text!r}: a comma-separated list of numbers") from None
 
 
+def alpha(ms) -> float:
+    """The worst disk alpha of some gate points' margins (0 where a loop is unstable; NaN for none)."""
+    return min(x.disk_alpha if x.stable else 0.0 for x in ms) if ms else float("nan")
+
+
 def main(argv=None) -> int:
     from smartbeam.blas import pin_kernel
 
@@ -81,10 +86,6 @@ def main(argv=None) -> int:
             sweep = [p.margins for p in g.points if p.freq_scale == 1.0]
             scaled = [p.margins for p in g.points if p.freq_scale != 1.0]
             nom = sweep[0]
-
-            def alpha(ms):
-                return min(x.disk_alpha if x.stable else 0.0 for x in ms) if ms else float("nan")
-
             p = performance(ds, cfg, ctrl)
             row = ("PASS" if g.passed else "fail", ctrl.nz, f"{alpha([nom]):.3f}", f"{alpha(sweep):.3f}",
                    f"{alpha(scaled):.3f}", f"{nom.gain_interval[1]:.3f}" if nom.stable else "-",
