@@ -53,7 +53,9 @@ def test_butterworth_closed_form(order, f):
 
 def test_washout_blocks_dc_and_passes_the_band():
     # s/(s + w_w) in series with the roll-off: exactly 0 at DC (no static feedback), and between the corners
-    # the product of the two closed forms.
+    # the product of the two closed forms.  Tolerances: at DC the response is D + C (-A)^-1 B, the washout's
+    # 1 - w_w (1 / w_w), terms of size 1, so 1e-15 absolute is a few units of rounding (measured 0); in the band
+    # a 3x3 solve, float rounding only, rtol 1e-12 (measured 1.6e-16).
     A, B, C, D = shaping_ss(2, 60.0, 3.0)
     assert A.shape == (3, 3)
     assert abs(_response(A, B, C, D, 0.0)) < 1e-15
@@ -64,6 +66,8 @@ def test_washout_blocks_dc_and_passes_the_band():
 
 
 def test_order_zero_is_unity_or_washout_alone():
+    # the washout alone: a 1x1 solve, 1 - w / (s + w), rounding of terms up to w / |s| ~ 2.5 times the result's
+    # size; rtol 1e-14 is 20x that (measured 3.4e-16)
     A, B, C, D = shaping_ss(0, 60.0)
     assert A.shape == (0, 0) and D[0, 0] == 1.0
     A, B, C, D = shaping_ss(0, 60.0, 2.0)
