@@ -280,7 +280,7 @@ def rig_gate(plant_at, ctrl: DiscreteController, case_damping: float, spec: RigG
     """Judge ``ctrl`` against ``spec``; ``plant_at(zeta, freq_scale)`` returns the rig truth plant with residual
     damping zeta and every natural frequency times freq_scale (a :class:`PlantVariants`, :func:`plant_cache`'s,
     also shares each plant's grid response between the controllers judged on it).  A sign law is judged by the
-    stability of its linear parts only (smartbeam.margins.check)."""
+    stability of its linear parts only (smartbeam.analysis.stability.check)."""
     if ctrl.law != LAW_LINEAR:
         chk = check(plant_at(case_damping, 1.0), ctrl)
         fails = () if chk.stable else (f"its linear parts are unstable: {chk.unstable[0].describe()}",)
@@ -360,7 +360,7 @@ class PlantVariants:
 
 
 def plant_cache(rt) -> PlantVariants:
-    """``plant_at(zeta, scale)`` over a :class:`smartbeam.rig.RigTruth`, each variant built once.
+    """``plant_at(zeta, scale)`` over a :class:`smartbeam.discrete.rig.RigTruth`, each variant built once.
 
     Parameters
     ----------

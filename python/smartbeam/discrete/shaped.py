@@ -175,7 +175,7 @@ def shaped_lqg(bm, cfg, rig: Rig, rate_hz: float, Q_modal: np.ndarray, R: float,
 _RIG_DESIGNS_DOC = """The rig designs (codegen's default, ``Options.designs = "rig"``): per controller id a short list of candidate
 designs, each a stated method, and the rule that picks the one to ship.
 
-Methods (smartbeam.shaped, smartbeam.resonant):
+Methods (smartbeam.discrete.shaped, smartbeam.discrete.resonant):
 
 * LQG-x, LQG-y: frequency-shaped LQG on a design model with the rig's electronics, the first ``modes`` design
   modes and the static residual of the rest; the study's cost (its Q, its R times ``r_factor``), the controller's
@@ -190,9 +190,9 @@ Methods (smartbeam.shaped, smartbeam.resonant):
 Rule: the candidates of an id are ordered by their performance on the built-in case (the initial-field designs
 by 5 % settling time, the white-noise designs by the stationary tip std; ``tools/tune_rig.py`` measures a grid of
 them: the searches covered roll-off 40-500 Hz of order 1-3, washout 0-8 Hz, detune 1-150, r_factor 0.5-4,
-modes 1-4); the first that
-passes the rig gate (smartbeam.rig_gate) ships.  The later candidates trade performance for margin (more R,
-more detune), so a user's case that fails the first has somewhere to go before codegen refuses.
+modes 1-4); the first that passes the rig gate (smartbeam.analysis.gate.rig_gate) ships.  The later candidates
+trade performance for margin (more R, more detune), so a user's case that fails the first has somewhere to go
+before codegen refuses.
 """
 
 
