@@ -294,8 +294,9 @@ class _Response:
         if ctrl is not None:
             self.controller = controller_fr(ctrl)
 
-    def loop(self, theta) -> np.ndarray:
-        return -self.controller(theta) * self.plant(theta)
+    def loop(self, theta, plant_values=None) -> np.ndarray:
+        """L = -K P at ``theta``; ``plant_values``: P there already (a :class:`PlantGrid`'s)."""
+        return -self.controller(theta) * (self.plant(theta) if plant_values is None else plant_values)
 
 
 

@@ -259,7 +259,7 @@ def loop_margins(plant: DiscretePlant, ctrl: DiscreteController, delay_samples: 
         Lg = L(th)
     else:
         th, Pg = plant_grid.on_grid(ctrl)
-        Lg = -resp.controller(th) * Pg
+        Lg = resp.loop(th, Pg)
 
     # disk margin: alpha = 2 / max |S - T| = 2 / max |(1 - L) / (1 + L)|
     def st(t):
