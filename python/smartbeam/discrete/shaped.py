@@ -25,7 +25,7 @@ from typing import TypedDict
 
 import numpy as np
 
-from ..control.lti import zoh
+from ..control.lti import tf_ss, zoh
 from ..ids import LAW_LINEAR
 from .contract import DiscreteController
 from .riccati import dare, map_cost, map_noise
@@ -35,10 +35,11 @@ from .rig import Rig, augmented
 def butter_ss(order: int, f_hz: float):
     """(A, B, C, D) of an analogue Butterworth low-pass of ``order`` at ``f_hz`` (unit DC gain); order 0: 1.
 
-    The controllable canonical form of w^n / prod(s - w p_k), p_k = -exp(j pi m / 2n), m = -n+1, -n+3, ..., n-1:
-    the operations of ``scipy.signal.butter(order, w, analog=True)`` followed by ``tf2ss`` (buttap, lp2lp_zpk,
-    zpk2tf, tf2ss), the same bits (tests/test_shaped.py checks it against scipy), written out because importing
-    scipy.signal costs every run of the study about 0.8 s of its 5 s budget (issue 17) for two filters.
+    w^n / prod(s - w p_k), p_k = -exp(j pi m / 2n), m = -n+1, -n+3, ..., n-1, in tf2ss's controllable canonical
+    form (:func:`smartbeam.control.lti.tf_ss`): the operations of ``scipy.signal.butter(order, w, analog=True)``
+    followed by ``tf2ss`` (buttap, lp2lp_zpk, zpk2tf, tf2ss), the same bits (tests/test_shaped.py checks it
+    against scipy), written out because importing scipy.signal costs every run of the study about 0.8 s of its
+    5 s budget (issue 17) for two filters.
     """
     if order == 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
@@ -48,13 +49,7 @@ def butter_ss(order: int, f_hz: float):
     den = np.poly(p)
     if np.iscomplexobj(den):          # conjugate poles: zpk2tf keeps the real part
         den = den.real.copy()
-    k = w ** order
-    A = np.r_[-np.array([den[1:]]), np.eye(order - 1, order)]
-    B = np.eye(order, 1)
-    C = np.zeros((1, order))
-    C[0, -1] = k
-    D = np.zeros((1, 1))
-    return A, B, C, D
+    return tf_ss([w ** order], den)
 
 
 def shaping_ss(order: int, f_hz: float, washout_hz: float = 0.0):
@@ -180,7 +175,7 @@ def shaped_lqg(bm, cfg, rig: Rig, rate_hz: float, Q_modal: np.ndarray, R: float,
 _RIG_DESIGNS_DOC = """The rig designs (codegen's default, ``Options.designs = "rig"``): per controller id a short list of candidate
 designs, each a stated method, and the rule that picks the one to ship.
 
-Methods (smartbeam.shaped, smartbeam.resonant):
+Methods (smartbeam.discrete.shaped, smartbeam.discrete.resonant):
 
 * LQG-x, LQG-y: frequency-shaped LQG on a design model with the rig's electronics, the first ``modes`` design
   modes and the static residual of the rest; the study's cost (its Q, its R times ``r_factor``), the controller's
@@ -195,9 +190,9 @@ Methods (smartbeam.shaped, smartbeam.resonant):
 Rule: the candidates of an id are ordered by their performance on the built-in case (the initial-field designs
 by 5 % settling time, the white-noise designs by the stationary tip std; ``tools/tune_rig.py`` measures a grid of
 them: the searches covered roll-off 40-500 Hz of order 1-3, washout 0-8 Hz, detune 1-150, r_factor 0.5-4,
-modes 1-4); the first that
-passes the rig gate (smartbeam.rig_gate) ships.  The later candidates trade performance for margin (more R,
-more detune), so a user's case that fails the first has somewhere to go before codegen refuses.
+modes 1-4); the first that passes the rig gate (smartbeam.analysis.gate.rig_gate) ships.  The later candidates
+trade performance for margin (more R, more detune), so a user's case that fails the first has somewhere to go
+before codegen refuses.
 """
 
 
